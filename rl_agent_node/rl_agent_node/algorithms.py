@@ -1,0 +1,33 @@
+"""The algorithms the agent node can run, by name.
+
+Each entry is ``(config class, factory)``; ``factory(config, description, rng)`` builds the
+algorithm from the env's latched description. An algorithm offers ``select_action(state,
+explore)``, ``update(state, action, reward, next_state, terminated)``, ``end_episode()``, a
+2-D ``q`` table (states x actions, published as the Q-table snapshot), ``epsilon`` (or None),
+and ``save(path)`` / ``load(path)``.
+"""
+from __future__ import annotations
+
+from rl_agent_node.q_learning import QLearning, QLearningConfig
+
+
+class DescriptionError(ValueError):
+    """The env's description does not fit the algorithm (say a continuous observation)."""
+
+
+def discrete_sizes(description: dict) -> tuple[int, int]:
+    obs, act = description.get('observation_space', {}), description.get('action_space', {})
+    if obs.get('type') != 'Discrete' or act.get('type') != 'Discrete':
+        raise DescriptionError('tabular algorithms need Discrete observation and action '
+                               f'spaces, env offers {obs.get("type")} / {act.get("type")}')
+    return int(obs['n']), int(act['n'])
+
+
+def _q_learning(config: QLearningConfig, description: dict, rng):
+    n_states, n_actions = discrete_sizes(description)
+    return QLearning(config, n_states, n_actions, rng)
+
+
+ALGORITHMS = {
+    'q_learning': (QLearningConfig, _q_learning),
+}

@@ -1,0 +1,1 @@
+"""Pure environments and their configs; nothing here imports ROS."""

@@ -1,0 +1,78 @@
+"""Gymnasium FrozenLake with a validated config and its exact transition model."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.toy_text.frozen_lake import MAPS
+
+from rl_msgs_py.config import ConfigError, ValidatedConfig, param
+from rl_msgs_py.tabular_model import TabularModel
+
+ENV_ID = 'FrozenLake-v1'
+ACTION_NAMES = ('LEFT', 'DOWN', 'RIGHT', 'UP')
+ACTION_ARROWS = ('←', '↓', '→', '↑')
+
+
+@dataclass(frozen=True)
+class FrozenLakeConfig(ValidatedConfig):
+    map_name: str = param('4x4', 'Built-in map; ignored when desc is given.',
+                          choices=tuple(MAPS))
+    desc: tuple[str, ...] = param(
+        (), 'Custom map rows of S (start), F (frozen), H (hole), G (goal); empty uses map_name.')
+    is_slippery: bool = param(True, 'Slippery ice: the intended move happens with '
+                                    'probability 1/3, each perpendicular move with 1/3.')
+    max_episode_steps: int = param(100, 'Steps after which an episode is truncated.',
+                                   low=1, high=1_000_000)
+
+    def validate(self) -> None:
+        if not self.desc:
+            return
+        width = len(self.desc[0])
+        if any(len(row) != width for row in self.desc) or width == 0:
+            raise ConfigError('desc', 'rows must be non-empty and of equal length')
+        cells = ''.join(self.desc)
+        if set(cells) - set('SFHG'):
+            raise ConfigError('desc', f'unknown cells {sorted(set(cells) - set("SFHG"))}')
+        if cells.count('S') != 1 or 'G' not in cells:
+            raise ConfigError('desc', 'needs exactly one S and at least one G')
+
+    @property
+    def rows(self) -> tuple[str, ...]:
+        return self.desc or tuple(MAPS[self.map_name])
+
+
+def make_frozen_lake(config: FrozenLakeConfig) -> gym.Env:
+    """``gym.make`` with the config; the step limit is always explicit (see README traps)."""
+    return gym.make(ENV_ID, desc=list(config.rows), is_slippery=config.is_slippery,
+                    max_episode_steps=config.max_episode_steps)
+
+
+def tabular_model(env: gym.Env) -> TabularModel:
+    base = env.unwrapped
+    n_s, n_a = base.observation_space.n, base.action_space.n
+    transition = np.zeros((n_s, n_a, n_s))
+    reward = np.zeros((n_s, n_a, n_s))
+    terminal = np.zeros(n_s, dtype=bool)
+    for s in range(n_s):
+        for a in range(n_a):
+            for prob, nxt, r, done in base.P[s][a]:
+                transition[s, a, nxt] += prob
+                reward[s, a, nxt] = r
+                if done:
+                    terminal[nxt] = True
+    start = int(np.flatnonzero(np.asarray(base.initial_state_distrib) > 0)[0])
+    return TabularModel(transition, reward, terminal, start)
+
+
+def describe(config: FrozenLakeConfig, env: gym.Env) -> dict:
+    """The env part of the latched description topic."""
+    return {
+        'env_id': ENV_ID,
+        'observation_space': {'type': 'Discrete', 'n': int(env.observation_space.n)},
+        'action_space': {'type': 'Discrete', 'n': int(env.action_space.n)},
+        'action_names': list(ACTION_NAMES),
+        'map': list(config.rows),
+        'parameters': config.as_dict(),
+    }

@@ -1,0 +1,278 @@
+"""Pure conversions between the contract's batches and standard ``common_interfaces`` messages.
+
+Every batched message is a 2-D ``MultiArray``: ``layout.dim[0]`` is the row axis (label ``env``,
+one row per environment), ``layout.dim[1]`` the field axis whose label lists the field names,
+comma-separated, so ``ros2 topic echo`` is self-describing. Decoders validate everything and raise
+:class:`ContractError` with a reason that nodes count (``malformed`` or ``out_of_range``).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension, String
+
+from rl_msgs_py import contract
+
+MALFORMED = 'malformed'
+OUT_OF_RANGE = 'out_of_range'
+
+
+class ContractError(ValueError):
+    """A message that does not follow the contract; ``reason`` is a counter name."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f'{reason}: {detail}')
+        self.reason = reason
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class StateBatch:
+    env_index: np.ndarray     # (n,) int64
+    episode_id: np.ndarray    # (n,) int64
+    step_id: np.ndarray       # (n,) int64
+    observation: np.ndarray   # (n, observation_size) float64
+
+
+@dataclass(frozen=True)
+class RewardBatch:
+    env_index: np.ndarray
+    episode_id: np.ndarray
+    step_id: np.ndarray
+    reward: np.ndarray        # (n,) float64
+    terminated: np.ndarray    # (n,) bool
+    truncated: np.ndarray     # (n,) bool
+
+
+@dataclass(frozen=True)
+class ActionBatch:
+    env_index: np.ndarray
+    episode_id: np.ndarray
+    step_id: np.ndarray
+    action: np.ndarray        # (n,) int64
+
+
+# --- layout helpers -------------------------------------------------------------------------
+
+def _layout(msg, rows: int, row_label: str, cols: int, col_label: str) -> None:
+    msg.layout.dim = [
+        MultiArrayDimension(label=row_label, size=rows, stride=rows * cols),
+        MultiArrayDimension(label=col_label, size=cols, stride=cols),
+    ]
+    msg.layout.data_offset = 0
+
+
+def _to_matrix(msg, row_label: str, fields: tuple[str, ...] | None,
+               col_label: str | None = None) -> np.ndarray:
+    """Checks a 2-D layout and returns the data as an (rows, cols) array."""
+    dims = msg.layout.dim
+    if len(dims) != 2:
+        raise ContractError(MALFORMED, f'expected 2 layout dimensions, got {len(dims)}')
+    want_cols = ','.join(fields) if fields is not None else col_label
+    if dims[0].label != row_label or dims[1].label != want_cols:
+        raise ContractError(
+            MALFORMED, f'layout labels {dims[0].label!r}, {dims[1].label!r}; '
+                       f'expected {row_label!r}, {want_cols!r}')
+    rows, cols = int(dims[0].size), int(dims[1].size)
+    if fields is not None and cols != len(fields):
+        raise ContractError(MALFORMED, f'{cols} columns for {len(fields)} fields')
+    if msg.layout.data_offset != 0 or dims[1].stride != cols or dims[0].stride != rows * cols:
+        raise ContractError(MALFORMED, 'layout is not dense row-major with data_offset 0')
+    data = np.asarray(msg.data)
+    if data.size != rows * cols:
+        raise ContractError(MALFORMED, f'{data.size} values for a {rows}x{cols} layout')
+    return data.reshape(rows, cols)
+
+
+def _ids(column: np.ndarray, name: str) -> np.ndarray:
+    if not np.all(np.isfinite(column)) or np.any(column != np.round(column)):
+        raise ContractError(MALFORMED, f'{name} must be whole numbers')
+    if np.any(column < 0):
+        raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
+    return column.astype(np.int64)
+
+
+def _flags(column: np.ndarray, name: str) -> np.ndarray:
+    if not np.all((column == 0.0) | (column == 1.0)):
+        raise ContractError(MALFORMED, f'{name} must be 0 or 1')
+    return column.astype(bool)
+
+
+def _column(values, n: int, dtype) -> np.ndarray:
+    return np.broadcast_to(np.asarray(values, dtype=dtype), (n,)).copy()
+
+
+# --- state ----------------------------------------------------------------------------------
+
+def make_state_batch(env_index, episode_id, step_id, observation) -> StateBatch:
+    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
+    n = env_index.shape[0]
+    obs = np.asarray(observation, dtype=np.float64).reshape(n, -1)
+    return StateBatch(env_index, _column(episode_id, n, np.int64),
+                      _column(step_id, n, np.int64), obs)
+
+
+def encode_state(batch: StateBatch) -> Float64MultiArray:
+    n, size = batch.observation.shape
+    msg = Float64MultiArray()
+    _layout(msg, n, contract.ROW_AXIS_ENV, 3 + size, ','.join(contract.state_fields(size)))
+    header = np.stack([batch.env_index, batch.episode_id, batch.step_id], axis=1)
+    msg.data = np.hstack([header.astype(np.float64), batch.observation]).ravel().tolist()
+    return msg
+
+
+def decode_state(msg: Float64MultiArray, observation_size: int = 1) -> StateBatch:
+    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.state_fields(observation_size))
+    if not np.all(np.isfinite(m[:, 3:])):
+        raise ContractError(MALFORMED, 'observation must be finite')
+    return StateBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
+                      _ids(m[:, 2], 'step_id'), m[:, 3:].copy())
+
+
+# --- reward ---------------------------------------------------------------------------------
+
+def make_reward_batch(env_index, episode_id, step_id, reward, terminated, truncated) -> RewardBatch:
+    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
+    n = env_index.shape[0]
+    return RewardBatch(env_index, _column(episode_id, n, np.int64), _column(step_id, n, np.int64),
+                       _column(reward, n, np.float64), _column(terminated, n, bool),
+                       _column(truncated, n, bool))
+
+
+def encode_reward(batch: RewardBatch) -> Float64MultiArray:
+    n = batch.env_index.shape[0]
+    msg = Float64MultiArray()
+    _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.REWARD_FIELDS),
+            ','.join(contract.REWARD_FIELDS))
+    m = np.stack([batch.env_index, batch.episode_id, batch.step_id, batch.reward,
+                  batch.terminated, batch.truncated], axis=1).astype(np.float64)
+    msg.data = m.ravel().tolist()
+    return msg
+
+
+def decode_reward(msg: Float64MultiArray) -> RewardBatch:
+    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REWARD_FIELDS)
+    if not np.all(np.isfinite(m[:, 3])):
+        raise ContractError(MALFORMED, 'reward must be finite')
+    return RewardBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
+                       _ids(m[:, 2], 'step_id'), m[:, 3].copy(),
+                       _flags(m[:, 4], 'terminated'), _flags(m[:, 5], 'truncated'))
+
+
+# --- action ---------------------------------------------------------------------------------
+
+def make_action_batch(env_index, episode_id, step_id, action) -> ActionBatch:
+    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
+    n = env_index.shape[0]
+    return ActionBatch(env_index, _column(episode_id, n, np.int64),
+                       _column(step_id, n, np.int64), _column(action, n, np.int64))
+
+
+def encode_action(batch: ActionBatch) -> Int64MultiArray:
+    n = batch.env_index.shape[0]
+    msg = Int64MultiArray()
+    _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.ACTION_FIELDS),
+            ','.join(contract.ACTION_FIELDS))
+    m = np.stack([batch.env_index, batch.episode_id, batch.step_id, batch.action], axis=1)
+    msg.data = m.astype(np.int64).ravel().tolist()
+    return msg
+
+
+def decode_action(msg: Int64MultiArray) -> ActionBatch:
+    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.ACTION_FIELDS).astype(np.int64)
+    for col, name in enumerate(contract.HEADER_FIELDS):
+        if np.any(m[:, col] < 0):
+            raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
+    return ActionBatch(m[:, 0].copy(), m[:, 1].copy(), m[:, 2].copy(), m[:, 3].copy())
+
+
+# --- tables and statistics --------------------------------------------------------------------
+
+def encode_q_table(q: np.ndarray) -> Float64MultiArray:
+    q = np.asarray(q, dtype=np.float64)
+    msg = Float64MultiArray()
+    _layout(msg, q.shape[0], contract.STATE_AXIS, q.shape[1], contract.ACTION_AXIS)
+    msg.data = q.ravel().tolist()
+    return msg
+
+
+def decode_q_table(msg: Float64MultiArray) -> np.ndarray:
+    return _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.float64)
+
+
+def encode_episode_stats(rows) -> Float64MultiArray:
+    """``rows``: an iterable of dicts keyed by ``contract.EPISODE_STATS_FIELDS``."""
+    m = np.array([[float(r[f]) for f in contract.EPISODE_STATS_FIELDS] for r in rows],
+                 dtype=np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
+    msg = Float64MultiArray()
+    _layout(msg, m.shape[0], contract.ROW_AXIS_EPISODE, m.shape[1],
+            ','.join(contract.EPISODE_STATS_FIELDS))
+    msg.data = m.ravel().tolist()
+    return msg
+
+
+def decode_episode_stats(msg: Float64MultiArray) -> list[dict]:
+    m = _to_matrix(msg, contract.ROW_AXIS_EPISODE, contract.EPISODE_STATS_FIELDS)
+    rows = []
+    for r in m:
+        row = dict(zip(contract.EPISODE_STATS_FIELDS, r.tolist()))
+        for key in ('env_index', 'episode_id', 'length'):
+            row[key] = int(row[key])
+        row['evaluation'] = bool(row['evaluation'])
+        rows.append(row)
+    return rows
+
+
+# --- description ------------------------------------------------------------------------------
+
+def encode_description(description: dict) -> String:
+    body = dict(description, contract_version=contract.CONTRACT_VERSION)
+    return String(data=json.dumps(body, sort_keys=True))
+
+
+def decode_description(msg: String) -> dict:
+    try:
+        body = json.loads(msg.data)
+    except json.JSONDecodeError as exc:
+        raise ContractError(MALFORMED, f'description is not JSON: {exc}') from None
+    if not isinstance(body, dict):
+        raise ContractError(MALFORMED, 'description must be a JSON object')
+    if body.get('contract_version') != contract.CONTRACT_VERSION:
+        raise ContractError(
+            MALFORMED, f'contract_version {body.get("contract_version")!r}, '
+                       f'this side speaks {contract.CONTRACT_VERSION}')
+    return body
+
+
+# --- diagnostics ------------------------------------------------------------------------------
+
+def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
+                       message: str = '', stamp=None) -> DiagnosticArray:
+    """Counters as one ``DiagnosticStatus``; WARN once anything was rejected."""
+    rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK,
+        name=name, hardware_id=hardware_id,
+        message=message or (f'{rejected} messages rejected' if rejected else 'ok'),
+        values=[KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())])
+    array = DiagnosticArray(status=[status])
+    if stamp is not None:
+        array.header.stamp = stamp
+    return array
+
+
+def decode_diagnostics(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
+    """``{status name: {counter: value}}`` for every integer-valued key."""
+    out = {}
+    for status in msg.status:
+        values = {}
+        for kv in status.values:
+            try:
+                values[kv.key] = int(kv.value)
+            except ValueError:
+                continue
+        out[status.name] = values
+    return out

@@ -1,0 +1,104 @@
+"""Typed, validated, immutable configs whose field docs become ROS parameter descriptions.
+
+A config is a frozen dataclass whose fields carry ``metadata`` made by :func:`param`. The pure
+code builds and validates configs with no ROS at all; :mod:`rl_msgs_py.ros_params` declares the
+same fields as ROS parameters.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+
+class ConfigError(ValueError):
+    """An invalid configuration value; ``name`` is the parameter's name."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"invalid parameter '{name}': {message}")
+        self.name = name
+
+
+def param(default: Any, doc: str, *, low: float | None = None, high: float | None = None,
+          low_open: bool = False, high_open: bool = False, choices: tuple | None = None,
+          runtime: bool = False):
+    """A config field. ``low``/``high`` bound numbers (``*_open`` excludes the bound);
+    ``choices`` lists allowed values; ``runtime`` allows changes while the node runs."""
+    meta = dict(doc=doc, low=low, high=high, low_open=low_open, high_open=high_open,
+                choices=choices, runtime=runtime)
+    if isinstance(default, (list, tuple)):
+        return dataclasses.field(default_factory=lambda: tuple(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _type_name(kind) -> str:
+    return getattr(kind, '__name__', str(kind))
+
+
+def check_field(field: dataclasses.Field, value: Any) -> Any:
+    """Validates one value against its field's type and bounds; returns it normalised."""
+    meta, name, kind = field.metadata, field.name, field.type
+    kind = {'bool': bool, 'int': int, 'float': float, 'str': str,
+            'tuple[str, ...]': tuple}.get(kind, kind) if isinstance(kind, str) else kind
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(name, f'expected true or false, got {value!r}')
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(name, f'expected an integer, got {value!r}')
+    elif kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(name, f'expected a number, got {value!r}')
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(name, f'expected a finite number, got {value!r}')
+    elif kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(name, f'expected a string, got {value!r}')
+    elif kind is tuple:
+        if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(name, f'expected a list of strings, got {value!r}')
+        value = tuple(value)
+    else:  # pragma: no cover - a programming error in a config class
+        raise TypeError(f'unsupported config field type {_type_name(kind)} for {name}')
+    low, high = meta.get('low'), meta.get('high')
+    if low is not None and (value < low or (meta.get('low_open') and value == low)):
+        raise ConfigError(name, f'{value!r} is below the allowed range {describe_range(field)}')
+    if high is not None and (value > high or (meta.get('high_open') and value == high)):
+        raise ConfigError(name, f'{value!r} is above the allowed range {describe_range(field)}')
+    choices = meta.get('choices')
+    if choices is not None and value not in choices:
+        raise ConfigError(name, f'{value!r} is not one of {", ".join(map(str, choices))}')
+    return value
+
+
+def describe_range(field: dataclasses.Field) -> str:
+    meta = field.metadata
+    low = '-inf' if meta.get('low') is None else meta['low']
+    high = 'inf' if meta.get('high') is None else meta['high']
+    left = '(' if meta.get('low_open') or meta.get('low') is None else '['
+    right = ')' if meta.get('high_open') or meta.get('high') is None else ']'
+    return f'{left}{low}, {high}{right}'
+
+
+class ValidatedConfig:
+    """Mixin for frozen dataclasses: checks every field on construction, then ``validate()``."""
+
+    def __post_init__(self):
+        for field in dataclasses.fields(self):
+            object.__setattr__(self, field.name, check_field(field, getattr(self, field.name)))
+        self.validate()
+
+    def validate(self) -> None:
+        """Cross-field checks; raise :class:`ConfigError` naming the parameter."""
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+                for f in dataclasses.fields(self)}
+
+    @classmethod
+    def field_doc(cls, name: str) -> str:
+        return next(f for f in dataclasses.fields(cls) if f.name == name).metadata['doc']

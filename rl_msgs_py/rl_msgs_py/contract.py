@@ -1,0 +1,66 @@
+"""The names of the contract: topics, services, field layouts, QoS.
+
+Every name is relative, so ``--ros-args -r __ns:=/lab1`` moves a whole run into ``/lab1``.
+Nothing else in the project spells a topic name or a QoS profile.
+"""
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Bumped whenever a field, topic or meaning changes incompatibly; carried in the description.
+CONTRACT_VERSION = 1
+
+# Env node -> agent.
+TOPIC_STATE = 'state'
+TOPIC_REWARD = 'reward'
+TOPIC_DESCRIPTION = 'description'
+TOPIC_DIAGNOSTICS = 'diagnostics'
+SERVICE_RESET = 'reset'
+# Agent -> env node.
+TOPIC_ACTION = 'action'
+# Agent -> observers.
+TOPIC_EPISODE_STATS = 'episode_stats'
+TOPIC_Q_TABLE = 'q_table'
+
+# Row axis of every batched message: one row per environment (or per episode for stats).
+ROW_AXIS_ENV = 'env'
+ROW_AXIS_EPISODE = 'episode'
+STATE_AXIS = 'state'
+ACTION_AXIS = 'action'
+
+HEADER_FIELDS = ('env_index', 'episode_id', 'step_id')
+REWARD_FIELDS = HEADER_FIELDS + ('reward', 'terminated', 'truncated')
+ACTION_FIELDS = HEADER_FIELDS + ('action',)
+EPISODE_STATS_FIELDS = (
+    'env_index', 'episode_id', 'return', 'length', 'success_rate', 'evaluation', 'epsilon')
+
+
+def state_fields(observation_size: int) -> tuple[str, ...]:
+    """Field names of a state row; a scalar observation is one column called ``observation``."""
+    if observation_size == 1:
+        return HEADER_FIELDS + ('observation',)
+    return HEADER_FIELDS + tuple(f'observation_{i}' for i in range(observation_size))
+
+
+# The lock-step stream. Reliable so a step is never silently lost; a deep history so a burst
+# of rogue messages on the action topic cannot push the one valid action out of the queue.
+STREAM_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Latched: a late subscriber (an agent started after the env, a recorder) still gets the last one.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+# Observers' topics (statistics, diagnostics): reliable, volatile, modest history.
+MONITOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)

@@ -1,0 +1,103 @@
+"""Declares a :class:`~rl_msgs_py.config.ValidatedConfig` as ROS parameters, in one block.
+
+Each field becomes a parameter whose descriptor carries the field's doc, its range and whether
+it may change at runtime (others are read-only). Values are validated once, at start-up, by the
+config class itself; runtime changes go through :func:`apply_runtime_changes`.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.parameter import Parameter
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+
+from rl_msgs_py.config import ConfigError, ValidatedConfig, describe_range
+
+_TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
+          'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
+          'tuple[str, ...]': ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
+    meta = field.metadata
+    doc = meta['doc']
+    if meta.get('choices'):
+        doc += f' One of: {", ".join(map(str, meta["choices"]))}.'
+    if meta.get('low') is not None or meta.get('high') is not None:
+        doc += f' Range {describe_range(field)}.'
+    desc = ParameterDescriptor(description=doc, type=_TYPES[str(field.type)],
+                               read_only=not meta.get('runtime'))
+    # The descriptor range is advisory for tools; open bounds are enforced by the config.
+    low, high = meta.get('low'), meta.get('high')
+    if field.type == 'float' and low is not None and high is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                        to_value=float(high), step=0.0)]
+    elif field.type == 'int' and low is not None and high is not None:
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+    return desc
+
+
+def _default(field: dataclasses.Field):
+    if field.default_factory is not dataclasses.MISSING:
+        return list(field.default_factory())
+    return field.default
+
+
+def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
+    """Declares every field of ``config_cls`` on ``node`` and returns the validated config.
+
+    Raises :class:`ConfigError` naming the parameter on any bad value or type.
+    """
+    values = {}
+    for field in dataclasses.fields(config_cls):
+        name = prefix + field.name
+        default = _default(field)
+        if default == []:
+            # An empty list carries no element type; declare the type explicitly.
+            default = Parameter.Type.STRING_ARRAY
+        try:
+            value = node.declare_parameter(name, default, _descriptor(field)).value
+        except (InvalidParameterTypeException, InvalidParameterValueException,
+                ParameterException) as exc:
+            detail = str(exc)
+            detail = detail[:-len(name) - 2] if detail.endswith(': ' + name) else detail
+            raise ConfigError(name, detail) from None
+        values[field.name] = () if value is None and default is Parameter.Type.STRING_ARRAY \
+            else value
+    return config_cls(**values)
+
+
+def reject_unknown_parameters(node, known_prefixes=('qos_overrides.',)) -> None:
+    """Refuses overrides (from ``--params-file`` or ``-p``) that name no declared parameter,
+    so a typo stops the node instead of being silently ignored."""
+    declared = set(node._parameters)  # noqa: SLF001 - rclpy offers no public listing of overrides
+    for name in node._parameter_overrides:  # noqa: SLF001
+        if name not in declared and not name.startswith(known_prefixes):
+            raise ConfigError(name, f'unknown parameter for node {node.get_name()!r}; '
+                                    f'known: {", ".join(sorted(declared))}')
+
+
+def apply_runtime_changes(config: ValidatedConfig, parameters, prefix: str = ''):
+    """Validates a batch of parameter changes against the config.
+
+    Returns ``(result, new_config)``; ``new_config`` is None when the change is refused.
+    """
+    by_name = {f.name: f for f in dataclasses.fields(config)}
+    changes = {}
+    for p in parameters:
+        name = p.name[len(prefix):] if p.name.startswith(prefix) else p.name
+        field = by_name.get(name)
+        if field is None:
+            continue  # not ours (use_sim_time and friends)
+        if not field.metadata.get('runtime'):
+            return SetParametersResult(successful=False,
+                                       reason=f"parameter '{name}' is read-only"), None
+        changes[name] = p.value
+    try:
+        new_config = config.replace(**changes) if changes else config
+    except ConfigError as exc:
+        return SetParametersResult(successful=False, reason=str(exc)), None
+    return SetParametersResult(successful=True), new_config
