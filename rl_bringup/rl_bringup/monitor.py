@@ -1,0 +1,107 @@
+"""A node that watches and steers a run from outside: what the demo and the tests use.
+
+It listens to the agent's episode statistics and Q-table, the env's description and both nodes'
+diagnostics, and it can switch the agent's mode (its ``set_parameters`` service) and restart the
+env's episodes (its ``reset`` service), exactly as ``ros2 param set`` / ``ros2 service call``.
+"""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from rl_msgs_py import codec, contract
+
+
+def _join(namespace: str, name: str) -> str:
+    return f'{namespace.rstrip("/")}/{name}' if namespace not in ('', '/') else f'/{name}'
+
+
+class RunMonitor(Node):
+
+    def __init__(self, namespace: str = '/', agent_node: str = 'agent_node',
+                 env_node: str = 'env_node', name: str = 'run_monitor'):
+        super().__init__(name, namespace=namespace)
+        self.episodes: list[dict] = []
+        self.q_table = None
+        self.q_tables_received = 0
+        self.description = None
+        self.diagnostics: dict[str, dict[str, int]] = {}
+        ns = self.get_namespace()
+        self.create_subscription(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
+                                 self._on_stats, contract.MONITOR_QOS)
+        self.create_subscription(Float64MultiArray, contract.TOPIC_Q_TABLE,
+                                 self._on_q_table, contract.LATCHED_QOS)
+        self.create_subscription(String, contract.TOPIC_DESCRIPTION,
+                                 self._on_description, contract.LATCHED_QOS)
+        self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                 self._on_diagnostics, contract.MONITOR_QOS)
+        self.agent_params = self.create_client(
+            SetParameters, _join(_join(ns, agent_node), 'set_parameters'))
+        self.env_reset = self.create_client(Trigger, _join(ns, contract.SERVICE_RESET))
+
+    def _on_stats(self, msg):
+        self.episodes.extend(codec.decode_episode_stats(msg))
+
+    def _on_q_table(self, msg):
+        self.q_table = codec.decode_q_table(msg)
+        self.q_tables_received += 1
+
+    def _on_description(self, msg):
+        self.description = codec.decode_description(msg)
+
+    def _on_diagnostics(self, msg):
+        self.diagnostics.update(codec.decode_diagnostics(msg))
+
+    # --- queries ----------------------------------------------------------------------------
+
+    def training_episodes(self) -> list[dict]:
+        return [e for e in self.episodes if not e['evaluation']]
+
+    def evaluation_episodes(self) -> list[dict]:
+        return [e for e in self.episodes if e['evaluation']]
+
+    def counter(self, status_suffix: str, key: str) -> int:
+        """A diagnostics counter of the status whose name ends with ``status_suffix``."""
+        for name, values in self.diagnostics.items():
+            if name.endswith(status_suffix):
+                return values.get(key, 0)
+        return 0
+
+    # --- steering ---------------------------------------------------------------------------
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            rclpy.spin_once(self, timeout_sec=0.05)
+        return bool(predicate())
+
+    def _call(self, client, request, timeout: float):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f'service {client.srv_name} not available')
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+        if not future.done():
+            raise TimeoutError(f'service {client.srv_name} did not answer')
+        return future.result()
+
+    def set_agent_parameters(self, timeout: float = 10.0, **values) -> None:
+        request = SetParameters.Request(
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        for result in self._call(self.agent_params, request, timeout).results:
+            if not result.successful:
+                raise RuntimeError(f'agent refused {values}: {result.reason}')
+
+    def reset_env(self, timeout: float = 10.0) -> str:
+        response = self._call(self.env_reset, Trigger.Request(), timeout)
+        if not response.success:
+            raise RuntimeError(f'env reset failed: {response.message}')
+        return response.message
