@@ -31,15 +31,21 @@ def param(default: Any, doc: str, *, low: float | None = None, high: float | Non
     return dataclasses.field(default=default, metadata=meta)
 
 
-def _type_name(kind) -> str:
-    return getattr(kind, '__name__', str(kind))
+def type_name(field: dataclasses.Field) -> str:
+    """'bool', 'int', 'float', 'str' or 'tuple[str, ...]', whether or not the config module
+    uses postponed annotations."""
+    kind = field.type
+    return kind if isinstance(kind, str) else (
+        kind.__name__ if isinstance(kind, type) else str(kind))
+
+
+_PY_TYPES = {'bool': bool, 'int': int, 'float': float, 'str': str, 'tuple[str, ...]': tuple}
 
 
 def check_field(field: dataclasses.Field, value: Any) -> Any:
     """Validates one value against its field's type and bounds; returns it normalised."""
-    meta, name, kind = field.metadata, field.name, field.type
-    kind = {'bool': bool, 'int': int, 'float': float, 'str': str,
-            'tuple[str, ...]': tuple}.get(kind, kind) if isinstance(kind, str) else kind
+    meta, name = field.metadata, field.name
+    kind = _PY_TYPES.get(type_name(field))
     if kind is bool:
         if not isinstance(value, bool):
             raise ConfigError(name, f'expected true or false, got {value!r}')
@@ -60,7 +66,7 @@ def check_field(field: dataclasses.Field, value: Any) -> Any:
             raise ConfigError(name, f'expected a list of strings, got {value!r}')
         value = tuple(value)
     else:  # pragma: no cover - a programming error in a config class
-        raise TypeError(f'unsupported config field type {_type_name(kind)} for {name}')
+        raise TypeError(f'unsupported config field type {type_name(field)} for {name}')
     low, high = meta.get('low'), meta.get('high')
     if low is not None and (value < low or (meta.get('low_open') and value == low)):
         raise ConfigError(name, f'{value!r} is below the allowed range {describe_range(field)}')

@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 
-from rl_msgs_py.config import ConfigError, ValidatedConfig, describe_range
+from rl_msgs_py.config import ConfigError, ValidatedConfig, describe_range, type_name
 
 _TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
           'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
@@ -28,14 +28,14 @@ def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
         doc += f' One of: {", ".join(map(str, meta["choices"]))}.'
     if meta.get('low') is not None or meta.get('high') is not None:
         doc += f' Range {describe_range(field)}.'
-    desc = ParameterDescriptor(description=doc, type=_TYPES[str(field.type)],
+    desc = ParameterDescriptor(description=doc, type=_TYPES[type_name(field)],
                                read_only=not meta.get('runtime'))
     # The descriptor range is advisory for tools; open bounds are enforced by the config.
     low, high = meta.get('low'), meta.get('high')
-    if field.type == 'float' and low is not None and high is not None:
+    if type_name(field) == 'float' and low is not None and high is not None:
         desc.floating_point_range = [FloatingPointRange(from_value=float(low),
                                                         to_value=float(high), step=0.0)]
-    elif field.type == 'int' and low is not None and high is not None:
+    elif type_name(field) == 'int' and low is not None and high is not None:
         desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
     return desc
 

@@ -1,0 +1,85 @@
+"""Test harness: domain leases, node processes and a monitor node, all cleaned up."""
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+
+import rclpy
+
+from rl_bringup.monitor import RunMonitor
+from rl_bringup.processes import NodeProcess, node_command
+
+# Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
+DOMAIN_IDS = range(1, 233)
+LOCK_DIR = os.path.join(tempfile.gettempdir(), 'rl_ros2_domains')
+
+
+class DomainLease:
+    """Holds an exclusive file lock on one domain id for as long as the context lasts, so
+    concurrent test runs on this machine never share a DDS domain."""
+
+    def __enter__(self) -> int:
+        os.makedirs(LOCK_DIR, exist_ok=True)
+        start = os.getpid() % len(DOMAIN_IDS)
+        for offset in range(len(DOMAIN_IDS)):
+            domain_id = DOMAIN_IDS[(start + offset) % len(DOMAIN_IDS)]
+            handle = open(os.path.join(LOCK_DIR, f'{domain_id}.lock'), 'w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.close()
+                continue
+            self.handle, self.domain_id = handle, domain_id
+            return domain_id
+        raise RuntimeError('every ROS domain id is leased by another test run')
+
+    def __exit__(self, *exc):
+        fcntl.flock(self.handle, fcntl.LOCK_UN)
+        self.handle.close()
+        return False
+
+
+class RunHarness:
+
+    def __init__(self, env: dict, log_dir):
+        self.env = env
+        self.log_dir = str(log_dir)
+        self.processes: list[NodeProcess] = []
+        self.monitors: list[RunMonitor] = []
+        self.context_started = False
+
+    def start_node(self, package: str, executable: str, name: str | None = None,
+                   **command_kwargs) -> NodeProcess:
+        name = name or f'{executable}_{len(self.processes)}'
+        log = open(os.path.join(self.log_dir, f'{name}.log'), 'w')
+        proc = NodeProcess(name, node_command(package, executable, **command_kwargs),
+                           env=self.env, stdout=log, stderr=log)
+        self.processes.append(proc)
+        return proc
+
+    def start_env(self, **kwargs) -> NodeProcess:
+        return self.start_node('rl_env_node', 'env_node', **kwargs)
+
+    def start_agent(self, **kwargs) -> NodeProcess:
+        return self.start_node('rl_agent_node', 'agent_node', **kwargs)
+
+    def log(self, proc: NodeProcess) -> str:
+        with open(os.path.join(self.log_dir, f'{proc.name}.log')) as f:
+            return f.read()
+
+    def monitor(self, namespace: str = '/') -> RunMonitor:
+        if not self.context_started:
+            rclpy.init()
+            self.context_started = True
+        monitor = RunMonitor(namespace=namespace, name=f'test_monitor_{len(self.monitors)}')
+        self.monitors.append(monitor)
+        return monitor
+
+    def close(self) -> None:
+        for proc in reversed(self.processes):
+            proc.stop()
+        for monitor in self.monitors:
+            monitor.destroy_node()
+        if self.context_started:
+            rclpy.try_shutdown()
