@@ -84,7 +84,7 @@ class AgentNode(Node):
         self.action_pub = self.create_publisher(
             Int64MultiArray, contract.TOPIC_ACTION, contract.STREAM_QOS)
         self.stats_pub = self.create_publisher(
-            Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.MONITOR_QOS)
+            Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
         self.diagnostics_pub = self.create_publisher(

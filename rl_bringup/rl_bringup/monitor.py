@@ -35,7 +35,7 @@ class RunMonitor(Node):
         self.diagnostics: dict[str, dict[str, int]] = {}
         ns = self.get_namespace()
         self.create_subscription(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
-                                 self._on_stats, contract.MONITOR_QOS)
+                                 self._on_stats, contract.STATS_QOS)
         self.create_subscription(Float64MultiArray, contract.TOPIC_Q_TABLE,
                                  self._on_q_table, contract.LATCHED_QOS)
         self.create_subscription(String, contract.TOPIC_DESCRIPTION,

@@ -57,7 +57,17 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-# Observers' topics (statistics, diagnostics): reliable, volatile, modest history.
+# Episode statistics: latched with a long history, so a monitor, plot or recorder that joins
+# late (or whose discovery loses the race with a fast first episode) still sees every episode
+# of the last thousand.
+STATS_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+# Diagnostics: reliable, volatile, modest history.
 MONITOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,

@@ -1,0 +1,68 @@
+"""Env and agent as separate processes learn slippery FrozenLake through ROS topics only."""
+import math
+import time
+
+import numpy as np
+import pytest
+
+from rl_agent_node.finite_horizon import optimal_return, policy_return
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+
+MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
+OPTIMUM = optimal_return(MODEL, 100)   # 0.744: no policy does better within 100 steps
+
+
+def start_run(harness, namespace, seed, train_episodes, **agent_params):
+    harness.start_env(namespace=namespace, parameters={'seed': seed})
+    harness.start_agent(namespace=namespace, parameters={
+        'seed': seed, 'train_episodes': train_episodes, 'epsilon_decay': 0.998,
+        **agent_params})
+    return harness.monitor(namespace)
+
+
+def test_agent_learns_slippery_4x4_to_near_optimal_greedy_success(run_harness):
+    monitor = start_run(run_harness, '/learn', seed=1, train_episodes=2500)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 2500, 600), \
+        f'only {len(monitor.training_episodes())} training episodes'
+    # The agent switched itself to greedy evaluation; count 1000 episodes that started after.
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 1001, 600)
+    evals = monitor.evaluation_episodes()[1:1001]     # the first may have started mid-switch
+    assert all(e['epsilon'] == 0.0 for e in evals)
+    rate = np.mean([e['return'] > 0 for e in evals])
+    exact = policy_return(MODEL, monitor.q_table.argmax(axis=1), 100)
+    stderr = math.sqrt(rate * (1 - rate) / len(evals))
+    print(f'greedy success {rate:.3f} ± {stderr:.3f}, exact {exact:.3f}, optimum {OPTIMUM:.3f}')
+    assert rate >= 0.70
+    assert exact >= 0.70 and exact <= OPTIMUM + 1e-9
+    # The measured rate agrees with the exact value of the same policy.
+    assert abs(rate - exact) < 4 * stderr
+
+
+def test_same_seed_same_q_table_and_namespaces_never_mix(run_harness):
+    """Three runs side by side on one DDS domain: two with seed 7, one with seed 8."""
+    monitors = {ns: start_run(run_harness, ns, seed, train_episodes=300, q_table_every=0)
+                for ns, seed in (('/a', 7), ('/b', 7), ('/c', 8))}
+
+    def final_tables():
+        return all(m.q_tables_received >= 1 and len(m.training_episodes()) >= 300
+                   for m in monitors.values())
+
+    def spin_all():
+        for m in monitors.values():
+            m.spin_until(lambda: False, 0.02)
+        return final_tables()
+
+    deadline = time.monotonic() + 300
+    while not spin_all() and time.monotonic() < deadline:
+        pass
+    assert final_tables(), {ns: (len(m.training_episodes()), m.q_tables_received)
+                            for ns, m in monitors.items()}
+    a, b, c = (monitors[ns] for ns in ('/a', '/b', '/c'))
+    # Each run saw exactly its own episodes: ids are contiguous and nothing is doubled.
+    for m in (a, b, c):
+        ids = [e['episode_id'] for e in m.training_episodes()[:300]]
+        assert ids == list(range(300))
+    assert np.array_equal(a.q_table, b.q_table)
+    assert [e['return'] for e in a.training_episodes()[:300]] == \
+        [e['return'] for e in b.training_episodes()[:300]]
+    assert not np.array_equal(a.q_table, c.q_table)
