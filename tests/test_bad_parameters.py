@@ -1,0 +1,51 @@
+"""Invalid parameters stop a node at start-up with a message naming the parameter."""
+import subprocess
+
+import pytest
+
+from rl_bringup.processes import node_command
+
+
+def run_node(env, package, exe, params, extra=()):
+    cmd = node_command(package, exe, parameters=params, extra_ros_args=tuple(extra))
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.parametrize('params,name', [
+    ({'is_slippery': 'maybe'}, 'is_slippery'),
+    ({'map_name': '5x5'}, 'map_name'),
+    ({'max_episode_steps': 0}, 'max_episode_steps'),
+    ({'desc': ['SFX', 'FFG']}, 'desc'),
+    ({'env_id': 'CartPole-v1'}, 'env_id'),
+    ({'num_envs': 0}, 'num_envs'),
+    ({'map_nam': '4x4'}, 'map_nam'),          # a typo is refused, not ignored
+])
+def test_env_node_refuses(ros_domain, params, name):
+    result = run_node(ros_domain, 'rl_env_node', 'env_node', params)
+    assert result.returncode == 2, result.stderr
+    assert f"invalid parameter '{name}'" in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+@pytest.mark.parametrize('params,name', [
+    ({'learning_rate': -0.1}, 'learning_rate'),
+    ({'discount': 1.5}, 'discount'),
+    ({'epsilon': 2.0}, 'epsilon'),
+    ({'mode': 'explore'}, 'mode'),
+    ({'algorithm': 'sarsa_lambda'}, 'algorithm'),
+    ({'load_path': '/nonexistent/q.npz'}, 'load_path'),
+])
+def test_agent_node_refuses(ros_domain, params, name):
+    result = run_node(ros_domain, 'rl_agent_node', 'agent_node', params)
+    assert result.returncode == 2, result.stderr
+    assert f"invalid parameter '{name}'" in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_params_file_errors_name_the_parameter(ros_domain, tmp_path):
+    params = tmp_path / 'bad.yaml'
+    params.write_text('/**/env_node:\n  ros__parameters:\n    is_slippery: maybe\n')
+    cmd = node_command('rl_env_node', 'env_node', params_file=str(params))
+    result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "invalid parameter 'is_slippery'" in result.stderr
