@@ -6,10 +6,19 @@ import numpy as np
 import pytest
 
 from rl_agent_node.finite_horizon import optimal_return, policy_return
+from rl_agent_node.in_process import train
+from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 OPTIMUM = optimal_return(MODEL, 100)   # 0.744: no policy does better within 100 steps
+
+
+def in_process_q_table(seed, episodes):
+    """The same run without ROS (rl_agent_node.in_process mirrors the nodes' random draws)."""
+    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(seed))
+    train(make_frozen_lake(FrozenLakeConfig()), algo, episodes, seed)
+    return algo.q
 
 
 def start_run(harness, namespace, seed, train_episodes, **agent_params):
@@ -21,8 +30,8 @@ def start_run(harness, namespace, seed, train_episodes, **agent_params):
 
 
 def test_agent_learns_slippery_4x4_to_near_optimal_greedy_success(run_harness):
-    monitor = start_run(run_harness, '/learn', seed=1, train_episodes=2500)
-    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 2500, 600), \
+    monitor = start_run(run_harness, '/learn', seed=1, train_episodes=1500)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 1500, 600), \
         f'only {len(monitor.training_episodes())} training episodes'
     # The agent switched itself to greedy evaluation; count 1000 episodes that started after.
     assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 1001, 600)
@@ -66,3 +75,5 @@ def test_same_seed_same_q_table_and_namespaces_never_mix(run_harness):
     assert [e['return'] for e in a.training_episodes()[:300]] == \
         [e['return'] for e in b.training_episodes()[:300]]
     assert not np.array_equal(a.q_table, c.q_table)
+    # And the distributed run is exactly the in-process run with the same seed.
+    assert np.array_equal(a.q_table, in_process_q_table(7, 300))

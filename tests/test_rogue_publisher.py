@@ -1,0 +1,78 @@
+"""A rogue publisher floods the action topic with garbage: every message is rejected and
+counted, the env keeps serving, and training is exactly what it would have been without it."""
+import numpy as np
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
+
+from rl_agent_node.finite_horizon import policy_return
+from rl_agent_node.in_process import train
+from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+from rl_msgs_py import codec, contract
+
+SEED, EPISODES = 2, 1500
+
+
+def garbage(rng, current):
+    """One of several kinds of bad action message; ``current`` is the env's latest (ep, k)."""
+    kind = rng.integers(6)
+    msg = Int64MultiArray()
+    if kind == 0:                                   # no layout at all
+        msg.data = rng.integers(-5, 5, size=4).tolist()
+    elif kind == 1:                                 # wrong field labels
+        msg = codec.encode_action(codec.make_action_batch([0], 0, 0, [1]))
+        msg.layout.dim[1].label = 'a,b,c,d'
+    elif kind == 2:                                 # size and data disagree
+        msg = codec.encode_action(codec.make_action_batch([0], 0, 0, [1]))
+        msg.data = msg.data.tolist() + [7]
+    elif kind == 3:                                 # env index out of range
+        msg = codec.encode_action(codec.make_action_batch([9], *current, [1]))
+    elif kind == 4:                                 # the current step, an impossible action
+        msg = codec.encode_action(codec.make_action_batch([0], *current, [42]))
+    else:                                           # an old step
+        msg = codec.encode_action(codec.make_action_batch(
+            [0], max(current[0] - 1, 0), int(rng.integers(100)), [0]))
+    return msg
+
+
+def test_flood_of_garbage_is_rejected_and_counted_while_training_succeeds(run_harness):
+    ns = '/rogue'
+    run_harness.start_env(namespace=ns, parameters={'seed': SEED})
+    run_harness.start_agent(namespace=ns, parameters={
+        'seed': SEED, 'train_episodes': EPISODES, 'epsilon_decay': 0.998, 'q_table_every': 0})
+    monitor = run_harness.monitor(ns)
+    rogue_pub = monitor.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                         contract.STREAM_QOS)
+    current = [0, 0]
+
+    def on_state(msg):
+        batch = codec.decode_state(msg)
+        current[:] = [int(batch.episode_id[0]), int(batch.step_id[0])]
+
+    monitor.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
+                                contract.STREAM_QOS)
+    rng = np.random.default_rng(0)
+    sent = 0
+
+    def flood():
+        nonlocal sent
+        for _ in range(5):
+            rogue_pub.publish(garbage(rng, tuple(current)))
+            sent += 1
+
+    monitor.create_timer(0.01, flood)   # ~500 garbage messages a second
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= EPISODES, 900)
+    monitor.spin_until(lambda: monitor.q_tables_received >= 1, 30)
+    assert monitor.spin_until(
+        lambda: monitor.counter('env_node: action input', 'accepted') > 0, 10)
+    counts = {k: monitor.counter('env_node: action input', f'rejected_{k}')
+              for k in ('malformed', 'out_of_range', 'stale')}
+    print(f'sent {sent} rogue messages; rejected {counts}')
+    assert sent > 5000
+    assert all(v > 100 for v in counts.values()), counts
+    # Training was not disturbed at all: the Q-table is the one of the same seeded run
+    # without any rogue, and its greedy policy is near-optimal.
+    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(SEED))
+    train(make_frozen_lake(FrozenLakeConfig()), algo, EPISODES, SEED)
+    assert np.array_equal(monitor.q_table, algo.q)
+    model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
+    assert policy_return(model, monitor.q_table.argmax(axis=1), 100) >= 0.70

@@ -1,0 +1,55 @@
+"""The env node on one host, the agent node on another: training succeeds across the link."""
+import os
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from netns import TwoHosts, netns_available
+from rl_agent_node.finite_horizon import policy_return
+from rl_agent_node.in_process import train
+from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_bringup.processes import NodeProcess, node_command
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+
+SEED, EPISODES = 1, 1500
+
+pytestmark = pytest.mark.skipif(netns_available() is not None,
+                                reason=f'no network namespaces: {netns_available()}')
+
+
+def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
+    q_path = str(tmp_path / 'q.npz')
+    with TwoHosts(str(tmp_path)) as hosts:
+        env = hosts.env(ros_domain)
+        logs = {h: open(tmp_path / f'{h}.log', 'w') for h in 'ab'}
+        env_node = NodeProcess('env', hosts.command('a', node_command(
+            'rl_env_node', 'env_node', parameters={'seed': SEED})), env=env,
+            stdout=logs['a'], stderr=logs['a'])
+        agent_node = NodeProcess('agent', hosts.command('b', node_command(
+            'rl_agent_node', 'agent_node', parameters={
+                'seed': SEED, 'train_episodes': EPISODES, 'epsilon_decay': 0.998,
+                'save_path': q_path})), env=env, stdout=logs['b'], stderr=logs['b'])
+        try:
+            deadline = time.monotonic() + 900
+            while not os.path.exists(q_path) and time.monotonic() < deadline:
+                assert env_node.poll() is None and agent_node.poll() is None, \
+                    (tmp_path / 'a.log').read_text() + (tmp_path / 'b.log').read_text()
+                time.sleep(0.5)
+            time.sleep(0.5)  # let the writer finish the file
+            sent = {h: hosts.bytes_sent(h) for h in 'ab'}
+        finally:
+            codes = [agent_node.stop(), env_node.stop()]
+    assert os.path.exists(q_path), (tmp_path / 'b.log').read_text()
+    assert codes == [0, 0]
+    with np.load(q_path, allow_pickle=False) as data:
+        q = data['q']
+    # Every step crossed the link both ways (a state message is ~150 bytes on the wire).
+    assert sent['a'] > 10_000_000 and sent['b'] > 5_000_000, sent
+    # The run learned, and exactly as the same seeded run on one machine would.
+    model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
+    assert policy_return(model, q.argmax(axis=1), 100) >= 0.70
+    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(SEED))
+    train(make_frozen_lake(FrozenLakeConfig()), algo, EPISODES, SEED)
+    assert np.array_equal(q, algo.q)
