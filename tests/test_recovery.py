@@ -37,4 +37,6 @@ def test_agent_restart_and_env_restart(run_harness):
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) > n_before + 20, 60)
     new_ids = [e['episode_id'] for e in monitor.training_episodes()[n_before:]]
     assert new_ids[:20] == list(range(20)) or new_ids[1:21] == list(range(1, 21))
-    assert 'env restarted' in run_harness.log(run_harness.processes[-2])
+    # The new env's latched description reaches the agent too (states may overtake it).
+    assert monitor.spin_until(
+        lambda: 'env restarted' in run_harness.log(run_harness.processes[-2]), 20)

@@ -73,6 +73,7 @@ class AgentNode(Node):
 
         self.rng = np.random.default_rng(self.config.seed)
         self.algo = None
+        self.algo_spaces = None      # (observation space, action space) the algo was built for
         self.description = None
         self.tracks: list[_EnvTrack] = []
         self.successes = deque(maxlen=self.config.stats_window)
@@ -135,6 +136,14 @@ class AgentNode(Node):
                 self.description.get('run_id'):
             return
         restarted = self.description is not None
+        spaces = (description.get('observation_space'), description.get('action_space'))
+        if self.algo is not None and spaces != self.algo_spaces:
+            # Our table was learned for other spaces: serving this env would be nonsense.
+            self.get_logger().error(
+                f'the env restarted with other spaces ({description.get("observation_space")},'
+                f' {description.get("action_space")}); restart the agent to learn it afresh')
+            self.description = None
+            return
         self.description = description
         self.tracks = [_EnvTrack() for _ in range(int(description.get('num_envs', 1)))]
         if self.algo is None:
@@ -144,8 +153,12 @@ class AgentNode(Node):
                 self.get_logger().error(str(exc))
                 self.description = None
                 return
+            self.algo_spaces = spaces
             if self.config.load_path:
-                self.algo.load(self.config.load_path)
+                try:
+                    self.algo.load(self.config.load_path)
+                except (OSError, ValueError, KeyError) as exc:
+                    raise ConfigError('load_path', str(exc)) from None  # stops the node
                 self.get_logger().info(f'loaded {self.config.load_path}')
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
@@ -163,10 +176,15 @@ class AgentNode(Node):
             self.count_rejected(exc.reason, f'state: {exc.detail}')
             return
         ready = []
+        n_states = self.description['observation_space'].get('n')
         for i, ep, k, obs in zip(batch.env_index.tolist(), batch.episode_id.tolist(),
                                  batch.step_id.tolist(), batch.observation):
             track = self.track(i)
             if track is None:
+                continue
+            if n_states is not None and not (0 <= obs[0] < n_states and obs[0] == int(obs[0])):
+                self.count_rejected(codec.OUT_OF_RANGE, f'state: observation {obs[0]:g} is '
+                                                        f'not one of {n_states} states')
                 continue
             track.state = (ep, k, obs)
             if k == 0 or (track.reward is not None and track.reward[:2] == (ep, k)):
