@@ -1,7 +1,9 @@
 """``make bench``: the FrozenLake lock-step loop through ROS, beside its floors, in one run.
 
 1. in-process Gymnasium loop (env.step with the agent's own work, no ROS);
-2. raw rclpy ping-pong between two processes, one message each way of the contract's sizes;
+2. raw rclpy ping-pong between two processes with the contract's message sizes: one message
+   each way, and the lock-step's pattern (a reward- and a state-sized message there, one back);
+   also with rclpy's EventsExecutor, to show why the nodes use the SingleThreadedExecutor;
 3. the real thing: env_node and agent_node processes stepping in lock-step (Q-learning
    training on slippery 4x4), measured from the env's own step counter.
 The protocol's cost is 3 against 2. Figures are printed, never asserted.
@@ -38,14 +40,14 @@ def in_process_rate(seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def ping_pong_rate(seconds: float, executor: str) -> float:
+def ping_pong_rate(seconds: float, executor: str, pattern: str = 'single') -> float:
     """Round trips/s, or NaN when the executor does not complete the exchange."""
+    opts = ['--executor', executor, '--pattern', pattern]
     with ProcessGroup() as group:
-        group.start('echo', [sys.executable, os.path.join(HERE, 'pingpong.py'), 'echo',
-                             '--executor', executor])
+        group.start('echo', [sys.executable, os.path.join(HERE, 'pingpong.py'), 'echo', *opts])
         try:
             out = subprocess.run([sys.executable, os.path.join(HERE, 'pingpong.py'), 'ping',
-                                  '--seconds', str(seconds), '--executor', executor],
+                                  '--seconds', str(seconds), *opts],
                                  capture_output=True, text=True, timeout=seconds + 20)
         except subprocess.TimeoutExpired:
             return float('nan')
@@ -82,22 +84,28 @@ def main(argv=None) -> int:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
-        rates = {'in_process': [], 'ping_pong': [], 'ping_pong_events': [], 'lockstep': []}
+        rates = {'in_process': [], 'ping_pong': [], 'ping_pong_2to1': [],
+                 'ping_pong_events': [], 'lockstep': []}
         for _ in range(args.repeats):   # alternate, so background load hits all alike
             rates['in_process'].append(in_process_rate(args.seconds / 2))
             rates['ping_pong'].append(ping_pong_rate(args.seconds, 'single'))
+            rates['ping_pong_2to1'].append(ping_pong_rate(args.seconds, 'single', 'lockstep'))
             rates['ping_pong_events'].append(ping_pong_rate(args.seconds, 'events'))
             rates['lockstep'].append(lockstep_rate(args.seconds))
         best = {k: max(v) if not all(np.isnan(v)) else float('nan') for k, v in rates.items()}
         print(f'in-process Gymnasium + Q-learning loop   {best["in_process"]:9.0f} steps/s')
         print(f'raw rclpy ping-pong (SingleThreaded)     {best["ping_pong"]:9.0f} round trips/s')
+        print(f'raw rclpy ping-pong, 2 messages there   {best["ping_pong_2to1"]:9.0f} '
+              f'round trips/s  (the lock-step message pattern)')
         events = best['ping_pong_events']
         print('raw rclpy ping-pong (EventsExecutor)     ' + (
             f'{events:9.0f} round trips/s' if events == events
             else '   did not complete the exchange'))
         print(f'lock-step env_node <-> agent_node        {best["lockstep"]:9.0f} steps/s')
-        cost = 1 - best['lockstep'] / best['ping_pong']
-        print(f'protocol cost against raw ping-pong      {100 * cost:9.1f} %  (target <= 10 %)')
+        for label, key in (('1+1 messages', 'ping_pong'), ('2+1 messages', 'ping_pong_2to1')):
+            cost = 1 - best['lockstep'] / best[key]
+            print(f'protocol cost vs raw ping-pong ({label}) {100 * cost:6.1f} %  '
+                  f'(target <= 10 %)')
         print('all rounds: ' + json.dumps(
             {k: [round(x) if x == x else None for x in v] for k, v in rates.items()}))
         return 0

@@ -18,12 +18,13 @@ def test_agent_restart_and_env_restart(run_harness):
     # 1. The agent dies mid-run; the env keeps serving; a new agent picks up at once.
     agent.popen.send_signal(signal.SIGKILL)
     agent.wait(10)
-    last_id = monitor.training_episodes()[-1]['episode_id']
-    monitor.spin_until(lambda: False, 1.0)
+    monitor.spin_until(lambda: False, 2.0)     # drain what the dead agent had sent
+    last_id = max(e['episode_id'] for e in monitor.training_episodes())
     assert env.poll() is None
     run_harness.start_agent(namespace=ns)
     assert monitor.spin_until(
         lambda: monitor.training_episodes()[-1]['episode_id'] > last_id + 20, 60)
+    assert 'env found' in run_harness.log(run_harness.processes[-1])
     assert monitor.spin_until(
         lambda: monitor.counter('env_node: action input', 'republished') >= 1, 10)
 
