@@ -6,6 +6,7 @@ def test_three_envs_share_the_messages_and_the_agent(run_harness):
     run_harness.start_agent(namespace='/batch')
     monitor = run_harness.monitor('/batch')
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 60, 120)
+    assert monitor.spin_until(lambda: monitor.description is not None, 10)
     assert monitor.description['num_envs'] == 3
     by_env = {}
     for e in monitor.training_episodes():

@@ -31,8 +31,8 @@ def test_agent_restart_and_env_restart(run_harness):
     # 2. The env dies; the agent waits without error; a new env starts from episode 0.
     env.popen.send_signal(signal.SIGKILL)
     env.wait(10)
+    monitor.spin_until(lambda: False, 2.0)     # drain what was sent before the env died
     n_before = len(monitor.training_episodes())
-    monitor.spin_until(lambda: False, 1.5)
     assert run_harness.processes[-1].poll() is None          # the second agent still runs
     run_harness.start_env(namespace=ns)
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) > n_before + 20, 60)

@@ -7,6 +7,7 @@ comma-separated, so ``ros2 topic echo`` is self-describing. Decoders validate ev
 """
 from __future__ import annotations
 
+import array
 import json
 from dataclasses import dataclass
 
@@ -65,44 +66,53 @@ def _layout(msg, rows: int, row_label: str, cols: int, col_label: str) -> None:
     msg.layout.data_offset = 0
 
 
+def _float_data(matrix: np.ndarray) -> array.array:
+    # rclpy takes an array.array of the right typecode as is; a list is checked item by item.
+    return array.array('d', np.ascontiguousarray(matrix, dtype=np.float64).tobytes())
+
+
 def _to_matrix(msg, row_label: str, fields: tuple[str, ...] | None,
                col_label: str | None = None) -> np.ndarray:
     """Checks a 2-D layout and returns the data as an (rows, cols) array."""
     dims = msg.layout.dim
     if len(dims) != 2:
         raise ContractError(MALFORMED, f'expected 2 layout dimensions, got {len(dims)}')
+    row_dim, col_dim = dims
     want_cols = ','.join(fields) if fields is not None else col_label
-    if dims[0].label != row_label or dims[1].label != want_cols:
+    if row_dim.label != row_label or col_dim.label != want_cols:
         raise ContractError(
-            MALFORMED, f'layout labels {dims[0].label!r}, {dims[1].label!r}; '
+            MALFORMED, f'layout labels {row_dim.label!r}, {col_dim.label!r}; '
                        f'expected {row_label!r}, {want_cols!r}')
-    rows, cols = int(dims[0].size), int(dims[1].size)
+    rows, cols = row_dim.size, col_dim.size
     if fields is not None and cols != len(fields):
         raise ContractError(MALFORMED, f'{cols} columns for {len(fields)} fields')
-    if msg.layout.data_offset != 0 or dims[1].stride != cols or dims[0].stride != rows * cols:
+    if msg.layout.data_offset != 0 or col_dim.stride != cols or row_dim.stride != rows * cols:
         raise ContractError(MALFORMED, 'layout is not dense row-major with data_offset 0')
-    data = np.asarray(msg.data)
+    data = np.frombuffer(msg.data, dtype=np.float64 if msg.data.typecode == 'd' else np.int64)
     if data.size != rows * cols:
         raise ContractError(MALFORMED, f'{data.size} values for a {rows}x{cols} layout')
     return data.reshape(rows, cols)
 
 
-def _ids(column: np.ndarray, name: str) -> np.ndarray:
-    if not np.all(np.isfinite(column)) or np.any(column != np.round(column)):
-        raise ContractError(MALFORMED, f'{name} must be whole numbers')
-    if np.any(column < 0):
+def _header(m: np.ndarray) -> np.ndarray:
+    """The id columns (env_index, episode_id, step_id) as int64, checked in one pass."""
+    h = m[:, :3]
+    if m.dtype != np.int64:
+        if not (np.isfinite(h) & (h == np.trunc(h))).all():
+            raise ContractError(MALFORMED, 'env_index, episode_id and step_id must be whole '
+                                           'numbers')
+        h = h.astype(np.int64)
+    if (h < 0).any():
+        name = contract.HEADER_FIELDS[int(np.flatnonzero((h < 0).any(axis=0))[0])]
         raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
-    return column.astype(np.int64)
-
-
-def _flags(column: np.ndarray, name: str) -> np.ndarray:
-    if not np.all((column == 0.0) | (column == 1.0)):
-        raise ContractError(MALFORMED, f'{name} must be 0 or 1')
-    return column.astype(bool)
+    return h
 
 
 def _column(values, n: int, dtype) -> np.ndarray:
-    return np.broadcast_to(np.asarray(values, dtype=dtype), (n,)).copy()
+    if isinstance(values, (int, float, bool, np.number, np.bool_)):
+        return np.full(n, values, dtype=dtype)
+    column = np.asarray(values, dtype=dtype)
+    return column if column.shape == (n,) else np.broadcast_to(column, (n,)).copy()
 
 
 # --- state ----------------------------------------------------------------------------------
@@ -117,19 +127,21 @@ def make_state_batch(env_index, episode_id, step_id, observation) -> StateBatch:
 
 def encode_state(batch: StateBatch) -> Float64MultiArray:
     n, size = batch.observation.shape
-    msg = Float64MultiArray()
+    m = np.empty((n, 3 + size))
+    m[:, 0], m[:, 1], m[:, 2], m[:, 3:] = (batch.env_index, batch.episode_id, batch.step_id,
+                                           batch.observation)
+    msg = Float64MultiArray(data=_float_data(m))
     _layout(msg, n, contract.ROW_AXIS_ENV, 3 + size, ','.join(contract.state_fields(size)))
-    header = np.stack([batch.env_index, batch.episode_id, batch.step_id], axis=1)
-    msg.data = np.hstack([header.astype(np.float64), batch.observation]).ravel().tolist()
     return msg
 
 
 def decode_state(msg: Float64MultiArray, observation_size: int = 1) -> StateBatch:
     m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.state_fields(observation_size))
-    if not np.all(np.isfinite(m[:, 3:])):
+    h = _header(m)
+    observation = m[:, 3:]
+    if not np.isfinite(observation).all():
         raise ContractError(MALFORMED, 'observation must be finite')
-    return StateBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
-                      _ids(m[:, 2], 'step_id'), m[:, 3:].copy())
+    return StateBatch(h[:, 0], h[:, 1], h[:, 2], observation.copy())
 
 
 # --- reward ---------------------------------------------------------------------------------
@@ -144,22 +156,25 @@ def make_reward_batch(env_index, episode_id, step_id, reward, terminated, trunca
 
 def encode_reward(batch: RewardBatch) -> Float64MultiArray:
     n = batch.env_index.shape[0]
-    msg = Float64MultiArray()
+    m = np.empty((n, len(contract.REWARD_FIELDS)))
+    m[:, 0], m[:, 1], m[:, 2] = batch.env_index, batch.episode_id, batch.step_id
+    m[:, 3], m[:, 4], m[:, 5] = batch.reward, batch.terminated, batch.truncated
+    msg = Float64MultiArray(data=_float_data(m))
     _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.REWARD_FIELDS),
             ','.join(contract.REWARD_FIELDS))
-    m = np.stack([batch.env_index, batch.episode_id, batch.step_id, batch.reward,
-                  batch.terminated, batch.truncated], axis=1).astype(np.float64)
-    msg.data = m.ravel().tolist()
     return msg
 
 
 def decode_reward(msg: Float64MultiArray) -> RewardBatch:
     m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REWARD_FIELDS)
-    if not np.all(np.isfinite(m[:, 3])):
+    h = _header(m)
+    if not np.isfinite(m[:, 3]).all():
         raise ContractError(MALFORMED, 'reward must be finite')
-    return RewardBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
-                       _ids(m[:, 2], 'step_id'), m[:, 3].copy(),
-                       _flags(m[:, 4], 'terminated'), _flags(m[:, 5], 'truncated'))
+    flags = m[:, 4:6]
+    if not ((flags == 0.0) | (flags == 1.0)).all():
+        raise ContractError(MALFORMED, 'terminated and truncated must be 0 or 1')
+    flags = flags.astype(bool)
+    return RewardBatch(h[:, 0], h[:, 1], h[:, 2], m[:, 3].copy(), flags[:, 0], flags[:, 1])
 
 
 # --- action ---------------------------------------------------------------------------------
@@ -173,20 +188,19 @@ def make_action_batch(env_index, episode_id, step_id, action) -> ActionBatch:
 
 def encode_action(batch: ActionBatch) -> Int64MultiArray:
     n = batch.env_index.shape[0]
-    msg = Int64MultiArray()
+    m = np.empty((n, len(contract.ACTION_FIELDS)), dtype=np.int64)
+    m[:, 0], m[:, 1], m[:, 2], m[:, 3] = (batch.env_index, batch.episode_id, batch.step_id,
+                                          batch.action)
+    msg = Int64MultiArray(data=array.array('q', m.tobytes()))
     _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.ACTION_FIELDS),
             ','.join(contract.ACTION_FIELDS))
-    m = np.stack([batch.env_index, batch.episode_id, batch.step_id, batch.action], axis=1)
-    msg.data = m.astype(np.int64).ravel().tolist()
     return msg
 
 
 def decode_action(msg: Int64MultiArray) -> ActionBatch:
-    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.ACTION_FIELDS).astype(np.int64)
-    for col, name in enumerate(contract.HEADER_FIELDS):
-        if np.any(m[:, col] < 0):
-            raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
-    return ActionBatch(m[:, 0].copy(), m[:, 1].copy(), m[:, 2].copy(), m[:, 3].copy())
+    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.ACTION_FIELDS)
+    h = _header(m)
+    return ActionBatch(h[:, 0], h[:, 1], h[:, 2], m[:, 3].copy())
 
 
 # --- tables and statistics --------------------------------------------------------------------
@@ -195,7 +209,7 @@ def encode_q_table(q: np.ndarray) -> Float64MultiArray:
     q = np.asarray(q, dtype=np.float64)
     msg = Float64MultiArray()
     _layout(msg, q.shape[0], contract.STATE_AXIS, q.shape[1], contract.ACTION_AXIS)
-    msg.data = q.ravel().tolist()
+    msg.data = _float_data(q)
     return msg
 
 
@@ -207,10 +221,9 @@ def encode_episode_stats(rows) -> Float64MultiArray:
     """``rows``: an iterable of dicts keyed by ``contract.EPISODE_STATS_FIELDS``."""
     m = np.array([[float(r[f]) for f in contract.EPISODE_STATS_FIELDS] for r in rows],
                  dtype=np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
-    msg = Float64MultiArray()
+    msg = Float64MultiArray(data=_float_data(m))
     _layout(msg, m.shape[0], contract.ROW_AXIS_EPISODE, m.shape[1],
             ','.join(contract.EPISODE_STATS_FIELDS))
-    msg.data = m.ravel().tolist()
     return msg
 
 
