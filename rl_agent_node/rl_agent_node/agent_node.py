@@ -145,7 +145,11 @@ class AgentNode(Node):
             self.description = None
             return
         self.description = description
-        self.tracks = [_EnvTrack() for _ in range(int(description.get('num_envs', 1)))]
+        # A restarted env's states may overtake its description and are already being served
+        # (a new episode starts at step 0 whatever came before), so tracks are kept.
+        num_envs = int(description.get('num_envs', 1))
+        if len(self.tracks) != num_envs:
+            self.tracks = [_EnvTrack() for _ in range(num_envs)]
         if self.algo is None:
             try:
                 self.algo = self.algo_factory(self.algo_config, description, self.rng)
