@@ -23,9 +23,10 @@ def test_without_python_312_it_says_what_to_install(tmp_path):
 
 
 def test_rerun_with_nothing_changed_is_quick():
+    setup = ['bash', os.path.join(ROOT, 'scripts', 'setup.sh')]
+    subprocess.run(setup, capture_output=True, text=True, timeout=600, check=True)
     start = time.monotonic()
-    result = subprocess.run(['bash', os.path.join(ROOT, 'scripts', 'setup.sh')],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(setup, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     # Nothing to install and nothing to build: neither step announces itself.
     assert 'installing' not in result.stdout and 'colcon build' not in result.stdout

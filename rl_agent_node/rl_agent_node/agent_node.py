@@ -80,7 +80,7 @@ class AgentNode(Node):
         self.train_episodes_done = 0
         self.counters = {'transitions': 0, 'episodes': 0, 'actions': 0, 'resent': 0,
                          f'rejected_{codec.MALFORMED}': 0, f'rejected_{codec.OUT_OF_RANGE}': 0,
-                         'rejected_unpaired': 0, 'ignored_before_description': 0}
+                         'unpaired_steps': 0, 'ignored_before_description': 0}
 
         self.action_pub = self.create_publisher(
             Int64MultiArray, contract.TOPIC_ACTION, contract.STREAM_QOS)
@@ -255,7 +255,7 @@ class AgentNode(Node):
                         track.ret += reward
                         track.length += 1
                 else:
-                    self.counters['rejected_unpaired'] += 1
+                    self.counters['unpaired_steps'] += 1  # e.g. joined mid-episode
                 if terminated or truncated:
                     track.finished = (ep, k)
                     track.acted = None

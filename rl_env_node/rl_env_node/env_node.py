@@ -50,6 +50,7 @@ class _Slot:
         self.observation = None
         self.last_reward = None        # (reward, terminated, truncated) that led to step_id
         self.last_applied = None       # (episode_id, step_id) of the last accepted action
+        self.last_publish = 0.0        # monotonic time its state was last published
 
     def reset(self, seed: int | None) -> None:
         self.observation, _ = self.env.reset(seed=seed)
@@ -76,7 +77,6 @@ class EnvNode(Node):
         self.counters = {'accepted': 0, 'steps': 0, 'episodes': 0, 'republished': 0,
                          **{f'rejected_{r}': 0 for r in REJECTION_REASONS}}
         self.started = False
-        self.last_publish = 0.0
         self.run_id = f'{os.getpid():x}-{time.time_ns():x}'  # tells agents a restarted env apart
 
         # --- interfaces ---
@@ -167,7 +167,9 @@ class EnvNode(Node):
         self.state_pub.publish(codec.encode_state(codec.make_state_batch(
             [s.index for s in slots], [s.episode_id for s in slots], [s.step_id for s in slots],
             [np.asarray(s.observation, dtype=np.float64).ravel() for s in slots])))
-        self.last_publish = time.monotonic()
+        now = time.monotonic()
+        for s in slots:
+            s.last_publish = now
 
     def reject(self, reason: str, detail: str) -> None:
         self.counters[f'rejected_{reason}'] += 1
@@ -186,13 +188,16 @@ class EnvNode(Node):
             if self.agent_matched():
                 self.start_episodes()
             return
-        if time.monotonic() - self.last_publish > self.config.republish_period \
-                and self.state_pub.get_subscription_count() > 0:
-            self.counters['republished'] += 1
-            stepped = [s for s in self.slots if s.step_id > 0]
+        if self.state_pub.get_subscription_count() == 0:
+            return
+        deadline = time.monotonic() - self.config.republish_period
+        waiting = [s for s in self.slots if s.last_publish < deadline]
+        if waiting:
+            self.counters['republished'] += len(waiting)
+            stepped = [s for s in waiting if s.step_id > 0]
             if stepped:
                 self.publish_step(stepped)
-            fresh = [s for s in self.slots if s.step_id == 0]
+            fresh = [s for s in waiting if s.step_id == 0]
             if fresh:
                 self.publish_states(fresh)
 
