@@ -24,7 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from rl_agent_node.in_process import train
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import NodeProcess, ProcessGroup, node_command
+from rl_bringup.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -57,15 +57,17 @@ def ping_pong_rate(seconds: float, executor: str, pattern: str = 'single') -> fl
 
 def lockstep_rate(seconds: float) -> float:
     with ProcessGroup() as group:
-        for package, exe in (('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node')):
-            group.start(exe, node_command(package, exe, namespace='/bench',
-                                          parameters={'diagnostics_period': 0.5}),
+        for package, exe, params in (('rl_env_node', 'env_node', {'diagnostics_period': 0.5}),
+                                     ('rl_agent_node', 'agent_node', {})):
+            group.start(exe, node_command(package, exe, namespace='/bench', parameters=params),
                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         monitor = RunMonitor(namespace='/bench', name='bench_monitor')
         try:
             def steps():
                 return monitor.counter('env_node: action input', 'steps')
-            monitor.spin_until(lambda: steps() > 2000, 60)   # warm up past discovery
+            if not monitor.spin_until(lambda: steps() > 2000, 60):  # warm up past discovery
+                raise RuntimeError(f'the nodes did not step (exit codes '
+                                   f'{[p.poll() for p in group.processes]})')
             s0, t0 = steps(), time.perf_counter()
             monitor.spin_until(lambda: time.perf_counter() - t0 >= seconds, seconds + 5)
             monitor.spin_until(lambda: steps() > s0 and False, 0.6)  # one more diagnostics
@@ -90,7 +92,8 @@ def main(argv=None) -> int:
             rates['in_process'].append(in_process_rate(args.seconds / 2))
             rates['ping_pong'].append(ping_pong_rate(args.seconds, 'single'))
             rates['ping_pong_2to1'].append(ping_pong_rate(args.seconds, 'single', 'lockstep'))
-            rates['ping_pong_events'].append(ping_pong_rate(args.seconds, 'events'))
+            if not rates['ping_pong_events']:   # once: it spins a core while it waits
+                rates['ping_pong_events'].append(ping_pong_rate(args.seconds, 'events'))
             rates['lockstep'].append(lockstep_rate(args.seconds))
         best = {k: max(v) if not all(np.isnan(v)) else float('nan') for k, v in rates.items()}
         print(f'in-process Gymnasium + Q-learning loop   {best["in_process"]:9.0f} steps/s')

@@ -97,7 +97,7 @@ class Demo:
               f'{horizon}-step limit: optimal success probability {optimum:.3f}', flush=True)
 
         # --- training, with progress, until the greedy policy is near the optimum ---
-        start, last_print, last_snapshot, good = time.monotonic(), 0.0, 0, 0
+        last_print, last_steps, last_snapshot, good = time.monotonic(), 0, 0, 0
         greedy_value = float('nan')
         while True:
             monitor.spin_until(lambda: False, 0.25)
@@ -109,12 +109,12 @@ class Demo:
                 good = good + 1 if optimum - greedy_value <= args.tolerance else 0
             now = time.monotonic()
             if now - last_print >= 2.0 and train:
-                last_print = now
                 steps = sum(e['length'] for e in train)
-                print(f'  episode {len(train):6d}  success rate (last 100) '
+                print(f'  episode {len(train):6d}  running success rate '
                       f'{train[-1]["success_rate"]:.2f}  epsilon {train[-1]["epsilon"]:.3f}  '
-                      f'{steps / (now - start):7.0f} steps/s  greedy policy (exact) '
-                      f'{greedy_value:.3f}', flush=True)
+                      f'{(steps - last_steps) / (now - last_print):6.0f} steps/s  '
+                      f'greedy policy (exact) {greedy_value:.3f}', flush=True)
+                last_print, last_steps = now, steps
             if len(train) >= args.min_train_episodes and good >= args.patience:
                 print(f'converged after {len(train)} episodes', flush=True)
                 break
