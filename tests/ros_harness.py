@@ -5,9 +5,13 @@ import fcntl
 import os
 import tempfile
 
+import numpy as np
 import rclpy
 
+from rl_agent_node.in_process import train
+from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_bringup.monitor import RunMonitor
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
 from rl_bringup.processes import NodeProcess, node_command
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
@@ -83,3 +87,15 @@ class RunHarness:
             monitor.destroy_node()
         if self.context_started:
             rclpy.try_shutdown()
+
+
+# The agent parameters the node tests train with, beside the defaults.
+TRAINING_PARAMS = {'epsilon_decay': 0.998}
+
+
+def in_process_q_table(seed: int, episodes: int) -> np.ndarray:
+    """The Q-table of the same seeded run without ROS (rl_agent_node.in_process mirrors the
+    nodes' random draws), on the default slippery 4x4 map."""
+    algo = QLearning(QLearningConfig(**TRAINING_PARAMS), 16, 4, np.random.default_rng(seed))
+    train(make_frozen_lake(FrozenLakeConfig()), algo, episodes, seed)
+    return algo.q

@@ -1,13 +1,12 @@
 """A rogue publisher floods the action topic with garbage: every message is rejected and
 counted, the env keeps serving, and training is exactly what it would have been without it."""
 import numpy as np
-from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from rl_agent_node.finite_horizon import policy_return
-from rl_agent_node.in_process import train
-from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import codec, contract
+from ros_harness import TRAINING_PARAMS, in_process_q_table
 
 SEED, EPISODES = 2, 1500
 
@@ -38,7 +37,7 @@ def test_flood_of_garbage_is_rejected_and_counted_while_training_succeeds(run_ha
     ns = '/rogue'
     run_harness.start_env(namespace=ns, parameters={'seed': SEED})
     run_harness.start_agent(namespace=ns, parameters={
-        'seed': SEED, 'train_episodes': EPISODES, 'epsilon_decay': 0.998, 'q_table_every': 0})
+        'seed': SEED, 'train_episodes': EPISODES, 'q_table_every': 0, **TRAINING_PARAMS})
     monitor = run_harness.monitor(ns)
     rogue_pub = monitor.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
                                          contract.STREAM_QOS)
@@ -71,8 +70,6 @@ def test_flood_of_garbage_is_rejected_and_counted_while_training_succeeds(run_ha
     assert all(v > 100 for v in counts.values()), counts
     # Training was not disturbed at all: the Q-table is the one of the same seeded run
     # without any rogue, and its greedy policy is near-optimal.
-    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(SEED))
-    train(make_frozen_lake(FrozenLakeConfig()), algo, EPISODES, SEED)
-    assert np.array_equal(monitor.q_table, algo.q)
+    assert np.array_equal(monitor.q_table, in_process_q_table(SEED, EPISODES))
     model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
     assert policy_return(model, monitor.q_table.argmax(axis=1), 100) >= 0.70

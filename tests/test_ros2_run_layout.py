@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from rl_bringup.processes import node_command, resolve_executable
+from rl_bringup.processes import resolve_executable
 
 EXECUTABLES = [('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node'),
                ('rl_bringup', 'demo'), ('rl_bringup', 'run'), ('rl_bringup', 'topic')]

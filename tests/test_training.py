@@ -3,29 +3,19 @@ import math
 import time
 
 import numpy as np
-import pytest
 
 from rl_agent_node.finite_horizon import optimal_return, policy_return
-from rl_agent_node.in_process import train
-from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+from ros_harness import TRAINING_PARAMS, in_process_q_table
 
 MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 OPTIMUM = optimal_return(MODEL, 100)   # 0.744: no policy does better within 100 steps
 
 
-def in_process_q_table(seed, episodes):
-    """The same run without ROS (rl_agent_node.in_process mirrors the nodes' random draws)."""
-    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(seed))
-    train(make_frozen_lake(FrozenLakeConfig()), algo, episodes, seed)
-    return algo.q
-
-
 def start_run(harness, namespace, seed, train_episodes, **agent_params):
     harness.start_env(namespace=namespace, parameters={'seed': seed})
     harness.start_agent(namespace=namespace, parameters={
-        'seed': seed, 'train_episodes': train_episodes, 'epsilon_decay': 0.998,
-        **agent_params})
+        'seed': seed, 'train_episodes': train_episodes, **TRAINING_PARAMS, **agent_params})
     return harness.monitor(namespace)
 
 

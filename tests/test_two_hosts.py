@@ -1,6 +1,5 @@
 """The env node on one host, the agent node on another: training succeeds across the link."""
 import os
-import subprocess
 import time
 
 import numpy as np
@@ -8,10 +7,9 @@ import pytest
 
 from netns import TwoHosts, netns_available
 from rl_agent_node.finite_horizon import policy_return
-from rl_agent_node.in_process import train
-from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_bringup.processes import NodeProcess, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+from ros_harness import TRAINING_PARAMS, in_process_q_table
 
 SEED, EPISODES = 1, 1500
 
@@ -29,8 +27,8 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
             stdout=logs['a'], stderr=logs['a'])
         agent_node = NodeProcess('agent', hosts.command('b', node_command(
             'rl_agent_node', 'agent_node', parameters={
-                'seed': SEED, 'train_episodes': EPISODES, 'epsilon_decay': 0.998,
-                'save_path': q_path})), env=env, stdout=logs['b'], stderr=logs['b'])
+                'seed': SEED, 'train_episodes': EPISODES, 'save_path': q_path,
+                **TRAINING_PARAMS})), env=env, stdout=logs['b'], stderr=logs['b'])
         try:
             deadline = time.monotonic() + 900
             while not os.path.exists(q_path) and time.monotonic() < deadline:
@@ -50,6 +48,4 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
     # The run learned, and exactly as the same seeded run on one machine would.
     model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
     assert policy_return(model, q.argmax(axis=1), 100) >= 0.70
-    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(SEED))
-    train(make_frozen_lake(FrozenLakeConfig()), algo, EPISODES, SEED)
-    assert np.array_equal(q, algo.q)
+    assert np.array_equal(q, in_process_q_table(SEED, EPISODES))
