@@ -39,6 +39,10 @@ class AgentNodeConfig(ValidatedConfig):
     stats_window: int = param(100, 'Episodes in the running success rate.', low=1, high=10**6)
     q_table_every: int = param(100, 'Training episodes between Q-table snapshots (0: only '
                                     'when the mode changes).', low=0, high=10**9)
+    snapshot_period: float = param(
+        0.0, 'Seconds between Q-table (and action count) snapshots while learning, for long '
+             'episodes such as a bandit\'s T pulls (0: only per q_table_every episodes).',
+        low=0.0, high=3600.0)
     load_path: str = param('', 'Q-table (.npz) to start from; empty starts fresh.')
     save_path: str = param('', 'Where to save the Q-table (.npz) when training ends and at '
                                'shutdown; empty saves nothing.')
@@ -88,6 +92,11 @@ class AgentNode(Node):
             Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
+        self.counts_pub = self.create_publisher(
+            Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
+        self.snapshot_transitions = -1   # transitions at the last periodic snapshot
+        if self.config.snapshot_period > 0.0:
+            self.create_timer(self.config.snapshot_period, self.on_snapshot_timer)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         self.create_subscription(String, contract.TOPIC_DESCRIPTION, self.on_description,
@@ -307,6 +316,14 @@ class AgentNode(Node):
     def publish_q_table(self) -> None:
         if self.algo is not None:
             self.q_pub.publish(codec.encode_q_table(self.algo.q))
+            counts = getattr(self.algo, 'counts', None)
+            if counts is not None:
+                self.counts_pub.publish(codec.encode_action_counts(counts))
+
+    def on_snapshot_timer(self) -> None:
+        if self.counters['transitions'] != self.snapshot_transitions:
+            self.snapshot_transitions = self.counters['transitions']
+            self.publish_q_table()
 
     def count_rejected(self, reason: str, detail: str) -> None:
         self.counters[f'rejected_{reason}'] += 1

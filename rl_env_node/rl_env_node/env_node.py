@@ -15,7 +15,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
-from rl_env_node.envs.registry import ENVIRONMENTS
+from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS
 from rl_msgs_py import codec, contract
 from rl_msgs_py.config import ValidatedConfig, param
 from rl_msgs_py.node_main import run_node
@@ -51,6 +51,7 @@ class _Slot:
         self.last_reward = None        # (reward, terminated, truncated) that led to step_id
         self.last_applied = None       # (episode_id, step_id) of the last accepted action
         self.last_publish = 0.0        # monotonic time its state was last published
+        self.last_info = None          # the step info of the move into step_id
 
     def reset(self, seed: int | None) -> None:
         self.observation, _ = self.env.reset(seed=seed)
@@ -88,6 +89,11 @@ class EnvNode(Node):
             String, contract.TOPIC_DESCRIPTION, contract.LATCHED_QOS)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
+        # Per-step facts only the env knows (a bandit's true regret), for observers.
+        info_topic = STEP_INFO_TOPICS.get(self.config.env_id)
+        self.info_fields = contract.STEP_INFO_FIELDS[info_topic] if info_topic else None
+        self.info_pub = self.create_publisher(
+            Float64MultiArray, info_topic, contract.MONITOR_QOS) if info_topic else None
         self.action_sub = self.create_subscription(
             Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
@@ -136,19 +142,21 @@ class EnvNode(Node):
                 self.reject(codec.OUT_OF_RANGE, f'env {i}: action {action} not in '
                                                 f'{self.action_space}')
                 continue
-            observation, reward, terminated, truncated, _ = slot.env.step(int(action))
+            observation, reward, terminated, truncated, info = slot.env.step(int(action))
             self.counters['accepted'] += 1
             self.counters['steps'] += 1
             slot.last_applied = (ep, k)
             slot.observation = observation
             slot.step_id += 1
             slot.last_reward = (float(reward), bool(terminated), bool(truncated))
+            slot.last_info = info
             stepped.append(slot)
             if terminated or truncated:
                 ended.append(slot)
         if not stepped:
             return
         self.publish_step(stepped)
+        self.publish_step_info(stepped)
         if ended:
             for slot in ended:
                 slot.reset(seed=None)
@@ -162,6 +170,14 @@ class EnvNode(Node):
             [s.last_reward[0] for s in slots], [s.last_reward[1] for s in slots],
             [s.last_reward[2] for s in slots])))
         self.publish_states(slots)
+
+    def publish_step_info(self, slots) -> None:
+        """Once per step (never republished): the header, then the info keys' values."""
+        if self.info_pub is not None:
+            self.info_pub.publish(codec.encode_step_info(self.info_fields, [
+                [s.index, s.episode_id, s.step_id] + [float(s.last_info[k])
+                                                      for k in self.info_fields[3:]]
+                for s in slots]))
 
     def publish_states(self, slots) -> None:
         self.state_pub.publish(codec.encode_state(codec.make_state_batch(

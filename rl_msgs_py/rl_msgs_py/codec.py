@@ -56,6 +56,16 @@ class ActionBatch:
     action: np.ndarray        # (n,) int64
 
 
+@dataclass(frozen=True)
+class RegretBatch:
+    env_index: np.ndarray
+    episode_id: np.ndarray
+    step_id: np.ndarray
+    expected_regret: np.ndarray    # (n,) float64, theta* - theta_a of the pull into step_id
+    cumulative_regret: np.ndarray  # (n,) float64, its sum over the episode so far
+    optimal: np.ndarray            # (n,) bool, the pulled arm was an optimal one
+
+
 # --- layout helpers -------------------------------------------------------------------------
 
 def _layout(msg, rows: int, row_label: str, cols: int, col_label: str) -> None:
@@ -203,6 +213,44 @@ def decode_action(msg: Int64MultiArray) -> ActionBatch:
     return ActionBatch(h[:, 0], h[:, 1], h[:, 2], m[:, 3].copy())
 
 
+# --- per-step env info (a bandit's regret) ----------------------------------------------------
+
+def encode_step_info(fields: tuple[str, ...], rows) -> Float64MultiArray:
+    """Rows of ``fields`` (the header, then the values of ``info`` keys) as one batch; the
+    env node's generic publisher for the topics of ``contract.STEP_INFO_FIELDS``."""
+    m = np.asarray(rows, dtype=np.float64).reshape(-1, len(fields))
+    msg = Float64MultiArray()
+    _layout(msg, m.shape[0], contract.ROW_AXIS_ENV, len(fields), ','.join(fields))
+    msg.data = m.ravel().tolist()
+    return msg
+
+
+def make_regret_batch(env_index, episode_id, step_id, expected_regret, cumulative_regret,
+                      optimal) -> RegretBatch:
+    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
+    n = env_index.shape[0]
+    return RegretBatch(env_index, _column(episode_id, n, np.int64), _column(step_id, n, np.int64),
+                       _column(expected_regret, n, np.float64),
+                       _column(cumulative_regret, n, np.float64), _column(optimal, n, bool))
+
+
+def encode_regret(batch: RegretBatch) -> Float64MultiArray:
+    return encode_step_info(contract.REGRET_FIELDS, np.stack(
+        [batch.env_index, batch.episode_id, batch.step_id, batch.expected_regret,
+         batch.cumulative_regret, batch.optimal], axis=1).astype(np.float64))
+
+
+def decode_regret(msg: Float64MultiArray) -> RegretBatch:
+    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REGRET_FIELDS)
+    if not np.all(np.isfinite(m[:, 3:5])):
+        raise ContractError(MALFORMED, 'regret must be finite')
+    if np.any(m[:, 3:5] < 0.0):
+        raise ContractError(OUT_OF_RANGE, 'regret is never negative')
+    return RegretBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
+                       _ids(m[:, 2], 'step_id'), m[:, 3].copy(), m[:, 4].copy(),
+                       _flags(m[:, 5], 'optimal'))
+
+
 # --- tables and statistics --------------------------------------------------------------------
 
 def encode_q_table(q: np.ndarray) -> Float64MultiArray:
@@ -215,6 +263,22 @@ def encode_q_table(q: np.ndarray) -> Float64MultiArray:
 
 def decode_q_table(msg: Float64MultiArray) -> np.ndarray:
     return _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.float64)
+
+
+def encode_action_counts(counts: np.ndarray) -> Int64MultiArray:
+    """How often each action was taken (learned from) in each state: the Q-table's shape."""
+    counts = np.asarray(counts, dtype=np.int64)
+    msg = Int64MultiArray()
+    _layout(msg, counts.shape[0], contract.STATE_AXIS, counts.shape[1], contract.ACTION_AXIS)
+    msg.data = counts.ravel().tolist()
+    return msg
+
+
+def decode_action_counts(msg: Int64MultiArray) -> np.ndarray:
+    counts = _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.int64)
+    if np.any(counts < 0):
+        raise ContractError(OUT_OF_RANGE, 'action counts are never negative')
+    return counts
 
 
 def encode_episode_stats(rows) -> Float64MultiArray:

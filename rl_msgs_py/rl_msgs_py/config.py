@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 
@@ -32,14 +33,22 @@ def param(default: Any, doc: str, *, low: float | None = None, high: float | Non
 
 
 def type_name(field: dataclasses.Field) -> str:
-    """'bool', 'int', 'float', 'str' or 'tuple[str, ...]', whether or not the config module
-    uses postponed annotations."""
+    """'bool', 'int', 'float', 'str', 'tuple[str, ...]' or 'tuple[float, ...]', whether or not
+    the config module uses postponed annotations."""
     kind = field.type
     return kind if isinstance(kind, str) else (
         kind.__name__ if isinstance(kind, type) else str(kind))
 
 
-_PY_TYPES = {'bool': bool, 'int': int, 'float': float, 'str': str, 'tuple[str, ...]': tuple}
+# 'tuple[float, ...]' is a distinct kind: ROS has double arrays, and its elements are numbers.
+_FLOAT_TUPLE = 'float tuple'
+_PY_TYPES = {'bool': bool, 'int': int, 'float': float, 'str': str, 'tuple[str, ...]': tuple,
+             'tuple[float, ...]': _FLOAT_TUPLE}
+
+
+def _is_number(value) -> bool:
+    """An int or float (numpy's included), not a bool."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def check_field(field: dataclasses.Field, value: Any) -> Any:
@@ -65,17 +74,36 @@ def check_field(field: dataclasses.Field, value: Any) -> Any:
         if isinstance(value, str) or not all(isinstance(v, str) for v in value):
             raise ConfigError(name, f'expected a list of strings, got {value!r}')
         value = tuple(value)
+    elif kind is _FLOAT_TUPLE:
+        # Any sequence of numbers (rclpy hands double arrays over as array.array('d')).
+        if isinstance(value, (str, bytes)) or not hasattr(value, '__iter__') \
+                or not all(_is_number(v) for v in value):
+            raise ConfigError(name, f'expected a list of numbers, got {value!r}')
+        value = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in value):
+            raise ConfigError(name, f'expected finite numbers, got {list(value)!r}')
+        # Bounds apply to every element.
+        for i, v in enumerate(value):
+            _check_bounds(field, v, f' (element {i})')
+        return value
     else:  # pragma: no cover - a programming error in a config class
         raise TypeError(f'unsupported config field type {type_name(field)} for {name}')
-    low, high = meta.get('low'), meta.get('high')
-    if low is not None and (value < low or (meta.get('low_open') and value == low)):
-        raise ConfigError(name, f'{value!r} is below the allowed range {describe_range(field)}')
-    if high is not None and (value > high or (meta.get('high_open') and value == high)):
-        raise ConfigError(name, f'{value!r} is above the allowed range {describe_range(field)}')
+    _check_bounds(field, value)
     choices = meta.get('choices')
     if choices is not None and value not in choices:
         raise ConfigError(name, f'{value!r} is not one of {", ".join(map(str, choices))}')
     return value
+
+
+def _check_bounds(field: dataclasses.Field, value, where: str = '') -> None:
+    meta, name = field.metadata, field.name
+    low, high = meta.get('low'), meta.get('high')
+    if low is not None and (value < low or (meta.get('low_open') and value == low)):
+        raise ConfigError(name, f'{value!r}{where} is below the allowed range '
+                                f'{describe_range(field)}')
+    if high is not None and (value > high or (meta.get('high_open') and value == high)):
+        raise ConfigError(name, f'{value!r}{where} is above the allowed range '
+                                f'{describe_range(field)}')
 
 
 def describe_range(field: dataclasses.Field) -> str:

@@ -19,6 +19,10 @@ TOPIC_ACTION = 'action'
 # Agent -> observers.
 TOPIC_EPISODE_STATS = 'episode_stats'
 TOPIC_Q_TABLE = 'q_table'
+TOPIC_ACTION_COUNTS = 'action_counts'
+# Env node -> observers: per-step facts only the env knows, taken from its step ``info`` (a
+# bandit's true regret). The agent never subscribes to these.
+TOPIC_REGRET = 'regret'
 
 # Row axis of every batched message: one row per environment (or per episode for stats).
 ROW_AXIS_ENV = 'env'
@@ -31,6 +35,11 @@ REWARD_FIELDS = HEADER_FIELDS + ('reward', 'terminated', 'truncated')
 ACTION_FIELDS = HEADER_FIELDS + ('action',)
 EPISODE_STATS_FIELDS = (
     'env_index', 'episode_id', 'return', 'length', 'success_rate', 'evaluation', 'epsilon')
+# Row k: the expected regret theta* - theta_a of the pull that led to step k, its running sum
+# over the episode, and whether the pulled arm was an optimal one (0 or 1).
+REGRET_FIELDS = HEADER_FIELDS + ('expected_regret', 'cumulative_regret', 'optimal')
+# The per-step info topics an env may feed: topic -> fields (the header, then ``info`` keys).
+STEP_INFO_FIELDS = {TOPIC_REGRET: REGRET_FIELDS}
 
 
 def state_fields(observation_size: int) -> tuple[str, ...]:

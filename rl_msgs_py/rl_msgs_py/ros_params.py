@@ -18,7 +18,10 @@ from rl_msgs_py.config import ConfigError, ValidatedConfig, describe_range, type
 
 _TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
           'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
-          'tuple[str, ...]': ParameterType.PARAMETER_STRING_ARRAY}
+          'tuple[str, ...]': ParameterType.PARAMETER_STRING_ARRAY,
+          'tuple[float, ...]': ParameterType.PARAMETER_DOUBLE_ARRAY}
+# An empty list carries no element type; such defaults are declared by type instead.
+_EMPTY_ARRAY_TYPES = {'tuple[str, ...]': Parameter.Type.STRING_ARRAY}
 
 
 def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
@@ -26,10 +29,15 @@ def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
     doc = meta['doc']
     if meta.get('choices'):
         doc += f' One of: {", ".join(map(str, meta["choices"]))}.'
+    is_array = type_name(field).startswith('tuple[')
     if meta.get('low') is not None or meta.get('high') is not None:
-        doc += f' Range {describe_range(field)}.'
+        doc += f' Range {describe_range(field)}{" for every element" if is_array else ""}.'
     desc = ParameterDescriptor(description=doc, type=_TYPES[type_name(field)],
                                read_only=not meta.get('runtime'))
+    if type_name(field) == 'tuple[float, ...]':
+        # `[1, 0]` in YAML or on the command line is an integer array; let it through and let
+        # the config check every element (and refuse anything that is not numbers).
+        desc.dynamic_typing = True
     # The descriptor range is advisory for tools; open bounds are enforced by the config.
     low, high = meta.get('low'), meta.get('high')
     if type_name(field) == 'float' and low is not None and high is not None:
@@ -55,18 +63,19 @@ def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
     for field in dataclasses.fields(config_cls):
         name = prefix + field.name
         default = _default(field)
-        if default == []:
-            # An empty list carries no element type; declare the type explicitly.
-            default = Parameter.Type.STRING_ARRAY
+        descriptor = _descriptor(field)
+        empty_array = default == []
+        if empty_array:
+            # Dynamically typed parameters take a value (None: not set), the others a type.
+            default = None if descriptor.dynamic_typing else _EMPTY_ARRAY_TYPES[type_name(field)]
         try:
-            value = node.declare_parameter(name, default, _descriptor(field)).value
+            value = node.declare_parameter(name, default, descriptor).value
         except (InvalidParameterTypeException, InvalidParameterValueException,
                 ParameterException) as exc:
             detail = str(exc)
             detail = detail[:-len(name) - 2] if detail.endswith(': ' + name) else detail
             raise ConfigError(name, detail) from None
-        values[field.name] = () if value is None and default is Parameter.Type.STRING_ARRAY \
-            else value
+        values[field.name] = () if value is None and empty_array else value
     return config_cls(**values)
 
 

@@ -1,0 +1,225 @@
+import math
+
+import numpy as np
+import pytest
+
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError
+from rl_agent_node.bandits import STRATEGIES, make_strategy
+from rl_agent_node.bandits.base import argmax_untried_first, pick
+from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
+from rl_agent_node.bandits.thompson import beta_samples
+from rl_msgs_py.config import ConfigError
+from rl_msgs_py.random_streams import UniformTape
+
+DESCRIPTION = {'env_id': 'Bandit-v0', 'observation_space': {'type': 'Discrete', 'n': 1},
+               'action_space': {'type': 'Discrete', 'n': 4}, 'reward_range': [0.0, 1.0]}
+
+
+def rng(seed=0):
+    return np.random.default_rng(seed)
+
+
+def test_incremental_mean_equals_batch_mean():
+    agent = make_strategy('greedy', 3, rng())
+    rewards = {0: [], 1: [], 2: []}
+    data = np.random.default_rng(1)
+    for _ in range(500):
+        a, r = int(data.integers(3)), float(data.normal())
+        agent.update(0, a, r, 0, False)
+        rewards[a].append(r)
+    for a in range(3):
+        assert agent.q[0, a] == pytest.approx(np.mean(rewards[a]), abs=1e-12)
+        assert agent.counts[0, a] == len(rewards[a])
+
+
+@pytest.mark.parametrize('name', sorted(STRATEGIES))
+def test_every_strategy_pulls_every_arm_in_its_first_k_pulls(name):
+    k = 7
+    agent = make_strategy(name, k, rng(3))
+    pulled = []
+    for _ in range(k):
+        a = agent.select_action(0, explore=True)
+        pulled.append(a)
+        agent.update(0, a, 1.0, 0, False)   # a pull that paid: greedy would stick to it
+    assert sorted(pulled) == list(range(k))
+
+
+def test_untried_arms_come_in_random_order():
+    orders = {tuple(first_pulls(seed)) for seed in range(20)}
+    assert len(orders) > 10
+
+
+def first_pulls(seed, k=4):
+    agent = make_strategy('ucb1', k, rng(seed))
+    out = []
+    for _ in range(k):
+        a = agent.select_action()
+        out.append(a)
+        agent.update(0, a, 0.0, 0, False)
+    return out
+
+
+def test_ties_are_broken_uniformly_at_random():
+    scores = np.array([[1.0, 3.0, 3.0, 0.0, 3.0]] * 30000)
+    u = np.random.default_rng(0).random(30000)
+    chosen = argmax_untried_first(scores, None, u)
+    assert set(chosen) == {1, 2, 4}
+    assert np.allclose(np.bincount(chosen, minlength=5)[[1, 2, 4]] / 30000, 1 / 3, atol=0.01)
+    assert pick(np.array([[False, True, False, True]]), np.array([0.99]))[0] == 3
+
+
+def pulled_once_each(name, rewards, **params):
+    agent = make_strategy(name, len(rewards), rng(), **params)
+    for a, r in enumerate(rewards):
+        agent.update(0, a, r, 0, False)
+    return agent
+
+
+def test_ucb1_bonus_by_hand():
+    agent = pulled_once_each('ucb1', [1.0, 0.0, 1.0])
+    agent.update(0, 0, 0.0, 0, False)          # arm 0: two pulls, mean 0.5; t = 4
+    expected = [math.sqrt(2 * math.log(4) / 2), math.sqrt(2 * math.log(4)),
+                math.sqrt(2 * math.log(4))]
+    assert np.allclose(agent.bonus()[0], expected)
+    assert np.allclose(agent.scores()[0], np.array([0.5, 0.0, 1.0]) + expected)
+    assert agent.select_action() == 2          # 1 + 1.665 beats 0.5 + 1.177 and 0 + 1.665
+
+
+def test_hoeffding_bonus_by_hand():
+    agent = pulled_once_each('ucb_hoeffding', [0.0, 1.0], p=0.05)
+    for _ in range(3):
+        agent.update(0, 1, 1.0, 0, False)      # arm 1: 4 pulls
+    assert np.allclose(agent.bonus()[0], [math.sqrt(-math.log(0.05) / 2),
+                                          math.sqrt(-math.log(0.05) / 8)])
+    assert agent.bonus()[0, 0] == pytest.approx(1.2239, abs=1e-4)
+
+
+def test_unpulled_arms_have_an_infinite_bonus():
+    agent = make_strategy('ucb1', 3, rng())
+    agent.update(0, 1, 1.0, 0, False)
+    assert np.isinf(agent.bonus()[0, [0, 2]]).all() and np.isfinite(agent.bonus()[0, 1])
+
+
+def test_epsilon_greedy_explores_at_rate_epsilon():
+    agent = pulled_once_each('epsilon_greedy', [0.0, 1.0, 0.0, 0.0], epsilon=0.2)
+    picks = np.array([agent.select_action() for _ in range(20000)])
+    # Greedy is arm 1; a random pull picks each arm with epsilon / K.
+    assert np.mean(picks != 1) == pytest.approx(0.2 * 3 / 4, abs=0.01)
+    assert agent.epsilon == 0.2
+
+
+def test_decaying_epsilon_follows_its_schedule():
+    agent = make_strategy('epsilon_greedy', 4, rng(), epsilon=1.0, epsilon_schedule='decay',
+                          epsilon_decay_c=2.0)
+    assert np.allclose(agent.epsilon_at(np.array([1, 8, 80])), [1.0, 1.0, 0.1])
+
+
+def test_greedy_never_explores_and_eval_is_greedy():
+    agent = pulled_once_each('greedy', [0.0, 1.0, 0.0])
+    assert {agent.select_action() for _ in range(200)} == {1}
+    agent = pulled_once_each('epsilon_greedy', [0.0, 1.0, 0.0], epsilon=1.0)
+    assert {agent.select_action(0, explore=False) for _ in range(200)} == {1}
+
+
+def test_optimistic_initial_value_counts_as_prior_pulls():
+    agent = make_strategy('optimistic_greedy', 2, rng(), initial_value=1.0, prior_weight=4.0)
+    for r in (0.0, 0.0, 1.0):
+        agent.update(0, 0, r, 0, False)
+    assert agent.q[0, 0] == pytest.approx((4 * 1.0 + 1.0) / 7)
+    assert agent.q[0, 1] == 1.0
+
+
+def test_constant_step_size_weights_recent_rewards_exponentially():
+    agent = make_strategy('constant_step', 2, rng(), epsilon=0.0, step_size=0.5)
+    for r in (1.0, 0.0, 0.0):
+        agent.update(0, 0, r, 0, False)
+    assert agent.q[0, 0] == pytest.approx(0.125)
+
+
+def test_thompson_posterior_and_its_exact_beta_sampler():
+    agent = make_strategy('thompson', 2, rng(), prior_alpha=1.0, prior_beta=1.0)
+    for r in (1.0, 1.0, 0.0, 0.5):
+        agent.update(0, 1, r, 0, False)
+    assert agent.successes[0, 1] == 2.5 and agent.failures[0, 1] == 1.5
+    assert agent.q[0, 1] == pytest.approx(3.5 / 6) and agent.q[0, 0] == 0.5
+    with pytest.raises(ValueError):
+        agent.update(0, 0, 2.0, 0, False)
+    tape = UniformTape([rng(4)], capacity=1 << 16)
+    for a, b in ((1.0, 1.0), (0.4, 3.0), (30.0, 70.0)):
+        s = np.concatenate([beta_samples(np.full((1, 500), a), np.full((1, 500), b), tape)[0]
+                            for _ in range(40)])
+        mean, var = a / (a + b), a * b / ((a + b) ** 2 * (a + b + 1))
+        assert s.mean() == pytest.approx(mean, abs=4 * math.sqrt(var / s.size))
+        assert s.var() == pytest.approx(var, rel=0.05)
+        assert np.all((s >= 0) & (s <= 1))
+
+
+@pytest.mark.parametrize('name', sorted(STRATEGIES))
+def test_a_run_picks_the_same_arms_alone_and_in_a_batch(name):
+    """Run r of a batch is the run a node seeded with seed r makes: the experiments'
+    premise."""
+    seeds, k, steps = [7, 8, 9], 5, 200
+    payouts = np.random.default_rng(0).random((steps, len(seeds), k))
+    batch = make_strategy(name, k, [rng(s) for s in seeds], block=16)
+    alone = [make_strategy(name, k, rng(s)) for s in seeds]
+    for t in range(steps):
+        a = batch.select()
+        batch.learn(a, (payouts[t, np.arange(3), a] < 0.5).astype(float))
+        for r, agent in enumerate(alone):
+            b = agent.select_action(0, explore=True)
+            assert b == a[r]
+            agent.update(0, b, float(payouts[t, r, b] < 0.5), 0, False)
+    assert np.array_equal(batch.q[2], alone[2].q[0])
+
+
+@pytest.mark.parametrize('name,params,bad', [
+    ('epsilon_greedy', {'epsilon': -0.1}, 'epsilon'),
+    ('epsilon_greedy', {'epsilon': 1.5}, 'epsilon'),
+    ('constant_step', {'epsilon': -0.1}, 'epsilon'),
+    ('constant_step', {'step_size': 0.0}, 'step_size'),
+    ('ucb_hoeffding', {'p': 0.0}, 'p'), ('ucb_hoeffding', {'p': 1.0}, 'p'),
+    ('ucb_hoeffding', {'p': 1.5}, 'p'), ('ucb1', {'exploration': 0.0}, 'exploration'),
+    ('thompson', {'prior_alpha': 0.0}, 'prior_alpha'),
+    ('epsilon_greedy', {'epsilon_schedule': 'sometimes'}, 'epsilon_schedule')])
+def test_bad_parameters_name_themselves(name, params, bad):
+    with pytest.raises(ConfigError) as err:
+        make_strategy(name, 3, rng(), **params)
+    assert err.value.name == bad
+
+
+def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
+    for name in STRATEGIES:
+        config_cls, factory = ALGORITHMS[name]
+        algo = factory(config_cls(), DESCRIPTION, rng())
+        assert algo.q.shape == algo.counts.shape == (1, 4)
+    config_cls, factory = ALGORITHMS['ucb1']
+    with pytest.raises(DescriptionError):
+        factory(config_cls(), dict(DESCRIPTION, observation_space={'type': 'Discrete',
+                                                                   'n': 16}), rng())
+    config_cls, factory = ALGORITHMS['thompson']
+    with pytest.raises(DescriptionError):
+        factory(config_cls(), dict(DESCRIPTION, reward_range=[None, None]), rng())
+
+
+@pytest.mark.parametrize('name', ['ucb1', 'thompson', 'epsilon_greedy'])
+def test_save_and_load_round_trip(name, tmp_path):
+    agent = pulled_once_each(name, [0.0, 1.0, 1.0])
+    path = str(tmp_path / 'bandit.npz')
+    agent.save(path)
+    other = make_strategy(name, 3, rng())
+    other.load(path)
+    assert np.array_equal(other.q, agent.q) and np.array_equal(other.counts, agent.counts)
+    wrong = make_strategy('greedy' if name != 'greedy' else 'ucb1', 3, rng())
+    with pytest.raises(ValueError):
+        wrong.load(path)
+
+
+def test_bounds_by_hand():
+    theta = [0.9, 0.8, 0.5]
+    kl = kl_bernoulli(0.8, 0.9)
+    assert kl == pytest.approx(0.8 * math.log(0.8 / 0.9) + 0.2 * math.log(0.2 / 0.1))
+    lr = (0.1 / kl + 0.4 / kl_bernoulli(0.5, 0.9)) * math.log(1000)
+    assert lai_robbins(theta, 1000) == pytest.approx(lr)
+    auer = 8 * (1 / 0.1 + 1 / 0.4) * math.log(1000) + (1 + math.pi ** 2 / 3) * 0.5
+    assert ucb1_bound(theta, 1000) == pytest.approx(auer)
+    assert lai_robbins([0.5, 1.0], 100) == 0.0   # an arm paying always: KL is infinite

@@ -1,0 +1,101 @@
+"""Bandit runs, in-process: the env's arms and the agent's strategy, without ROS.
+
+The same classes as the nodes, driven the way the nodes drive them: run r is a ``Bandit-v0``
+env reset with ``env_seeds[r]`` and the strategy an agent node seeded with ``agent_seeds[r]``
+would build; per pull the strategy selects, the arms pay, the strategy learns. Thousands of
+runs go side by side as arrays, each on its own random streams, so every run is the run a pair
+of node processes with the same seeds produces (``tests/test_bandit_nodes.py`` checks it).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rl_agent_node.bandits import STRATEGIES
+from rl_env_node.envs.bandit import BanditConfig, seeded_arms
+
+# The agent's seed is the env's plus this: the env and the agent build their generators the same
+# way, so equal seeds would give both the very same stream.
+AGENT_SEED_OFFSET = 1_000_000
+
+# Strategies as run by the experiments and the demo: label -> (algorithm, its parameters).
+PRESETS = {
+    'greedy': ('greedy', {}),
+    'epsilon_greedy': ('epsilon_greedy', {'epsilon': 0.1}),
+    'epsilon_decay': ('epsilon_greedy', {'epsilon': 1.0, 'epsilon_schedule': 'decay',
+                                         'epsilon_decay_c': 5.0}),
+    'optimistic': ('optimistic_greedy', {'initial_value': 1.0, 'prior_weight': 5.0}),
+    'ucb_hoeffding': ('ucb_hoeffding', {'p': 0.01}),
+    'ucb1': ('ucb1', {}),
+    'thompson': ('thompson', {}),
+    'constant_step': ('constant_step', {'epsilon': 0.1, 'step_size': 0.1}),
+}
+
+
+def agent_seeds_for(env_seeds) -> np.ndarray:
+    return np.asarray(env_seeds, dtype=np.int64) + AGENT_SEED_OFFSET
+
+
+@dataclass
+class RunResult:
+    """Runs of one strategy, summarised per pull t = 1..T (index t - 1)."""
+    label: str
+    env_seeds: np.ndarray
+    theta0: np.ndarray            # (R, K) the instances
+    regret_sum: np.ndarray        # (T,) sum over runs of the cumulative regret after t pulls
+    regret_sumsq: np.ndarray      # (T,) sum of its squares
+    optimal_pulls: np.ndarray     # (T,) runs whose pull t was of an optimal arm
+    final_regret: np.ndarray      # (R,)
+    counts: np.ndarray            # (R, K) pulls per arm
+    q: np.ndarray                 # (R, K) the strategy's final estimates
+    actions: np.ndarray | None = None   # (R, T) when recorded
+    regret: np.ndarray | None = None    # (R, T) cumulative regret, when recorded
+
+    @property
+    def runs(self) -> int:
+        return len(self.env_seeds)
+
+    def mean_regret(self) -> np.ndarray:
+        return self.regret_sum / self.runs
+
+    def standard_error(self) -> np.ndarray:
+        n = self.runs
+        var = np.maximum(self.regret_sumsq / n - self.mean_regret() ** 2, 0.0) * n / max(n - 1, 1)
+        return np.sqrt(var / n)
+
+
+def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, env_seeds,
+                   agent_seeds=None, label: str | None = None, record: bool = False,
+                   block: int = 1024) -> RunResult:
+    """One episode (``env_config.horizon`` pulls) per seed, all seeds at once."""
+    env_seeds = np.asarray(env_seeds, dtype=np.int64)
+    agent_seeds = agent_seeds_for(env_seeds) if agent_seeds is None else np.asarray(agent_seeds)
+    config_cls, cls = STRATEGIES[algorithm]
+    arms = seeded_arms(env_config, env_seeds, block=block)
+    strategy = cls(config_cls(**parameters), env_config.arms,
+                   [np.random.default_rng(int(s)) for s in agent_seeds], block=block)
+    horizon, runs = env_config.horizon, len(env_seeds)
+    regret_sum, regret_sumsq = np.zeros(horizon), np.zeros(horizon)
+    optimal_pulls = np.zeros(horizon, dtype=np.int64)
+    actions = np.zeros((runs, horizon), dtype=np.int32) if record else None
+    regret = np.zeros((runs, horizon)) if record else None
+    for t in range(horizon):
+        a = strategy.select(explore=True)
+        rewards, _, optimal = arms.pull(a)
+        strategy.learn(a, rewards)
+        cumulative = arms.cumulative_regret
+        regret_sum[t] = cumulative.sum()
+        regret_sumsq[t] = np.dot(cumulative, cumulative)
+        optimal_pulls[t] = optimal.sum()
+        if record:
+            actions[:, t] = a
+            regret[:, t] = cumulative
+    return RunResult(label or algorithm, env_seeds, arms.theta0, regret_sum, regret_sumsq,
+                     optimal_pulls, arms.cumulative_regret.copy(), strategy.counts.copy(),
+                     strategy.q.copy(), actions, regret)
+
+
+def run_preset(env_config: BanditConfig, label: str, env_seeds, **kwargs) -> RunResult:
+    algorithm, parameters = PRESETS[label]
+    return run_in_process(env_config, algorithm, parameters, env_seeds, label=label, **kwargs)

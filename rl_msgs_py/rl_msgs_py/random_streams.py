@@ -1,0 +1,81 @@
+"""Per-step random draws for many independent runs, each from its own generator.
+
+A run that draws ``generator.random(shape)`` once per step gets exactly the numbers that
+``generator.random((B,) + shape)`` returns in one call (NumPy fills arrays in order from the same
+stream; the same holds for ``standard_normal``). So a batch of thousands of runs can fetch its
+draws a block of steps at a time, and every run still sees the numbers it would see alone, one
+call per step, as in an env node or an agent node. That is what keeps the vectorised
+experiments and the node processes on the same random streams.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+KINDS = ('random', 'standard_normal')
+
+
+class BlockDraws:
+    """Hands out one ``(runs,) + shape`` array of draws per step.
+
+    ``block`` steps are drawn ahead per generator (1: exactly one call per step, so the
+    generator is never advanced beyond what was used; larger only pays off for batches).
+    """
+
+    def __init__(self, generators: Sequence[np.random.Generator], shape: tuple[int, ...] = (),
+                 kind: str = 'random', block: int = 1):
+        if kind not in KINDS:
+            raise ValueError(f'kind must be one of {KINDS}, got {kind!r}')
+        if block < 1:
+            raise ValueError(f'block must be at least 1, got {block}')
+        self.generators = list(generators)
+        self.shape = tuple(shape)
+        self.kind = kind
+        self.block = block
+        self._buffer = None
+        self._next = 0
+
+    def next(self) -> np.ndarray:
+        if self._buffer is None or self._next == self.block:
+            size = (self.block,) + self.shape
+            # (block, runs) + shape: one step's draws for every run are one contiguous slice.
+            self._buffer = np.stack([getattr(g, self.kind)(size) for g in self.generators],
+                                    axis=1)
+            self._next = 0
+        out = self._buffer[self._next]
+        self._next += 1
+        return out
+
+
+class UniformTape:
+    """Per-run streams of uniforms that runs read at different rates (rejection sampling).
+
+    Run r reads ``generators[r].random()`` values strictly in order; a buffer of upcoming
+    values per run lets a whole batch read them with array indexing. What a run reads does not
+    depend on the buffer size nor on the other runs.
+    """
+
+    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096):
+        self.generators = list(generators)
+        self.capacity = int(capacity)
+        self._buffer = np.stack([g.random(self.capacity) for g in self.generators])
+        self._next = np.zeros(len(self.generators), dtype=np.int64)
+
+    def reserve(self, need: int) -> None:
+        """Makes at least ``need`` unread values available to every run."""
+        if need > self.capacity:
+            raise ValueError(f'cannot reserve {need} values with capacity {self.capacity}')
+        for r in np.flatnonzero(self.capacity - self._next < need):
+            used = int(self._next[r])
+            self._buffer[r] = np.concatenate([self._buffer[r, used:],
+                                              self.generators[r].random(used)])
+            self._next[r] = 0
+
+    def peek(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        """The values ``offsets`` ahead of each row's next unread one (after reserve)."""
+        return self._buffer[rows, self._next[rows] + offsets]
+
+    def advance(self, counts: np.ndarray) -> None:
+        """Marks ``counts[r]`` values of run r as read."""
+        self._next += counts
