@@ -1,0 +1,108 @@
+"""Bandits through real node processes: the same run as in-process, and bad parameters."""
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+import rclpy
+
+from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, bandit_parameters
+from rl_bringup.bandit_runs import run_in_process
+from rl_bringup.processes import node_command
+from rl_env_node.envs.bandit import BanditConfig
+
+THETA = (0.30, 0.55, 0.20, 0.80, 0.45, 0.60, 0.10, 0.70, 0.35, 0.50)
+
+
+@pytest.fixture
+def ros(ros_domain):
+    rclpy.init()
+    try:
+        yield ros_domain
+    finally:
+        rclpy.try_shutdown()
+
+
+def through_nodes(tmp_path, env_config, algorithm, parameters, env_seed, agent_seed):
+    env_params, agent_params = bandit_parameters(env_config, env_seed, algorithm, parameters,
+                                                 agent_seed)
+    monitor = BanditMonitor(namespace='/bandit_test')
+    try:
+        with BanditNodes(monitor, str(tmp_path), namespace='/bandit_test',
+                         env_parameters=env_params, agent_parameters=agent_params) as nodes:
+            nodes.start()
+            return nodes.wait_episode(timeout=120.0)
+    finally:
+        monitor.destroy_node()
+
+
+@pytest.mark.parametrize('algorithm,parameters,horizon', [
+    ('ucb1', {}, 2000),
+    ('epsilon_greedy', {'epsilon': 0.2}, 500),
+    ('thompson', {}, 500),
+])
+def test_a_node_run_is_the_in_process_run_with_the_same_seeds(ros, tmp_path, algorithm,
+                                                              parameters, horizon):
+    config = BanditConfig(arms=len(THETA), probs=THETA, horizon=horizon)
+    node = through_nodes(tmp_path, config, algorithm, parameters, env_seed=5, agent_seed=77)
+    local = run_in_process(config, algorithm, parameters, [5], agent_seeds=[77], record=True)
+    assert node.missing_regret == 0, 'the monitor missed regret rows'
+    assert np.allclose(node.cumulative_regret, local.regret[0])
+    # The arms' values are distinct, so each pull's expected regret names the arm pulled.
+    gaps = max(THETA) - np.array(THETA)
+    assert len(set(gaps)) == len(gaps)
+    arms = np.abs(node.expected_regret[:, None] - gaps[None, :]).argmin(axis=1)
+    assert np.array_equal(arms, local.actions[0])
+    # The action topic says the same wherever the monitor heard it (it may join the agent's
+    # stream a few pulls late: discovery races the first pulls).
+    seen = node.actions >= 0
+    assert seen.sum() > horizon // 2
+    assert np.array_equal(node.actions[seen], local.actions[0][seen])
+    assert np.array_equal(node.counts, local.counts[0])
+    assert np.allclose(node.q, local.q[0])
+
+
+def start_and_wait(ros_env, package, exe, parameters, timeout=30.0):
+    proc = subprocess.run(node_command(package, exe, parameters=parameters), env=ros_env,
+                          capture_output=True, text=True, timeout=timeout)
+    return proc.returncode, proc.stderr + proc.stdout
+
+
+@pytest.mark.parametrize('parameters,name', [
+    ({'probs': [0.2, 1.5], 'arms': 2}, 'probs'),
+    ({'probs': [-0.5], 'arms': 1}, 'probs'),
+    ({'arms': 0}, 'arms'),
+    ({'probs': [0.2, 0.5]}, 'probs'),              # two values for the default ten arms
+])
+def test_bad_env_parameters_stop_the_env_node_naming_them(ros_domain, parameters, name):
+    code, output = start_and_wait(ros_domain, 'rl_env_node', 'env_node',
+                                  dict(env_id='Bandit-v0', **parameters))
+    assert code == 2, output
+    assert f"invalid parameter '{name}'" in output
+
+
+@pytest.mark.parametrize('parameters,name', [
+    ({'algorithm': 'epsilon_greedy', 'epsilon': -0.1}, 'epsilon'),
+    ({'algorithm': 'ucb_hoeffding', 'p': 1.0}, 'p'),
+    ({'algorithm': 'ucb_hoeffding', 'p': 0.0}, 'p'),
+    ({'algorithm': 'ucb1', 'epsilon': 0.1}, 'epsilon'),   # not a parameter of UCB1
+])
+def test_bad_agent_parameters_stop_the_agent_node_naming_them(ros_domain, parameters, name):
+    code, output = start_and_wait(ros_domain, 'rl_agent_node', 'agent_node', parameters)
+    assert code == 2, output
+    assert f"'{name}'" in output
+
+
+def test_integer_probabilities_are_accepted_as_a_double_array(ros_domain, tmp_path):
+    # [0, 1] is an integer array to ROS; the config takes it as probabilities 0.0 and 1.0.
+    cmd = node_command('rl_env_node', 'env_node', parameters=dict(
+        env_id='Bandit-v0', arms=2, probs=[0, 1]))
+    proc = subprocess.Popen(cmd, env=ros_domain, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        line = proc.stdout.readline()
+        assert 'serving Bandit-v0' in line, line
+    finally:
+        proc.terminate()
+        proc.wait(10)
