@@ -22,6 +22,8 @@ setup(
     entry_points={
         'console_scripts': [
             'demo = rl_bringup.demo:main',
+            'bandit_demo = rl_bringup.bandit_demo:main',
+            'bandit_experiments = rl_bringup.bandit_experiments:main',
             'run = rl_bringup.run:main',
             'topic = rl_bringup.topic:main',
         ],

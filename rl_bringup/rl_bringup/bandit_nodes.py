@@ -23,7 +23,8 @@ class BanditMonitor(RunMonitor):
     """The run monitor plus what a bandit run shows: per-step regret (env), actions and
     action counts (agent), for episode ``episode`` of env 0."""
 
-    def __init__(self, namespace: str = '/', name: str = 'bandit_monitor', episode: int = 0):
+    def __init__(self, namespace: str = '/', name: str = 'bandit_monitor', episode: int = 0,
+                 record_actions: bool = True):
         super().__init__(namespace=namespace, name=name)
         self.episode = episode
         self.regret: dict[int, tuple[float, float, bool]] = {}   # step -> (Δ, sum, optimal)
@@ -31,8 +32,10 @@ class BanditMonitor(RunMonitor):
         self.counts = None
         self.regret_sub = self.create_subscription(
             Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.MONITOR_QOS)
+        # The action stream doubles the messages an observer handles per pull: optional.
         self.action_sub = self.create_subscription(
-            Int64MultiArray, contract.TOPIC_ACTION, self._on_action, contract.STREAM_QOS)
+            Int64MultiArray, contract.TOPIC_ACTION, self._on_action,
+            contract.STREAM_QOS) if record_actions else None
         self.create_subscription(Int64MultiArray, contract.TOPIC_ACTION_COUNTS,
                                  self._on_counts, contract.LATCHED_QOS)
 

@@ -15,6 +15,10 @@ import numpy as np
 from rl_agent_node.bandits import STRATEGIES
 from rl_env_node.envs.bandit import BanditConfig, seeded_arms
 
+# The 10-arm Bernoulli instance of docs/bandits.md: the best arm (3, 0.8) is the fourth, the
+# closest rival (7, 0.7) 0.1 behind; gaps from 0.1 to 0.7.
+STATED_INSTANCE = (0.30, 0.55, 0.20, 0.80, 0.45, 0.60, 0.10, 0.70, 0.35, 0.50)
+
 # The agent's seed is the env's plus this: the env and the agent build their generators the same
 # way, so equal seeds would give both the very same stream.
 AGENT_SEED_OFFSET = 1_000_000
@@ -49,6 +53,7 @@ class RunResult:
     final_regret: np.ndarray      # (R,)
     counts: np.ndarray            # (R, K) pulls per arm
     q: np.ndarray                 # (R, K) the strategy's final estimates
+    theta: np.ndarray             # (R, K) the arms' values after the last pull (drift)
     actions: np.ndarray | None = None   # (R, T) when recorded
     regret: np.ndarray | None = None    # (R, T) cumulative regret, when recorded
 
@@ -93,7 +98,7 @@ def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, e
             regret[:, t] = cumulative
     return RunResult(label or algorithm, env_seeds, arms.theta0, regret_sum, regret_sumsq,
                      optimal_pulls, arms.cumulative_regret.copy(), strategy.counts.copy(),
-                     strategy.q.copy(), actions, regret)
+                     strategy.q.copy(), arms.theta.copy(), actions, regret)
 
 
 def run_preset(env_config: BanditConfig, label: str, env_seeds, **kwargs) -> RunResult:
