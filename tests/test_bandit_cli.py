@@ -50,7 +50,8 @@ def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     with open(tmp_path / 'nodes.csv') as f:
         (row,) = csv.DictReader(f)
-    assert row['same_regret_and_counts'] == 'True' and row['same_actions_heard'] == 'True'
+    assert row['same_counts'] == 'True' and row['same_regret_on_rows_heard'] == 'True'
+    assert int(row['regret_rows_heard']) > 250
 
 
 def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):

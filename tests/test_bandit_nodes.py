@@ -24,10 +24,11 @@ def ros(ros_domain):
         rclpy.try_shutdown()
 
 
-def through_nodes(tmp_path, env_config, algorithm, parameters, env_seed, agent_seed):
+def through_nodes(tmp_path, env_config, algorithm, parameters, env_seed, agent_seed,
+                  record_actions):
     env_params, agent_params = bandit_parameters(env_config, env_seed, algorithm, parameters,
                                                  agent_seed)
-    monitor = BanditMonitor(namespace='/bandit_test')
+    monitor = BanditMonitor(namespace='/bandit_test', record_actions=record_actions)
     try:
         with BanditNodes(monitor, str(tmp_path), namespace='/bandit_test',
                          env_parameters=env_params, agent_parameters=agent_params) as nodes:
@@ -37,28 +38,32 @@ def through_nodes(tmp_path, env_config, algorithm, parameters, env_seed, agent_s
         monitor.destroy_node()
 
 
-@pytest.mark.parametrize('algorithm,parameters,horizon', [
-    ('ucb1', {}, 2000),
-    ('epsilon_greedy', {'epsilon': 0.2}, 500),
-    ('thompson', {}, 500),
+@pytest.mark.parametrize('algorithm,parameters,horizon,record_actions', [
+    ('ucb1', {}, 2000, False),
+    ('epsilon_greedy', {'epsilon': 0.2}, 500, True),
+    ('thompson', {}, 500, False),
 ])
 def test_a_node_run_is_the_in_process_run_with_the_same_seeds(ros, tmp_path, algorithm,
-                                                              parameters, horizon):
+                                                              parameters, horizon,
+                                                              record_actions):
     config = BanditConfig(arms=len(THETA), probs=THETA, horizon=horizon)
-    node = through_nodes(tmp_path, config, algorithm, parameters, env_seed=5, agent_seed=77)
+    node = through_nodes(tmp_path, config, algorithm, parameters, env_seed=5, agent_seed=77,
+                         record_actions=record_actions)
     local = run_in_process(config, algorithm, parameters, [5], agent_seeds=[77], record=True)
     assert node.missing_regret == 0, 'the monitor missed regret rows'
     assert np.allclose(node.cumulative_regret, local.regret[0])
-    # The arms' values are distinct, so each pull's expected regret names the arm pulled.
+    # The arms' values are distinct, so each pull's expected regret names the arm pulled:
+    # the node run pulled exactly the in-process run's arms.
     gaps = max(THETA) - np.array(THETA)
     assert len(set(gaps)) == len(gaps)
     arms = np.abs(node.expected_regret[:, None] - gaps[None, :]).argmin(axis=1)
     assert np.array_equal(arms, local.actions[0])
-    # The action topic says the same wherever the monitor heard it (it may join the agent's
-    # stream a few pulls late: discovery races the first pulls).
-    seen = node.actions >= 0
-    assert seen.sum() > horizon // 2
-    assert np.array_equal(node.actions[seen], local.actions[0][seen])
+    if record_actions:
+        # The agent's action stream says the same wherever the monitor heard it (it joins a
+        # few pulls late: discovery races the first pulls).
+        seen = node.actions >= 0
+        assert seen.sum() > horizon // 2
+        assert np.array_equal(node.actions[seen], local.actions[0][seen])
     assert np.array_equal(node.counts, local.counts[0])
     assert np.allclose(node.q, local.q[0])
 

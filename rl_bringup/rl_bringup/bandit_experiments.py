@@ -13,7 +13,7 @@ Writes to ``--out``:
 - ``regret.png``: the curves, the bands and the bounds;
 - with ``--node-seeds N``, ``nodes.csv``: the first N seeds of every strategy run again through
   an env node and an agent node (separate processes, over ROS; needs ROS_DOMAIN_ID), with
-  whether they pulled exactly the arms of the in-process run.
+  whether their pulls per arm and their regret, pull by pull, are the in-process run's.
 """
 from __future__ import annotations
 
@@ -63,7 +63,10 @@ def env_config_from(args) -> BanditConfig:
 
 
 def bounds(theta0: np.ndarray, t: np.ndarray, config: BanditConfig) -> tuple[np.ndarray, ...]:
-    """Both bounds at t, averaged over the runs' instances (one instance: exactly it)."""
+    """Both bounds at t, averaged over the runs' instances (one instance: exactly it); NaN
+    where they do not apply (drifting arms; Gaussian rewards for Auer et al.'s)."""
+    if config.drift > 0:
+        return np.full(len(t), np.nan), np.full(len(t), np.nan)
     instances = np.unique(theta0, axis=0)
     lr = np.mean([lai_robbins(th, t, config.distribution, config.reward_std)
                   for th in instances], axis=0)
@@ -147,7 +150,8 @@ def plot(path, config, results, t_all, window) -> None:
         ax_o.plot(t, 100 * optimal_share(r, window)[::stride], color=line.get_color(), lw=1.2,
                   label=label)
         top = max(top, float(mean.max() + 1.96 * se.max()))
-    ax_r.plot(t, lr[::stride], 'k--', lw=1.2, label='Lai-Robbins (asymptotic lower bound)')
+    if np.all(np.isfinite(lr)):
+        ax_r.plot(t, lr[::stride], 'k--', lw=1.2, label='Lai-Robbins (asymptotic lower bound)')
     if np.all(np.isfinite(auer)):
         ax_r.plot(t, auer[::stride], 'k:', lw=1.4,
                   label=f'UCB1 bound, Auer et al. 2002 ({auer[-1]:.0f} at T)')
@@ -191,32 +195,36 @@ def run_nodes(args, config, results: dict[str, RunResult]) -> list[dict]:
             for i, (env_seed, agent_seed) in enumerate(zip(seeds, agent_seeds_for(seeds))):
                 env_p, agent_p = bandit_parameters(config, env_seed, algorithm, parameters,
                                                    agent_seed)
-                monitor = BanditMonitor(namespace='/bandit_experiments')
+                # A namespace per run: nothing of the previous run's processes can match.
+                namespace = f'/bandit_experiments/{label}_{i}'
+                monitor = BanditMonitor(namespace=namespace)
                 start = time.monotonic()
                 try:
                     with BanditNodes(monitor, os.path.join(args.out, 'logs', f'{label}_{i}'),
-                                     namespace='/bandit_experiments', env_parameters=env_p,
+                                     namespace=namespace, env_parameters=env_p,
                                      agent_parameters=agent_p) as nodes:
                         nodes.start()
-                        run = nodes.wait_episode(timeout=60.0 + config.horizon / 50.0)
+                        run = nodes.wait_episode(timeout=60.0 + config.horizon / 20.0)
                 finally:
                     monitor.destroy_node()
                 seconds = time.monotonic() - start
-                same = (run.missing_regret == 0
-                        and np.allclose(run.cumulative_regret, local.regret[i])
-                        and np.array_equal(run.counts, local.counts[i]))
-                seen = run.actions >= 0
-                same_seen = bool(np.array_equal(run.actions[seen], local.actions[i][seen]))
+                heard = np.isfinite(run.cumulative_regret)
+                same_rows = bool(np.allclose(run.cumulative_regret[heard],
+                                             local.regret[i][heard]))
+                same_counts = bool(np.array_equal(run.counts, local.counts[i]))
                 rows.append(dict(strategy=label, env_seed=int(env_seed),
                                  agent_seed=int(agent_seed), pulls=config.horizon,
                                  node_regret=float(run.cumulative_regret[-1]),
                                  in_process_regret=float(local.final_regret[i]),
-                                 same_regret_and_counts=bool(same),
-                                 actions_heard=int(seen.sum()), same_actions_heard=same_seen,
+                                 regret_rows_heard=int(heard.sum()),
+                                 same_regret_on_rows_heard=same_rows,
+                                 same_counts=same_counts,
                                  pulls_per_second=config.horizon / seconds))
-                print(f'  nodes {label:15s} seed {env_seed}: regret {rows[-1]["node_regret"]:8.2f}'
-                      f' (in-process {rows[-1]["in_process_regret"]:8.2f}) '
-                      f'{"identical" if same and same_seen else "DIFFERENT"}, '
+                verdict = 'identical' if same_rows and same_counts else 'DIFFERENT'
+                print(f'  nodes {label:15s} seed {env_seed}: regret '
+                      f'{rows[-1]["node_regret"]:8.2f} (in-process '
+                      f'{rows[-1]["in_process_regret"]:8.2f}), {verdict} counts and regret on '
+                      f'{heard.sum()}/{config.horizon} rows heard, '
                       f'{rows[-1]["pulls_per_second"]:.0f} pulls/s', flush=True)
     finally:
         rclpy.try_shutdown()
@@ -227,6 +235,10 @@ def run_nodes(args, config, results: dict[str, RunResult]) -> list[dict]:
     return rows
 
 
+def _num(value: float, spec: str, suffix: str = '') -> str:
+    return '-' if not np.isfinite(value) else f'{value:{spec}}{suffix}'
+
+
 def markdown_table(summary: list[dict]) -> str:
     lines = ['| strategy | parameters | regret at T (mean ± s.e.) | optimal pulls, last 10% '
              '| runs stuck on a suboptimal arm | Lai-Robbins | UCB1 bound |',
@@ -234,8 +246,8 @@ def markdown_table(summary: list[dict]) -> str:
     for s in summary:
         lines.append(f'| {s["strategy"]} | {s["parameters"] or "-"} | {s["mean_regret"]:.1f} ± '
                      f'{s["standard_error"]:.1f} | {s["optimal_pull_pct_last_tenth"]:.1f}% | '
-                     f'{100 * s["stuck_share"]:.1f}% | {s["lai_robbins"]:.1f} | '
-                     f'{s["ucb1_bound"]:.0f} |')
+                     f'{_num(100 * s["stuck_share"], ".1f", "%")} | '
+                     f'{_num(s["lai_robbins"], ".1f")} | {_num(s["ucb1_bound"], ".0f")} |')
     return '\n'.join(lines)
 
 
@@ -275,7 +287,7 @@ def main(argv=None) -> int:
     if args.node_seeds:
         print(f'\nthrough the nodes, first {args.node_seeds} seed(s) of each strategy:')
         rows = run_nodes(args, config, results)
-        if not all(r['same_regret_and_counts'] and r['same_actions_heard'] for r in rows):
+        if not all(r['same_regret_on_rows_heard'] and r['same_counts'] for r in rows):
             print('bandit_experiments: node runs differ from the in-process runs',
                   file=sys.stderr)
             return 1

@@ -24,7 +24,7 @@ class BanditMonitor(RunMonitor):
     action counts (agent), for episode ``episode`` of env 0."""
 
     def __init__(self, namespace: str = '/', name: str = 'bandit_monitor', episode: int = 0,
-                 record_actions: bool = True):
+                 record_actions: bool = False):
         super().__init__(namespace=namespace, name=name)
         self.episode = episode
         self.regret: dict[int, tuple[float, float, bool]] = {}   # step -> (Δ, sum, optimal)
@@ -32,7 +32,9 @@ class BanditMonitor(RunMonitor):
         self.counts = None
         self.regret_sub = self.create_subscription(
             Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.MONITOR_QOS)
-        # The action stream doubles the messages an observer handles per pull: optional.
+        # Optional: it doubles the messages handled per pull. An observer that falls behind
+        # loses messages (both topics keep a bounded history), and the regret rows already
+        # name the arm pulled whenever the arms' values are distinct.
         self.action_sub = self.create_subscription(
             Int64MultiArray, contract.TOPIC_ACTION, self._on_action,
             contract.STREAM_QOS) if record_actions else None
@@ -62,6 +64,11 @@ class BanditMonitor(RunMonitor):
 
     def cumulative_regret(self) -> float:
         return self.regret[self.pulls()][1] if self.regret else 0.0
+
+    def episode_finished(self) -> bool:
+        """The agent's statistics of the episode are in (it has learned from every pull)."""
+        return any(e['env_index'] == 0 and e['episode_id'] == self.episode
+                   and not e['evaluation'] for e in self.episodes)
 
     def optimal_share(self) -> float:
         return float(np.mean([r[2] for r in self.regret.values()])) if self.regret else 0.0
@@ -141,8 +148,13 @@ class BanditNodes:
     def start(self, timeout: float = 30.0) -> None:
         m = self.monitor
         self._start('rl_env_node', 'env_node', self.env_parameters)
+        # Seeing the env's regret publisher is not enough: the env must also know this
+        # monitor, or it drops the first rows. Its diagnostics (every second) arriving here
+        # show it does: a participant's endpoints are announced together.
         self._spin_until(lambda: m.description is not None
-                         and m.regret_sub.get_publisher_count() > 0, timeout, 'env node')
+                         and m.regret_sub.get_publisher_count() > 0
+                         and any(name.endswith(': action input') for name in m.diagnostics),
+                         timeout, 'env node')
         if m.description.get('env_id') != 'Bandit-v0':
             raise RuntimeError(f'the env node serves {m.description.get("env_id")}, '
                                f'not a bandit')
@@ -152,10 +164,10 @@ class BanditNodes:
         return int(self.monitor.description['parameters']['horizon'])
 
     def wait_episode(self, timeout: float, on_progress=None, period: float = 0.5) -> NodeRun:
-        """Spins until the episode's last pull and the agent's snapshot after it are in."""
+        """Spins until the episode is over and the agent's snapshot after it is in."""
         m, horizon = self.monitor, self.horizon()
-        finished = lambda: (m.pulls() >= horizon and m.counts is not None  # noqa: E731
-                            and int(m.counts.sum()) >= horizon)
+        finished = lambda: ((m.pulls() >= horizon or m.episode_finished())  # noqa: E731
+                            and m.counts is not None and int(m.counts.sum()) >= horizon)
         if on_progress is None:
             self._spin_until(finished, timeout, f'end of the {horizon}-pull episode')
         else:
@@ -167,6 +179,12 @@ class BanditNodes:
                 m.spin_until(lambda: False, period)
                 self.check_alive()
                 on_progress(m)
+        # The agent's statistics may overtake the last regret rows: let those drain.
+        last, quiet_since = m.pulls(), time.monotonic()
+        while m.pulls() < horizon and time.monotonic() - quiet_since < 2.0:
+            m.spin_until(lambda: False, 0.1)
+            if m.pulls() != last:
+                last, quiet_since = m.pulls(), time.monotonic()
         steps = np.arange(1, horizon + 1)
         rows = [m.regret.get(int(k)) for k in steps]
         regret = np.array([r[0] if r else np.nan for r in rows])
