@@ -31,7 +31,7 @@ class BanditMonitor(RunMonitor):
         self.actions: dict[int, int] = {}                        # step -> arm
         self.counts = None
         self.regret_sub = self.create_subscription(
-            Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.MONITOR_QOS)
+            Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.STATS_QOS)
         # Optional: it doubles the messages handled per pull. An observer that falls behind
         # loses messages (both topics keep a bounded history), and the regret rows already
         # name the arm pulled whenever the arms' values are distinct.

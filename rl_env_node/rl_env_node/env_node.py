@@ -89,11 +89,12 @@ class EnvNode(Node):
             String, contract.TOPIC_DESCRIPTION, contract.LATCHED_QOS)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
-        # Per-step facts only the env knows (a bandit's true regret), for observers.
+        # Per-step facts only the env knows (a bandit's true regret), for observers; with the
+        # statistics' QoS, an observer that joins late still gets the last thousand steps.
         info_topic = STEP_INFO_TOPICS.get(self.config.env_id)
         self.info_fields = contract.STEP_INFO_FIELDS[info_topic] if info_topic else None
         self.info_pub = self.create_publisher(
-            Float64MultiArray, info_topic, contract.MONITOR_QOS) if info_topic else None
+            Float64MultiArray, info_topic, contract.STATS_QOS) if info_topic else None
         self.action_sub = self.create_subscription(
             Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)

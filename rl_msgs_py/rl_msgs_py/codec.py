@@ -219,9 +219,8 @@ def encode_step_info(fields: tuple[str, ...], rows) -> Float64MultiArray:
     """Rows of ``fields`` (the header, then the values of ``info`` keys) as one batch; the
     env node's generic publisher for the topics of ``contract.STEP_INFO_FIELDS``."""
     m = np.asarray(rows, dtype=np.float64).reshape(-1, len(fields))
-    msg = Float64MultiArray()
+    msg = Float64MultiArray(data=_float_data(m))
     _layout(msg, m.shape[0], contract.ROW_AXIS_ENV, len(fields), ','.join(fields))
-    msg.data = m.ravel().tolist()
     return msg
 
 
@@ -242,13 +241,17 @@ def encode_regret(batch: RegretBatch) -> Float64MultiArray:
 
 def decode_regret(msg: Float64MultiArray) -> RegretBatch:
     m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REGRET_FIELDS)
-    if not np.all(np.isfinite(m[:, 3:5])):
+    h = _header(m)
+    regret = m[:, 3:5]
+    if not np.isfinite(regret).all():
         raise ContractError(MALFORMED, 'regret must be finite')
-    if np.any(m[:, 3:5] < 0.0):
+    if (regret < 0.0).any():
         raise ContractError(OUT_OF_RANGE, 'regret is never negative')
-    return RegretBatch(_ids(m[:, 0], 'env_index'), _ids(m[:, 1], 'episode_id'),
-                       _ids(m[:, 2], 'step_id'), m[:, 3].copy(), m[:, 4].copy(),
-                       _flags(m[:, 5], 'optimal'))
+    optimal = m[:, 5]
+    if not ((optimal == 0.0) | (optimal == 1.0)).all():
+        raise ContractError(MALFORMED, 'optimal must be 0 or 1')
+    return RegretBatch(h[:, 0], h[:, 1], h[:, 2], regret[:, 0].copy(), regret[:, 1].copy(),
+                       optimal.astype(bool))
 
 
 # --- tables and statistics --------------------------------------------------------------------
@@ -267,16 +270,15 @@ def decode_q_table(msg: Float64MultiArray) -> np.ndarray:
 
 def encode_action_counts(counts: np.ndarray) -> Int64MultiArray:
     """How often each action was taken (learned from) in each state: the Q-table's shape."""
-    counts = np.asarray(counts, dtype=np.int64)
-    msg = Int64MultiArray()
+    counts = np.ascontiguousarray(counts, dtype=np.int64)
+    msg = Int64MultiArray(data=array.array('q', counts.tobytes()))
     _layout(msg, counts.shape[0], contract.STATE_AXIS, counts.shape[1], contract.ACTION_AXIS)
-    msg.data = counts.ravel().tolist()
     return msg
 
 
 def decode_action_counts(msg: Int64MultiArray) -> np.ndarray:
     counts = _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.int64)
-    if np.any(counts < 0):
+    if (counts < 0).any():
         raise ContractError(OUT_OF_RANGE, 'action counts are never negative')
     return counts
 

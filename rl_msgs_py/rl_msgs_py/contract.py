@@ -21,7 +21,7 @@ TOPIC_EPISODE_STATS = 'episode_stats'
 TOPIC_Q_TABLE = 'q_table'
 TOPIC_ACTION_COUNTS = 'action_counts'
 # Env node -> observers: per-step facts only the env knows, taken from its step ``info`` (a
-# bandit's true regret). The agent never subscribes to these.
+# bandit's true regret), with STATS_QOS. The agent never subscribes to these.
 TOPIC_REGRET = 'regret'
 
 # Row axis of every batched message: one row per environment (or per episode for stats).
