@@ -143,27 +143,34 @@ class BanditDemo:
             return exc.code or 1
         finally:
             monitor.destroy_node()
-        elapsed = time.monotonic() - start
+        t0, n0 = getattr(self, 'first_seen', (start, 0))
+        rate = (cfg.horizon - n0) / max(time.monotonic() - t0, 1e-9)
         print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
-        self.table(run, local, theta0, lr, elapsed)
+        self.table(run, local, theta0, lr, rate)
         return 0
 
     def progress(self, start: float, theta0: np.ndarray):
         cfg = self.env_config
 
+        first = []    # (time, pulls) when pulls were first seen: rates leave start-up out
+
         def show(m: BanditMonitor) -> None:
-            t = m.pulls()
+            t, now = m.pulls(), time.monotonic()
             if t == 0:
                 return
-            rate = t / (time.monotonic() - start)
+            if not first:
+                first.append((now, t))
+                self.first_seen = first[0]
+            t0, n0 = first[0]
+            rate = f'{(t - n0) / (now - t0):5.0f}' if now > t0 else '    -'
             lr = lai_robbins(theta0, max(t, 2), cfg.distribution, cfg.reward_std)
             counts = '' if m.counts is None else '  N ' + ' '.join(map(str, m.counts))
             print(f'  pull {t:7d}/{cfg.horizon}  cumulative regret {m.cumulative_regret():8.2f}'
                   f'  (Lai-Robbins {lr:6.1f})  optimal pulls {100 * m.optimal_share():5.1f}%'
-                  f'  {rate:5.0f} pulls/s{counts}', flush=True)
+                  f'  {rate} pulls/s{counts}', flush=True)
         return show
 
-    def table(self, run, local, theta0, lr, elapsed) -> None:
+    def table(self, run, local, theta0, lr, rate) -> None:
         cfg = self.env_config
         theta_end = local.theta[0]
         best = theta0 == theta0.max()
@@ -178,8 +185,8 @@ class BanditDemo:
         print(' (* an optimal arm at the start)')
         regret = run.cumulative_regret[-1]
         print(f'\nfinal cumulative regret {regret:.2f} after {cfg.horizon} pulls '
-              f'({100 * run.optimal.mean():.1f}% of them optimal; {cfg.horizon / elapsed:.0f} '
-              f'pulls/s through the nodes)')
+              f'({100 * run.optimal.mean():.1f}% of them optimal; {rate:.0f} pulls/s through '
+              f'the nodes)')
         print(f'Lai-Robbins asymptotic lower bound at T: {lr:.1f}', end='')
         if cfg.distribution == 'bernoulli':
             print(f';  UCB1 finite-time bound (Auer et al. 2002): '
