@@ -2,15 +2,21 @@
 SHELL := /bin/bash
 ROS := scripts/ros_env.sh
 ARGS ?=
+# make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning.
+DEMO ?= frozenlake
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench bandits clean
 
 setup:
 	@scripts/setup.sh
 
 ## demo: train Q-learning on slippery FrozenLake across two node processes, then evaluate it
 demo: setup
-	@$(ROS) python -m rl_bringup.demo $(ARGS)
+	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,rl_bringup.demo) $(ARGS)
+
+## bandits: the bandit testbed in-process (regret CSV + PNG with the Lai-Robbins and Auer bounds)
+bandits: setup
+	@$(ROS) python -m rl_bringup.bandit_experiments $(ARGS)
 
 ## test: every test (pure, multi-process, ros2-run layout, two hosts)
 test: setup

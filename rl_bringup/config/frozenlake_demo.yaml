@@ -11,7 +11,8 @@
 /**/agent_node:
   ros__parameters:
     algorithm: q_learning
-    seed: 0
+    # Not the env's seed: both would otherwise draw the very same random stream.
+    seed: 1
     mode: train
     learning_rate: 0.1
     discount: 0.99
