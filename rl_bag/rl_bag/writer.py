@@ -1,0 +1,205 @@
+"""Writes a bag directory exactly as ``ros2 bag record -s mcap -o NAME`` (Jazzy) lays it out.
+
+``NAME/NAME_0.mcap`` (then ``NAME_1.mcap``... when splitting by size or duration) and
+``NAME/metadata.yaml``. Each MCAP file has profile ``ros2``; one schema per type (encoding
+``ros2msg``, the full definition text), one channel per topic (encoding ``cdr``, metadata
+``offered_qos_profiles`` and ``topic_type_hash``), zstd-compressed chunks with message indexes,
+a ``rosbag2`` metadata record with ``serialized_metadata``, and the summary section.
+
+Crash tolerance: :meth:`BagWriter.flush` closes the chunk in progress and fsyncs, so a file
+killed at any moment is a valid MCAP data section up to the last flush (no footer). The
+reader in :mod:`rl_bag.reader` recovers such files. Pure: no rclpy.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+
+from rl_bag import __name__ as _package
+from rl_bag.metadata import ROSBAG2_RECORD, BagMetadata, FileInfo, TopicInfo
+from rl_bag.msgdefs import MessageDefinition
+from rl_bag.qos import serialize_profiles
+
+PROFILE = 'ros2'
+LIBRARY = f'{_package} 0.1.0; {LIBRARY_IDENTIFIER}'
+COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'none': CompressionType.NONE}
+# rosbag2 refuses split sizes below what one chunk may reach; so do we.
+MIN_SPLIT_SIZE = 64 * 1024
+
+
+class BagExistsError(FileExistsError):
+    pass
+
+
+@dataclass(frozen=True)
+class WriterOptions:
+    max_file_size: int = 0         # bytes per file; 0: never split by size
+    max_file_duration: int = 0     # ns of log time per file; 0: never split by duration
+    compression: str = 'zstd'      # zstd (rosbag2's zstd_fast/zstd_small presets) or none
+    chunk_size: int = 768 * 1024   # libmcap's default, which rosbag2 keeps
+    custom_data: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}')
+        if self.max_file_size and self.max_file_size < MIN_SPLIT_SIZE:
+            raise ValueError(f'max_file_size must be 0 or at least {MIN_SPLIT_SIZE} bytes')
+        if self.max_file_size < 0 or self.max_file_duration < 0 or self.chunk_size <= 0:
+            raise ValueError('sizes and durations must be positive')
+
+
+class _McapFile:
+    """One open ``NAME_i.mcap``: the mcap writer plus our schema/channel ids."""
+
+    def __init__(self, path: str, options: WriterOptions):
+        self.path = path
+        self.stream = open(path, 'xb')
+        self.writer = Writer(self.stream, chunk_size=options.chunk_size,
+                             compression=COMPRESSIONS[options.compression])
+        self.writer.start(profile=PROFILE, library=LIBRARY)
+        self.schema_ids: dict[str, int] = {}
+        self.channel_ids: dict[str, int] = {}
+
+    @property
+    def size(self) -> int:
+        return self.stream.tell()
+
+    def add_topic(self, topic: TopicInfo, definition: MessageDefinition) -> None:
+        if topic.name in self.channel_ids:
+            return
+        schema_id = self.schema_ids.get(topic.type)
+        if schema_id is None:
+            schema_id = self.writer.register_schema(
+                name=topic.type, encoding=definition.encoding,
+                data=definition.text.encode('utf-8'))
+            self.schema_ids[topic.type] = schema_id
+        self.channel_ids[topic.name] = self.writer.register_channel(
+            topic=topic.name, message_encoding=topic.serialization_format, schema_id=schema_id,
+            metadata={'offered_qos_profiles': serialize_profiles(topic.offered_qos_profiles),
+                      'topic_type_hash': topic.type_description_hash})
+
+    def flush(self, fsync: bool) -> None:
+        self.writer.flush()
+        if fsync:
+            os.fsync(self.stream.fileno())
+
+    def close(self) -> None:
+        self.writer.finish()
+        self.stream.flush()
+        os.fsync(self.stream.fileno())
+        self.stream.close()
+
+
+class BagWriter:
+    """A rosbag2 bag directory being written. Not thread-safe: call from one thread."""
+
+    def __init__(self, bag_dir: str, options: WriterOptions | None = None):
+        self.options = options or WriterOptions()
+        self.bag_dir = os.path.normpath(bag_dir)
+        self.name = os.path.basename(self.bag_dir)
+        if os.path.exists(self.bag_dir):
+            raise BagExistsError(f"bag directory already exists ({self.bag_dir}), "
+                                 "can't overwrite an existing bag")
+        os.makedirs(self.bag_dir)
+        self.metadata = BagMetadata(custom_data=dict(self.options.custom_data))
+        self.topics: dict[str, TopicInfo] = {}
+        self.definitions: dict[str, MessageDefinition] = {}
+        self.run_metadata: list[tuple[str, dict]] = []  # repeated into every split file
+        self.closed = False
+        self._file: _McapFile | None = None
+        self._open_file()
+
+    # --- files ---------------------------------------------------------------------------
+
+    def _open_file(self) -> None:
+        index = len(self.metadata.files)
+        relative = f'{self.name}_{index}.mcap'
+        self._file = _McapFile(os.path.join(self.bag_dir, relative), self.options)
+        self.metadata.relative_file_paths.append(relative)
+        self.metadata.files.append(FileInfo(relative))
+        # As rosbag2: the bag-so-far metadata goes into each file when it is opened...
+        self._write_rosbag2_record()
+        for topic in self.topics.values():
+            self._file.add_topic(topic, self.definitions[topic.type])
+        for name, data in self.run_metadata:
+            self._file.writer.add_metadata(name, data)
+        self._file.flush(fsync=True)
+
+    def _close_file(self) -> None:
+        # ...and the finished metadata when it is closed.
+        self._finalize_metadata()
+        self._write_rosbag2_record()
+        self._file.close()
+        self._file = None
+
+    def _write_rosbag2_record(self) -> None:
+        self._finalize_metadata()
+        self._file.writer.add_metadata(ROSBAG2_RECORD,
+                                       {'serialized_metadata': self.metadata.serialized()})
+
+    def _finalize_metadata(self) -> None:
+        self.metadata.topics = list(self.topics.values())
+        self.metadata.message_count = sum(t.message_count for t in self.topics.values())
+
+    def _should_split(self, log_time: int) -> bool:
+        current = self.metadata.files[-1]
+        if self.options.max_file_size and self._file.size >= self.options.max_file_size:
+            return True
+        return bool(self.options.max_file_duration and current.message_count
+                    and log_time - current.starting_time > self.options.max_file_duration)
+
+    # --- the API ---------------------------------------------------------------------------
+
+    def add_topic(self, topic: TopicInfo, definition: MessageDefinition) -> None:
+        if topic.name in self.topics:
+            return
+        self.topics[topic.name] = topic
+        self.definitions.setdefault(topic.type, definition)
+        self._file.add_topic(topic, self.definitions[topic.type])
+
+    def has_topic(self, name: str) -> bool:
+        return name in self.topics
+
+    def write(self, topic: str, data: bytes, log_time: int, publish_time: int = 0,
+              sequence: int = 0) -> None:
+        info = self.topics[topic]
+        if self._should_split(log_time):
+            self._close_file()
+            self._open_file()
+        self._file.writer.add_message(
+            channel_id=self._file.channel_ids[topic], log_time=log_time, data=data,
+            publish_time=publish_time, sequence=sequence & 0xFFFF_FFFF)
+        info.message_count += 1
+        # Times as rosbag2 keeps them: start = earliest log time, duration = latest - start.
+        meta, current = self.metadata, self.metadata.files[-1]
+        current.starting_time = min(current.starting_time, log_time)
+        current.duration = max(current.duration, log_time - current.starting_time)
+        current.message_count += 1
+        meta.starting_time = min(meta.starting_time, log_time)
+        meta.duration = max(meta.duration, log_time - meta.starting_time)
+        meta.message_count += 1
+
+    def add_metadata(self, name: str, data: dict) -> None:
+        """A run metadata record (MCAP Metadata), repeated into each later split file."""
+        data = {str(k): str(v) for k, v in data.items()}
+        self.run_metadata.append((name, data))
+        self._file.writer.add_metadata(name, data)
+
+    def flush(self, fsync: bool = True) -> None:
+        """Closes the chunk in progress and puts everything on disk."""
+        if not self.closed:
+            self._file.flush(fsync)
+
+    @property
+    def current_file(self) -> str:
+        return self._file.path if self._file else ''
+
+    def close(self) -> BagMetadata:
+        if self.closed:
+            return self.metadata
+        self._close_file()
+        self.metadata.write(self.bag_dir)
+        self.closed = True
+        return self.metadata
