@@ -33,7 +33,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from rl_bag import cdr
 from rl_bag.metadata import TopicInfo
-from rl_bag.msgdefs import DefinitionSource, share_directory
+from rl_bag.discovery import use_fast_announcements
+from rl_bag.msgdefs import DefinitionSource
 from rl_bag.qos import adapt_request_to_offers
 from rl_bag.ros_qos import from_rclpy, import_message_type
 from rl_bag.run_info import (DESCRIPTION_RECORD, PACKAGES_RECORD, PARAMETERS_RECORD,
@@ -109,6 +110,10 @@ class _PolledGroup(CallbackGroup):
 
     def ending_execution(self, entity) -> None:
         pass
+
+
+def _receive_time(item) -> int:
+    return item[2].get('received_timestamp') or 0
 
 
 def _never_called(message, info) -> None:  # pragma: no cover - the executor never runs it
@@ -237,20 +242,25 @@ class RecorderNode(Node):
     def on_poll(self) -> None:
         """Takes everything waiting on every subscription. Polling, not a callback per
         message: the executor wakes up poll_period apart whatever the message rate, and each
-        wake-up records a whole batch, so the recorder costs little CPU at full speed."""
+        wake-up records a whole batch, so the recorder costs little CPU at full speed. The
+        batch is written in receive-time order, so the file is in log-time order."""
+        batch = []
         for topic in self.topics.values():
-            self.take_all(topic, DRAIN_LIMIT)
+            batch.extend(self.take(topic, DRAIN_LIMIT))
+        batch.sort(key=_receive_time)
+        for topic, data, info in batch:
+            self.record(topic, data, info)
 
-    def take_all(self, topic: _Topic, limit: int | None = None) -> None:
-        subscription = topic.subscription
-        taken = 0
+    @staticmethod
+    def take(topic: _Topic, limit: int | None = None) -> list:
+        subscription, out = topic.subscription, []
         with subscription.handle:
-            while limit is None or taken < limit:
+            while limit is None or len(out) < limit:
                 message = subscription.handle.take_message(subscription.msg_type, True)
                 if message is None:
-                    return
-                self.record(topic, message[0], message[1])
-                taken += 1
+                    break
+                out.append((topic, message[0], message[1]))
+        return out
 
     def record(self, topic: _Topic, data: bytes, info: dict) -> None:
         if not topic.channel_ready:
@@ -371,7 +381,8 @@ class RecorderNode(Node):
     def drain(self) -> None:
         for topic in self.topics.values():
             try:
-                self.take_all(topic)
+                for _, data, info in self.take(topic):
+                    self.record(topic, data, info)
             except Exception:  # noqa: BLE001 - the context may already be gone
                 continue
 
@@ -437,23 +448,6 @@ def ros_arguments(argv: list[str]) -> list[str]:
     if not overrides:
         return ros
     return ['--ros-args', *overrides, *ros[1:]] if ros else ['--ros-args', *overrides]
-
-
-PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
-
-
-def use_fast_announcements(environ=os.environ) -> str:
-    """Points Fast DDS at the recorder's profile (see config/recorder_fastdds.xml) unless
-    another RMW or profile is configured; returns the profile used ('' if none)."""
-    if any(environ.get(v) for v in PROFILE_VARIABLES) or \
-            environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
-        return ''
-    share = share_directory('rl_bag')
-    profile = '' if share is None else str(share / 'config' / 'recorder_fastdds.xml')
-    if profile and os.path.isfile(profile):
-        environ[PROFILE_VARIABLES[0]] = profile
-        return profile
-    return ''
 
 
 def main(args=None) -> int:

@@ -1,0 +1,257 @@
+"""ROS 2 node replaying a bag (``ros2 run rl_bag player``), like ``ros2 bag play``.
+
+The recorded bytes are published as they are (no decode), in log-time order, with the recorded
+spacing divided by ``rate``, on publishers with the recorded QoS (rosbag2's rule: the offered
+profile when all recorded publishers agreed; latched topics stay transient_local, so a late
+subscriber still gets the last message). A publishing thread keeps the timing; the executor
+serves ``~/pause``, ``~/resume``, ``~/toggle_paused``, ``~/play_next`` and ``~/is_paused``
+(std_srvs/Trigger: rosbag2's own service types are not part of this workspace; is_paused's
+message is JSON with the matched subscriber count of each publisher).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from rl_bag.playback import PlaybackClock, in_log_time_order, parse_remaps
+from rl_bag.qos import adapt_offer_to_recorded_offers, parse_profiles
+from rl_bag.reader import Bag, BagError
+from rl_bag.discovery import use_fast_announcements
+from rl_bag.ros_qos import import_message_type, to_rclpy
+from rl_msgs_py.config import ConfigError, ValidatedConfig, param
+from rl_msgs_py.node_main import run_node
+from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
+
+
+@dataclass(frozen=True)
+class PlayerConfig(ValidatedConfig):
+    bag: str = param('', 'Bag directory (or one .mcap file) to play.')
+    rate: float = param(1.0, 'Playback speed factor (2.0 plays twice as fast).',
+                        low=0.0, high=1000.0, low_open=True)
+    loop: bool = param(False, 'Start again from the beginning at the end.')
+    start_offset: float = param(0.0, 'Seconds of the bag to skip at the start.', low=0.0,
+                                high=10.0**9)
+    topics: tuple[str, ...] = param((), 'Only play these topics (empty: all).')
+    remap: tuple[str, ...] = param((), 'Rename topics on playback, each FROM:=TO.')
+    start_paused: bool = param(False, 'Wait for ~/resume (or step with ~/play_next).')
+    delay: float = param(0.0, 'Seconds to wait after creating the publishers before playing '
+                              '(lets subscribers match first).', low=0.0, high=3600.0)
+    depth: int = param(1000, 'History depth of the publishers of volatile topics (latched '
+                             'topics keep 1, the last message, as latching does).',
+                       low=1, high=1_000_000)
+    linger: float = param(0.0, 'Seconds to stay up after the last message (latched topics '
+                               'keep serving late subscribers meanwhile).', low=0.0,
+                          high=10.0**6)
+
+    def validate(self) -> None:
+        if not self.bag:
+            raise ConfigError('bag', 'no bag given')
+        try:
+            parse_remaps(self.remap)
+        except ValueError as exc:
+            raise ConfigError('remap', str(exc)) from None
+
+
+class PlayerNode(Node):
+
+    def __init__(self):
+        super().__init__('player')
+        self.config = declare_config(self, PlayerConfig)
+        reject_unknown_parameters(self)
+        cfg = self.config
+        try:
+            self.bag = Bag(cfg.bag)
+            self.channels = self.scan_channels()
+        except BagError as exc:
+            raise ConfigError('bag', str(exc)) from None
+        remaps = parse_remaps(cfg.remap)
+        wanted = set(cfg.topics) or set(self.channels)
+        self.publishers_by_topic = {}
+        for topic, channel in sorted(self.channels.items()):
+            if topic not in wanted or channel.schema is None:
+                continue
+            try:
+                msg_type = import_message_type(channel.schema.name)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warn(f'skipping {topic}: type {channel.schema.name} is not '
+                                       'installed')
+                continue
+            offers = parse_profiles(channel.metadata.get('offered_qos_profiles', ''))
+            qos = adapt_offer_to_recorded_offers(offers, depth=cfg.depth)
+            if qos.latched:
+                qos = adapt_offer_to_recorded_offers(offers, depth=1)
+            self.publishers_by_topic[topic] = self.create_publisher(
+                msg_type, remaps.get(topic, topic), to_rclpy(qos))
+        self.clock = PlaybackClock(cfg.rate)
+        self.condition = threading.Condition()
+        self.step_requests = 0
+        self.stopping = False
+        self.played = 0
+        if cfg.start_paused:
+            self.clock.pause(time.monotonic())
+        for name, handler in (('pause', self.on_pause), ('resume', self.on_resume),
+                              ('toggle_paused', self.on_toggle), ('play_next', self.on_next),
+                              ('is_paused', self.on_is_paused)):
+            self.create_service(Trigger, '~/' + name, handler)
+        self.thread = threading.Thread(target=self.play, name='playback', daemon=True)
+        self.thread.start()
+        self.get_logger().info(
+            f'playing {cfg.bag}: {len(self.publishers_by_topic)} topics at rate {cfg.rate:g}'
+            + (' (paused)' if cfg.start_paused else ''))
+
+    def scan_channels(self) -> dict:
+        """Topics, types and QoS of the bag (one pass; a cut-off bag plays what it holds)."""
+        for _ in self.bag.messages(topics=()):
+            pass
+        return dict(self.bag.channels)
+
+    # --- services -------------------------------------------------------------------------
+
+    def _answer(self, response, success: bool, message: str):
+        response.success, response.message = success, message
+        return response
+
+    def on_pause(self, request, response):
+        with self.condition:
+            changed = self.clock.pause(time.monotonic())
+            self.condition.notify_all()
+        return self._answer(response, changed, 'paused' if changed else 'already paused')
+
+    def on_resume(self, request, response):
+        with self.condition:
+            changed = self.clock.resume(time.monotonic())
+            self.condition.notify_all()
+        return self._answer(response, changed, 'resumed' if changed else 'not paused')
+
+    def on_toggle(self, request, response):
+        with self.condition:
+            now = time.monotonic()
+            paused = self.clock.pause(now) or not self.clock.resume(now)
+            self.condition.notify_all()
+        return self._answer(response, True, 'paused' if paused else 'resumed')
+
+    def on_next(self, request, response):
+        with self.condition:
+            if not self.clock.paused:
+                return self._answer(response, False, 'play_next works only while paused')
+            self.step_requests += 1
+            self.condition.notify_all()
+        return self._answer(response, True, 'stepping to the next message')
+
+    def on_is_paused(self, request, response):
+        """success = paused; the message (JSON) also tells how many subscriptions each
+        publisher has matched, so a caller can wait until its subscribers are really
+        connected before resuming (discovery is asymmetric: a subscriber may see the player
+        before the player sees it)."""
+        matched = {t: p.get_subscription_count() for t, p in self.publishers_by_topic.items()}
+        return self._answer(response, self.clock.paused, json.dumps(
+            {'paused': self.clock.paused, 'played': self.played, 'matched': matched}))
+
+    # --- the publishing thread ---------------------------------------------------------------
+
+    def wait_until_due(self, log_time: int) -> bool:
+        """Blocks until the message is due (or stepped to); False when stopping."""
+        with self.condition:
+            while not self.stopping:
+                if self.clock.paused and self.step_requests:
+                    self.step_requests -= 1
+                    self.clock.step_to(log_time)
+                    return True
+                delay = self.clock.due(log_time) - time.monotonic()
+                if delay <= 0:
+                    return True
+                self.condition.wait(timeout=None if delay == float('inf') else delay)
+        return False
+
+    def play(self) -> None:
+        cfg = self.config
+        time.sleep(cfg.delay)
+        try:
+            while not self.stopping:
+                self.play_once()
+                if not cfg.loop:
+                    break
+            for publisher in self.publishers_by_topic.values():
+                publisher.wait_for_all_acked(Duration(seconds=5))
+            time.sleep(cfg.linger)
+        except BagError as exc:
+            self.get_logger().error(str(exc))
+        except Exception as exc:  # noqa: BLE001 - the context went away under us
+            if not self.stopping:
+                self.get_logger().error(f'playback stopped: {exc}')
+        finally:
+            self.get_logger().info(f'played {self.played} messages')
+            if not self.stopping:
+                rclpy.try_shutdown(context=self.context)
+
+    def play_once(self) -> None:
+        start = None
+        topics = list(self.publishers_by_topic)
+        for message in in_log_time_order(self.bag.messages(topics)):
+            if start is None:
+                # Integer nanoseconds: a float sum would round log times by up to 128 ns.
+                start = message.log_time + round(self.config.start_offset * 1e9)
+                with self.condition:
+                    self.clock.start(start, time.monotonic())
+            if message.log_time < start:
+                continue
+            if not self.wait_until_due(message.log_time):
+                return
+            self.publishers_by_topic[message.topic].publish(message.data)
+            self.played += 1
+        note = self.bag.recovery_note()
+        if note:
+            self.get_logger().warn(f'bag was not closed properly; {note}', once=True)
+
+    def close(self) -> None:
+        with self.condition:
+            self.stopping = True
+            self.condition.notify_all()
+        self.thread.join(timeout=2.0)
+
+
+def ros_arguments(argv: list[str]) -> list[str]:
+    """``BAG [-r RATE] [-l] [--start-offset S] [--topics T...] [--remap A:=B...] [-p]``
+    into ``-p`` overrides, like ``ros2 bag play``; ``--ros-args ...`` passes through."""
+    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
+    own, ros = argv[:cut], argv[cut:]
+    parser = argparse.ArgumentParser(prog='player', description='Replay a bag.')
+    parser.add_argument('bag', nargs='?', help='bag directory or .mcap file')
+    parser.add_argument('-r', '--rate', type=float)
+    parser.add_argument('-l', '--loop', action='store_true', default=None)
+    parser.add_argument('--start-offset', type=float)
+    parser.add_argument('--topics', nargs='+')
+    parser.add_argument('--remap', nargs='+', help='FROM:=TO pairs')
+    parser.add_argument('-p', '--start-paused', action='store_true', default=None)
+    parser.add_argument('-d', '--delay', type=float)
+    parser.add_argument('--linger', type=float)
+    args = parser.parse_args(own)
+    overrides = []
+    for key in ('bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'start_paused',
+                'delay', 'linger'):
+        value = getattr(args, key)
+        if value is not None:
+            overrides += ['-p', f'{key}:={json.dumps(value)}']
+    if not overrides:
+        return ros
+    return ['--ros-args', *overrides, *ros[1:]] if ros else ['--ros-args', *overrides]
+
+
+def main(args=None) -> int:
+    argv = sys.argv[1:] if args is None else list(args)
+    ros_args = ros_arguments(argv)
+    use_fast_announcements()  # subscribers started after the player find it at once
+    return run_node(PlayerNode, 'player', [sys.argv[0], *ros_args])
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
