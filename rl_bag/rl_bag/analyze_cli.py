@@ -1,0 +1,37 @@
+"""``ros2 run rl_bag analyze BAG``: learning curve, Q-table, per-episode CSV and a summary,
+straight from the bag (no ROS graph needed; works on a bag cut off by a crash)."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from rl_bag.analysis import load_run, summary, summary_text, write_report
+from rl_bag.cli_common import guarded
+
+
+def default_output(bag: str) -> str:
+    return os.path.join('results', os.path.basename(os.path.normpath(bag)) or 'bag')
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n')[0])
+    parser.add_argument('bag', help='bag directory or .mcap file')
+    parser.add_argument('-o', '--output', help='directory for the outputs '
+                                               '(default: results/<bag name>)')
+    parser.add_argument('-n', '--namespace', help='run namespace when the bag holds several')
+    options = parser.parse_args(args)
+
+    def body() -> int:
+        run = load_run(options.bag, options.namespace)
+        out = options.output or default_output(options.bag)
+        paths = write_report(run, out)
+        sys.stdout.write(summary_text(summary(run)))
+        print('Wrote: ' + ', '.join(sorted(paths.values())))
+        return 0
+
+    return guarded('analyze', body)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
