@@ -3,7 +3,7 @@ SHELL := /bin/bash
 ROS := scripts/ros_env.sh
 ARGS ?=
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench info analyze play clean
 
 setup:
 	@scripts/setup.sh
@@ -19,6 +19,21 @@ test: setup
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium
 bench: setup
 	@$(ROS) python bench/lockstep.py $(ARGS)
+
+# The bag for info / analyze / play: BAG=bags/NAME (default: the newest bag under bags/).
+BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)
+
+## info: topics, types, counts, duration of a bag, like ros2 bag info (any bag, even a crashed one)
+info: setup
+	@scripts/ros2 run rl_bag info $(BAG) $(ARGS)
+
+## analyze: learning curve + Q-table PNGs, per-episode CSV and summary into results/<bag name>/
+analyze: setup
+	@scripts/ros2 run rl_bag analyze $(BAG) $(ARGS)
+
+## play: replay a bag with its original timing and QoS (ARGS='-r 2.0 --loop ...')
+play: setup
+	@scripts/ros2 run rl_bag player $(BAG) $(ARGS)
 
 clean:
 	rm -rf build install log

@@ -11,6 +11,7 @@
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>rl_env_node</exec_depend>
   <exec_depend>rl_agent_node</exec_depend>
+  <exec_depend>rl_bag</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -14,7 +14,7 @@ RUN_TOPICS = {
     contract.TOPIC_STATE: ('std_msgs/msg/Float64MultiArray', contract.STREAM_QOS),
     contract.TOPIC_REWARD: ('std_msgs/msg/Float64MultiArray', contract.STREAM_QOS),
     contract.TOPIC_ACTION: ('std_msgs/msg/Int64MultiArray', contract.STREAM_QOS),
-    contract.TOPIC_EPISODE_STATS: ('std_msgs/msg/Float64MultiArray', contract.MONITOR_QOS),
+    contract.TOPIC_EPISODE_STATS: ('std_msgs/msg/Float64MultiArray', contract.STATS_QOS),
     contract.TOPIC_Q_TABLE: ('std_msgs/msg/Float64MultiArray', contract.LATCHED_QOS),
     contract.TOPIC_DIAGNOSTICS: ('diagnostic_msgs/msg/DiagnosticArray', contract.MONITOR_QOS),
 }

@@ -1,7 +1,8 @@
 """The main job: train Q-learning on FrozenLake across two node processes, then evaluate it.
 
-Starts ``env_node`` and ``agent_node`` as separate OS processes (resolved like ``ros2 run``)
-with one ``--params-file``, watches training through ROS topics until the greedy policy has
+Records the run to a rosbag2-compatible MCAP bag under ``bags/`` (the ``rl_bag`` recorder,
+started first), starts ``env_node`` and ``agent_node`` as separate OS processes (resolved like
+``ros2 run``) with one ``--params-file``, watches training through ROS topics until the greedy policy has
 converged, switches the agent to greedy evaluation through its parameter service, restarts the
 episodes through the env's reset service, evaluates, prints the results beside the optimum and
 stops every process.
@@ -20,6 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.render import render_policy, render_q_table
+from rl_bag.launch import Recording, default_bag_name
 from rl_bringup.monitor import RunMonitor
 from rl_bringup.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
@@ -44,6 +46,9 @@ def parse_args(argv):
                         '(exactly evaluated) for --patience snapshots in a row')
     p.add_argument('--patience', type=int, default=3)
     p.add_argument('--log-dir', default=os.path.join('log', 'demo'))
+    p.add_argument('--bag', default=None,
+                   help='record the run to bags/BAG (default: demo_<date>-<time>)')
+    p.add_argument('--no-record', action='store_true', help='do not record a bag')
     return p.parse_args(argv)
 
 
@@ -63,6 +68,21 @@ class Demo:
         print(f'started env_node and agent_node in {self.args.namespace} '
               f'(params {self.params_file}; logs in {self.args.log_dir}/)', flush=True)
 
+    def start_recorder(self, group: ProcessGroup) -> Recording | None:
+        """The recorder goes first and the nodes wait for it, so the bag has every message;
+        stop_all stops it last, after it took what was still queued."""
+        if self.args.no_record:
+            return None
+        recording = Recording('bags', name=self.args.bag or default_bag_name('demo'),
+                              namespace=self.args.namespace, ready_dir=self.args.log_dir)
+        log = open(os.path.join(self.args.log_dir, 'recorder.log'), 'w')
+        proc = group.start('recorder', recording.command(), stdout=log, stderr=log)
+        if not recording.wait_ready(30.0, failed=lambda: proc.poll() is not None):
+            self.check_alive(group)
+            raise SystemExit('demo: the recorder did not get ready within 30 s')
+        print(f'recording to {recording.bag_dir}/', flush=True)
+        return recording
+
     def check_alive(self, group: ProcessGroup) -> None:
         for proc in group.failed():
             tail = open(os.path.join(self.args.log_dir, f'{proc.name}.log')).read()[-2000:]
@@ -71,6 +91,7 @@ class Demo:
     def run(self) -> int:
         args = self.args
         with ProcessGroup() as group:
+            recording = self.start_recorder(group)
             self.start_nodes(group)
             monitor = RunMonitor(namespace=args.namespace)
             try:
@@ -79,6 +100,10 @@ class Demo:
                 monitor.destroy_node()
                 codes = group.stop_all()
                 print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
+                if recording is not None:
+                    print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
+                          f'make analyze BAG={recording.bag_dir}; '
+                          f'make play BAG={recording.bag_dir})')
 
     def train_and_evaluate(self, group: ProcessGroup, monitor: RunMonitor) -> int:
         args = self.args

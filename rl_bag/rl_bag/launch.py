@@ -1,0 +1,69 @@
+"""Starting the recorder from a launcher (the demo, tests): its command line and a handshake.
+
+    recording = Recording('bags', namespace='/demo')
+    group.start('recorder', recording.command())      # before any node of the run
+    recording.wait_ready(timeout=30.0, failed=lambda: proc.poll() is not None)
+    ... start the run's nodes, run, stop them ...
+    stop the recorder last (SIGINT): it takes what is still queued, then closes the bag.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+from ament_index_python.packages import get_package_prefix
+
+
+def recorder_executable() -> str:
+    """``<prefix>/lib/rl_bag/recorder``, as ``ros2 run rl_bag recorder`` resolves it."""
+    return os.path.join(get_package_prefix('rl_bag'), 'lib', 'rl_bag', 'recorder')
+
+
+def default_bag_name(prefix: str = 'run') -> str:
+    return time.strftime(f'{prefix}_%Y_%m_%d-%H_%M_%S')
+
+
+class Recording:
+    """One bag to be recorded: where it goes and how to start and await its recorder."""
+
+    def __init__(self, bags_dir: str = 'bags', name: str | None = None,
+                 namespace: str | None = None, ready_dir: str | None = None,
+                 parameters: dict | None = None):
+        self.bag_dir = os.path.join(bags_dir, name or default_bag_name())
+        self.namespace = namespace
+        self.ready_file = os.path.join(ready_dir or bags_dir,
+                                       f'.{os.path.basename(self.bag_dir)}.ready')
+        self.parameters = dict(parameters or {})
+
+    def command(self) -> list[str]:
+        if os.path.exists(self.ready_file):
+            os.remove(self.ready_file)
+        cmd = [recorder_executable(), '--ros-args']
+        if self.namespace:
+            cmd += ['-r', f'__ns:={self.namespace}']
+        params = {'output': self.bag_dir, 'ready_file': self.ready_file, **self.parameters}
+        for name, value in params.items():
+            cmd += ['-p', f'{name}:={_format(value)}']
+        return cmd
+
+    def wait_ready(self, timeout: float = 30.0, failed=lambda: False) -> bool:
+        """True once the recorder is subscribed to the run's topics (start the run's nodes
+        only then); False on timeout or when ``failed()`` says the recorder died."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if os.path.exists(self.ready_file):
+                os.remove(self.ready_file)
+                return True
+            if failed():
+                return False
+            time.sleep(0.05)
+        return False
+
+
+def _format(value) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple, str)):
+        return json.dumps(list(value) if not isinstance(value, str) else value)
+    return str(value)
