@@ -256,6 +256,9 @@ class _FileScanner:
             try:
                 item = next(records, None)
                 if item is None:
+                    if first:
+                        raise BagError(f'{self.path}: no MCAP header record (the file ends '
+                                       'right after the magic bytes)')
                     report.stop_reason = report.stop_reason or 'file ends without a footer'
                     return
                 opcode, pos, end = item
@@ -301,6 +304,8 @@ class _FileScanner:
                         messages = ()
                 report.good_bytes = end
             except _Corrupt as exc:
+                if first:
+                    raise BagError(f'{self.path}: not a readable MCAP file ({exc})') from None
                 report.stop_reason = str(exc)
                 return
             yield from messages

@@ -1,0 +1,137 @@
+"""Analysis from the file alone: numbers, outputs, and clear failures on bad files."""
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from bag_fixtures import description, episode_stats, float64_multi_array
+
+from rl_bag.analysis import load_run, summary, write_report
+from rl_bag.metadata import TopicInfo
+from rl_bag.msgdefs import DefinitionSource
+from rl_bag.writer import BagWriter
+
+SOURCE = DefinitionSource()
+T0 = 1_700_000_000_000_000_000
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+def make_run_bag(path, episodes=300, close=True):
+    writer = BagWriter(str(path))
+    for name, kind in (('description', 'std_msgs/msg/String'),
+                       ('episode_stats', 'std_msgs/msg/Float64MultiArray'),
+                       ('q_table', 'std_msgs/msg/Float64MultiArray'),
+                       ('reward', 'std_msgs/msg/Float64MultiArray')):
+        writer.add_topic(TopicInfo(f'/lab/{name}', kind), SOURCE.get(kind))
+    writer.add_metadata('rl_bag.parameters', {'node': '/lab/agent_node',
+                                               'parameters': '{"seed": 5}'})
+    writer.write('/lab/description', description(), T0, T0, 1)
+    rng = np.random.default_rng(0)
+    t, rows, step = T0, [], 0
+    for ep in range(episodes):
+        length = int(rng.integers(2, 20))
+        for k in range(length):
+            t += 1_000_000
+            step += 1
+            writer.write('/lab/reward', float64_multi_array(
+                [[0, ep, k + 1, 0, 0, 0]], 'env',
+                'env_index,episode_id,step_id,reward,terminated,truncated'), t, t, step)
+        ret = float(rng.random() < min(0.9, ep / episodes))
+        evaluation = ep >= episodes - 50
+        rows.append(dict(env_index=0, episode_id=ep, length=length, evaluation=evaluation,
+                         epsilon=0.0 if evaluation else 0.99 ** ep, success_rate=0.0,
+                         **{'return': ret}))
+        window = [r['return'] > 0 for r in rows if r['evaluation'] == evaluation][-100:]
+        rows[-1]['success_rate'] = float(np.mean(window))
+        writer.write('/lab/episode_stats', episode_stats([rows[-1]]), t, t, ep + 1)
+        if ep % 100 == 99:
+            q = np.zeros((16, 4))
+            q[np.arange(16), np.arange(16) % 4] = np.linspace(0, 1, 16)
+            writer.write('/lab/q_table', float64_multi_array(q.tolist(), 'state', 'action'),
+                         t, t, ep // 100 + 1)
+        if ep % 20 == 0:
+            writer.flush()
+    if close:
+        writer.close()
+    return writer, rows
+
+
+def test_numbers_agree_with_the_agents_episode_statistics(tmp_path):
+    _, rows = make_run_bag(tmp_path / 'run')
+    run = load_run(str(tmp_path / 'run'))
+    stats = summary(run)
+    assert run.namespace == '/lab'
+    assert stats['episodes'] == 300 and stats['eval_episodes'] == 50
+    assert stats['steps'] == sum(r['length'] for r in rows) == stats['step_messages']
+    assert stats['final_success_rate_train'] == rows[249]['success_rate']
+    assert stats['final_success_rate_eval'] == rows[-1]['success_rate']
+    assert stats['seeds'] == {'/lab/agent_node': 5}
+    assert stats['sequence_missing'] == {} and stats['gaps'] == []
+    assert stats['throughput_steps_per_s'] == pytest.approx(1000, rel=0.01)
+
+    paths = write_report(run, str(tmp_path / 'out'))
+    for key in ('learning_curve', 'q_table'):
+        assert open(paths[key], 'rb').read(8) == PNG
+    with open(paths['csv']) as f:
+        table = list(csv.DictReader(f))
+    assert [float(r['return']) for r in table] == [r['return'] for r in rows]
+    assert [int(r['length']) for r in table] == [r['length'] for r in rows]
+    assert [float(r['success_rate']) for r in table] == [r['success_rate'] for r in rows]
+    # Our running rate, recomputed from returns, equals the agent's own.
+    assert [float(r['running_success_rate']) for r in table] == \
+        pytest.approx([r['success_rate'] for r in rows])
+    text = open(paths['summary']).read()
+    assert 'Episodes:             300 (250 train, 50 eval)' in text
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_a_bag_cut_off_by_a_crash_is_analysed_with_a_recovery_note(tmp_path):
+    writer, rows = make_run_bag(tmp_path / 'crash', close=False)
+    # Stop as a SIGKILL would: no summary, no footer, the chunk in progress lost.
+    result = run_cli(str(tmp_path / 'crash'), '-o', str(tmp_path / 'out'))
+    assert result.returncode == 0, result.stderr
+    assert 'NOT closed properly' in result.stdout and 'recovered' in result.stdout
+    episodes = int(result.stdout.split('Episodes:')[1].split()[0])
+    assert 280 <= episodes <= 300
+    writer.close()
+
+
+@pytest.mark.parametrize('content', [b'', b'not an mcap file\n' * 20, b'\x89MCAP0\r\n\x01'])
+def test_bad_files_end_with_a_message_and_no_traceback(tmp_path, content):
+    path = tmp_path / 'bad.mcap'
+    path.write_bytes(content)
+    for module in ('rl_bag.analyze_cli', 'rl_bag.info_cli'):
+        result = subprocess.run([sys.executable, '-m', module, str(path)],
+                                capture_output=True, text=True, timeout=60, cwd=tmp_path)
+        assert result.returncode != 0
+        assert 'Traceback' not in result.stderr and str(path) in result.stderr
+
+
+def test_truncated_and_garbled_real_bags_never_crash(tmp_path):
+    make_run_bag(tmp_path / 'good')
+    data = (tmp_path / 'good' / 'good_0.mcap').read_bytes()
+    rng = np.random.default_rng(1)
+    for i in range(12):
+        garbled = bytearray(data[:int(rng.integers(9, len(data)))])
+        for _ in range(int(rng.integers(0, 4))):
+            garbled[int(rng.integers(8, len(garbled)))] = int(rng.integers(0, 256))
+        path = tmp_path / f'bad{i}.mcap'
+        path.write_bytes(bytes(garbled))
+        result = run_cli(str(path), '-o', str(tmp_path / f'out{i}'))
+        assert 'Traceback' not in result.stderr, result.stderr
+        assert result.returncode in (0, 1)
+
+
+def test_info_lists_topics_counts_and_duration(tmp_path):
+    make_run_bag(tmp_path / 'run', episodes=100)
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.info_cli', str(tmp_path / 'run')],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'Storage id:        mcap' in result.stdout
+    assert 'Topic: /lab/episode_stats | Type: std_msgs/msg/Float64MultiArray | Count: 100' \
+        in result.stdout.replace('  |', ' |').replace('   ', ' ')

@@ -1,0 +1,62 @@
+"""Helpers for the recording tests: start a recorder first, read bags with third-party readers."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from rl_msgs_py import contract
+
+# Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
+# from the .msg files, independently of rl_bag.msgdefs).
+DEPENDENCIES = {
+    'std_msgs/msg/String': (),
+    'std_msgs/msg/Float64MultiArray': ('std_msgs/MultiArrayLayout',
+                                       'std_msgs/MultiArrayDimension'),
+    'std_msgs/msg/Int64MultiArray': ('std_msgs/MultiArrayLayout',
+                                     'std_msgs/MultiArrayDimension'),
+    'diagnostic_msgs/msg/DiagnosticArray': ('diagnostic_msgs/DiagnosticStatus',
+                                            'diagnostic_msgs/KeyValue', 'std_msgs/Header',
+                                            'builtin_interfaces/Time'),
+}
+# Durability each contract topic is published with.
+LATCHED = {contract.TOPIC_DESCRIPTION, contract.TOPIC_Q_TABLE, contract.TOPIC_EPISODE_STATS}
+
+
+def share(package: str) -> Path:
+    for prefix in os.environ['AMENT_PREFIX_PATH'].split(os.pathsep):
+        if Path(prefix, 'share', 'ament_index', 'resource_index', 'packages', package).exists():
+            return Path(prefix, 'share', package)
+    raise LookupError(package)
+
+
+def msg_text(name: str) -> str:
+    package, _, leaf = name.replace('/msg/', '/').partition('/')
+    return (share(package) / 'msg' / f'{leaf}.msg').read_bytes().decode()
+
+
+def expected_schema(type_name: str) -> str:
+    text = msg_text(type_name)
+    for dep in DEPENDENCIES[type_name]:
+        text += '\n' + '=' * 80 + '\n' + f'MSG: {dep}\n' + msg_text(dep)
+    return text
+
+
+def type_hash(type_name: str) -> str:
+    import json
+    package, _, leaf = type_name.partition('/msg/')
+    hashes = json.loads((share(package) / 'msg' / f'{leaf}.json').read_text())['type_hashes']
+    return next(h['hash_string'] for h in hashes if h['type_name'] == type_name)
+
+
+def start_recorder(harness, bag_dir, namespace, **parameters):
+    ready = str(bag_dir) + '.ready'
+    proc = harness.start_node('rl_bag', 'recorder', name='recorder', namespace=namespace,
+                              parameters={'output': str(bag_dir), 'ready_file': ready,
+                                          **parameters})
+    deadline = time.monotonic() + 60
+    while not os.path.exists(ready):
+        assert proc.poll() is None, harness.log(proc)
+        assert time.monotonic() < deadline, 'recorder not ready within 60 s'
+        time.sleep(0.05)
+    return proc
