@@ -41,10 +41,13 @@ def state_fields(observation_size: int) -> tuple[str, ...]:
 
 
 # The lock-step stream. Reliable so a step is never silently lost; a deep history so a burst
-# of rogue messages on the action topic cannot push the one valid action out of the queue.
+# of rogue messages on the action topic cannot push the one valid action out of the queue, and
+# so a writer keeps every step a slow reliable subscriber has not acknowledged yet (a recorder
+# starved of CPU for half a second at full speed is ~1000 steps behind; with depth 100 the
+# writer dropped the oldest unacknowledged ones and the bag had holes).
 STREAM_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=100,
+    depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )

@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
@@ -43,6 +45,22 @@ def run_node(node_factory, program: str, args=None) -> int:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
+            flush_publishers(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def flush_publishers(node, timeout: float = 1.0) -> None:
+    """Gives reliable subscribers (a recorder that lags under load, a monitor) up to
+    ``timeout`` seconds in all to acknowledge what this node published last, so stopping a node
+    does not take its final messages with it."""
+    deadline = time.monotonic() + timeout
+    for publisher in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        try:
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except Exception:  # noqa: BLE001 - the context may already be shut down
+            return
