@@ -15,7 +15,7 @@ import sys
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from rl_bag.launch import Recording
+from rl_bag.launch import ENV_TOPICS, Recording
 from rl_bringup.monitor import RunMonitor
 from rl_bringup.processes import ProcessGroup, node_command
 
@@ -44,8 +44,11 @@ def main() -> int:
         if not recording.wait_ready(60.0, failed=lambda: recorder.poll() is not None):
             print('recorder did not start', file=sys.stderr)
             return 1
-        start('env_node', node_command('rl_env_node', 'env_node', namespace=NAMESPACE,
-                                       parameters={'seed': 0}))
+        env = start('env_node', node_command('rl_env_node', 'env_node', namespace=NAMESPACE,
+                                             parameters={'seed': 0}))
+        if not recording.wait_matched(ENV_TOPICS, 60.0, failed=lambda: env.poll() is not None):
+            print('the recorder did not match the env', file=sys.stderr)
+            return 1
         start('agent_node', node_command('rl_agent_node', 'agent_node', namespace=NAMESPACE,
                                          parameters={'seed': 0, 'epsilon_decay': 0.97,
                                                      'learning_rate': 0.2,

@@ -49,6 +49,23 @@ def type_hash(type_name: str) -> str:
     return next(h['hash_string'] for h in hashes if h['type_name'] == type_name)
 
 
+def wait_matched(bag_dir, namespace, topics=('state', 'reward', 'description'), proc=None):
+    """Until the recorder's ready file says these topics have a matched publisher."""
+    import json
+    deadline = time.monotonic() + 60
+    names = [f'{namespace}/{t}' for t in topics]
+    while time.monotonic() < deadline:
+        try:
+            matched = json.load(open(str(bag_dir) + '.ready'))['matched']
+        except (OSError, ValueError):
+            matched = {}
+        if all(matched.get(n, 0) for n in names):
+            return
+        assert proc is None or proc.poll() is None
+        time.sleep(0.02)
+    raise AssertionError(f'recorder did not match {names}')
+
+
 def start_recorder(harness, bag_dir, namespace, **parameters):
     ready = str(bag_dir) + '.ready'
     proc = harness.start_node('rl_bag', 'recorder', name='recorder', namespace=namespace,

@@ -3,8 +3,14 @@
     recording = Recording('bags', namespace='/demo')
     group.start('recorder', recording.command())      # before any node of the run
     recording.wait_ready(timeout=30.0, failed=lambda: proc.poll() is not None)
-    ... start the run's nodes, run, stop them ...
+    start the env node
+    recording.wait_matched(ENV_TOPICS)                 # the recorder hears the env
+    start the agent node; run; stop the nodes
     stop the recorder last (SIGINT): it takes what is still queued, then closes the bag.
+
+Why the order: a node started after the recorder finds it within 50 ms (the recorder announces
+itself that often), but the env finds a newly started agent only at its own next announcement,
+so with the env already matched, the recorder is matched with the agent before the first step.
 """
 from __future__ import annotations
 
@@ -13,6 +19,10 @@ import os
 import time
 
 from ament_index_python.packages import get_package_prefix
+
+
+# The env node's topics: matched before the agent starts (see above).
+ENV_TOPICS = ('state', 'reward', 'description')
 
 
 def recorder_executable() -> str:
@@ -47,17 +57,35 @@ class Recording:
             cmd += ['-p', f'{name}:={_format(value)}']
         return cmd
 
+    def state(self) -> dict | None:
+        try:
+            with open(self.ready_file, encoding='utf-8') as f:
+                return json.load(f)
+        except (OSError, ValueError):
+            return None
+
     def wait_ready(self, timeout: float = 30.0, failed=lambda: False) -> bool:
         """True once the recorder is subscribed to the run's topics (start the run's nodes
         only then); False on timeout or when ``failed()`` says the recorder died."""
+        return self._wait(lambda s: True, timeout, failed)
+
+    def wait_matched(self, topics, timeout: float = 30.0, failed=lambda: False) -> bool:
+        """True once each topic (relative names resolve in the namespace) has a publisher
+        matched with the recorder's subscription."""
+        names = [t if t.startswith('/') else
+                 (self.namespace or '').rstrip('/') + '/' + t for t in topics]
+        return self._wait(lambda s: all(s.get('matched', {}).get(n, 0) > 0 for n in names),
+                          timeout, failed)
+
+    def _wait(self, condition, timeout: float, failed) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if os.path.exists(self.ready_file):
-                os.remove(self.ready_file)
+            state = self.state()
+            if state is not None and condition(state):
                 return True
             if failed():
                 return False
-            time.sleep(0.05)
+            time.sleep(0.02)
         return False
 
 

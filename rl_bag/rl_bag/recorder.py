@@ -165,6 +165,7 @@ class RecorderNode(Node):
         self.exclude = re.compile(cfg.exclude_regex) if cfg.exclude_regex else None
         self.topics: dict[str, _Topic] = {}
         self.polled = _PolledGroup()
+        self.matched = None             # what the ready file last said
         self.nodes_seen: set[str] = set()
         self.parameter_queries: dict[str, dict] = {}
         self.description_topic = self.resolve_topic_name(contract.TOPIC_DESCRIPTION)
@@ -180,8 +181,7 @@ class RecorderNode(Node):
         self.create_timer(cfg.discovery_period, self.on_discovery)
         self.on_discovery()
         self.writer.flush()
-        if cfg.ready_file:
-            write_ready_file(cfg.ready_file, self.bag_dir)
+        self.update_ready_file()
         self.get_logger().info(
             f'recording to {self.bag_dir}/ ({len(self.topics)} topics subscribed at start-up; '
             f'flush every {cfg.flush_period:g} s)')
@@ -316,6 +316,18 @@ class RecorderNode(Node):
                     self.count_publishers(topic.name) > 1:
                 topic.publishers = 2  # sequence numbers now interleave; stop checking them
         self.discover_nodes()
+        self.update_ready_file()
+
+    def update_ready_file(self) -> None:
+        """The ready file says the recorder is subscribed, and how many publishers each
+        subscription has matched: a launcher starts the next node once the previous one's
+        topics are matched, so no first message is missed."""
+        if not self.config.ready_file:
+            return
+        matched = {name: t.subscription.get_publisher_count() for name, t in self.topics.items()}
+        if matched != self.matched:
+            self.matched = matched
+            write_ready_file(self.config.ready_file, self.bag_dir, matched)
 
     # --- every node's parameters -----------------------------------------------------------------
 
@@ -407,11 +419,11 @@ class RecorderNode(Node):
             f'{len(metadata.files)} file(s); {gaps} messages missing between received ones')
 
 
-def write_ready_file(path: str, bag_dir: str) -> None:
+def write_ready_file(path: str, bag_dir: str, matched: dict) -> None:
     tmp = path + '.tmp'
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(tmp, 'w', encoding='utf-8') as f:
-        json.dump({'bag': os.path.abspath(bag_dir), 'pid': os.getpid()}, f)
+        json.dump({'bag': os.path.abspath(bag_dir), 'pid': os.getpid(), 'matched': matched}, f)
     os.replace(tmp, path)
 
 

@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.render import render_policy, render_q_table
-from rl_bag.launch import Recording, default_bag_name
+from rl_bag.launch import ENV_TOPICS, Recording, default_bag_name
 from rl_bringup.monitor import RunMonitor
 from rl_bringup.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
@@ -59,12 +59,16 @@ class Demo:
         self.params_file = args.params_file or default_params_file()
         os.makedirs(args.log_dir, exist_ok=True)
 
-    def start_nodes(self, group: ProcessGroup) -> None:
+    def start_nodes(self, group: ProcessGroup, recording: Recording | None = None) -> None:
         for package, exe in (('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node')):
             log = open(os.path.join(self.args.log_dir, f'{exe}.log'), 'w')
             cmd = node_command(package, exe, params_file=self.params_file,
                                namespace=self.args.namespace)
-            group.start(exe, cmd, stdout=log, stderr=log)
+            proc = group.start(exe, cmd, stdout=log, stderr=log)
+            if recording is not None and exe == 'env_node' and not recording.wait_matched(
+                    ENV_TOPICS, 30.0, failed=lambda: proc.poll() is not None):
+                self.check_alive(group)
+                raise SystemExit('demo: the recorder did not match the env within 30 s')
         print(f'started env_node and agent_node in {self.args.namespace} '
               f'(params {self.params_file}; logs in {self.args.log_dir}/)', flush=True)
 
@@ -92,7 +96,7 @@ class Demo:
         args = self.args
         with ProcessGroup() as group:
             recording = self.start_recorder(group)
-            self.start_nodes(group)
+            self.start_nodes(group, recording)
             monitor = RunMonitor(namespace=args.namespace)
             try:
                 return self.train_and_evaluate(group, monitor)
