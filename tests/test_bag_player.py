@@ -1,0 +1,159 @@
+"""Replaying the committed sample bag: same bytes in the same order, rate, pause/resume/step,
+latched topics served to late subscribers."""
+import json
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
+from std_srvs.srv import Trigger
+
+SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
+NS = '/sample'
+STREAM = {f'{NS}/state': Float64MultiArray, f'{NS}/reward': Float64MultiArray,
+          f'{NS}/action': Int64MultiArray}
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                      reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def recorded(topics):
+    """(topic, log time, bytes) in log-time order, read by rosbags."""
+    with AnyReader([SAMPLE]) as reader:
+        conns = [c for c in reader.connections if c.topic in topics]
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages(conns)]
+
+
+class Listener(Node):
+
+    def __init__(self, topics):
+        super().__init__('bag_listener')
+        self.got = []
+        for topic, kind in topics.items():
+            self.create_subscription(kind, topic, self._callback(topic), RELIABLE, raw=True)
+        self.clients_by_name = {n: self.create_client(Trigger, f'/player/{n}')
+                                for n in ('pause', 'resume', 'play_next', 'is_paused')}
+
+    def _callback(self, topic):
+        return lambda data: self.got.append((topic, time.monotonic(), bytes(data)))
+
+    def spin_for(self, seconds):
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+        executor.remove_node(self)
+
+    def call(self, name):
+        client = self.clients_by_name[name]
+        deadline = time.monotonic() + 30
+        while not client.service_is_ready():
+            assert time.monotonic() < deadline, f'no /player/{name} service'
+            self.spin_for(0.05)
+        future = client.call_async(Trigger.Request())
+        while not future.done():
+            self.spin_for(0.02)
+        return future.result()
+
+    def wait_player_matched(self, topics):
+        """Until the player's publishers see our subscriptions (discovery is asymmetric)."""
+        deadline = time.monotonic() + 30
+        while True:
+            answer = json.loads(self.call('is_paused').message)
+            if all(answer['matched'].get(t, 0) >= 1 for t in topics):
+                return answer
+            assert time.monotonic() < deadline, answer
+            self.spin_for(0.05)
+
+
+def start_player(harness, **parameters):
+    return harness.start_node('rl_bag', 'player', name='player', parameters={
+        'bag': str(SAMPLE), 'start_paused': True, **parameters})
+
+
+@pytest.fixture
+def listener_for(run_harness):
+    run_harness.monitor('/unused')      # initialises rclpy in this process
+    made = []
+
+    def make(topics):
+        made.append(Listener(topics))
+        return made[-1]
+    yield make
+    for node in made:
+        node.destroy_node()
+
+
+def test_replay_is_byte_identical_in_order_and_rate_two_halves_the_duration(run_harness,
+                                                                            listener_for):
+    listener = listener_for(STREAM)
+    player = start_player(run_harness, rate=2.0, topics=list(STREAM))
+    listener.wait_player_matched(STREAM)
+    assert listener.call('resume').success
+    while player.poll() is None:
+        listener.spin_for(0.2)
+    listener.spin_for(0.5)
+    assert player.poll() == 0, run_harness.log(player)
+
+    expected = recorded(set(STREAM))
+    for topic in STREAM:
+        want = [data for t, _, data in expected if t == topic]
+        got = [data for t, _, data in listener.got if t == topic]
+        assert got == want, f'{topic}: {len(got)} received, {len(want)} recorded'
+    bag_span = (expected[-1][1] - expected[0][1]) / 1e9
+    played_span = listener.got[-1][1] - listener.got[0][1]
+    print(f'recorded span {bag_span:.3f} s, replayed at rate 2.0 in {played_span:.3f} s '
+          f'(ratio {played_span / bag_span:.3f})')
+    assert 0.35 < played_span / bag_span < 0.75
+
+
+def test_pause_resume_play_next_and_latched_description_for_a_late_subscriber(
+        run_harness, listener_for):
+    state = f'{NS}/state'
+    listener = listener_for({state: Float64MultiArray})
+    player = start_player(run_harness, topics=[state, f'{NS}/description'], linger=60.0)
+    listener.wait_player_matched([state])
+    listener.spin_for(1.0)
+    assert listener.got == []                              # started paused
+    assert listener.call('play_next').success
+    listener.spin_for(1.0)
+    first_state = [d for t, _, d in recorded({state})][0]
+    # The first message in log time is the description; the next step brings the first state.
+    assert listener.call('play_next').success
+    listener.spin_for(1.0)
+    assert [d for _, _, d in listener.got] == [first_state]
+
+    assert listener.call('resume').success
+    listener.spin_for(1.5)
+    assert listener.call('pause').success
+    listener.spin_for(0.5)
+    paused_count = len(listener.got)
+    assert paused_count > 1
+    listener.spin_for(1.0)
+    assert len(listener.got) == paused_count                # nothing while paused
+    assert listener.call('is_paused').success
+    assert listener.call('resume').success
+    deadline = time.monotonic() + 60
+    total = len(recorded({state}))
+    while len(listener.got) < total and time.monotonic() < deadline:
+        listener.spin_for(0.2)
+    assert [d for _, _, d in listener.got] == [d for _, _, d in recorded({state})]
+
+    # Playback is over; a subscriber that only now appears still gets the description.
+    late = listener_for({})
+    latched = []
+    late.create_subscription(String, f'{NS}/description',
+                             lambda data: latched.append(bytes(data)), LATCHED, raw=True)
+    deadline = time.monotonic() + 30
+    while not latched and time.monotonic() < deadline:
+        late.spin_for(0.1)
+    assert latched == [d for _, _, d in recorded({f'{NS}/description'})]
+    assert player.poll() is None                            # still lingering

@@ -1,0 +1,52 @@
+"""The analysis of the committed sample bag agrees with the agent's own episode statistics."""
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
+
+
+def agent_statistics():
+    """Every episode_stats row, decoded by rosbags, with its field names from the layout."""
+    rows = []
+    with AnyReader([SAMPLE]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith('/episode_stats')]
+        for c, _, raw in reader.messages(conns):
+            msg = reader.deserialize(raw, c.msgtype)
+            names = msg.layout.dim[1].label.split(',')
+            for row in np.asarray(msg.data).reshape(-1, len(names)):
+                rows.append(dict(zip(names, row.tolist())))
+    return rows
+
+
+def test_sample_analysis_writes_every_output_and_matches_the_agent(tmp_path):
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(SAMPLE),
+                             '-o', str(tmp_path)], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    for name in ('learning_curve.png', 'q_table.png'):
+        assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    with open(tmp_path / 'episodes.csv') as f:
+        table = list(csv.DictReader(f))
+    agent = agent_statistics()
+    assert len(table) == len(agent) >= 200
+    for ours, theirs in zip(table, agent):
+        assert int(ours['episode_id']) == int(theirs['episode_id'])
+        assert float(ours['return']) == theirs['return']
+        assert int(ours['length']) == int(theirs['length'])
+        assert float(ours['success_rate']) == theirs['success_rate']
+        assert (ours['mode'] == 'eval') == bool(theirs['evaluation'])
+    summary = (tmp_path / 'summary.txt').read_text()
+    train = [r for r in agent if not r['evaluation']]
+    evals = [r for r in agent if r['evaluation']]
+    assert f'Episodes:             {len(agent)} ({len(train)} train, {len(evals)} eval)' \
+        in summary
+    assert f'train {train[-1]["success_rate"]:.3f}, eval {evals[-1]["success_rate"]:.3f}' \
+        in summary
+    assert f'Steps:                {int(sum(r["length"] for r in agent))} ' in summary
+    assert 'Lost messages:        none' in summary and 'File state:           complete' \
+        in summary
