@@ -48,7 +48,8 @@ from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
 
 # Messages taken from one subscription per poll before moving on to the next.
 DRAIN_LIMIT = 5000
-PARAMETER_QUERY_TIMEOUT = 10.0
+PARAMETER_QUERY_TIMEOUT = 30.0
+RESEND_AFTER = 1.0
 
 
 @dataclass(frozen=True)
@@ -333,7 +334,9 @@ class RecorderNode(Node):
 
     def discover_nodes(self) -> None:
         """Asks each new node of the namespace for all its parameters, without ever blocking:
-        each discovery tick moves every query one step (list names, then get values)."""
+        each discovery tick moves every query one step (list the names, then get each value).
+        A request unanswered for RESEND_AFTER is sent again: a service may answer before its
+        reply writer has matched our client (discovery is asymmetric), and that reply is lost."""
         me = self.get_fully_qualified_name()
         now = time.monotonic()
         for name, ns in self.get_node_names_and_namespaces():
@@ -344,38 +347,41 @@ class RecorderNode(Node):
             self.parameter_queries[fqn] = {
                 'list': self.create_client(ListParameters, fqn + '/list_parameters'),
                 'get': self.create_client(GetParameters, fqn + '/get_parameters'),
-                'since': now, 'pending': None, 'names': None}
+                'since': now, 'names': None, 'requests': {}}
         for fqn, query in list(self.parameter_queries.items()):
             if now - query['since'] > PARAMETER_QUERY_TIMEOUT:
                 self.get_logger().warn(f'no parameters recorded for {fqn}: it did not answer')
                 self.end_query(fqn)
-            elif query['pending'] is not None:
                 continue
-            elif query['names'] is None and query['list'].service_is_ready():
-                query['pending'] = query['list'].call_async(ListParameters.Request())
-                query['pending'].add_done_callback(
-                    lambda f, n=fqn: self.on_parameter_names(n, f))
-            elif query['names'] is not None and query['get'].service_is_ready():
-                # One request per name: a single parameter declared without a value makes
-                # rclpy answer a whole multi-name request with nothing.
-                query['pending'] = [query['get'].call_async(GetParameters.Request(names=[n]))
-                                    for n in query['names']]
-                for future in query['pending']:
-                    future.add_done_callback(lambda f, n=fqn: self.on_parameter_value(n))
+            if query['names'] is None:
+                wanted, client = {None: ListParameters.Request()}, query['list']
+            else:
+                wanted = {n: GetParameters.Request(names=[n]) for n in query['names']}
+                client = query['get']
+            if not client.service_is_ready():
+                continue
+            for key, request in wanted.items():
+                sent = query['requests'].get(key)
+                if sent is None or (not sent[1].done() and now - sent[0] > RESEND_AFTER):
+                    query['requests'][key] = (now, client.call_async(request))
+            self.collect_parameters(fqn)
 
-    def on_parameter_names(self, fqn: str, future) -> None:
-        query = self.parameter_queries.get(fqn)
-        if query is not None and future.result() is not None:
-            query['names'] = list(future.result().result.names)
-            query['pending'] = None
-
-    def on_parameter_value(self, fqn: str) -> None:
-        query = self.parameter_queries.get(fqn)
-        if query is None or not all(f.done() for f in query['pending']):
+    def collect_parameters(self, fqn: str) -> None:
+        query = self.parameter_queries[fqn]
+        requests = query['requests']
+        if query['names'] is None:
+            listed = requests.get(None)
+            if listed is not None and listed[1].done() and listed[1].result() is not None:
+                query['names'] = list(listed[1].result().result.names)
+                query['requests'] = {}
+            return
+        answers = {n: requests.get(n) for n in query['names']}
+        if not all(a is not None and a[1].done() for a in answers.values()):
             return
         values = {}
-        for name, future in zip(query['names'], query['pending']):
+        for name, (_, future) in answers.items():
             answer = future.result()
+            # A parameter declared without a value makes rclpy answer with nothing.
             values[name] = (parameter_value_to_python(answer.values[0])
                             if answer is not None and answer.values else None)
         self.writer.add_metadata(PARAMETERS_RECORD, {

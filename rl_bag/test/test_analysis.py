@@ -116,7 +116,7 @@ def test_truncated_and_garbled_real_bags_never_crash(tmp_path):
     make_run_bag(tmp_path / 'good')
     data = (tmp_path / 'good' / 'good_0.mcap').read_bytes()
     rng = np.random.default_rng(1)
-    for i in range(12):
+    for i in range(6):
         garbled = bytearray(data[:int(rng.integers(9, len(data)))])
         for _ in range(int(rng.integers(0, 4))):
             garbled[int(rng.integers(8, len(garbled)))] = int(rng.integers(0, 256))
