@@ -42,8 +42,9 @@ def git_state(directory: str | None = None) -> dict[str, str]:
     if not commit:
         return {'git_commit': '', 'git_branch': '', 'git_dirty': ''}
     return {'git_commit': commit, 'git_branch': _git(['rev-parse', '--abbrev-ref', 'HEAD'], cwd),
-            'git_dirty': 'true' if _git(['status', '--porcelain', '--untracked-files=no'], cwd)
-            else 'false'}
+            # Recordings are data, not sources: a bag being rewritten is no local change.
+            'git_dirty': 'true' if _git(['status', '--porcelain', '--untracked-files=no', '--',
+                                         '.', ':(exclude)bags'], cwd) else 'false'}
 
 
 def workspace_packages(prefix_marker: str = 'rl_') -> dict[str, str]:
