@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 11830631485
+    nanoseconds: 6326816994
   starting_time:
-    nanoseconds_since_epoch: 1797190874400582577
-  message_count: 5282
+    nanoseconds_since_epoch: 1797191140797185181
+  message_count: 5280
   topics_with_message_count:
     - topic_metadata:
         name: /sample/description
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-      message_count: 1820
+      message_count: 1822
     - topic_metadata:
         name: /sample/reward
         type: std_msgs/msg/Float64MultiArray
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
-      message_count: 1618
+      message_count: 1620
     - topic_metadata:
         name: /sample/diagnostics
         type: diagnostic_msgs/msg/DiagnosticArray
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 20
+      message_count: 10
     - topic_metadata:
         name: /sample/action
         type: std_msgs/msg/Int64MultiArray
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_e60f9fe34d697f0939ad49d33158693c1277fbac0e2f04b7c2995dc21c89b422
-      message_count: 1616
+      message_count: 1620
     - topic_metadata:
         name: /sample/episode_stats
         type: std_msgs/msg/Float64MultiArray
@@ -168,9 +168,9 @@ rosbag2_bagfile_information:
   files:
     - path: sample_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797190874400582577
+        nanoseconds_since_epoch: 1797191140797185181
       duration:
-        nanoseconds: 11830631485
-      message_count: 5282
+        nanoseconds: 6326816994
+      message_count: 5280
   custom_data: ~
   ros_distro: jazzy
