@@ -101,8 +101,10 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
             for status in msg.status:
                 c = {kv.key: int(kv.value) for kv in status.values}
                 if 'steps' in c:      # the env: 1 initial state, one per step, one per reset
-                    assert published_before('state', stamp) == \
-                        1 + c['steps'] + c['episodes'] + c['republished']
+                    states = published_before('state', stamp)
+                    if c['steps'] == 0 and states == 0:
+                        continue      # the env had not started its episodes yet
+                    assert states == 1 + c['steps'] + c['episodes'] + c['republished']
                     assert c['steps'] <= published_before('reward', stamp) <= \
                         c['steps'] + c['republished']
                 else:                 # the agent

@@ -43,7 +43,7 @@ def test_ctrl_c_stops_every_process(ros_domain, tmp_path):
         lines.append(line)
         if 'episode' in line and 'success rate' in line:
             break
-    assert len(node_pids(ns)) == 2, ''.join(lines)
+    assert len(node_pids(ns)) == 3, ''.join(lines)     # env, agent and the recorder
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130, out
