@@ -2,7 +2,6 @@
 latched topics served to late subscribers."""
 import json
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import pytest

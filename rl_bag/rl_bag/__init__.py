@@ -1,1 +1,2 @@
-"""Records RL runs to rosbag2-compatible MCAP, replays them, and analyses them from the file alone."""
+"""Records RL runs to rosbag2-compatible MCAP, replays them, and analyses them from the file
+alone."""

@@ -433,7 +433,7 @@ def write_ready_file(path: str, bag_dir: str, matched: dict) -> None:
     os.replace(tmp, path)
 
 
-# --- command line: ros2 bag record-like options on top of the ROS parameters -----------------------
+# --- command line: ros2 bag record-like options on top of the ROS parameters ---------------
 
 def ros_arguments(argv: list[str]) -> list[str]:
     """Turns ``[-o NAME] [-e REGEX] [-b BYTES] [-d SECONDS] [topics...]`` into ``-p`` overrides;
