@@ -1,0 +1,2 @@
+"""Records RL runs to rosbag2-compatible MCAP, replays them, and analyses them from the file
+alone."""
