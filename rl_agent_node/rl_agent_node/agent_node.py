@@ -92,8 +92,7 @@ class AgentNode(Node):
             Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
-        self.counts_pub = self.create_publisher(
-            Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
+        self.counts_pub = None   # created with an algorithm that counts its actions
         self.snapshot_transitions = -1   # transitions at the last periodic snapshot
         if self.config.snapshot_period > 0.0:
             self.create_timer(self.config.snapshot_period, self.on_snapshot_timer)
@@ -167,6 +166,9 @@ class AgentNode(Node):
                 self.description = None
                 return
             self.algo_spaces = spaces
+            if getattr(self.algo, 'counts', None) is not None:
+                self.counts_pub = self.create_publisher(
+                    Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
             if self.config.load_path:
                 try:
                     self.algo.load(self.config.load_path)
@@ -316,9 +318,8 @@ class AgentNode(Node):
     def publish_q_table(self) -> None:
         if self.algo is not None:
             self.q_pub.publish(codec.encode_q_table(self.algo.q))
-            counts = getattr(self.algo, 'counts', None)
-            if counts is not None:
-                self.counts_pub.publish(codec.encode_action_counts(counts))
+            if self.counts_pub is not None:
+                self.counts_pub.publish(codec.encode_action_counts(self.algo.counts))
 
     def on_snapshot_timer(self) -> None:
         if self.counters['transitions'] != self.snapshot_transitions:
