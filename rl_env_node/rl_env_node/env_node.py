@@ -15,8 +15,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
-from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS
-from rl_msgs_py import codec, contract
+from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS, TABULAR_MODELS
+from rl_msgs_py import codec, contract, model_codec
 from rl_msgs_py.config import ValidatedConfig, param
 from rl_msgs_py.node_main import run_node
 from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
@@ -112,9 +112,20 @@ class EnvNode(Node):
                     'action': list(contract.ACTION_FIELDS)},
             node_parameters=self.config.as_dict())
         self.description_pub.publish(codec.encode_description(self.description))
+        self.publish_model(first)
         self.get_logger().info(
             f'serving {self.config.env_id} x{self.config.num_envs} (seed {self.config.seed}); '
             f'waiting for an agent on {self.action_sub.topic_name}')
+
+    def publish_model(self, env) -> None:
+        """Latches the exact MDP once, if the env has one: a planner on any host needs nothing
+        but ROS to plan."""
+        model_of = TABULAR_MODELS.get(self.config.env_id)
+        if model_of is None:
+            return
+        self.model_pub = self.create_publisher(
+            Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
+        self.model_pub.publish(model_codec.encode_model(model_of(env)))
 
     # --- the lock-step loop ---------------------------------------------------------------
 

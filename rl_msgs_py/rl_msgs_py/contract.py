@@ -13,6 +13,8 @@ TOPIC_STATE = 'state'
 TOPIC_REWARD = 'reward'
 TOPIC_DESCRIPTION = 'description'
 TOPIC_DIAGNOSTICS = 'diagnostics'
+# Latched, once: the exact transition model of a discrete env, for planners (model_codec.py).
+TOPIC_MODEL = 'model'
 SERVICE_RESET = 'reset'
 # Agent -> env node.
 TOPIC_ACTION = 'action'
@@ -40,6 +42,11 @@ EPISODE_STATS_FIELDS = (
 REGRET_FIELDS = HEADER_FIELDS + ('expected_regret', 'cumulative_regret', 'optimal')
 # The per-step info topics an env may feed: topic -> fields (the header, then ``info`` keys).
 STEP_INFO_FIELDS = {TOPIC_REGRET: REGRET_FIELDS}
+# The model topic: one row per non-zero transition, after a header of MODEL_HEADER_FIELDS held
+# in front of the rows (layout.data_offset counts it).
+MODEL_AXIS = 'transition'
+MODEL_FIELDS = ('state', 'action', 'next_state', 'probability', 'reward', 'terminal')
+MODEL_HEADER_FIELDS = ('n_states', 'n_actions', 'start')
 
 
 def state_fields(observation_size: int) -> tuple[str, ...]:

@@ -15,3 +15,8 @@ ENVIRONMENTS = {
 STEP_INFO_TOPICS = {
     bandit.ENV_ID: 'regret',
 }
+
+# name -> model builder(env): the exact MDP of envs that have one, published for planners.
+TABULAR_MODELS = {
+    frozen_lake.ENV_ID: frozen_lake.tabular_model,
+}

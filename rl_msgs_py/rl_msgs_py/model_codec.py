@@ -1,0 +1,100 @@
+"""Pure conversion of a :class:`TabularModel` onto a standard ``Float64MultiArray``.
+
+The message lists only the non-zero transitions, one row each, so an 8x8 FrozenLake (64 states,
+4 actions, up to 3 outcomes) is 700 rows instead of a dense 64x4x64 cube::
+
+    layout.dim[0]  label 'transition', size n        (rows)
+    layout.dim[1]  label 'state,action,next_state,probability,reward,terminal', size 6
+    layout.data_offset = 3; data[:3] = n_states, n_actions, start   (the header)
+    data[3:]       the rows, row-major
+
+``terminal`` is the flag of the state entered (Gymnasium's ``terminated`` for that move); a
+terminal state's own self-loop rows carry it too, so every terminal state is named. A planner
+on another host rebuilds the exact MDP from this message alone.
+"""
+from __future__ import annotations
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from rl_msgs_py import contract
+from rl_msgs_py.codec import MALFORMED, OUT_OF_RANGE, ContractError
+from rl_msgs_py.tabular_model import TabularModel
+
+# A state-action's outgoing probabilities must sum to 1 within this.
+PROBABILITY_TOLERANCE = 1e-9
+_HEADER = len(contract.MODEL_HEADER_FIELDS)
+_FIELDS = len(contract.MODEL_FIELDS)
+
+
+def encode_model(model: TabularModel) -> Float64MultiArray:
+    s, a, s2 = np.nonzero(model.transition)
+    rows = np.stack([s, a, s2, model.transition[s, a, s2], model.reward[s, a, s2],
+                     np.asarray(model.terminal, dtype=bool)[s2]], axis=1).astype(np.float64)
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=contract.MODEL_AXIS, size=len(rows), stride=len(rows) * _FIELDS),
+        MultiArrayDimension(label=','.join(contract.MODEL_FIELDS), size=_FIELDS, stride=_FIELDS),
+    ]
+    msg.layout.data_offset = _HEADER
+    header = [float(model.n_states), float(model.n_actions), float(model.start)]
+    msg.data = header + rows.ravel().tolist()
+    return msg
+
+
+def _whole(values: np.ndarray, name: str, high: int) -> np.ndarray:
+    if not np.all(np.isfinite(values)) or np.any(values != np.round(values)):
+        raise ContractError(MALFORMED, f'{name} must be whole numbers')
+    if np.any(values < 0) or np.any(values >= high):
+        raise ContractError(OUT_OF_RANGE, f'{name} must lie in [0, {high})')
+    return values.astype(np.int64)
+
+
+def decode_model(msg: Float64MultiArray) -> TabularModel:
+    """The model in ``msg``; raises :class:`ContractError` on anything off the contract."""
+    dims = msg.layout.dim
+    want = (contract.MODEL_AXIS, ','.join(contract.MODEL_FIELDS))
+    if len(dims) != 2 or (dims[0].label, dims[1].label) != want:
+        raise ContractError(MALFORMED, f'model layout {[d.label for d in dims]}, expected '
+                                       f'{list(want)}')
+    n, cols = int(dims[0].size), int(dims[1].size)
+    if cols != _FIELDS or msg.layout.data_offset != _HEADER or dims[1].stride != cols \
+            or dims[0].stride != n * cols:
+        raise ContractError(MALFORMED, f'model layout must be dense {_FIELDS} columns after a '
+                                       f'{_HEADER}-value header (data_offset {_HEADER})')
+    data = np.asarray(msg.data, dtype=np.float64)
+    if data.size != _HEADER + n * cols:
+        raise ContractError(MALFORMED, f'{data.size} values for a header and {n}x{cols} rows')
+    header = data[:_HEADER]
+    if not np.all(np.isfinite(header)) or np.any(header != np.round(header)) \
+            or np.any(header[:2] < 1):
+        raise ContractError(MALFORMED, f'bad header {header.tolist()}')
+    n_states, n_actions = int(header[0]), int(header[1])
+    start = int(_whole(header[2:3], 'start', n_states)[0])
+    m = data[_HEADER:].reshape(n, cols)
+    s = _whole(m[:, 0], 'state', n_states)
+    a = _whole(m[:, 1], 'action', n_actions)
+    s2 = _whole(m[:, 2], 'next_state', n_states)
+    prob, reward, flag = m[:, 3], m[:, 4], m[:, 5]
+    if not np.all((prob > 0.0) & (prob <= 1.0)):
+        raise ContractError(OUT_OF_RANGE, 'probability must lie in (0, 1]')
+    if not np.all(np.isfinite(reward)):
+        raise ContractError(MALFORMED, 'reward must be finite')
+    if not np.all((flag == 0.0) | (flag == 1.0)):
+        raise ContractError(MALFORMED, 'terminal must be 0 or 1')
+    transition = np.zeros((n_states, n_actions, n_states))
+    rewards = np.zeros_like(transition)
+    np.add.at(transition, (s, a, s2), prob)
+    if len(np.unique(np.stack([s, a, s2], 1), axis=0)) != n:
+        raise ContractError(MALFORMED, 'a (state, action, next_state) is listed twice')
+    rewards[s, a, s2] = reward
+    sums = transition.sum(axis=2)
+    if np.any(np.abs(sums - 1.0) > PROBABILITY_TOLERANCE):
+        bad = np.argwhere(np.abs(sums - 1.0) > PROBABILITY_TOLERANCE)[0]
+        raise ContractError(OUT_OF_RANGE, f'probabilities of state {bad[0]} action {bad[1]} '
+                                          f'sum to {sums[tuple(bad)]}, not 1')
+    terminal = np.zeros(n_states, dtype=bool)
+    terminal[s2[flag == 1.0]] = True
+    if np.any(terminal[s2[flag == 0.0]]):
+        raise ContractError(MALFORMED, 'a next_state is flagged terminal in one row only')
+    return TabularModel(transition, rewards, terminal, start)
