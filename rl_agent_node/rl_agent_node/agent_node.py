@@ -16,8 +16,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError
-from rl_msgs_py import codec, contract
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, needs_model
+from rl_msgs_py import codec, contract, model_codec
 from rl_msgs_py.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py.node_main import run_node
 from rl_msgs_py.ros_params import (apply_runtime_changes, declare_config,
@@ -101,6 +101,13 @@ class AgentNode(Node):
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         self.create_subscription(String, contract.TOPIC_DESCRIPTION, self.on_description,
                                  contract.LATCHED_QOS)
+        # Planners build once both the description and the env's exact model have arrived.
+        self.needs_model = needs_model(self.config.algorithm)
+        self.model = None
+        self.pending_description = None
+        if self.needs_model:
+            self.create_subscription(Float64MultiArray, contract.TOPIC_MODEL, self.on_model,
+                                     contract.LATCHED_QOS)
         self.create_subscription(Float64MultiArray, contract.TOPIC_STATE, self.on_state,
                                  contract.STREAM_QOS)
         self.create_subscription(Float64MultiArray, contract.TOPIC_REWARD, self.on_reward,
@@ -144,6 +151,9 @@ class AgentNode(Node):
         if self.description is not None and description.get('run_id') == \
                 self.description.get('run_id'):
             return
+        if self.needs_model and self.model is None:
+            self.pending_description = msg
+            return
         restarted = self.description is not None
         spaces = (description.get('observation_space'), description.get('action_space'))
         if self.algo is not None and spaces != self.algo_spaces:
@@ -161,7 +171,9 @@ class AgentNode(Node):
             self.tracks = [_EnvTrack() for _ in range(num_envs)]
         if self.algo is None:
             try:
-                self.algo = self.algo_factory(self.algo_config, description, self.rng)
+                self.algo = self.algo_factory(self.algo_config, description, self.rng,
+                                              **({'model': self.model} if self.needs_model
+                                                 else {}))
             except DescriptionError as exc:
                 self.get_logger().error(str(exc))
                 self.description = None
@@ -173,9 +185,25 @@ class AgentNode(Node):
                 except (OSError, ValueError, KeyError) as exc:
                     raise ConfigError('load_path', str(exc)) from None  # stops the node
                 self.get_logger().info(f'loaded {self.config.load_path}')
+            if self.needs_model:
+                self.get_logger().info(self.algo.summary())
+                self.publish_q_table()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
             f'x{len(self.tracks)} (run {description.get("run_id")})')
+
+    def on_model(self, msg: Float64MultiArray) -> None:
+        if self.model is not None:
+            return
+        try:
+            self.model = model_codec.decode_model(msg)
+        except codec.ContractError as exc:
+            self.count_rejected(exc.reason, f'model: {exc.detail}')
+            return
+        self.get_logger().info(f'model received: {self.model.n_states} states x '
+                               f'{self.model.n_actions} actions')
+        if self.pending_description is not None:
+            self.on_description(self.pending_description)
 
     # --- pairing states with rewards ----------------------------------------------------------
 

@@ -6,11 +6,16 @@ explore)``, ``update(state, action, reward, next_state, terminated)``, ``end_epi
 2-D ``q`` table (states x actions, published as the Q-table snapshot), ``epsilon`` (or None),
 and ``save(path)`` / ``load(path)``; optionally ``counts``, the Q-table's shape, how often each
 action was learned from (published beside the Q-table).
+
+A factory marked ``needs_model`` (the planners) is called as ``factory(config, description,
+rng, model)`` with the env's exact :class:`TabularModel` from the latched ``model`` topic.
 """
 from __future__ import annotations
 
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES
+from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_agent_node.q_network import QNetwork, QNetworkConfig
 
 
 class DescriptionError(ValueError):
@@ -44,8 +49,34 @@ def _bandit_factory(cls):
     return factory
 
 
+def _q_network(config: QNetworkConfig, description: dict, rng):
+    n_states, n_actions = discrete_sizes(description)
+    return QNetwork(config, n_states, n_actions, rng)
+
+
+def _planner(name: str):
+    planner_cls = PLANNERS[name][1]
+
+    def factory(config, description: dict, rng, model):
+        sizes = discrete_sizes(description)
+        if (model.n_states, model.n_actions) != sizes:
+            raise DescriptionError(f'model has {model.n_states} states x {model.n_actions} '
+                                   f'actions, the description {sizes[0]} x {sizes[1]}')
+        return PlannedAgent(config, planner_cls(config).plan(model), name, description)
+    factory.needs_model = True
+    return factory
+
+
 ALGORITHMS = {
     'q_learning': (QLearningConfig, _q_learning),
     **{name: (config_cls, _bandit_factory(cls))
        for name, (config_cls, cls) in BANDIT_STRATEGIES.items()},
+    'q_network': (QNetworkConfig, _q_network),
+    'value_iteration': (PLANNERS['value_iteration'][0], _planner('value_iteration')),
+    'policy_iteration': (PLANNERS['policy_iteration'][0], _planner('policy_iteration')),
 }
+
+
+def needs_model(name: str) -> bool:
+    """Whether the algorithm plans from the env's exact model (and so waits for it)."""
+    return bool(getattr(ALGORITHMS[name][1], 'needs_model', False))

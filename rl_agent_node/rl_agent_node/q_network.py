@@ -1,0 +1,231 @@
+"""A Q-network, the survey's section 2.3, in numpy: one-hot state -> (hidden ReLU layer) ->
+one Q-value per action, trained by SGD on the squared TD error.
+
+    loss = mean over the minibatch of (y - Q(s, a))^2,   y = r + gamma max_a' Q_target(s', a')
+
+with the bootstrap dropped when s' is terminal (kept on truncation), and ``Q_target`` the
+online network itself unless a target network is switched on. The target is a constant of the
+step (semi-gradient, as in DQN). Without a hidden layer and without biases a one-hot input
+selects one weight per (s, a), so an SGD step of size eta is exactly a Q-table update with
+alpha = 2 eta: the survey's network differs from its Q-table only by the random start.
+
+One ``rng`` drives everything random: the initial weights, exploration, tie-breaking and replay
+sampling, so a seed reproduces a run exactly, in process or through the nodes.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from rl_agent_node.q_learning import argmax_random_tie
+from rl_msgs_py.config import ValidatedConfig, param
+
+SAVE_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class QNetworkConfig(ValidatedConfig):
+    learning_rate: float = param(0.1, 'SGD step size on the loss mean (y - Q(s, a))^2.',
+                                 low=0.0, high=10.0, low_open=True)
+    discount: float = param(0.99, 'Discount factor gamma.', low=0.0, high=1.0)
+    hidden_units: int = param(0, "Units of one hidden ReLU layer; 0 maps the one-hot state "
+                                 "straight to the Q-values (the survey's network).",
+                              low=0, high=4096)
+    use_bias: bool = param(False, 'Give every layer a bias. A bias is shared by all states, '
+                                  "so the network generalises across them (the survey's "
+                                  'network has none).')
+    init_scale: float = param(0.01, 'Output weights start uniform in [0, init_scale) as in '
+                                    'the survey; hidden weights use Glorot-uniform.',
+                              low=0.0, high=10.0)
+    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training.',
+                           low=0.0, high=1.0)
+    epsilon_decay: float = param(0.999, 'Factor applied to epsilon after every training '
+                                        'episode (1 keeps it constant).',
+                                 low=0.0, high=1.0, low_open=True)
+    epsilon_min: float = param(0.01, 'Floor of the decayed epsilon.', low=0.0, high=1.0)
+    replay_capacity: int = param(0, 'Transitions kept for experience replay; 0 learns from '
+                                    'each transition once, as it arrives.', low=0, high=10**7)
+    batch_size: int = param(32, 'Transitions per SGD step with replay (sampled uniformly, '
+                                'once the buffer holds that many).', low=1, high=65536)
+    target_update_every: int = param(
+        0, 'SGD steps between copies of the network into a target network that computes '
+           'the bootstrap; 0 uses no target network.', low=0, high=10**9)
+
+
+class QNetwork:
+    """The network, its optional target copy and replay buffer, and epsilon-greedy acting."""
+
+    def __init__(self, config: QNetworkConfig, n_states: int, n_actions: int,
+                 rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.n_states, self.n_actions = n_states, n_actions
+        self.params = self._initial_params()
+        self.target = {k: v.copy() for k, v in self.params.items()}
+        self.epsilon = config.epsilon
+        self.episodes = 0
+        self.updates = 0
+        capacity = config.replay_capacity
+        self.replay = {'state': np.zeros(capacity, np.int64),
+                       'action': np.zeros(capacity, np.int64),
+                       'reward': np.zeros(capacity), 'next_state': np.zeros(capacity, np.int64),
+                       'terminated': np.zeros(capacity, bool)}
+        self.replay_size = 0
+        self.replay_next = 0
+
+    def _initial_params(self) -> dict[str, np.ndarray]:
+        c, n_s, n_a = self.config, self.n_states, self.n_actions
+        params = {}
+        width = n_s
+        if c.hidden_units:
+            limit = np.sqrt(6.0 / (n_s + c.hidden_units))
+            params['w_hidden'] = self.rng.uniform(-limit, limit, (n_s, c.hidden_units))
+            if c.use_bias:
+                params['b_hidden'] = np.zeros(c.hidden_units)
+            width = c.hidden_units
+        params['w_out'] = self.rng.uniform(0.0, c.init_scale, (width, n_a))
+        if c.use_bias:
+            params['b_out'] = np.zeros(n_a)
+        return params
+
+    # --- the network ------------------------------------------------------------------------
+
+    def _forward(self, params, states: np.ndarray):
+        """Q-values (B, A) of one-hot ``states`` (B,), and the hidden activity for backprop."""
+        if 'w_hidden' in params:
+            pre = params['w_hidden'][states]              # one-hot @ W is a row lookup
+            if 'b_hidden' in params:
+                pre = pre + params['b_hidden']
+            hidden = np.maximum(pre, 0.0)
+            q = hidden @ params['w_out']
+        else:
+            pre = hidden = None
+            q = params['w_out'][states].copy()
+        if 'b_out' in params:
+            q += params['b_out']
+        return q, (pre, hidden)
+
+    def q_values(self, states, target: bool = False) -> np.ndarray:
+        states = np.atleast_1d(np.asarray(states, dtype=np.int64))
+        return self._forward(self.target if target else self.params, states)[0]
+
+    @property
+    def q(self) -> np.ndarray:
+        """Q-values of every state (states x actions), as a Q-table snapshot."""
+        return self.q_values(np.arange(self.n_states))
+
+    def targets(self, rewards, next_states, terminated) -> np.ndarray:
+        """y = r + gamma max_a' Q(s', a'), by the target network when there is one."""
+        use_target = self.config.target_update_every > 0
+        ahead = self.q_values(next_states, target=use_target).max(axis=1)
+        return np.asarray(rewards, float) + np.where(
+            terminated, 0.0, self.config.discount * ahead)
+
+    def loss_and_gradients(self, states, actions, targets, params=None):
+        """The minibatch loss and its exact gradient with respect to every parameter."""
+        params = self.params if params is None else params
+        states = np.asarray(states, dtype=np.int64)
+        actions = np.asarray(actions, dtype=np.int64)
+        q, (pre, hidden) = self._forward(params, states)
+        rows = np.arange(states.size)
+        error = np.asarray(targets, float) - q[rows, actions]
+        loss = float(np.mean(error ** 2))
+        d_q = np.zeros_like(q)
+        d_q[rows, actions] = -2.0 * error / states.size
+        grads = {}
+        if 'b_out' in params:
+            grads['b_out'] = d_q.sum(axis=0)
+        if hidden is None:
+            grads['w_out'] = np.zeros_like(params['w_out'])
+            np.add.at(grads['w_out'], states, d_q)
+            return loss, grads
+        grads['w_out'] = hidden.T @ d_q
+        d_pre = (d_q @ params['w_out'].T) * (pre > 0.0)
+        if 'b_hidden' in params:
+            grads['b_hidden'] = d_pre.sum(axis=0)
+        grads['w_hidden'] = np.zeros_like(params['w_hidden'])
+        np.add.at(grads['w_hidden'], states, d_pre)
+        return loss, grads
+
+    def sgd_step(self, states, actions, targets) -> float:
+        loss, grads = self.loss_and_gradients(states, actions, targets)
+        for name, grad in grads.items():
+            self.params[name] -= self.config.learning_rate * grad
+        self.updates += 1
+        every = self.config.target_update_every
+        if every and self.updates % every == 0:
+            self.target = {k: v.copy() for k, v in self.params.items()}
+        return loss
+
+    # --- the agent interface ------------------------------------------------------------------
+
+    def select_action(self, state: int, explore: bool = True) -> int:
+        if explore and self.epsilon > 0.0 and self.rng.random() < self.epsilon:
+            return int(self.rng.integers(self.n_actions))
+        return argmax_random_tie(self.q_values(state)[0], self.rng)
+
+    def update(self, state: int, action: int, reward: float, next_state: int,
+               terminated: bool) -> float:
+        """Learns from one transition (directly, or by a replayed minibatch); returns its TD
+        error before the step."""
+        y = self.targets([reward], [next_state], [terminated])
+        td_error = float(y[0] - self.q_values(state)[0, action])
+        if not self.config.replay_capacity:
+            self.sgd_step([state], [action], y)
+            return td_error
+        self._remember(state, action, reward, next_state, terminated)
+        if self.replay_size >= self.config.batch_size:
+            pick = self.rng.integers(self.replay_size, size=self.config.batch_size)
+            r = self.replay
+            self.sgd_step(r['state'][pick], r['action'][pick], self.targets(
+                r['reward'][pick], r['next_state'][pick], r['terminated'][pick]))
+        return td_error
+
+    def _remember(self, state, action, reward, next_state, terminated) -> None:
+        i = self.replay_next
+        for key, value in (('state', state), ('action', action), ('reward', reward),
+                           ('next_state', next_state), ('terminated', terminated)):
+            self.replay[key][i] = value
+        self.replay_next = (i + 1) % self.config.replay_capacity
+        self.replay_size = min(self.replay_size + 1, self.config.replay_capacity)
+
+    def end_episode(self) -> None:
+        c = self.config
+        self.episodes += 1
+        self.epsilon = max(c.epsilon_min, self.epsilon * c.epsilon_decay)
+
+    def greedy_policy(self) -> np.ndarray:
+        return self.q.argmax(axis=1)
+
+    # --- persistence without pickle (the replay buffer is not saved) ---------------------------
+
+    def save(self, path: str) -> None:
+        arrays = {f'param_{k}': v for k, v in self.params.items()}
+        arrays.update({f'target_{k}': v for k, v in self.target.items()})
+        np.savez(path, format_version=np.int64(SAVE_FORMAT_VERSION),
+                 epsilon=np.float64(self.epsilon), episodes=np.int64(self.episodes),
+                 updates=np.int64(self.updates),
+                 config=np.array(json.dumps(self.config.as_dict())), **arrays)
+
+    def load(self, path: str) -> None:
+        with np.load(path, allow_pickle=False) as data:
+            version = int(data['format_version'])
+            if version != SAVE_FORMAT_VERSION:
+                raise ValueError(f'{path}: Q-network format {version}, '
+                                 f'this build reads {SAVE_FORMAT_VERSION}')
+            for prefix, store in (('param_', self.params), ('target_', self.target)):
+                saved = {k[len(prefix):] for k in data.files if k.startswith(prefix)}
+                if saved != set(store):
+                    raise ValueError(f'{path}: layers {sorted(saved)}, this network has '
+                                     f'{sorted(store)} (hidden_units / use_bias differ)')
+                for name in store:
+                    if data[prefix + name].shape != store[name].shape:
+                        raise ValueError(f'{path}: {name} has shape '
+                                         f'{data[prefix + name].shape}, this network needs '
+                                         f'{store[name].shape}')
+                    store[name] = data[prefix + name].astype(np.float64)
+            self.epsilon = float(data['epsilon'])
+            self.episodes = int(data['episodes'])
+            self.updates = int(data['updates'])
