@@ -1,0 +1,111 @@
+"""One training run through real node processes: env_node and agent_node, watched over ROS.
+
+The counterpart of :func:`rl_bringup.in_process.run_in_process` for the same seeds: the agent
+trains ``train_episodes`` episodes, switches itself to greedy evaluation (its
+``train_episodes`` parameter), and everything it reports comes back over topics only: episode
+statistics and the Q-table snapshots (``q_table_every``). The caller owns the rclpy context and
+the DDS isolation (``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE``).
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from rl_bringup.monitor import RunMonitor
+from rl_bringup.processes import ProcessGroup, node_command
+from rl_msgs_py import codec, contract
+
+
+# Matches the latched Q-table publisher, with room for snapshots published back to back (the
+# last periodic one and the one at the switch to evaluation).
+SNAPSHOT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NodeRunError(RuntimeError):
+    pass
+
+
+@dataclass
+class NodeRunResult:
+    returns: list = field(default_factory=list)
+    lengths: list = field(default_factory=list)
+    evaluation: list = field(default_factory=list)
+    q_tables: list = field(default_factory=list)     # every snapshot, in order of arrival
+    seconds: float = 0.0
+
+
+def env_parameters(env_config, seed: int) -> dict:
+    """The env node's parameters for a FrozenLake config (defaults left out)."""
+    params = {'seed': seed, 'map_name': env_config.map_name,
+              'is_slippery': env_config.is_slippery,
+              'max_episode_steps': env_config.max_episode_steps}
+    if env_config.desc:
+        params['desc'] = list(env_config.desc)
+    return params
+
+
+def agent_parameters(algorithm: str, algo_config, seed: int, train_episodes: int,
+                     q_table_every: int = 0) -> dict:
+    return {'algorithm': algorithm, 'seed': seed, 'train_episodes': train_episodes,
+            'q_table_every': q_table_every, **algo_config.as_dict()}
+
+
+def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
+                      eval_episodes: int = 0, namespace: str = '/node_run',
+                      log_dir: str = os.path.join('log', 'node_run'),
+                      env: dict | None = None, timeout: float = 900.0) -> NodeRunResult:
+    os.makedirs(log_dir, exist_ok=True)
+    result = NodeRunResult()
+    start = time.monotonic()
+    with ProcessGroup() as group:
+        for package, exe, params in (('rl_env_node', 'env_node', env_params),
+                                     ('rl_agent_node', 'agent_node', agent_params)):
+            log = open(os.path.join(log_dir, f'{exe}.log'), 'w')
+            group.start(exe, node_command(package, exe, namespace=namespace,
+                                          parameters=params),
+                        env=env, stdout=log, stderr=log)
+        monitor = RunMonitor(namespace=namespace,
+                             name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
+        monitor.create_subscription(
+            Float64MultiArray, contract.TOPIC_Q_TABLE,
+            lambda msg: result.q_tables.append(codec.decode_q_table(msg)), SNAPSHOT_QOS)
+        every = int(agent_params.get('q_table_every', 0))
+        # One snapshot per q_table_every training episodes, and one at the switch to eval.
+        snapshots = (train_episodes // every if every else 0) + 1
+        try:
+            def done():
+                if group.failed():
+                    return True
+                episodes = monitor.episodes
+                return (sum(not e['evaluation'] for e in episodes) >= train_episodes
+                        and sum(e['evaluation'] for e in episodes) >= eval_episodes
+                        and len(result.q_tables) >= snapshots)
+            finished = monitor.spin_until(done, timeout)
+            failed = group.failed()
+            if failed:
+                tails = {p.name: open(os.path.join(log_dir, f'{p.name}.log')).read()[-1500:]
+                         for p in failed}
+                raise NodeRunError(f'node exited: {tails}')
+            if not finished:
+                raise NodeRunError(f'timed out after {timeout} s with '
+                                   f'{len(monitor.episodes)} episodes')
+        finally:
+            monitor.destroy_node()
+    episodes = sorted(monitor.episodes, key=lambda e: e['episode_id'])
+    episodes = [e for e in episodes if e['env_index'] == 0][:train_episodes + eval_episodes]
+    result.returns = [e['return'] for e in episodes]
+    result.lengths = [e['length'] for e in episodes]
+    result.evaluation = [e['evaluation'] for e in episodes]
+    result.seconds = time.monotonic() - start
+    return result
+
+
+def final_q(result: NodeRunResult) -> np.ndarray:
+    return result.q_tables[-1]
