@@ -21,6 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'compare_q_agents = rl_bringup.compare_q_agents:main',
             'demo = rl_bringup.demo:main',
             'bandit_demo = rl_bringup.bandit_demo:main',
             'bandit_experiments = rl_bringup.bandit_experiments:main',

@@ -37,7 +37,8 @@ class NodeRunResult:
     returns: list = field(default_factory=list)
     lengths: list = field(default_factory=list)
     evaluation: list = field(default_factory=list)
-    q_tables: list = field(default_factory=list)     # every snapshot, in order of arrival
+    q_tables: list = field(default_factory=list)     # snapshots received, in order
+    snapshots_expected: int = 0                      # snapshots the agent published
     seconds: float = 0.0
 
 
@@ -64,30 +65,34 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
     os.makedirs(log_dir, exist_ok=True)
     result = NodeRunResult()
     start = time.monotonic()
-    with ProcessGroup() as group:
-        for package, exe, params in (('rl_env_node', 'env_node', env_params),
-                                     ('rl_agent_node', 'agent_node', agent_params)):
-            log = open(os.path.join(log_dir, f'{exe}.log'), 'w')
-            group.start(exe, node_command(package, exe, namespace=namespace,
-                                          parameters=params),
-                        env=env, stdout=log, stderr=log)
-        monitor = RunMonitor(namespace=namespace,
-                             name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
-        monitor.create_subscription(
-            Float64MultiArray, contract.TOPIC_Q_TABLE,
-            lambda msg: result.q_tables.append(codec.decode_q_table(msg)), SNAPSHOT_QOS)
-        every = int(agent_params.get('q_table_every', 0))
-        # One snapshot per q_table_every training episodes, and one at the switch to eval.
-        snapshots = (train_episodes // every if every else 0) + 1
-        try:
+    every = int(agent_params.get('q_table_every', 0))
+    # One snapshot per q_table_every training episodes, and one at the switch to eval.
+    result.snapshots_expected = (train_episodes // every if every else 0) + 1
+    # The monitor exists before the nodes do, so discovery has the best chance to match it
+    # with the agent's Q-table publisher before the first snapshot (a snapshot published
+    # before the match is lost but for the latest one: the list is then a suffix).
+    monitor = RunMonitor(namespace=namespace,
+                         name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
+    monitor.create_subscription(
+        Float64MultiArray, contract.TOPIC_Q_TABLE,
+        lambda msg: result.q_tables.append(codec.decode_q_table(msg)), SNAPSHOT_QOS)
+    try:
+        with ProcessGroup() as group:
+            for package, exe, params in (('rl_env_node', 'env_node', env_params),
+                                         ('rl_agent_node', 'agent_node', agent_params)):
+                log = open(os.path.join(log_dir, f'{exe}.log'), 'w')
+                group.start(exe, node_command(package, exe, namespace=namespace,
+                                              parameters=params),
+                            env=env, stdout=log, stderr=log)
+
             def done():
-                if group.failed():
-                    return True
                 episodes = monitor.episodes
-                return (sum(not e['evaluation'] for e in episodes) >= train_episodes
-                        and sum(e['evaluation'] for e in episodes) >= eval_episodes
-                        and len(result.q_tables) >= snapshots)
+                return bool(group.failed()) or (
+                    sum(not e['evaluation'] for e in episodes) >= train_episodes
+                    and sum(e['evaluation'] for e in episodes) >= eval_episodes)
             finished = monitor.spin_until(done, timeout)
+            # The last snapshots ride another topic than the statistics.
+            monitor.spin_until(lambda: len(result.q_tables) >= result.snapshots_expected, 3.0)
             failed = group.failed()
             if failed:
                 tails = {p.name: open(os.path.join(log_dir, f'{p.name}.log')).read()[-1500:]
@@ -96,8 +101,8 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
             if not finished:
                 raise NodeRunError(f'timed out after {timeout} s with '
                                    f'{len(monitor.episodes)} episodes')
-        finally:
-            monitor.destroy_node()
+    finally:
+        monitor.destroy_node()
     episodes = sorted(monitor.episodes, key=lambda e: e['episode_id'])
     episodes = [e for e in episodes if e['env_index'] == 0][:train_episodes + eval_episodes]
     result.returns = [e['return'] for e in episodes]
@@ -107,5 +112,9 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
     return result
 
 
-def final_q(result: NodeRunResult) -> np.ndarray:
-    return result.q_tables[-1]
+def matches_snapshots(received: list, published: list) -> bool:
+    """Whether the snapshots ``received`` over ROS are the tail of those the agent
+    ``published`` (a late match can lose the first ones, never the last)."""
+    return 0 < len(received) <= len(published) and all(
+        np.array_equal(a, b) for a, b in zip(received, published[len(published) -
+                                                                  len(received):]))
