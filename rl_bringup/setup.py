@@ -25,6 +25,7 @@ setup(
             'demo = rl_bringup.demo:main',
             'bandit_demo = rl_bringup.bandit_demo:main',
             'bandit_experiments = rl_bringup.bandit_experiments:main',
+            'plan = rl_bringup.plan:main',
             'run = rl_bringup.run:main',
             'topic = rl_bringup.topic:main',
         ],
