@@ -1,0 +1,120 @@
+"""Planning and Q-network agents as node processes: the model on the wire, greedy planners,
+bad parameters, and in-process runs that match node runs step for step."""
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from std_msgs.msg import Float64MultiArray
+
+from rl_agent_node.finite_horizon import policy_return
+from rl_agent_node.planning import ValueIteration, ValueIterationConfig
+from rl_agent_node.q_learning import QLearningConfig
+from rl_agent_node.q_network import QNetworkConfig
+from rl_bringup.in_process import run_in_process
+from rl_bringup.node_run import (agent_parameters, env_parameters, matches_snapshots,
+                                 run_through_nodes)
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+from rl_msgs_py import contract
+from rl_msgs_py.model_codec import decode_model
+from rl_msgs_py.node_main import EXIT_BAD_PARAMETER
+
+DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
+SLIPPERY = FrozenLakeConfig()
+
+
+@pytest.fixture
+def rclpy_context(ros_domain):
+    rclpy.init()
+    yield ros_domain
+    rclpy.try_shutdown()
+
+
+def test_env_latches_its_exact_model(run_harness):
+    run_harness.start_env(namespace='/wire', parameters={'map_name': '8x8',
+                                                         'max_episode_steps': 200})
+    monitor = run_harness.monitor('/wire')
+    got = []
+    monitor.create_subscription(Float64MultiArray, contract.TOPIC_MODEL,
+                                lambda msg: got.append(decode_model(msg)), contract.LATCHED_QOS)
+    assert monitor.spin_until(lambda: got, 30), 'no model on /wire/model'
+    want = tabular_model(make_frozen_lake(FrozenLakeConfig(map_name='8x8')))
+    assert np.array_equal(got[0].transition, want.transition)
+    assert np.array_equal(got[0].reward, want.reward)
+    assert np.array_equal(got[0].terminal, want.terminal) and got[0].start == want.start
+
+
+@pytest.mark.parametrize('algorithm', ['value_iteration', 'policy_iteration'])
+def test_planner_walks_the_surveys_path_through_the_nodes(run_harness, algorithm):
+    ns = f'/{algorithm}'
+    run_harness.start_env(namespace=ns, parameters={'is_slippery': False})
+    agent = run_harness.start_agent(namespace=ns, parameters={
+        'algorithm': algorithm, 'discount': 0.9, 'reward_convention': 'survey',
+        'mode': 'eval'})
+    monitor = run_harness.monitor(ns)
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 5
+                              and monitor.q_table is not None, 60)
+    # Every greedy episode is the six-step path to the goal.
+    assert all(e['return'] == 1.0 and e['length'] == 6
+               for e in monitor.evaluation_episodes()[:5])
+    want = ValueIteration(ValueIterationConfig(discount=0.9, reward_convention='survey')).plan(
+        tabular_model(make_frozen_lake(DETERMINISTIC)))
+    assert np.allclose(monitor.q_table, want.q, atol=1e-9)
+    log = run_harness.log(agent)
+    assert 'model received: 16 states x 4 actions' in log
+    assert '-1.000000' in log and '↓ → ↓ ←' in log      # utilities grid and arrows
+
+
+@pytest.mark.parametrize('parameters, name', [
+    ({'algorithm': 'value_iteration', 'tolerance': 0.0}, 'tolerance'),
+    ({'algorithm': 'value_iteration', 'tolerance': -1e-6}, 'tolerance'),
+    ({'algorithm': 'policy_iteration', 'discount': 1.5}, 'discount'),
+    ({'algorithm': 'value_iteration', 'discount': -0.1}, 'discount'),
+    ({'algorithm': 'q_network', 'discount': 2.0}, 'discount'),
+    ({'algorithm': 'value_iter'}, 'algorithm'),
+    ({'algorithm': 'value_iteration', 'reward_convention': 'mine'}, 'reward_convention'),
+])
+def test_bad_parameters_exit_non_zero_naming_the_parameter(run_harness, parameters, name):
+    agent = run_harness.start_agent(namespace='/bad', parameters=parameters)
+    assert agent.wait(timeout=60) == EXIT_BAD_PARAMETER
+    assert f"invalid parameter '{name}'" in run_harness.log(agent)
+
+
+@pytest.mark.parametrize('algorithm, config', [
+    ('q_learning', QLearningConfig(epsilon_decay=0.99)),
+    ('q_network', QNetworkConfig(learning_rate=0.05, hidden_units=8, use_bias=True,
+                                 replay_capacity=200, batch_size=8, target_update_every=25,
+                                 epsilon_decay=0.99)),
+])
+def test_in_process_and_node_runs_agree_for_the_same_seed(rclpy_context, tmp_path, algorithm,
+                                                          config):
+    train, evaluate, every, seed = 150, 20, 50, 5
+    here = run_in_process(SLIPPERY, seed, algorithm, config, seed, train, evaluate,
+                          checkpoint_every=every)
+    there = run_through_nodes(env_parameters(SLIPPERY, seed),
+                              agent_parameters(algorithm, config, seed, train, every),
+                              train, evaluate, namespace=f'/agree_{algorithm}',
+                              log_dir=str(tmp_path), env=rclpy_context)
+    assert there.returns == here.returns and there.lengths == here.lengths
+    assert there.evaluation == here.evaluation
+    assert matches_snapshots(there.q_tables, here.q_snapshots + [np.array(here.algo.q)])
+    assert len(there.q_tables) >= 2      # more than the final one made it
+
+
+def test_q_network_learns_slippery_4x4_through_the_nodes(rclpy_context, tmp_path):
+    # Seed 2 of this configuration converges; others do not (see compare_q_agents): the
+    # survey's instability is real, so the test pins the seed.
+    config = QNetworkConfig(learning_rate=0.1, epsilon_decay=0.995)
+    run = run_through_nodes(env_parameters(SLIPPERY, 2),
+                            agent_parameters('q_network', config, 2, 800),
+                            800, 500, namespace='/qnet', log_dir=str(tmp_path),
+                            env=rclpy_context)
+    evals = np.array(run.returns)[np.array(run.evaluation)]
+    rate = float(np.mean(evals > 0))
+    exact = policy_return(tabular_model(make_frozen_lake(SLIPPERY)),
+                          run.q_tables[-1].argmax(axis=1), 100)
+    stderr = math.sqrt(rate * (1 - rate) / evals.size)
+    print(f'Q-network through nodes: greedy success {rate:.3f} ± {stderr:.3f} over '
+          f'{evals.size} episodes, exact {exact:.3f} ({run.seconds:.0f} s)')
+    assert evals.size == 500 and rate >= 0.70 and exact >= 0.70
+    assert abs(rate - exact) < 4 * stderr
