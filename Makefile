@@ -2,7 +2,8 @@
 SHELL := /bin/bash
 ROS := scripts/ros_env.sh
 ARGS ?=
-# make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning.
+# make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning;
+# DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent.
 DEMO ?= frozenlake
 
 .PHONY: setup demo test bench bandits clean
@@ -11,8 +12,9 @@ setup:
 	@scripts/setup.sh
 
 ## demo: train Q-learning on slippery FrozenLake across two node processes, then evaluate it
+##       (DEMO=q_network|value_iteration|policy_iteration runs that agent instead)
 demo: setup
-	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,rl_bringup.demo) $(ARGS)
+	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,rl_bringup.demo $(if $(DEMO),--agent $(DEMO))) $(ARGS)
 
 ## bandits: the bandit testbed in-process (regret CSV + PNG with the Lai-Robbins and Auer bounds)
 bandits: setup

@@ -15,26 +15,47 @@ import sys
 import time
 
 import rclpy
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from rclpy.signals import SignalHandlerOptions
 
+from rl_agent_node.algorithms import needs_model
 from rl_agent_node.finite_horizon import optimal_return, policy_return
-from rl_agent_node.render import render_policy, render_q_table
+from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bringup.monitor import RunMonitor
 from rl_bringup.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 
-def default_params_file() -> str:
+# --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
+AGENT_PARAMS = {'frozenlake': 'frozenlake_demo.yaml', 'q_learning': 'frozenlake_demo.yaml',
+                'q_network': 'q_network.yaml',
+                'value_iteration': 'value_iteration.yaml',
+                'policy_iteration': 'policy_iteration.yaml'}
+
+
+def default_params_file(agent: str = 'q_learning') -> str:
     return os.path.join(get_package_share_directory('rl_bringup'), 'config',
-                        'frozenlake_demo.yaml')
+                        AGENT_PARAMS[agent])
+
+
+def agent_algorithm(params_file: str) -> str:
+    """The agent node's ``algorithm`` in a params file (the node's default if unset)."""
+    with open(params_file) as f:
+        doc = yaml.safe_load(f) or {}
+    for key, section in doc.items():
+        if key.endswith('agent_node'):
+            return (section.get('ros__parameters') or {}).get('algorithm', 'q_learning')
+    return 'q_learning'
 
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='demo', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--params-file', default=None,
-                   help='ROS parameters for both nodes (default: rl_bringup frozenlake_demo.yaml)')
+                   help='ROS parameters for both nodes (default: the --agent one)')
+    p.add_argument('--agent', choices=AGENT_PARAMS, default='q_learning',
+                   help='which agent to run, with its rl_bringup/config params file')
     p.add_argument('--namespace', default='/demo', help='namespace of the whole run')
     p.add_argument('--eval-episodes', type=int, default=1000)
     p.add_argument('--min-train-episodes', type=int, default=1000)
@@ -51,7 +72,8 @@ class Demo:
 
     def __init__(self, args):
         self.args = args
-        self.params_file = args.params_file or default_params_file()
+        self.params_file = args.params_file or default_params_file(args.agent)
+        self.algorithm = agent_algorithm(self.params_file)
         os.makedirs(args.log_dir, exist_ok=True)
 
     def start_nodes(self, group: ProcessGroup) -> None:
@@ -96,6 +118,28 @@ class Demo:
               f'{"slippery" if env_cfg.is_slippery else "deterministic"}, '
               f'{horizon}-step limit: optimal success probability {optimum:.3f}', flush=True)
 
+        if needs_model(self.algorithm):
+            self.show_plan(group, monitor, env_cfg)
+        else:
+            self.train(group, monitor, model, horizon, optimum)
+        return self.evaluate(group, monitor, env_cfg, model, horizon, optimum)
+
+    def show_plan(self, group: ProcessGroup, monitor: RunMonitor, env_cfg) -> None:
+        """A planner needs no training: it planned from the model on the wire."""
+        if not monitor.spin_until(lambda: monitor.q_table is not None
+                                  or bool(group.failed()), 60.0):
+            raise SystemExit('demo: the planner published no Q-table within 60 s')
+        self.check_alive(group)
+        q = monitor.q_table
+        print(f'{self.algorithm}: planned from the env\'s model (received over ROS)', flush=True)
+        print('utilities U(s) = max_a Q(s, a):')
+        print(render_values(env_cfg.rows, q.max(axis=1)))
+        print('greedy policy:')
+        print(render_policy(env_cfg.rows, q.argmax(axis=1)), flush=True)
+
+    def train(self, group: ProcessGroup, monitor: RunMonitor, model, horizon: int,
+              optimum: float) -> None:
+        args = self.args
         # --- training, with progress, until the greedy policy is near the optimum ---
         last_print, last_steps, last_snapshot, good = time.monotonic(), 0, 0, 0
         greedy_value = float('nan')
@@ -122,6 +166,9 @@ class Demo:
                 print(f'stopping training at {len(train)} episodes (not converged)', flush=True)
                 break
 
+    def evaluate(self, group: ProcessGroup, monitor: RunMonitor, env_cfg, model,
+                 horizon: int, optimum: float) -> int:
+        args = self.args
         # --- greedy evaluation through the same topics ---
         monitor.set_agent_parameters(mode='eval')
         monitor.reset_env()
