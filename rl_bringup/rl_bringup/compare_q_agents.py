@@ -209,7 +209,8 @@ def summarize(rows, args) -> list[dict]:
 
 def markdown(summary, args) -> str:
     head = ('| agent | α / η | γ | ε₀ | final greedy success: median [10%, 90%] | '
-            f'episodes to {args.threshold:.2f} (median) | never reached {args.threshold:.2f} '
+            f'episodes to {args.threshold:.2f} (median of runs reaching it) | never reached '
+            f'{args.threshold:.2f} '
             f'| ended below {args.threshold:.2f} |')
     lines = [head, '|' + '---|' * 8]
     for s in summary:
@@ -257,7 +258,7 @@ def plot(path, rows, curves, summary, args) -> None:
         stack = np.array([c for k, c in curves.items() if k[0] == a])
         x = args.checkpoint_every * (1 + np.arange(stack.shape[1]))
         axes[2].plot(x, np.median(stack, axis=0), color=colors[a], lw=2,
-                     label=f'{a} (median over all runs)')
+                     label=f'{a} (median over every grid point and seed)')
     axes[2].axhline(args.threshold, color='k', ls='--', lw=0.8)
     axes[2].set_xlabel('training episodes')
     axes[2].set_ylabel('greedy success (exact)')
