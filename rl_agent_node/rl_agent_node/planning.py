@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rl_agent_node.render import render_policy, render_values
 from rl_msgs_py.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py.tabular_model import TabularModel
 
@@ -211,7 +212,6 @@ class PlannedAgent:
 
     def summary(self) -> str:
         """The utilities as a grid (as the survey's Figure 9) and the policy as arrows."""
-        from rl_agent_node.render import render_policy, render_values
         rows = self.description.get('map')
         c, p = self.config, self.plan
         head = (f'{self.name}: {p.iterations} iterations, '
