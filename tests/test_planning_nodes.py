@@ -98,7 +98,7 @@ def test_in_process_and_node_runs_agree_for_the_same_seed(rclpy_context, tmp_pat
     assert there.returns == here.returns and there.lengths == here.lengths
     assert there.evaluation == here.evaluation
     assert matches_snapshots(there.q_tables, here.q_snapshots + [np.array(here.algo.q)])
-    assert len(there.q_tables) >= 2      # more than the final one made it
+    assert len(there.q_tables) == there.snapshots_expected == 4     # none lost
 
 
 def test_q_network_learns_slippery_4x4_through_the_nodes(rclpy_context, tmp_path):

@@ -68,22 +68,26 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
     every = int(agent_params.get('q_table_every', 0))
     # One snapshot per q_table_every training episodes, and one at the switch to eval.
     result.snapshots_expected = (train_episodes // every if every else 0) + 1
-    # The monitor exists before the nodes do, so discovery has the best chance to match it
-    # with the agent's Q-table publisher before the first snapshot (a snapshot published
-    # before the match is lost but for the latest one: the list is then a suffix).
     monitor = RunMonitor(namespace=namespace,
                          name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
-    monitor.create_subscription(
+    snapshots = monitor.create_subscription(
         Float64MultiArray, contract.TOPIC_Q_TABLE,
         lambda msg: result.q_tables.append(codec.decode_q_table(msg)), SNAPSHOT_QOS)
     try:
         with ProcessGroup() as group:
-            for package, exe, params in (('rl_env_node', 'env_node', env_params),
-                                         ('rl_agent_node', 'agent_node', agent_params)):
+            def start_node(package, exe, params):
                 log = open(os.path.join(log_dir, f'{exe}.log'), 'w')
                 group.start(exe, node_command(package, exe, namespace=namespace,
                                               parameters=params),
                             env=env, stdout=log, stderr=log)
+            # The agent first, and the env (which starts the episodes) only once the agent's
+            # Q-table publisher is matched with this monitor: no snapshot is published before
+            # anyone listens (a latched topic would replay only the last one).
+            start_node('rl_agent_node', 'agent_node', agent_params)
+            if not monitor.spin_until(lambda: snapshots.get_publisher_count() > 0
+                                      or bool(group.failed()), 60.0):
+                raise NodeRunError('the agent never appeared on the q_table topic')
+            start_node('rl_env_node', 'env_node', env_params)
 
             def done():
                 episodes = monitor.episodes
