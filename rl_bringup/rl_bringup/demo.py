@@ -132,7 +132,6 @@ class Demo:
                           f'make play BAG={recording.bag_dir})')
 
     def train_and_evaluate(self, group: ProcessGroup, monitor: RunMonitor) -> int:
-        args = self.args
         if not monitor.spin_until(lambda: monitor.description is not None
                                   or bool(group.failed()), 30.0):
             raise SystemExit('demo: no env description within 30 s')
