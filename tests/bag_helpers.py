@@ -20,7 +20,8 @@ DEPENDENCIES = {
                                             'builtin_interfaces/Time'),
 }
 # Durability each contract topic is published with.
-LATCHED = {contract.TOPIC_DESCRIPTION, contract.TOPIC_Q_TABLE, contract.TOPIC_EPISODE_STATS}
+LATCHED = {contract.TOPIC_DESCRIPTION, contract.TOPIC_MODEL, contract.TOPIC_Q_TABLE,
+           contract.TOPIC_EPISODE_STATS}
 
 
 def share(package: str) -> Path:

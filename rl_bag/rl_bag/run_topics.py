@@ -11,6 +11,7 @@ from rl_msgs_py import contract
 # relative topic name -> (type name, QoS profile of its publishers)
 RUN_TOPICS = {
     contract.TOPIC_DESCRIPTION: ('std_msgs/msg/String', contract.LATCHED_QOS),
+    contract.TOPIC_MODEL: ('std_msgs/msg/Float64MultiArray', contract.LATCHED_QOS),
     contract.TOPIC_STATE: ('std_msgs/msg/Float64MultiArray', contract.STREAM_QOS),
     contract.TOPIC_REWARD: ('std_msgs/msg/Float64MultiArray', contract.STREAM_QOS),
     contract.TOPIC_ACTION: ('std_msgs/msg/Int64MultiArray', contract.STREAM_QOS),
