@@ -36,8 +36,21 @@ def test_same_seed_same_row(tmp_path):
 
 
 @pytest.mark.parametrize('bad', [['--seeds', '0'], ['--threshold', '1.5'],
-                                 ['--agents', 'q_tree']])
+                                 ['--agents', 'q_tree'], ['--episodes', '10']])
 def test_bad_arguments_exit_2(bad, tmp_path):
     with pytest.raises(SystemExit) as exc:
         compare_q_agents.main(bad + ['--out', str(tmp_path)])
     assert exc.value.code == 2
+
+
+def test_two_workers_give_the_rows_of_one(tmp_path):
+    args = ['--seeds', '2', '--episodes', '40', '--checkpoint-every', '20', '--learning-rates',
+            '0.5', '--discounts', '0.9', '--epsilons', '1.0']
+    rows = []
+    for jobs in ('1', '2'):
+        out = tmp_path / jobs
+        assert compare_q_agents.main(args + ['--jobs', jobs, '--out', str(out)]) == 0
+        with open(out / 'runs.csv') as f:
+            rows.append([{k: v for k, v in r.items() if k != 'seconds'}
+                         for r in csv.DictReader(f)])
+    assert rows[0] == rows[1]

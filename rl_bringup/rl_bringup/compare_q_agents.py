@@ -71,6 +71,8 @@ def parse_args(argv):
     for name in ('seeds', 'episodes', 'checkpoint_every', 'jobs'):
         if getattr(args, name) < 1:
             p.error(f'--{name.replace("_", "-")} must be at least 1')
+    if args.checkpoint_every > args.episodes:
+        p.error('--checkpoint-every must not exceed --episodes')
     if not 0.0 <= args.threshold <= 1.0:
         p.error('--threshold must lie in [0, 1]')
     return args
@@ -119,8 +121,12 @@ def run_grid(args):
              for seed in range(args.seeds)]
     rows, curves = [], {}
     done, start = 0, time.monotonic()
-    with multiprocessing.get_context('fork').Pool(args.jobs) as pool:
-        for row, curve in pool.imap_unordered(_run, tasks, chunksize=2):
+    # Spawned workers, not forked ones: a fork of a process whose DDS threads hold locks (any
+    # caller that has used rclpy) can hang forever.
+    pool = multiprocessing.get_context('spawn').Pool(args.jobs) if args.jobs > 1 else None
+    results = pool.imap_unordered(_run, tasks, chunksize=2) if pool else map(_run, tasks)
+    try:
+        for row, curve in results:
             rows.append(row)
             curves[(row['agent'], row['learning_rate'], row['discount'], row['epsilon'],
                     row['seed'])] = curve
@@ -128,6 +134,10 @@ def run_grid(args):
             if done % 20 == 0 or done == len(tasks):
                 print(f'  {done}/{len(tasks)} runs, {time.monotonic() - start:.0f} s',
                       flush=True)
+    finally:
+        if pool:
+            pool.terminate()
+            pool.join()
     rows.sort(key=lambda r: (r['agent'], r['learning_rate'], r['discount'], r['epsilon'],
                              r['seed']))
     return rows, curves
