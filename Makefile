@@ -18,7 +18,7 @@ demo: setup
 
 ## bandits: the bandit testbed in-process (regret CSV + PNG with the Lai-Robbins and Auer bounds)
 bandits: setup
-	@$(ROS) python -m rl_bringup.bandit_experiments $(ARGS)
+	@$(ROS) python -m rl_experiments.bandit_experiments $(ARGS)
 
 ## test: every test (pure, multi-process, ros2-run layout, two hosts)
 test: setup

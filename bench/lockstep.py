@@ -23,8 +23,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.in_process import train
 from rl_agent_node.q_learning import QLearning, QLearningConfig
-from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import ProcessGroup, node_command
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -18,6 +18,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
 
+  <exec_depend>rl_core</exec_depend>
+  <exec_depend>rl_runtime</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

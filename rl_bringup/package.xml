@@ -3,7 +3,7 @@
 <package format="3">
   <name>rl_bringup</name>
   <version>0.1.0</version>
-  <description>Run orchestration for the RL nodes: parameter files, the demo, a ros2-run-style runner and topic inspection.</description>
+  <description>Bringup: the demos, their parameter files and launch files.</description>
   <maintainer email="maintainers@rl-ros2.invalid">rl_ros2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,6 +16,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <exec_depend>rl_core</exec_depend>
+  <exec_depend>rl_runtime</exec_depend>
+  <exec_depend>rl_experiments</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -15,6 +15,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-gymnasium-pip</exec_depend>
 
+  <exec_depend>rl_core</exec_depend>
+  <exec_depend>rl_runtime</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

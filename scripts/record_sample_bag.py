@@ -16,8 +16,8 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from rl_bag.launch import ENV_TOPICS, Recording
-from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import ProcessGroup, node_command
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.processes import ProcessGroup, node_command
 
 NAMESPACE = '/sample'
 

@@ -10,9 +10,9 @@ import rclpy
 
 from rl_agent_node.in_process import train
 from rl_agent_node.q_learning import QLearning, QLearningConfig
-from rl_bringup.monitor import RunMonitor
+from rl_runtime.monitor import RunMonitor
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
-from rl_bringup.processes import NodeProcess, node_command
+from rl_runtime.processes import NodeProcess, node_command
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
 DOMAIN_IDS = range(1, 233)

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from rl_bringup.bandit_runs import STATED_INSTANCE
+from rl_experiments.bandit_runs import STATED_INSTANCE
 
 
 def run(args, env=None, timeout=600):
@@ -17,7 +17,7 @@ def run(args, env=None, timeout=600):
 
 def test_experiments_write_csv_and_plot_with_both_bounds(tmp_path):
     out = tmp_path / 'out'
-    proc = run(['rl_bringup.bandit_experiments', '--runs', '30', '--horizon', '400',
+    proc = run(['rl_experiments.bandit_experiments', '--runs', '30', '--horizon', '400',
                 '--strategies', 'greedy,ucb1,thompson', '--points', '50', '--out', str(out)])
     assert proc.returncode == 0, proc.stderr
     with open(out / 'summary.csv') as f:
@@ -35,16 +35,16 @@ def test_experiments_write_csv_and_plot_with_both_bounds(tmp_path):
 
 
 def test_experiments_refuse_bad_parameters(tmp_path):
-    proc = run(['rl_bringup.bandit_experiments', '--probs', '0.5,1.2', '--out',
+    proc = run(['rl_experiments.bandit_experiments', '--probs', '0.5,1.2', '--out',
                 str(tmp_path)])
     assert proc.returncode == 2 and "'probs'" in proc.stderr
-    proc = run(['rl_bringup.bandit_experiments', '--strategies', 'ucb2', '--out',
+    proc = run(['rl_experiments.bandit_experiments', '--strategies', 'ucb2', '--out',
                 str(tmp_path)])
     assert proc.returncode == 2 and 'ucb2' in proc.stderr
 
 
 def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path):
-    proc = run(['rl_bringup.bandit_experiments', '--runs', '3', '--horizon', '300',
+    proc = run(['rl_experiments.bandit_experiments', '--runs', '3', '--horizon', '300',
                 '--strategies', 'epsilon_greedy', '--node-seeds', '1', '--out',
                 str(tmp_path)], env=ros_domain)
     assert proc.returncode == 0, proc.stdout + proc.stderr

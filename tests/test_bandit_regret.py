@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
-from rl_bringup.bandit_runs import run_in_process
+from rl_experiments.bandit_runs import run_in_process
 from rl_env_node.envs.bandit import BanditConfig
 
 THETA = (0.30, 0.55, 0.20, 0.80, 0.45, 0.60, 0.10, 0.70, 0.35, 0.50)

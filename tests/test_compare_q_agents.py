@@ -3,7 +3,7 @@ import csv
 
 import pytest
 
-from rl_bringup import compare_q_agents
+from rl_experiments import compare_q_agents
 
 
 def test_writes_runs_summary_table_and_plot(tmp_path):

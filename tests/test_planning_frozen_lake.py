@@ -11,8 +11,8 @@ from rl_agent_node.planning import (PolicyIteration, PolicyIterationConfig, Valu
                                     ValueIterationConfig)
 from rl_agent_node.q_network import QNetworkConfig
 from rl_agent_node.render import render_policy, render_values
-from rl_bringup.in_process import run_in_process
-from rl_bringup.plan import sample_success
+from rl_experiments.in_process import run_in_process
+from rl_experiments.plan import sample_success
 from rl_env_node.envs.frozen_lake import (ACTION_NAMES, FrozenLakeConfig, make_frozen_lake,
                                           tabular_model)
 from rl_msgs_py.model_codec import decode_model, encode_model

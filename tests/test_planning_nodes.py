@@ -11,13 +11,13 @@ from rl_agent_node.finite_horizon import policy_return
 from rl_agent_node.planning import ValueIteration, ValueIterationConfig
 from rl_agent_node.q_learning import QLearningConfig
 from rl_agent_node.q_network import QNetworkConfig
-from rl_bringup.in_process import run_in_process
-from rl_bringup.node_run import (agent_parameters, env_parameters, matches_snapshots,
+from rl_experiments.in_process import run_in_process
+from rl_experiments.node_run import (agent_parameters, env_parameters, matches_snapshots,
                                  run_through_nodes)
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import contract
 from rl_msgs_py.model_codec import decode_model
-from rl_msgs_py.node_main import EXIT_BAD_PARAMETER
+from rl_runtime.node_main import EXIT_BAD_PARAMETER
 
 DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
 SLIPPERY = FrozenLakeConfig()

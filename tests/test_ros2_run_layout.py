@@ -6,10 +6,10 @@ import xml.etree.ElementTree as ET
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from rl_bringup.processes import resolve_executable
+from rl_runtime.processes import resolve_executable
 
 EXECUTABLES = [('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node'),
-               ('rl_bringup', 'demo'), ('rl_bringup', 'run'), ('rl_bringup', 'topic')]
+               ('rl_bringup', 'demo'), ('rl_tools', 'run'), ('rl_tools', 'topic')]
 PACKAGES = sorted({p for p, _ in EXECUTABLES} | {'rl_msgs_py'})
 
 
@@ -59,10 +59,10 @@ def test_nodes_start_with_ros_args_and_a_namespace_remap(run_harness):
 
 def test_run_tool_execs_the_resolved_executable(ros_domain):
     import subprocess
-    cmd = [resolve_executable('rl_bringup', 'run'), 'rl_env_node', 'env_node',
+    cmd = [resolve_executable('rl_tools', 'run'), 'rl_env_node', 'env_node',
            '--ros-args', '-p', 'map_name:=5x5']
     result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "'map_name'" in result.stderr
-    missing = subprocess.run([resolve_executable('rl_bringup', 'run'), 'rl_env_node', 'nope'],
+    missing = subprocess.run([resolve_executable('rl_tools', 'run'), 'rl_env_node', 'nope'],
                              env=ros_domain, capture_output=True, text=True, timeout=60)
     assert missing.returncode == 1 and "no executable 'nope'" in missing.stderr

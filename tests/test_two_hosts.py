@@ -7,7 +7,7 @@ import pytest
 
 from netns import TwoHosts, netns_available
 from rl_agent_node.finite_horizon import policy_return
-from rl_bringup.processes import NodeProcess, node_command
+from rl_runtime.processes import NodeProcess, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from ros_harness import TRAINING_PARAMS, in_process_q_table
 

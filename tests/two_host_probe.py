@@ -10,7 +10,7 @@ import sys
 
 import rclpy
 
-from rl_bringup.monitor import RunMonitor
+from rl_runtime.monitor import RunMonitor
 
 
 def main() -> int:

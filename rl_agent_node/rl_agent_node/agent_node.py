@@ -18,9 +18,9 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, needs_model
 from rl_msgs_py import codec, contract, model_codec
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.node_main import run_node
-from rl_msgs_py.ros_params import (apply_runtime_changes, declare_config,
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_runtime.node_main import run_node
+from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
 MODES = ('train', 'eval')

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.tabular_model import TabularModel
 
 
 def _backup(model: TabularModel, value: np.ndarray) -> np.ndarray:

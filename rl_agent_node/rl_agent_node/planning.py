@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.render import render_policy, render_values
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_core.tabular_model import TabularModel
 
 REWARD_CONVENTIONS = ('env', 'survey')
 # Actions whose values differ by less than this (relative to the best, at least absolute)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.q_learning import argmax_random_tie
-from rl_msgs_py.config import ValidatedConfig, param
+from rl_core.config import ValidatedConfig, param
 
 SAVE_FORMAT_VERSION = 1
 

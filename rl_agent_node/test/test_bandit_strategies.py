@@ -8,8 +8,8 @@ from rl_agent_node.bandits import STRATEGIES, make_strategy
 from rl_agent_node.bandits.base import argmax_untried_first, pick
 from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
 from rl_agent_node.bandits.thompson import beta_samples
-from rl_msgs_py.config import ConfigError
-from rl_msgs_py.random_streams import UniformTape
+from rl_core.config import ConfigError
+from rl_core.random_streams import UniformTape
 
 DESCRIPTION = {'env_id': 'Bandit-v0', 'observation_space': {'type': 'Discrete', 'n': 1},
                'action_space': {'type': 'Discrete', 'n': 4}, 'reward_range': [0.0, 1.0]}

@@ -8,8 +8,8 @@ from rl_agent_node.planning import (PlannedAgent, PolicyIteration, PolicyIterati
                                     ValueIteration, ValueIterationConfig, evaluate_policy,
                                     planning_problem)
 from rl_agent_node.render import render_policy, render_values
-from rl_msgs_py.config import ConfigError
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.config import ConfigError
+from rl_core.tabular_model import TabularModel
 
 
 def random_model(seed, n_states=9, n_actions=3, n_terminal=2):

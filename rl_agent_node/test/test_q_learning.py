@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from rl_agent_node.q_learning import QLearning, QLearningConfig, argmax_random_tie
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def make(seed=0, **kw):

@@ -4,7 +4,7 @@ import pytest
 
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def numeric_gradient(net, states, actions, targets, name, h=1e-6):

@@ -27,9 +27,9 @@ from rl_bag.qos import adapt_offer_to_recorded_offers, parse_profiles
 from rl_bag.reader import Bag, BagError
 from rl_bag.discovery import use_fast_announcements
 from rl_bag.ros_qos import import_message_type, to_rclpy
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.node_main import run_node
-from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_runtime.node_main import run_node
+from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 
 @dataclass(frozen=True)

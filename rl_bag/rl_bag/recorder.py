@@ -42,9 +42,9 @@ from rl_bag.run_info import (DESCRIPTION_RECORD, PACKAGES_RECORD, PARAMETERS_REC
 from rl_bag.run_topics import RUN_TOPICS
 from rl_bag.writer import BagWriter, WriterOptions
 from rl_msgs_py import contract
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.node_main import run_node
-from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_runtime.node_main import run_node
+from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 # Messages taken from one subscription per poll before moving on to the next.
 DRAIN_LIMIT = 5000

@@ -28,9 +28,9 @@ from rl_agent_node.agent_node import AgentNodeConfig
 from rl_agent_node.bandits import STRATEGIES
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
-from rl_bringup.bandit_runs import PRESETS, run_in_process
+from rl_experiments.bandit_runs import PRESETS, run_in_process
 from rl_env_node.envs.bandit import BanditConfig
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def default_params_file() -> str:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
-from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import ProcessGroup, node_command
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.processes import ProcessGroup, node_command
 from rl_msgs_py import codec, contract
 
 

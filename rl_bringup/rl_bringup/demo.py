@@ -24,8 +24,8 @@ from rl_agent_node.algorithms import needs_model
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bag.launch import ENV_TOPICS, Recording, default_bag_name
-from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import ProcessGroup, node_command
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.processes import ProcessGroup, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 

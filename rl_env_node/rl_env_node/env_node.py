@@ -17,9 +17,9 @@ from std_srvs.srv import Trigger
 
 from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS, TABULAR_MODELS
 from rl_msgs_py import codec, contract, model_codec
-from rl_msgs_py.config import ValidatedConfig, param
-from rl_msgs_py.node_main import run_node
-from rl_msgs_py.ros_params import declare_config, reject_unknown_parameters
+from rl_core.config import ValidatedConfig, param
+from rl_runtime.node_main import run_node
+from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 REJECTION_REASONS = (codec.MALFORMED, codec.OUT_OF_RANGE, 'stale', 'duplicate')
 

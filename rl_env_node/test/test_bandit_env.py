@@ -6,7 +6,7 @@ from gymnasium.utils.env_checker import check_env
 from rl_env_node.envs import bandit
 from rl_env_node.envs.bandit import BanditConfig, BanditEnv, seeded_arms
 from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 THETA = (0.2, 0.5, 0.8)
 

@@ -2,7 +2,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, describe, make_frozen_lake
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def test_step_limit_is_the_configured_one():

@@ -19,7 +19,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rl_msgs_py import contract
 from rl_msgs_py.codec import MALFORMED, OUT_OF_RANGE, ContractError
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.tabular_model import TabularModel
 
 # A state-action's outgoing probabilities must sum to 1 within this.
 PROBABILITY_TOLERANCE = 1e-9

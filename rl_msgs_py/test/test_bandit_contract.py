@@ -6,8 +6,8 @@ import pytest
 from std_msgs.msg import Int64MultiArray
 
 from rl_msgs_py import codec, contract
-from rl_msgs_py.config import ConfigError
-from rl_msgs_py.random_streams import BlockDraws, UniformTape
+from rl_core.config import ConfigError
+from rl_core.random_streams import BlockDraws, UniformTape
 
 
 def test_regret_round_trip():
@@ -57,7 +57,7 @@ def test_action_counts_round_trip_and_validation():
 
 from dataclasses import dataclass  # noqa: E402
 
-from rl_msgs_py.config import ValidatedConfig, param  # noqa: E402
+from rl_core.config import ValidatedConfig, param  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ import pytest
 from rl_msgs_py import contract
 from rl_msgs_py.codec import ContractError
 from rl_msgs_py.model_codec import decode_model, encode_model
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.tabular_model import TabularModel
 
 
 def random_model(seed=0, n_states=7, n_actions=3, outcomes=3):

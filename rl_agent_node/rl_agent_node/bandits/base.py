@@ -4,7 +4,7 @@ A strategy holds R independent runs side by side (``q`` and ``counts`` have one 
 the agent node runs one (R = 1, a 1 x K "Q-table" of the bandit's single state), the
 experiments run thousands with the very same code. Run r draws only from its own generator
 ``rngs[r]``, a fixed number of uniforms per pull (``UNIFORMS_PER_PULL``), so a run picks the
-same arms alone or in a batch of any size (see ``rl_msgs_py.random_streams``).
+same arms alone or in a batch of any size (see ``rl_core.random_streams``).
 
 Rules common to all: arms never pulled are pulled first; ties are broken uniformly at random
 with the run's generator.
@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import numpy as np
 
-from rl_msgs_py.random_streams import BlockDraws
+from rl_core.random_streams import BlockDraws
 
 SAVE_FORMAT_VERSION = 1
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.bandits.base import BanditStrategy, argmax_untried_first
-from rl_msgs_py.config import ValidatedConfig, param
+from rl_core.config import ValidatedConfig, param
 
 SCHEDULES = ('constant', 'decay')
 

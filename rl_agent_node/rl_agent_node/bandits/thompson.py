@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.bandits.base import BanditStrategy, pick
-from rl_msgs_py.config import ValidatedConfig, param
-from rl_msgs_py.random_streams import UniformTape
+from rl_core.config import ValidatedConfig, param
+from rl_core.random_streams import UniformTape
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.random_streams import BlockDraws
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_core.random_streams import BlockDraws
 
 ENV_ID = 'Bandit-v0'
 DISTRIBUTIONS = ('bernoulli', 'gaussian')

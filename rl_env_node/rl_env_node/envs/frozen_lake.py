@@ -7,8 +7,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.envs.toy_text.frozen_lake import MAPS
 
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py.tabular_model import TabularModel
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_core.tabular_model import TabularModel
 
 ENV_ID = 'FrozenLake-v1'
 ACTION_NAMES = ('LEFT', 'DOWN', 'RIGHT', 'UP')

@@ -19,7 +19,7 @@ from rl_agent_node.planning import PLANNERS, REWARD_CONVENTIONS
 from rl_agent_node.render import render_policy, render_values
 from rl_env_node.envs.frozen_lake import ACTION_NAMES, FrozenLakeConfig, make_frozen_lake, \
     tabular_model
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def sample_success(env_config: FrozenLakeConfig, policy, episodes: int, seed: int) -> float:

@@ -1,6 +1,6 @@
 """One training run through real node processes: env_node and agent_node, watched over ROS.
 
-The counterpart of :func:`rl_bringup.in_process.run_in_process` for the same seeds: the agent
+The counterpart of :func:`rl_experiments.in_process.run_in_process` for the same seeds: the agent
 trains ``train_episodes`` episodes, switches itself to greedy evaluation (its
 ``train_episodes`` parameter), and everything it reports comes back over topics only: episode
 statistics and the Q-table snapshots (``q_table_every``). The caller owns the rclpy context and
@@ -16,8 +16,8 @@ import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from rl_bringup.monitor import RunMonitor
-from rl_bringup.processes import ProcessGroup, node_command
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.processes import ProcessGroup, node_command
 from rl_msgs_py import codec, contract
 
 

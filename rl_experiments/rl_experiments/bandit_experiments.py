@@ -26,10 +26,10 @@ import time
 import numpy as np
 
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
-from rl_bringup.bandit_runs import (PRESETS, STATED_INSTANCE, RunResult, agent_seeds_for,
+from rl_experiments.bandit_runs import (PRESETS, STATED_INSTANCE, RunResult, agent_seeds_for,
                                     run_in_process)
 from rl_env_node.envs.bandit import BanditConfig
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 
 def parse_args(argv):

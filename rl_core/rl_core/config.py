@@ -1,7 +1,7 @@
 """Typed, validated, immutable configs whose field docs become ROS parameter descriptions.
 
 A config is a frozen dataclass whose fields carry ``metadata`` made by :func:`param`. The pure
-code builds and validates configs with no ROS at all; :mod:`rl_msgs_py.ros_params` declares the
+code builds and validates configs with no ROS at all; :mod:`rl_runtime.ros_params` declares the
 same fields as ROS parameters.
 """
 from __future__ import annotations

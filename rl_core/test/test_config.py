@@ -2,7 +2,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from rl_msgs_py.config import ConfigError, ValidatedConfig, param
+from rl_core.config import ConfigError, ValidatedConfig, param
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Declares a :class:`~rl_msgs_py.config.ValidatedConfig` as ROS parameters, in one block.
+"""Declares a :class:`~rl_core.config.ValidatedConfig` as ROS parameters, in one block.
 
 Each field becomes a parameter whose descriptor carries the field's doc, its range and whether
 it may change at runtime (others are read-only). Values are validated once, at start-up, by the
@@ -14,7 +14,7 @@ from rclpy.parameter import Parameter
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 
-from rl_msgs_py.config import ConfigError, ValidatedConfig, describe_range, type_name
+from rl_core.config import ConfigError, ValidatedConfig, describe_range, type_name
 
 _TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
           'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,

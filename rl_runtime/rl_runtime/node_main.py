@@ -10,7 +10,7 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from rl_msgs_py.config import ConfigError
+from rl_core.config import ConfigError
 
 # Exit status of a node refused at start-up for a bad parameter.
 EXIT_BAD_PARAMETER = 2

@@ -9,7 +9,7 @@ whether it ever did. Per grid point: their distribution over the seeds and the s
 that never converged.
 
 Runs happen in process (the same env, algorithm and call order as the nodes; see
-``rl_bringup.in_process``) for scale; ``--nodes-seeds K`` also runs the first K seeds of every
+``rl_experiments.in_process``) for scale; ``--nodes-seeds K`` also runs the first K seeds of every
 agent at the first grid point through real env_node / agent_node processes and checks that
 both paths produced the same episodes and the same Q-values (exit 1 otherwise). Writes
 ``runs.csv``, ``summary.csv``, ``summary.md`` and ``compare.png`` to ``--out``.
@@ -28,7 +28,7 @@ import numpy as np
 
 from rl_agent_node.q_learning import QLearningConfig
 from rl_agent_node.q_network import QNetworkConfig
-from rl_bringup.in_process import greedy_value, run_in_process
+from rl_experiments.in_process import greedy_value, run_in_process
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 # name -> (agent node algorithm, config class, fixed settings)
@@ -150,7 +150,7 @@ def run_nodes(args) -> tuple[list[dict], bool]:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rl_bringup.node_run import (agent_parameters, env_parameters, matches_snapshots,
+    from rl_experiments.node_run import (agent_parameters, env_parameters, matches_snapshots,
                                      run_through_nodes)
     if 'ROS_DOMAIN_ID' not in os.environ:
         print('compare_q_agents: --nodes-seeds needs ROS_DOMAIN_ID (and '

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'rl_tools'
+
+setup(
+    name=package_name,
+    version='0.2.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='rl_ros2 maintainers',
+    maintainer_email='maintainers@rl-ros2.invalid',
+    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run and topic (list, echo, hz, info).',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'run = rl_tools.run:main',
+            'topic = rl_tools.topic:main',
+        ],
+    },
+)
