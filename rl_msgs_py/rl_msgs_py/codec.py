@@ -254,6 +254,23 @@ def decode_regret(msg: Float64MultiArray) -> RegretBatch:
                        optimal.astype(bool))
 
 
+# --- the arms' true values (bandits, for observers) -----------------------------------------
+
+def encode_arm_values(theta: np.ndarray) -> Float64MultiArray:
+    """theta, one row per env (env x arm)."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
+    msg = Float64MultiArray(data=_float_data(theta))
+    _layout(msg, theta.shape[0], contract.ROW_AXIS_ENV, theta.shape[1], contract.ARM_AXIS)
+    return msg
+
+
+def decode_arm_values(msg: Float64MultiArray) -> np.ndarray:
+    theta = _to_matrix(msg, contract.ROW_AXIS_ENV, None, contract.ARM_AXIS).astype(np.float64)
+    if not np.isfinite(theta).all():
+        raise ContractError(MALFORMED, 'arm values must be finite')
+    return theta
+
+
 # --- tables and statistics --------------------------------------------------------------------
 
 def encode_q_table(q: np.ndarray) -> Float64MultiArray:

@@ -25,12 +25,18 @@ TOPIC_ACTION_COUNTS = 'action_counts'
 # Env node -> observers: per-step facts only the env knows, taken from its step ``info`` (a
 # bandit's true regret), with STATS_QOS. The agent never subscribes to these.
 TOPIC_REGRET = 'regret'
+# Env node -> observers (bandits): the arms' true values theta, one row per env, latched; sent at
+# every episode start and, when the arms drift, again every ARM_VALUES_EVERY pulls. The agent
+# never subscribes to it: it is what the agent learns.
+TOPIC_ARM_VALUES = 'arm_values'
+ARM_VALUES_EVERY = 100
 
 # Row axis of every batched message: one row per environment (or per episode for stats).
 ROW_AXIS_ENV = 'env'
 ROW_AXIS_EPISODE = 'episode'
 STATE_AXIS = 'state'
 ACTION_AXIS = 'action'
+ARM_AXIS = 'arm'
 
 HEADER_FIELDS = ('env_index', 'episode_id', 'step_id')
 REWARD_FIELDS = HEADER_FIELDS + ('reward', 'terminated', 'truncated')

@@ -16,8 +16,19 @@ from rl_core.config import ConfigError
 EXIT_BAD_PARAMETER = 2
 
 
+# What `timeout`, CI, systemd and a closed terminal send, besides Ctrl-C.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+def install_stop_signals() -> None:
+    """Every stop signal unwinds like Ctrl-C, also in a process started with SIGINT ignored
+    (a background job of a shell without job control inherits SIG_IGN, which Python keeps)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _interrupt)
 
 
 def run_node(node_factory, program: str, args=None) -> int:
@@ -28,7 +39,7 @@ def run_node(node_factory, program: str, args=None) -> int:
     # rclpy's own SIGINT handler shuts the context down under a running callback, which then
     # fails mid-publish; a plain KeyboardInterrupt (SIGINT or SIGTERM) unwinds cleanly instead.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
+    install_stop_signals()
     node = None
     try:
         node = node_factory()
