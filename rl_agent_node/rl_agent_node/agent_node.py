@@ -1,24 +1,32 @@
-"""ROS 2 node running a tabular RL algorithm against an env node, learning only from ROS.
+"""ROS 2 node running an RL algorithm against one or more env nodes, learning only from ROS.
 
-A thin adapter around the pure algorithms of ``rl_agent_node.algorithms``: it pairs every state
-with the reward that led to it (by env index, episode id and step id), feeds transitions to the
-algorithm and answers each state with an action for exactly that step.
+A thin adapter: the algorithms are pure (``rl_agent_node.algorithms``) and the lock-step logic
+is :class:`rl_agent_node.agent_server.StreamServer` (one per env followed) over a shared
+:class:`AgentCore`. This node decodes states and rewards (hot path: serialized bytes), hands
+them over, publishes the answers, the episode statistics, Q-table snapshots and diagnostics,
+follows each env's run (binding by run id; a restarted env is followed, a second env or a
+replayed bag is not), and checkpoints.
 """
 from __future__ import annotations
 
 import os
-from collections import deque
+import secrets
+import time
 from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, needs_model
-from rl_msgs_py import codec, contract, model_codec
+from rl_agent_node import checkpoints
+from rl_agent_node.agent_server import AgentCore, StreamServer
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
+from rl_core.checkpoint import CheckpointError, check_writable
 from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_msgs_py import codec, contract, model_codec
+from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
@@ -29,10 +37,14 @@ MODES = ('train', 'eval')
 @dataclass(frozen=True)
 class AgentNodeConfig(ValidatedConfig):
     algorithm: str = param('q_learning', 'Learning algorithm.', choices=tuple(ALGORITHMS))
-    seed: int = param(0, 'Seed of the one random generator behind every choice the agent '
-                         'makes (exploration, tie-breaking).', low=0, high=2**31 - 1)
+    seed: int = param(0, 'Seed of the agent\'s random generators (exploration, tie-breaking; '
+                         'a per-row algorithm\'s row r uses seed + r).', low=0, high=2**31 - 1)
     mode: str = param('train', 'train: explore and learn; eval: greedy, no learning. '
                                'May be switched while running.', choices=MODES, runtime=True)
+    env_namespaces: tuple[str, ...] = param(
+        (), 'The env nodes to follow, by namespace (relative names resolve in this node\'s '
+            'namespace); empty: the env of this node\'s own namespace. Their env rows are '
+            'numbered one after the other, in the order their descriptions arrive.')
     train_episodes: int = param(0, 'Switch to eval by itself after this many training '
                                    'episodes (0: train until told otherwise).',
                                 low=0, high=10**9)
@@ -43,23 +55,114 @@ class AgentNodeConfig(ValidatedConfig):
         0.0, 'Seconds between Q-table (and action count) snapshots while learning, for long '
              'episodes such as a bandit\'s T pulls (0: only per q_table_every episodes).',
         low=0.0, high=3600.0)
-    load_path: str = param('', 'Q-table (.npz) to start from; empty starts fresh.')
-    save_path: str = param('', 'Where to save the Q-table (.npz) when training ends and at '
-                               'shutdown; empty saves nothing.')
+    rebind_after: float = param(
+        1.0, 'Seconds the env run being followed must have been silent before a new run '
+             '(a restarted env\'s description) is followed instead.', low=0.01, high=3600.0)
+    load_path: str = param('', 'Agent checkpoint (.npz) to start from; empty starts fresh.')
+    save_path: str = param('', 'Where to write the agent checkpoint (.npz, atomically): '
+                               'periodically (checkpoint_every / checkpoint_period), when '
+                               'training ends and at shutdown; empty saves nothing.')
+    resume: bool = param(False, 'Start from save_path when it exists (else fresh): one '
+                                'command line serves the first start and every restart.')
+    checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
+                                  low=0, high=10**9)
+    checkpoint_period: float = param(0.0, 'Seconds between checkpoints (0: none).',
+                                     low=0.0, high=86400.0)
+
+    def validate(self) -> None:
+        if self.resume and not self.save_path:
+            raise ConfigError('resume', 'needs save_path (the checkpoint to resume from)')
+        if (self.checkpoint_every or self.checkpoint_period) and not self.save_path:
+            raise ConfigError('save_path', 'checkpoint_every / checkpoint_period need a '
+                                           'save_path')
 
 
-class _EnvTrack:
-    """What the agent knows of one environment's current episode."""
+def _join(namespace: str, name: str) -> str:
+    return f'{namespace.rstrip("/")}/{name}'
 
-    def __init__(self):
-        self.state = None        # (episode_id, step_id, observation) awaiting its reward
-        self.reward = None       # (episode_id, step_id, reward, terminated, truncated)
-        self.acted = None        # (episode_id, step_id, observation, action) last answered
-        self.finished = None     # (episode_id, step_id) of the last terminal step handled
-        self.episode_id = None   # episode whose statistics are being accumulated
-        self.evaluation = False  # mode of that episode, fixed at its first step
-        self.ret = 0.0
-        self.length = 0
+
+class EnvStream:
+    """One env node the agent follows: its topics, the run it is bound to, its server."""
+
+    def __init__(self, node: 'AgentNode', namespace: str | None):
+        self.node = node
+        self.namespace = namespace            # None: the agent's own namespace
+        self.server: StreamServer | None = None
+        self.description: dict | None = None
+        self.candidates: dict[int, dict] = {}  # run id -> description, not followed yet
+        self.last_seen = 0.0                   # monotonic time of the bound run's last message
+        self.model = None
+        self.incompatible: set[int] = set()
+
+        def topic(name):
+            return name if namespace is None else _join(namespace, name)
+        self.state_topic = topic(contract.TOPIC_STATE)
+        self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
+                                                contract.STREAM_QOS)
+        node.create_subscription(String, topic(contract.TOPIC_DESCRIPTION),
+                                 self.on_description, contract.LATCHED_QOS)
+        if ALGORITHMS[node.config.algorithm].needs_model:
+            node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
+                                     self.on_model, contract.LATCHED_QOS)
+        self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
+                                                 self.on_state, contract.STREAM_QOS)
+        create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_REWARD),
+                                self.on_reward, contract.STREAM_QOS)
+
+    # --- slow path: descriptions and models --------------------------------------------------
+
+    def on_description(self, msg: String) -> None:
+        try:
+            description = codec.decode_description(msg)
+            run_id = int(description['run_id'])
+            int(description['num_envs'])
+        except (codec.ContractError, KeyError, TypeError, ValueError) as exc:
+            self.node.counters['rejected_malformed'] += 1
+            self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
+            return
+        if self.server is not None and run_id == self.server.run_id:
+            return
+        self.candidates[run_id] = description
+        self.node.try_bind(self)
+
+    def on_model(self, msg: Float64MultiArray) -> None:
+        if self.model is not None:
+            return
+        try:
+            self.model = model_codec.decode_model(msg)
+        except codec.ContractError as exc:
+            self.node.counters[f'rejected_{exc.reason}'] += 1
+            return
+        self.node.get_logger().info(f'model received: {self.model.n_states} states x '
+                                    f'{self.model.n_actions} actions')
+        self.node.try_bind(self)
+
+    # --- hot path ---------------------------------------------------------------------------
+
+    def _decode(self, decoder, data: bytes, rows_per_env: int):
+        server = self.server
+        if server is None:
+            self.node.counters['ignored_before_description'] += 1
+            return None
+        try:
+            batch = decoder(data, max_rows=rows_per_env * server.num_rows)
+        except codec.ContractError as exc:
+            server.counters[f'rejected_{exc.reason}'] += 1
+            return None
+        if batch.run_id == server.run_id:
+            self.last_seen = time.monotonic()
+        return batch
+
+    def on_state(self, data: bytes) -> None:
+        # An ended episode's final state and the next one's first state share a message.
+        batch = self._decode(codec.decode_state, data, 2)
+        if batch is not None:
+            self.node.dispatch(self, self.server.on_state(batch))
+
+    def on_reward(self, data: bytes) -> None:
+        batch = self._decode(codec.decode_reward, data, 1)
+        if batch is not None:
+            self.node.dispatch(self, self.server.on_reward(batch))
 
 
 class AgentNode(Node):
@@ -68,52 +171,84 @@ class AgentNode(Node):
         super().__init__('agent_node')
         # --- parameters (one block; validated once here) ---
         self.config = declare_config(self, AgentNodeConfig)
-        algo_config_cls, self.algo_factory = ALGORITHMS[self.config.algorithm]
-        self.algo_config = declare_config(self, algo_config_cls)
+        self.entry = ALGORITHMS[self.config.algorithm]
+        self.algo_config = declare_config(self, self.entry.config_cls)
         reject_unknown_parameters(self)
-        if self.config.load_path and not os.path.isfile(self.config.load_path):
-            raise ConfigError('load_path', f'no such file: {self.config.load_path}')
+        self.start_state = self.check_checkpoint_paths()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.rng = np.random.default_rng(self.config.seed)
-        self.algo = None
-        self.algo_spaces = None      # (observation space, action space) the algo was built for
-        self.description = None
-        self.tracks: list[_EnvTrack] = []
-        self.successes = deque(maxlen=self.config.stats_window)
-        self.train_episodes_done = 0
-        self.counters = {'transitions': 0, 'episodes': 0, 'actions': 0, 'resent': 0,
-                         f'rejected_{codec.MALFORMED}': 0, f'rejected_{codec.OUT_OF_RANGE}': 0,
-                         'unpaired_steps': 0, 'ignored_before_description': 0}
+        self.agent_id = secrets.randbits(contract.RUN_ID_BITS)
+        self.core: AgentCore | None = None
+        self.rows = 0                      # env rows numbered so far (all streams)
+        self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
+                         'rejected_out_of_range': 0}
+        self.last_checkpoint_episodes = 0
+        self.checkpoint_due = False
+        self.snapshot_transitions = -1
 
-        self.action_pub = self.create_publisher(
-            Int64MultiArray, contract.TOPIC_ACTION, contract.STREAM_QOS)
         self.stats_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
         self.counts_pub = None   # created with an algorithm that counts its actions
-        self.snapshot_transitions = -1   # transitions at the last periodic snapshot
-        if self.config.snapshot_period > 0.0:
-            self.create_timer(self.config.snapshot_period, self.on_snapshot_timer)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
-        self.create_subscription(String, contract.TOPIC_DESCRIPTION, self.on_description,
-                                 contract.LATCHED_QOS)
-        # Planners build once both the description and the env's exact model have arrived.
-        self.needs_model = needs_model(self.config.algorithm)
-        self.model = None
-        self.pending_description = None
-        if self.needs_model:
-            self.create_subscription(Float64MultiArray, contract.TOPIC_MODEL, self.on_model,
-                                     contract.LATCHED_QOS)
-        self.create_subscription(Float64MultiArray, contract.TOPIC_STATE, self.on_state,
-                                 contract.STREAM_QOS)
-        self.create_subscription(Float64MultiArray, contract.TOPIC_REWARD, self.on_reward,
-                                 contract.STREAM_QOS)
+        namespaces = self.config.env_namespaces or ('',)
+        self.streams = [EnvStream(self, self.resolve_namespace(ns)) for ns in namespaces]
         self.create_timer(1.0, self.publish_diagnostics)
-        self.get_logger().info(f'{self.config.algorithm} agent (seed {self.config.seed}, '
-                               f'mode {self.config.mode}); waiting for the env description')
+        self.create_timer(0.2, self.on_housekeeping)
+        if self.config.snapshot_period > 0.0:
+            self.create_timer(self.config.snapshot_period, self.on_snapshot_timer)
+        if self.config.checkpoint_period > 0.0:
+            self.create_timer(self.config.checkpoint_period, self.request_checkpoint)
+        self.get_logger().info(
+            f'{self.config.algorithm} agent (seed {self.config.seed}, mode {self.config.mode}); '
+            f'waiting for the env description on '
+            f'{", ".join(s.state_topic.rsplit("/", 1)[0] or "." for s in self.streams)}')
+
+    def resolve_namespace(self, namespace: str) -> str | None:
+        if not namespace:
+            return None
+        if namespace.startswith('/'):
+            return namespace.rstrip('/') or '/'
+        return _join(self.get_namespace(), namespace)
+
+    # --- checkpoints: checked at start-up, written atomically ------------------------------
+
+    def check_checkpoint_paths(self):
+        """The checkpoint to start from (None: fresh), refused at start-up when unusable."""
+        c = self.config
+        if c.save_path:
+            try:
+                check_writable(c.save_path)
+            except CheckpointError as exc:
+                raise ConfigError('save_path', str(exc)) from None
+        path, name = (c.save_path, 'save_path') if c.resume and os.path.exists(c.save_path) \
+            else (c.load_path, 'load_path')
+        if not path:
+            return None
+        try:
+            state, algo_state = checkpoints.load(path)
+        except CheckpointError as exc:
+            raise ConfigError(name, str(exc)) from None
+        if state.algorithm != c.algorithm:
+            raise ConfigError(name, f'{path} is a {state.algorithm} checkpoint, this agent '
+                                    f'runs {c.algorithm}')
+        return path, state, algo_state
+
+    def save_checkpoint(self, why: str) -> None:
+        if not self.config.save_path or self.core is None:
+            return
+        core = self.core
+        checkpoints.save(self.config.save_path, checkpoints.AgentState(
+            self.config.algorithm, core.train_episodes_done, core.episodes_done, core.mode),
+            core.algorithm)
+        self.last_checkpoint_episodes = core.train_episodes_done
+        self.get_logger().info(f'checkpoint ({why}): {self.config.save_path} after '
+                               f'{core.train_episodes_done} training episodes')
+
+    def request_checkpoint(self) -> None:
+        self.checkpoint_due = True
 
     # --- parameters at runtime ------------------------------------------------------------
 
@@ -126,250 +261,171 @@ class AgentNode(Node):
             return result
         if node_cfg.mode != self.config.mode:
             self.get_logger().info(f'mode {self.config.mode} -> {node_cfg.mode}')
-            self.successes.clear()
         self.config, self.algo_config = node_cfg, algo_cfg
-        if self.algo is not None:
-            self.algo.config = algo_cfg
+        if self.core is not None:
+            self.core.set_mode(node_cfg.mode)
+            self.core.algorithm.config = algo_cfg
             if any(p.name == 'epsilon' for p in parameters):
-                self.algo.epsilon = algo_cfg.epsilon  # restart the decay from the new value
+                self.core.algorithm.epsilon = algo_cfg.epsilon  # the decay restarts from it
             self.publish_q_table()
         return result
 
-    @property
-    def evaluating(self) -> bool:
-        return self.config.mode == 'eval'
+    # --- following env runs --------------------------------------------------------------------
 
-    # --- the env's description --------------------------------------------------------------
-
-    def on_description(self, msg: String) -> None:
+    def try_bind(self, stream: EnvStream) -> None:
+        """Follows a new run on ``stream`` when it is free to: nothing followed yet, or the
+        followed run silent for rebind_after (a restarted env). A second live env, a forged
+        description or a replayed bag never takes over a run that is still talking."""
+        if not stream.candidates:
+            return
+        if stream.server is not None and \
+                time.monotonic() - stream.last_seen < self.config.rebind_after:
+            return
+        if self.entry.needs_model and stream.model is None:
+            return
+        run_id = list(stream.candidates)[-1]       # the newest description
+        description = stream.candidates.pop(run_id)
+        stream.candidates.clear()
+        if run_id in stream.incompatible:
+            return
+        num_rows = int(description['num_envs'])
+        grows = stream.server is None or stream.server.num_rows != num_rows
         try:
-            description = codec.decode_description(msg)
-        except codec.ContractError as exc:
-            self.count_rejected(exc.reason, f'description: {exc.detail}')
+            self.ensure_core(description, num_rows, stream)
+            if grows and self.entry.per_row and self.rows:
+                raise DescriptionError('each env row is a run of its own: a per-row algorithm '
+                                       'follows one env node with a fixed number of envs')
+        except DescriptionError as exc:
+            if self.core is None:   # this agent cannot serve this env at all: stop, say why
+                raise ConfigError('algorithm', f'{self.config.algorithm} cannot serve '
+                                               f'{description.get("env_id")}: {exc}') from None
+            stream.incompatible.add(run_id)
+            self.get_logger().error(f'{stream.state_topic}: run {run_id:x} cannot be '
+                                    f'followed ({exc}); still waiting for a compatible env')
             return
-        if self.description is not None and description.get('run_id') == \
-                self.description.get('run_id'):
-            return
-        if self.needs_model and self.model is None:
-            self.pending_description = msg
-            return
-        restarted = self.description is not None
-        spaces = (description.get('observation_space'), description.get('action_space'))
-        if self.algo is not None and spaces != self.algo_spaces:
-            # Our table was learned for other spaces: serving this env would be nonsense.
-            self.get_logger().error(
-                f'the env restarted with other spaces ({description.get("observation_space")},'
-                f' {description.get("action_space")}); restart the agent to learn it afresh')
-            self.description = None
-            return
-        self.description = description
-        # A restarted env's states may overtake its description and are already being served
-        # (a new episode starts at step 0 whatever came before), so tracks are kept.
-        num_envs = int(description.get('num_envs', 1))
-        if len(self.tracks) != num_envs:
-            self.tracks = [_EnvTrack() for _ in range(num_envs)]
-        if self.algo is None:
-            try:
-                self.algo = self.algo_factory(self.algo_config, description, self.rng,
-                                              **({'model': self.model} if self.needs_model
-                                                 else {}))
-            except DescriptionError as exc:
-                self.get_logger().error(str(exc))
-                self.description = None
-                return
-            self.algo_spaces = spaces
-            if getattr(self.algo, 'counts', None) is not None:
-                self.counts_pub = self.create_publisher(
-                    Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
-            if self.config.load_path:
-                try:
-                    self.algo.load(self.config.load_path)
-                except (OSError, ValueError, KeyError) as exc:
-                    raise ConfigError('load_path', str(exc)) from None  # stops the node
-                self.get_logger().info(f'loaded {self.config.load_path}')
-            if self.needs_model:
-                self.get_logger().info(self.algo.summary())
-                self.publish_q_table()
+        restarted = stream.server is not None
+        if grows:   # new rows, numbered after those of the streams already followed
+            stream.server = StreamServer(self.core, num_rows, self.rows, run_id, self.agent_id,
+                                         description['observation_space'].get('n'))
+            self.rows += num_rows
+        else:
+            stream.server.bind(run_id, num_rows)
+        stream.description = description
+        stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
-            f'x{len(self.tracks)} (run {description.get("run_id")})')
+            f'x{num_rows} on {stream.state_topic} (run {run_id:x}, rows '
+            f'{stream.server.row_offset}..{stream.server.row_offset + num_rows - 1})')
 
-    def on_model(self, msg: Float64MultiArray) -> None:
-        if self.model is not None:
+    def ensure_core(self, description: dict, num_rows: int, stream: EnvStream) -> None:
+        if self.core is not None:
+            spec = (description.get('observation_space'), description.get('action_space'))
+            if spec != self.spaces:
+                raise DescriptionError(f'spaces {spec}, learned for {self.spaces}')
             return
-        try:
-            self.model = model_codec.decode_model(msg)
-        except codec.ContractError as exc:
-            self.count_rejected(exc.reason, f'model: {exc.detail}')
-            return
-        self.get_logger().info(f'model received: {self.model.n_states} states x '
-                               f'{self.model.n_actions} actions')
-        if self.pending_description is not None:
-            self.on_description(self.pending_description)
-
-    # --- pairing states with rewards ----------------------------------------------------------
-
-    def on_state(self, msg: Float64MultiArray) -> None:
-        if self.description is None:
-            self.counters['ignored_before_description'] += 1
-            return
-        try:
-            batch = codec.decode_state(msg, int(self.description.get('observation_size', 1)))
-        except codec.ContractError as exc:
-            self.count_rejected(exc.reason, f'state: {exc.detail}')
-            return
-        ready = []
-        n_states = self.description['observation_space'].get('n')
-        for i, ep, k, obs in zip(batch.env_index.tolist(), batch.episode_id.tolist(),
-                                 batch.step_id.tolist(), batch.observation):
-            track = self.track(i)
-            if track is None:
-                continue
-            if n_states is not None and not (0 <= obs[0] < n_states and obs[0] == int(obs[0])):
-                self.count_rejected(codec.OUT_OF_RANGE, f'state: observation {obs[0]:g} is '
-                                                        f'not one of {n_states} states')
-                continue
-            track.state = (ep, k, obs)
-            if k == 0 or (track.reward is not None and track.reward[:2] == (ep, k)):
-                ready.append(i)
-        self.advance(ready)
-
-    def on_reward(self, msg: Float64MultiArray) -> None:
-        if self.description is None:
-            self.counters['ignored_before_description'] += 1
-            return
-        try:
-            batch = codec.decode_reward(msg)
-        except codec.ContractError as exc:
-            self.count_rejected(exc.reason, f'reward: {exc.detail}')
-            return
-        ready = []
-        for i, ep, k, r, term, trunc in zip(
-                batch.env_index.tolist(), batch.episode_id.tolist(), batch.step_id.tolist(),
-                batch.reward.tolist(), batch.terminated.tolist(), batch.truncated.tolist()):
-            track = self.track(i)
-            if track is None:
-                continue
-            if k == 0:
-                self.count_rejected(codec.OUT_OF_RANGE, 'reward for step 0')
-                continue
-            track.reward = (ep, k, r, term, trunc)
-            if track.state is not None and track.state[:2] == (ep, k):
-                ready.append(i)
-        self.advance(ready)
-
-    def track(self, i: int):
-        if i >= len(self.tracks):
-            self.count_rejected(codec.OUT_OF_RANGE, f'env_index {i} >= {len(self.tracks)}')
-            return None
-        return self.tracks[i]
-
-    # --- learning and acting ------------------------------------------------------------------
-
-    def advance(self, ready: list[int]) -> None:
-        rows, finished = [], []
-        for i in ready:
-            track = self.tracks[i]
-            ep, k, obs = track.state
-            state = int(obs[0])
-            if track.acted is not None and track.acted[:2] == (ep, k):
-                # The env published this step again (lost action, or we restarted): answer the
-                # same way, learn nothing twice.
-                self.counters['resent'] += 1
-                rows.append((i, ep, k, track.acted[3]))
-                continue
-            if track.finished == (ep, k):
-                continue
-            if k == 0:
-                track.episode_id, track.evaluation = ep, self.evaluating
-                track.ret, track.length = 0.0, 0
-            else:
-                _, _, reward, terminated, truncated = track.reward
-                prev = track.acted
-                if prev is not None and prev[:2] == (ep, k - 1):
-                    if not self.evaluating:
-                        self.algo.update(int(prev[2][0]), prev[3], reward, state, terminated)
-                    self.counters['transitions'] += 1
-                    if track.episode_id == ep:
-                        track.ret += reward
-                        track.length += 1
-                else:
-                    self.counters['unpaired_steps'] += 1  # e.g. joined mid-episode
-                if terminated or truncated:
-                    track.finished = (ep, k)
-                    track.acted = None
-                    if track.episode_id == ep:
-                        finished.append((i, track))
-                    continue
-            action = self.algo.select_action(state, explore=not self.evaluating)
-            track.acted = (ep, k, obs, action)
-            rows.append((i, ep, k, action))
-        if rows:
-            i, ep, k, a = zip(*rows)
-            self.action_pub.publish(codec.encode_action(codec.make_action_batch(i, ep, k, a)))
-            self.counters['actions'] += len(rows)
-        if finished:
-            self.finish_episodes(finished)
-
-    def finish_episodes(self, finished) -> None:
-        stats = []
-        for i, track in finished:
-            success = track.ret > 0.0
-            self.successes.append(success)
-            self.counters['episodes'] += 1
-            if not track.evaluation:
-                self.algo.end_episode()
-                self.train_episodes_done += 1
-            epsilon = getattr(self.algo, 'epsilon', None)
-            stats.append({'env_index': i, 'episode_id': track.episode_id, 'return': track.ret,
-                          'length': track.length,
-                          'success_rate': float(np.mean(self.successes)),
-                          'evaluation': track.evaluation,
-                          'epsilon': 0.0 if track.evaluation or epsilon is None else epsilon})
-            track.episode_id = None
-            if not track.evaluation:
-                self.after_training_episode()
-        self.stats_pub.publish(codec.encode_episode_stats(stats))
-
-    def after_training_episode(self) -> None:
-        done = self.train_episodes_done
-        if self.config.q_table_every and done % self.config.q_table_every == 0:
+        algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
+                                    self.config.seed, num_rows, stream.model)
+        self.spaces = (description.get('observation_space'), description.get('action_space'))
+        self.core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
+                              self.config.q_table_every, self.config.mode)
+        if self.start_state is not None:
+            path, state, algo_state = self.start_state
+            try:
+                algorithm.load_state_dict(algo_state)
+            except (ValueError, KeyError) as exc:
+                raise ConfigError('load_path', f'{path}: {exc}') from None
+            self.core.train_episodes_done = state.train_episodes_done
+            self.core.episodes_done = state.episodes_done
+            self.last_checkpoint_episodes = state.train_episodes_done
+            self.get_logger().info(f'started from {path} ({state.train_episodes_done} training '
+                                   f'episodes done, epsilon {algorithm.epsilon})')
+        if algorithm.counts() is not None:
+            self.counts_pub = self.create_publisher(
+                Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
+        if self.entry.needs_model:
+            self.get_logger().info(algorithm.summary())
             self.publish_q_table()
-        if self.config.train_episodes and done == self.config.train_episodes \
-                and not self.evaluating:
-            self.get_logger().info(f'{done} training episodes done; switching to eval')
-            self.set_parameters([Parameter('mode', value='eval')])
-            self.save()
 
-    # --- outputs ------------------------------------------------------------------------------
+    # --- the hot path's outputs ----------------------------------------------------------------
+
+    def dispatch(self, stream: EnvStream, results) -> None:
+        for actions, stats in results:
+            if actions is not None:
+                stream.action_pub.publish(codec.encode_action_raw(actions))
+            if stats is not None:
+                self.after_episodes(stats)
+
+    def after_episodes(self, stats: np.ndarray) -> None:
+        core = self.core
+        self.stats_pub.publish(codec.encode_episode_stats(stats))
+        if core.snapshot_due:
+            self.publish_q_table()
+        every = self.config.checkpoint_every
+        if every and core.train_episodes_done - self.last_checkpoint_episodes >= every:
+            self.checkpoint_due = True
+        if core.switched_to_eval:
+            self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
+                                   f'switching to eval')
+            self.set_parameters([Parameter('mode', value='eval')])
+            self.publish_q_table()
+            self.save_checkpoint('training ended')
 
     def publish_q_table(self) -> None:
-        if self.algo is not None:
-            self.q_pub.publish(codec.encode_q_table(self.algo.q))
-            if self.counts_pub is not None:
-                self.counts_pub.publish(codec.encode_action_counts(self.algo.counts))
+        if self.core is None:
+            return
+        self.core.snapshot_due = False
+        algorithm = self.core.algorithm
+        row_axis = contract.ROW_AXIS_ENV if self.entry.per_row else contract.STATE_AXIS
+        self.q_pub.publish(codec.encode_q_table(algorithm.table(), row_axis))
+        counts = algorithm.counts()
+        if self.counts_pub is not None and counts is not None:
+            self.counts_pub.publish(codec.encode_action_counts(counts, row_axis))
+
+    # --- slow path -------------------------------------------------------------------------------
+
+    def on_housekeeping(self) -> None:
+        for stream in self.streams:
+            if stream.candidates:
+                self.try_bind(stream)
+        if self.checkpoint_due:
+            self.checkpoint_due = False
+            self.save_checkpoint('periodic')
 
     def on_snapshot_timer(self) -> None:
-        if self.counters['transitions'] != self.snapshot_transitions:
-            self.snapshot_transitions = self.counters['transitions']
+        transitions = sum(s.server.counters['transitions'] for s in self.streams if s.server)
+        if transitions != self.snapshot_transitions:
+            self.snapshot_transitions = transitions
             self.publish_q_table()
 
-    def count_rejected(self, reason: str, detail: str) -> None:
-        self.counters[f'rejected_{reason}'] += 1
-        self.get_logger().warn(f'rejected {detail}', throttle_duration_sec=1.0)
+    def stream_counters(self) -> dict:
+        total = dict(self.counters)
+        for stream in self.streams:
+            if stream.server is not None:
+                for key, value in stream.server.counters.items():
+                    total[key] = total.get(key, 0) + value
+        return total
 
     def publish_diagnostics(self) -> None:
+        counters = self.stream_counters()
+        warnings = []
+        for stream in self.streams:
+            publishers = self.count_publishers(stream.state_topic)
+            counters['state_publishers'] = counters.get('state_publishers', 0) + publishers
+            if publishers > 1:
+                warnings.append(f'{publishers} publishers on {stream.state_topic}: following '
+                                f'run {stream.server.run_id:x}' if stream.server else
+                                f'{publishers} publishers on {stream.state_topic}')
+        for warning in warnings:
+            self.get_logger().warn(warning, throttle_duration_sec=10.0)
+        level = DiagnosticStatus.WARN if warnings or any(
+            v for k, v in counters.items() if k.startswith('rejected_')) else DiagnosticStatus.OK
         self.diagnostics_pub.publish(codec.encode_diagnostics(
-            f'{self.get_fully_qualified_name()}: env input', self.config.algorithm,
-            self.counters, stamp=self.get_clock().now().to_msg()))
-
-    def save(self) -> None:
-        if self.config.save_path and self.algo is not None:
-            self.algo.save(self.config.save_path)
-            self.get_logger().info(f'saved Q-table to {self.config.save_path}')
+            f'{self.get_fully_qualified_name()}: env input', self.config.algorithm, counters,
+            message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
-        self.save()
+        if self.config.save_path and self.core is not None:
+            self.save_checkpoint('shutdown')
 
 
 def main(args=None) -> int:

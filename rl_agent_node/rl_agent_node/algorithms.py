@@ -1,82 +1,150 @@
-"""The algorithms the agent node can run, by name.
+"""The algorithms the agent node can run, by name, each behind the one interface of
+:class:`rl_agent_node.algorithm.Algorithm`.
 
-Each entry is ``(config class, factory)``; ``factory(config, description, rng)`` builds the
-algorithm from the env's latched description. An algorithm offers ``select_action(state,
-explore)``, ``update(state, action, reward, next_state, terminated)``, ``end_episode()``, a
-2-D ``q`` table (states x actions, published as the Q-table snapshot), ``epsilon`` (or None),
-and ``save(path)`` / ``load(path)``; optionally ``counts``, the Q-table's shape, how often each
-action was learned from (published beside the Q-table).
-
-A factory marked ``needs_model`` (the planners) is called as ``factory(config, description,
-rng, model)`` with the env's exact :class:`TabularModel` from the latched ``model`` topic.
+``ALGORITHMS[name]`` is an :class:`AlgorithmEntry`: its config class (the node's parameters)
+and ``build(config, spec, seed, rows, model)``. A planner's entry has ``needs_model``: it is
+built only once the env's exact model has arrived (the latched ``model`` topic).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from rl_agent_node.algorithm import DescriptionError, EnvSpec, agent_generator  # noqa: F401
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES
 from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
+from rl_core.batches import Transitions
 
 
-class DescriptionError(ValueError):
-    """The env's description does not fit the algorithm (say a continuous observation)."""
+@dataclass(frozen=True)
+class AlgorithmEntry:
+    config_cls: type
+    build: Callable      # (config, spec: EnvSpec, seed, rows, model=None) -> Algorithm
+    needs_model: bool = False
+    per_row: bool = False
 
 
-def discrete_sizes(description: dict) -> tuple[int, int]:
-    obs, act = description.get('observation_space', {}), description.get('action_space', {})
-    if obs.get('type') != 'Discrete' or act.get('type') != 'Discrete':
-        raise DescriptionError('tabular algorithms need Discrete observation and action '
-                               f'spaces, env offers {obs.get("type")} / {act.get("type")}')
-    return int(obs['n']), int(act['n'])
+class BanditRuns:
+    """Bandit strategies behind the algorithm interface: every env row is an independent
+    bandit run with its own generator (run r: the agent's seed + r), as the experiments run
+    thousands of seeds side by side."""
+
+    needs_model = False
+    per_row = True
+
+    def __init__(self, cls, config, n_arms: int, seed: int, rows: int):
+        self.cls, self.config, self.n_arms, self.seed = cls, config, n_arms, int(seed)
+        self.strategy = cls(config, n_arms, [agent_generator(self.seed + r)
+                                             for r in range(rows)])
+        self.name = cls.name
+        self._all = np.arange(rows)
+
+    def _whole(self, rows: np.ndarray) -> None:
+        if rows.shape[0] != self.strategy.runs or not np.array_equal(rows, self._all):
+            raise NotImplementedError(
+                f'{self.name}: a batch of rows {rows[:8].tolist()}... that is not every run '
+                f'in order (partial batches of bandit runs are not supported yet)')
+
+    def act(self, rows, states, explore=True):
+        self._whole(rows)
+        return self.strategy.select(explore)
+
+    def learn(self, batch: Transitions) -> None:
+        self._whole(batch.rows)
+        self.strategy.learn(batch.actions, batch.rewards)
+
+    def end_episodes(self, rows) -> None:
+        """The arms stay the same across episodes, and so does what was learned of them."""
+
+    def table(self) -> np.ndarray:
+        return self.strategy.q.copy()
+
+    def counts(self) -> np.ndarray:
+        return self.strategy.counts.copy()
+
+    @property
+    def epsilon(self):
+        return self.strategy.epsilon
+
+    @epsilon.setter
+    def epsilon(self, value) -> None:
+        self.strategy.epsilon = value
+
+    def state_dict(self) -> dict:
+        state = {'q': self.strategy.q.copy(), 'counts': self.strategy.counts.copy(),
+                 'algorithm': self.name, 'config': self.config.as_dict(),
+                 'rng': [g.bit_generator.state for g in self.strategy.rngs]}
+        state.update({f'extra_{k}': v for k, v in self.strategy._extra_state().items()})
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get('algorithm') != self.name:
+            raise ValueError(f'a {state.get("algorithm")} state, not {self.name}')
+        if state['q'].shape != self.strategy.q.shape:
+            raise ValueError(f'shape {state["q"].shape}, this run needs {self.strategy.q.shape}')
+        self.strategy.q = np.asarray(state['q'], dtype=np.float64).copy()
+        self.strategy.counts = np.asarray(state['counts'], dtype=np.int64).copy()
+        self.strategy._load_extra({k[len('extra_'):]: v for k, v in state.items()
+                                   if k.startswith('extra_')})
 
 
-def _q_learning(config: QLearningConfig, description: dict, rng):
-    n_states, n_actions = discrete_sizes(description)
-    return QLearning(config, n_states, n_actions, rng)
+def _spec_check_bandit(cls, spec: EnvSpec) -> None:
+    if spec.n_states != 1:
+        raise DescriptionError(f'{cls.name} is a bandit strategy: it needs a single-state '
+                               f'env, {spec.env_id} has {spec.n_states} states')
+    low, high = spec.reward_range
+    if cls.UNIT_REWARDS and (low is None or high is None or low < 0 or high > 1):
+        raise DescriptionError(f'{cls.name} needs rewards in [0, 1], {spec.env_id} pays in '
+                               f'[{low}, {high}]')
 
 
-def _bandit_factory(cls):
-    def factory(config, description: dict, rng):
-        n_states, n_arms = discrete_sizes(description)
-        if n_states != 1:
-            raise DescriptionError(f'{cls.name} is a bandit strategy: it needs a single-state '
-                                   f'env, {description.get("env_id")} has {n_states} states')
-        low, high = description.get('reward_range') or [0.0, 1.0]
-        if cls.UNIT_REWARDS and (low is None or high is None or low < 0 or high > 1):
-            raise DescriptionError(f'{cls.name} needs rewards in [0, 1], '
-                                   f'{description.get("env_id")} pays in [{low}, {high}]')
-        return cls(config, n_arms, rng)
-    return factory
+def _bandit_entry(config_cls, cls) -> AlgorithmEntry:
+    def build(config, spec: EnvSpec, seed: int, rows: int, model=None):
+        _spec_check_bandit(cls, spec)
+        return BanditRuns(cls, config, spec.n_actions, seed, rows)
+    return AlgorithmEntry(config_cls, build, per_row=True)
 
 
-def _q_network(config: QNetworkConfig, description: dict, rng):
-    n_states, n_actions = discrete_sizes(description)
-    return QNetwork(config, n_states, n_actions, rng)
+def _tabular_entry(config_cls, cls) -> AlgorithmEntry:
+    def build(config, spec: EnvSpec, seed: int, rows: int, model=None):
+        return cls(config, spec.n_states, spec.n_actions, seed=seed)
+    return AlgorithmEntry(config_cls, build)
 
 
-def _planner(name: str):
-    planner_cls = PLANNERS[name][1]
+def _planner_entry(name: str) -> AlgorithmEntry:
+    config_cls, planner_cls = PLANNERS[name]
 
-    def factory(config, description: dict, rng, model):
-        sizes = discrete_sizes(description)
-        if (model.n_states, model.n_actions) != sizes:
+    def build(config, spec: EnvSpec, seed: int, rows: int, model=None):
+        if (model.n_states, model.n_actions) != (spec.n_states, spec.n_actions):
             raise DescriptionError(f'model has {model.n_states} states x {model.n_actions} '
-                                   f'actions, the description {sizes[0]} x {sizes[1]}')
-        return PlannedAgent(config, planner_cls(config).plan(model), name, description)
-    factory.needs_model = True
-    return factory
+                                   f'actions, the description {spec.n_states} x '
+                                   f'{spec.n_actions}')
+        return PlannedAgent(config, planner_cls(config).plan(model), name,
+                            {'map': list(spec.map), 'action_names': list(spec.action_names)})
+    return AlgorithmEntry(config_cls, build, needs_model=True)
 
 
 ALGORITHMS = {
-    'q_learning': (QLearningConfig, _q_learning),
-    **{name: (config_cls, _bandit_factory(cls))
+    'q_learning': _tabular_entry(QLearningConfig, QLearning),
+    **{name: _bandit_entry(config_cls, cls)
        for name, (config_cls, cls) in BANDIT_STRATEGIES.items()},
-    'q_network': (QNetworkConfig, _q_network),
-    'value_iteration': (PLANNERS['value_iteration'][0], _planner('value_iteration')),
-    'policy_iteration': (PLANNERS['policy_iteration'][0], _planner('policy_iteration')),
+    'q_network': _tabular_entry(QNetworkConfig, QNetwork),
+    'value_iteration': _planner_entry('value_iteration'),
+    'policy_iteration': _planner_entry('policy_iteration'),
 }
 
 
 def needs_model(name: str) -> bool:
     """Whether the algorithm plans from the env's exact model (and so waits for it)."""
-    return bool(getattr(ALGORITHMS[name][1], 'needs_model', False))
+    return ALGORITHMS[name].needs_model
+
+
+def build_algorithm(name: str, config, description: dict, seed: int, rows: int, model=None):
+    """The algorithm ``name`` for the env of ``description`` (raises DescriptionError when it
+    cannot serve that env)."""
+    entry = ALGORITHMS[name]
+    return entry.build(config, EnvSpec.from_description(description), seed, rows, model)

@@ -14,12 +14,12 @@ and policy iteration name the same policy. Nothing here imports ROS.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
 
 from rl_agent_node.render import render_policy, render_values
+from rl_core import checkpoint
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_core.tabular_model import TabularModel
 
@@ -27,7 +27,6 @@ REWARD_CONVENTIONS = ('env', 'survey')
 # Actions whose values differ by less than this (relative to the best, at least absolute)
 # count as tied; the first of them wins.
 TIE_TOLERANCE = 1e-9
-SAVE_FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -187,16 +186,33 @@ PLANNERS = {'value_iteration': (ValueIterationConfig, ValueIteration),
 class PlannedAgent:
     """A plan behind the agent node's algorithm interface: acts greedily, learns nothing."""
 
+    needs_model = True
+    per_row = False
     epsilon = None
 
     def __init__(self, config: PlanningConfig, plan: Plan, name: str = 'plan',
                  description: dict | None = None):
         self.config = config
         self.plan = plan
-        self.name = name
+        self.name = self.kind = name
         self.description = description or {}
         self.q = plan.q
         self.policy = plan.policy
+
+    def act(self, rows: np.ndarray, states: np.ndarray, explore: bool = True) -> np.ndarray:
+        return self.policy.take(states)
+
+    def learn(self, batch) -> None:
+        """A plan learns nothing from experience."""
+
+    def end_episodes(self, rows) -> None:
+        pass
+
+    def table(self) -> np.ndarray:
+        return self.q
+
+    def counts(self):
+        return None
 
     def select_action(self, state: int, explore: bool = True) -> int:
         return int(self.policy[state])
@@ -225,19 +241,19 @@ class PlannedAgent:
 
     # --- persistence without pickle ------------------------------------------------------
 
+    def state_dict(self) -> dict:
+        return {'q': self.q.copy(), 'values': self.plan.values.copy(),
+                'policy': self.policy.copy(), 'config': self.config.as_dict(),
+                'algorithm': self.name}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state['q'].shape != self.q.shape:
+            raise ValueError(f'plan shape {state["q"].shape}, env needs {self.q.shape}')
+        self.q = np.asarray(state['q'], dtype=np.float64)
+        self.policy = np.asarray(state['policy'], dtype=np.int64)
+
     def save(self, path: str) -> None:
-        np.savez(path, format_version=np.int64(SAVE_FORMAT_VERSION), kind=np.array(self.name),
-                 q=self.q, values=self.plan.values, policy=self.policy,
-                 config=np.array(json.dumps(self.config.as_dict())))
+        checkpoint.save(path, self.name, self.state_dict())
 
     def load(self, path: str) -> None:
-        with np.load(path, allow_pickle=False) as data:
-            version = int(data['format_version'])
-            if version != SAVE_FORMAT_VERSION:
-                raise ValueError(f'{path}: plan format {version}, '
-                                 f'this build reads {SAVE_FORMAT_VERSION}')
-            if data['q'].shape != self.q.shape:
-                raise ValueError(f'{path}: plan shape {data["q"].shape}, env needs '
-                                 f'{self.q.shape}')
-            self.q = data['q'].astype(np.float64)
-            self.policy = data['policy'].astype(np.int64)
+        self.load_state_dict(checkpoint.load(path, self.name))

@@ -14,15 +14,15 @@ sampling, so a seed reproduces a run exactly, in process or through the nodes.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
 
-from rl_agent_node.q_learning import argmax_random_tie
+from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
+from rl_agent_node.selection import epsilon_greedy
+from rl_core import checkpoint
+from rl_core.batches import Transitions
 from rl_core.config import ValidatedConfig, param
-
-SAVE_FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -39,8 +39,9 @@ class QNetworkConfig(ValidatedConfig):
     init_scale: float = param(0.01, 'Output weights start uniform in [0, init_scale) as in '
                                     'the survey; hidden weights use Glorot-uniform.',
                               low=0.0, high=10.0)
-    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training.',
-                           low=0.0, high=1.0)
+    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training (may be '
+                                'changed while running: the decay restarts from it).',
+                           low=0.0, high=1.0, runtime=True)
     epsilon_decay: float = param(0.999, 'Factor applied to epsilon after every training '
                                         'episode (1 keeps it constant).',
                                  low=0.0, high=1.0, low_open=True)
@@ -55,12 +56,18 @@ class QNetworkConfig(ValidatedConfig):
 
 
 class QNetwork:
-    """The network, its optional target copy and replay buffer, and epsilon-greedy acting."""
+    """The network, its optional target copy and replay buffer, and epsilon-greedy acting.
+    A batch of transitions is learned one row at a time, in row order (each row's SGD step
+    sees the previous ones)."""
 
-    def __init__(self, config: QNetworkConfig, n_states: int, n_actions: int,
-                 rng: np.random.Generator):
+    needs_model = False
+    per_row = False
+    kind = 'q_network'
+
+    def __init__(self, config: QNetworkConfig, n_states: int, n_actions: int, seed: int = 0,
+                 rng: np.random.Generator | None = None):
         self.config = config
-        self.rng = rng
+        self.rng = rng if rng is not None else agent_generator(seed)
         self.n_states, self.n_actions = n_states, n_actions
         self.params = self._initial_params()
         self.target = {k: v.copy() for k, v in self.params.items()}
@@ -161,10 +168,29 @@ class QNetwork:
 
     # --- the agent interface ------------------------------------------------------------------
 
+    def act(self, rows: np.ndarray, states: np.ndarray, explore: bool = True) -> np.ndarray:
+        u = self.rng.random((states.shape[0], 2))
+        return epsilon_greedy(self.q, states, self.epsilon if explore else 0.0, u)
+
+    def learn(self, batch: Transitions) -> None:
+        for s, a, r, s2, term in zip(batch.states.tolist(), batch.actions.tolist(),
+                                     batch.rewards.tolist(), batch.next_states.tolist(),
+                                     batch.terminated.tolist()):
+            self.update(s, a, r, s2, term)
+
+    def end_episodes(self, rows) -> None:
+        m = int(np.asarray(rows).shape[0])
+        self.episodes += m
+        self.epsilon = max(self.config.epsilon_min, self.epsilon * self.config.epsilon_decay ** m)
+
+    def table(self) -> np.ndarray:
+        return self.q
+
+    def counts(self):
+        return None
+
     def select_action(self, state: int, explore: bool = True) -> int:
-        if explore and self.epsilon > 0.0 and self.rng.random() < self.epsilon:
-            return int(self.rng.integers(self.n_actions))
-        return argmax_random_tie(self.q_values(state)[0], self.rng)
+        return int(self.act(np.zeros(1, np.int64), np.array([int(state)]), explore)[0])
 
     def update(self, state: int, action: int, reward: float, next_state: int,
                terminated: bool) -> float:
@@ -192,40 +218,40 @@ class QNetwork:
         self.replay_size = min(self.replay_size + 1, self.config.replay_capacity)
 
     def end_episode(self) -> None:
-        c = self.config
-        self.episodes += 1
-        self.epsilon = max(c.epsilon_min, self.epsilon * c.epsilon_decay)
+        self.end_episodes(np.zeros(1, np.int64))
 
     def greedy_policy(self) -> np.ndarray:
         return self.q.argmax(axis=1)
 
     # --- persistence without pickle (the replay buffer is not saved) ---------------------------
 
+    def state_dict(self) -> dict:
+        state = {f'param_{k}': v.copy() for k, v in self.params.items()}
+        state.update({f'target_{k}': v.copy() for k, v in self.target.items()})
+        state.update(epsilon=float(self.epsilon), episodes=int(self.episodes),
+                     updates=int(self.updates), rng=generator_state(self.rng),
+                     config=self.config.as_dict(), algorithm=self.kind)
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        for prefix, store in (('param_', self.params), ('target_', self.target)):
+            saved = {k[len(prefix):] for k in state if k.startswith(prefix)}
+            if saved != set(store):
+                raise ValueError(f'layers {sorted(saved)}, this network has {sorted(store)} '
+                                 f'(hidden_units / use_bias differ)')
+            for name in store:
+                if state[prefix + name].shape != store[name].shape:
+                    raise ValueError(f'{name} has shape {state[prefix + name].shape}, this '
+                                     f'network needs {store[name].shape}')
+                store[name] = np.asarray(state[prefix + name], dtype=np.float64).copy()
+        self.epsilon = float(state['epsilon'])
+        self.episodes = int(state['episodes'])
+        self.updates = int(state['updates'])
+        if 'rng' in state:
+            restore_generator(self.rng, state['rng'])
+
     def save(self, path: str) -> None:
-        arrays = {f'param_{k}': v for k, v in self.params.items()}
-        arrays.update({f'target_{k}': v for k, v in self.target.items()})
-        np.savez(path, format_version=np.int64(SAVE_FORMAT_VERSION),
-                 epsilon=np.float64(self.epsilon), episodes=np.int64(self.episodes),
-                 updates=np.int64(self.updates),
-                 config=np.array(json.dumps(self.config.as_dict())), **arrays)
+        checkpoint.save(path, self.kind, self.state_dict())
 
     def load(self, path: str) -> None:
-        with np.load(path, allow_pickle=False) as data:
-            version = int(data['format_version'])
-            if version != SAVE_FORMAT_VERSION:
-                raise ValueError(f'{path}: Q-network format {version}, '
-                                 f'this build reads {SAVE_FORMAT_VERSION}')
-            for prefix, store in (('param_', self.params), ('target_', self.target)):
-                saved = {k[len(prefix):] for k in data.files if k.startswith(prefix)}
-                if saved != set(store):
-                    raise ValueError(f'{path}: layers {sorted(saved)}, this network has '
-                                     f'{sorted(store)} (hidden_units / use_bias differ)')
-                for name in store:
-                    if data[prefix + name].shape != store[name].shape:
-                        raise ValueError(f'{path}: {name} has shape '
-                                         f'{data[prefix + name].shape}, this network needs '
-                                         f'{store[name].shape}')
-                    store[name] = data[prefix + name].astype(np.float64)
-            self.epsilon = float(data['epsilon'])
-            self.episodes = int(data['episodes'])
-            self.updates = int(data['updates'])
+        self.load_state_dict(checkpoint.load(path, self.kind))

@@ -49,18 +49,27 @@ class BlockDraws:
 
 
 class UniformTape:
-    """Per-run streams of uniforms that runs read at different rates (rejection sampling).
+    """Per-run streams of draws that runs read at different rates (rejection sampling, envs
+    stepped a subset of rows at a time).
 
-    Run r reads ``generators[r].random()`` values strictly in order; a buffer of upcoming
-    values per run lets a whole batch read them with array indexing. What a run reads does not
-    depend on the buffer size nor on the other runs.
+    Run r reads ``getattr(generators[r], kind)()`` values strictly in order; a buffer of
+    upcoming values per run lets a whole batch read them with array indexing. What a run reads
+    does not depend on the buffer size nor on the other runs.
     """
 
-    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096):
+    def __init__(self, generators: Sequence[np.random.Generator], capacity: int = 4096,
+                 kind: str = 'random'):
+        if kind not in KINDS:
+            raise ValueError(f'kind must be one of {KINDS}, got {kind!r}')
         self.generators = list(generators)
         self.capacity = int(capacity)
-        self._buffer = np.stack([g.random(self.capacity) for g in self.generators])
+        self.kind = kind
+        self._buffer = np.stack([self._draw(g, self.capacity) for g in self.generators]) \
+            if self.generators else np.zeros((0, self.capacity))
         self._next = np.zeros(len(self.generators), dtype=np.int64)
+
+    def _draw(self, generator: np.random.Generator, count: int) -> np.ndarray:
+        return getattr(generator, self.kind)(count)
 
     def reserve(self, need: int) -> None:
         """Makes at least ``need`` unread values available to every run."""
@@ -69,7 +78,7 @@ class UniformTape:
         for r in np.flatnonzero(self.capacity - self._next < need):
             used = int(self._next[r])
             self._buffer[r] = np.concatenate([self._buffer[r, used:],
-                                              self.generators[r].random(used)])
+                                              self._draw(self.generators[r], used)])
             self._next[r] = 0
 
     def peek(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -79,3 +88,23 @@ class UniformTape:
     def advance(self, counts: np.ndarray) -> None:
         """Marks ``counts[r]`` values of run r as read."""
         self._next += counts
+
+    def take(self, rows: np.ndarray, width: int = 1) -> np.ndarray:
+        """The next ``width`` values of each of ``rows`` (distinct runs), marked read:
+        shape (len(rows), width)."""
+        self.reserve(width)
+        start = self._next[rows]
+        flat = rows * self.capacity + start   # 1-D take: far cheaper than 2-D fancy indexing
+        if width == 1:
+            out = self._buffer.ravel().take(flat)[:, None]
+        else:
+            out = self._buffer.ravel().take(flat[:, None] + np.arange(width))
+        self._next[rows] = start + width
+        return out
+
+    def replace(self, rows: np.ndarray, generators: Sequence[np.random.Generator]) -> None:
+        """Runs ``rows`` start reading new generators (a reseeded env) from their first value."""
+        for r, g in zip(np.asarray(rows).tolist(), generators):
+            self.generators[r] = g
+            self._buffer[r] = self._draw(g, self.capacity)
+            self._next[r] = 0

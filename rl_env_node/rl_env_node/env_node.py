@@ -1,27 +1,30 @@
 """ROS 2 node serving Gymnasium environments over the rl_msgs_py contract.
 
-A thin adapter: the environments are plain Gymnasium envs (``rl_env_node.envs``); this node
-only turns valid actions into ``env.step`` calls and results into messages.
+A thin adapter: the environments are Gymnasium vector envs (``rl_env_node.envs``) and the
+lock-step logic is :class:`rl_env_node.env_server.EnvServer`; this node decodes actions, hands
+them over, and publishes what comes back (a reward and a state message per step of the whole
+batch). The action subscription is on the hot path (serialized bytes, drained by
+``rl_runtime.hot_path``); timers and services go through the executor.
 """
 from __future__ import annotations
 
-import os
-import time
+import secrets
 from dataclasses import dataclass
 
-import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
-from rl_env_node.envs.registry import ENVIRONMENTS, STEP_INFO_TOPICS, TABULAR_MODELS
-from rl_msgs_py import codec, contract, model_codec
 from rl_core.config import ValidatedConfig, param
+from rl_env_node.env_server import EnvServer, RepublishPolicy, StepOutput
+from rl_env_node.envs.registry import ENVIRONMENTS
+from rl_msgs_py import codec, contract, model_codec
+from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
-REJECTION_REASONS = (codec.MALFORMED, codec.OUT_OF_RANGE, 'stale', 'duplicate')
+START_MODES = ('auto', 'on_reset')
 
 
 @dataclass(frozen=True)
@@ -30,34 +33,26 @@ class EnvNodeConfig(ValidatedConfig):
     seed: int = param(0, 'Seed of the first reset; environment i is seeded with seed + i.',
                       low=0, high=2**31 - 1)
     num_envs: int = param(1, 'Environments served side by side, one row each per message.',
-                          low=1, high=4096)
+                          low=1, high=65536)
+    start: str = param('auto', 'auto: start the episodes once an agent is matched; on_reset: '
+                               'only when the reset service is called (a launcher that must '
+                               'first see a recorder matched with every node).',
+                       choices=START_MODES)
     republish_period: float = param(
-        0.5, 'Seconds without a valid action after which the current state is published '
-             'again (recovers a lost message or a restarted agent).', low=0.01, high=3600.0)
+        0.5, 'Seconds without a valid action after which an awaited state is published again '
+             '(recovers a lost message or a restarted agent); never sooner than 4 measured '
+             'round trips, doubling per further attempt.', low=0.01, high=3600.0)
+    max_republish_period: float = param(
+        8.0, 'The longest wait between two republishes of one step (the doubling stops '
+             'here).', low=0.01, high=86400.0)
     diagnostics_period: float = param(1.0, 'Seconds between diagnostics messages.',
                                       low=0.05, high=3600.0)
-
-
-class _Slot:
-    """One environment and where its episode stands."""
-
-    def __init__(self, index: int, env, seed: int):
-        self.index = index
-        self.env = env
-        self.seed = seed
-        self.episode_id = -1
-        self.step_id = 0
-        self.observation = None
-        self.last_reward = None        # (reward, terminated, truncated) that led to step_id
-        self.last_applied = None       # (episode_id, step_id) of the last accepted action
-        self.last_publish = 0.0        # monotonic time its state was last published
-        self.last_info = None          # the step info of the move into step_id
-
-    def reset(self, seed: int | None) -> None:
-        self.observation, _ = self.env.reset(seed=seed)
-        self.episode_id += 1
-        self.step_id = 0
-        self.last_reward = None
+    exclusive_agent: bool = param(
+        False, 'Serve only the first agent whose actions were accepted; actions of any other '
+               'agent are refused (rejected_foreign) until it has been silent for '
+               'agent_timeout.')
+    agent_timeout: float = param(5.0, 'Seconds of silence after which an exclusive env serves '
+                                      'another agent.', low=0.01, high=86400.0)
 
 
 class EnvNode(Node):
@@ -66,19 +61,21 @@ class EnvNode(Node):
         super().__init__('env_node')
         # --- parameters (one block; validated once here) ---
         self.config = declare_config(self, EnvNodeConfig)
-        config_cls, make_env, describe = ENVIRONMENTS[self.config.env_id]
-        self.env_config = declare_config(self, config_cls)
+        self.entry = ENVIRONMENTS[self.config.env_id]
+        self.env_config = declare_config(self, self.entry.config_cls)
         reject_unknown_parameters(self)
+        cfg = self.config
 
-        self.slots = [_Slot(i, make_env(self.env_config), self.config.seed + i)
-                      for i in range(self.config.num_envs)]
-        first = self.slots[0].env
-        self.action_space = first.action_space
-        self.observation_size = int(np.prod(first.observation_space.shape or (1,)))
-        self.counters = {'accepted': 0, 'steps': 0, 'episodes': 0, 'republished': 0,
-                         **{f'rejected_{r}': 0 for r in REJECTION_REASONS}}
-        self.started = False
-        self.run_id = f'{os.getpid():x}-{time.time_ns():x}'  # tells agents a restarted env apart
+        self.env = self.entry.make_vector(self.env_config, cfg.num_envs)
+        self.run_id = secrets.randbits(contract.RUN_ID_BITS)   # tells a restarted env apart
+        self.info_fields = contract.STEP_INFO_FIELDS.get(self.entry.info_topic)
+        self.server = EnvServer(
+            self.env, cfg.seed, self.run_id, self.info_fields,
+            RepublishPolicy(cfg.republish_period, max(cfg.max_republish_period,
+                                                      cfg.republish_period)),
+            cfg.exclusive_agent, cfg.agent_timeout)
+        self.observation_size = 1
+        self.reported = {}      # counters at the last diagnostics, for the summary line
 
         # --- interfaces ---
         self.state_pub = self.create_publisher(
@@ -91,169 +88,130 @@ class EnvNode(Node):
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         # Per-step facts only the env knows (a bandit's true regret), for observers; with the
         # statistics' QoS, an observer that joins late still gets the last thousand steps.
-        info_topic = STEP_INFO_TOPICS.get(self.config.env_id)
-        self.info_fields = contract.STEP_INFO_FIELDS[info_topic] if info_topic else None
         self.info_pub = self.create_publisher(
-            Float64MultiArray, info_topic, contract.STATS_QOS) if info_topic else None
-        self.action_sub = self.create_subscription(
-            Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
+            Float64MultiArray, self.entry.info_topic, contract.STATS_QOS) \
+            if self.entry.info_topic else None
+        self.arm_values_pub = self.create_publisher(
+            Float64MultiArray, contract.TOPIC_ARM_VALUES, contract.LATCHED_QOS) \
+            if self.entry.has_arm_values else None
+        self.arm_values_steps = 0
+        self.action_sub = create_hot_subscription(
+            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
-        self.watchdog = self.create_timer(min(0.05, self.config.republish_period / 2),
+        self.watchdog = self.create_timer(min(0.05, cfg.republish_period / 2),
                                           self.on_watchdog)
-        self.diagnostics_timer = self.create_timer(self.config.diagnostics_period,
+        self.diagnostics_timer = self.create_timer(cfg.diagnostics_period,
                                                    self.publish_diagnostics)
 
         self.description = dict(
-            describe(self.env_config, first), node=self.get_fully_qualified_name(),
-            run_id=self.run_id, seed=self.config.seed, num_envs=self.config.num_envs,
-            observation_size=self.observation_size,
+            self.entry.describe(self.env_config, self.env),
+            node=self.get_fully_qualified_name(), run_id=self.run_id, seed=cfg.seed,
+            num_envs=cfg.num_envs, observation_size=self.observation_size,
+            autoreset='same_step', max_rows=cfg.num_envs,
             fields={'state': list(contract.state_fields(self.observation_size)),
                     'reward': list(contract.REWARD_FIELDS),
                     'action': list(contract.ACTION_FIELDS)},
-            node_parameters=self.config.as_dict())
+            header={'stream': list(contract.STREAM_HEADER_FIELDS),
+                    'action': list(contract.ACTION_HEADER_FIELDS)},
+            node_parameters=cfg.as_dict())
         self.description_pub.publish(codec.encode_description(self.description))
-        self.publish_model(first)
+        self.publish_model()
         self.get_logger().info(
-            f'serving {self.config.env_id} x{self.config.num_envs} (seed {self.config.seed}); '
-            f'waiting for an agent on {self.action_sub.topic_name}')
+            f'serving {cfg.env_id} x{cfg.num_envs} (seed {cfg.seed}, run {self.run_id:x}); '
+            f'{"waiting for an agent on" if cfg.start == "auto" else "start on the reset service; actions on"} '
+            f'{self.action_sub.topic_name}')
 
-    def publish_model(self, env) -> None:
+    def publish_model(self) -> None:
         """Latches the exact MDP once, if the env has one: a planner on any host needs nothing
         but ROS to plan."""
-        model_of = TABULAR_MODELS.get(self.config.env_id)
-        if model_of is None:
+        if self.entry.model is None:
             return
         self.model_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
-        self.model_pub.publish(model_codec.encode_model(model_of(env)))
+        self.model_pub.publish(model_codec.encode_model(self.entry.model(self.env)))
 
-    # --- the lock-step loop ---------------------------------------------------------------
+    # --- the lock-step loop (hot path) --------------------------------------------------------
 
-    def on_action(self, msg: Int64MultiArray) -> None:
+    def on_action(self, data: bytes) -> None:
         try:
-            batch = codec.decode_action(msg)
+            batch = codec.decode_action(data, max_rows=self.config.num_envs)
         except codec.ContractError as exc:
-            self.reject(exc.reason, exc.detail)
+            self.server.counters[f'rejected_{exc.reason}'] += 1
             return
-        if not self.started:
-            self.reject('stale', 'no episode has started yet')
-            return
-        stepped, ended = [], []
-        for i, ep, k, action in zip(batch.env_index.tolist(), batch.episode_id.tolist(),
-                                    batch.step_id.tolist(), batch.action.tolist()):
-            if i >= len(self.slots):
-                self.reject(codec.OUT_OF_RANGE, f'env_index {i} >= num_envs {len(self.slots)}')
-                continue
-            slot = self.slots[i]
-            if (ep, k) != (slot.episode_id, slot.step_id):
-                reason = 'duplicate' if (ep, k) == slot.last_applied else 'stale'
-                self.reject(reason, f'env {i}: action for episode {ep} step {k}, expected '
-                                    f'episode {slot.episode_id} step {slot.step_id}')
-                continue
-            if not self.action_space.contains(np.int64(action)):
-                self.reject(codec.OUT_OF_RANGE, f'env {i}: action {action} not in '
-                                                f'{self.action_space}')
-                continue
-            observation, reward, terminated, truncated, info = slot.env.step(int(action))
-            self.counters['accepted'] += 1
-            self.counters['steps'] += 1
-            slot.last_applied = (ep, k)
-            slot.observation = observation
-            slot.step_id += 1
-            slot.last_reward = (float(reward), bool(terminated), bool(truncated))
-            slot.last_info = info
-            stepped.append(slot)
-            if terminated or truncated:
-                ended.append(slot)
-        if not stepped:
-            return
-        self.publish_step(stepped)
-        self.publish_step_info(stepped)
-        if ended:
-            for slot in ended:
-                slot.reset(seed=None)
-                self.counters['episodes'] += 1
-            self.publish_states(ended)
+        out = self.server.on_action(batch)
+        if out is not None:
+            self.publish(out)
 
-    def publish_step(self, slots) -> None:
-        """Reward first, then the state it leads to; the agent pairs them by id either way."""
-        self.reward_pub.publish(codec.encode_reward(codec.make_reward_batch(
-            [s.index for s in slots], [s.episode_id for s in slots], [s.step_id for s in slots],
-            [s.last_reward[0] for s in slots], [s.last_reward[1] for s in slots],
-            [s.last_reward[2] for s in slots])))
-        self.publish_states(slots)
+    def publish(self, out: StepOutput) -> None:
+        """Reward first, then the state it leads to; the agent pairs them by ids either way."""
+        if out.reward is not None:
+            self.reward_pub.publish(codec.encode_reward_raw(out.reward))
+        self.state_pub.publish(codec.encode_state_raw(out.state))
+        if out.info is not None and self.info_pub is not None:
+            self.info_pub.publish(codec.encode_step_info_raw(
+                self.info_fields, out.info, self.run_id, out.state.batch))
+        if self.arm_values_pub is not None:
+            self.arm_values_steps += 1
+            drifting = self.env_config.drift > 0 and \
+                self.arm_values_steps % contract.ARM_VALUES_EVERY == 0
+            if out.started is not None or drifting:
+                self.arm_values_pub.publish(codec.encode_arm_values(self.env.theta))
 
-    def publish_step_info(self, slots) -> None:
-        """Once per step (never republished): the header, then the info keys' values."""
-        if self.info_pub is not None:
-            self.info_pub.publish(codec.encode_step_info(self.info_fields, [
-                [s.index, s.episode_id, s.step_id] + [float(s.last_info[k])
-                                                      for k in self.info_fields[3:]]
-                for s in slots]))
-
-    def publish_states(self, slots) -> None:
-        self.state_pub.publish(codec.encode_state(codec.make_state_batch(
-            [s.index for s in slots], [s.episode_id for s in slots], [s.step_id for s in slots],
-            [np.asarray(s.observation, dtype=np.float64).ravel() for s in slots])))
-        now = time.monotonic()
-        for s in slots:
-            s.last_publish = now
-
-    def reject(self, reason: str, detail: str) -> None:
-        self.counters[f'rejected_{reason}'] += 1
-        self.get_logger().warn(f'rejected action ({reason}): {detail}',
-                               throttle_duration_sec=1.0)
-
-    # --- start, recovery, reset -----------------------------------------------------------
+    # --- start, recovery, reset (slow path) ------------------------------------------------
 
     def agent_matched(self) -> bool:
         return (self.state_pub.get_subscription_count() > 0
                 and self.action_sub.get_publisher_count() > 0)
 
     def on_watchdog(self) -> None:
-        if not self.started:
+        if not self.server.started:
             # Publishing before an agent is matched would drop the first state on the floor.
-            if self.agent_matched():
-                self.start_episodes()
+            if self.config.start == 'auto' and self.agent_matched():
+                self.get_logger().info('agent matched; episodes started')
+                self.publish(self.server.start())
             return
         if self.state_pub.get_subscription_count() == 0:
             return
-        deadline = time.monotonic() - self.config.republish_period
-        waiting = [s for s in self.slots if s.last_publish < deadline]
-        if waiting:
-            self.counters['republished'] += len(waiting)
-            stepped = [s for s in waiting if s.step_id > 0]
-            if stepped:
-                self.publish_step(stepped)
-            fresh = [s for s in waiting if s.step_id == 0]
-            if fresh:
-                self.publish_states(fresh)
-
-    def start_episodes(self) -> None:
-        for slot in self.slots:
-            slot.reset(seed=slot.seed if not self.started else None)
-        self.started = True
-        self.get_logger().info('agent matched; episodes started')
-        self.publish_states(self.slots)
+        out = self.server.stalled()
+        if out is not None:
+            self.publish(out)
 
     def on_reset(self, request, response):
-        for slot in self.slots:
-            slot.reset(seed=None if self.started else slot.seed)
-        self.started = True
-        self.publish_states(self.slots)
+        first = not self.server.started
+        self.publish(self.server.reset())
         response.success = True
-        response.message = 'episodes restarted: ' + ', '.join(
-            f'env {i} episode {s.episode_id}' for i, s in enumerate(self.slots))
+        response.message = ('episodes started' if first else 'episodes restarted') + \
+            f' on {self.config.num_envs} envs (run {self.run_id:x})'
         return response
 
     def publish_diagnostics(self) -> None:
+        counters = dict(self.server.counters)
+        publishers = self.action_sub.get_publisher_count()
+        agents = self.server.take_agents_recent()
+        counters.update(action_publishers=publishers, agents_answering=len(agents),
+                        rtt_us=int(self.server.rtt * 1e6))
+        warnings = []
+        if publishers > 1 or len(agents) > 1:
+            warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '
+                            f'(one agent per env: the first valid action wins each step)')
+        rejected = {k: v - self.reported.get(k, 0) for k, v in counters.items()
+                    if k.startswith('rejected_') and v != self.reported.get(k, 0)}
+        if rejected:
+            # One summary line per period, never one per rejected message (a flood of
+            # garbage must not cost a log call each).
+            self.get_logger().warn('rejected actions since the last report: ' + ', '.join(
+                f'{k[len("rejected_"):]} {v}' for k, v in sorted(rejected.items())))
+        for warning in warnings:
+            self.get_logger().warn(warning)
+        self.reported = counters
+        level = DiagnosticStatus.WARN if warnings or any(
+            v for k, v in counters.items() if k.startswith('rejected_')) else DiagnosticStatus.OK
         self.diagnostics_pub.publish(codec.encode_diagnostics(
-            f'{self.get_fully_qualified_name()}: action input', self.config.env_id,
-            self.counters, stamp=self.get_clock().now().to_msg()))
+            f'{self.get_fully_qualified_name()}: action input', self.config.env_id, counters,
+            message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
-        for slot in self.slots:
-            slot.env.close()
+        self.env.close()
 
 
 def main(args=None) -> int:

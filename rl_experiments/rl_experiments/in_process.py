@@ -1,10 +1,10 @@
-"""The env node and agent node's lock-step loop in one process, without ROS.
+"""A run of the env node and the agent node's lock-step loop in one process, without ROS.
 
-Same environment, same algorithm factory, same seeds and the same order of calls as the two
-nodes (the env seeds its first reset only; the agent answers each state, learns from each
-transition before choosing the next action, and ends an episode after its last transition), so
-a run here is the run through the nodes, step for step, only faster: what lets the comparison
-experiment cover many seeds, and what its test checks against real node processes.
+The same vector env, the same env server, the same algorithm, the same agent server and the
+same seeds as the two nodes (``rl_core.rollout`` hands the outputs over instead of
+publishing), so a run here is the run through the nodes, step for step, only faster: what
+lets the experiments cover many seeds, and what their tests check against real node
+processes.
 """
 from __future__ import annotations
 
@@ -12,20 +12,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rl_agent_node.algorithms import ALGORITHMS, needs_model
+from rl_agent_node.agent_server import AgentCore, StreamServer
+from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
 from rl_agent_node.finite_horizon import policy_return
-from rl_env_node.envs.frozen_lake import FrozenLakeConfig, describe, make_frozen_lake, \
-    tabular_model
+from rl_core import rollout
+from rl_env_node.env_server import EnvServer
+from rl_env_node.envs.registry import ENVIRONMENTS
+
+# Any ids do in one process; they only have to agree between the two sides.
+RUN_ID, AGENT_ID = 1, 1
 
 
 @dataclass
 class RunResult:
-    returns: list = field(default_factory=list)       # per episode, training then evaluation
+    returns: list = field(default_factory=list)       # per episode, in the order they ended
     lengths: list = field(default_factory=list)
     evaluation: list = field(default_factory=list)    # per episode: greedy (no learning)?
+    env_index: list = field(default_factory=list)
+    episode_id: list = field(default_factory=list)
     checkpoints: list = field(default_factory=list)   # (training episodes, exact greedy value)
     q_snapshots: list = field(default_factory=list)   # the Q-table at each checkpoint
+    batch_steps: int = 0
+    env_steps: int = 0
     algo: object = None
+    env: object = None
 
 
 def greedy_value(model, q: np.ndarray, horizon: int) -> float:
@@ -33,47 +43,70 @@ def greedy_value(model, q: np.ndarray, horizon: int) -> float:
     return policy_return(model, np.asarray(q).argmax(axis=1), horizon)
 
 
-def description_of(env_config: FrozenLakeConfig, env, seed: int) -> dict:
-    """The parts of the env node's description the algorithm factories read."""
-    return dict(describe(env_config, env), seed=seed, num_envs=1, observation_size=1)
+def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
+                 num_envs: int = 1, env_id: str | None = None, train_episodes: int = 0,
+                 q_table_every: int = 0, stats_window: int = 100):
+    """(env server, agent stream server) as an env node and an agent node would build them."""
+    env_id = env_id or next(name for name, e in ENVIRONMENTS.items()
+                            if isinstance(env_config, e.config_cls))
+    entry = ENVIRONMENTS[env_id]
+    vector_env = entry.make_vector(env_config, num_envs)
+    info_fields = None
+    if entry.info_topic:
+        from rl_msgs_py import contract   # the field names are the contract's
+        info_fields = contract.STEP_INFO_FIELDS[entry.info_topic]
+    env = EnvServer(vector_env, env_seed, RUN_ID, info_fields)
+    description = dict(entry.describe(env_config, vector_env), num_envs=num_envs)
+    model = entry.model(vector_env) if entry.model is not None else None
+    algo = build_algorithm(algorithm, algo_config, description, agent_seed, num_envs,
+                           model if ALGORITHMS[algorithm].needs_model else None)
+    core = AgentCore(algo, stats_window, train_episodes, q_table_every)
+    agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID,
+                         description['observation_space'].get('n'))
+    return env, agent
 
 
-def run_in_process(env_config: FrozenLakeConfig, env_seed: int, algorithm: str, algo_config,
-                   agent_seed: int, train_episodes: int, eval_episodes: int = 0,
-                   checkpoint_every: int = 0) -> RunResult:
-    env = make_frozen_lake(env_config)
-    model = tabular_model(env)
-    horizon = env_config.max_episode_steps
-    _, factory = ALGORITHMS[algorithm]
-    rng = np.random.default_rng(agent_seed)
-    extra = {'model': model} if needs_model(algorithm) else {}
-    algo = factory(algo_config, description_of(env_config, env, env_seed), rng, **extra)
-    result = RunResult(algo=algo)
+def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
+                   train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
+                   num_envs: int = 1, on_stats=None) -> RunResult:
+    """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
+    evaluation, as its ``train_episodes`` parameter does) and evaluates ``eval_episodes``.
+    With ``checkpoint_every`` the exact greedy value is recorded every that many training
+    episodes (a FrozenLake model is needed)."""
+    env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
+                              num_envs, train_episodes=train_episodes)
+    core = agent.core
+    model = None
+    if checkpoint_every:
+        model = ENVIRONMENTS[next(n for n, e in ENVIRONMENTS.items()
+                                  if isinstance(env_config, e.config_cls))].model(env.env)
+    horizon = getattr(env_config, 'max_episode_steps', 0)
+    result = RunResult(algo=core.algorithm, env=env)
+    evaluated = [0]
+
+    def stats(rows: np.ndarray) -> None:
+        result.env_index += rows[:, 0].astype(int).tolist()
+        result.episode_id += rows[:, 1].astype(int).tolist()
+        result.returns += rows[:, 2].tolist()
+        result.lengths += rows[:, 3].astype(int).tolist()
+        result.evaluation += rows[:, 5].astype(bool).tolist()
+        evaluated[0] += int(rows[:, 5].sum())
+        if checkpoint_every:
+            done = core.train_episodes_done
+            while (len(result.checkpoints) + 1) * checkpoint_every <= min(done, train_episodes):
+                q = np.array(core.algorithm.table(), dtype=np.float64)
+                result.q_snapshots.append(q)
+                result.checkpoints.append(((len(result.checkpoints) + 1) * checkpoint_every,
+                                           greedy_value(model, q, horizon)))
+        if on_stats is not None:
+            on_stats(rows)
+
+    def finished() -> bool:
+        return core.train_episodes_done >= train_episodes and evaluated[0] >= eval_episodes
+
     try:
-        for episode in range(train_episodes + eval_episodes):
-            training = episode < train_episodes
-            obs, _ = env.reset(seed=env_seed if episode == 0 else None)
-            state, ret, length = int(obs), 0.0, 0
-            while True:
-                action = algo.select_action(state, explore=training)
-                obs, reward, terminated, truncated, _ = env.step(action)
-                if training:
-                    algo.update(state, action, float(reward), int(obs), bool(terminated))
-                ret += float(reward)
-                length += 1
-                if terminated or truncated:
-                    break
-                state = int(obs)
-            result.returns.append(ret)
-            result.lengths.append(length)
-            result.evaluation.append(not training)
-            if training:
-                algo.end_episode()
-                done = episode + 1
-                if checkpoint_every and done % checkpoint_every == 0:
-                    q = np.array(algo.q, dtype=np.float64)
-                    result.q_snapshots.append(q)
-                    result.checkpoints.append((done, greedy_value(model, q, horizon)))
+        result.batch_steps = rollout.run(env, agent, finished, stats)
     finally:
-        env.close()
+        env.env.close()
+    result.env_steps = env.counters['steps']
     return result

@@ -2,23 +2,34 @@
 
 Every batched message is a 2-D ``MultiArray``: ``layout.dim[0]`` is the row axis (label ``env``,
 one row per environment), ``layout.dim[1]`` the field axis whose label lists the field names,
-comma-separated, so ``ros2 topic echo`` is self-describing. Decoders validate everything and raise
-:class:`ContractError` with a reason that nodes count (``malformed`` or ``out_of_range``).
+comma-separated, so ``ros2 topic echo`` is self-describing. Stream messages (state, reward,
+action, regret) carry a header of ``layout.data_offset`` values in front of the rows
+(``contract.STREAM_HEADER_FIELDS``, for actions ``contract.ACTION_HEADER_FIELDS``).
+
+Each stream encoder comes in two forms: ``encode_state(batch)`` builds the message object,
+``encode_state_raw(batch)`` its serialized CDR bytes (what the nodes publish). Each decoder takes
+either form. Decoders validate everything and raise :class:`ContractError` with a reason that
+nodes count (``malformed`` or ``out_of_range``); ``max_rows`` refuses an oversized message as
+malformed before any per-row work.
 """
 from __future__ import annotations
 
 import array
 import json
-from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension, String
 
-from rl_msgs_py import contract
+from rl_core.batches import (ActionBatch, RegretBatch, RewardBatch, StateBatch,  # noqa: F401
+                             make_action_batch, make_regret_batch, make_reward_batch,
+                             make_state_batch)
+from rl_msgs_py import contract, multiarray_cdr
 
-MALFORMED = 'malformed'
-OUT_OF_RANGE = 'out_of_range'
+MALFORMED = contract.MALFORMED
+OUT_OF_RANGE = contract.OUT_OF_RANGE
+# Header values are whole numbers below this (exact in a float64).
+HEADER_LIMIT = 2 ** 53
 
 
 class ContractError(ValueError):
@@ -30,218 +41,231 @@ class ContractError(ValueError):
         self.detail = detail
 
 
-@dataclass(frozen=True)
-class StateBatch:
-    env_index: np.ndarray     # (n,) int64
-    episode_id: np.ndarray    # (n,) int64
-    step_id: np.ndarray       # (n,) int64
-    observation: np.ndarray   # (n, observation_size) float64
+# --- the 2-D layout, shared by every batched message -----------------------------------------
+
+def _layout_of(rows: int, row_label: str, cols: int, col_label: str):
+    return (row_label, col_label), (rows, cols), (rows * cols, cols)
 
 
-@dataclass(frozen=True)
-class RewardBatch:
-    env_index: np.ndarray
-    episode_id: np.ndarray
-    step_id: np.ndarray
-    reward: np.ndarray        # (n,) float64
-    terminated: np.ndarray    # (n,) bool
-    truncated: np.ndarray     # (n,) bool
-
-
-@dataclass(frozen=True)
-class ActionBatch:
-    env_index: np.ndarray
-    episode_id: np.ndarray
-    step_id: np.ndarray
-    action: np.ndarray        # (n,) int64
-
-
-@dataclass(frozen=True)
-class RegretBatch:
-    env_index: np.ndarray
-    episode_id: np.ndarray
-    step_id: np.ndarray
-    expected_regret: np.ndarray    # (n,) float64, theta* - theta_a of the pull into step_id
-    cumulative_regret: np.ndarray  # (n,) float64, its sum over the episode so far
-    optimal: np.ndarray            # (n,) bool, the pulled arm was an optimal one
-
-
-# --- layout helpers -------------------------------------------------------------------------
-
-def _layout(msg, rows: int, row_label: str, cols: int, col_label: str) -> None:
-    msg.layout.dim = [
-        MultiArrayDimension(label=row_label, size=rows, stride=rows * cols),
-        MultiArrayDimension(label=col_label, size=cols, stride=cols),
-    ]
-    msg.layout.data_offset = 0
-
-
-def _float_data(matrix: np.ndarray) -> array.array:
+def _message(cls, rows: int, row_label: str, cols: int, col_label: str, data: np.ndarray,
+             header=()):
+    msg = cls()
+    msg.layout.dim = [MultiArrayDimension(label=row_label, size=rows, stride=rows * cols),
+                      MultiArrayDimension(label=col_label, size=cols, stride=cols)]
+    msg.layout.data_offset = len(header)
+    dtype = np.float64 if cls is Float64MultiArray else np.int64
+    flat = np.concatenate([np.asarray(header, dtype=dtype),
+                           np.ascontiguousarray(data, dtype=dtype).ravel()])
     # rclpy takes an array.array of the right typecode as is; a list is checked item by item.
-    return array.array('d', np.ascontiguousarray(matrix, dtype=np.float64).tobytes())
+    msg.data = array.array('d' if dtype is np.float64 else 'q', flat.tobytes())
+    return msg
 
 
-def _to_matrix(msg, row_label: str, fields: tuple[str, ...] | None,
-               col_label: str | None = None) -> np.ndarray:
-    """Checks a 2-D layout and returns the data as an (rows, cols) array."""
-    dims = msg.layout.dim
-    if len(dims) != 2:
-        raise ContractError(MALFORMED, f'expected 2 layout dimensions, got {len(dims)}')
-    row_dim, col_dim = dims
-    want_cols = ','.join(fields) if fields is not None else col_label
-    if row_dim.label != row_label or col_dim.label != want_cols:
+def _raw(rows: int, row_label: str, cols: int, col_label: str, data: np.ndarray, dtype,
+         header=()) -> bytes:
+    labels, sizes, strides = _layout_of(rows, row_label, cols, col_label)
+    flat = np.concatenate([np.asarray(header, dtype=dtype),
+                           np.ascontiguousarray(data, dtype=dtype).ravel()])
+    return multiarray_cdr.encode(labels, sizes, strides, len(header), flat)
+
+
+def _view(msg, dtype, max_values: int | None) -> multiarray_cdr.ArrayMessage:
+    if isinstance(msg, (bytes, bytearray, memoryview)):
+        try:
+            return multiarray_cdr.decode(msg, dtype, max_values)
+        except multiarray_cdr.CdrError as exc:
+            raise ContractError(MALFORMED, str(exc)) from None
+    view = multiarray_cdr.from_message(msg)
+    if max_values is not None and view.data.size > max_values:
+        raise ContractError(MALFORMED, f'{view.data.size} values, more than the {max_values} '
+                                       f'accepted')
+    return view
+
+
+def _matrix(msg, dtype, row_label: str, col_label: str, cols: int | None,
+            header_fields: tuple[str, ...] = (), max_rows: int | None = None):
+    """Checks a 2-D layout; returns (header values, (rows, cols) data)."""
+    h = len(header_fields)
+    max_values = None if max_rows is None or cols is None else h + max_rows * cols
+    view = _view(msg, dtype, max_values)
+    if len(view.labels) != 2:
+        raise ContractError(MALFORMED, f'expected 2 layout dimensions, got {len(view.labels)}')
+    if view.labels != (row_label, col_label):
         raise ContractError(
-            MALFORMED, f'layout labels {row_dim.label!r}, {col_dim.label!r}; '
-                       f'expected {row_label!r}, {want_cols!r}')
-    rows, cols = row_dim.size, col_dim.size
-    if fields is not None and cols != len(fields):
-        raise ContractError(MALFORMED, f'{cols} columns for {len(fields)} fields')
-    if msg.layout.data_offset != 0 or col_dim.stride != cols or row_dim.stride != rows * cols:
-        raise ContractError(MALFORMED, 'layout is not dense row-major with data_offset 0')
-    data = np.frombuffer(msg.data, dtype=np.float64 if msg.data.typecode == 'd' else np.int64)
-    if data.size != rows * cols:
-        raise ContractError(MALFORMED, f'{data.size} values for a {rows}x{cols} layout')
-    return data.reshape(rows, cols)
+            MALFORMED, f'layout labels {view.labels[0]!r}, {view.labels[1]!r}; '
+                       f'expected {row_label!r}, {col_label!r}')
+    rows, n_cols = view.sizes
+    if cols is not None and n_cols != cols:
+        raise ContractError(MALFORMED, f'{n_cols} columns for {cols} fields')
+    if max_rows is not None and rows > max_rows:
+        raise ContractError(MALFORMED, f'{rows} rows, more than the {max_rows} accepted')
+    if view.data_offset != h or view.strides != (rows * n_cols, n_cols):
+        raise ContractError(MALFORMED, f'layout is not dense row-major after a {h}-value '
+                                       f'header (data_offset {h})')
+    if view.data.size != h + rows * n_cols:
+        raise ContractError(MALFORMED, f'{view.data.size} values for a {h}-value header and '
+                                       f'a {rows}x{n_cols} layout')
+    header = view.data[:h]
+    if h and not (np.isfinite(header).all() and (header == np.trunc(header)).all()
+                  and (header >= 0).all() and (header < HEADER_LIMIT).all()):
+        raise ContractError(MALFORMED, f'header {", ".join(header_fields)} must be whole '
+                                       f'numbers in [0, 2^53)')
+    return [int(v) for v in header], view.data[h:].reshape(rows, n_cols)
 
 
-def _header(m: np.ndarray) -> np.ndarray:
+def _ids(m: np.ndarray) -> np.ndarray:
     """The id columns (env_index, episode_id, step_id) as int64, checked in one pass."""
-    h = m[:, :3]
+    ids = m[:, :3]
     if m.dtype != np.int64:
-        if not (np.isfinite(h) & (h == np.trunc(h))).all():
+        if not (np.isfinite(ids) & (ids == np.trunc(ids))).all():
             raise ContractError(MALFORMED, 'env_index, episode_id and step_id must be whole '
                                            'numbers')
-        h = h.astype(np.int64)
-    if (h < 0).any():
-        name = contract.HEADER_FIELDS[int(np.flatnonzero((h < 0).any(axis=0))[0])]
+        ids = ids.astype(np.int64)
+    if (ids < 0).any():
+        name = contract.HEADER_FIELDS[int(np.flatnonzero((ids < 0).any(axis=0))[0])]
         raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
-    return h
+    return ids
 
 
-def _column(values, n: int, dtype) -> np.ndarray:
-    if isinstance(values, (int, float, bool, np.number, np.bool_)):
-        return np.full(n, values, dtype=dtype)
-    column = np.asarray(values, dtype=dtype)
-    return column if column.shape == (n,) else np.broadcast_to(column, (n,)).copy()
+def _label(fields) -> str:
+    return ','.join(fields)
 
 
 # --- state ----------------------------------------------------------------------------------
 
-def make_state_batch(env_index, episode_id, step_id, observation) -> StateBatch:
-    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
-    n = env_index.shape[0]
-    obs = np.asarray(observation, dtype=np.float64).reshape(n, -1)
-    return StateBatch(env_index, _column(episode_id, n, np.int64),
-                      _column(step_id, n, np.int64), obs)
-
-
-def encode_state(batch: StateBatch) -> Float64MultiArray:
+def _state_matrix(batch: StateBatch) -> np.ndarray:
     n, size = batch.observation.shape
     m = np.empty((n, 3 + size))
     m[:, 0], m[:, 1], m[:, 2], m[:, 3:] = (batch.env_index, batch.episode_id, batch.step_id,
                                            batch.observation)
-    msg = Float64MultiArray(data=_float_data(m))
-    _layout(msg, n, contract.ROW_AXIS_ENV, 3 + size, ','.join(contract.state_fields(size)))
-    return msg
+    return m
 
 
-def decode_state(msg: Float64MultiArray, observation_size: int = 1) -> StateBatch:
-    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.state_fields(observation_size))
-    h = _header(m)
+def encode_state(batch: StateBatch) -> Float64MultiArray:
+    m = _state_matrix(batch)
+    return _message(Float64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                    _label(contract.state_fields(m.shape[1] - 3)), m, (batch.run_id, batch.batch))
+
+
+def encode_state_raw(batch: StateBatch) -> bytes:
+    m = _state_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                _label(contract.state_fields(m.shape[1] - 3)), m, np.float64,
+                (batch.run_id, batch.batch))
+
+
+def decode_state(msg, observation_size: int = 1, max_rows: int | None = None) -> StateBatch:
+    fields = contract.state_fields(observation_size)
+    (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV, _label(fields),
+                                 len(fields), contract.STREAM_HEADER_FIELDS, max_rows)
+    ids = _ids(m)
     observation = m[:, 3:]
     if not np.isfinite(observation).all():
         raise ContractError(MALFORMED, 'observation must be finite')
-    return StateBatch(h[:, 0], h[:, 1], h[:, 2], observation.copy())
+    return StateBatch(ids[:, 0], ids[:, 1], ids[:, 2], observation.copy(), run_id, batch)
 
 
 # --- reward ---------------------------------------------------------------------------------
 
-def make_reward_batch(env_index, episode_id, step_id, reward, terminated, truncated) -> RewardBatch:
-    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
-    n = env_index.shape[0]
-    return RewardBatch(env_index, _column(episode_id, n, np.int64), _column(step_id, n, np.int64),
-                       _column(reward, n, np.float64), _column(terminated, n, bool),
-                       _column(truncated, n, bool))
-
-
-def encode_reward(batch: RewardBatch) -> Float64MultiArray:
+def _reward_matrix(batch: RewardBatch) -> np.ndarray:
     n = batch.env_index.shape[0]
     m = np.empty((n, len(contract.REWARD_FIELDS)))
     m[:, 0], m[:, 1], m[:, 2] = batch.env_index, batch.episode_id, batch.step_id
     m[:, 3], m[:, 4], m[:, 5] = batch.reward, batch.terminated, batch.truncated
-    msg = Float64MultiArray(data=_float_data(m))
-    _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.REWARD_FIELDS),
-            ','.join(contract.REWARD_FIELDS))
-    return msg
+    return m
 
 
-def decode_reward(msg: Float64MultiArray) -> RewardBatch:
-    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REWARD_FIELDS)
-    h = _header(m)
+def encode_reward(batch: RewardBatch) -> Float64MultiArray:
+    m = _reward_matrix(batch)
+    return _message(Float64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                    _label(contract.REWARD_FIELDS), m, (batch.run_id, batch.batch))
+
+
+def encode_reward_raw(batch: RewardBatch) -> bytes:
+    m = _reward_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.REWARD_FIELDS),
+                m, np.float64, (batch.run_id, batch.batch))
+
+
+def decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
+    (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV,
+                                 _label(contract.REWARD_FIELDS), len(contract.REWARD_FIELDS),
+                                 contract.STREAM_HEADER_FIELDS, max_rows)
+    ids = _ids(m)
     if not np.isfinite(m[:, 3]).all():
         raise ContractError(MALFORMED, 'reward must be finite')
     flags = m[:, 4:6]
     if not ((flags == 0.0) | (flags == 1.0)).all():
         raise ContractError(MALFORMED, 'terminated and truncated must be 0 or 1')
     flags = flags.astype(bool)
-    return RewardBatch(h[:, 0], h[:, 1], h[:, 2], m[:, 3].copy(), flags[:, 0], flags[:, 1])
+    return RewardBatch(ids[:, 0], ids[:, 1], ids[:, 2], m[:, 3].copy(), flags[:, 0],
+                       flags[:, 1], run_id, batch)
 
 
 # --- action ---------------------------------------------------------------------------------
 
-def make_action_batch(env_index, episode_id, step_id, action) -> ActionBatch:
-    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
-    n = env_index.shape[0]
-    return ActionBatch(env_index, _column(episode_id, n, np.int64),
-                       _column(step_id, n, np.int64), _column(action, n, np.int64))
-
-
-def encode_action(batch: ActionBatch) -> Int64MultiArray:
+def _action_matrix(batch: ActionBatch) -> np.ndarray:
     n = batch.env_index.shape[0]
     m = np.empty((n, len(contract.ACTION_FIELDS)), dtype=np.int64)
     m[:, 0], m[:, 1], m[:, 2], m[:, 3] = (batch.env_index, batch.episode_id, batch.step_id,
                                           batch.action)
-    msg = Int64MultiArray(data=array.array('q', m.tobytes()))
-    _layout(msg, n, contract.ROW_AXIS_ENV, len(contract.ACTION_FIELDS),
-            ','.join(contract.ACTION_FIELDS))
-    return msg
+    return m
 
 
-def decode_action(msg: Int64MultiArray) -> ActionBatch:
-    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.ACTION_FIELDS)
-    h = _header(m)
-    return ActionBatch(h[:, 0], h[:, 1], h[:, 2], m[:, 3].copy())
+def _action_header(batch: ActionBatch) -> tuple[int, int, int]:
+    return batch.run_id, batch.batch, batch.agent_id
+
+
+def encode_action(batch: ActionBatch) -> Int64MultiArray:
+    m = _action_matrix(batch)
+    return _message(Int64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                    _label(contract.ACTION_FIELDS), m, _action_header(batch))
+
+
+def encode_action_raw(batch: ActionBatch) -> bytes:
+    m = _action_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.ACTION_FIELDS),
+                m, np.int64, _action_header(batch))
+
+
+def decode_action(msg, max_rows: int | None = None) -> ActionBatch:
+    (run_id, batch, agent_id), m = _matrix(
+        msg, np.int64, contract.ROW_AXIS_ENV, _label(contract.ACTION_FIELDS),
+        len(contract.ACTION_FIELDS), contract.ACTION_HEADER_FIELDS, max_rows)
+    ids = _ids(m)
+    return ActionBatch(ids[:, 0], ids[:, 1], ids[:, 2], m[:, 3].copy(), run_id, batch, agent_id)
 
 
 # --- per-step env info (a bandit's regret) ----------------------------------------------------
 
-def encode_step_info(fields: tuple[str, ...], rows) -> Float64MultiArray:
-    """Rows of ``fields`` (the header, then the values of ``info`` keys) as one batch; the
-    env node's generic publisher for the topics of ``contract.STEP_INFO_FIELDS``."""
+def encode_step_info(fields: tuple[str, ...], rows, run_id: int = 0,
+                     batch: int = 0) -> Float64MultiArray:
+    """Rows of ``fields`` (the ids, then the values of ``info`` keys) as one batch; the env
+    node's generic publisher for the topics of ``contract.STEP_INFO_FIELDS``."""
     m = np.asarray(rows, dtype=np.float64).reshape(-1, len(fields))
-    msg = Float64MultiArray(data=_float_data(m))
-    _layout(msg, m.shape[0], contract.ROW_AXIS_ENV, len(fields), ','.join(fields))
-    return msg
+    return _message(Float64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, len(fields),
+                    _label(fields), m, (run_id, batch))
 
 
-def make_regret_batch(env_index, episode_id, step_id, expected_regret, cumulative_regret,
-                      optimal) -> RegretBatch:
-    env_index = np.atleast_1d(np.asarray(env_index, dtype=np.int64))
-    n = env_index.shape[0]
-    return RegretBatch(env_index, _column(episode_id, n, np.int64), _column(step_id, n, np.int64),
-                       _column(expected_regret, n, np.float64),
-                       _column(cumulative_regret, n, np.float64), _column(optimal, n, bool))
+def encode_step_info_raw(fields: tuple[str, ...], rows: np.ndarray, run_id: int = 0,
+                         batch: int = 0) -> bytes:
+    m = np.asarray(rows, dtype=np.float64).reshape(-1, len(fields))
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, len(fields), _label(fields), m, np.float64,
+                (run_id, batch))
 
 
 def encode_regret(batch: RegretBatch) -> Float64MultiArray:
     return encode_step_info(contract.REGRET_FIELDS, np.stack(
         [batch.env_index, batch.episode_id, batch.step_id, batch.expected_regret,
-         batch.cumulative_regret, batch.optimal], axis=1).astype(np.float64))
+         batch.cumulative_regret, batch.optimal], axis=1).astype(np.float64),
+        batch.run_id, batch.batch)
 
 
-def decode_regret(msg: Float64MultiArray) -> RegretBatch:
-    m = _to_matrix(msg, contract.ROW_AXIS_ENV, contract.REGRET_FIELDS)
-    h = _header(m)
+def decode_regret(msg) -> RegretBatch:
+    (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV,
+                                 _label(contract.REGRET_FIELDS), len(contract.REGRET_FIELDS),
+                                 contract.STREAM_HEADER_FIELDS)
+    ids = _ids(m)
     regret = m[:, 3:5]
     if not np.isfinite(regret).all():
         raise ContractError(MALFORMED, 'regret must be finite')
@@ -250,8 +274,8 @@ def decode_regret(msg: Float64MultiArray) -> RegretBatch:
     optimal = m[:, 5]
     if not ((optimal == 0.0) | (optimal == 1.0)).all():
         raise ContractError(MALFORMED, 'optimal must be 0 or 1')
-    return RegretBatch(h[:, 0], h[:, 1], h[:, 2], regret[:, 0].copy(), regret[:, 1].copy(),
-                       optimal.astype(bool))
+    return RegretBatch(ids[:, 0], ids[:, 1], ids[:, 2], regret[:, 0].copy(), regret[:, 1].copy(),
+                       optimal.astype(bool), run_id, batch)
 
 
 # --- the arms' true values (bandits, for observers) -----------------------------------------
@@ -259,59 +283,65 @@ def decode_regret(msg: Float64MultiArray) -> RegretBatch:
 def encode_arm_values(theta: np.ndarray) -> Float64MultiArray:
     """theta, one row per env (env x arm)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
-    msg = Float64MultiArray(data=_float_data(theta))
-    _layout(msg, theta.shape[0], contract.ROW_AXIS_ENV, theta.shape[1], contract.ARM_AXIS)
-    return msg
+    return _message(Float64MultiArray, theta.shape[0], contract.ROW_AXIS_ENV, theta.shape[1],
+                    contract.ARM_AXIS, theta)
 
 
-def decode_arm_values(msg: Float64MultiArray) -> np.ndarray:
-    theta = _to_matrix(msg, contract.ROW_AXIS_ENV, None, contract.ARM_AXIS).astype(np.float64)
+def decode_arm_values(msg) -> np.ndarray:
+    _, theta = _matrix(msg, np.float64, contract.ROW_AXIS_ENV, contract.ARM_AXIS, None)
     if not np.isfinite(theta).all():
         raise ContractError(MALFORMED, 'arm values must be finite')
-    return theta
+    return theta.astype(np.float64)
 
 
 # --- tables and statistics --------------------------------------------------------------------
 
-def encode_q_table(q: np.ndarray) -> Float64MultiArray:
+def encode_q_table(q: np.ndarray, row_axis: str = contract.STATE_AXIS) -> Float64MultiArray:
+    """States x actions; a per-run learner (bandit runs, one per env) sends env x action."""
     q = np.asarray(q, dtype=np.float64)
-    msg = Float64MultiArray()
-    _layout(msg, q.shape[0], contract.STATE_AXIS, q.shape[1], contract.ACTION_AXIS)
-    msg.data = _float_data(q)
-    return msg
+    return _message(Float64MultiArray, q.shape[0], row_axis, q.shape[1], contract.ACTION_AXIS, q)
 
 
-def decode_q_table(msg: Float64MultiArray) -> np.ndarray:
-    return _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.float64)
+def decode_q_table(msg) -> np.ndarray:
+    view = _view(msg, np.float64, None)
+    row_axis = view.labels[0] if view.labels[:1] == (contract.ROW_AXIS_ENV,) \
+        else contract.STATE_AXIS
+    return _matrix(msg, np.float64, row_axis, contract.ACTION_AXIS, None)[1].astype(np.float64)
 
 
-def encode_action_counts(counts: np.ndarray) -> Int64MultiArray:
+def encode_action_counts(counts: np.ndarray,
+                         row_axis: str = contract.STATE_AXIS) -> Int64MultiArray:
     """How often each action was taken (learned from) in each state: the Q-table's shape."""
-    counts = np.ascontiguousarray(counts, dtype=np.int64)
-    msg = Int64MultiArray(data=array.array('q', counts.tobytes()))
-    _layout(msg, counts.shape[0], contract.STATE_AXIS, counts.shape[1], contract.ACTION_AXIS)
-    return msg
+    counts = np.asarray(counts, dtype=np.int64)
+    return _message(Int64MultiArray, counts.shape[0], row_axis, counts.shape[1],
+                    contract.ACTION_AXIS, counts)
 
 
-def decode_action_counts(msg: Int64MultiArray) -> np.ndarray:
-    counts = _to_matrix(msg, contract.STATE_AXIS, None, contract.ACTION_AXIS).astype(np.int64)
+def decode_action_counts(msg) -> np.ndarray:
+    view = _view(msg, np.int64, None)
+    row_axis = view.labels[0] if view.labels[:1] == (contract.ROW_AXIS_ENV,) \
+        else contract.STATE_AXIS
+    _, counts = _matrix(msg, np.int64, row_axis, contract.ACTION_AXIS, None)
     if (counts < 0).any():
         raise ContractError(OUT_OF_RANGE, 'action counts are never negative')
-    return counts
+    return counts.astype(np.int64)
 
 
 def encode_episode_stats(rows) -> Float64MultiArray:
-    """``rows``: an iterable of dicts keyed by ``contract.EPISODE_STATS_FIELDS``."""
-    m = np.array([[float(r[f]) for f in contract.EPISODE_STATS_FIELDS] for r in rows],
-                 dtype=np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
-    msg = Float64MultiArray(data=_float_data(m))
-    _layout(msg, m.shape[0], contract.ROW_AXIS_EPISODE, m.shape[1],
-            ','.join(contract.EPISODE_STATS_FIELDS))
-    return msg
+    """``rows``: an iterable of dicts keyed by ``contract.EPISODE_STATS_FIELDS``, or a
+    (n, fields) array in that column order."""
+    if isinstance(rows, np.ndarray):
+        m = rows.astype(np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
+    else:
+        m = np.array([[float(r[f]) for f in contract.EPISODE_STATS_FIELDS] for r in rows],
+                     dtype=np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
+    return _message(Float64MultiArray, m.shape[0], contract.ROW_AXIS_EPISODE, m.shape[1],
+                    _label(contract.EPISODE_STATS_FIELDS), m)
 
 
-def decode_episode_stats(msg: Float64MultiArray) -> list[dict]:
-    m = _to_matrix(msg, contract.ROW_AXIS_EPISODE, contract.EPISODE_STATS_FIELDS)
+def decode_episode_stats(msg) -> list[dict]:
+    _, m = _matrix(msg, np.float64, contract.ROW_AXIS_EPISODE,
+                   _label(contract.EPISODE_STATS_FIELDS), len(contract.EPISODE_STATS_FIELDS))
     rows = []
     for r in m:
         row = dict(zip(contract.EPISODE_STATS_FIELDS, r.tolist()))
@@ -346,18 +376,20 @@ def decode_description(msg: String) -> dict:
 # --- diagnostics ------------------------------------------------------------------------------
 
 def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
-                       message: str = '', stamp=None) -> DiagnosticArray:
-    """Counters as one ``DiagnosticStatus``; WARN once anything was rejected."""
+                       message: str = '', stamp=None, level=None) -> DiagnosticArray:
+    """Counters (cumulative since the node started) as one ``DiagnosticStatus``: WARN once
+    anything was rejected (or when ``level`` says so), with ``message`` or a summary."""
     rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
     status = DiagnosticStatus(
-        level=DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK,
+        level=level if level is not None else (
+            DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK),
         name=name, hardware_id=hardware_id,
         message=message or (f'{rejected} messages rejected' if rejected else 'ok'),
         values=[KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())])
-    array = DiagnosticArray(status=[status])
+    out = DiagnosticArray(status=[status])
     if stamp is not None:
-        array.header.stamp = stamp
-    return array
+        out.header.stamp = stamp
+    return out
 
 
 def decode_diagnostics(msg: DiagnosticArray) -> dict[str, dict[str, int]]:

@@ -1,12 +1,15 @@
-"""The names of the contract: topics, services, field layouts, QoS.
+"""The names of the contract: topics, services, field layouts, headers, QoS.
 
 Every name is relative, so ``--ros-args -r __ns:=/lab1`` moves a whole run into ``/lab1``.
-Nothing else in the project spells a topic name or a QoS profile.
+Nothing else in the project spells a topic name or a QoS profile; README.md beside this package
+documents each one, and a test keeps the two in agreement.
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # Bumped whenever a field, topic or meaning changes incompatibly; carried in the description.
-CONTRACT_VERSION = 1
+# 2: one batch step is one message each way (same-step autoreset), every stream message carries
+#    a header (run id, batch number; actions also the agent's id) in front of its rows.
+CONTRACT_VERSION = 2
 
 # Env node -> agent.
 TOPIC_STATE = 'state'
@@ -54,6 +57,23 @@ MODEL_AXIS = 'transition'
 MODEL_FIELDS = ('state', 'action', 'next_state', 'probability', 'reward', 'terminal')
 MODEL_HEADER_FIELDS = ('n_states', 'n_actions', 'start')
 
+# The values in front of the rows of every stream message (layout.data_offset of them): which
+# env run the rows belong to (a random whole number below 2**52, also in the description) and
+# the sender's batch counter. An action also names the agent that sent it (its own random id).
+# The run id binds an agent to the env it follows: rows of another run (a second env, a
+# replayed bag, a stale process) are counted as foreign and ignored.
+STREAM_HEADER_FIELDS = ('run_id', 'batch')
+ACTION_HEADER_FIELDS = ('run_id', 'batch', 'agent_id')
+RUN_ID_BITS = 52
+
+# Rejection reasons counted on diagnostics as rejected_<reason>.
+MALFORMED = 'malformed'        # off the layout (whole message)
+OUT_OF_RANGE = 'out_of_range'  # a value outside its range (row)
+STALE = 'stale'                # ids of no step the receiver awaits (row)
+DUPLICATE = 'duplicate'        # the ids of the step the env has just applied (row)
+FOREIGN = 'foreign'            # another run's or another agent's message (whole message)
+REJECTION_REASONS = (MALFORMED, OUT_OF_RANGE, STALE, DUPLICATE, FOREIGN)
+
 
 def state_fields(observation_size: int) -> tuple[str, ...]:
     """Field names of a state row; a scalar observation is one column called ``observation``."""
@@ -92,10 +112,20 @@ STATS_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
-# Diagnostics: reliable, volatile, modest history.
+# Diagnostics: reliable and volatile (a late observer waits for the next period: counters are
+# cumulative, so nothing is lost by missing one), with a history deep enough for a slow reader.
 MONITOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+# Q-table snapshots: latched, with room for the snapshots published back to back (a periodic
+# one and the one at a mode switch), so an observer that spins slowly still gets them all.
+SNAPSHOT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -1,4 +1,6 @@
-"""The one ``main()`` body every node shares: init, build, spin, and always shut down cleanly."""
+"""The one ``main()`` body every node shares: init, build, spin (``hot_path.spin``: lock-step
+subscriptions drained as bytes, everything else through the executor), and always shut down
+cleanly, on Ctrl-C, SIGTERM or SIGHUP alike."""
 from __future__ import annotations
 
 import signal
@@ -11,6 +13,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from rl_core.config import ConfigError
+from rl_runtime import hot_path
 
 # Exit status of a node refused at start-up for a bad parameter.
 EXIT_BAD_PARAMETER = 2
@@ -45,7 +48,7 @@ def run_node(node_factory, program: str, args=None) -> int:
         node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        hot_path.spin(node, executor)
     except ConfigError as exc:
         print(f'{program}: {exc}', file=sys.stderr, flush=True)
         return EXIT_BAD_PARAMETER

@@ -27,7 +27,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from rl_core.config import ConfigError, ValidatedConfig, param
-from rl_core.random_streams import BlockDraws
+from rl_core.random_streams import UniformTape
 
 ENV_ID = 'Bandit-v0'
 DISTRIBUTIONS = ('bernoulli', 'gaussian')
@@ -74,43 +74,58 @@ def initial_theta(config: BanditConfig, generator: np.random.Generator) -> np.nd
 
 class BanditArms:
     """The arms of R independent runs, run ``r`` drawing from ``generators[r]`` exactly as a
-    :class:`BanditEnv` reset with that generator would (R = 1 inside the env)."""
+    :class:`BanditEnv` reset with that generator would (R = 1 inside the env). Any subset of
+    runs may pull at a time (``pull_rows``): each run reads its own streams in order, so what
+    it draws does not depend on the others nor on how they are batched."""
 
     def __init__(self, config: BanditConfig, generators: Sequence[np.random.Generator],
                  block: int = 1):
         self.config = config
         self.runs = len(generators)
-        self.theta0 = np.stack([initial_theta(config, g) for g in generators])
+        self.theta0 = np.stack([initial_theta(config, g) for g in generators]) if generators \
+            else np.zeros((0, config.arms))
         noise = 'random' if config.distribution == 'bernoulli' else 'standard_normal'
-        self._noise = BlockDraws(generators, (), noise, block)
+        capacity = int(np.clip(max(block, (1 << 20) // max(self.runs, 1)), 16, 4096))
+        self._noise = UniformTape(generators, capacity, noise)
         # Its own (spawned) stream, so drifting never shifts the reward draws.
-        self._drift = BlockDraws([g.spawn(1)[0] for g in generators], (config.arms,),
-                                 'standard_normal', block) if config.drift > 0 else None
-        self._rows = np.arange(self.runs)
-        self.restart()
-
-    def restart(self) -> None:
-        """A new episode on the same bandit: theta back to its initial values."""
+        self._drift = UniformTape([g.spawn(1)[0] for g in generators],
+                                  max(capacity, config.arms), 'standard_normal') \
+            if config.drift > 0 else None
+        self._all = np.arange(self.runs)
         self.theta = self.theta0.copy()
-        self.pulls = 0
+        self.pulls = np.zeros(self.runs, dtype=np.int64)
         self.cumulative_regret = np.zeros(self.runs)
+
+    def restart(self, rows: np.ndarray | None = None) -> None:
+        """A new episode on the same bandit: theta back to its initial values."""
+        rows = self._all if rows is None else rows
+        self.theta[rows] = self.theta0[rows]
+        self.pulls[rows] = 0
+        self.cumulative_regret[rows] = 0.0
 
     def pull(self, actions: np.ndarray):
         """One pull per run; returns (rewards, expected regret, optimal), each of shape (R,)."""
-        chosen = self.theta[self._rows, actions]
-        best = self.theta.max(axis=1)
-        noise = self._noise.next()
+        return self.pull_rows(self._all, actions)
+
+    def pull_rows(self, rows: np.ndarray, actions: np.ndarray):
+        """One pull for each of ``rows`` (distinct runs); returns their (rewards, expected
+        regret, optimal)."""
+        theta = self.theta[rows]
+        chosen = theta[np.arange(rows.shape[0]), actions]
+        best = theta.max(axis=1)
+        noise = self._noise.take(rows)[:, 0]
         if self.config.distribution == 'bernoulli':
             rewards = (noise < chosen).astype(np.float64)
         else:
             rewards = chosen + self.config.reward_std * noise
         regret = best - chosen
-        self.cumulative_regret += regret
+        self.cumulative_regret[rows] += regret
         if self._drift is not None:
-            self.theta += self.config.drift * self._drift.next()
+            theta = theta + self.config.drift * self._drift.take(rows, self.config.arms)
             if self.config.distribution == 'bernoulli':
-                np.clip(self.theta, 0.0, 1.0, out=self.theta)
-        self.pulls += 1
+                np.clip(theta, 0.0, 1.0, out=theta)
+            self.theta[rows] = theta
+        self.pulls[rows] += 1
         return rewards, regret, chosen == best
 
 
@@ -158,14 +173,14 @@ class BanditEnv(gym.Env):
         info = {'expected_regret': float(regret[0]),
                 'cumulative_regret': float(self._arms.cumulative_regret[0]),
                 'optimal': bool(optimal[0])}
-        truncated = self._arms.pulls >= self.config.horizon
+        truncated = bool(self._arms.pulls[0] >= self.config.horizon)
         return 0, float(rewards[0]), False, truncated, info
 
     def render(self):
         if self.render_mode != 'ansi' or self._arms is None:
             return None
         pulled = '' if self._last is None else f'; pulled arm {self._last[0]}: {self._last[1]:g}'
-        return (f'pull {self._arms.pulls}/{self.config.horizon}, regret '
+        return (f'pull {self._arms.pulls[0]}/{self.config.horizon}, regret '
                 f'{self._arms.cumulative_regret[0]:.3f}{pulled}')
 
 
@@ -176,6 +191,11 @@ def seeded_arms(config: BanditConfig, seeds: Sequence[int], block: int = 1) -> B
 
 def make_bandit(config: BanditConfig) -> gym.Env:
     return gym.make(ENV_ID, **config.as_dict())
+
+
+def make_bandit_vector(config: BanditConfig, num_envs: int):
+    """The vector env the env node serves: env i is the bandit of seed + i."""
+    return gym.make_vec(ENV_ID, num_envs=num_envs, **config.as_dict())
 
 
 def describe(config: BanditConfig, env: gym.Env) -> dict:
@@ -193,4 +213,5 @@ def describe(config: BanditConfig, env: gym.Env) -> dict:
 
 
 if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point='rl_env_node.envs.bandit:BanditEnv')
+    gym.register(id=ENV_ID, entry_point='rl_env_node.envs.bandit:BanditEnv',
+                 vector_entry_point='rl_env_node.envs.bandit_vector:BanditVectorEnv')

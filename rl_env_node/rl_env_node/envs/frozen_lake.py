@@ -11,6 +11,10 @@ from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_core.tabular_model import TabularModel
 
 ENV_ID = 'FrozenLake-v1'
+# Gymnasium's FrozenLake with our vector entry point: gym.make_vec(VECTOR_ID, num_envs=N, ...)
+# steps N envs with array operations (frozen_lake_vector.py); gym.make(VECTOR_ID) is the
+# plain single env.
+VECTOR_ID = 'rl_ros2/FrozenLake-v1'
 ACTION_NAMES = ('LEFT', 'DOWN', 'RIGHT', 'UP')
 ACTION_ARROWS = ('←', '↓', '→', '↑')
 
@@ -49,8 +53,16 @@ def make_frozen_lake(config: FrozenLakeConfig) -> gym.Env:
                     max_episode_steps=config.max_episode_steps)
 
 
-def tabular_model(env: gym.Env) -> TabularModel:
-    base = env.unwrapped
+def make_frozen_lake_vector(config: FrozenLakeConfig, num_envs: int):
+    """The vector env the env node serves (any map, slippery or not, its step limit)."""
+    return gym.make_vec(VECTOR_ID, num_envs=num_envs, desc=list(config.rows),
+                        is_slippery=config.is_slippery,
+                        max_episode_steps=config.max_episode_steps)
+
+
+def tabular_model(env) -> TabularModel:
+    """The exact MDP of a FrozenLake env (single or vector)."""
+    base = getattr(env, 'base', None) or env.unwrapped
     n_s, n_a = base.observation_space.n, base.action_space.n
     transition = np.zeros((n_s, n_a, n_s))
     reward = np.zeros((n_s, n_a, n_s))
@@ -66,13 +78,21 @@ def tabular_model(env: gym.Env) -> TabularModel:
     return TabularModel(transition, reward, terminal, start)
 
 
-def describe(config: FrozenLakeConfig, env: gym.Env) -> dict:
-    """The env part of the latched description topic."""
+def describe(config: FrozenLakeConfig, env) -> dict:
+    """The env part of the latched description topic (single or vector env)."""
+    obs = getattr(env, 'single_observation_space', env.observation_space)
+    act = getattr(env, 'single_action_space', env.action_space)
     return {
         'env_id': ENV_ID,
-        'observation_space': {'type': 'Discrete', 'n': int(env.observation_space.n)},
-        'action_space': {'type': 'Discrete', 'n': int(env.action_space.n)},
+        'observation_space': {'type': 'Discrete', 'n': int(obs.n)},
+        'action_space': {'type': 'Discrete', 'n': int(act.n)},
         'action_names': list(ACTION_NAMES),
         'map': list(config.rows),
         'parameters': config.as_dict(),
     }
+
+
+if VECTOR_ID not in gym.registry:
+    gym.register(id=VECTOR_ID, entry_point='gymnasium.envs.toy_text.frozen_lake:FrozenLakeEnv',
+                 vector_entry_point='rl_env_node.envs.frozen_lake_vector:FrozenLakeVectorEnv',
+                 kwargs={'map_name': '4x4'}, max_episode_steps=100)

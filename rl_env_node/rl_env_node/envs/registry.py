@@ -1,22 +1,32 @@
-"""The environments the env node can serve, by name."""
+"""The environments the env node can serve, by name, and what each offers."""
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
 
 from rl_env_node.envs import bandit, frozen_lake
 
-# name -> (config class, factory, description builder)
+
+@dataclass(frozen=True)
+class EnvEntry:
+    config_cls: type                       # its ValidatedConfig (the env node's parameters)
+    make_vector: Callable                  # (config, num_envs) -> a vector env with step_rows
+    describe: Callable                     # (config, env) -> the env part of the description
+    model: Callable | None = None          # env -> its exact TabularModel (planners)
+    # The per-step info topic its steps feed (a key of rl_msgs_py.contract.STEP_INFO_FIELDS,
+    # spelled here because this package's envs import no ROS; a test keeps the two in step).
+    info_topic: str | None = None
+    has_arm_values: bool = False           # publishes theta for observers (bandits)
+
+
 ENVIRONMENTS = {
-    frozen_lake.ENV_ID: (frozen_lake.FrozenLakeConfig, frozen_lake.make_frozen_lake,
-                         frozen_lake.describe),
-    bandit.ENV_ID: (bandit.BanditConfig, bandit.make_bandit, bandit.describe),
+    frozen_lake.ENV_ID: EnvEntry(frozen_lake.FrozenLakeConfig,
+                                 frozen_lake.make_frozen_lake_vector, frozen_lake.describe,
+                                 model=frozen_lake.tabular_model),
+    bandit.ENV_ID: EnvEntry(bandit.BanditConfig, bandit.make_bandit_vector, bandit.describe,
+                            info_topic='regret', has_arm_values=True),
 }
 
-# name -> the per-step info topic its steps feed (a key of rl_msgs_py.contract.STEP_INFO_FIELDS,
-# spelled here because this package's envs import no ROS; a test keeps the two in step).
-STEP_INFO_TOPICS = {
-    bandit.ENV_ID: 'regret',
-}
-
-# name -> model builder(env): the exact MDP of envs that have one, published for planners.
-TABULAR_MODELS = {
-    frozen_lake.ENV_ID: frozen_lake.tabular_model,
-}
+# Kept for the tests of the single envs: name -> the info topic, name -> the model builder.
+STEP_INFO_TOPICS = {name: e.info_topic for name, e in ENVIRONMENTS.items() if e.info_topic}
+TABULAR_MODELS = {name: e.model for name, e in ENVIRONMENTS.items() if e.model}

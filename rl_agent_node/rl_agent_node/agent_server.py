@@ -1,0 +1,280 @@
+"""The agent side of the lock-step protocol, with no ROS: pairing, learning, answering.
+
+:class:`AgentCore` is what every env stream of one agent shares: the algorithm, the mode
+(train / eval), the episode statistics and when snapshots are due. :class:`StreamServer`
+follows one env run (one env node): it keeps per env row the reward awaiting its state, the
+step it last answered and the transition it last learned, so that
+
+* a state past step 0 is handled once the reward with the same ids is in (either may arrive
+  first; a state whose rewards are missing is held until they come);
+* each transition is learned once, from the previous state and action of the same episode;
+* a state answered before (the env republished it) gets the same action again, nothing learned;
+* a non-terminal state is always answered, even after a terminal reward for the same ids
+  (forged or stale): a forged ``terminated`` costs one fake transition, never the run.
+
+The agent node is a thin adapter around these classes; the in-process rollout loop drives the
+same ones, so both run the same calls in the same order.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from rl_core.batches import ActionBatch, RewardBatch, StateBatch, Transitions
+
+EVALUATION_MODES = ('train', 'eval')
+# States held while their rewards are missing; beyond this the oldest is dropped (counted).
+MAX_HELD = 64
+
+
+class AgentCore:
+    """The algorithm and what every stream shares. ``finish`` turns ended episodes into
+    statistics rows (``contract.EPISODE_STATS_FIELDS`` order), decays the algorithm's schedules
+    for training episodes and switches to evaluation after ``train_episodes`` of them."""
+
+    def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
+                 q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0):
+        self.algorithm = algorithm
+        self.stats_window = int(stats_window)
+        self.train_episodes = int(train_episodes)
+        self.q_table_every = int(q_table_every)
+        self.mode = mode
+        self.success_threshold = success_threshold
+        self.successes = np.zeros(0, dtype=bool)   # the last stats_window outcomes
+        self.train_episodes_done = 0
+        self.episodes_done = 0
+        self.snapshot_due = False      # a Q-table snapshot is due (q_table_every, mode change)
+        self.switched_to_eval = False  # train_episodes reached in the last finish()
+
+    @property
+    def evaluating(self) -> bool:
+        return self.mode == 'eval'
+
+    def set_mode(self, mode: str) -> None:
+        if mode != self.mode:
+            self.mode = mode
+            self.successes = np.zeros(0, dtype=bool)
+            self.snapshot_due = True
+
+    def finish(self, rows: np.ndarray, episode_ids: np.ndarray, returns: np.ndarray,
+               lengths: np.ndarray, evaluation: np.ndarray) -> np.ndarray:
+        """Episodes that ended, in order; returns their statistics rows."""
+        m = rows.shape[0]
+        success = returns > self.success_threshold
+        history = np.concatenate([self.successes, success])
+        cumulative = np.concatenate([[0], np.cumsum(history)])
+        end = np.arange(self.successes.shape[0] + 1, history.shape[0] + 1)
+        begin = np.maximum(end - self.stats_window, 0)
+        rate = (cumulative[end] - cumulative[begin]) / (end - begin)
+        self.successes = history[-self.stats_window:]
+        self.episodes_done += m
+        training = ~evaluation
+        n_train = int(training.sum())
+        before = self.train_episodes_done
+        if n_train:
+            self.algorithm.end_episodes(rows[training])
+            self.train_episodes_done += n_train
+            every = self.q_table_every
+            if every and before // every != self.train_episodes_done // every:
+                self.snapshot_due = True
+        epsilon = getattr(self.algorithm, 'epsilon', None)
+        stats = np.empty((m, 7))
+        stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3] = rows, episode_ids, returns, lengths
+        stats[:, 4], stats[:, 5] = rate, evaluation
+        stats[:, 6] = np.where(evaluation | (epsilon is None), 0.0,
+                               0.0 if epsilon is None else epsilon)
+        self.switched_to_eval = False
+        if self.train_episodes and before < self.train_episodes <= self.train_episodes_done \
+                and not self.evaluating:
+            self.set_mode('eval')
+            self.switched_to_eval = True
+        return stats
+
+
+class StreamServer:
+    """Follows one env run's stream of ``num_rows`` envs; its rows are the agent's rows
+    ``row_offset .. row_offset + num_rows - 1``."""
+
+    def __init__(self, core: AgentCore, num_rows: int, row_offset: int = 0, run_id: int = 0,
+                 agent_id: int = 0, n_states: int | None = None):
+        self.core = core
+        self.row_offset = int(row_offset)
+        self.agent_id = int(agent_id)
+        self.n_states = n_states
+        self.counters = {'transitions': 0, 'episodes': 0, 'actions': 0, 'resent': 0,
+                         'unpaired_steps': 0, 'held': 0, 'rejected_malformed': 0,
+                         'rejected_out_of_range': 0, 'rejected_stale': 0,
+                         'rejected_foreign': 0}
+        self.bind(run_id, num_rows)
+
+    def bind(self, run_id: int, num_rows: int) -> None:
+        """Follows run ``run_id`` from now on: everything known of another run is forgotten
+        (a restarted env numbers its episodes from 0 again)."""
+        self.run_id = int(run_id)
+        self.num_rows = r = int(num_rows)
+
+        def ids():
+            return np.full(r, -1, dtype=np.int64)
+        self.reward_episode, self.reward_step = ids(), ids()
+        self.reward_value = np.zeros(r)
+        self.reward_terminated = np.zeros(r, dtype=bool)
+        self.reward_truncated = np.zeros(r, dtype=bool)
+        self.acted_episode, self.acted_step = ids(), ids()
+        self.acted_state, self.acted_action = np.zeros(r, dtype=np.int64), ids()
+        self.learned_episode, self.learned_step = ids(), ids()
+        self.episode_seen = ids()
+        self.episode_id = ids()                     # the episode whose statistics accumulate
+        self.episode_eval = np.zeros(r, dtype=bool)
+        self.episode_return = np.zeros(r)
+        self.episode_length = np.zeros(r, dtype=np.int64)
+        self.held: deque[StateBatch] = deque()
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def _accept(self, batch) -> np.ndarray | None:
+        """The rows of ``batch`` to use (a mask), or None for a foreign or unusable one."""
+        if batch.run_id != self.run_id:
+            self.counters['rejected_foreign'] += 1
+            return None
+        ok = batch.env_index < self.num_rows
+        if not ok.all():
+            self.counters['rejected_out_of_range'] += int((~ok).sum())
+        return ok
+
+    def on_reward(self, batch: RewardBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
+        """Keeps the rewards; answers the held states they complete."""
+        ok = self._accept(batch)
+        if ok is None:
+            return []
+        ok &= batch.step_id > 0
+        if not ok.all():
+            self.counters['rejected_out_of_range'] += int((batch.step_id == 0).sum())
+        i = batch.env_index[ok]
+        self.reward_episode[i] = batch.episode_id[ok]
+        self.reward_step[i] = batch.step_id[ok]
+        self.reward_value[i] = batch.reward[ok]
+        self.reward_terminated[i] = batch.terminated[ok]
+        self.reward_truncated[i] = batch.truncated[ok]
+        out = []
+        while self.held and self._paired(self.held[0]):
+            out.append(self._process(self.held.popleft()))
+        return [o for o in out if o is not None]
+
+    def on_state(self, batch: StateBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
+        """Answers the state rows it can (or holds them until their rewards are in).
+        Returns [(actions, finished episodes' statistics rows or None)]."""
+        ok = self._accept(batch)
+        if ok is None:
+            return []
+        states = batch.observation[:, 0]
+        if self.n_states is not None:
+            valid = (states >= 0) & (states < self.n_states) & (states == np.trunc(states))
+            if not valid.all():
+                self.counters['rejected_out_of_range'] += int((ok & ~valid).sum())
+                ok &= valid
+        if not ok.all():
+            batch = batch.select(ok)
+        if len(batch) == 0:
+            return []
+        for part in (batch.step_id > 0, batch.step_id == 0):
+            rows = batch.env_index[part]
+            if rows.shape[0] > 1 and np.unique(rows).shape[0] != rows.shape[0]:
+                self.counters['rejected_malformed'] += 1   # one env twice in one role
+                return []
+        if not self._paired(batch):
+            self.held.append(batch)
+            self.counters['held'] += 1
+            if len(self.held) > MAX_HELD:
+                self.held.popleft()
+                self.counters['unpaired_steps'] += 1
+            return []
+        result = self._process(batch)
+        return [] if result is None else [result]
+
+    def _paired(self, batch: StateBatch) -> bool:
+        later = batch.step_id > 0
+        if not later.any():
+            return True
+        i = batch.env_index[later]
+        return bool(((self.reward_episode[i] == batch.episode_id[later])
+                     & (self.reward_step[i] == batch.step_id[later])).all())
+
+    # --- learning and acting ------------------------------------------------------------------
+
+    def _process(self, batch: StateBatch):
+        core, c = self.core, self.counters
+        i, e, k = batch.env_index, batch.episode_id, batch.step_id
+        s = batch.observation[:, 0].astype(np.int64)
+        stale = e < self.episode_seen[i]
+        if stale.any():
+            c['rejected_stale'] += int(stale.sum())
+        np.maximum.at(self.episode_seen, i, e)
+        later = (k > 0) & ~stale
+        first = (k == 0) & ~stale
+        act = np.zeros(i.shape[0], dtype=bool)
+        resend = np.zeros(i.shape[0], dtype=bool)
+        finished = None
+        if later.any():
+            ia, ea, ka, sa = i[later], e[later], k[later], s[later]
+            previous = (self.acted_episode[ia] == ea) & (self.acted_step[ia] == ka - 1)
+            already = (self.learned_episode[ia] == ea) & (self.learned_step[ia] == ka)
+            answered = (self.acted_episode[ia] == ea) & (self.acted_step[ia] == ka)
+            learn = previous & ~already
+            reward = self.reward_value[ia]
+            terminated = self.reward_terminated[ia]
+            truncated = self.reward_truncated[ia]
+            if learn.any():
+                rl = ia[learn]
+                if not core.evaluating:
+                    core.algorithm.learn(Transitions(
+                        rl + self.row_offset, self.acted_state[rl], self.acted_action[rl],
+                        reward[learn], sa[learn], terminated[learn], truncated[learn]))
+                self.learned_episode[rl], self.learned_step[rl] = ea[learn], ka[learn]
+                c['transitions'] += int(rl.shape[0])
+                tracked = self.episode_id[rl] == ea[learn]
+                rt = rl[tracked]
+                self.episode_return[rt] += reward[learn][tracked]
+                self.episode_length[rt] += 1
+            c['unpaired_steps'] += int((~previous & ~already & ~answered).sum())
+            done = terminated | truncated
+            ended = learn & done & (self.episode_id[ia] == ea)
+            if ended.any():
+                re = ia[ended]
+                finished = (re, ea[ended], self.episode_return[re].copy(),
+                            self.episode_length[re].copy(), self.episode_eval[re].copy())
+                self.episode_id[re] = -1
+            act[later] = ~done & ~answered
+            resend[later] = ~done & answered
+        if first.any():
+            ib, eb = i[first], e[first]
+            answered = (self.acted_episode[ib] == eb) & (self.acted_step[ib] == 0)
+            new = ~answered
+            if new.any():
+                rn = ib[new]
+                self.episode_id[rn] = eb[new]
+                self.episode_eval[rn] = core.evaluating
+                self.episode_return[rn] = 0.0
+                self.episode_length[rn] = 0
+            act[first], resend[first] = new, answered
+        actions = np.zeros(i.shape[0], dtype=np.int64)
+        if act.any():
+            ir = i[act]
+            chosen = core.algorithm.act(ir + self.row_offset, s[act], not core.evaluating)
+            actions[act] = chosen
+            self.acted_episode[ir], self.acted_step[ir] = e[act], k[act]
+            self.acted_state[ir], self.acted_action[ir] = s[act], chosen
+            c['actions'] += int(ir.shape[0])
+        if resend.any():
+            actions[resend] = self.acted_action[i[resend]]
+            c['resent'] += int(resend.sum())
+        stats = None
+        if finished is not None:
+            c['episodes'] += int(finished[0].shape[0])
+            stats = core.finish(finished[0] + self.row_offset, *finished[1:])
+        out = act | resend
+        if not out.any():
+            return None if stats is None else (None, stats)
+        answer = ActionBatch(i[out], e[out], k[out], actions[out], self.run_id, batch.batch,
+                             self.agent_id)
+        return answer, stats

@@ -1,0 +1,105 @@
+"""The one interface every algorithm of the agent node offers, and what it is built from.
+
+An algorithm is driven a batch of rows at a time, by the agent node and by the in-process
+rollout loop alike (``rl_agent_node.agent_server.AgentServer`` does the driving):
+
+    actions = algo.act(rows, states, explore)      # one action per row
+    algo.learn(transitions)                        # rl_core.batches.Transitions, row order
+    algo.end_episodes(rows)                        # training episodes that ended, in order
+
+Rows are the agent's env rows (an agent following several env nodes numbers their rows one
+after the other). Two rows of one batch that update the same table entry are applied in row
+order, with targets taken from the table as it was before the batch (see ``tabular.py``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from rl_core.batches import Transitions
+
+
+class DescriptionError(ValueError):
+    """The env's description does not fit the algorithm (say a continuous observation)."""
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """What an algorithm needs to know of the env, from its latched description."""
+    env_id: str
+    n_states: int
+    n_actions: int
+    reward_range: tuple[float | None, float | None] = (None, None)
+    map: tuple[str, ...] = ()              # a grid env's rows (for display)
+    action_names: tuple[str, ...] = ()
+
+    @classmethod
+    def from_description(cls, description: dict) -> 'EnvSpec':
+        obs = description.get('observation_space', {})
+        act = description.get('action_space', {})
+        if obs.get('type') != 'Discrete' or act.get('type') != 'Discrete':
+            raise DescriptionError('tabular algorithms need Discrete observation and action '
+                                   f'spaces, env offers {obs.get("type")} / {act.get("type")}')
+        low, high = description.get('reward_range') or [None, None]
+        return cls(str(description.get('env_id', '')), int(obs['n']), int(act['n']),
+                   (low, high), tuple(description.get('map') or ()),
+                   tuple(description.get('action_names') or ()))
+
+
+# The agent's generators are derived from its seed with this tag, so an agent and an env given
+# the same seed never draw the same stream.
+AGENT_STREAM_TAG = 0x61676E74   # 'agnt'
+
+
+def agent_generator(seed: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(AGENT_STREAM_TAG,)))
+
+
+@runtime_checkable
+class Algorithm(Protocol):
+    """What the agent node and the rollout loop drive."""
+
+    # Needs the env's exact model (the latched ``model`` topic) to be built: a planner.
+    needs_model: ClassVar[bool]
+    # Each env row is an independent run with its own state (a bandit testbed's seeds);
+    # otherwise every row feeds one shared learner.
+    per_row: ClassVar[bool]
+
+    def act(self, rows: np.ndarray, states: np.ndarray, explore: bool) -> np.ndarray:
+        """One action per row (int64), exploring or greedy."""
+
+    def learn(self, batch: Transitions) -> None:
+        """Learns from the batch's transitions, in row order."""
+
+    def end_episodes(self, rows: np.ndarray) -> None:
+        """The training episodes of these rows ended (in this order): decay schedules."""
+
+    def table(self) -> np.ndarray:
+        """The snapshot published as the Q-table: states x actions (per_row: rows x actions)."""
+
+    @property
+    def epsilon(self) -> float | None:
+        """The current exploration rate, if the algorithm has one."""
+
+    def counts(self) -> np.ndarray | None:
+        """How often each entry of the table was learned from, or None."""
+
+    def state_dict(self) -> dict:
+        """Everything a checkpoint needs to resume exactly: arrays and JSON-able values."""
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restores :meth:`state_dict`; raises ValueError naming what does not fit."""
+
+
+def generator_state(rng: np.random.Generator) -> dict:
+    """A generator's state, JSON-able (numpy's bit generator state is a dict of ints)."""
+    return rng.bit_generator.state
+
+
+def restore_generator(rng: np.random.Generator, state: dict) -> None:
+    if state.get('bit_generator') != rng.bit_generator.state.get('bit_generator'):
+        raise ValueError(f'generator {state.get("bit_generator")!r} in the checkpoint, '
+                         f'{rng.bit_generator.state.get("bit_generator")!r} here')
+    rng.bit_generator.state = state

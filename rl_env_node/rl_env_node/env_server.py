@@ -1,0 +1,262 @@
+"""The env side of the lock-step protocol over one vector env, with no ROS.
+
+Which step each env awaits, which action rows are valid, stepping the valid ones together,
+and the rows to publish: one reward batch and one state batch per step of the batch (the final
+state of an ended episode and the next episode's first state travel in the same state batch:
+same-step autoreset). The env node is a thin adapter around this class (decode, call, encode,
+publish); the in-process rollout loop drives the very same class, which is what makes a run
+through the nodes and a run in one process the same run.
+
+State rows come in a fixed order: first the rows of the envs that stepped (step k+1 > 0, in the
+order of the reward rows, which have the same ids), then the first states of the episodes that
+started (step 0).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from rl_core.batches import ActionBatch, RewardBatch, StateBatch
+
+REJECTION_REASONS = ('malformed', 'out_of_range', 'stale', 'duplicate', 'foreign')
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What the env publishes after a step (or a start, reset or republish)."""
+    state: StateBatch
+    reward: RewardBatch | None = None   # None when every state row is a step 0
+    info: np.ndarray | None = None      # (n, ids + info fields) rows of the step-info topic
+    started: np.ndarray | None = None   # env rows whose episode started in this output
+
+
+@dataclass(frozen=True)
+class RepublishPolicy:
+    """When an env whose state went out unanswered publishes it again: after
+    max(period, rtt_factor x the measured round trip), doubling with every further attempt
+    for the same step, capped at max_period. So a lost message costs one period, a slow agent
+    is never answered faster than it answers, and a vanished agent costs a trickle."""
+    period: float = 0.5
+    max_period: float = 8.0
+    rtt_factor: float = 4.0
+
+    def due(self, published_at: np.ndarray, attempts: np.ndarray, rtt: float,
+            now: float) -> np.ndarray:
+        wait = np.minimum(self.max_period, max(self.period, self.rtt_factor * rtt)
+                          * np.exp2(np.minimum(attempts, 16)))
+        return now - published_at >= wait
+
+
+class EnvServer:
+    """``server = EnvServer(vector_env, seed, run_id)``; ``server.start()`` gives the first
+    states, ``server.on_action(actions)`` steps and gives the next ones."""
+
+    def __init__(self, env, seed: int, run_id: int, info_fields: tuple[str, ...] | None = None,
+                 republish: RepublishPolicy = RepublishPolicy(), exclusive_agent: bool = False,
+                 agent_timeout: float = 5.0, clock=time.monotonic):
+        self.env = env
+        self.seed = int(seed)
+        self.run_id = int(run_id)
+        self.num_envs = n = int(env.num_envs)
+        self.n_actions = int(env.single_action_space.n)
+        self.info_keys = tuple(info_fields[3:]) if info_fields else ()
+        self.republish = republish
+        self.exclusive_agent = exclusive_agent
+        self.agent_timeout = agent_timeout
+        self.clock = clock
+        self.started = False
+        self.batch = 0
+        self.episode_id = np.full(n, -1, dtype=np.int64)
+        self.step_id = np.zeros(n, dtype=np.int64)
+        self.observation = np.zeros(n, dtype=np.float64)
+        # The reward that led to each env's current step (republished with its state).
+        self.reward = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        # The ids of the last action applied to each env: a second copy is a duplicate.
+        self.applied_episode = np.full(n, -1, dtype=np.int64)
+        self.applied_step = np.full(n, -1, dtype=np.int64)
+        self.awaiting = np.zeros(n, dtype=bool)
+        self.published_at = np.zeros(n)
+        self.attempts = np.zeros(n, dtype=np.int64)
+        self.rtt = 0.0                      # smoothed publish -> valid action, seconds
+        self.bound_agent = None             # with exclusive_agent: the agent served
+        self.bound_agent_seen = 0.0
+        self.agents_recent: set[int] = set()  # agent ids with valid actions since last asked
+        self.counters = {'accepted': 0, 'steps': 0, 'episodes': 0, 'republished': 0,
+                         'action_messages': 0, 'stepped_batches': 0,
+                         **{f'rejected_{r}': 0 for r in REJECTION_REASONS}}
+        self._all = np.arange(n)
+        self._zeros = np.zeros(n, dtype=np.int64)
+
+    # --- start and reset ----------------------------------------------------------------
+
+    def start(self) -> StepOutput:
+        """The first reset (env i seeded with seed + i): every env's step-0 state."""
+        obs, _ = self.env.reset(seed=self.seed)
+        self.started = True
+        return self._begin(self._all, obs)
+
+    def reset(self) -> StepOutput:
+        """Abandons the episodes in flight (no final row: no action was taken since their last
+        reward) and starts new ones on every env; before the start it is the start."""
+        if not self.started:
+            return self.start()
+        obs, _ = self.env.reset()
+        return self._begin(self._all, obs)
+
+    def _begin(self, rows: np.ndarray, obs: np.ndarray) -> StepOutput:
+        self.episode_id[rows] += 1
+        self.step_id[rows] = 0
+        self.observation[rows] = obs
+        return self._publish_states(rows, started=rows)
+
+    # --- the lock-step ------------------------------------------------------------------
+
+    def on_action(self, batch: ActionBatch) -> StepOutput | None:
+        """Steps every env whose row is valid (ids of the step it awaits, an action in range);
+        counts the others by reason. None when nothing stepped."""
+        c = self.counters
+        if batch.run_id != self.run_id:
+            c['rejected_foreign'] += 1
+            return None
+        now = self.clock()
+        if self.exclusive_agent and not self._agent_allowed(batch.agent_id, now):
+            c['rejected_foreign'] += 1
+            return None
+        c['action_messages'] += 1
+        n = len(batch)
+        if not self.started:
+            c['rejected_stale'] += n
+            return None
+        rows, episode, step, action = batch.env_index, batch.episode_id, batch.step_id, \
+            batch.action
+        in_range = rows < self.num_envs
+        if not in_range.all():
+            c['rejected_out_of_range'] += int(n - in_range.sum())
+            rows, episode, step, action = rows[in_range], episode[in_range], step[in_range], \
+                action[in_range]
+        current = (episode == self.episode_id[rows]) & (step == self.step_id[rows]) \
+            & self.awaiting[rows]
+        valid_action = (action >= 0) & (action < self.n_actions)
+        valid = current & valid_action
+        if not valid.all():
+            duplicate = ~current & (episode == self.applied_episode[rows]) \
+                & (step == self.applied_step[rows])
+            c['rejected_duplicate'] += int(duplicate.sum())
+            c['rejected_stale'] += int((~current & ~duplicate).sum())
+            c['rejected_out_of_range'] += int((current & ~valid_action).sum())
+            rows, action = rows[valid], action[valid]
+        if rows.shape[0] > 1:
+            first = np.unique(rows, return_index=True)[1]
+            if first.shape[0] != rows.shape[0]:   # an env answered twice in one message
+                c['rejected_duplicate'] += int(rows.shape[0] - first.shape[0])
+                first.sort()
+                rows, action = rows[first], action[first]
+        if rows.shape[0] == 0:
+            return None
+        if self.exclusive_agent:
+            self.bound_agent, self.bound_agent_seen = batch.agent_id, now
+        self.agents_recent.add(batch.agent_id)
+        self.rtt = 0.9 * self.rtt + 0.1 * float(now - self.published_at[rows].min()) \
+            if self.rtt else float(now - self.published_at[rows].min())
+        return self._step(rows, action)
+
+    def _agent_allowed(self, agent_id: int, now: float) -> bool:
+        if self.bound_agent is None or agent_id == self.bound_agent:
+            return True
+        if now - self.bound_agent_seen > self.agent_timeout:
+            self.bound_agent = None     # the agent served went silent: serve the next one
+            return True
+        return False
+
+    def _step(self, rows: np.ndarray, action: np.ndarray) -> StepOutput:
+        c = self.counters
+        obs, reward, terminated, truncated, info = self.env.step_rows(rows, action)
+        n = rows.shape[0]
+        c['accepted'] += n
+        c['steps'] += n
+        c['stepped_batches'] += 1
+        self.applied_episode[rows] = self.episode_id[rows]
+        self.applied_step[rows] = self.step_id[rows]
+        self.step_id[rows] += 1
+        ended = info['_final_obs']
+        final = np.where(ended, info['final_obs'], obs)
+        self.observation[rows] = final
+        self.reward[rows], self.terminated[rows], self.truncated[rows] = reward, terminated, \
+            truncated
+        self.batch += 1
+        reward_batch = RewardBatch(rows, self.episode_id[rows], self.step_id[rows],
+                                   np.asarray(reward, dtype=np.float64), terminated, truncated,
+                                   self.run_id, self.batch)
+        info_rows = None
+        if self.info_keys:
+            info_rows = np.column_stack([rows, self.episode_id[rows], self.step_id[rows]]
+                                        + [np.asarray(info[k], dtype=np.float64)
+                                           for k in self.info_keys])
+        if ended.any():
+            restarted = rows[ended]
+            self.counters['episodes'] += int(restarted.shape[0])
+            self.episode_id[restarted] += 1
+            self.step_id[restarted] = 0
+            state_rows = np.concatenate([rows, restarted])
+            observations = np.concatenate([final, obs[ended]]).astype(np.float64)
+            episode = np.concatenate([reward_batch.episode_id, self.episode_id[restarted]])
+            step = np.concatenate([reward_batch.step_id, self._zeros[:restarted.shape[0]]])
+            self.observation[restarted] = obs[ended]
+        else:
+            restarted = None
+            state_rows, observations = rows, final.astype(np.float64)
+            episode, step = reward_batch.episode_id, reward_batch.step_id
+        self.awaiting[rows] = True
+        now = self.clock()
+        self.published_at[rows] = now
+        self.attempts[rows] = 0
+        state = StateBatch(state_rows, episode, step, observations[:, None], self.run_id,
+                           self.batch)
+        return StepOutput(state, reward_batch, info_rows, restarted)
+
+    def _publish_states(self, rows: np.ndarray, started: np.ndarray | None = None,
+                        republish: bool = False) -> StepOutput:
+        """The awaited states of ``rows`` (and the rewards that led to those past step 0):
+        rows past step 0 first, then the step-0 ones."""
+        stepped = rows[self.step_id[rows] > 0]
+        fresh = rows[self.step_id[rows] == 0]
+        ordered = np.concatenate([stepped, fresh]) if stepped.size and fresh.size \
+            else (stepped if stepped.size else fresh)
+        self.batch += 1
+        self.awaiting[ordered] = True
+        self.published_at[ordered] = self.clock()
+        if republish:
+            self.attempts[ordered] += 1
+        else:
+            self.attempts[ordered] = 0
+        reward = None
+        if stepped.size:
+            reward = RewardBatch(stepped, self.episode_id[stepped], self.step_id[stepped],
+                                 self.reward[stepped], self.terminated[stepped],
+                                 self.truncated[stepped], self.run_id, self.batch)
+        state = StateBatch(ordered, self.episode_id[ordered], self.step_id[ordered],
+                           self.observation[ordered][:, None], self.run_id, self.batch)
+        return StepOutput(state, reward, None, started)
+
+    # --- recovery -----------------------------------------------------------------------
+
+    def stalled(self) -> StepOutput | None:
+        """The awaited states whose answer is overdue (see :class:`RepublishPolicy`), again."""
+        if not self.started:
+            return None
+        due = self.awaiting & self.republish.due(self.published_at, self.attempts, self.rtt,
+                                                 self.clock())
+        if not due.any():
+            return None
+        rows = np.flatnonzero(due)
+        self.counters['republished'] += int(rows.shape[0])
+        return self._publish_states(rows, republish=True)
+
+    def take_agents_recent(self) -> set[int]:
+        """Agent ids that had actions accepted since the last call (then forgotten)."""
+        agents, self.agents_recent = self.agents_recent, set()
+        return agents
