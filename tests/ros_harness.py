@@ -8,10 +8,10 @@ import tempfile
 import numpy as np
 import rclpy
 
-from rl_agent_node.in_process import train
-from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_agent_node.q_learning import QLearningConfig
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig
+from rl_experiments.in_process import run_in_process
 from rl_runtime.monitor import RunMonitor
-from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
 from rl_runtime.processes import NodeProcess, node_command
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
@@ -93,9 +93,10 @@ class RunHarness:
 TRAINING_PARAMS = {'epsilon_decay': 0.998}
 
 
-def in_process_q_table(seed: int, episodes: int) -> np.ndarray:
-    """The Q-table of the same seeded run without ROS (rl_agent_node.in_process mirrors the
-    nodes' random draws), on the default slippery 4x4 map."""
-    algo = QLearning(QLearningConfig(**TRAINING_PARAMS), 16, 4, np.random.default_rng(seed))
-    train(make_frozen_lake(FrozenLakeConfig()), algo, episodes, seed)
-    return algo.q
+def in_process_q_table(seed: int, episodes: int, num_envs: int = 1) -> np.ndarray:
+    """The Q-table of the same seeded run without ROS (rl_experiments.in_process runs the
+    nodes' own env and agent servers), on the default slippery 4x4 map, after ``episodes``
+    training episodes (where an agent with ``train_episodes`` switches to evaluation)."""
+    run = run_in_process(FrozenLakeConfig(), seed, 'q_learning',
+                         QLearningConfig(**TRAINING_PARAMS), seed, episodes, num_envs=num_envs)
+    return run.algo.table()

@@ -64,10 +64,11 @@ class QNetwork:
     per_row = False
     kind = 'q_network'
 
-    def __init__(self, config: QNetworkConfig, n_states: int, n_actions: int, seed: int = 0,
-                 rng: np.random.Generator | None = None):
+    def __init__(self, config: QNetworkConfig, n_states: int, n_actions: int,
+                 seed: int | np.random.Generator = 0):
         self.config = config
-        self.rng = rng if rng is not None else agent_generator(seed)
+        # A seed (the agent node's) or, for tests and studies, a generator to draw from.
+        self.rng = seed if isinstance(seed, np.random.Generator) else agent_generator(seed)
         self.n_states, self.n_actions = n_states, n_actions
         self.params = self._initial_params()
         self.target = {k: v.copy() for k, v in self.params.items()}

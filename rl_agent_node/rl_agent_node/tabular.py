@@ -123,10 +123,11 @@ class TabularLearner:
     kind = 'tabular'
     table_names = ('q',)
 
-    def __init__(self, config, n_states: int, n_actions: int, seed: int = 0,
-                 rng: np.random.Generator | None = None):
+    def __init__(self, config, n_states: int, n_actions: int,
+                 seed: int | np.random.Generator = 0):
         self.config = config
-        self.rng = rng if rng is not None else agent_generator(seed)
+        # A seed (the agent node's) or, for tests and studies, a generator to draw from.
+        self.rng = seed if isinstance(seed, np.random.Generator) else agent_generator(seed)
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.tables = {name: np.full((n_states, n_actions), config.initial_value,
                                      dtype=np.float64) for name in self.table_names}

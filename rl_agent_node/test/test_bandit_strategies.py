@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_agent_node.bandits import STRATEGIES, make_strategy
 from rl_agent_node.bandits.base import argmax_untried_first, pick
 from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
@@ -189,16 +189,14 @@ def test_bad_parameters_name_themselves(name, params, bad):
 
 def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
     for name in STRATEGIES:
-        config_cls, factory = ALGORITHMS[name]
-        algo = factory(config_cls(), DESCRIPTION, rng())
-        assert algo.q.shape == algo.counts.shape == (1, 4)
-    config_cls, factory = ALGORITHMS['ucb1']
+        algo = build_algorithm(name, ALGORITHMS[name].config_cls(), DESCRIPTION, 0, 1)
+        assert algo.table().shape == algo.counts().shape == (1, 4)
     with pytest.raises(DescriptionError):
-        factory(config_cls(), dict(DESCRIPTION, observation_space={'type': 'Discrete',
-                                                                   'n': 16}), rng())
-    config_cls, factory = ALGORITHMS['thompson']
+        build_algorithm('ucb1', ALGORITHMS['ucb1'].config_cls(), dict(
+            DESCRIPTION, observation_space={'type': 'Discrete', 'n': 16}), 0, 1)
     with pytest.raises(DescriptionError):
-        factory(config_cls(), dict(DESCRIPTION, reward_range=[None, None]), rng())
+        build_algorithm('thompson', ALGORITHMS['thompson'].config_cls(),
+                        dict(DESCRIPTION, reward_range=[None, None]), 0, 1)
 
 
 @pytest.mark.parametrize('name', ['ucb1', 'thompson', 'epsilon_greedy'])

@@ -2,12 +2,13 @@ import numpy as np
 import pytest
 
 from rl_agent_node.q_learning import QLearning, QLearningConfig, argmax_random_tie
+from rl_core import checkpoint
 from rl_core.config import ConfigError
 
 
 def make(seed=0, **kw):
-    return QLearning(QLearningConfig(**kw), n_states=3, n_actions=2,
-                     rng=np.random.default_rng(seed))
+    return QLearning(QLearningConfig(**kw), 3, 2,
+                     np.random.default_rng(seed))
 
 
 def test_update_by_hand_bootstraps_from_next_state():
@@ -83,7 +84,7 @@ def test_save_and_load_round_trip_without_pickle(tmp_path):
     assert np.array_equal(other.q, agent.q)
     assert other.epsilon == agent.epsilon and other.episodes == 1
     with np.load(path, allow_pickle=False) as data:
-        assert int(data['format_version']) == 1
+        assert int(data['format_version']) == checkpoint.FORMAT_VERSION
 
 
 def test_load_refuses_a_table_of_another_shape(tmp_path):

@@ -4,6 +4,7 @@ import pytest
 
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
+from rl_core import checkpoint
 from rl_core.config import ConfigError
 
 
@@ -97,7 +98,7 @@ def test_save_and_load_without_pickle(tmp_path):
     path = str(tmp_path / 'net.npz')
     net.save(path)
     with np.load(path, allow_pickle=False) as data:
-        assert int(data['format_version']) == 1
+        assert int(data['format_version']) == checkpoint.FORMAT_VERSION
     other = QNetwork(config, 5, 2, np.random.default_rng(99))
     other.load(path)
     assert np.array_equal(other.q, net.q) and other.epsilon == net.epsilon

@@ -135,9 +135,9 @@ def test_gaussian_means_may_lie_outside_the_unit_interval():
 
 
 def test_registry_and_description_hide_theta():
-    config_cls, make, describe = ENVIRONMENTS[bandit.ENV_ID]
-    config = config_cls(arms=3, probs=THETA)
-    d = describe(config, make(config))
+    entry = ENVIRONMENTS[bandit.ENV_ID]
+    config = entry.config_cls(arms=3, probs=THETA)
+    d = entry.describe(config, entry.make_vector(config, 2))
     assert d['action_space'] == {'type': 'Discrete', 'n': 3}
     assert d['observation_space'] == {'type': 'Discrete', 'n': 1}
     assert 'probs' not in d['parameters'] and '0.8' not in repr(d)

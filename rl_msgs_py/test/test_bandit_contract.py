@@ -31,12 +31,13 @@ def test_generic_step_info_encoding_is_the_regret_encoding():
 def test_regret_decoder_rejects_negative_regret_and_bad_flags():
     msg = codec.encode_regret(codec.make_regret_batch(0, 0, 1, 0.1, 0.1, True))
     bad = list(msg.data)
-    bad[3] = -0.5
+    h = msg.layout.data_offset      # the stream header (run id, batch) comes first
+    bad[h + 3] = -0.5
     msg.data = bad
     with pytest.raises(codec.ContractError) as err:
         codec.decode_regret(msg)
     assert err.value.reason == codec.OUT_OF_RANGE
-    bad[3], bad[5] = 0.1, 0.5
+    bad[h + 3], bad[h + 5] = 0.1, 0.5
     msg.data = bad
     with pytest.raises(codec.ContractError):
         codec.decode_regret(msg)

@@ -67,12 +67,17 @@ def test_diagnostics_round_trip():
         'env: action input': {'accepted': 10, 'rejected_stale': 2}}
 
 
-def _action_msg(data, labels=('env', ','.join(contract.ACTION_FIELDS)), sizes=(1, 4)):
+HEADER = [7, 1, 9]   # run id, batch, agent id
+
+
+def _action_msg(data, labels=('env', ','.join(contract.ACTION_FIELDS)), sizes=(1, 4),
+                header=HEADER):
     msg = Int64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=labels[0], size=sizes[0],
                                           stride=sizes[0] * sizes[1]),
                       MultiArrayDimension(label=labels[1], size=sizes[1], stride=sizes[1])]
-    msg.data = data
+    msg.layout.data_offset = len(header)
+    msg.data = list(header) + list(data)
     return msg
 
 
@@ -90,14 +95,15 @@ def test_malformed_actions_are_rejected_with_a_reason(msg, reason):
 
 
 def test_malformed_states_and_rewards_are_rejected():
-    good = codec.encode_state(codec.make_state_batch([0], 0, 0, [[1.0]]))
-    bad_ids = Float64MultiArray(layout=good.layout, data=[0.0, 0.5, 0.0, 1.0])
+    good = codec.encode_state(codec.make_state_batch([0], 0, 0, [[1.0]], run_id=3))
+    header = [3.0, 0.0]
+    bad_ids = Float64MultiArray(layout=good.layout, data=header + [0.0, 0.5, 0.0, 1.0])
     with pytest.raises(codec.ContractError, match='whole numbers'):
         codec.decode_state(bad_ids)
-    nan_obs = Float64MultiArray(layout=good.layout, data=[0.0, 0.0, 0.0, float('nan')])
+    nan_obs = Float64MultiArray(layout=good.layout, data=header + [0.0, 0.0, 0.0, float('nan')])
     with pytest.raises(codec.ContractError, match='finite'):
         codec.decode_state(nan_obs)
     reward = codec.encode_reward(codec.make_reward_batch([0], 0, 1, 1.0, False, False))
-    reward.data[4] = 0.5
+    reward.data[reward.layout.data_offset + 4] = 0.5
     with pytest.raises(codec.ContractError, match='terminated'):
         codec.decode_reward(reward)
