@@ -1,12 +1,17 @@
-"""``make bench``: the FrozenLake lock-step loop through ROS, beside its floors, in one run.
+"""``make bench``: the lock-step loop through ROS beside its floors, in one run, alternating.
 
-1. in-process Gymnasium loop (env.step with the agent's own work, no ROS);
-2. raw rclpy ping-pong between two processes with the contract's message sizes: one message
-   each way, and the lock-step's pattern (a reward- and a state-sized message there, one back);
-   also with rclpy's EventsExecutor, to show why the nodes use the SingleThreadedExecutor;
-3. the real thing: env_node and agent_node processes stepping in lock-step (Q-learning
-   training on slippery 4x4), measured from the env's own step counter.
-The protocol's cost is 3 against 2. Figures are printed, never asserted.
+1. in-process single-env loop: Gymnasium's FrozenLake and textbook scalar Q-learning, one step
+   at a time (the fastest a single env goes without ROS);
+2. in-process vector loop: the nodes' own env and agent servers over N envs, no ROS;
+3. raw rclpy ping-pong between two processes with the lock-step's message pattern (a reward-
+   and a state-sized message there, an action-sized one back): through rclpy's executor with
+   message objects (what the issue's target compares with), and as serialized bytes through
+   the nodes' hot path (the floor under the nodes);
+4. env_node <-> agent_node: one env (the per-step breakdown from the nodes' own accounting of
+   their hot-path work), N envs per batch for N in --sizes, two env nodes feeding one agent,
+   and N = 256 with and without the recorder (messages lost counted against the publishers'
+   sequence numbers).
+Figures are printed and written to results/bench.json; nothing is asserted.
 """
 from __future__ import annotations
 
@@ -15,105 +20,282 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
+import gymnasium as gym
 import numpy as np
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from rl_agent_node.in_process import train
-from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_agent_node.q_learning import QLearningConfig
+from rl_core import rollout
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig
+from rl_experiments.in_process import make_servers
+from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.processes import ProcessGroup, node_command
-from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake
+from rl_runtime.run_launch import ENV_STATUS, AGENT_STATUS, start_run, wait_matched
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+AGENT = {'epsilon_decay': 0.999, 'q_table_every': 0}
 
 
-def in_process_rate(seconds: float) -> float:
-    env = make_frozen_lake(FrozenLakeConfig())
-    algo = QLearning(QLearningConfig(epsilon_decay=0.998), 16, 4, np.random.default_rng(0))
-    steps, start, seed = 0, time.perf_counter(), 0
+# --- in process ---------------------------------------------------------------------------
+
+def in_process_single(seconds: float) -> float:
+    """Gymnasium FrozenLake + scalar tabular Q-learning, a step at a time."""
+    env = gym.make('FrozenLake-v1', is_slippery=True, max_episode_steps=100)
+    q = np.zeros((16, 4))
+    rng = np.random.default_rng(0)
+    alpha, gamma, epsilon = 0.1, 0.99, 1.0
+    steps, start = 0, time.perf_counter()
+    state, _ = env.reset(seed=0)
     while time.perf_counter() - start < seconds:
-        steps += sum(length for _, length in train(env, algo, 50, seed))
-        seed += 1
+        for _ in range(1000):
+            if rng.random() < epsilon:
+                action = int(rng.integers(4))
+            else:
+                row = q[state]
+                best = np.flatnonzero(row == row.max())
+                action = int(best[0] if best.size == 1 else rng.choice(best))
+            nxt, reward, terminated, truncated, _ = env.step(action)
+            target = reward + (0.0 if terminated else gamma * q[nxt].max())
+            q[state, action] += alpha * (target - q[state, action])
+            state = nxt
+            steps += 1
+            if terminated or truncated:
+                epsilon = max(0.01, epsilon * 0.999)
+                state, _ = env.reset()
     return steps / (time.perf_counter() - start)
 
 
-def ping_pong_rate(seconds: float, executor: str, pattern: str = 'single') -> float:
-    """Round trips/s, or NaN when the executor does not complete the exchange."""
-    opts = ['--executor', executor, '--pattern', pattern]
-    with ProcessGroup() as group:
-        group.start('echo', [sys.executable, os.path.join(HERE, 'pingpong.py'), 'echo', *opts])
+def in_process_vector(num_envs: int, seconds: float) -> float:
+    env, agent = make_servers(FrozenLakeConfig(), 0, 'q_learning',
+                              QLearningConfig(epsilon_decay=AGENT['epsilon_decay']), 1, num_envs)
+    start = time.perf_counter()
+    rollout.run(env, agent, lambda: time.perf_counter() - start >= seconds)
+    return env.counters['steps'] / (time.perf_counter() - start)
+
+
+# --- raw rclpy ------------------------------------------------------------------------------
+
+def ping_pong(mode: str, seconds: float, rows: int = 1, pattern: str = 'lockstep') -> float:
+    """Round trips/s, or NaN when the exchange does not complete."""
+    opts = ['--mode', mode, '--pattern', pattern, '--rows', str(rows)]
+    with Launch() as launch:
+        launch.start('echo', [sys.executable, os.path.join(HERE, 'pingpong.py'), 'echo', *opts],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             out = subprocess.run([sys.executable, os.path.join(HERE, 'pingpong.py'), 'ping',
-                                  '--seconds', str(seconds), *opts],
-                                 capture_output=True, text=True, timeout=seconds + 20)
+                                  '--seconds', str(seconds), *opts], env=launch.env,
+                                 capture_output=True, text=True, timeout=seconds + 30)
         except subprocess.TimeoutExpired:
             return float('nan')
-    result = json.loads(out.stdout.strip().splitlines()[-1]) if out.stdout.strip() else {}
-    return result.get('round_trips_per_s', float('nan'))
+    lines = out.stdout.strip().splitlines()
+    return json.loads(lines[-1]).get('round_trips_per_s', float('nan')) if lines else \
+        float('nan')
 
 
-def lockstep_rate(seconds: float) -> float:
-    with ProcessGroup() as group:
-        for package, exe, params in (('rl_env_node', 'env_node', {'diagnostics_period': 0.5}),
-                                     ('rl_agent_node', 'agent_node', {})):
-            group.start(exe, node_command(package, exe, namespace='/bench', parameters=params),
-                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        monitor = RunMonitor(namespace='/bench', name='bench_monitor')
-        try:
-            def steps():
-                return monitor.counter('env_node: action input', 'steps')
-            if not monitor.spin_until(lambda: steps() > 2000, 60):  # warm up past discovery
-                raise RuntimeError(f'the nodes did not step (exit codes '
-                                   f'{[p.poll() for p in group.processes]})')
+# --- through the nodes ----------------------------------------------------------------------
+
+def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = False) -> dict:
+    """Steps/s of env node(s) <-> agent node, measured from the env's own counters."""
+    ns = f'/bench{os.getpid()}_{int(time.time() * 1000) % 100000}'
+    log_dir = tempfile.mkdtemp(prefix='bench_')
+    monitor = RunMonitor(namespace=ns, name='bench_monitor')
+    recording = None
+    try:
+        with Launch(log_dir) as launch:
+            if env_nodes == 1:
+                recorder = {}
+                if record:
+                    from rl_bag.launch import Recording
+                    recording = Recording(log_dir, name='bag', namespace=ns, ready_dir=log_dir)
+                    recorder = dict(recorder_command=recording.command(),
+                                    recorder_ready=recording.matched)
+                start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs},
+                          agent_parameters=AGENT, **recorder)
+                env_monitors = [monitor]
+            else:
+                names = [f'env{i}' for i in range(env_nodes)]
+                env_monitors = []
+                for name in names:
+                    launch.node('rl_env_node', 'env_node', f'env_node_{name}',
+                                namespace=f'{ns}/{name}', parameters={'num_envs': num_envs})
+                launch.node('rl_agent_node', 'agent_node', namespace=ns,
+                            parameters=dict(AGENT, env_namespaces=names))
+                env_monitors = [RunMonitor(namespace=f'{ns}/{n}', name=f'bench_{n}')
+                                for n in names]
+
+            def steps() -> int:
+                return sum(m.counter(ENV_STATUS, 'steps') for m in env_monitors)
+
+            def spin(duration: float, predicate=lambda: False) -> None:
+                end = time.monotonic() + duration
+                while time.monotonic() < end and not predicate():
+                    for m in env_monitors + ([monitor] if monitor not in env_monitors else []):
+                        m.spin_until(lambda: False, 0.02)
+                    launch.check_alive()
+            spin(60, lambda: steps() > 20 * num_envs)   # past discovery and warm-up
             s0, t0 = steps(), time.perf_counter()
-            monitor.spin_until(lambda: time.perf_counter() - t0 >= seconds, seconds + 5)
-            monitor.spin_until(lambda: steps() > s0 and False, 0.6)  # one more diagnostics
-            return (steps() - s0) / (time.perf_counter() - t0)
-        finally:
-            monitor.destroy_node()
+            before = [dict(m.status(ENV_STATUS)) for m in env_monitors]
+            agent_before = dict(monitor.status(AGENT_STATUS))
+            spin(seconds)
+            spin(1.2)      # the diagnostics after the window (they come every second)
+            elapsed = time.perf_counter() - t0
+            after = [m.status(ENV_STATUS) for m in env_monitors]
+            agent_after = monitor.status(AGENT_STATUS)
+            total = steps() - s0
+    finally:
+        for m in {id(x): x for x in [monitor] + (env_monitors if env_nodes > 1 else [])}.values():
+            m.destroy_node()
+
+    def delta(key, a=after, b=before):
+        return sum(x.get(key, 0) - y.get(key, 0) for x, y in zip(a, b))
+    batches = max(delta('stepped_batches'), 1)
+    result = {'nodes_steps_per_s': total / elapsed, 'steps': delta('steps'),
+              'republished': delta('republished'),
+              'rows_per_message': delta('steps') / batches,
+              'env_busy_us_per_batch': delta('hot_busy_us') / batches,
+              'agent_busy_us_per_batch': (agent_after.get('hot_busy_us', 0)
+                                          - agent_before.get('hot_busy_us', 0)) / batches}
+    if recording is not None:
+        result['messages_lost'] = messages_lost(recording.bag_dir)
+    return result
+
+
+def messages_lost(bag_dir: str) -> int | None:
+    """Stream messages missing from the bag, by the recorder's count of the publishers'
+    sequence numbers (gaps, and a first number other than 1)."""
+    from rl_bag.reader import Bag
+    from rl_bag.run_info import RECORDER_STATS_RECORD
+    try:
+        bag = Bag(bag_dir)
+        stats = json.loads(bag.metadata_records(RECORDER_STATS_RECORD)[-1]['topics'])
+    except Exception:   # noqa: BLE001 - a figure, not a test: say unknown
+        return None
+    lost = 0
+    for name, s in stats.items():
+        if name.rsplit('/', 1)[-1] in ('state', 'reward', 'action') and s['first_sequence']:
+            lost += s['sequence_gaps'] + s['first_sequence'] - 1
+    return lost
+
+
+# --- the run ----------------------------------------------------------------------------------
+
+def best(values):
+    finite = [v for v in values if v == v]
+    return max(finite) if finite else float('nan')
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('--seconds', type=float, default=10.0, help='length of each measurement')
+    p.add_argument('--seconds', type=float, default=8.0, help='length of each measurement')
     p.add_argument('--repeats', type=int, default=3, help='alternating rounds; best is kept')
+    p.add_argument('--sizes', default='1,16,64,256,1024,4096',
+                   help='envs per batch to measure through the nodes')
+    p.add_argument('--quick', action='store_true',
+                   help='one round of short measurements (about 3 minutes)')
+    p.add_argument('--out', default=os.path.join('results', 'bench.json'))
     args = p.parse_args(argv)
+    if args.quick:
+        args.seconds, args.repeats = 3.0, 1
+        args.sizes = '1,16,256,4096'
+    sizes = [int(s) for s in args.sizes.split(',')]
     os.environ.setdefault('ROS_DOMAIN_ID', str(200 + os.getpid() % 30))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    load_before = os.getloadavg()
+    rounds: dict[str, list] = {}
+
+    def add(key, value):
+        rounds.setdefault(key, []).append(value)
     try:
-        rates = {'in_process': [], 'ping_pong': [], 'ping_pong_2to1': [],
-                 'ping_pong_events': [], 'lockstep': []}
-        for _ in range(args.repeats):   # alternate, so background load hits all alike
-            rates['in_process'].append(in_process_rate(args.seconds / 2))
-            rates['ping_pong'].append(ping_pong_rate(args.seconds, 'single'))
-            rates['ping_pong_2to1'].append(ping_pong_rate(args.seconds, 'single', 'lockstep'))
-            if not rates['ping_pong_events']:   # once: it spins a core while it waits
-                rates['ping_pong_events'].append(ping_pong_rate(args.seconds, 'events'))
-            rates['lockstep'].append(lockstep_rate(args.seconds))
-        best = {k: max(v) if not all(np.isnan(v)) else float('nan') for k, v in rates.items()}
-        print(f'in-process Gymnasium + Q-learning loop   {best["in_process"]:9.0f} steps/s')
-        print(f'raw rclpy ping-pong (SingleThreaded)     {best["ping_pong"]:9.0f} round trips/s')
-        print(f'raw rclpy ping-pong, 2 messages there   {best["ping_pong_2to1"]:9.0f} '
-              f'round trips/s  (the lock-step message pattern)')
-        events = best['ping_pong_events']
-        print('raw rclpy ping-pong (EventsExecutor)     ' + (
-            f'{events:9.0f} round trips/s' if events == events
-            else '   did not complete the exchange'))
-        print(f'lock-step env_node <-> agent_node        {best["lockstep"]:9.0f} steps/s')
-        for label, key in (('1+1 messages', 'ping_pong'), ('2+1 messages', 'ping_pong_2to1')):
-            cost = 1 - best['lockstep'] / best[key]
-            print(f'protocol cost vs raw ping-pong ({label}) {100 * cost:6.1f} %  '
-                  f'(target <= 10 %)')
-        print('all rounds: ' + json.dumps(
-            {k: [round(x) if x == x else None for x in v] for k, v in rates.items()}))
-        return 0
+        for r in range(args.repeats):   # alternate, so background load hits all alike
+            print(f'round {r + 1}/{args.repeats} ...', file=sys.stderr, flush=True)
+            add('in_process', in_process_single(args.seconds / 2))
+            add('ping_pong_2to1', ping_pong('executor', args.seconds))
+            add('ping_pong_2to1_raw', ping_pong('raw', args.seconds))
+            for n in sizes:
+                add(f'in_process_vector_{n}', in_process_vector(n, args.seconds / 2))
+                add(f'nodes_{n}', nodes(n, args.seconds))
+            add('env_nodes_2', nodes(sizes[len(sizes) // 2], args.seconds, env_nodes=2))
+            add('recorder_on', nodes(256, args.seconds, record=True))
+            add('recorder_off', nodes(256, args.seconds))
+            if r == 0:
+                add('ping_pong_events', ping_pong('events', min(args.seconds, 3.0)))
     finally:
         rclpy.try_shutdown()
+
+    def best_run(key):
+        runs = rounds[key]
+        return max(runs, key=lambda x: x['nodes_steps_per_s'])
+    one = best_run('nodes_1')
+    rt_raw = best(rounds['ping_pong_2to1_raw'])
+    breakdown = {'round_trip_raw_us': 1e6 / rt_raw if rt_raw == rt_raw else None,
+                 'env_node_us': one['env_busy_us_per_batch'],
+                 'agent_node_us': one['agent_busy_us_per_batch'],
+                 'step_us': 1e6 / one['nodes_steps_per_s']}
+    out = {
+        'in_process_steps_per_s': best(rounds['in_process']),
+        'ping_pong_2to1_rt_per_s': best(rounds['ping_pong_2to1']),
+        'ping_pong_2to1_raw_rt_per_s': rt_raw,
+        'ping_pong_events_rt_per_s': best(rounds['ping_pong_events']),
+        'lockstep_steps_per_s': one['nodes_steps_per_s'],
+        'lockstep_breakdown_us': breakdown,
+        'batched': {str(n): dict(best_run(f'nodes_{n}'), in_process_vector_steps_per_s=best(
+            rounds[f'in_process_vector_{n}'])) for n in sizes},
+        'env_nodes_2': dict(best_run('env_nodes_2'), N=sizes[len(sizes) // 2]),
+        'recorder': {'N': 256,
+                     'nodes_steps_per_s_recording': best_run('recorder_on')['nodes_steps_per_s'],
+                     'nodes_steps_per_s_not_recording':
+                         best_run('recorder_off')['nodes_steps_per_s'],
+                     'messages_lost': best_run('recorder_on').get('messages_lost')},
+        'load_average': {'before': load_before, 'after': os.getloadavg()},
+        'settings': {'seconds': args.seconds, 'repeats': args.repeats, 'sizes': sizes},
+        'all_rounds': rounds,
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, 'w') as f:
+        json.dump(out, f, indent=1, default=float)
+    print_table(out)
+    return 0
+
+
+def print_table(out: dict) -> None:
+    single = out['in_process_steps_per_s']
+    pp, raw = out['ping_pong_2to1_rt_per_s'], out['ping_pong_2to1_raw_rt_per_s']
+    lock = out['lockstep_steps_per_s']
+    b = out['lockstep_breakdown_us']
+    print(f'in-process single-env Gymnasium + Q-learning   {single:10.0f} steps/s')
+    print(f'raw rclpy ping-pong 2+1, executor + messages   {pp:10.0f} round trips/s')
+    print(f'raw rclpy ping-pong 2+1, bytes on the hot path {raw:10.0f} round trips/s')
+    events = out['ping_pong_events_rt_per_s']
+    print('raw rclpy ping-pong, EventsExecutor            ' + (
+        f'{events:10.0f} round trips/s' if events == events else
+        '   did not complete the exchange'))
+    print(f'lock-step env_node <-> agent_node, 1 env       {lock:10.0f} steps/s  '
+          f'({lock / pp:.2f} x executor ping-pong, {lock / raw:.2f} x hot-path ping-pong; '
+          f'target >= 0.90 x executor ping-pong)')
+    print(f'  per step: {b["step_us"]:.0f} us = hot-path round trip {b["round_trip_raw_us"]:.0f}'
+          f' us + env node {b["env_node_us"]:.0f} us + agent node {b["agent_node_us"]:.0f} us '
+          f'+ the rest')
+    print(f'{"N":>6} {"nodes steps/s":>14} {"in-process vector":>18} {"nodes/vector":>13} '
+          f'{"nodes/single":>13} {"rows/msg":>9} {"republished":>12}')
+    for n, r in out['batched'].items():
+        vec = r['in_process_vector_steps_per_s']
+        print(f'{n:>6} {r["nodes_steps_per_s"]:14.0f} {vec:18.0f} '
+              f'{r["nodes_steps_per_s"] / vec:13.2f} {r["nodes_steps_per_s"] / single:13.2f} '
+              f'{r["rows_per_message"]:9.1f} {r["republished"]:12d}')
+    e2 = out['env_nodes_2']
+    print(f'two env nodes x {e2["N"]} envs, one agent: {e2["nodes_steps_per_s"]:.0f} steps/s')
+    rec = out['recorder']
+    on, off = rec['nodes_steps_per_s_recording'], rec['nodes_steps_per_s_not_recording']
+    print(f'N = 256 recording every topic: {on:.0f} steps/s vs {off:.0f} not recording '
+          f'({100 * (1 - on / off):.1f} % cost), messages lost: {rec["messages_lost"]}')
+    print(f'load average before {out["load_average"]["before"]}, after '
+          f'{out["load_average"]["after"]}')
 
 
 if __name__ == '__main__':

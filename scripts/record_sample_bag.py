@@ -17,7 +17,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_bag.launch import ENV_TOPICS, Recording
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.processes import ProcessGroup, node_command
+from rl_runtime.launching import ProcessGroup, node_command
 
 NAMESPACE = '/sample'
 

@@ -12,7 +12,7 @@ from rl_agent_node.q_learning import QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import run_in_process
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.processes import NodeProcess, node_command
+from rl_runtime.launching import Launch, NodeProcess
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
 DOMAIN_IDS = range(1, 233)
@@ -45,22 +45,24 @@ class DomainLease:
 
 
 class RunHarness:
+    """The test's launch (rl_runtime.launching.Launch: logs, alive checks, clean stop) and
+    its monitor nodes."""
 
     def __init__(self, env: dict, log_dir):
         self.env = env
         self.log_dir = str(log_dir)
-        self.processes: list[NodeProcess] = []
+        self.launch = Launch(self.log_dir, env)
         self.monitors: list[RunMonitor] = []
         self.context_started = False
 
+    @property
+    def processes(self) -> list[NodeProcess]:
+        return self.launch.processes
+
     def start_node(self, package: str, executable: str, name: str | None = None,
                    **command_kwargs) -> NodeProcess:
-        name = name or f'{executable}_{len(self.processes)}'
-        log = open(os.path.join(self.log_dir, f'{name}.log'), 'w')
-        proc = NodeProcess(name, node_command(package, executable, **command_kwargs),
-                           env=self.env, stdout=log, stderr=log)
-        self.processes.append(proc)
-        return proc
+        return self.launch.node(package, executable,
+                                name or f'{executable}_{len(self.processes)}', **command_kwargs)
 
     def start_env(self, **kwargs) -> NodeProcess:
         return self.start_node('rl_env_node', 'env_node', **kwargs)
@@ -69,8 +71,7 @@ class RunHarness:
         return self.start_node('rl_agent_node', 'agent_node', **kwargs)
 
     def log(self, proc: NodeProcess) -> str:
-        with open(os.path.join(self.log_dir, f'{proc.name}.log')) as f:
-            return f.read()
+        return proc.log()
 
     def monitor(self, namespace: str = '/') -> RunMonitor:
         if not self.context_started:
@@ -81,8 +82,7 @@ class RunHarness:
         return monitor
 
     def close(self) -> None:
-        for proc in reversed(self.processes):
-            proc.stop()
+        self.launch.stop_all()
         for monitor in self.monitors:
             monitor.destroy_node()
         if self.context_started:

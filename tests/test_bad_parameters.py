@@ -3,7 +3,7 @@ import subprocess
 
 import pytest
 
-from rl_runtime.processes import node_command
+from rl_runtime.launching import node_command
 
 
 def run_node(env, package, exe, params, extra=()):

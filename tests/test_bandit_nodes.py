@@ -9,7 +9,7 @@ import rclpy
 
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, bandit_parameters
 from rl_experiments.bandit_runs import run_in_process
-from rl_runtime.processes import node_command
+from rl_runtime.launching import node_command
 from rl_env_node.envs.bandit import BanditConfig
 
 THETA = (0.30, 0.55, 0.20, 0.80, 0.45, 0.60, 0.10, 0.70, 0.35, 0.50)

@@ -1,7 +1,9 @@
 """The env node steps only on a valid action for the current step; everything else is
-rejected by reason and counted (driven in-process, message by message)."""
+rejected by reason and counted (driven in-process, message by message, through the bytes the
+node takes off the wire)."""
 import pytest
 import rclpy
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Int64MultiArray
 
 from rl_env_node.env_node import EnvNode
@@ -12,21 +14,21 @@ from rl_msgs_py import codec
 def env_node(ros_domain):
     rclpy.init(args=['--ros-args', '-p', 'num_envs:=2', '-p', 'is_slippery:=false'])
     node = EnvNode()
-    node.start_episodes()
+    node.publish(node.server.start())
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
 
 
-def act(node, env_index, episode, step, action):
-    node.on_action(codec.encode_action(codec.make_action_batch(
-        [env_index], episode, step, [action])))
+def act(node, env_index, episode, step, action, run_id=None):
+    node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        [env_index], episode, step, [action], node.run_id if run_id is None else run_id)))
 
 
 def test_each_kind_of_bad_action_is_counted_and_only_valid_ones_step(env_node):
-    c = env_node.counters
+    c, s = env_node.server.counters, env_node.server
     act(env_node, 0, 0, 0, 2)                    # valid: RIGHT
-    assert c['accepted'] == 1 and env_node.slots[0].step_id == 1
+    assert c['accepted'] == 1 and s.step_id[0] == 1
     act(env_node, 0, 0, 0, 2)                    # the same action again
     assert c['rejected_duplicate'] == 1
     act(env_node, 0, 0, 5, 1)                    # a step that is not the current one
@@ -35,27 +37,39 @@ def test_each_kind_of_bad_action_is_counted_and_only_valid_ones_step(env_node):
     act(env_node, 0, 0, 1, 4)                    # no action 4 in Discrete(4)
     act(env_node, 2, 0, 0, 1)                    # no env 2 in a node of two
     assert c['rejected_out_of_range'] == 2
-    env_node.on_action(Int64MultiArray(data=[1, 2, 3]))
+    env_node.on_action(serialize_message(Int64MultiArray(data=[1, 2, 3])))
     assert c['rejected_malformed'] == 1
-    assert env_node.slots[0].step_id == 1 and env_node.slots[1].step_id == 0
+    act(env_node, 0, 0, 1, 2, run_id=env_node.run_id + 1)   # another env run's action
+    assert c['rejected_foreign'] == 1
+    assert s.step_id.tolist() == [1, 0]
     act(env_node, 0, 0, 1, 2)                    # valid again: the node kept serving
     act(env_node, 1, 0, 0, 1)                    # and the other env steps independently
     assert c['accepted'] == 3
-    assert (env_node.slots[0].step_id, env_node.slots[1].step_id) == (2, 1)
+    assert s.step_id.tolist() == [2, 1]
 
 
 def test_a_batch_steps_every_valid_row_and_rejects_the_rest(env_node):
-    env_node.on_action(codec.encode_action(codec.make_action_batch(
-        [0, 1, 1], [0, 0, 0], [0, 0, 0], [1, 1, 1])))
-    assert env_node.counters['accepted'] == 2
-    assert env_node.counters['rejected_duplicate'] == 1
+    env_node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        [1, 1], [0, 0], [0, 0], [1, 1], env_node.run_id)))      # env 1 answered twice
+    assert env_node.server.counters['accepted'] == 1
+    assert env_node.server.counters['rejected_duplicate'] == 1
+    env_node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        [0, 1], [0, 0], [0, 1], [1, 9], env_node.run_id)))      # env 1: no action 9
+    assert env_node.server.counters['accepted'] == 2
+    assert env_node.server.counters['rejected_out_of_range'] == 1
+
+
+def test_an_oversized_message_is_rejected_whole_before_any_row(env_node):
+    env_node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        list(range(50_000)), 0, 0, 1, env_node.run_id)))
+    assert env_node.server.counters['rejected_malformed'] == 1
+    assert env_node.server.counters['accepted'] == 0
 
 
 def test_episode_end_resets_with_a_new_episode_id(env_node):
     # Deterministic 4x4: DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT reaches the goal.
     for k, a in enumerate([1, 1, 2, 1, 2, 2]):
         act(env_node, 0, 0, k, a)
-    slot = env_node.slots[0]
-    assert (slot.episode_id, slot.step_id) == (1, 0)
-    assert env_node.counters['episodes'] == 1
-    assert env_node.slots[0].last_reward is None
+    s = env_node.server
+    assert (s.episode_id[0], s.step_id[0]) == (1, 0)
+    assert s.counters['episodes'] == 1

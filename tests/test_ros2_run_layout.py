@@ -6,7 +6,7 @@ import xml.etree.ElementTree as ET
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from rl_runtime.processes import resolve_executable
+from rl_runtime.launching import resolve_executable
 
 EXECUTABLES = [('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node'),
                ('rl_bringup', 'demo'), ('rl_tools', 'run'), ('rl_tools', 'topic')]

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from netns import TwoHosts, netns_available
+from rl_agent_node import checkpoints
 from rl_agent_node.finite_horizon import policy_return
-from rl_runtime.processes import NodeProcess, node_command
+from rl_runtime.launching import NodeProcess, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from ros_harness import TRAINING_PARAMS, in_process_q_table
 
@@ -35,14 +36,13 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
                 assert env_node.poll() is None and agent_node.poll() is None, \
                     (tmp_path / 'a.log').read_text() + (tmp_path / 'b.log').read_text()
                 time.sleep(0.5)
-            time.sleep(0.5)  # let the writer finish the file
             sent = {h: hosts.bytes_sent(h) for h in 'ab'}
         finally:
             codes = [agent_node.stop(), env_node.stop()]
     assert os.path.exists(q_path), (tmp_path / 'b.log').read_text()
     assert codes == [0, 0]
-    with np.load(q_path, allow_pickle=False) as data:
-        q = data['q']
+    _, algorithm_state = checkpoints.load(q_path)
+    q = algorithm_state['table_q']
     # Every step crossed the link both ways (a state message is ~150 bytes on the wire).
     assert sent['a'] > 10_000_000 and sent['b'] > 5_000_000, sent
     # The run learned, and exactly as the same seeded run on one machine would.

@@ -10,7 +10,7 @@ import pytest
 from netns import TwoHosts, netns_available
 from rl_agent_node.finite_horizon import best_stationary_return, optimal_return, policy_return
 from rl_agent_node.planning import ValueIteration, ValueIterationConfig
-from rl_runtime.processes import NodeProcess, node_command
+from rl_runtime.launching import NodeProcess, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 EPISODES = 400

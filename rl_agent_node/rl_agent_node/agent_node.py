@@ -26,6 +26,7 @@ from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorit
 from rl_core.checkpoint import CheckpointError, check_writable
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py import codec, contract, model_codec
+from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
@@ -407,6 +408,11 @@ class AgentNode(Node):
 
     def publish_diagnostics(self) -> None:
         counters = self.stream_counters()
+        counters['following'] = sum(s.server is not None for s in self.streams)
+        hot = hot_path.stats(self)
+        counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
+        counters['matched_action'] = sum(s.action_pub.get_subscription_count()
+                                         for s in self.streams)
         warnings = []
         for stream in self.streams:
             publishers = self.count_publishers(stream.state_topic)

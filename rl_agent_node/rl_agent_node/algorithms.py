@@ -38,7 +38,9 @@ class BanditRuns:
 
     def __init__(self, cls, config, n_arms: int, seed: int, rows: int):
         self.cls, self.config, self.n_arms, self.seed = cls, config, n_arms, int(seed)
-        self.strategy = cls(config, n_arms, [agent_generator(self.seed + r)
+        # Run r draws from default_rng(seed + r), as in the experiments (whose agent seeds are
+        # the env seeds + 1e6: never the env's stream).
+        self.strategy = cls(config, n_arms, [np.random.default_rng(self.seed + r)
                                              for r in range(rows)])
         self.name = cls.name
         self._all = np.arange(rows)

@@ -154,6 +154,26 @@ class TabularLearner:
         u = self.rng.random((states.shape[0], 2))
         return epsilon_greedy(self.acting_table(), states, self.epsilon if explore else 0.0, u)
 
+    def act_one(self, row: int, state: int, explore: bool = True) -> int:
+        """:meth:`act` for one row, in plain Python: the same two draws, the same choice."""
+        u0, u1 = self.rng.random(2).tolist()
+        values = self.acting_table()[state].tolist()
+        n_actions = len(values)
+        epsilon = self.epsilon if explore else 0.0
+        if epsilon > 0.0 and u0 < epsilon:
+            return min(int(u1 * n_actions), n_actions - 1)
+        top = max(values)
+        best = [a for a, v in enumerate(values) if v == top]
+        return best[min(int(u1 * len(best)), len(best) - 1)]
+
+    def step_size_one(self, index: int) -> float:
+        """:meth:`step_sizes` for one update of flat entry ``index``."""
+        counts = self.visits.reshape(-1)
+        counts[index] += 1
+        if self.config.learning_rate_schedule != 'visits':
+            return self.learning_rate
+        return self._visit_rates(int(counts[index]))[int(counts[index])]
+
     # --- step sizes --------------------------------------------------------------------------
 
     def step_sizes(self, index: np.ndarray) -> np.ndarray:
@@ -176,8 +196,20 @@ class TabularLearner:
             n = np.empty(idx.shape[0])
             n[order] = counts.take(idx) + rank + 1
             counts += np.bincount(index, minlength=counts.shape[0])
-        return np.maximum(self.config.learning_rate_min,
-                          n ** -self.config.learning_rate_exponent)
+        table = self._visit_rates(int(n.max()))
+        return table.take(n.astype(np.int64))
+
+    def _visit_rates(self, n_max: int) -> np.ndarray:
+        """max(learning_rate_min, n^-omega) for n = 0 .. at least n_max, computed once with
+        Python's pow: numpy's vectorised power differs from it in the last bit for some n,
+        and a batch and a single row must take the very same step."""
+        table = getattr(self, '_rates', None)
+        if table is None or table.shape[0] <= n_max:
+            size = max(1024, 2 * n_max + 1)
+            omega, floor = self.config.learning_rate_exponent, self.config.learning_rate_min
+            table = np.array([1.0] + [max(floor, float(n) ** -omega) for n in range(1, size)])
+            self._rates = table
+        return table
 
     # --- episodes ----------------------------------------------------------------------------
 

@@ -69,6 +69,15 @@ class Recording:
         only then); False on timeout or when ``failed()`` says the recorder died."""
         return self._wait(lambda s: True, timeout, failed)
 
+    def matched(self, topics=()) -> bool:
+        """Whether the recorder is ready and each topic (relative names resolve in the
+        namespace) has a publisher matched with its subscription; never blocks."""
+        state = self.state()
+        names = [t if t.startswith('/') else
+                 (self.namespace or '').rstrip('/') + '/' + t for t in topics]
+        return state is not None and all(state.get('matched', {}).get(n, 0) > 0
+                                         for n in names)
+
     def wait_matched(self, topics, timeout: float = 30.0, failed=lambda: False) -> bool:
         """True once each topic (relative names resolve in the namespace) has a publisher
         matched with the recorder's subscription."""

@@ -31,6 +31,7 @@ from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
 from rl_experiments.bandit_runs import PRESETS, run_in_process
 from rl_env_node.envs.bandit import BanditConfig
 from rl_core.config import ConfigError
+from rl_runtime.launching import node_parameters
 
 
 def default_params_file() -> str:
@@ -66,15 +67,6 @@ def _assignments(items: list[str], flag: str) -> dict:
     return out
 
 
-def _node_parameters(params_file: str, key: str) -> dict:
-    with open(params_file) as f:
-        data = yaml.safe_load(f) or {}
-    for name, body in data.items():
-        if name.rstrip('/').endswith(key):
-            return dict((body or {}).get('ros__parameters', {}))
-    return {}
-
-
 class BanditDemo:
 
     def __init__(self, args):
@@ -89,8 +81,8 @@ class BanditDemo:
             self.env_overrides['horizon'] = args.horizon
         self.agent_overrides = dict(preset, algorithm=self.algorithm,
                                     **_assignments(args.agent, '--agent'))
-        env = dict(_node_parameters(self.params_file, 'env_node'), **self.env_overrides)
-        agent = dict(_node_parameters(self.params_file, 'agent_node'), **self.agent_overrides)
+        env = dict(node_parameters(self.params_file, 'env_node'), **self.env_overrides)
+        agent = dict(node_parameters(self.params_file, 'agent_node'), **self.agent_overrides)
         if env.get('env_id', 'Bandit-v0') != 'Bandit-v0':
             raise SystemExit(f'bandit_demo: the params file serves {env["env_id"]}, '
                              f'not Bandit-v0')

@@ -7,16 +7,16 @@ snapshots. rclpy must be initialised by the caller (with its ROS_DOMAIN_ID).
 """
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 
 import numpy as np
 from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
-from rl_runtime.monitor import RunMonitor
-from rl_runtime.processes import ProcessGroup, node_command
 from rl_msgs_py import codec, contract
+from rl_runtime.launching import Launch, NodeExited as NodeFailed  # noqa: F401 (API)
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.run_launch import start_run, wait_matched
 
 
 class BanditMonitor(RunMonitor):
@@ -87,23 +87,10 @@ class NodeRun:
     missing_actions: int
 
 
-class NodeFailed(RuntimeError):
-    def __init__(self, name: str, code: int, log: str):
-        super().__init__(f'{name} exited with {code}:\n{log}')
-        self.name, self.code, self.log = name, code, log
-
-
-def _log_tail(log_dir: str, name: str, chars: int = 3000) -> str:
-    try:
-        with open(os.path.join(log_dir, f'{name}.log')) as f:
-            return f.read()[-chars:]
-    except OSError:
-        return ''
-
-
 class BanditNodes:
-    """Starts the two nodes (env first, so the monitor hears the env's regret from the first
-    pull), follows one episode, and stops them. Use as a context manager."""
+    """Starts the two nodes (the episodes begin once the monitor hears the env's regret and
+    everything is matched, so it sees the first pull), follows one episode, and stops them.
+    Use as a context manager."""
 
     def __init__(self, monitor: BanditMonitor, log_dir: str, namespace: str = '/',
                  params_file: str | None = None, env_parameters: dict | None = None,
@@ -114,29 +101,20 @@ class BanditNodes:
         self.params_file = params_file
         self.env_parameters = env_parameters or {}
         self.agent_parameters = agent_parameters or {}
-        self.group = ProcessGroup()
-        os.makedirs(log_dir, exist_ok=True)
+        self.launch = Launch(log_dir)
 
     def __enter__(self):
+        self.launch.__enter__()
         return self
 
     def __exit__(self, *exc):
-        self.stop()
-        return False
+        return self.launch.__exit__(*exc)
 
     def stop(self) -> dict[str, int]:
-        return self.group.stop_all()
-
-    def _start(self, package: str, exe: str, parameters: dict) -> None:
-        log = open(os.path.join(self.log_dir, f'{exe}.log'), 'w')
-        cmd = node_command(package, exe, params_file=self.params_file,
-                           namespace=self.namespace if self.namespace != '/' else None,
-                           parameters=parameters)
-        self.group.start(exe, cmd, stdout=log, stderr=log)
+        return self.launch.stop_all()
 
     def check_alive(self) -> None:
-        for proc in self.group.failed():
-            raise NodeFailed(proc.name, proc.poll(), _log_tail(self.log_dir, proc.name))
+        self.launch.check_alive()
 
     def _spin_until(self, predicate, timeout: float, what: str) -> None:
         def done():
@@ -147,18 +125,16 @@ class BanditNodes:
 
     def start(self, timeout: float = 30.0) -> None:
         m = self.monitor
-        self._start('rl_env_node', 'env_node', self.env_parameters)
-        # Seeing the env's regret publisher is not enough: the env must also know this
-        # monitor, or it drops the first rows. Its diagnostics (every second) arriving here
-        # show it does: a participant's endpoints are announced together.
+        start_run(self.launch, m, self.namespace, params_file=self.params_file,
+                  env_parameters=self.env_parameters, agent_parameters=self.agent_parameters,
+                  start=False)
         self._spin_until(lambda: m.description is not None
-                         and m.regret_sub.get_publisher_count() > 0
-                         and any(name.endswith(': action input') for name in m.diagnostics),
-                         timeout, 'env node')
+                         and m.regret_sub.get_publisher_count() > 0, timeout, 'env node')
         if m.description.get('env_id') != 'Bandit-v0':
             raise RuntimeError(f'the env node serves {m.description.get("env_id")}, '
                                f'not a bandit')
-        self._start('rl_agent_node', 'agent_node', self.agent_parameters)
+        wait_matched(self.launch, m, timeout=timeout)
+        m.reset_env()
 
     def horizon(self) -> int:
         return int(self.monitor.description['parameters']['horizon'])

@@ -83,7 +83,8 @@ def make_state_batch(env_index, episode_id, step_id, observation, run_id: int = 
                      batch: int = 0) -> StateBatch:
     env_index = _rows(env_index)
     n = env_index.shape[0]
-    obs = np.asarray(observation, dtype=np.float64).reshape(n, -1)
+    obs = np.asarray(observation, dtype=np.float64)
+    obs = obs.reshape(n, -1) if n else obs.reshape(0, obs.shape[-1] if obs.ndim == 2 else 1)
     return StateBatch(env_index, _column(episode_id, n, np.int64),
                       _column(step_id, n, np.int64), obs, int(run_id), int(batch))
 

@@ -102,6 +102,15 @@ class UniformTape:
         self._next[rows] = start + width
         return out
 
+    def take_one(self, row: int) -> float:
+        """The next value of run ``row``, marked read (the single-row form of :meth:`take`)."""
+        n = self._next[row]
+        if n >= self.capacity:
+            self.reserve(1)
+            n = self._next[row]
+        self._next[row] = n + 1
+        return float(self._buffer[row, n])
+
     def replace(self, rows: np.ndarray, generators: Sequence[np.random.Generator]) -> None:
         """Runs ``rows`` start reading new generators (a reseeded env) from their first value."""
         for r, g in zip(np.asarray(rows).tolist(), generators):

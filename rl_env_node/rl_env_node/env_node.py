@@ -20,6 +20,7 @@ from rl_core.config import ValidatedConfig, param
 from rl_env_node.env_server import EnvServer, RepublishPolicy, StepOutput
 from rl_env_node.envs.registry import ENVIRONMENTS
 from rl_msgs_py import codec, contract, model_codec
+from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
@@ -188,8 +189,14 @@ class EnvNode(Node):
         counters = dict(self.server.counters)
         publishers = self.action_sub.get_publisher_count()
         agents = self.server.take_agents_recent()
+        hot = hot_path.stats(self)
         counters.update(action_publishers=publishers, agents_answering=len(agents),
-                        rtt_us=int(self.server.rtt * 1e6))
+                        rtt_us=int(self.server.rtt * 1e6),
+                        hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000,
+                        # Readers this node's stream writers have matched: a launcher starts
+                        # the episodes once they match every reader of the graph.
+                        matched_state=self.state_pub.get_subscription_count(),
+                        matched_reward=self.reward_pub.get_subscription_count())
         warnings = []
         if publishers > 1 or len(agents) > 1:
             warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '

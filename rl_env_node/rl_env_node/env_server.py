@@ -90,6 +90,9 @@ class EnvServer:
                          **{f'rejected_{r}': 0 for r in REJECTION_REASONS}}
         self._all = np.arange(n)
         self._zeros = np.zeros(n, dtype=np.int64)
+        # The vector env's one-env step, when it has one and nothing else is needed per step.
+        self._step_one = getattr(getattr(env, 'unwrapped', env), 'step_one', None) \
+            if not self.info_keys else None
 
     # --- start and reset ----------------------------------------------------------------
 
@@ -131,6 +134,8 @@ class EnvServer:
         if not self.started:
             c['rejected_stale'] += n
             return None
+        if n == 1 and self._step_one is not None:
+            return self._on_one_action(batch, now)
         rows, episode, step, action = batch.env_index, batch.episode_id, batch.step_id, \
             batch.action
         in_range = rows < self.num_envs
@@ -163,6 +168,60 @@ class EnvServer:
         self.rtt = 0.9 * self.rtt + 0.1 * float(now - self.published_at[rows].min()) \
             if self.rtt else float(now - self.published_at[rows].min())
         return self._step(rows, action)
+
+    def _on_one_action(self, batch: ActionBatch, now: float) -> StepOutput | None:
+        """:meth:`on_action` for a one-row message, in plain Python: one env stepped one step
+        at a time is a robot-in-the-loop user's speed, and numpy's per-call cost would be
+        most of it. The same checks, counters and outputs as the batch path."""
+        c = self.counters
+        i, episode, step, action = int(batch.env_index[0]), int(batch.episode_id[0]), \
+            int(batch.step_id[0]), int(batch.action[0])
+        if i >= self.num_envs:
+            c['rejected_out_of_range'] += 1
+            return None
+        if episode != self.episode_id[i] or step != self.step_id[i] or not self.awaiting[i]:
+            duplicate = episode == self.applied_episode[i] and step == self.applied_step[i]
+            c['rejected_duplicate' if duplicate else 'rejected_stale'] += 1
+            return None
+        if not 0 <= action < self.n_actions:
+            c['rejected_out_of_range'] += 1
+            return None
+        if self.exclusive_agent:
+            self.bound_agent, self.bound_agent_seen = batch.agent_id, now
+        self.agents_recent.add(batch.agent_id)
+        trip = now - float(self.published_at[i])
+        self.rtt = 0.9 * self.rtt + 0.1 * trip if self.rtt else trip
+        obs, reward, terminated, truncated, final, ended = self._step_one(i, action)
+        c['accepted'] += 1
+        c['steps'] += 1
+        c['stepped_batches'] += 1
+        self.applied_episode[i] = episode
+        self.applied_step[i] = step
+        self.step_id[i] = step + 1
+        self.reward[i], self.terminated[i], self.truncated[i] = reward, terminated, truncated
+        self.batch += 1
+        rows = np.array([i])
+        reward_batch = RewardBatch(rows, np.array([episode]), np.array([step + 1]),
+                                   np.array([float(reward)]), np.array([terminated]),
+                                   np.array([truncated]), self.run_id, self.batch)
+        if ended:
+            c['episodes'] += 1
+            self.episode_id[i] = episode + 1
+            self.step_id[i] = 0
+            self.observation[i] = obs
+            state = StateBatch(np.array([i, i]), np.array([episode, episode + 1]),
+                               np.array([step + 1, 0]), np.array([[float(final)], [float(obs)]]),
+                               self.run_id, self.batch)
+            started = rows
+        else:
+            self.observation[i] = final
+            state = StateBatch(rows, reward_batch.episode_id, reward_batch.step_id,
+                               np.array([[float(final)]]), self.run_id, self.batch)
+            started = None
+        self.awaiting[i] = True
+        self.published_at[i] = self.clock()
+        self.attempts[i] = 0
+        return StepOutput(state, reward_batch, None, started)
 
     def _agent_allowed(self, agent_id: int, now: float) -> bool:
         if self.bound_agent is None or agent_id == self.bound_agent:

@@ -68,11 +68,12 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
 
 def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                    train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
-                   num_envs: int = 1, on_stats=None) -> RunResult:
+                   num_envs: int = 1, on_stats=None, until=None) -> RunResult:
     """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
     evaluation, as its ``train_episodes`` parameter does) and evaluates ``eval_episodes``.
     With ``checkpoint_every`` the exact greedy value is recorded every that many training
-    episodes (a FrozenLake model is needed)."""
+    episodes (a FrozenLake model is needed). ``until(result)``, asked after every batch of
+    finished episodes, ends the run early when it says so."""
     env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
                               num_envs, train_episodes=train_episodes)
     core = agent.core
@@ -102,7 +103,8 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
             on_stats(rows)
 
     def finished() -> bool:
-        return core.train_episodes_done >= train_episodes and evaluated[0] >= eval_episodes
+        return (core.train_episodes_done >= train_episodes and evaluated[0] >= eval_episodes) \
+            or (until is not None and until(result))
 
     try:
         result.batch_steps = rollout.run(env, agent, finished, stats)

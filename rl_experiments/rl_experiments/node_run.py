@@ -13,19 +13,11 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64MultiArray
 
+from rl_msgs_py import contract
+from rl_runtime.launching import Launch, NodeExited
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.processes import ProcessGroup, node_command
-from rl_msgs_py import codec, contract
-
-
-# Matches the latched Q-table publisher, with room for snapshots published back to back (the
-# last periodic one and the one at the switch to evaluation).
-SNAPSHOT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+from rl_runtime.run_launch import start_run, wait_matched
 
 
 class NodeRunError(RuntimeError):
@@ -62,7 +54,6 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
                       eval_episodes: int = 0, namespace: str = '/node_run',
                       log_dir: str = os.path.join('log', 'node_run'),
                       env: dict | None = None, timeout: float = 900.0) -> NodeRunResult:
-    os.makedirs(log_dir, exist_ok=True)
     result = NodeRunResult()
     start = time.monotonic()
     every = int(agent_params.get('q_table_every', 0))
@@ -70,43 +61,37 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
     result.snapshots_expected = (train_episodes // every if every else 0) + 1
     monitor = RunMonitor(namespace=namespace,
                          name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
-    snapshots = monitor.create_subscription(
-        Float64MultiArray, contract.TOPIC_Q_TABLE,
-        lambda msg: result.q_tables.append(codec.decode_q_table(msg)), SNAPSHOT_QOS)
     try:
-        with ProcessGroup() as group:
-            def start_node(package, exe, params):
-                log = open(os.path.join(log_dir, f'{exe}.log'), 'w')
-                group.start(exe, node_command(package, exe, namespace=namespace,
-                                              parameters=params),
-                            env=env, stdout=log, stderr=log)
-            # The agent first, and the env (which starts the episodes) only once the agent's
-            # Q-table publisher is matched with this monitor: no snapshot is published before
-            # anyone listens (a latched topic would replay only the last one).
-            start_node('rl_agent_node', 'agent_node', agent_params)
-            if not monitor.spin_until(lambda: snapshots.get_publisher_count() > 0
-                                      or bool(group.failed()), 60.0):
+        with Launch(log_dir, env) as launch:
+            start_run(launch, monitor, namespace, env_parameters=env_params,
+                      agent_parameters=agent_params, start=False)
+            # No snapshot may go out before this monitor listens (a latched topic would
+            # replay only the last one), nor a step before everything is matched.
+            if not monitor.spin_until(lambda: monitor.count_publishers(
+                    f'{namespace.rstrip("/")}/{contract.TOPIC_Q_TABLE}') > 0
+                    or bool(launch.failed()), 60.0):
                 raise NodeRunError('the agent never appeared on the q_table topic')
-            start_node('rl_env_node', 'env_node', env_params)
+            wait_matched(launch, monitor)
+            monitor.reset_env()
 
             def done():
                 episodes = monitor.episodes
-                return bool(group.failed()) or (
+                return bool(launch.failed()) or (
                     sum(not e['evaluation'] for e in episodes) >= train_episodes
                     and sum(e['evaluation'] for e in episodes) >= eval_episodes)
             finished = monitor.spin_until(done, timeout)
             # The last snapshots ride another topic than the statistics.
-            monitor.spin_until(lambda: len(result.q_tables) >= result.snapshots_expected, 3.0)
-            failed = group.failed()
-            if failed:
-                tails = {p.name: open(os.path.join(log_dir, f'{p.name}.log')).read()[-1500:]
-                         for p in failed}
-                raise NodeRunError(f'node exited: {tails}')
+            monitor.spin_until(lambda: len(monitor.q_tables) >= result.snapshots_expected, 3.0)
+            try:
+                launch.check_alive(1500)
+            except NodeExited as exc:
+                raise NodeRunError(str(exc)) from None
             if not finished:
                 raise NodeRunError(f'timed out after {timeout} s with '
                                    f'{len(monitor.episodes)} episodes')
     finally:
         monitor.destroy_node()
+    result.q_tables = list(monitor.q_tables)
     episodes = sorted(monitor.episodes, key=lambda e: e['episode_id'])
     episodes = [e for e in episodes if e['env_index'] == 0][:train_episodes + eval_episodes]
     result.returns = [e['return'] for e in episodes]

@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import array
 import json
+import math
+import struct
+from functools import lru_cache
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -64,14 +67,21 @@ def _message(cls, rows: int, row_label: str, cols: int, col_label: str, data: np
 def _raw(rows: int, row_label: str, cols: int, col_label: str, data: np.ndarray, dtype,
          header=()) -> bytes:
     labels, sizes, strides = _layout_of(rows, row_label, cols, col_label)
-    flat = np.concatenate([np.asarray(header, dtype=dtype),
-                           np.ascontiguousarray(data, dtype=dtype).ravel()])
-    return multiarray_cdr.encode(labels, sizes, strides, len(header), flat)
+    head = struct.pack(f'<{len(header)}{"d" if dtype is np.float64 else "q"}', *header)
+    return multiarray_cdr.encode(labels, sizes, strides, len(header),
+                                 np.asarray(data, dtype=dtype), head)
 
 
-def _view(msg, dtype, max_values: int | None) -> multiarray_cdr.ArrayMessage:
+@lru_cache(maxsize=64)
+def _labels(row_label: str, col_label: str) -> multiarray_cdr.Labels:
+    return multiarray_cdr.Labels(row_label, col_label)
+
+
+def _view(msg, dtype, max_values: int | None, labels=None) -> multiarray_cdr.ArrayMessage:
     if isinstance(msg, (bytes, bytearray, memoryview)):
         try:
+            if labels is not None:
+                return _labels(*labels).decode(msg, dtype, max_values)
             return multiarray_cdr.decode(msg, dtype, max_values)
         except multiarray_cdr.CdrError as exc:
             raise ContractError(MALFORMED, str(exc)) from None
@@ -87,7 +97,7 @@ def _matrix(msg, dtype, row_label: str, col_label: str, cols: int | None,
     """Checks a 2-D layout; returns (header values, (rows, cols) data)."""
     h = len(header_fields)
     max_values = None if max_rows is None or cols is None else h + max_rows * cols
-    view = _view(msg, dtype, max_values)
+    view = _view(msg, dtype, max_values, (row_label, col_label))
     if len(view.labels) != 2:
         raise ContractError(MALFORMED, f'expected 2 layout dimensions, got {len(view.labels)}')
     if view.labels != (row_label, col_label):
@@ -105,9 +115,8 @@ def _matrix(msg, dtype, row_label: str, col_label: str, cols: int | None,
     if view.data.size != h + rows * n_cols:
         raise ContractError(MALFORMED, f'{view.data.size} values for a {h}-value header and '
                                        f'a {rows}x{n_cols} layout')
-    header = view.data[:h]
-    if h and not (np.isfinite(header).all() and (header == np.trunc(header)).all()
-                  and (header >= 0).all() and (header < HEADER_LIMIT).all()):
+    header = view.data[:h].tolist()
+    if not all(0 <= v < HEADER_LIMIT and v == int(v) for v in header):   # NaN fails v >= 0
         raise ContractError(MALFORMED, f'header {", ".join(header_fields)} must be whole '
                                        f'numbers in [0, 2^53)')
     return [int(v) for v in header], view.data[h:].reshape(rows, n_cols)
@@ -115,6 +124,15 @@ def _matrix(msg, dtype, row_label: str, col_label: str, cols: int | None,
 
 def _ids(m: np.ndarray) -> np.ndarray:
     """The id columns (env_index, episode_id, step_id) as int64, checked in one pass."""
+    if m.shape[0] == 1:   # one row: plain Python beats numpy's per-call cost
+        values = m[0, :3].tolist()
+        if not all(math.isfinite(v) and v == int(v) for v in values):
+            raise ContractError(MALFORMED, 'env_index, episode_id and step_id must be whole '
+                                           'numbers')
+        for name, v in zip(contract.HEADER_FIELDS, values):
+            if v < 0:
+                raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
+        return np.array([values], dtype=np.int64)
     ids = m[:, :3]
     if m.dtype != np.int64:
         if not (np.isfinite(ids) & (ids == np.trunc(ids))).all():
@@ -147,14 +165,8 @@ def encode_state(batch: StateBatch) -> Float64MultiArray:
                     _label(contract.state_fields(m.shape[1] - 3)), m, (batch.run_id, batch.batch))
 
 
-def encode_state_raw(batch: StateBatch) -> bytes:
-    m = _state_matrix(batch)
-    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
-                _label(contract.state_fields(m.shape[1] - 3)), m, np.float64,
-                (batch.run_id, batch.batch))
-
-
-def decode_state(msg, observation_size: int = 1, max_rows: int | None = None) -> StateBatch:
+def _general_decode_state(msg, observation_size: int = 1,
+                          max_rows: int | None = None) -> StateBatch:
     fields = contract.state_fields(observation_size)
     (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV, _label(fields),
                                  len(fields), contract.STREAM_HEADER_FIELDS, max_rows)
@@ -181,13 +193,7 @@ def encode_reward(batch: RewardBatch) -> Float64MultiArray:
                     _label(contract.REWARD_FIELDS), m, (batch.run_id, batch.batch))
 
 
-def encode_reward_raw(batch: RewardBatch) -> bytes:
-    m = _reward_matrix(batch)
-    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.REWARD_FIELDS),
-                m, np.float64, (batch.run_id, batch.batch))
-
-
-def decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
+def _general_decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
     (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV,
                                  _label(contract.REWARD_FIELDS), len(contract.REWARD_FIELDS),
                                  contract.STREAM_HEADER_FIELDS, max_rows)
@@ -222,13 +228,7 @@ def encode_action(batch: ActionBatch) -> Int64MultiArray:
                     _label(contract.ACTION_FIELDS), m, _action_header(batch))
 
 
-def encode_action_raw(batch: ActionBatch) -> bytes:
-    m = _action_matrix(batch)
-    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.ACTION_FIELDS),
-                m, np.int64, _action_header(batch))
-
-
-def decode_action(msg, max_rows: int | None = None) -> ActionBatch:
+def _general_decode_action(msg, max_rows: int | None = None) -> ActionBatch:
     (run_id, batch, agent_id), m = _matrix(
         msg, np.int64, contract.ROW_AXIS_ENV, _label(contract.ACTION_FIELDS),
         len(contract.ACTION_FIELDS), contract.ACTION_HEADER_FIELDS, max_rows)
@@ -404,3 +404,134 @@ def decode_diagnostics(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
                 continue
         out[status.name] = values
     return out
+
+
+# --- one-row messages: struct instead of numpy ----------------------------------------------
+# One env stepped at a time is a robot-in-the-loop user's speed; there, numpy's per-call cost
+# would be most of a step. These read and write exactly the bytes of the general paths above
+# (tests hold them equal), and anything off the expected layout takes the general path.
+
+class _OneRow:
+    """A stream message kind with ``rows`` rows (1, or 2 for a state with an episode end)."""
+
+    def __init__(self, fields: tuple[str, ...], header_fields: tuple[str, ...], rows: int,
+                 integer: bool):
+        code = 'q' if integer else 'd'
+        self.values = struct.Struct(f'<{len(header_fields) + rows * len(fields)}{code}')
+        self.rows, self.cols, self.h = rows, len(fields), len(header_fields)
+        labels = (contract.ROW_AXIS_ENV, _label(fields))
+        self.prefix = multiarray_cdr.encode(
+            labels, (rows, self.cols), (rows * self.cols, self.cols), self.h,
+            np.zeros(0, dtype=np.int64 if integer else np.float64),
+            b'\x00' * (8 * (self.h + rows * self.cols)))[:-8 * (self.h + rows * self.cols)]
+        self.size = len(self.prefix) + self.values.size
+
+    def pack(self, *values) -> bytes:
+        return self.prefix + self.values.pack(*values)
+
+    def unpack(self, data: bytes):
+        """The values, or None when ``data`` is not exactly this layout."""
+        if len(data) != self.size or data[:len(self.prefix)] != self.prefix:
+            return None
+        return self.values.unpack_from(data, len(self.prefix))
+
+
+_STATE_1 = _OneRow(contract.state_fields(1), contract.STREAM_HEADER_FIELDS, 1, False)
+_STATE_2 = _OneRow(contract.state_fields(1), contract.STREAM_HEADER_FIELDS, 2, False)
+_REWARD_1 = _OneRow(contract.REWARD_FIELDS, contract.STREAM_HEADER_FIELDS, 1, False)
+_ACTION_1 = _OneRow(contract.ACTION_FIELDS, contract.ACTION_HEADER_FIELDS, 1, True)
+
+
+def _whole(values) -> bool:
+    return all(math.isfinite(v) and v == int(v) and v >= 0 for v in values)
+
+
+def _general_encode_state_raw(batch: StateBatch) -> bytes:
+    m = _state_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                _label(contract.state_fields(m.shape[1] - 3)), m, np.float64,
+                (batch.run_id, batch.batch))
+
+
+def encode_state_raw(batch: StateBatch) -> bytes:
+    n = batch.env_index.shape[0]
+    if batch.observation.shape[1:] == (1,) and n in (1, 2):
+        one = _STATE_1 if n == 1 else _STATE_2
+        values = [batch.run_id, batch.batch]
+        for r in range(n):
+            values += [int(batch.env_index[r]), int(batch.episode_id[r]),
+                       int(batch.step_id[r]), float(batch.observation[r, 0])]
+        return one.pack(*values)
+    return _general_encode_state_raw(batch)
+
+
+
+def decode_state(msg, observation_size: int = 1, max_rows: int | None = None) -> StateBatch:
+    if observation_size == 1 and isinstance(msg, bytes) and (max_rows is None or max_rows >= 1):
+        for one in (_STATE_1, _STATE_2):
+            values = one.unpack(msg) if one.rows <= (max_rows or 2) else None
+            if values is None:
+                continue
+            rows = [values[2 + 4 * r: 6 + 4 * r] for r in range(one.rows)]
+            if not _whole(values[:2]) or values[0] >= HEADER_LIMIT or values[1] >= HEADER_LIMIT:
+                break   # the general path words the rejection
+            if not all(_whole(row[:3]) and math.isfinite(row[3]) for row in rows):
+                break
+            return StateBatch(np.array([int(row[0]) for row in rows]),
+                              np.array([int(row[1]) for row in rows]),
+                              np.array([int(row[2]) for row in rows]),
+                              np.array([[row[3]] for row in rows]),
+                              int(values[0]), int(values[1]))
+    return _general_decode_state(msg, observation_size, max_rows)
+
+
+def _general_encode_reward_raw(batch: RewardBatch) -> bytes:
+    m = _reward_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.REWARD_FIELDS),
+                m, np.float64, (batch.run_id, batch.batch))
+
+
+def encode_reward_raw(batch: RewardBatch) -> bytes:
+    if batch.env_index.shape[0] == 1:
+        return _REWARD_1.pack(batch.run_id, batch.batch, int(batch.env_index[0]),
+                              int(batch.episode_id[0]), int(batch.step_id[0]),
+                              float(batch.reward[0]), float(batch.terminated[0]),
+                              float(batch.truncated[0]))
+    return _general_encode_reward_raw(batch)
+
+
+
+def decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
+    values = _REWARD_1.unpack(msg) if isinstance(msg, bytes) else None
+    if values is not None and _whole(values[:5]) and max(values[:2]) < HEADER_LIMIT \
+            and math.isfinite(values[5]) and values[6] in (0.0, 1.0) \
+            and values[7] in (0.0, 1.0):
+        return RewardBatch(np.array([int(values[2])]), np.array([int(values[3])]),
+                           np.array([int(values[4])]), np.array([values[5]]),
+                           np.array([values[6] == 1.0]), np.array([values[7] == 1.0]),
+                           int(values[0]), int(values[1]))
+    return _general_decode_reward(msg, max_rows)
+
+
+def _general_encode_action_raw(batch: ActionBatch) -> bytes:
+    m = _action_matrix(batch)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.ACTION_FIELDS),
+                m, np.int64, _action_header(batch))
+
+
+def encode_action_raw(batch: ActionBatch) -> bytes:
+    if batch.env_index.shape[0] == 1:
+        return _ACTION_1.pack(batch.run_id, batch.batch, batch.agent_id,
+                              int(batch.env_index[0]), int(batch.episode_id[0]),
+                              int(batch.step_id[0]), int(batch.action[0]))
+    return _general_encode_action_raw(batch)
+
+
+
+def decode_action(msg, max_rows: int | None = None) -> ActionBatch:
+    values = _ACTION_1.unpack(msg) if isinstance(msg, bytes) else None
+    if values is not None and min(values[:6]) >= 0 and max(values[:3]) < HEADER_LIMIT:
+        return ActionBatch(np.array([values[3]]), np.array([values[4]]),
+                           np.array([values[5]]), np.array([values[6]]),
+                           values[0], values[1], values[2])
+    return _general_decode_action(msg, max_rows)

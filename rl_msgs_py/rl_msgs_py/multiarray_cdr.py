@@ -66,11 +66,13 @@ def _prefix(labels: tuple[str, ...], sizes: tuple[int, ...], strides: tuple[int,
 
 
 def encode(labels: tuple[str, ...], sizes: tuple[int, ...], strides: tuple[int, ...],
-           data_offset: int, data: np.ndarray) -> bytes:
-    """The serialized message; ``data`` is float64 (Float64MultiArray) or int64."""
+           data_offset: int, data: np.ndarray, head: bytes = b'') -> bytes:
+    """The serialized message; ``data`` is float64 (Float64MultiArray) or int64, preceded by
+    ``head``, the already packed first ``data_offset`` values (if not part of ``data``)."""
     data = np.ascontiguousarray(data)
+    count = int(data.size) + len(head) // 8
     return _prefix(tuple(labels), tuple(int(s) for s in sizes), tuple(int(s) for s in strides),
-                   int(data_offset), int(data.size)) + data.tobytes()
+                   int(data_offset), count) + head + data.tobytes()
 
 
 def decode(buffer: bytes, dtype, max_count: int | None = None) -> ArrayMessage:
@@ -118,6 +120,42 @@ def decode(buffer: bytes, dtype, max_count: int | None = None) -> ArrayMessage:
         raise CdrError(f'{count} values announced, {max(end - pos, 0)} bytes present')
     data = np.frombuffer(buffer, dtype=dtype, count=count, offset=pos)
     return ArrayMessage(tuple(labels), tuple(sizes), tuple(strides), data_offset, data)
+
+
+class Labels:
+    """The fixed part of a 2-D layout with these labels, for reading our own messages fast:
+    where the sizes, strides, offset and count sit, and the bytes around them. A message
+    whose bytes differ there (other labels, another writer's padding) is read by
+    :func:`decode` instead."""
+
+    def __init__(self, row_label: str, col_label: str):
+        first = _prefix((row_label, col_label), (0, 0), (0, 0), 0, 0)
+        self.labels = (row_label, col_label)
+        row = row_label.encode('utf-8') + b'\x00'
+        col = col_label.encode('utf-8') + b'\x00'
+        self.lead = first[:12 + len(row) + _pad(12 + len(row), 4)]   # enc, dims, label 0
+        self.at_row = len(self.lead)
+        middle_start = self.at_row + 8
+        middle_end = middle_start + 4 + len(col) + _pad(middle_start + 4 + len(col), 4)
+        self.middle = first[middle_start:middle_end]                   # label 1
+        self.at_col = middle_end
+        self.at_offset = middle_end + 8
+        self.data_at = self.at_offset + 8 + _pad(self.at_offset + 8, 8)
+        self._quad = struct.Struct('<IIII')
+
+    def decode(self, buffer: bytes, dtype, max_count: int | None = None) -> ArrayMessage:
+        if buffer[:self.at_row] != self.lead or \
+                buffer[self.at_row + 8:self.at_col] != self.middle or \
+                len(buffer) < self.data_at:
+            return decode(buffer, dtype, max_count)
+        rows, row_stride = _U32X2.unpack_from(buffer, self.at_row)
+        cols, col_stride, offset, count = self._quad.unpack_from(buffer, self.at_col)
+        if max_count is not None and count > max_count:
+            raise CdrError(f'{count} values, more than the {max_count} accepted')
+        if self.data_at + 8 * count != len(buffer):
+            return decode(buffer, dtype, max_count)   # padding of another writer, or worse
+        data = np.frombuffer(buffer, dtype=dtype, count=count, offset=self.data_at)
+        return ArrayMessage(self.labels, (rows, cols), (row_stride, col_stride), offset, data)
 
 
 def from_message(msg) -> ArrayMessage:

@@ -11,6 +11,8 @@ a service request, a description): rarely, and never per lock-step message.
 """
 from __future__ import annotations
 
+import time
+
 from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import (ConditionReachedException, ExternalShutdownException,
                              ShutdownException, TimeoutException)
@@ -88,18 +90,41 @@ class _Entities:
         return hot, slow
 
 
-def drain(subscription) -> int:
+class HotStats:
+    """What the hot path did for a node: messages taken and the time its callbacks took
+    (the node's own work per message, for diagnostics and the benchmark's breakdown)."""
+
+    def __init__(self):
+        self.messages = 0
+        self.busy_ns = 0
+
+
+def stats(node) -> HotStats:
+    found = getattr(node, '_rl_hot_stats', None)
+    if found is None:
+        found = node._rl_hot_stats = HotStats()
+    return found
+
+
+def drain(subscription, counters: HotStats | None = None) -> int:
     """Hands every message queued on ``subscription`` to its callback; returns how many."""
     taken = 0
     handle, msg_type, callback = subscription.handle, subscription.msg_type, \
         subscription.callback
+    clock = time.perf_counter_ns
     while True:
         with handle:
             message = handle.take_message(msg_type, True)
         if message is None:
-            return taken
+            break
+        start = clock()
         callback(message[0])
+        if counters is not None:
+            counters.busy_ns += clock() - start
         taken += 1
+    if counters is not None:
+        counters.messages += taken
+    return taken
 
 
 def run_slow_path(executor, limit: int = SLOW_PATH_LIMIT) -> int:
@@ -120,14 +145,18 @@ def run_slow_path(executor, limit: int = SLOW_PATH_LIMIT) -> int:
 def spin(node, executor) -> None:
     """Spins ``node`` (already added to ``executor``) until the context shuts down."""
     context = node.context
-    entities = _Entities(node, executor)
-    while context.ok():
-        hot, slow = entities.wait()
-        for subscription in hot:
-            drain(subscription)
-        if slow:
-            try:
+    counters = stats(node)
+    try:
+        entities = _Entities(node, executor)
+        while context.ok():
+            hot, slow = entities.wait()
+            for subscription in hot:
+                drain(subscription, counters)
+            if slow:
                 run_slow_path(executor)
-            except ExternalShutdownException:
-                return
-            entities = _Entities(node, executor)
+                entities = _Entities(node, executor)
+    except ExternalShutdownException:
+        return
+    except Exception:  # noqa: BLE001 - rcl refuses a wait set once the context is shut down
+        if context.ok():
+            raise

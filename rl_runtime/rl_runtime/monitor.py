@@ -31,13 +31,14 @@ class RunMonitor(Node):
         self.episodes: list[dict] = []
         self.q_table = None
         self.q_tables_received = 0
+        self.q_tables: list = []          # every snapshot received, in order
         self.description = None
         self.diagnostics: dict[str, dict[str, int]] = {}
         ns = self.get_namespace()
         self.create_subscription(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
                                  self._on_stats, contract.STATS_QOS)
         self.create_subscription(Float64MultiArray, contract.TOPIC_Q_TABLE,
-                                 self._on_q_table, contract.LATCHED_QOS)
+                                 self._on_q_table, contract.SNAPSHOT_QOS)
         self.create_subscription(String, contract.TOPIC_DESCRIPTION,
                                  self._on_description, contract.LATCHED_QOS)
         self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
@@ -51,6 +52,7 @@ class RunMonitor(Node):
 
     def _on_q_table(self, msg):
         self.q_table = codec.decode_q_table(msg)
+        self.q_tables.append(self.q_table)
         self.q_tables_received += 1
 
     def _on_description(self, msg):
@@ -67,12 +69,17 @@ class RunMonitor(Node):
     def evaluation_episodes(self) -> list[dict]:
         return [e for e in self.episodes if e['evaluation']]
 
-    def counter(self, status_suffix: str, key: str) -> int:
-        """A diagnostics counter of the status whose name ends with ``status_suffix``."""
+    def status(self, status_suffix: str) -> dict[str, int]:
+        """The latest diagnostics values of the status whose name ends with the suffix
+        (e.g. ``'env_node: action input'``), or {}."""
         for name, values in self.diagnostics.items():
             if name.endswith(status_suffix):
-                return values.get(key, 0)
-        return 0
+                return values
+        return {}
+
+    def counter(self, status_suffix: str, key: str) -> int:
+        """A diagnostics counter of the status whose name ends with ``status_suffix``."""
+        return self.status(status_suffix).get(key, 0)
 
     # --- steering ---------------------------------------------------------------------------
 

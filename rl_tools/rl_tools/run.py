@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
-from rl_runtime.processes import ExecutableNotFound, resolve_executable
+from rl_runtime.launching import ExecutableNotFound, resolve_executable
 
 USAGE = 'usage: run PACKAGE EXECUTABLE [--ros-args ...]'
 

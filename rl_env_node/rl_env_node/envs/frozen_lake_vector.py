@@ -74,7 +74,11 @@ class FrozenLakeVectorEnv(VectorEnv):
         self._next = self._next.ravel()
         self._reward = self._reward.ravel()
         self._terminal = self._terminal.ravel()
+        # The same tables as Python lists, for stepping one env without numpy's per-call cost.
+        self._lists = ([c.tolist() for c in self._cumulative_columns], self._next.tolist(),
+                       self._reward.tolist(), self._terminal.tolist())
         self._start_cumulative = np.cumsum(np.asarray(self.base.initial_state_distrib))
+        self._start_list = self._start_cumulative.tolist()
 
         self.single_observation_space = spaces.Discrete(n_s)
         self.single_action_space = spaces.Discrete(n_a)
@@ -82,6 +86,8 @@ class FrozenLakeVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.state = np.zeros(self.num_envs, dtype=np.int64)
         self.elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        # Where each env's last step led, before an autoreset (= info['final_obs'] by env).
+        self.reached = np.zeros(self.num_envs, dtype=np.int64)
         self._tape: UniformTape | None = None
         self._all = np.arange(self.num_envs)
 
@@ -131,12 +137,45 @@ class FrozenLakeVectorEnv(VectorEnv):
         self.elapsed[rows] += 1
         truncated = self.elapsed[rows] >= self.max_episode_steps
         self.state[rows] = nxt
+        self.reached[rows] = nxt
         ended = terminated | truncated
         final = nxt.copy()
         if ended.any():
             self._reset_rows(rows[ended])
         return (self.state[rows].copy(), reward, terminated, truncated,
                 {'final_obs': final, '_final_obs': ended})
+
+    def step_one(self, row: int, action: int):
+        """:meth:`step_rows` for one env, in plain Python (the same draws, the same outcome):
+        (observation, reward, terminated, truncated, final observation, ended)."""
+        columns, nxt_table, reward_table, terminal_table = self._lists
+        sa = int(self.state[row]) * self._n_actions + action
+        u = self._tape.take_one(row)
+        outcome = 0
+        for column in columns:
+            if column[sa] <= u:
+                outcome += 1
+        if outcome == self._width:
+            outcome = 0
+        flat = sa * self._width + outcome
+        nxt, reward, terminated = nxt_table[flat], reward_table[flat], terminal_table[flat]
+        elapsed = int(self.elapsed[row]) + 1
+        truncated = elapsed >= self.max_episode_steps
+        self.reached[row] = nxt
+        ended = terminated or truncated
+        if ended:
+            u = self._tape.take_one(row)
+            start = 0
+            for value in self._start_list:    # argmax(cumsum > u), all-False -> 0
+                if value > u:
+                    break
+                start += 1
+            self.state[row] = start if start < len(self._start_list) else 0
+            self.elapsed[row] = 0
+        else:
+            self.state[row] = nxt
+            self.elapsed[row] = elapsed
+        return int(self.state[row]), reward, terminated, truncated, nxt, ended
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         if rows.size:

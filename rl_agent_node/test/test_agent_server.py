@@ -1,0 +1,184 @@
+"""The agent side of the lock-step protocol, without ROS: pairing by ids in any order, one
+answer per step, each transition learned once, and no way to wedge it."""
+import numpy as np
+
+from rl_agent_node.agent_server import AgentCore, StreamServer
+from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_core.batches import make_reward_batch, make_state_batch
+
+RUN = 5
+
+
+class Recorder(QLearning):
+    """Q-learning that remembers what it was asked to learn."""
+
+    def __init__(self):
+        super().__init__(QLearningConfig(epsilon=0.0, learning_rate=0.5), 16, 4, seed=0)
+        self.learned = []
+
+    def learn(self, batch):
+        self.learned += list(zip(batch.rows.tolist(), batch.states.tolist(),
+                                 batch.actions.tolist(), batch.rewards.tolist(),
+                                 batch.next_states.tolist(), batch.terminated.tolist()))
+        return super().learn(batch)
+
+    def learn_one(self, row, state, action, reward, next_state, terminated, truncated):
+        self.learned.append((row, state, action, reward, next_state, terminated))
+        return super().learn_one(row, state, action, reward, next_state, terminated, truncated)
+
+
+def stream(n=2, **core):
+    return StreamServer(AgentCore(Recorder(), **core), n, 0, RUN, agent_id=9, n_states=16)
+
+
+def state(rows, episode, step, obs, run=RUN):
+    return make_state_batch(rows, episode, step, np.asarray(obs, float)[:, None], run)
+
+
+def reward(rows, episode, step, r, term=False, trunc=False, run=RUN):
+    return make_reward_batch(rows, episode, step, r, term, trunc, run)
+
+
+def answers(results):
+    return [a for a, _ in results if a is not None]
+
+
+def test_step_zero_is_answered_at_once_with_the_states_ids():
+    s = stream()
+    (a,) = answers(s.on_state(state([0, 1], 0, 0, [0, 0])))
+    assert a.env_index.tolist() == [0, 1] and a.step_id.tolist() == [0, 0]
+    assert (a.run_id, a.agent_id) == (RUN, 9)
+
+
+def test_a_state_that_overtakes_its_reward_waits_for_it():
+    s = stream(n=1)
+    s.on_state(state([0], 0, 0, [0]))
+    assert s.on_state(state([0], 0, 1, [4])) == []          # the reward is not in yet
+    assert s.counters['held'] == 1
+    (a,) = answers(s.on_reward(reward([0], 0, 1, 0.0)))
+    assert a.step_id.tolist() == [1]
+    assert len(s.core.algorithm.learned) == 1
+
+
+def test_a_repeated_state_gets_the_same_action_and_is_not_learned_twice():
+    s = stream(n=1)
+    first = answers(s.on_state(state([0], 0, 0, [0])))[0].action[0]
+    again = answers(s.on_state(state([0], 0, 0, [0])))[0].action[0]
+    assert first == again and s.counters['resent'] == 1
+    s.on_reward(reward([0], 0, 1, 0.0))
+    answers(s.on_state(state([0], 0, 1, [4])))
+    s.on_reward(reward([0], 0, 1, 0.0))
+    answers(s.on_state(state([0], 0, 1, [4])))
+    assert len(s.core.algorithm.learned) == 1 and s.counters['resent'] == 2
+
+
+def test_final_row_and_next_first_row_in_one_message():
+    s = stream(n=2)
+    s.on_state(state([0, 1], 0, 0, [14, 0]))
+    s.on_reward(reward([0, 1], 0, 1, [1.0, 0.0], [True, False]))
+    results = s.on_state(state([0, 1, 0], [0, 0, 1], [1, 1, 0], [15, 4, 0]))
+    (a,) = answers(results)
+    # env 0's final state is learned, not answered; its next episode's first state is.
+    assert list(zip(a.env_index.tolist(), a.episode_id.tolist(), a.step_id.tolist())) == \
+        [(1, 0, 1), (0, 1, 0)]
+    stats = [st for _, st in results if st is not None][0]
+    assert stats[:, :4].tolist() == [[0, 0, 1.0, 1]]
+    assert [t[0] for t in s.core.algorithm.learned] == [0, 1]
+    assert s.core.algorithm.learned[0][5] is True
+
+
+def test_a_forged_terminal_costs_one_transition_never_the_run():
+    s = stream(n=1)
+    s.on_state(state([0], 0, 0, [0]))
+    # A rogue (that knows the run id) answers first with "reward 1, terminated" ...
+    s.on_reward(reward([0], 0, 1, 1.0, True))
+    assert answers(s.on_state(state([0], 0, 1, [4]))) == []
+    # ... then the env's real step arrives: it is answered.
+    s.on_reward(reward([0], 0, 1, 0.0))
+    (a,) = answers(s.on_state(state([0], 0, 1, [4])))
+    assert a.step_id.tolist() == [1]
+    # And training goes on from there.
+    s.on_reward(reward([0], 0, 2, 0.0))
+    assert answers(s.on_state(state([0], 0, 2, [8])))
+
+
+def test_another_runs_messages_are_foreign_and_change_nothing():
+    s = stream(n=1)
+    assert s.on_state(state([0], 0, 0, [0], run=RUN + 1)) == []
+    assert s.on_reward(reward([0], 0, 1, 1.0, True, run=RUN + 1)) == []
+    assert s.counters['rejected_foreign'] == 2 and not s.core.algorithm.learned
+
+
+def test_rows_beyond_the_env_and_states_beyond_the_space_are_out_of_range():
+    s = stream(n=1)
+    assert s.on_state(state([3], 0, 0, [0])) == []
+    assert s.on_state(state([0], 0, 0, [99])) == []
+    assert s.counters['rejected_out_of_range'] == 2
+
+
+def test_episodes_of_an_older_id_are_stale():
+    s = stream(n=1)
+    s.on_state(state([0], 3, 0, [0]))
+    assert s.on_state(state([0], 2, 0, [0])) == []
+    assert s.counters['rejected_stale'] == 1
+
+
+def test_train_episodes_switches_to_evaluation_and_stats_say_so():
+    s = stream(n=1, train_episodes=1)
+    learned = s.core.algorithm.learned
+    s.on_state(state([0], 0, 0, [14]))
+    s.on_reward(reward([0], 0, 1, 1.0, True))
+    s.on_state(state([0, 0], [0, 1], [1, 0], [15, 0]))
+    assert s.core.evaluating and s.core.switched_to_eval and len(learned) == 1
+    # Episode 1 began in the batch of the switch (a training episode by its start), but
+    # nothing is learned any more; episode 2 is an evaluation episode.
+    s.on_reward(reward([0], 1, 1, 0.0, True))
+    (stats,) = [st for _, st in s.on_state(state([0, 0], [1, 2], [1, 0], [5, 0]))
+                if st is not None]
+    assert stats[0, 5] == 0.0 and len(learned) == 1
+    s.on_reward(reward([0], 2, 1, 0.0, True))
+    (stats,) = [st for _, st in s.on_state(state([0, 0], [2, 3], [1, 0], [5, 0]))
+                if st is not None]
+    assert stats[0, 5] == 1.0 and stats[0, 6] == 0.0    # evaluation, epsilon 0
+
+
+def test_the_one_row_path_is_the_batch_path():
+    """Random traffic (in-order, repeated, overtaking, stale, terminal) through a server on
+    the plain-Python one-row path and one forced onto the batch path: same answers, same
+    statistics, same counters, same table."""
+    rng = np.random.default_rng(0)
+    fast, slow = stream(n=1), stream(n=1)
+    slow.fast = False
+    for server in (fast, slow):
+        server.core.algorithm.config = QLearningConfig(epsilon=0.3, learning_rate=0.5,
+                                                       learning_rate_schedule='visits')
+        server.core.algorithm.epsilon = 0.3
+    episode, step, messages = 0, 0, []
+    for _ in range(3000):
+        kind = rng.random()
+        if kind < 0.75:                                # the next step of the episode
+            step += 1
+            end = rng.random() < 0.1
+            messages.append(('reward', reward([0], episode, step, float(rng.random() < 0.3),
+                                              end, False)))
+            messages.append(('state', state([0], episode, step, [rng.integers(16)])))
+            if end:
+                episode, step = episode + 1, 0
+                messages.append(('state', state([0], episode, 0, [0])))
+        elif kind < 0.9 and messages:                  # a message again
+            messages.append(messages[int(rng.integers(len(messages)))])
+        else:                                          # an old episode's first state
+            messages.append(('state', state([0], max(episode - 1, 0), 0, [0])))
+    for kind, message in messages:
+        out = [getattr(server, f'on_{kind}')(message) for server in (fast, slow)]
+        assert len(out[0]) == len(out[1])
+        for (a, sa), (b, sb) in zip(*out):
+            assert (a is None) == (b is None) and (sa is None) == (sb is None)
+            if a is not None:
+                assert a.action.tolist() == b.action.tolist()
+                assert a.step_id.tolist() == b.step_id.tolist()
+            if sa is not None:
+                assert np.array_equal(sa, sb)
+    assert fast.counters == slow.counters
+    assert np.array_equal(fast.core.algorithm.q, slow.core.algorithm.q)
+    assert fast.core.algorithm.learned == slow.core.algorithm.learned

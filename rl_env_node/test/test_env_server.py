@@ -1,0 +1,145 @@
+"""The env side of the lock-step protocol, without ROS: validation, stepping, layout, recovery."""
+import numpy as np
+import pytest
+
+from rl_core.batches import make_action_batch
+from rl_env_node.env_server import EnvServer, RepublishPolicy
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake_vector
+
+RUN = 77
+
+
+class Clock:
+    def __init__(self):
+        self.now = 100.0
+
+    def __call__(self):
+        return self.now
+
+
+def server(n=2, slippery=False, **kwargs):
+    env = make_frozen_lake_vector(FrozenLakeConfig(is_slippery=slippery), n)
+    return EnvServer(env, 0, RUN, **kwargs)
+
+
+def act(s, rows, episode, step, action, run=RUN, agent=1):
+    return s.on_action(make_action_batch(rows, episode, step, action, run, 0, agent))
+
+
+def test_each_kind_of_bad_action_is_counted_and_only_valid_ones_step():
+    s = server()
+    s.start()
+    c = s.counters
+    act(s, 0, 0, 0, 2)                       # valid: RIGHT
+    assert c['accepted'] == 1 and s.step_id[0] == 1
+    act(s, 0, 0, 0, 2)                       # the same action again
+    assert c['rejected_duplicate'] == 1
+    act(s, 0, 0, 5, 1)                       # a step that is not the current one
+    act(s, 0, 7, 1, 1)                       # another episode
+    assert c['rejected_stale'] == 2
+    act(s, 0, 0, 1, 4)                       # no action 4 in Discrete(4)
+    act(s, 2, 0, 0, 1)                       # no env 2 in a server of two
+    assert c['rejected_out_of_range'] == 2
+    act(s, 0, 0, 1, 1, run=RUN + 1)          # another run's action
+    assert c['rejected_foreign'] == 1
+    assert s.step_id.tolist() == [1, 0]
+    act(s, 0, 0, 1, 2)                       # valid again: the server kept serving
+    act(s, 1, 0, 0, 1)                       # and the other env steps independently
+    assert c['accepted'] == 3 and s.step_id.tolist() == [2, 1]
+
+
+def test_a_batch_steps_every_valid_row_once_and_rejects_the_rest():
+    s = server()
+    s.start()
+    out = act(s, [0, 1, 1], [0, 0, 0], [0, 0, 0], [1, 1, 1])
+    assert s.counters['accepted'] == 2 and s.counters['rejected_duplicate'] == 1
+    assert out.reward.env_index.tolist() == [0, 1] == out.state.env_index.tolist()
+
+
+def test_an_ended_episode_sends_its_final_row_and_the_next_first_row_together():
+    s = server(n=2)
+    first = s.start()
+    assert first.reward is None and first.state.step_id.tolist() == [0, 0]
+    # Deterministic 4x4: DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT reaches the goal from 0.
+    path = [1, 1, 2, 1, 2, 2]
+    for k, a in enumerate(path):
+        out = act(s, [0, 1], 0, k, [a, 0])     # env 1 bumps into the wall (LEFT) meanwhile
+    assert out.reward.env_index.tolist() == [0, 1]
+    assert out.reward.terminated.tolist() == [True, False]
+    assert out.reward.reward.tolist() == [1.0, 0.0]
+    # State rows: the stepped envs (same ids as the reward rows), then the new episode's row.
+    assert out.state.env_index.tolist() == [0, 1, 0]
+    assert out.state.episode_id.tolist() == [0, 0, 1]
+    assert out.state.step_id.tolist() == [6, 6, 0]
+    assert out.state.observation[:, 0].tolist() == [15.0, 0.0, 0.0]
+    assert s.episode_id.tolist() == [1, 0] and s.counters['episodes'] == 1
+    assert out.started.tolist() == [0]
+
+
+def test_a_partial_answer_steps_those_envs_and_the_others_wait():
+    s = server(n=4)
+    s.start()
+    out = act(s, [1, 3], 0, 0, [2, 2])
+    assert out.state.env_index.tolist() == [1, 3] and s.step_id.tolist() == [0, 1, 0, 1]
+
+
+def test_republishing_waits_for_a_period_then_backs_off_and_never_beats_the_round_trip():
+    clock = Clock()
+    s = server(n=3, republish=RepublishPolicy(period=0.5, max_period=4.0), clock=clock)
+    s.start()
+    clock.now += 0.4
+    assert s.stalled() is None
+    clock.now += 0.2
+    again = s.stalled()
+    assert again.state.env_index.tolist() == [0, 1, 2] and s.counters['republished'] == 3
+    clock.now += 0.6                          # the second attempt waits twice as long
+    assert s.stalled() is None
+    clock.now += 0.5
+    assert s.stalled() is not None
+    act(s, [0, 1, 2], 0, 0, [1, 1, 1])        # answered: the period starts over
+    clock.now += 0.6
+    assert s.stalled().state.step_id.tolist() == [1, 1, 1]
+    s.rtt = 1.0                               # an agent that takes a second per answer
+    act(s, [0, 1, 2], 0, 1, [1, 1, 1])
+    clock.now += 2.0
+    assert s.stalled() is None                # 4 round trips have not passed yet
+    clock.now += 2.5
+    assert s.stalled() is not None
+
+
+def test_a_republished_state_answered_twice_costs_a_cheap_duplicate():
+    clock = Clock()
+    s = server(n=1, clock=clock)
+    s.start()
+    clock.now += 1.0
+    s.stalled()
+    act(s, 0, 0, 0, 1)
+    act(s, 0, 0, 0, 1)
+    assert s.counters['accepted'] == 1 and s.counters['rejected_duplicate'] == 1
+
+
+def test_an_exclusive_env_serves_its_first_agent_until_it_falls_silent():
+    clock = Clock()
+    s = server(n=1, exclusive_agent=True, agent_timeout=5.0, clock=clock)
+    s.start()
+    act(s, 0, 0, 0, 1, agent=10)
+    act(s, 0, 0, 1, 1, agent=11)
+    assert s.counters['rejected_foreign'] == 1 and s.step_id[0] == 1
+    clock.now += 6.0
+    act(s, 0, 0, 1, 1, agent=11)
+    assert s.step_id[0] == 2 and s.bound_agent == 11
+
+
+def test_reset_abandons_the_episodes_in_flight():
+    s = server(n=2)
+    s.start()
+    act(s, [0, 1], 0, 0, [1, 1])
+    out = s.reset()
+    assert out.reward is None and out.state.episode_id.tolist() == [1, 1]
+    assert out.state.step_id.tolist() == [0, 0]
+    assert act(s, 0, 0, 1, 1) is None and s.counters['rejected_stale'] == 1
+
+
+def test_before_the_start_every_action_is_stale():
+    s = server(n=1)
+    assert act(s, 0, 0, 0, 1) is None and s.counters['rejected_stale'] == 1

@@ -1,0 +1,236 @@
+"""Starting, watching and stopping node processes: the one launch helper every launcher of
+the project uses (the demos, the experiments, the benchmark, the tests).
+
+``ros2 run PKG EXE`` looks PKG up in the ament index (``AMENT_PREFIX_PATH``), takes its prefix
+and runs ``<prefix>/lib/PKG/EXE``. :func:`resolve_executable` does exactly that, so what works
+here works with ``ros2 run`` on a ROS 2 machine and the other way round.
+
+    with Launch('log/demo') as launch:           # SIGTERM / SIGHUP unwind like Ctrl-C here
+        env = launch.node('rl_env_node', 'env_node', namespace='/demo', parameters={...})
+        ...
+        launch.check_alive()                     # NodeExited with the log's tail
+    # every process stopped (SIGINT, then SIGTERM, then SIGKILL), nothing left running
+
+Every child runs in its own session (process group), so stopping it stops all it started, and
+a terminal's Ctrl-C reaches only the launcher, which stops the children in reverse order.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+
+import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+# The discovery range our launchers use when the user has set none: this machine only (an
+# open range lets any host of the subnet see, and inject into, a run).
+DEFAULT_DISCOVERY_RANGE = 'LOCALHOST'
+
+
+class ExecutableNotFound(RuntimeError):
+    pass
+
+
+class NodeExited(RuntimeError):
+    """A node of the launch ended on its own; ``log`` is the end of its output."""
+
+    def __init__(self, name: str, code: int, log: str):
+        super().__init__(f'{name} exited with {code}:\n{log}')
+        self.name, self.code, self.log = name, code, log
+
+
+def resolve_executable(package: str, executable: str) -> str:
+    try:
+        prefix = get_package_prefix(package)
+    except (PackageNotFoundError, ValueError) as exc:
+        raise ExecutableNotFound(f"package '{package}' not found in the ament index "
+                                 f"(AMENT_PREFIX_PATH): {exc}") from None
+    path = os.path.join(prefix, 'lib', package, executable)
+    if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        raise ExecutableNotFound(f"no executable '{executable}' in {os.path.dirname(path)}")
+    return path
+
+
+def format_parameter(value) -> str:
+    """A value as ``-p name:=VALUE`` takes it (YAML): strings are quoted so that '1', 'true'
+    or '' stay strings."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ','.join(format_parameter(v) for v in value) + ']'
+    if isinstance(value, str):
+        return "'" + value.replace("'", "''") + "'"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def ros_arguments(params_file: str | None = None, namespace: str | None = None,
+                  parameters: dict | None = None, remaps: dict | None = None) -> list[str]:
+    """``--ros-args ...`` for a params file, a namespace, parameters and remappings."""
+    args = ['--ros-args']
+    if params_file:
+        args += ['--params-file', params_file]
+    if namespace and namespace != '/':
+        args += ['-r', f'__ns:={namespace}']
+    for source, target in (remaps or {}).items():
+        args += ['-r', f'{source}:={target}']
+    for name, value in (parameters or {}).items():
+        args += ['-p', f'{name}:={format_parameter(value)}']
+    return args
+
+
+def node_command(package: str, executable: str, *, params_file: str | None = None,
+                 namespace: str | None = None, parameters: dict | None = None,
+                 extra_ros_args: tuple[str, ...] = ()) -> list[str]:
+    """``[exe, --ros-args, ...]`` as ``ros2 run PKG EXE --ros-args ...`` would run it."""
+    return [resolve_executable(package, executable),
+            *ros_arguments(params_file, namespace, parameters), *extra_ros_args]
+
+
+def node_parameters(params_file: str, node: str) -> dict:
+    """The ``ros__parameters`` a ROS params file gives node ``node`` (keys like
+    ``/**/env_node`` or ``/ns/env_node`` match), as ``--params-file`` would apply them."""
+    with open(params_file, encoding='utf-8') as f:
+        document = yaml.safe_load(f) or {}
+    for key, body in document.items():
+        if key.rstrip('/').split('/')[-1] == node:
+            return dict((body or {}).get('ros__parameters') or {})
+    return {}
+
+
+def launch_environment(base: dict | None = None) -> dict:
+    """The environment children get: ``base`` (default: ours) with the discovery range
+    defaulted to this machine unless the user chose one."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', DEFAULT_DISCOVERY_RANGE)
+    return env
+
+
+class NodeProcess:
+    """One child process in its own process group, its output in ``log_path``."""
+
+    def __init__(self, name: str, cmd: list[str], env: dict | None = None,
+                 log_path: str | None = None, stdout=None, stderr=None, preexec_fn=None):
+        self.name = name
+        self.cmd = cmd
+        self.log_path = log_path
+        log = open(log_path, 'w') if log_path else None
+        self.popen = subprocess.Popen(cmd, env=env, stdout=log or stdout,
+                                      stderr=log or stderr, stdin=subprocess.DEVNULL,
+                                      start_new_session=True, preexec_fn=preexec_fn)
+        if log is not None:
+            log.close()   # the child holds its own descriptor
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def poll(self):
+        return self.popen.poll()
+
+    def wait(self, timeout: float | None = None):
+        return self.popen.wait(timeout)
+
+    def log(self, chars: int | None = None) -> str:
+        if not self.log_path:
+            return ''
+        try:
+            with open(self.log_path, errors='replace') as f:
+                text = f.read()
+        except OSError:
+            return ''
+        return text if chars is None else text[-chars:]
+
+    def stop(self, timeout: float = 5.0) -> int:
+        """SIGINT (a node's Ctrl-C), then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.popen.poll() is not None:
+                break
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait()
+        # Reap anything the child left behind in its group.
+        try:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        return code
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+class Launch:
+    """Context manager owning node processes; everything is stopped on exit, also when the
+    launcher gets SIGTERM or SIGHUP (turned into KeyboardInterrupt while the launch runs)."""
+
+    def __init__(self, log_dir: str | None = None, env: dict | None = None):
+        self.log_dir = log_dir
+        if log_dir:
+            os.makedirs(log_dir, exist_ok=True)
+        self.env = launch_environment(env)
+        self.processes: list[NodeProcess] = []
+        self._previous_handlers = {}
+
+    def start(self, name: str, cmd: list[str], **kwargs) -> NodeProcess:
+        """Any command as a member of the launch (logs in log_dir/NAME.log)."""
+        kwargs.setdefault('env', self.env)
+        if self.log_dir and 'log_path' not in kwargs and 'stdout' not in kwargs:
+            kwargs['log_path'] = os.path.join(self.log_dir, f'{name}.log')
+        proc = NodeProcess(name, cmd, **kwargs)
+        self.processes.append(proc)
+        return proc
+
+    def node(self, package: str, executable: str, name: str | None = None, *,
+             params_file: str | None = None, namespace: str | None = None,
+             parameters: dict | None = None, extra_ros_args: tuple[str, ...] = (),
+             prefix: tuple[str, ...] = (), **kwargs) -> NodeProcess:
+        """``ros2 run PACKAGE EXECUTABLE --ros-args ...`` as a member of the launch;
+        ``prefix`` wraps the command (e.g. ``ip netns exec HOST``)."""
+        cmd = node_command(package, executable, params_file=params_file, namespace=namespace,
+                           parameters=parameters, extra_ros_args=extra_ros_args)
+        return self.start(name or executable, [*prefix, *cmd], **kwargs)
+
+    def failed(self) -> list[NodeProcess]:
+        return [p for p in self.processes if p.poll() not in (None, 0)]
+
+    def check_alive(self, chars: int = 3000) -> None:
+        """Raises :class:`NodeExited` for the first member that ended with an error."""
+        for proc in self.failed():
+            raise NodeExited(proc.name, proc.poll(), proc.log(chars))
+
+    def stop_all(self, timeout: float = 5.0) -> dict[str, int]:
+        codes = {}
+        for proc in reversed(self.processes):
+            codes[proc.name] = proc.stop(timeout)
+        return codes
+
+    def __enter__(self):
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            self._previous_handlers[sig] = signal.signal(sig, _interrupt)
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            self.stop_all()
+        finally:
+            for sig, handler in self._previous_handlers.items():
+                signal.signal(sig, handler)
+        return False
+
+
+def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return bool(predicate())
