@@ -367,8 +367,9 @@ class AgentNode(Node):
         if core.switched_to_eval:
             self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
                                    f'switching to eval')
+            # Through the parameter service's own path, so `mode` reads eval; it publishes
+            # the Q-table of the switch.
             self.set_parameters([Parameter('mode', value='eval')])
-            self.publish_q_table()
             self.save_checkpoint('training ended')
 
     def publish_q_table(self) -> None:

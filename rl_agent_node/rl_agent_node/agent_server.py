@@ -12,6 +12,10 @@ step it last answered and the transition it last learned, so that
 * a non-terminal state is always answered, even after a terminal reward for the same ids
   (forged or stale): a forged ``terminated`` costs one fake transition, never the run.
 
+Within one message: learn from its transitions, end its finished episodes (statistics, decay
+per episode, the switch to evaluation after ``train_episodes``), then act on every row that
+needs an answer, with one call into the algorithm.
+
 The agent node is a thin adapter around these classes; the in-process rollout loop drives the
 same ones, so both run the same calls in the same order.
 """
@@ -266,7 +270,7 @@ class StreamServer:
         if e > self.episode_seen[i]:
             self.episode_seen[i] = e
         acted = self.acted_episode[i] == e
-        finished = None
+        finished = stats = None
         if k > 0:
             answered = acted and self.acted_step[i] == k
             previous = acted and self.acted_step[i] == k - 1
@@ -294,6 +298,9 @@ class StreamServer:
                             self.episode_eval[i:i + 1].copy())
                 self.episode_id[i] = -1
             act, resend = not done and not answered, not done and answered
+            if finished is not None:
+                c['episodes'] += 1
+                stats = core.finish(finished[0] + self.row_offset, *finished[1:])
         else:
             answered = acted and self.acted_step[i] == 0
             if not answered:
@@ -310,10 +317,6 @@ class StreamServer:
         elif resend:
             action = int(self.acted_action[i])
             c['resent'] += 1
-        stats = None
-        if finished is not None:
-            c['episodes'] += 1
-            stats = core.finish(finished[0] + self.row_offset, *finished[1:])
         if not (act or resend):
             return None if stats is None else (None, stats)
         return ActionBatch(np.array([i]), np.array([e]), np.array([k]), np.array([action]),
@@ -363,6 +366,12 @@ class StreamServer:
                 self.episode_id[re] = -1
             act[later] = ~done & ~answered
             resend[later] = ~done & answered
+        stats = None
+        if finished is not None:
+            # Episodes end before anything else is decided: the next episodes start in the
+            # mode that follows (train_episodes reached), and act with the decayed epsilon.
+            c['episodes'] += int(finished[0].shape[0])
+            stats = core.finish(finished[0] + self.row_offset, *finished[1:])
         if first.any():
             ib, eb = i[first], e[first]
             answered = (self.acted_episode[ib] == eb) & (self.acted_step[ib] == 0)
@@ -385,10 +394,6 @@ class StreamServer:
         if resend.any():
             actions[resend] = self.acted_action[i[resend]]
             c['resent'] += int(resend.sum())
-        stats = None
-        if finished is not None:
-            c['episodes'] += int(finished[0].shape[0])
-            stats = core.finish(finished[0] + self.row_offset, *finished[1:])
         out = act | resend
         if not out.any():
             return None if stats is None else (None, stats)

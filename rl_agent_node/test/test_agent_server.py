@@ -130,16 +130,12 @@ def test_train_episodes_switches_to_evaluation_and_stats_say_so():
     s.on_reward(reward([0], 0, 1, 1.0, True))
     s.on_state(state([0, 0], [0, 1], [1, 0], [15, 0]))
     assert s.core.evaluating and s.core.switched_to_eval and len(learned) == 1
-    # Episode 1 began in the batch of the switch (a training episode by its start), but
-    # nothing is learned any more; episode 2 is an evaluation episode.
+    # The episode that begins with the end of the last training one is already evaluated.
     s.on_reward(reward([0], 1, 1, 0.0, True))
     (stats,) = [st for _, st in s.on_state(state([0, 0], [1, 2], [1, 0], [5, 0]))
                 if st is not None]
-    assert stats[0, 5] == 0.0 and len(learned) == 1
-    s.on_reward(reward([0], 2, 1, 0.0, True))
-    (stats,) = [st for _, st in s.on_state(state([0, 0], [2, 3], [1, 0], [5, 0]))
-                if st is not None]
     assert stats[0, 5] == 1.0 and stats[0, 6] == 0.0    # evaluation, epsilon 0
+    assert len(learned) == 1                             # and nothing more was learned
 
 
 def test_the_one_row_path_is_the_batch_path():

@@ -15,6 +15,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from rl_msgs_py import codec, contract
 from rl_runtime.launching import Launch, NodeExited as NodeFailed  # noqa: F401 (API)
+from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import start_run, wait_matched
 
@@ -30,13 +31,14 @@ class BanditMonitor(RunMonitor):
         self.regret: dict[int, tuple[float, float, bool]] = {}   # step -> (Δ, sum, optimal)
         self.actions: dict[int, int] = {}                        # step -> arm
         self.counts = None
-        self.regret_sub = self.create_subscription(
-            Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.STATS_QOS)
+        # A row per pull, thousands a second: taken as bytes, all that waits per wake-up.
+        self.regret_sub = create_hot_subscription(
+            self, Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.STATS_QOS)
         # Optional: it doubles the messages handled per pull. An observer that falls behind
         # loses messages (both topics keep a bounded history), and the regret rows already
         # name the arm pulled whenever the arms' values are distinct.
-        self.action_sub = self.create_subscription(
-            Int64MultiArray, contract.TOPIC_ACTION, self._on_action,
+        self.action_sub = create_hot_subscription(
+            self, Int64MultiArray, contract.TOPIC_ACTION, self._on_action,
             contract.STREAM_QOS) if record_actions else None
         self.create_subscription(Int64MultiArray, contract.TOPIC_ACTION_COUNTS,
                                  self._on_counts, contract.LATCHED_QOS)

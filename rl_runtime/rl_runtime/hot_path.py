@@ -65,7 +65,7 @@ class _Entities:
             len(self.hot) + len(self.slow_subscriptions), len(self.guards), len(self.timers),
             len(self.clients), len(self.services), 0, node.context.handle)
 
-    def wait(self) -> tuple[list, bool]:
+    def wait(self, timeout_ns: int = WAIT_NS) -> tuple[list, bool]:
         """Blocks until something is ready; returns (ready hot subscriptions, slow work?)."""
         ws = self.wait_set
         ws.clear_entities()
@@ -81,7 +81,7 @@ class _Entities:
             ws.add_service(s.handle)
         for g in self.guards:
             ws.add_guard_condition(g.handle)
-        ws.wait(WAIT_NS)
+        ws.wait(timeout_ns)
         ready = ws.get_ready_entities('subscription')
         hot = [self.hot_by_pointer[p] for p in ready if p in self.hot_by_pointer]
         slow = len(ready) > len(hot) or bool(
@@ -142,19 +142,31 @@ def run_slow_path(executor, limit: int = SLOW_PATH_LIMIT) -> int:
     return ran
 
 
+class Spinner:
+    """Spins one node: its hot subscriptions drained as bytes, the rest through ``executor``
+    (which must hold the node). :meth:`spin_once` for monitors that spin a while at a time."""
+
+    def __init__(self, node, executor):
+        self.node, self.executor = node, executor
+        self.counters = stats(node)
+        self.entities = _Entities(node, executor)
+
+    def spin_once(self, timeout_ns: int = WAIT_NS) -> None:
+        hot, slow = self.entities.wait(timeout_ns)
+        for subscription in hot:
+            drain(subscription, self.counters)
+        if slow:
+            run_slow_path(self.executor)
+            self.entities = _Entities(self.node, self.executor)
+
+
 def spin(node, executor) -> None:
     """Spins ``node`` (already added to ``executor``) until the context shuts down."""
     context = node.context
-    counters = stats(node)
     try:
-        entities = _Entities(node, executor)
+        spinner = Spinner(node, executor)
         while context.ok():
-            hot, slow = entities.wait()
-            for subscription in hot:
-                drain(subscription, counters)
-            if slow:
-                run_slow_path(executor)
-                entities = _Entities(node, executor)
+            spinner.spin_once()
     except ExternalShutdownException:
         return
     except Exception:  # noqa: BLE001 - rcl refuses a wait set once the context is shut down

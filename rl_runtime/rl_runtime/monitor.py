@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from rl_msgs_py import codec, contract
+from rl_runtime.hot_path import Spinner, create_hot_subscription
 
 
 def _join(namespace: str, name: str) -> str:
@@ -35,14 +36,20 @@ class RunMonitor(Node):
         self.description = None
         self.diagnostics: dict[str, dict[str, int]] = {}
         ns = self.get_namespace()
-        self.create_subscription(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
-                                 self._on_stats, contract.STATS_QOS)
+        # The statistics come at the rate episodes end (thousands a second with many envs):
+        # taken as bytes on the hot path, all that waits at each wake-up.
+        create_hot_subscription(self, Float64MultiArray, contract.TOPIC_EPISODE_STATS,
+                                self._on_stats, contract.STATS_QOS)
         self.create_subscription(Float64MultiArray, contract.TOPIC_Q_TABLE,
                                  self._on_q_table, contract.SNAPSHOT_QOS)
         self.create_subscription(String, contract.TOPIC_DESCRIPTION,
                                  self._on_description, contract.LATCHED_QOS)
         self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                  self._on_diagnostics, contract.MONITOR_QOS)
+        self.executor_ = SingleThreadedExecutor(context=self.context)
+        self.executor_.add_node(self)
+        self.spinner = None                # made at the first spin (subscriptions may follow)
+        self.subscription_count = 0
         self.agent_params = self.create_client(
             SetParameters, _join(_join(ns, agent_node), 'set_parameters'))
         self.env_reset = self.create_client(Trigger, _join(ns, contract.SERVICE_RESET))
@@ -88,14 +95,25 @@ class RunMonitor(Node):
         while time.monotonic() < deadline:
             if predicate():
                 return True
-            rclpy.spin_once(self, timeout_sec=0.05)
+            self.spin_once(min(0.05, max(deadline - time.monotonic(), 0.0)))
         return bool(predicate())
+
+    def destroy_node(self):
+        self.executor_.remove_node(self)
+        self.executor_.shutdown(timeout_sec=0)
+        return super().destroy_node()
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        if self.spinner is None or len(list(self.subscriptions)) != self.subscription_count:
+            self.spinner = Spinner(self, self.executor_)
+            self.subscription_count = len(list(self.subscriptions))
+        self.spinner.spin_once(int(timeout * 1e9))
 
     def _call(self, client, request, timeout: float):
         if not client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f'service {client.srv_name} not available')
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(self, future, timeout_sec=timeout)
+        self.spin_until(future.done, timeout)
         if not future.done():
             raise TimeoutError(f'service {client.srv_name} did not answer')
         return future.result()
