@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rl_bag import cdr
+from rl_bag.decode import DecodeError, decode, decode_description
 from rl_bag.reader import Bag, BagError
 from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
+from rl_msgs_py import codec
 
 EPISODE_STATS, Q_TABLE, DESCRIPTION, REWARD = 'episode_stats', 'q_table', 'description', 'reward'
 # A silence on a topic is a recording gap when longer than both of these.
@@ -93,10 +94,6 @@ def _join(namespace: str, leaf: str) -> str:
     return namespace.rstrip('/') + '/' + leaf
 
 
-def _fields(matrix: cdr.MultiArray) -> list[str]:
-    return matrix.labels[1].split(',') if len(matrix.labels) == 2 else []
-
-
 def find_namespace(topics, wanted: str | None = None) -> str:
     """The namespace whose ``episode_stats`` is in the bag (the one asked for, or the only
     one)."""
@@ -120,7 +117,7 @@ def find_namespace(topics, wanted: str | None = None) -> str:
 def load_run(path: str, namespace: str | None = None) -> Run:
     bag = Bag(path)
     topics: dict[str, TopicStats] = {}
-    stats_rows, q_message, description_text = [], None, None
+    stats_rows, q_message, description_message = [], None, None
     ns = namespace
     try:
         for message in bag.messages():
@@ -132,9 +129,9 @@ def load_run(path: str, namespace: str | None = None) -> Run:
             if leaf == EPISODE_STATS:
                 stats_rows.append(message)
             elif leaf == Q_TABLE:
-                q_message = (message.topic, message.data)
+                q_message = message
             elif leaf == DESCRIPTION:
-                description_text = (message.topic, message.data)
+                description_message = message
     except OSError as exc:
         raise BagError(f'{path}: {exc.strerror or exc}') from None
     for topic, stats in topics.items():
@@ -145,30 +142,30 @@ def load_run(path: str, namespace: str | None = None) -> Run:
         raise BagError(f'{path}: no messages could be read' + (f' ({note})' if note else ''))
     ns = find_namespace(topics, ns)
 
+    types = {t: s.type for t, s in topics.items()}
     episodes = []
     for message in stats_rows:
         if message.topic != _join(ns, EPISODE_STATS):
             continue
         try:
-            array = cdr.float64_multi_array(message.data)
-            names, matrix = _fields(array), array.matrix()
-        except cdr.CdrError as exc:
+            rows = decode(message.data, types[message.topic], codec.decode_episode_stats)
+        except DecodeError as exc:
             raise BagError(f'{path}: unreadable {message.topic} message: {exc}') from None
-        for row in matrix:
-            entry = dict(zip(names, row.tolist()))
-            entry['log_time'] = message.log_time
-            episodes.append(entry)
+        for row in rows:
+            row['log_time'] = message.log_time
+            episodes.append(row)
     q_table = None
-    if q_message and q_message[0] == _join(ns, Q_TABLE):
+    if q_message and q_message.topic == _join(ns, Q_TABLE):
         try:
-            q_table = cdr.float64_multi_array(q_message[1]).matrix().copy()
-        except cdr.CdrError:
+            q_table = decode(q_message.data, types[q_message.topic], codec.decode_q_table)
+        except DecodeError:
             q_table = None
     description = {}
-    if description_text and description_text[0] == _join(ns, DESCRIPTION):
+    if description_message and description_message.topic == _join(ns, DESCRIPTION):
         try:
-            description = json.loads(cdr.string(description_text[1]))
-        except (cdr.CdrError, ValueError):
+            description = decode_description(description_message.data,
+                                             types[description_message.topic])
+        except DecodeError:
             description = {}
     return Run(path=path, namespace=ns, episodes=episodes, q_table=q_table,
                description=description, topics=topics, recovery=bag.recovery_note(),

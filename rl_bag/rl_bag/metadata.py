@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from rl_bag import yaml_cpp
+from rl_bag import rosbag2_yaml
 from rl_bag.qos import Qos
 
 METADATA_VERSION = 9
@@ -88,10 +88,10 @@ class BagMetadata:
 
     def serialized(self) -> str:
         """The ``serialized_metadata`` value of the ``rosbag2`` MCAP metadata record."""
-        return yaml_cpp.dump(self.to_node())
+        return rosbag2_yaml.dump(self.to_node())
 
     def yaml_file_text(self) -> str:
-        return yaml_cpp.dump({'rosbag2_bagfile_information': self.to_node()})
+        return rosbag2_yaml.dump({'rosbag2_bagfile_information': self.to_node()})
 
     def write(self, bag_dir: str) -> str:
         """Writes metadata.yaml atomically (a crash never leaves half a file)."""

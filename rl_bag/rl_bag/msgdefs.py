@@ -4,16 +4,18 @@ rosbag2 (Jazzy) puts into every MCAP schema the *full text* of a type: the type'
 file, then each dependency not seen before, depth first, each after a line of 80 ``=`` and
 ``MSG: pkg/Type``. Dependencies of one file are visited in sorted order of their names as
 written (``Header`` in ``std_msgs`` becomes ``std_msgs/Header``). This module rebuilds exactly
-that text from the ``.msg`` files of the installed packages, so readers that decode from the
-schema alone (Foxglove, rosbags, mcap_ros2) understand our bags. Pure: no rclpy.
+that text from the ``.msg`` files of the installed packages, found through the ament index
+(``ament_index_python``), so readers that decode from the schema alone (Foxglove, rosbags,
+mcap_ros2) understand our bags. Pure: no rclpy.
 """
 from __future__ import annotations
 
 import json
-import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
+
+from ament_index_python.packages import PackageNotFoundError, get_package_share_path
 
 SEPARATOR = '=' * 80 + '\n'
 MAX_DEPTH = 50
@@ -44,18 +46,12 @@ class MessageDefinition:
     text: str            # the full text stored as the MCAP schema data
 
 
-def ament_prefixes(environ=None) -> list[str]:
-    value = (environ if environ is not None else os.environ).get('AMENT_PREFIX_PATH', '')
-    return [p for p in value.split(os.pathsep) if p]
-
-
-def share_directory(package: str, prefixes: list[str] | None = None) -> Path | None:
-    """``<prefix>/share/<package>`` of the first prefix whose ament index lists the package."""
-    for prefix in ament_prefixes() if prefixes is None else prefixes:
-        marker = Path(prefix, 'share', 'ament_index', 'resource_index', 'packages', package)
-        if marker.is_file():
-            return Path(prefix, 'share', package)
-    return None
+def share_directory(package: str) -> Path | None:
+    """``<prefix>/share/<package>`` of the package in the ament index, None when not there."""
+    try:
+        return get_package_share_path(package, print_warning=False)
+    except (PackageNotFoundError, ValueError, OSError):
+        return None
 
 
 def split_type_name(type_name: str) -> tuple[str, str]:
@@ -84,8 +80,7 @@ def idl_dependencies(text: str) -> list[str]:
 class DefinitionSource:
     """Builds (and caches) full definition texts from the installed interface files."""
 
-    def __init__(self, prefixes: list[str] | None = None):
-        self.prefixes = ament_prefixes() if prefixes is None else list(prefixes)
+    def __init__(self):
         self._files: dict[tuple[str, str], tuple[str, list[str]]] = {}
         self._cache: dict[str, MessageDefinition] = {}
 
@@ -93,7 +88,7 @@ class DefinitionSource:
         key = (type_name, extension)
         if key not in self._files:
             package, name = split_type_name(type_name)
-            share = share_directory(package, self.prefixes)
+            share = share_directory(package)
             path = None if share is None else share / 'msg' / f'{name}{extension}'
             if path is None or not path.is_file():
                 raise DefinitionNotFound(type_name)
@@ -144,7 +139,7 @@ class DefinitionSource:
             package, name = split_type_name(type_name)
         except ValueError:
             return ''
-        share = share_directory(package, self.prefixes)
+        share = share_directory(package)
         path = None if share is None else share / 'msg' / f'{name}.json'
         if path is None or not path.is_file():
             return ''

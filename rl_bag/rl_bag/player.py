@@ -26,7 +26,8 @@ from rl_bag.playback import PlaybackClock, in_log_time_order, parse_remaps
 from rl_bag.qos import adapt_offer_to_recorded_offers, parse_profiles
 from rl_bag.reader import Bag, BagError
 from rl_bag.discovery import use_fast_announcements
-from rl_bag.ros_qos import import_message_type, to_rclpy
+from rl_bag.decode import import_message_type
+from rl_bag.ros_qos import to_rclpy
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters

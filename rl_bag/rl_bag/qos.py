@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 
 import yaml
 
-from rl_bag import yaml_cpp
+from rl_bag import rosbag2_yaml
 
 # rmw enum values, in the order rmw defines them (the index is the integer value).
 HISTORY = ('system_default', 'keep_last', 'keep_all', 'unknown')
@@ -100,7 +100,7 @@ class Qos:
 
 def serialize_profiles(profiles) -> str:
     """The ``offered_qos_profiles`` string of an MCAP channel (``YAML::Dump`` of the list)."""
-    return yaml_cpp.dump([p.to_node() for p in profiles])
+    return rosbag2_yaml.dump([p.to_node() for p in profiles])
 
 
 def parse_profiles(text: str) -> list[Qos]:

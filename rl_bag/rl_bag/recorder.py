@@ -31,12 +31,12 @@ from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rl_bag import cdr
 from rl_bag.metadata import TopicInfo
 from rl_bag.discovery import use_fast_announcements
 from rl_bag.msgdefs import DefinitionSource
 from rl_bag.qos import adapt_request_to_offers
-from rl_bag.ros_qos import from_rclpy, import_message_type
+from rl_bag.decode import DecodeError, deserialize, import_message_type
+from rl_bag.ros_qos import from_rclpy
 from rl_bag.run_info import (DESCRIPTION_RECORD, PACKAGES_RECORD, PARAMETERS_RECORD,
                              RECORDER_STATS_RECORD, RUN_RECORD, packages_record, run_record)
 from rl_bag.run_topics import RUN_TOPICS
@@ -288,8 +288,8 @@ class RecorderNode(Node):
 
     def record_description(self, name: str, data: bytes) -> None:
         try:
-            text = cdr.string(data)
-        except cdr.CdrError:
+            text = deserialize(data, 'std_msgs/msg/String').data
+        except DecodeError:
             return
         if text != self.description_text:
             self.description_text = text

@@ -1,8 +1,6 @@
 """Conversions between rclpy's QoSProfile and :class:`rl_bag.qos.Qos` (the node side)."""
 from __future__ import annotations
 
-import importlib
-
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
@@ -46,8 +44,3 @@ def to_rclpy(qos: Qos) -> QoSProfile:
             nanoseconds=duration_to_ns(qos.liveliness_lease_duration)),
         avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
-
-def import_message_type(type_name: str):
-    """The Python class of ``pkg/msg/Type``."""
-    package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)

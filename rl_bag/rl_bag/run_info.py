@@ -15,7 +15,7 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from rl_bag.msgdefs import ament_prefixes
+from ament_index_python.packages import get_packages_with_prefixes
 
 RUN_RECORD = 'rl_bag.run'
 PACKAGES_RECORD = 'rl_bag.packages'
@@ -48,21 +48,20 @@ def git_state(directory: str | None = None) -> dict[str, str]:
 
 
 def workspace_packages(prefix_marker: str = 'rl_') -> dict[str, str]:
-    """Version (from package.xml) of each ament package named ``rl_*`` on the prefix path."""
+    """Version (from package.xml) of each ament package named ``rl_*`` in the ament index."""
+    try:
+        packages = get_packages_with_prefixes()
+    except OSError:      # no AMENT_PREFIX_PATH
+        return {}
     out = {}
-    for prefix in ament_prefixes():
-        index = Path(prefix, 'share', 'ament_index', 'resource_index', 'packages')
-        if not index.is_dir():
+    for name, prefix in sorted(packages.items()):
+        if not name.startswith(prefix_marker):
             continue
-        for marker in sorted(index.iterdir()):
-            name = marker.name
-            if not name.startswith(prefix_marker) or name in out:
-                continue
-            try:
-                root = ET.parse(Path(prefix, 'share', name, 'package.xml')).getroot()
-                out[name] = (root.findtext('version') or '').strip()
-            except (OSError, ET.ParseError):
-                out[name] = ''
+        try:
+            root = ET.parse(Path(prefix, 'share', name, 'package.xml')).getroot()
+            out[name] = (root.findtext('version') or '').strip()
+        except (OSError, ET.ParseError):
+            out[name] = ''
     return out
 
 

@@ -185,3 +185,16 @@ def test_a_crashed_bag_directory_without_metadata_yaml_is_read(tmp_path):
     os.remove(tmp_path / 'crashed' / 'metadata.yaml')
     shutil.copy(tmp_path / 'crashed' / 'crashed_0.mcap', tmp_path / 'copy.mcap')
     assert len(Bag(str(tmp_path / 'crashed')).read_all()) == 101
+
+
+def test_a_damaged_summary_falls_back_to_the_linear_scan(tmp_path):
+    _, sent = write_bag(tmp_path / 'ok', n=200, flush_every=50)
+    raw = bytearray((tmp_path / 'ok' / 'ok_0.mcap').read_bytes())
+    # The footer: opcode, length, summary_start, summary_offset_start, crc, then the magic.
+    footer = len(raw) - 8 - (1 + 8 + 8 + 8 + 4)
+    raw[footer + 9:footer + 17] = (len(raw) - 3).to_bytes(8, 'little')   # points at garbage
+    broken = tmp_path / 'summary.mcap'
+    broken.write_bytes(bytes(raw))
+    bag = Bag(str(broken))
+    assert [m.data for m in bag.messages(['/run/state'])] == sent
+    assert bag.complete and bag.reports[0].messages == 201

@@ -68,13 +68,14 @@ def test_type_hash_comes_from_the_installed_type_description():
     assert SOURCE.type_hash('no_such_pkg/msg/Thing') == ''
 
 
-def test_share_directory_uses_the_ament_index(tmp_path):
+def test_share_directory_uses_the_ament_index(tmp_path, monkeypatch):
     prefix = tmp_path / 'prefix'
     (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages').mkdir(parents=True)
     (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'demo_msgs').touch()
     (prefix / 'share' / 'demo_msgs' / 'msg').mkdir(parents=True)
     Path(prefix / 'share' / 'demo_msgs' / 'msg' / 'Pair.msg').write_text('Item a\nItem b\n')
     Path(prefix / 'share' / 'demo_msgs' / 'msg' / 'Item.msg').write_text('int32 x\n')
-    source = DefinitionSource([str(prefix)])
+    monkeypatch.setenv('AMENT_PREFIX_PATH', str(prefix))
+    source = DefinitionSource()
     assert source.get('demo_msgs/msg/Pair').text == \
         'Item a\nItem b\n\n' + SEPARATOR + 'MSG: demo_msgs/Item\nint32 x\n'
