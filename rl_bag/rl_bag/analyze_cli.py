@@ -6,7 +6,9 @@ import argparse
 import os
 import sys
 
-from rl_bag.analysis import load_run, summary, summary_text, write_report
+from rl_bag.report import write_report
+from rl_bag.run_data import load_run
+from rl_bag.summary import summary, summary_text
 from rl_bag.cli_common import guarded
 
 

@@ -10,62 +10,30 @@ message is JSON with the matched subscriber count of each publisher).
 """
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 import threading
 import time
-from dataclasses import dataclass
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
+from rl_bag.bag_cli import Option, parameter_overrides, run_bag_node
+from rl_bag.decode import import_message_type
 from rl_bag.playback import PlaybackClock, in_log_time_order, parse_remaps
+from rl_bag.player_config import PlayerConfig
 from rl_bag.qos import adapt_offer_to_recorded_offers, parse_profiles
 from rl_bag.reader import Bag, BagError
-from rl_bag.discovery import use_fast_announcements
-from rl_bag.decode import import_message_type
 from rl_bag.ros_qos import to_rclpy
-from rl_core.config import ConfigError, ValidatedConfig, param
-from rl_runtime.node_main import run_node
+from rl_core.config import ConfigError
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
-
-
-@dataclass(frozen=True)
-class PlayerConfig(ValidatedConfig):
-    bag: str = param('', 'Bag directory (or one .mcap file) to play.')
-    rate: float = param(1.0, 'Playback speed factor (2.0 plays twice as fast).',
-                        low=0.0, high=1000.0, low_open=True)
-    loop: bool = param(False, 'Start again from the beginning at the end.')
-    start_offset: float = param(0.0, 'Seconds of the bag to skip at the start.', low=0.0,
-                                high=10.0**9)
-    topics: tuple[str, ...] = param((), 'Only play these topics (empty: all).')
-    remap: tuple[str, ...] = param((), 'Rename topics on playback, each FROM:=TO.')
-    start_paused: bool = param(False, 'Wait for ~/resume (or step with ~/play_next).')
-    delay: float = param(0.0, 'Seconds to wait after creating the publishers before playing '
-                              '(lets subscribers match first).', low=0.0, high=3600.0)
-    depth: int = param(1000, 'History depth of the publishers of volatile topics (latched '
-                             'topics keep 1, the last message, as latching does).',
-                       low=1, high=1_000_000)
-    linger: float = param(0.0, 'Seconds to stay up after the last message (latched topics '
-                               'keep serving late subscribers meanwhile).', low=0.0,
-                          high=10.0**6)
-
-    def validate(self) -> None:
-        if not self.bag:
-            raise ConfigError('bag', 'no bag given')
-        try:
-            parse_remaps(self.remap)
-        except ValueError as exc:
-            raise ConfigError('remap', str(exc)) from None
 
 
 class PlayerNode(Node):
 
-    def __init__(self):
-        super().__init__('player')
+    def __init__(self, overrides: dict | None = None):
+        super().__init__('player', parameter_overrides=parameter_overrides(overrides or {}))
         self.config = declare_config(self, PlayerConfig)
         reject_unknown_parameters(self)
         cfg = self.config
@@ -220,38 +188,22 @@ class PlayerNode(Node):
         self.thread.join(timeout=2.0)
 
 
-def ros_arguments(argv: list[str]) -> list[str]:
-    """``BAG [-r RATE] [-l] [--start-offset S] [--topics T...] [--remap A:=B...] [-p]``
-    into ``-p`` overrides, like ``ros2 bag play``; ``--ros-args ...`` passes through."""
-    cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
-    own, ros = argv[:cut], argv[cut:]
-    parser = argparse.ArgumentParser(prog='player', description='Replay a bag.')
-    parser.add_argument('bag', nargs='?', help='bag directory or .mcap file')
-    parser.add_argument('-r', '--rate', type=float)
-    parser.add_argument('-l', '--loop', action='store_true', default=None)
-    parser.add_argument('--start-offset', type=float)
-    parser.add_argument('--topics', nargs='+')
-    parser.add_argument('--remap', nargs='+', help='FROM:=TO pairs')
-    parser.add_argument('-p', '--start-paused', action='store_true', default=None)
-    parser.add_argument('-d', '--delay', type=float)
-    parser.add_argument('--linger', type=float)
-    args = parser.parse_args(own)
-    overrides = []
-    for key in ('bag', 'rate', 'loop', 'start_offset', 'topics', 'remap', 'start_paused',
-                'delay', 'linger'):
-        value = getattr(args, key)
-        if value is not None:
-            overrides += ['-p', f'{key}:={json.dumps(value)}']
-    if not overrides:
-        return ros
-    return ['--ros-args', *overrides, *ros[1:]] if ros else ['--ros-args', *overrides]
+# ros2 bag play's options, each onto its parameter.
+OPTIONS = (
+    Option('bag', metavar='BAG'),
+    Option('rate', ('-r', '--rate')),
+    Option('loop', ('-l', '--loop')),
+    Option('start_offset', ('--start-offset',)),
+    Option('topics', ('--topics',)),
+    Option('remap', ('--remap',), metavar='FROM:=TO'),
+    Option('start_paused', ('-p', '--start-paused')),
+    Option('delay', ('-d', '--delay')),
+    Option('linger', ('--linger',)),
+)
 
 
 def main(args=None) -> int:
-    argv = sys.argv[1:] if args is None else list(args)
-    ros_args = ros_arguments(argv)
-    use_fast_announcements()  # subscribers started after the player find it at once
-    return run_node(PlayerNode, 'player', [sys.argv[0], *ros_args])
+    return run_bag_node(PlayerNode, 'player', PlayerConfig, OPTIONS, 'Replay a bag.', args)
 
 
 if __name__ == '__main__':

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 from bag_fixtures import description, episode_stats, float64_multi_array
 
-from rl_bag.analysis import load_run, summary, write_report
+from rl_bag.report import write_report
+from rl_bag.run_data import load_run
+from rl_bag.summary import summary
 from rl_bag.metadata import TopicInfo
 from rl_bag.msgdefs import DefinitionSource
 from rl_bag.writer import BagWriter
