@@ -25,6 +25,8 @@ setup(
             'player = rl_bag.player:main',
             'analyze = rl_bag.analyze_cli:main',
             'info = rl_bag.info_cli:main',
+            'recover = rl_bag.recover:main',
+            'reindex = rl_bag.reindex:main',
         ],
     },
 )

@@ -78,3 +78,16 @@ def start_recorder(harness, bag_dir, namespace, **parameters):
         assert time.monotonic() < deadline, 'recorder not ready within 60 s'
         time.sleep(0.05)
     return proc
+
+
+NS = '/rec'
+
+
+def run_training(harness, bag, episodes, **recorder_params):
+    recorder = start_recorder(harness, bag, NS, **recorder_params)
+    env = harness.start_env(namespace=NS, parameters={'seed': 3})
+    wait_matched(bag, NS, proc=env)     # then the agent: see rl_bag.launch
+    agent = harness.start_agent(namespace=NS, parameters={
+        'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
+    monitor = harness.monitor(NS)
+    return recorder, env, agent, monitor

@@ -7,25 +7,13 @@ import time
 from collections import defaultdict
 
 import yaml
-from bag_helpers import LATCHED, expected_schema, start_recorder, type_hash, wait_matched
+from bag_helpers import LATCHED, NS, expected_schema, run_training, type_hash
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from rl_bag.qos import parse_profiles
 from rl_bag.reader import Bag
-
-NS = '/rec'
-
-
-def run_training(harness, bag, episodes, **recorder_params):
-    recorder = start_recorder(harness, bag, NS, **recorder_params)
-    env = harness.start_env(namespace=NS, parameters={'seed': 3})
-    wait_matched(bag, NS, proc=env)     # then the agent: see rl_bag.launch
-    agent = harness.start_agent(namespace=NS, parameters={
-        'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
-    monitor = harness.monitor(NS)
-    return recorder, env, agent, monitor
 
 
 def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_harness,

@@ -140,23 +140,33 @@ class McapFile:
     # --- reading ------------------------------------------------------------------------
 
     def messages(self) -> Iterator[Message]:
-        report = self.report
-        if report.size == 0:
-            raise BagError(f'{self.path}: the file is empty')
-        if report.size < MAGIC_SIZE:
-            raise BagError(f'{self.path}: only {report.size} bytes: too short to be an MCAP '
-                           'file (truncated?)')
         with open(self.path, 'rb') as f:
-            if f.read(MAGIC_SIZE) != MAGIC:
-                raise BagError(f'{self.path}: not an MCAP file (bad magic bytes)')
-            f.seek(-MAGIC_SIZE, os.SEEK_END)
-            closed = f.read(MAGIC_SIZE) == MAGIC and report.size > 2 * MAGIC_SIZE
-            f.seek(0)
-            summary = self._read_summary(f) if closed else None
+            summary = self._open(f)
             if summary is not None:
                 yield from self._indexed(f, summary)
             else:
                 yield from self._linear(f)
+
+    def closed(self) -> bool:
+        """Whether the file was closed properly: it ends with a footer and a readable summary
+        (then it is read through its index, else by the linear recovery scan)."""
+        with open(self.path, 'rb') as f:
+            return self._open(f) is not None
+
+    def _open(self, f: BinaryIO):
+        """Checks the magic; the summary of a properly closed file, else None."""
+        size = self.report.size
+        if size == 0:
+            raise BagError(f'{self.path}: the file is empty')
+        if size < MAGIC_SIZE:
+            raise BagError(f'{self.path}: only {size} bytes: too short to be an MCAP file '
+                           '(truncated?)')
+        if f.read(MAGIC_SIZE) != MAGIC:
+            raise BagError(f'{self.path}: not an MCAP file (bad magic bytes)')
+        f.seek(-MAGIC_SIZE, os.SEEK_END)
+        closed = f.read(MAGIC_SIZE) == MAGIC and size > 2 * MAGIC_SIZE
+        f.seek(0)
+        return self._read_summary(f) if closed else None
 
     def _read_summary(self, f: BinaryIO):
         """The summary of a properly closed file, or None (then the linear scan reads it)."""

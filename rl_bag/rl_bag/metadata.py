@@ -40,8 +40,20 @@ class TopicInfo:
                 'message_count': int(self.message_count)}
 
 
+class _Span:
+    """Start, duration and count of messages, kept as rosbag2 keeps them: start = earliest
+    log time, duration = latest - start."""
+
+    def add_message(self, log_time: int) -> None:
+        end = log_time if not self.message_count else \
+            max(self.starting_time + self.duration, log_time)
+        self.starting_time = min(self.starting_time, log_time)
+        self.duration = end - self.starting_time
+        self.message_count += 1
+
+
 @dataclass
-class FileInfo:
+class FileInfo(_Span):
     path: str
     starting_time: int = TIME_MAX
     duration: int = 0
@@ -55,7 +67,7 @@ class FileInfo:
 
 
 @dataclass
-class BagMetadata:
+class BagMetadata(_Span):
     relative_file_paths: list[str] = field(default_factory=list)
     files: list[FileInfo] = field(default_factory=list)
     topics: list[TopicInfo] = field(default_factory=list)

@@ -17,7 +17,13 @@ __all__ = ['Bag', 'BagError', 'Channel', 'FileReport', 'Message', 'bag_files']
 
 # --- bags: a directory or one file ---------------------------------------------------------------
 
-_INDEX = re.compile(r'_(\d+)\.mcap$')
+_SPLIT_INDEX = re.compile(r'_(\d+)\.mcap$')
+
+
+def mcap_names(bag_dir: str) -> list[str]:
+    """The ``.mcap`` files of a directory in split order (``NAME_0``, ``NAME_1``, ...)."""
+    return sorted((f for f in os.listdir(bag_dir) if f.endswith('.mcap')),
+                  key=lambda f: (int(m.group(1)) if (m := _SPLIT_INDEX.search(f)) else -1, f))
 
 
 def bag_files(path: str) -> list[str]:
@@ -34,10 +40,9 @@ def bag_files(path: str) -> list[str]:
             listed = [os.path.join(path, p) for p in BagMetadata.read(path).relative_file_paths]
         except Exception:  # noqa: BLE001 - a broken metadata.yaml: fall back to the files
             listed = []
-    found = sorted((f for f in os.listdir(path) if f.endswith('.mcap')),
-                   key=lambda f: (int(m.group(1)) if (m := _INDEX.search(f)) else -1, f))
     files = [f for f in listed if os.path.isfile(f)]
-    files += [os.path.join(path, f) for f in found if os.path.join(path, f) not in files]
+    files += [os.path.join(path, f) for f in mcap_names(path)
+              if os.path.join(path, f) not in files]
     if not files:
         raise BagError(f'{path}: no .mcap files in this directory')
     return files

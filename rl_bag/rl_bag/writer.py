@@ -172,14 +172,8 @@ class BagWriter:
             channel_id=self._file.channel_ids[topic], log_time=log_time, data=data,
             publish_time=publish_time, sequence=sequence & 0xFFFF_FFFF)
         info.message_count += 1
-        # Times as rosbag2 keeps them: start = earliest log time, duration = latest - start.
-        meta, current = self.metadata, self.metadata.files[-1]
-        current.starting_time = min(current.starting_time, log_time)
-        current.duration = max(current.duration, log_time - current.starting_time)
-        current.message_count += 1
-        meta.starting_time = min(meta.starting_time, log_time)
-        meta.duration = max(meta.duration, log_time - meta.starting_time)
-        meta.message_count += 1
+        self.metadata.files[-1].add_message(log_time)
+        self.metadata.add_message(log_time)
 
     def add_metadata(self, name: str, data: dict) -> None:
         """A run metadata record (MCAP Metadata), repeated into each later split file."""

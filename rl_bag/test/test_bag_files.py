@@ -5,48 +5,14 @@ from pathlib import Path
 
 import pytest
 import yaml
-from bag_fixtures import float64_multi_array, string
+from bag_fixtures import SOURCE, STREAM, T0, write_bag
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from rl_bag.metadata import TopicInfo
-from rl_bag.msgdefs import DefinitionSource
-from rl_bag.qos import Qos, serialize_profiles
+from rl_bag.qos import serialize_profiles
 from rl_bag.reader import Bag, BagError
 from rl_bag.writer import BagExistsError, BagWriter, WriterOptions
-
-SOURCE = DefinitionSource()
-STREAM = Qos(history='unknown', depth=0, liveliness='automatic')
-LATCHED = Qos(history='unknown', depth=0, durability='transient_local', liveliness='automatic')
-T0 = 1_700_000_000_000_000_000
-
-
-def topics():
-    return [TopicInfo('/run/state', 'std_msgs/msg/Float64MultiArray', 'cdr', [STREAM],
-                      SOURCE.type_hash('std_msgs/msg/Float64MultiArray')),
-            TopicInfo('/run/description', 'std_msgs/msg/String', 'cdr', [LATCHED],
-                      SOURCE.type_hash('std_msgs/msg/String'))]
-
-
-def write_bag(path, n=200, options=None, close=True, flush_every=50):
-    writer = BagWriter(str(path), options)
-    for topic in topics():
-        writer.add_topic(topic, SOURCE.get(topic.type))
-    writer.add_metadata('rl_bag.run', {'git_commit': 'abc', 'seed': 3})
-    writer.write('/run/description', string('{"map": ["SF", "FG"]}'), T0, T0 - 10, 1)
-    sent = []
-    for i in range(n):
-        data = float64_multi_array([[0, i, 0, i % 4]], 'env',
-                                   'env_index,episode_id,step_id,observation')
-        writer.write('/run/state', data, T0 + (i + 1) * 1_000_000, T0 + i * 1_000_000, i + 1)
-        sent.append(data)
-        if (i + 1) % flush_every == 0:
-            writer.flush()
-    if close:
-        writer.close()
-    return writer, sent
-
 
 def test_layout_metadata_and_third_party_readers(tmp_path):
     bag = tmp_path / 'demo'
