@@ -4,7 +4,7 @@ import signal
 import subprocess
 from collections import Counter
 
-from bag_helpers import NS, run_training
+from bag_helpers import run_training
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
