@@ -30,6 +30,12 @@ from rl_core.config import ConfigError
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 
+# Seconds between wake-ups of the main thread, so that a stop signal is acted on.
+STOP_CHECK_PERIOD = 0.1
+# How long a stopping player waits for its publishing thread to end.
+JOIN_TIMEOUT = 5.0
+
+
 class PlayerNode(Node):
 
     def __init__(self, overrides: dict | None = None):
@@ -71,6 +77,10 @@ class PlayerNode(Node):
                               ('toggle_paused', self.on_toggle), ('play_next', self.on_next),
                               ('is_paused', self.on_is_paused)):
             self.create_service(Trigger, '~/' + name, handler)
+        # run_node turns SIGINT/SIGTERM/SIGHUP into KeyboardInterrupt, which Python raises in the
+        # main thread only when it runs Python code; an executor with nothing to do waits in the
+        # middleware, deaf to signals. This timer wakes it often enough to stop at once.
+        self.create_timer(STOP_CHECK_PERIOD, lambda: None)
         self.thread = threading.Thread(target=self.play, name='playback', daemon=True)
         self.thread.start()
         self.get_logger().info(
@@ -141,25 +151,34 @@ class PlayerNode(Node):
                 self.condition.wait(timeout=None if delay == float('inf') else delay)
         return False
 
+    def sleep(self, seconds: float) -> bool:
+        """Waits, but not past a stop; False when stopping."""
+        with self.condition:
+            return not self.condition.wait_for(lambda: self.stopping, timeout=seconds)
+
     def play(self) -> None:
+        """The publishing thread. It ends when the main thread unwinds (close()) whatever it
+        is doing: every wait in here is on the condition close() notifies."""
         cfg = self.config
-        time.sleep(cfg.delay)
         try:
+            if not self.sleep(cfg.delay):
+                return
             while not self.stopping:
                 self.play_once()
                 if not cfg.loop:
                     break
-            for publisher in self.publishers_by_topic.values():
-                publisher.wait_for_all_acked(Duration(seconds=5))
-            time.sleep(cfg.linger)
+            if not self.stopping:
+                for publisher in self.publishers_by_topic.values():
+                    publisher.wait_for_all_acked(Duration(seconds=5))
+                self.sleep(cfg.linger)
         except BagError as exc:
             self.get_logger().error(str(exc))
         except Exception as exc:  # noqa: BLE001 - the context went away under us
             if not self.stopping:
                 self.get_logger().error(f'playback stopped: {exc}')
         finally:
-            self.get_logger().info(f'played {self.played} messages')
             if not self.stopping:
+                self.get_logger().info(f'played {self.played} messages')
                 rclpy.try_shutdown(context=self.context)
 
     def play_once(self) -> None:
@@ -182,10 +201,12 @@ class PlayerNode(Node):
             self.get_logger().warn(f'bag was not closed properly; {note}', once=True)
 
     def close(self) -> None:
+        """Called by run_node as the main thread unwinds: stops the publishing thread."""
         with self.condition:
             self.stopping = True
             self.condition.notify_all()
-        self.thread.join(timeout=2.0)
+        self.thread.join(timeout=JOIN_TIMEOUT)
+        self.get_logger().info(f'stopped after {self.played} messages')
 
 
 # ros2 bag play's options, each onto its parameter.
