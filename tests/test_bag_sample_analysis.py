@@ -45,8 +45,15 @@ def test_sample_analysis_writes_every_output_and_matches_the_agent(tmp_path):
     evals = [r for r in agent if r['evaluation']]
     assert f'Episodes:             {len(agent)} ({len(train)} train, {len(evals)} eval)' \
         in summary
+    # The headline: success over every evaluation episode, with its standard error...
+    wins = sum(r['return'] > 0 for r in evals)
+    p = wins / len(evals)
+    assert (f'Success rate:         {p:.3f} ± {(p * (1 - p) / len(evals)) ** 0.5:.3f} over all '
+            f'{len(evals)} evaluation episodes ({wins} reached the goal') in summary
+    # ...then the agent's own running rate.
     assert f'train {train[-1]["success_rate"]:.3f}, eval {evals[-1]["success_rate"]:.3f}' \
         in summary
+    assert 'Run kind:             FrozenLake-v1' in summary
     assert f'Steps:                {int(sum(r["length"] for r in agent))} ' in summary
     assert 'Lost messages:        none' in summary and 'File state:           complete' \
         in summary

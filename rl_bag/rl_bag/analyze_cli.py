@@ -1,4 +1,5 @@
-"""``ros2 run rl_bag analyze BAG``: learning curve, Q-table, per-episode CSV and a summary,
+"""``ros2 run rl_bag analyze BAG``: a summary, CSV tables and figures for the kind of run the bag
+holds (FrozenLake: learning curve and Q-table; bandit: regret, optimal pulls, pulls per arm),
 straight from the bag (no ROS graph needed; works on a bag cut off by a crash)."""
 from __future__ import annotations
 
@@ -6,10 +7,10 @@ import argparse
 import os
 import sys
 
+from rl_bag.cli_common import guarded
 from rl_bag.report import write_report
 from rl_bag.run_data import load_run
-from rl_bag.summary import summary, summary_text
-from rl_bag.cli_common import guarded
+from rl_bag.summary import summary_text
 
 
 def default_output(bag: str) -> str:
@@ -17,7 +18,9 @@ def default_output(bag: str) -> str:
 
 
 def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='analyze', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(
+        prog='analyze', description='A summary, CSV tables and figures of a recorded run, from '
+                                    'the bag alone.')
     parser.add_argument('bag', help='bag directory or .mcap file')
     parser.add_argument('-o', '--output', help='directory for the outputs '
                                                '(default: results/<bag name>)')
@@ -27,8 +30,8 @@ def main(args=None) -> int:
     def body() -> int:
         run = load_run(options.bag, options.namespace)
         out = options.output or default_output(options.bag)
-        paths = write_report(run, out)
-        sys.stdout.write(summary_text(summary(run)))
+        paths, stats = write_report(run, out)
+        sys.stdout.write(summary_text(stats))
         print('Wrote: ' + ', '.join(sorted(paths.values())))
         return 0
 

@@ -1,7 +1,9 @@
 """One row per episode of a run, with the success rate recomputed beside the agent's own."""
 from __future__ import annotations
 
+import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,3 +34,23 @@ def episode_table(run: Run) -> list[dict]:
             'time_s': round((e['log_time'] - start) / 1e9, 6),
         })
     return rows
+
+
+@dataclass(frozen=True)
+class SuccessRate:
+    """The fraction of episodes that reached the goal, with its binomial standard error."""
+    successes: int
+    episodes: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def standard_error(self) -> float:
+        return math.sqrt(self.rate * (1.0 - self.rate) / self.episodes)
+
+
+def success_rate(rows: list[dict]) -> SuccessRate | None:
+    """Over every row given (None when there is none)."""
+    return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None

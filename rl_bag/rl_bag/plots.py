@@ -1,9 +1,19 @@
-"""The analysis' figures (matplotlib, no display needed)."""
+"""The analysis' figures (matplotlib, no display needed). Each ``*_figure`` returns the figure;
+:func:`save` writes and closes it. Legends sit below the axes, never over the data."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from matplotlib.patches import Patch
+
+from rl_agent_node.bandits.bounds import lai_robbins
+from rl_bag.bandit_stats import BanditEpisode, optimal_window, rolling_mean
+
+# Lines (or bar groups) drawn per figure at most, one per env and episode.
+MAX_LINES = 12
+# Bars up to this many carry their count.
+LABELLED_BARS = 40
 
 
 def _pyplot():
@@ -13,7 +23,23 @@ def _pyplot():
     return plt
 
 
-def plot_learning_curve(rows: list[dict], path: str, title: str) -> None:
+def legend_below(ax, handles=None, labels=None) -> None:
+    """The legend under the axes (and under its x label), in as many columns as fit."""
+    if handles is None:
+        handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, loc='upper center', bbox_to_anchor=(0.5, -0.16),
+                  ncol=min(len(handles), 3), fontsize=8, frameon=False)
+
+
+def save(fig, path: str) -> str:
+    """Writes the figure (the legend outside the axes included) and closes it."""
+    fig.savefig(path, bbox_inches='tight')
+    _pyplot().close(fig)
+    return path
+
+
+def learning_curve_figure(rows: list[dict], title: str):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
     x = np.array([r['index'] for r in rows])
@@ -39,31 +65,36 @@ def plot_learning_curve(rows: list[dict], path: str, title: str) -> None:
     rate_axis.set_ylim(-0.02, 1.02)
     if evaluation.any():
         first_eval = int(x[evaluation][0])
-        ax.axvline(first_eval, color='gray', ls='--', lw=1)
-        ax.text(first_eval, 1.0, ' eval', color='gray', va='top')
-    handles = ax.get_legend_handles_labels()[0] + rate_axis.get_legend_handles_labels()[0]
-    labels = ax.get_legend_handles_labels()[1] + rate_axis.get_legend_handles_labels()[1]
-    ax.legend(handles, labels, loc='center right', fontsize=8)
+        ax.axvline(first_eval, color='gray', ls='--', lw=1, label='evaluation starts')
+    handles, labels = ax.get_legend_handles_labels()
+    more = rate_axis.get_legend_handles_labels()
+    legend_below(ax, handles + more[0], labels + more[1])
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    return fig
 
 
 ARROWS = {'LEFT': (-1, 0), 'DOWN': (0, 1), 'RIGHT': (1, 0), 'UP': (0, -1)}
 
 
-def plot_q_table(q: np.ndarray, description: dict, path: str, title: str) -> None:
+def grid_shape(q: np.ndarray, description: dict) -> tuple[int, int] | None:
+    """(height, width) of the map the Q-table's states lie on; None when they lie on none
+    (one state, as a bandit's, or a count that is no rectangle we know)."""
+    rows = list(description.get('map') or [])
+    n_states = q.shape[0]
+    if rows and len(rows) * len(rows[0]) == n_states:
+        return len(rows), len(rows[0])
+    width = int(round(math.sqrt(n_states)))
+    return (width, width) if n_states > 1 and width * width == n_states else None
+
+
+def q_table_figure(q: np.ndarray, description: dict, title: str):
     """Heatmap of max_a Q(s, a) laid out on the map, greedy action drawn as arrows."""
     plt = _pyplot()
+    height, width = grid_shape(q, description)
     rows = list(description.get('map') or [])
-    n_states, n_actions = q.shape
-    if rows and len(rows) * len(rows[0]) == n_states:
-        height, width = len(rows), len(rows[0])
-    else:
-        width = int(round(math.sqrt(n_states)))
-        height, rows = (n_states // width, []) if width * width == n_states else (1, [])
-        width = n_states // height
+    if len(rows) != height:
+        rows = []
+    n_states = q.shape[0]
     names = list(description.get('action_names') or [])
     value = q.max(axis=1).reshape(height, width)
     fig, ax = plt.subplots(figsize=(1.2 * width + 2, 1.2 * height + 1), dpi=100)
@@ -85,6 +116,84 @@ def plot_q_table(q: np.ndarray, description: dict, path: str, title: str) -> Non
     ax.set_xticks(range(width))
     ax.set_yticks(range(height))
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    return fig
+
+
+def regret_figure(rows: dict, episodes: list[BanditEpisode], setting: dict, title: str):
+    """Cumulative regret over the pulls of each episode, the Lai-Robbins curve beside it."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
+    start = 0
+    for i, episode in enumerate(episodes):
+        stop = start + episode.pulls
+        if i < MAX_LINES:
+            label = (f'env {episode.env_index}, episode {episode.episode_id}'
+                     if len(episodes) > 1 else 'cumulative regret')
+            ax.plot(np.arange(1, episode.pulls + 1), rows['cumulative_regret'][start:stop],
+                    lw=1.2, label=label if i < 6 else None)
+        start = stop
+    shown = set()
+    for episode in episodes:
+        if episode.theta is None or episode.env_index in shown:
+            continue
+        shown.add(episode.env_index)
+        t = np.arange(1, episode.pulls + 1)
+        ax.plot(t, lai_robbins(episode.theta, t, setting['distribution'],
+                               setting['reward_std']),
+                color='black', ls='--', lw=1,
+                label='Lai-Robbins (asymptotic lower bound)' if len(shown) == 1 else None)
+    if not shown:
+        ax.text(0.01, 0.98, 'theta unknown (no arm_values topic): no Lai-Robbins curve',
+                transform=ax.transAxes, va='top', fontsize=8, color='gray')
+    ax.set_xlabel('pull')
+    ax.set_ylabel('cumulative expected regret')
+    ax.set_title(title)
+    legend_below(ax)
+    return fig
+
+
+def optimal_figure(rows: dict, episodes: list[BanditEpisode], title: str):
+    """The share of optimal pulls over the run, per env, in a moving window."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
+    envs = sorted({e.env_index for e in episodes})[:MAX_LINES]
+    window = optimal_window(max((e.pulls for e in episodes), default=0))
+    for env in envs:
+        flags = rows['optimal'][rows['env_index'] == env]
+        ax.plot(np.arange(1, len(flags) + 1), 100 * rolling_mean(flags, window), lw=1.2,
+                label=f'env {env}' if len(envs) > 1 else f'optimal pulls, last {window}')
+    ax.set_ylim(-2, 102)
+    ax.set_xlabel('pull (over the run)')
+    ax.set_ylabel(f'% optimal pulls (moving window of {window})')
+    ax.set_title(title)
+    legend_below(ax)
+    return fig
+
+
+def pulls_figure(table: np.ndarray, episodes: list[BanditEpisode], title: str):
+    """Pulls per arm, one bar group per env; the best arm (when theta is known) marked."""
+    plt = _pyplot()
+    envs, arms = table.shape
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.5 * arms + 3), 4.5), dpi=100)
+    shown = [env for env in range(envs) if table[env].sum()][:MAX_LINES]
+    width = 0.8 / max(1, len(shown))
+    best = {e.env_index: int(np.argmax(e.theta)) for e in episodes if e.theta is not None}
+    for i, env in enumerate(shown):
+        x = np.arange(arms) + (i - (len(shown) - 1) / 2) * width
+        bars = ax.bar(x, table[env], width=width,
+                      label=f'env {env}' if len(shown) > 1 else 'pulls')
+        if arms * len(shown) <= LABELLED_BARS:
+            ax.bar_label(bars, fontsize=7)
+        if env in best:
+            bars[best[env]].set_hatch('//')
+            bars[best[env]].set_edgecolor('black')
+    handles, labels = ax.get_legend_handles_labels()
+    if best:
+        handles.append(Patch(facecolor='white', edgecolor='black', hatch='//'))
+        labels.append('best arm (from theta)')
+    ax.set_xticks(range(arms))
+    ax.set_xlabel('arm')
+    ax.set_ylabel('pulls')
+    ax.set_title(title)
+    legend_below(ax, handles, labels)
+    return fig

@@ -1,42 +1,73 @@
-"""The analysis written to files: ``episodes.csv``, ``summary.txt`` and the figures."""
+"""The analysis written to files: ``summary.txt``, ``episodes.csv`` and the figures of the
+run's kind (learning curve and Q-table for FrozenLake; cumulative regret, optimal pulls and
+pulls per arm, plus ``pulls.csv``, for a bandit)."""
 from __future__ import annotations
 
 import csv
 import os
 
+from rl_bag.bandit_stats import sorted_regret
 from rl_bag.episodes import episode_table
-from rl_bag.plots import plot_learning_curve, plot_q_table
+from rl_bag.plots import (grid_shape, learning_curve_figure, optimal_figure, pulls_figure,
+                          q_table_figure, regret_figure, save)
 from rl_bag.run_data import Run
+from rl_bag.run_kind import BANDIT
 from rl_bag.summary import summary, summary_text
 
+EPISODE_COLUMNS = ('index', 'env_index', 'episode_id', 'mode', 'return', 'length', 'success',
+                   'success_rate', 'running_success_rate', 'epsilon', 'time_s')
+PULL_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret', 'cumulative_regret',
+                'optimal')
 
-def write_csv(rows: list[dict], path: str) -> None:
-    columns = ['index', 'env_index', 'episode_id', 'mode', 'return', 'length', 'success',
-               'success_rate', 'running_success_rate', 'epsilon', 'time_s']
+
+def write_csv(rows, path: str, columns=EPISODE_COLUMNS) -> str:
     with open(path, 'w', newline='', encoding='utf-8') as f:
-        writer = csv.DictWriter(f, fieldnames=columns)
+        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction='ignore')
         writer.writeheader()
         writer.writerows(rows)
+    return path
 
 
-def write_report(run: Run, out_dir: str) -> dict[str, str]:
-    """Writes the four outputs; returns {kind: path}."""
+def _bandit_outputs(run: Run, stats: dict, out_dir: str, name: str) -> dict[str, str]:
+    b = stats['bandit']
+    rows = sorted_regret(run)
+    paths = {}
+    if rows is not None and b['episodes']:
+        table = zip(*(rows[c].tolist() for c in PULL_COLUMNS))
+        paths['pulls_csv'] = write_csv((dict(zip(PULL_COLUMNS, r)) for r in table),
+                                       os.path.join(out_dir, 'pulls.csv'), PULL_COLUMNS)
+        paths['regret'] = save(regret_figure(rows, b['episodes'], b['setting'],
+                                             f'{name}: cumulative regret'),
+                               os.path.join(out_dir, 'regret.png'))
+        paths['optimal'] = save(optimal_figure(rows, b['episodes'],
+                                               f'{name}: optimal pulls over time'),
+                                os.path.join(out_dir, 'optimal_pulls.png'))
+    if b['pulls_per_arm'] is not None:
+        paths['pulls_per_arm'] = save(pulls_figure(b['pulls_per_arm'], b['episodes'],
+                                                   f'{name}: pulls per arm'),
+                                      os.path.join(out_dir, 'pulls_per_arm.png'))
+    return paths
+
+
+def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
+    """Writes every output of the run's kind; returns ({output: path}, the summary)."""
     os.makedirs(out_dir, exist_ok=True)
     rows = episode_table(run)
     stats = summary(run, rows)
-    paths = {'csv': os.path.join(out_dir, 'episodes.csv'),
-             'summary': os.path.join(out_dir, 'summary.txt'),
-             'learning_curve': os.path.join(out_dir, 'learning_curve.png'),
-             'q_table': os.path.join(out_dir, 'q_table.png')}
-    write_csv(rows, paths['csv'])
+    name = os.path.basename(os.path.normpath(run.path))
+    paths = {'csv': write_csv(rows, os.path.join(out_dir, 'episodes.csv'))}
+    if stats['kind_env'] == BANDIT:
+        paths.update(_bandit_outputs(run, stats, out_dir, name))
+    else:
+        paths['learning_curve'] = save(
+            learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve'),
+            os.path.join(out_dir, 'learning_curve.png'))
+        if run.q_table is not None and grid_shape(run.q_table, run.description):
+            paths['q_table'] = save(
+                q_table_figure(run.q_table, run.description,
+                               f'{name}: Q-table and greedy policy'),
+                os.path.join(out_dir, 'q_table.png'))
+    paths['summary'] = os.path.join(out_dir, 'summary.txt')
     with open(paths['summary'], 'w', encoding='utf-8') as f:
         f.write(summary_text(stats))
-    name = os.path.basename(os.path.normpath(run.path))
-    env = run.description.get('env_id', '')
-    plot_learning_curve(rows, paths['learning_curve'], f'{name}: {env} learning curve')
-    if run.q_table is not None:
-        plot_q_table(run.q_table, run.description, paths['q_table'],
-                     f'{name}: Q-table and greedy policy')
-    else:
-        paths.pop('q_table')
-    return paths
+    return paths, stats

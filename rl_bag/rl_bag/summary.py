@@ -1,40 +1,34 @@
-"""The numbers that sum a run up, and the text of ``summary.txt``."""
+"""The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
+
+FrozenLake (and any episodic run): the headline is the success rate over ALL evaluation
+episodes with its standard error (a planner acts greedily in every episode, so all of its
+episodes count); the agent's own running rate over its last episodes follows as a second line.
+Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput, silences,
+lost messages, git commit, seeds, messages per topic.
+"""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from rl_bag.episodes import episode_table
+from rl_bag.bandit_summary import bandit_summary, bandit_text
+from rl_bag.episodes import SUCCESS_WINDOW, episode_table, success_rate
 from rl_bag.run_data import REWARD, Run, parameters
 from rl_bag.run_info import RUN_RECORD
+from rl_bag.run_kind import BANDIT, detect
 from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
 
 
-def summary(run: Run, rows: list[dict] | None = None) -> dict:
-    rows = episode_table(run) if rows is None else rows
-    train = [r for r in rows if r['mode'] == 'train']
-    evaluation = [r for r in rows if r['mode'] == 'eval']
+def _recording(run: Run) -> dict:
     reward = run.topic(REWARD)
-    steps = sum(r['length'] for r in rows)
-    step_messages = reward.count if reward else 0
     span = reward.span if reward else 0.0
+    step_messages = reward.count if reward else 0
     info = next((d for n, d in run.metadata if n == RUN_RECORD), {})
     params = parameters(run)
     silences = {s.topic: s.silences() for s in run.topics.values()}
     return {
-        'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
-        'recovery': run.recovery,
-        'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
-        'steps': steps, 'step_messages': step_messages,
-        'final_success_rate_train': train[-1]['success_rate'] if train else None,
-        'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
-        'last_100_success_train': (float(np.mean([r['success'] for r in train[-100:]]))
-                                   if train else None),
-        'last_100_success_eval': (float(np.mean([r['success'] for r in evaluation[-100:]]))
-                                  if evaluation else None),
-        'mean_return': float(np.mean([r['return'] for r in rows])) if rows else None,
-        'mean_length': float(np.mean([r['length'] for r in rows])) if rows else None,
+        'step_messages': step_messages,
         'throughput_steps_per_s': step_messages / span if span > 0 else None,
         'stream_seconds': span,
         'gaps': sorted(((topic, t, g) for topic, (_, gaps) in silences.items()
@@ -50,31 +44,59 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
     }
 
 
+def summary(run: Run, rows: list[dict] | None = None) -> dict:
+    rows = episode_table(run) if rows is None else rows
+    kind = detect(run)
+    train = [r for r in rows if r['mode'] == 'train']
+    evaluation = [r for r in rows if r['mode'] == 'eval']
+    out = {
+        'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
+        'recovery': run.recovery, 'notes': list(run.notes),
+        'kind': kind.label, 'kind_env': kind.env, 'planner': kind.planner,
+        'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
+        'steps': sum(r['length'] for r in rows),
+        # The headline: every evaluation episode (every episode for a planner).
+        'success': success_rate(rows if kind.planner else evaluation),
+        'train_success': success_rate(train),
+        'final_success_rate_train': train[-1]['success_rate'] if train else None,
+        'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
+        'mean_return': float(np.mean([r['return'] for r in rows])) if rows else None,
+        'mean_length': float(np.mean([r['length'] for r in rows])) if rows else None,
+        **_recording(run),
+    }
+    if kind.env == BANDIT:
+        out['bandit'] = bandit_summary(run)
+    return out
+
+
 def _fmt(value, spec='.3f') -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return 'n/a'
     return format(value, spec) if isinstance(value, float) else str(value)
 
 
-def summary_text(s: dict) -> str:
+def _success_text(s: dict) -> list[str]:
+    success, train = s['success'], s['train_success']
+    if success is not None:
+        which = (f'all {success.episodes} episodes (a planner acts greedily in every one)'
+                 if s['planner'] else f'all {success.episodes} evaluation episodes')
+        head = (f'{success.rate:.3f} ± {success.standard_error:.3f} over {which} '
+                f'({success.successes} reached the goal; ± one standard error)')
+    else:
+        head = 'no evaluation episodes in the bag'
+    lines = [f'Run kind:             {s["kind"]}',
+             f'Success rate:         {head}',
+             f'Agent\'s running rate: train {_fmt(s["final_success_rate_train"])}, eval '
+             f'{_fmt(s["final_success_rate_eval"])} (its rate over its last '
+             f'{SUCCESS_WINDOW} episodes of each mode)']
+    if train is not None and not s['planner']:
+        lines.append(f'Training success:     {train.rate:.3f} over all {train.episodes} '
+                     'training episodes')
+    return lines
+
+
+def _recording_text(s: dict) -> list[str]:
     lines = [
-        f'Bag:                  {s["bag"]}',
-        f'Run namespace:        {s["namespace"]}',
-        'File state:           ' + ('complete' if s['complete'] else
-                                    'NOT closed properly (recovered what was on disk)'),
-    ]
-    if s['recovery']:
-        lines += ['Recovery:             ' + line for line in s['recovery'].splitlines()]
-    lines += [
-        f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
-        f'{s["eval_episodes"]} eval)',
-        f'Steps:                {s["steps"]} (from episode lengths; {s["step_messages"]} '
-        'reward messages)',
-        f'Final success rate:   train {_fmt(s["final_success_rate_train"])}, eval '
-        f'{_fmt(s["final_success_rate_eval"])} (agent\'s running rate)',
-        f'Last 100 episodes:    train {_fmt(s["last_100_success_train"])}, eval '
-        f'{_fmt(s["last_100_success_eval"])} success',
-        f'Mean return/length:   {_fmt(s["mean_return"])} / {_fmt(s["mean_length"], ".2f")}',
         f'Throughput:           {_fmt(s["throughput_steps_per_s"], ".1f")} steps/s over '
         f'{s["stream_seconds"]:.1f} s of stepping',
         f'Step stream silence:  longest {s["largest_silence"][0]:.3f} s between two messages '
@@ -96,5 +118,25 @@ def summary_text(s: dict) -> str:
     lines.append('Seeds:                ' + (', '.join(f'{n}={v}' for n, v in
                                                       sorted(s['seeds'].items())) or 'unknown'))
     lines.append('Messages per topic:')
-    lines += [f'  {t}: {n}' for t, n in s['topics'].items()]
-    return '\n'.join(lines) + '\n'
+    return lines + [f'  {t}: {n}' for t, n in s['topics'].items()]
+
+
+def summary_text(s: dict) -> str:
+    lines = [
+        f'Bag:                  {s["bag"]}',
+        f'Run namespace:        {s["namespace"]}',
+        'File state:           ' + ('complete' if s['complete'] else
+                                    'NOT closed properly (recovered what was on disk)'),
+    ]
+    if s['recovery']:
+        lines += ['Recovery:             ' + line for line in s['recovery'].splitlines()]
+    lines += ['Not decoded:          ' + note for note in s['notes']]
+    lines += bandit_text(s) if s['kind_env'] == BANDIT else _success_text(s)
+    lines += [
+        f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
+        f'{s["eval_episodes"]} eval)',
+        f'Steps:                {s["steps"]} (from episode lengths; {s["step_messages"]} '
+        'reward messages)',
+        f'Mean return/length:   {_fmt(s["mean_return"])} / {_fmt(s["mean_length"], ".2f")}',
+    ]
+    return '\n'.join(lines + _recording_text(s)) + '\n'

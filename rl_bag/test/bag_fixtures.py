@@ -5,12 +5,14 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from rclpy.serialization import serialize_message
 from rosbags.typesys import Stores, get_typestore
 
 from rl_bag.metadata import TopicInfo
 from rl_bag.msgdefs import DefinitionSource
 from rl_bag.qos import Qos
 from rl_bag.writer import BagWriter
+from rl_msgs_py import codec
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -82,3 +84,104 @@ def write_bag(path, n=200, options=None, close=True, flush_every=50):
     if close:
         writer.close()
     return writer, sent
+
+
+# --- runs of each kind, their messages made by the contract's own codec ----------------------
+
+class RunBag:
+    """A bag of one run in namespace ``ns``: messages encoded by ``rl_msgs_py.codec`` and
+    serialised by rclpy, one millisecond apart, with per-topic sequence numbers."""
+
+    TYPES = {'Float64MultiArray': 'std_msgs/msg/Float64MultiArray',
+             'Int64MultiArray': 'std_msgs/msg/Int64MultiArray', 'String': 'std_msgs/msg/String'}
+
+    def __init__(self, path, ns='/lab'):
+        self.writer = BagWriter(str(path))
+        self.ns = ns
+        self.t = T0
+        self.sequence = {}
+
+    def publish(self, leaf: str, msg) -> None:
+        topic = f'{self.ns}/{leaf}'
+        if not self.writer.has_topic(topic):
+            kind = self.TYPES[type(msg).__name__]
+            self.writer.add_topic(TopicInfo(topic, kind, 'cdr', [STREAM],
+                                            SOURCE.type_hash(kind)), SOURCE.get(kind))
+        self.t += 1_000_000
+        self.sequence[topic] = self.sequence.get(topic, 0) + 1
+        self.writer.write(topic, serialize_message(msg), self.t, self.t, self.sequence[topic])
+
+    def parameters(self, node: str, values: dict) -> None:
+        self.writer.add_metadata('rl_bag.parameters', {'node': f'{self.ns}/{node}',
+                                                        'parameters': json.dumps(values)})
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def frozen_lake_run(path, algorithm='q_learning', train=100, evaluations=200, p_eval=0.7,
+                    seed=0):
+    """A FrozenLake run: ``train`` training episodes, then ``evaluations`` greedy ones that
+    reach the goal with probability ``p_eval``; returns the episode rows written."""
+    rng = np.random.default_rng(seed)
+    bag = RunBag(path)
+    bag.parameters('agent_node', {'algorithm': algorithm, 'seed': seed})
+    bag.publish('description', codec.encode_description({
+        'env_id': 'FrozenLake-v1', 'map': ['SFFF', 'FHFH', 'FFFH', 'HFFG'],
+        'action_names': ['LEFT', 'DOWN', 'RIGHT', 'UP']}))
+    rows = []
+    for ep in range(train + evaluations):
+        evaluation = ep >= train
+        success = rng.random() < (p_eval if evaluation else 0.3)
+        rows.append(dict(env_index=0, episode_id=ep, length=int(rng.integers(3, 30)),
+                         evaluation=evaluation, epsilon=0.0 if evaluation else 0.5,
+                         success_rate=0.0, **{'return': float(success)}))
+        window = [r['return'] > 0 for r in rows if r['evaluation'] == evaluation][-100:]
+        rows[-1]['success_rate'] = float(np.mean(window))
+        bag.publish('episode_stats', codec.encode_episode_stats([rows[-1]]))
+    q = np.zeros((16, 4))
+    q[np.arange(16), np.arange(16) % 4] = 1.0
+    bag.publish('q_table', codec.encode_q_table(q))
+    bag.close()
+    return rows
+
+
+def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=True,
+               strategy='ucb1', seed=0):
+    """A bandit run pulling the best arm ever more often; returns what the env knew:
+    {'pulls': env x arm counts, 'final_regret': per episode, 'optimal': all flags}."""
+    theta = np.asarray(theta, dtype=np.float64)
+    arms, best = len(theta), int(np.argmax(theta))
+    rng = np.random.default_rng(seed)
+    bag = RunBag(path, ns='/bandit')
+    bag.parameters('agent_node', {'algorithm': strategy, 'seed': seed})
+    bag.publish('description', codec.encode_description({
+        'env_id': 'Bandit-v0', 'action_space': {'type': 'Discrete', 'n': arms},
+        'action_names': [f'arm {i}' for i in range(arms)],
+        'parameters': {'arms': arms, 'distribution': 'bernoulli', 'reward_std': 1.0,
+                       'horizon': horizon, 'drift': 0.0}}))
+    pulls, finals, flags = np.zeros((1, arms), dtype=np.int64), [], []
+    for episode in range(episodes):
+        if arm_values:
+            bag.publish('arm_values', codec.encode_arm_values(theta[None, :]))
+        regret = 0.0
+        for step in range(horizon):
+            explore = rng.random() < 1.0 / np.sqrt(step + 1)
+            arm = int(rng.integers(arms)) if explore else best
+            bag.publish('action', codec.encode_action(
+                codec.make_action_batch(0, episode, step, arm)))
+            reward = float(rng.random() < theta[arm])
+            bag.publish('reward', codec.encode_reward(codec.make_reward_batch(
+                0, episode, step + 1, reward, False, step + 1 == horizon)))
+            regret += theta[best] - theta[arm]
+            bag.publish('regret', codec.encode_regret(codec.make_regret_batch(
+                0, episode, step + 1, theta[best] - theta[arm], regret, arm == best)))
+            pulls[0, arm] += 1
+            flags.append(arm == best)
+        finals.append(regret)
+        bag.publish('episode_stats', codec.encode_episode_stats([dict(
+            env_index=0, episode_id=episode, length=horizon, evaluation=False, epsilon=0.0,
+            success_rate=0.0, **{'return': 0.0})]))
+        bag.publish('q_table', codec.encode_q_table(theta[None, :]))   # 1 x K estimates
+    bag.close()
+    return {'pulls': pulls, 'final_regret': finals, 'optimal': np.array(flags)}

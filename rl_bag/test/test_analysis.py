@@ -72,7 +72,7 @@ def test_numbers_agree_with_the_agents_episode_statistics(tmp_path):
     assert stats['sequence_missing'] == {} and stats['gaps'] == []
     assert stats['throughput_steps_per_s'] == pytest.approx(1000, rel=0.01)
 
-    paths = write_report(run, str(tmp_path / 'out'))
+    paths, _ = write_report(run, str(tmp_path / 'out'))
     for key in ('learning_curve', 'q_table'):
         assert open(paths[key], 'rb').read(8) == PNG
     with open(paths['csv']) as f:

@@ -1,0 +1,92 @@
+"""The bandit part of a run's summary: final regret beside Lai-Robbins, optimal and per-arm
+pulls."""
+from __future__ import annotations
+
+import numpy as np
+
+from rl_bag.bandit_stats import BanditEpisode, bandit_episodes, bandit_setting, sorted_regret
+from rl_bag.run_data import Run, pulls_per_arm
+
+# Pulls per arm listed per env in the text (the most pulled first).
+ARMS_LISTED = 5
+
+
+def bandit_summary(run: Run) -> dict:
+    setting = bandit_setting(run)
+    episodes = bandit_episodes(run)
+    rows = sorted_regret(run)
+    optimal = rows['optimal'] if rows is not None else np.zeros(0, dtype=bool)
+    last = optimal[-max(1, len(optimal) // 10):] if len(optimal) else optimal
+    return {'setting': setting, 'episodes': episodes,
+            'pulls_per_arm': pulls_per_arm(run, setting['arms']) if setting['arms'] else None,
+            'optimal_overall': float(optimal.mean()) if len(optimal) else None,
+            'optimal_last': float(last.mean()) if len(last) else None, 'last_pulls': len(last)}
+
+
+def _theta_text(episodes: list[BanditEpisode]) -> str:
+    known = [e for e in episodes if e.theta is not None]
+    if not known:
+        return ('unknown: the bag has no arm_values topic (recorded before the env node sent '
+                'it), so no Lai-Robbins figure')
+    theta = known[-1].theta
+    return (f'{" ".join(f"{v:.3g}" for v in theta)} (from arm_values; best arm '
+            f'{int(np.argmax(theta))})')
+
+
+def _regret_text(episodes: list[BanditEpisode], drift: float) -> list[str]:
+    if not episodes:
+        return ['Final regret:         n/a (the bag has no regret rows)']
+    lines = []
+    if len(episodes) > 1:
+        regrets = np.array([e.regret for e in episodes])
+        se = regrets.std(ddof=1) / np.sqrt(len(regrets))
+        lines.append(f'Final regret:         mean {regrets.mean():.2f} ± {se:.2f} over '
+                     f'{len(episodes)} episodes (± one standard error)')
+        shown = episodes[-3:]
+    else:
+        shown = episodes
+    for e in shown:
+        bound = ('' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f} for this '
+                 'theta (asymptotic lower bound: at finite T a strategy may sit below it)')
+        lead = 'Final regret:         ' if len(episodes) == 1 else '  '
+        lines.append(f'{lead}{e.regret:.2f} after {e.pulls} pulls (env {e.env_index}, '
+                     f'episode {e.episode_id}){bound}')
+    if drift > 0 and any(e.bound is not None for e in episodes):
+        lines.append('  (drifting arms: the figure is for theta at the episode start, '
+                     'indicative only)')
+    return lines
+
+
+def _pulls_text(table, episodes) -> list[str]:
+    if table is None:
+        return ['Pulls per arm:        n/a (the bag has no action topic)']
+    best = {e.env_index: int(np.argmax(e.theta)) for e in episodes if e.theta is not None}
+    lines = []
+    for env, row in enumerate(table):
+        if not row.sum():
+            continue
+        order = np.argsort(-row, kind='stable')[:ARMS_LISTED]
+        listed = ', '.join(f'arm {a}: {row[a]}' + (' (best)' if best.get(env) == a else '')
+                           for a in order)
+        rest = row.sum() - row[order].sum()
+        lines.append(f'env {env}: {listed}' + (f', others {rest}' if rest else ''))
+    return ['Pulls per arm:        ' + (lines[0] if lines else 'none')] + \
+        ['                      ' + line for line in lines[1:]]
+
+
+def bandit_text(s: dict) -> list[str]:
+    b = s['bandit']
+    setting, episodes = b['setting'], b['episodes']
+    envs = len({e.env_index for e in episodes})
+    pulls = sum(e.pulls for e in episodes)
+    arms = (f'{setting["arms"]} arms, {setting["distribution"]} rewards, horizon '
+            f'{setting["horizon"]}, ' + (f'drift {setting["drift"]:g}' if setting['drift']
+                                         else 'stationary arms'))
+    lines = [f'Run kind:             {s["kind"]} ({arms})',
+             f'Pulls:                {pulls} in {len(episodes)} episode(s) of {envs} env(s)']
+    lines += _regret_text(episodes, setting['drift'])
+    lines.append(f'theta:                {_theta_text(episodes)}')
+    if b['optimal_overall'] is not None:
+        lines.append(f'Optimal pulls:        {100 * b["optimal_overall"]:.1f}% of all pulls, '
+                     f'{100 * b["optimal_last"]:.1f}% of the last {b["last_pulls"]}')
+    return lines + _pulls_text(b['pulls_per_arm'], episodes)

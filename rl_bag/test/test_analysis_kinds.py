@@ -1,0 +1,112 @@
+"""The analysis tells the kind of run from the bag and sums each up as it should be read."""
+import numpy as np
+import pytest
+from bag_fixtures import bandit_run, frozen_lake_run
+
+from rl_agent_node.bandits.bounds import lai_robbins
+from rl_bag.bandit_stats import bandit_episodes, sorted_regret
+from rl_bag.episodes import episode_table
+from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure, regret_figure,
+                          save)
+from rl_bag.report import write_report
+from rl_bag.run_data import load_run
+from rl_bag.summary import summary, summary_text
+
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+def legends_clear_of_axes(fig) -> bool:
+    """No legend of the figure overlaps any of its axes (where the data is)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = [a.get_legend() for a in fig.axes if a.get_legend()] + list(fig.legends)
+    assert legends, 'the figure has no legend'
+    return not any(legend.get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
+                   for legend in legends for ax in fig.axes)
+
+
+@pytest.mark.parametrize('algorithm,label', [('q_learning', 'FrozenLake-v1, Q-learning'),
+                                             ('q_network', 'FrozenLake-v1, Q-network')])
+def test_frozen_lake_headline_is_the_success_rate_over_all_evaluation_episodes(
+        tmp_path, algorithm, label):
+    rows = frozen_lake_run(tmp_path / 'run', algorithm=algorithm, train=100, evaluations=300)
+    run = load_run(str(tmp_path / 'run'))
+    evals = [r['return'] > 0 for r in rows if r['evaluation']]
+    p = np.mean(evals)
+    se = np.sqrt(p * (1 - p) / len(evals))
+    text = summary_text(summary(run))
+    assert f'Run kind:             {label}\n' in text
+    assert (f'Success rate:         {p:.3f} ± {se:.3f} over all 300 evaluation episodes '
+            f'({sum(evals)} reached the goal') in text
+    # The agent's running rate (its last 100 episodes) stays, as a second line.
+    train_last, eval_last = (r['success_rate'] for r in (
+        [r for r in rows if not r['evaluation']][-1], rows[-1]))
+    assert (f"Agent's running rate: train {train_last:.3f}, eval {eval_last:.3f} (its rate over "
+            'its last 100 episodes of each mode)') in text
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    assert sorted(paths) == ['csv', 'learning_curve', 'q_table', 'summary']
+    assert open(paths['q_table'], 'rb').read(8) == PNG
+
+
+def test_a_planner_counts_every_episode(tmp_path):
+    rows = frozen_lake_run(tmp_path / 'plan', algorithm='value_iteration', train=250,
+                           evaluations=0)
+    text = summary_text(summary(load_run(str(tmp_path / 'plan'))))
+    wins = sum(r['return'] > 0 for r in rows)
+    assert 'Run kind:             FrozenLake-v1, value iteration (planner)' in text
+    assert f'over all 250 episodes (a planner acts greedily in every one) ({wins} reached' \
+        in text
+
+
+def test_bandit_summary_regret_beside_lai_robbins_pulls_and_optimal_share(tmp_path):
+    theta = (0.2, 0.5, 0.8)
+    truth = bandit_run(tmp_path / 'bandit', theta=theta, horizon=400)
+    run = load_run(str(tmp_path / 'bandit'))
+    stats = summary(run)
+    b = stats['bandit']
+    assert stats['kind'] == 'Bandit-v0, ucb1' and stats['kind_env'] == 'bandit'
+    [episode] = b['episodes']
+    assert episode.pulls == 400 and episode.regret == pytest.approx(truth['final_regret'][0])
+    assert episode.bound == pytest.approx(lai_robbins(np.array(theta), 400))
+    assert (b['pulls_per_arm'] == truth['pulls']).all()
+    assert b['optimal_overall'] == pytest.approx(truth['optimal'].mean())
+    text = summary_text(stats)
+    assert f'Final regret:         {truth["final_regret"][0]:.2f} after 400 pulls' in text
+    assert f'Lai-Robbins figure {episode.bound:.2f}' in text
+    assert 'theta:                0.2 0.5 0.8 (from arm_values; best arm 2)' in text
+    assert f'arm 2: {truth["pulls"][0, 2]} (best)' in text
+
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    # No 1x1 Q-table heat map, no one-point learning curve: the bandit's own figures instead.
+    assert sorted(paths) == ['csv', 'optimal', 'pulls_csv', 'pulls_per_arm', 'regret',
+                             'summary']
+    for key in ('optimal', 'pulls_per_arm', 'regret'):
+        assert open(paths[key], 'rb').read(8) == PNG
+    lines = open(paths['pulls_csv']).read().splitlines()
+    assert lines[0] == 'env_index,episode_id,step_id,expected_regret,cumulative_regret,optimal'
+    assert len(lines) == 401
+
+
+def test_a_bandit_bag_without_arm_values_says_theta_is_unknown(tmp_path):
+    bandit_run(tmp_path / 'old', horizon=100, episodes=3, arm_values=False)
+    stats = summary(load_run(str(tmp_path / 'old')))
+    assert all(e.theta is None and e.bound is None for e in stats['bandit']['episodes'])
+    text = summary_text(stats)
+    assert 'theta:                unknown: the bag has no arm_values topic' in text
+    assert '; Lai-Robbins figure' not in text and 'over 3 episodes' in text
+    assert write_report(load_run(str(tmp_path / 'old')), str(tmp_path / 'out'))[0]['regret']
+
+
+def test_legends_never_cover_the_data(tmp_path):
+    bandit_run(tmp_path / 'b', horizon=300, episodes=2)
+    run = load_run(str(tmp_path / 'b'))
+    rows, episodes = sorted_regret(run), bandit_episodes(run)
+    stats = summary(run)
+    frozen_lake_run(tmp_path / 'f')
+    figures = [regret_figure(rows, episodes, stats['bandit']['setting'], 'regret'),
+               optimal_figure(rows, episodes, 'optimal'),
+               pulls_figure(stats['bandit']['pulls_per_arm'], episodes, 'pulls'),
+               learning_curve_figure(episode_table(load_run(str(tmp_path / 'f'))), 'curve')]
+    for i, fig in enumerate(figures):
+        assert legends_clear_of_axes(fig), fig.axes[0].get_title()
+        save(fig, str(tmp_path / f'{i}.png'))
