@@ -1,6 +1,7 @@
 """What the command-line tools share: one way to fail, with a sentence and no traceback."""
 from __future__ import annotations
 
+import os
 import sys
 
 from rl_bag.reader import BagError
@@ -13,6 +14,10 @@ def guarded(program: str, body) -> int:
     stderr and exit status 1, whatever went wrong inside."""
     try:
         return body()
+    except BrokenPipeError:
+        # The reader of our output went away (``info BAG | head``): nothing is wrong here.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except BagError as exc:
         print(f'{program}: {exc}', file=sys.stderr)
     except (OSError, ValueError, KeyError, IndexError, MemoryError, UnicodeError) as exc:

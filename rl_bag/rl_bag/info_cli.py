@@ -50,7 +50,6 @@ def describe(path: str) -> str:
                    if n == ROSBAG2_RECORD and (distro := _ros_distro(d))), '')
     topics = sorted(set(counts) | set(bag.channels))
     lines = [
-        '',
         'Files:             ' + '\n                   '.join(
             os.path.basename(f) for f in bag.files),
         f'Bag size:          {_size(sum(os.path.getsize(f) for f in bag.files))}',
@@ -86,8 +85,9 @@ def main(args=None) -> int:
     options = parser.parse_args(args)
 
     def body() -> int:
-        for path in options.bag:
-            sys.stdout.write(describe(path))
+        for index, path in enumerate(options.bag):
+            text = describe(path)
+            sys.stdout.write(('\n' if index else '') + text)   # a blank line between bags
         return 0
 
     return guarded('info', body)

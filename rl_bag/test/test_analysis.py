@@ -103,7 +103,8 @@ def test_a_bag_cut_off_by_a_crash_is_analysed_with_a_recovery_note(tmp_path):
     writer.close()
 
 
-@pytest.mark.parametrize('content', [b'', b'not an mcap file\n' * 20, b'\x89MCAP0\r\n\x01'])
+@pytest.mark.parametrize('content', [b'', b'not an mcap file\n' * 20, b'\x89MCAP0\r\n\x01',
+                                     b'\x89MCAP'])
 def test_bad_files_end_with_a_message_and_no_traceback(tmp_path, content):
     path = tmp_path / 'bad.mcap'
     path.write_bytes(content)
@@ -112,6 +113,8 @@ def test_bad_files_end_with_a_message_and_no_traceback(tmp_path, content):
                                 capture_output=True, text=True, timeout=60, cwd=tmp_path)
         assert result.returncode != 0
         assert 'Traceback' not in result.stderr and str(path) in result.stderr
+        if len(content) == 5:
+            assert 'too short to be an MCAP file (truncated?)' in result.stderr
 
 
 def test_truncated_and_garbled_real_bags_never_crash(tmp_path):
@@ -134,6 +137,7 @@ def test_info_lists_topics_counts_and_duration(tmp_path):
     result = subprocess.run([sys.executable, '-m', 'rl_bag.info_cli', str(tmp_path / 'run')],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('Files:             run_0.mcap\n')      # no blank line
     assert 'Storage id:        mcap' in result.stdout
     assert 'Topic: /lab/episode_stats | Type: std_msgs/msg/Float64MultiArray | Count: 100' \
         in result.stdout.replace('  |', ' |').replace('   ', ' ')

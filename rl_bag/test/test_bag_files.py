@@ -129,6 +129,8 @@ def test_a_corrupt_chunk_is_skipped_and_reported(tmp_path):
     (b'', 'empty'),
     (b'hello, not a bag at all' * 10, 'not an MCAP file'),
     (b'\x89MCAP0\r\n', 'no MCAP header'),
+    (b'\x89MCAP', 'only 5 bytes: too short to be an MCAP file'),
+    (b'\x89MC', 'only 3 bytes: too short to be an MCAP file'),
     (b'\x89MCAP0\r\n\x01\x05', 'not a readable MCAP file'),
 ])
 def test_unreadable_files_raise_a_clear_bag_error(tmp_path, content, message):
