@@ -25,6 +25,8 @@ class BanditEpisode:
     optimal: float                # fraction of its pulls that took an optimal arm
     theta: np.ndarray | None      # the arms' values at its start (None: unknown)
     bound: float | None           # Lai-Robbins at `pulls` for that theta
+    finished: bool                # all its horizon pulls are in the bag
+    mode: str                     # 'train' or 'eval' as the agent's statistics say ('' unknown)
 
 
 def bandit_setting(run: Run) -> dict:
@@ -65,18 +67,24 @@ def bandit_episodes(run: Run) -> list[BanditEpisode]:
     if rows is None or not len(rows['step_id']):
         return []
     setting = bandit_setting(run)
+    modes = {(int(e['env_index']), int(e['episode_id'])): 'eval' if e['evaluation'] else 'train'
+             for e in run.episodes}
     out = []
     keys = np.stack([rows['env_index'], rows['episode_id']], axis=1)
     starts = np.flatnonzero(np.r_[True, (np.diff(keys, axis=0) != 0).any(axis=1)])
-    for start, stop in zip(starts, np.r_[starts[1:], len(keys)]):
+    stops = np.r_[starts[1:], len(keys)]
+    for start, stop in zip(starts, stops):
         env, episode = (int(v) for v in keys[start])
         theta = theta_at(run, env, int(rows['log_time'][start:stop].min()))
-        pulls = stop - start
+        pulls = int(stop - start)
         bound = None if theta is None else float(lai_robbins(
             theta, pulls, setting['distribution'], setting['reward_std']))
-        out.append(BanditEpisode(env, episode, int(pulls),
-                                 float(rows['cumulative_regret'][stop - 1]),
-                                 float(rows['optimal'][start:stop].mean()), theta, bound))
+        last_of_env = stop == len(keys) or keys[stop][0] != env
+        finished = (pulls >= setting['horizon'] if setting['horizon'] else not last_of_env) \
+            or (env, episode) in modes
+        out.append(BanditEpisode(env, episode, pulls, float(rows['cumulative_regret'][stop - 1]),
+                                 float(rows['optimal'][start:stop].mean()), theta, bound,
+                                 finished, modes.get((env, episode), '')))
     return out
 
 

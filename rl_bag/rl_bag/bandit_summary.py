@@ -9,6 +9,8 @@ from rl_bag.run_data import Run, pulls_per_arm
 
 # Pulls per arm listed per env in the text (the most pulled first).
 ARMS_LISTED = 5
+# Episodes listed one by one (beyond: the first few and the last two).
+EPISODES_LISTED = 6
 
 
 def bandit_summary(run: Run) -> dict:
@@ -33,24 +35,33 @@ def _theta_text(episodes: list[BanditEpisode]) -> str:
             f'{int(np.argmax(theta))})')
 
 
-def _regret_text(episodes: list[BanditEpisode], drift: float) -> list[str]:
+def _episode_line(e: BanditEpisode, lead: str, horizon) -> str:
+    mode = f', {e.mode}' if e.mode else ''
+    running = '' if e.finished else f', unfinished: horizon {horizon}'
+    bound = ('' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f} for this theta '
+             '(asymptotic lower bound: at finite T a strategy may sit below it)')
+    return (f'{lead}{e.regret:.2f} after {e.pulls} pulls (env {e.env_index}, episode '
+            f'{e.episode_id}{mode}{running}){bound}')
+
+
+def _regret_text(episodes: list[BanditEpisode], drift: float, horizon) -> list[str]:
     if not episodes:
         return ['Final regret:         n/a (the bag has no regret rows)']
-    lines = []
-    if len(episodes) > 1:
-        regrets = np.array([e.regret for e in episodes])
-        se = regrets.std(ddof=1) / np.sqrt(len(regrets))
-        lines.append(f'Final regret:         mean {regrets.mean():.2f} ± {se:.2f} over '
-                     f'{len(episodes)} episodes (± one standard error)')
-        shown = episodes[-3:]
+    if len(episodes) == 1:
+        return [_episode_line(episodes[0], 'Final regret:         ', horizon)]
+    finished = np.array([e.regret for e in episodes if e.finished])
+    if len(finished) > 1:
+        se = finished.std(ddof=1) / np.sqrt(len(finished))
+        head = (f'mean {finished.mean():.2f} ± {se:.2f} over {len(finished)} finished '
+                'episodes (± one standard error); per episode:')
     else:
-        shown = episodes
+        head = 'per episode:'
+    lines = [f'Final regret:         {head}']
+    shown = episodes if len(episodes) <= EPISODES_LISTED else \
+        episodes[:EPISODES_LISTED - 2] + [None] + episodes[-2:]
     for e in shown:
-        bound = ('' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f} for this '
-                 'theta (asymptotic lower bound: at finite T a strategy may sit below it)')
-        lead = 'Final regret:         ' if len(episodes) == 1 else '  '
-        lines.append(f'{lead}{e.regret:.2f} after {e.pulls} pulls (env {e.env_index}, '
-                     f'episode {e.episode_id}){bound}')
+        lines.append(f'  ... {len(episodes) - EPISODES_LISTED + 2} more' if e is None
+                     else _episode_line(e, '  ', horizon))
     if drift > 0 and any(e.bound is not None for e in episodes):
         lines.append('  (drifting arms: the figure is for theta at the episode start, '
                      'indicative only)')
@@ -84,7 +95,7 @@ def bandit_text(s: dict) -> list[str]:
                                          else 'stationary arms'))
     lines = [f'Run kind:             {s["kind"]} ({arms})',
              f'Pulls:                {pulls} in {len(episodes)} episode(s) of {envs} env(s)']
-    lines += _regret_text(episodes, setting['drift'])
+    lines += _regret_text(episodes, setting['drift'], setting['horizon'])
     lines.append(f'theta:                {_theta_text(episodes)}')
     if b['optimal_overall'] is not None:
         lines.append(f'Optimal pulls:        {100 * b["optimal_overall"]:.1f}% of all pulls, '

@@ -142,12 +142,10 @@ def regret_figure(rows: dict, episodes: list[BanditEpisode], setting: dict, titl
                                setting['reward_std']),
                 color='black', ls='--', lw=1,
                 label='Lai-Robbins (asymptotic lower bound)' if len(shown) == 1 else None)
-    if not shown:
-        ax.text(0.01, 0.98, 'theta unknown (no arm_values topic): no Lai-Robbins curve',
-                transform=ax.transAxes, va='top', fontsize=8, color='gray')
     ax.set_xlabel('pull')
     ax.set_ylabel('cumulative expected regret')
-    ax.set_title(title)
+    ax.set_title(title if shown else
+                 f'{title}\n(theta unknown: no arm_values topic, so no Lai-Robbins curve)')
     legend_below(ax)
     return fig
 

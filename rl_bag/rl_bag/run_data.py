@@ -65,10 +65,11 @@ def leaf_of(topic: str) -> str:
 
 
 def find_namespace(topics, wanted: str | None = None) -> str:
-    """The namespace whose ``episode_stats`` is in the bag (the one asked for, or the only
-    one)."""
-    found = sorted(t[:-len(EPISODE_STATS)].rstrip('/') or '/'
-                   for t in topics if leaf_of(t) == EPISODE_STATS)
+    """The namespace of the run in the bag (the one asked for, or the only one): where the
+    agent's ``episode_stats`` or a bandit env's ``regret`` is (a bandit's one long episode may
+    not have ended)."""
+    found = sorted({t[:-len(leaf_of(t))].rstrip('/') or '/' for t in topics
+                    if leaf_of(t) in (EPISODE_STATS, REGRET)})
     if wanted is not None:
         wanted = '/' + wanted.strip('/') if wanted.strip('/') else '/'
         if wanted not in found:

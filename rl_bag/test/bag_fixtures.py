@@ -147,8 +147,9 @@ def frozen_lake_run(path, algorithm='q_learning', train=100, evaluations=200, p_
 
 
 def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=True,
-               strategy='ucb1', seed=0):
-    """A bandit run pulling the best arm ever more often; returns what the env knew:
+               strategy='ucb1', seed=0, stop_after=None):
+    """A bandit run pulling the best arm ever more often (``stop_after`` pulls < horizon: the
+    recording ends in the middle of the one episode); returns what the env knew:
     {'pulls': env x arm counts, 'final_regret': per episode, 'optimal': all flags}."""
     theta = np.asarray(theta, dtype=np.float64)
     arms, best = len(theta), int(np.argmax(theta))
@@ -165,7 +166,7 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
         if arm_values:
             bag.publish('arm_values', codec.encode_arm_values(theta[None, :]))
         regret = 0.0
-        for step in range(horizon):
+        for step in range(horizon if stop_after is None else stop_after):
             explore = rng.random() < 1.0 / np.sqrt(step + 1)
             arm = int(rng.integers(arms)) if explore else best
             bag.publish('action', codec.encode_action(
@@ -179,6 +180,8 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
             pulls[0, arm] += 1
             flags.append(arm == best)
         finals.append(regret)
+        if stop_after is not None:
+            break
         bag.publish('episode_stats', codec.encode_episode_stats([dict(
             env_index=0, episode_id=episode, length=horizon, evaluation=False, epsilon=0.0,
             success_rate=0.0, **{'return': 0.0})]))

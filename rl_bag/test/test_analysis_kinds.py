@@ -93,8 +93,16 @@ def test_a_bandit_bag_without_arm_values_says_theta_is_unknown(tmp_path):
     assert all(e.theta is None and e.bound is None for e in stats['bandit']['episodes'])
     text = summary_text(stats)
     assert 'theta:                unknown: the bag has no arm_values topic' in text
-    assert '; Lai-Robbins figure' not in text and 'over 3 episodes' in text
+    assert '; Lai-Robbins figure' not in text and 'over 3 finished episodes' in text
     assert write_report(load_run(str(tmp_path / 'old')), str(tmp_path / 'out'))[0]['regret']
+
+
+def test_a_bandit_episode_still_running_is_analysed(tmp_path):
+    truth = bandit_run(tmp_path / 'running', horizon=1000, stop_after=250)
+    text = summary_text(summary(load_run(str(tmp_path / 'running'))))
+    assert (f'Final regret:         {truth["final_regret"][0]:.2f} after 250 pulls (env 0, '
+            'episode 0, unfinished: horizon 1000)') in text
+    assert 'Episodes:             0 (0 train, 0 eval)' in text
 
 
 def test_legends_never_cover_the_data(tmp_path):
