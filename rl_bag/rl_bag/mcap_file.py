@@ -174,9 +174,8 @@ class McapFile:
             reader = make_reader(f)
             header = reader.get_header()
             summary = reader.get_summary()
-            if summary is None or (not summary.chunk_indexes and summary.statistics
-                                   and summary.statistics.message_count):
-                return None   # no index to read by (unchunked messages): scan instead
+            if summary is None or not summary.chunk_indexes:
+                return None   # no chunk index to read by (none, or unchunked messages): scan
             metadata = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
         except _READ_ERRORS:
             return None
