@@ -21,7 +21,8 @@ DEPENDENCIES = {
 }
 # Durability each contract topic is published with.
 LATCHED = {contract.TOPIC_DESCRIPTION, contract.TOPIC_MODEL, contract.TOPIC_Q_TABLE,
-           contract.TOPIC_EPISODE_STATS}
+           contract.TOPIC_EPISODE_STATS, contract.TOPIC_ACTION_COUNTS, contract.TOPIC_REGRET,
+           contract.TOPIC_ARM_VALUES}
 
 
 def share(package: str) -> Path:

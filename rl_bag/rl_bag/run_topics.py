@@ -2,7 +2,8 @@
 
 The recorder subscribes to these at start-up, before any node of the run exists, so that
 nothing published at full speed right after discovery is missed (a recorder that waits to
-discover a topic loses its first messages). Any other topic is found by discovery.
+discover a topic loses its first messages). Any other topic is found by discovery. A topic no
+node of the run publishes (a FrozenLake run has no regret) gets no channel in the bag.
 """
 from __future__ import annotations
 
@@ -18,4 +19,8 @@ RUN_TOPICS = {
     contract.TOPIC_EPISODE_STATS: ('std_msgs/msg/Float64MultiArray', contract.STATS_QOS),
     contract.TOPIC_Q_TABLE: ('std_msgs/msg/Float64MultiArray', contract.LATCHED_QOS),
     contract.TOPIC_DIAGNOSTICS: ('diagnostic_msgs/msg/DiagnosticArray', contract.MONITOR_QOS),
+    contract.TOPIC_ACTION_COUNTS: ('std_msgs/msg/Int64MultiArray', contract.LATCHED_QOS),
+    # A bandit env's: its regret rows come at full stream speed from the first pull on.
+    contract.TOPIC_REGRET: ('std_msgs/msg/Float64MultiArray', contract.STATS_QOS),
+    contract.TOPIC_ARM_VALUES: ('std_msgs/msg/Float64MultiArray', contract.LATCHED_QOS),
 }
