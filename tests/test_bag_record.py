@@ -14,6 +14,7 @@ from rosbags.highlevel import AnyReader
 
 from rl_bag.qos import parse_profiles
 from rl_bag.reader import Bag
+from rl_msgs_py import contract
 
 
 def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_harness,
@@ -94,12 +95,17 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                     states = published_before('state', stamp)
                     if c['steps'] == 0 and states == 0:
                         continue      # the env had not started its episodes yet
-                    assert states == 1 + c['steps'] + c['episodes'] + c['republished']
+                    # Contract 2's envs reset in the same step (the new episode's first state
+                    # rides in the last step's message); before, a reset sent its own state.
+                    resets = 0 if contract.CONTRACT_VERSION >= 2 else c['episodes']
+                    assert states == 1 + c['steps'] + resets + c['republished']
                     assert c['steps'] <= published_before('reward', stamp) <= \
                         c['steps'] + c['republished']
-                else:                 # the agent
+                elif 'actions' in c:  # the agent (once it follows the env's stream)
                     assert published_before('action', stamp) == c['actions']
                     assert published_before('episode_stats', stamp) == c['episodes']
+                else:
+                    continue
                 checked += 1
     assert checked >= 4
 
