@@ -38,8 +38,7 @@ def _theta_text(episodes: list[BanditEpisode]) -> str:
 def _episode_line(e: BanditEpisode, lead: str, horizon) -> str:
     mode = f', {e.mode}' if e.mode else ''
     running = '' if e.finished else f', unfinished: horizon {horizon}'
-    bound = ('' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f} for this theta '
-             '(asymptotic lower bound: at finite T a strategy may sit below it)')
+    bound = '' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f}'
     return (f'{lead}{e.regret:.2f} after {e.pulls} pulls (env {e.env_index}, episode '
             f'{e.episode_id}{mode}{running}){bound}')
 
@@ -47,8 +46,13 @@ def _episode_line(e: BanditEpisode, lead: str, horizon) -> str:
 def _regret_text(episodes: list[BanditEpisode], drift: float, horizon) -> list[str]:
     if not episodes:
         return ['Final regret:         n/a (the bag has no regret rows)']
+    note = ['Lai-Robbins:          the asymptotic lower bound for theta at the episode\'s pulls '
+            '(at finite T a strategy may sit below it)'] \
+        if any(e.bound is not None for e in episodes) else []
+    if drift > 0 and note:
+        note[0] += '; the arms drift: theta at the episode start, indicative only'
     if len(episodes) == 1:
-        return [_episode_line(episodes[0], 'Final regret:         ', horizon)]
+        return [_episode_line(episodes[0], 'Final regret:         ', horizon)] + note
     finished = np.array([e.regret for e in episodes if e.finished])
     if len(finished) > 1:
         se = finished.std(ddof=1) / np.sqrt(len(finished))
@@ -62,10 +66,7 @@ def _regret_text(episodes: list[BanditEpisode], drift: float, horizon) -> list[s
     for e in shown:
         lines.append(f'  ... {len(episodes) - EPISODES_LISTED + 2} more' if e is None
                      else _episode_line(e, '  ', horizon))
-    if drift > 0 and any(e.bound is not None for e in episodes):
-        lines.append('  (drifting arms: the figure is for theta at the episode start, '
-                     'indicative only)')
-    return lines
+    return lines + note
 
 
 def _pulls_text(table, episodes) -> list[str]:

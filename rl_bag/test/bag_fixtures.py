@@ -12,7 +12,7 @@ from rl_bag.metadata import TopicInfo
 from rl_bag.msgdefs import DefinitionSource
 from rl_bag.qos import Qos
 from rl_bag.writer import BagWriter
-from rl_msgs_py import codec
+from rl_msgs_py import codec, contract
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -147,10 +147,12 @@ def frozen_lake_run(path, algorithm='q_learning', train=100, evaluations=200, p_
 
 
 def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=True,
-               strategy='ucb1', seed=0, stop_after=None):
+               strategy='ucb1', seed=0, stop_after=None, drift=0.0):
     """A bandit run pulling the best arm ever more often (``stop_after`` pulls < horizon: the
     recording ends in the middle of the one episode); returns what the env knew:
-    {'pulls': env x arm counts, 'final_regret': per episode, 'optimal': all flags}."""
+    {'pulls': env x arm counts, 'final_regret': per episode, 'optimal': all flags,
+    'theta0': theta at each episode start}. With ``drift`` the arms take a random-walk step
+    after every pull and arm_values is sent again every ``contract.ARM_VALUES_EVERY`` pulls."""
     theta = np.asarray(theta, dtype=np.float64)
     arms, best = len(theta), int(np.argmax(theta))
     rng = np.random.default_rng(seed)
@@ -160,13 +162,17 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
         'env_id': 'Bandit-v0', 'action_space': {'type': 'Discrete', 'n': arms},
         'action_names': [f'arm {i}' for i in range(arms)],
         'parameters': {'arms': arms, 'distribution': 'bernoulli', 'reward_std': 1.0,
-                       'horizon': horizon, 'drift': 0.0}}))
-    pulls, finals, flags = np.zeros((1, arms), dtype=np.int64), [], []
+                       'horizon': horizon, 'drift': drift}}))
+    pulls, finals, flags, starts = np.zeros((1, arms), dtype=np.int64), [], [], []
+    initial = theta.copy()
     for episode in range(episodes):
-        if arm_values:
-            bag.publish('arm_values', codec.encode_arm_values(theta[None, :]))
+        theta = initial.copy()          # a new episode restarts the same bandit
+        starts.append(theta.copy())
         regret = 0.0
         for step in range(horizon if stop_after is None else stop_after):
+            if arm_values and step % (contract.ARM_VALUES_EVERY if drift else horizon) == 0:
+                bag.publish('arm_values', codec.encode_arm_values(theta[None, :]))
+            best = int(np.argmax(theta))
             explore = rng.random() < 1.0 / np.sqrt(step + 1)
             arm = int(rng.integers(arms)) if explore else best
             bag.publish('action', codec.encode_action(
@@ -179,6 +185,8 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
                 0, episode, step + 1, theta[best] - theta[arm], regret, arm == best)))
             pulls[0, arm] += 1
             flags.append(arm == best)
+            if drift:
+                theta = np.clip(theta + drift * rng.standard_normal(arms), 0.0, 1.0)
         finals.append(regret)
         if stop_after is not None:
             break
@@ -187,4 +195,5 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
             success_rate=0.0, **{'return': 0.0})]))
         bag.publish('q_table', codec.encode_q_table(theta[None, :]))   # 1 x K estimates
     bag.close()
-    return {'pulls': pulls, 'final_regret': finals, 'optimal': np.array(flags)}
+    return {'pulls': pulls, 'final_regret': finals, 'optimal': np.array(flags),
+            'theta0': starts}

@@ -97,6 +97,15 @@ def test_a_bandit_bag_without_arm_values_says_theta_is_unknown(tmp_path):
     assert write_report(load_run(str(tmp_path / 'old')), str(tmp_path / 'out'))[0]['regret']
 
 
+def test_drifting_arms_take_theta_at_each_episode_start(tmp_path):
+    truth = bandit_run(tmp_path / 'drift', horizon=300, episodes=2, drift=0.02)
+    stats = summary(load_run(str(tmp_path / 'drift')))
+    episodes = stats['bandit']['episodes']
+    assert [e.theta.tolist() for e in episodes] == [t.tolist() for t in truth['theta0']]
+    assert [e.regret for e in episodes] == pytest.approx(truth['final_regret'])
+    assert 'the arms drift' in summary_text(stats)
+
+
 def test_a_bandit_episode_still_running_is_analysed(tmp_path):
     truth = bandit_run(tmp_path / 'running', horizon=1000, stop_after=250)
     text = summary_text(summary(load_run(str(tmp_path / 'running'))))
