@@ -8,10 +8,8 @@ import sys
 import time
 from collections import Counter
 
-import yaml
-
+from rl_bag.bag_index import recorded_metadata
 from rl_bag.cli_common import guarded
-from rl_bag.metadata import ROSBAG2_RECORD
 from rl_bag.reader import Bag
 
 
@@ -29,15 +27,6 @@ def _stamp(ns: int) -> str:
             f'.{rest // 10**6:03d} ({seconds}.{rest // 10**6:03d})')
 
 
-def _ros_distro(record: dict) -> str:
-    """``ros_distro`` of a ``rosbag2`` metadata record ('' when it has none)."""
-    try:
-        node = yaml.safe_load(record.get('serialized_metadata', ''))
-    except yaml.YAMLError:
-        return ''
-    return str(node.get('ros_distro') or '') if isinstance(node, dict) else ''
-
-
 def describe(path: str) -> str:
     bag = Bag(path)
     counts, first, last = Counter(), None, None
@@ -46,8 +35,8 @@ def describe(path: str) -> str:
         first = message.log_time if first is None else min(first, message.log_time)
         last = message.log_time if last is None else max(last, message.log_time)
     profiles = {r.profile for r in bag.reports}
-    distro = next((distro for r in bag.reports for n, d in reversed(r.metadata_records)
-                   if n == ROSBAG2_RECORD and (distro := _ros_distro(d))), '')
+    recorded = [m for r in bag.reports if (m := recorded_metadata(r.metadata_records))]
+    distro = next((m.ros_distro for m in recorded if m.ros_distro), '')
     topics = sorted(set(counts) | set(bag.channels))
     lines = [
         'Files:             ' + '\n                   '.join(

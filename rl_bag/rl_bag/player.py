@@ -202,11 +202,13 @@ class PlayerNode(Node):
 
     def close(self) -> None:
         """Called by run_node as the main thread unwinds: stops the publishing thread."""
+        interrupted = self.thread.is_alive()
         with self.condition:
             self.stopping = True
             self.condition.notify_all()
         self.thread.join(timeout=JOIN_TIMEOUT)
-        self.get_logger().info(f'stopped after {self.played} messages')
+        if interrupted:
+            self.get_logger().info(f'stopped after {self.played} messages')
 
 
 # ros2 bag play's options, each onto its parameter.
