@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
@@ -19,6 +20,7 @@
   <exec_depend>python3-zstandard</exec_depend>
 
   <exec_depend>rl_core</exec_depend>
+  <exec_depend>rl_agent_node</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -7,25 +7,14 @@ import time
 from collections import defaultdict
 
 import yaml
-from bag_helpers import LATCHED, expected_schema, start_recorder, type_hash, wait_matched
+from bag_helpers import LATCHED, NS, expected_schema, run_training, type_hash
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from rl_bag.qos import parse_profiles
 from rl_bag.reader import Bag
-
-NS = '/rec'
-
-
-def run_training(harness, bag, episodes, **recorder_params):
-    recorder = start_recorder(harness, bag, NS, **recorder_params)
-    env = harness.start_env(namespace=NS, parameters={'seed': 3})
-    wait_matched(bag, NS, proc=env)     # then the agent: see rl_bag.launch
-    agent = harness.start_agent(namespace=NS, parameters={
-        'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
-    monitor = harness.monitor(NS)
-    return recorder, env, agent, monitor
+from rl_msgs_py import contract
 
 
 def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_harness,
@@ -53,8 +42,10 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
             for t in info['topics_with_message_count']} == dict(counts)
     assert info['message_count'] == sum(counts.values())
     leaves = {t.rsplit('/', 1)[1] for t in counts}
-    assert leaves == {'state', 'reward', 'action', 'description', 'model', 'episode_stats',
-                      'q_table', 'diagnostics'}
+    run_topics = {'state', 'reward', 'action', 'description', 'model', 'episode_stats',
+                  'q_table', 'diagnostics'}
+    # An agent may also publish the counts its algorithm learns from.
+    assert run_topics <= leaves <= run_topics | {'action_counts'}
 
     # --- mcap_ros2 decodes every message from the schema text alone ---
     with open(bag / 'training_0.mcap', 'rb') as f:
@@ -104,12 +95,17 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                     states = published_before('state', stamp)
                     if c['steps'] == 0 and states == 0:
                         continue      # the env had not started its episodes yet
-                    assert states == 1 + c['steps'] + c['episodes'] + c['republished']
+                    # Contract 2's envs reset in the same step (the new episode's first state
+                    # rides in the last step's message); before, a reset sent its own state.
+                    resets = 0 if contract.CONTRACT_VERSION >= 2 else c['episodes']
+                    assert states == 1 + c['steps'] + resets + c['republished']
                     assert c['steps'] <= published_before('reward', stamp) <= \
                         c['steps'] + c['republished']
-                else:                 # the agent
+                elif 'actions' in c:  # the agent (once it follows the env's stream)
                     assert published_before('action', stamp) == c['actions']
                     assert published_before('episode_stats', stamp) == c['episodes']
+                else:
+                    continue
                 checked += 1
     assert checked >= 4
 

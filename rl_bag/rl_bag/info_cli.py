@@ -8,6 +8,7 @@ import sys
 import time
 from collections import Counter
 
+from rl_bag.bag_index import recorded_metadata
 from rl_bag.cli_common import guarded
 from rl_bag.reader import Bag
 
@@ -34,13 +35,10 @@ def describe(path: str) -> str:
         first = message.log_time if first is None else min(first, message.log_time)
         last = message.log_time if last is None else max(last, message.log_time)
     profiles = {r.profile for r in bag.reports}
-    distro = next((d.get('serialized_metadata', '').split('ros_distro:')[-1].strip()
-                   for r in bag.reports for n, d in reversed(r.metadata_records)
-                   if n == 'rosbag2' and 'ros_distro:' in d.get('serialized_metadata', '')),
-                  '')
+    recorded = [m for r in bag.reports if (m := recorded_metadata(r.metadata_records))]
+    distro = next((m.ros_distro for m in recorded if m.ros_distro), '')
     topics = sorted(set(counts) | set(bag.channels))
     lines = [
-        '',
         'Files:             ' + '\n                   '.join(
             os.path.basename(f) for f in bag.files),
         f'Bag size:          {_size(sum(os.path.getsize(f) for f in bag.files))}',
@@ -76,8 +74,9 @@ def main(args=None) -> int:
     options = parser.parse_args(args)
 
     def body() -> int:
-        for path in options.bag:
-            sys.stdout.write(describe(path))
+        for index, path in enumerate(options.bag):
+            text = describe(path)
+            sys.stdout.write(('\n' if index else '') + text)   # a blank line between bags
         return 0
 
     return guarded('info', body)

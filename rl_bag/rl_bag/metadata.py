@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from rl_bag import yaml_cpp
+from rl_bag import rosbag2_yaml
 from rl_bag.qos import Qos
 
 METADATA_VERSION = 9
@@ -40,8 +40,20 @@ class TopicInfo:
                 'message_count': int(self.message_count)}
 
 
+class _Span:
+    """Start, duration and count of messages, kept as rosbag2 keeps them: start = earliest
+    log time, duration = latest - start."""
+
+    def add_message(self, log_time: int) -> None:
+        end = log_time if not self.message_count else \
+            max(self.starting_time + self.duration, log_time)
+        self.starting_time = min(self.starting_time, log_time)
+        self.duration = end - self.starting_time
+        self.message_count += 1
+
+
 @dataclass
-class FileInfo:
+class FileInfo(_Span):
     path: str
     starting_time: int = TIME_MAX
     duration: int = 0
@@ -55,7 +67,7 @@ class FileInfo:
 
 
 @dataclass
-class BagMetadata:
+class BagMetadata(_Span):
     relative_file_paths: list[str] = field(default_factory=list)
     files: list[FileInfo] = field(default_factory=list)
     topics: list[TopicInfo] = field(default_factory=list)
@@ -88,10 +100,10 @@ class BagMetadata:
 
     def serialized(self) -> str:
         """The ``serialized_metadata`` value of the ``rosbag2`` MCAP metadata record."""
-        return yaml_cpp.dump(self.to_node())
+        return rosbag2_yaml.dump(self.to_node())
 
     def yaml_file_text(self) -> str:
-        return yaml_cpp.dump({'rosbag2_bagfile_information': self.to_node()})
+        return rosbag2_yaml.dump({'rosbag2_bagfile_information': self.to_node()})
 
     def write(self, bag_dir: str) -> str:
         """Writes metadata.yaml atomically (a crash never leaves half a file)."""

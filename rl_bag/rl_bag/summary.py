@@ -1,0 +1,142 @@
+"""The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
+
+FrozenLake (and any episodic run): the headline is the success rate over ALL evaluation
+episodes with its standard error (a planner acts greedily in every episode, so all of its
+episodes count); the agent's own running rate over its last episodes follows as a second line.
+Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput, silences,
+lost messages, git commit, seeds, messages per topic.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rl_bag.bandit_summary import bandit_summary, bandit_text
+from rl_bag.episodes import SUCCESS_WINDOW, episode_table, success_rate
+from rl_bag.run_data import REWARD, Run, parameters
+from rl_bag.run_info import RUN_RECORD
+from rl_bag.run_kind import BANDIT, detect
+from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
+
+
+def _recording(run: Run) -> dict:
+    reward = run.topic(REWARD)
+    span = reward.span if reward else 0.0
+    step_messages = reward.count if reward else 0
+    info = next((d for n, d in run.metadata if n == RUN_RECORD), {})
+    params = parameters(run)
+    silences = {s.topic: s.silences() for s in run.topics.values()}
+    return {
+        'step_messages': step_messages,
+        'throughput_steps_per_s': step_messages / span if span > 0 else None,
+        'stream_seconds': span,
+        'gaps': sorted(((topic, t, g) for topic, (_, gaps) in silences.items()
+                        for t, g in gaps), key=lambda x: x[1]),
+        'largest_silence': max(((largest, topic) for topic, (largest, _) in silences.items()
+                                if topic == (reward.topic if reward else None)),
+                               default=(0.0, '')),
+        'sequence_missing': {s.topic: s.sequence_missing for s in run.topics.values()
+                             if s.sequence_ok and s.sequence_missing},
+        'git_commit': info.get('git_commit', ''), 'git_dirty': info.get('git_dirty', ''),
+        'seeds': {node: p['seed'] for node, p in params.items() if 'seed' in p},
+        'topics': {t: s.count for t, s in sorted(run.topics.items())},
+    }
+
+
+def summary(run: Run, rows: list[dict] | None = None) -> dict:
+    rows = episode_table(run) if rows is None else rows
+    kind = detect(run)
+    train = [r for r in rows if r['mode'] == 'train']
+    evaluation = [r for r in rows if r['mode'] == 'eval']
+    out = {
+        'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
+        'recovery': run.recovery, 'notes': list(run.notes),
+        'kind': kind.label, 'kind_env': kind.env, 'planner': kind.planner,
+        'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
+        'steps': sum(r['length'] for r in rows),
+        # The headline: every evaluation episode (every episode for a planner).
+        'success': success_rate(rows if kind.planner else evaluation),
+        'train_success': success_rate(train),
+        'final_success_rate_train': train[-1]['success_rate'] if train else None,
+        'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
+        'mean_return': float(np.mean([r['return'] for r in rows])) if rows else None,
+        'mean_length': float(np.mean([r['length'] for r in rows])) if rows else None,
+        **_recording(run),
+    }
+    if kind.env == BANDIT:
+        out['bandit'] = bandit_summary(run)
+    return out
+
+
+def _fmt(value, spec='.3f') -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return 'n/a'
+    return format(value, spec) if isinstance(value, float) else str(value)
+
+
+def _success_text(s: dict) -> list[str]:
+    success, train = s['success'], s['train_success']
+    if success is not None:
+        which = (f'all {success.episodes} episodes (a planner acts greedily in every one)'
+                 if s['planner'] else f'all {success.episodes} evaluation episodes')
+        head = (f'{success.rate:.3f} ± {success.standard_error:.3f} over {which} '
+                f'({success.successes} reached the goal; ± one standard error)')
+    else:
+        head = 'no evaluation episodes in the bag'
+    lines = [f'Run kind:             {s["kind"]}',
+             f'Success rate:         {head}',
+             f'Agent\'s running rate: train {_fmt(s["final_success_rate_train"])}, eval '
+             f'{_fmt(s["final_success_rate_eval"])} (its rate over its last '
+             f'{SUCCESS_WINDOW} episodes of each mode)']
+    if train is not None and not s['planner']:
+        lines.append(f'Training success:     {train.rate:.3f} over all {train.episodes} '
+                     'training episodes')
+    return lines
+
+
+def _recording_text(s: dict) -> list[str]:
+    lines = [
+        f'Throughput:           {_fmt(s["throughput_steps_per_s"], ".1f")} steps/s over '
+        f'{s["stream_seconds"]:.1f} s of stepping',
+        f'Step stream silence:  longest {s["largest_silence"][0]:.3f} s between two messages '
+        f'on {s["largest_silence"][1] or "-"}',
+        'Recording gaps:       ' + (
+            f'{len(s["gaps"])} (silences over {GAP_SECONDS:g} s and {GAP_FACTOR:g}x a '
+            'topic\'s usual spacing)' if s['gaps'] else
+            f'none (no silence over {GAP_SECONDS:g} s and {GAP_FACTOR:g}x a topic\'s usual '
+            'spacing)'),
+    ]
+    lines += [f'  {topic}: {seconds:.2f} s after t={t / 1e9:.3f}'
+              for topic, t, seconds in s['gaps'][:10]]
+    missing = s['sequence_missing']
+    lines.append('Lost messages:        ' + (', '.join(f'{t}: {n}' for t, n in missing.items())
+                                             if missing else
+                                             'none (publisher sequence numbers contiguous)'))
+    lines.append(f'Git commit:           {s["git_commit"] or "unknown"}'
+                 + (' (uncommitted changes)' if s['git_dirty'] == 'true' else ''))
+    lines.append('Seeds:                ' + (', '.join(f'{n}={v}' for n, v in
+                                                      sorted(s['seeds'].items())) or 'unknown'))
+    lines.append('Messages per topic:')
+    return lines + [f'  {t}: {n}' for t, n in s['topics'].items()]
+
+
+def summary_text(s: dict) -> str:
+    lines = [
+        f'Bag:                  {s["bag"]}',
+        f'Run namespace:        {s["namespace"]}',
+        'File state:           ' + ('complete' if s['complete'] else
+                                    'NOT closed properly (recovered what was on disk)'),
+    ]
+    if s['recovery']:
+        lines += ['Recovery:             ' + line for line in s['recovery'].splitlines()]
+    lines += ['Not decoded:          ' + note for note in s['notes']]
+    lines += bandit_text(s) if s['kind_env'] == BANDIT else _success_text(s)
+    lines += [
+        f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
+        f'{s["eval_episodes"]} eval)',
+        f'Steps:                {s["steps"]} (from episode lengths; {s["step_messages"]} '
+        'reward messages)',
+        f'Mean return/length:   {_fmt(s["mean_return"])} / {_fmt(s["mean_length"], ".2f")}',
+    ]
+    return '\n'.join(lines + _recording_text(s)) + '\n'
