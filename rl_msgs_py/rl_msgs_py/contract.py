@@ -99,3 +99,35 @@ MONITOR_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+# --- The live view (view_codec.py, docs/live_view.md): standard visualization messages that
+# RViz and Foxglove draw as they are. Observers only: no node of the run subscribes to these.
+# The frame of every view message: 1 m per map cell, x along a map row (left to right), y up the
+# rows, so that the map's first row (Gymnasium's row 0) is drawn at the top.
+FRAME_MAP = 'map'
+# Env node -> observers, latched (LATCHED_QOS), once: the FrozenLake map as a
+# nav_msgs/OccupancyGrid whose cells hold MAP_CELL_VALUES.
+TOPIC_MAP = 'map'
+# OccupancyGrid value of each map letter: frozen ice free (0), a hole occupied (100), the start
+# and the goal two distinct shades in between (RViz and Foxglove draw 0..100 white to black).
+MAP_CELL_VALUES = {'F': 0, 'S': 25, 'G': 50, 'H': 100}
+# Env node -> observers: where the envs' agents stand, one visualization_msgs/MarkerArray for
+# all envs (one sphere per occupied cell, so it stays small at 4096 envs), with VIEW_QOS and at
+# most VIEW_MAX_RATE messages per second, off the lock-step path.
+TOPIC_ENV_MARKERS = 'env_markers'
+VIEW_MAX_RATE = 10.0
+# Agent -> observers, latched (LATCHED_QOS), with every q_table: the greedy action of each cell
+# as an arrow and V = max_a Q as coloured cells, one MarkerArray.
+TOPIC_POLICY_MARKERS = 'policy_markers'
+# Agent -> observers (bandits), latched (LATCHED_QOS), with every q_table: one bar per arm, its
+# height the estimate, its label the pulls, one MarkerArray.
+TOPIC_BANDIT_MARKERS = 'bandit_markers'
+# Frequent view messages: reliable so RViz's and Foxglove's default (reliable) subscriptions
+# match; keep last 1 and volatile, as a superseded position is worth nothing and such a writer
+# never holds its publisher back.
+VIEW_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
