@@ -9,7 +9,8 @@ from ament_index_python.packages import get_package_prefix, get_package_share_di
 from rl_runtime.processes import resolve_executable
 
 EXECUTABLES = [('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node'),
-               ('rl_bringup', 'demo'), ('rl_tools', 'run'), ('rl_tools', 'topic')]
+               ('rl_bringup', 'demo'), ('rl_tools', 'run'), ('rl_tools', 'topic'),
+               ('rl_viz', 'foxglove_bridge'), ('rl_viz', 'foxglove_layout')]
 PACKAGES = sorted({p for p, _ in EXECUTABLES} | {'rl_msgs_py'})
 
 

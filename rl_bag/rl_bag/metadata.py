@@ -13,6 +13,7 @@ import yaml
 
 from rl_bag import yaml_cpp
 from rl_bag.qos import Qos
+from rl_core.files import write_text_atomic
 
 METADATA_VERSION = 9
 STORAGE_ID = 'mcap'
@@ -95,14 +96,8 @@ class BagMetadata:
 
     def write(self, bag_dir: str) -> str:
         """Writes metadata.yaml atomically (a crash never leaves half a file)."""
-        path = os.path.join(bag_dir, METADATA_FILENAME)
-        tmp = path + '.tmp'
-        with open(tmp, 'w', encoding='utf-8') as f:
-            f.write(self.yaml_file_text())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-        return path
+        return write_text_atomic(os.path.join(bag_dir, METADATA_FILENAME),
+                                 self.yaml_file_text())
 
     @classmethod
     def from_node(cls, node: dict) -> 'BagMetadata':

@@ -26,7 +26,6 @@ import time
 from dataclasses import dataclass
 
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -40,6 +39,7 @@ from rl_bag.ros_qos import from_rclpy, import_message_type
 from rl_bag.run_info import (DESCRIPTION_RECORD, PACKAGES_RECORD, PARAMETERS_RECORD,
                              RECORDER_STATS_RECORD, RUN_RECORD, packages_record, run_record)
 from rl_bag.run_topics import RUN_TOPICS
+from rl_bag.subscriptions import PolledGroup, TopicSelection, never_called, take_serialized
 from rl_bag.writer import BagWriter, WriterOptions
 from rl_msgs_py import contract
 from rl_core.config import ConfigError, ValidatedConfig, param
@@ -99,26 +99,8 @@ def default_bag_name() -> str:
     return time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
 
 
-class _PolledGroup(CallbackGroup):
-    """Subscriptions in this group are never waited on by the executor: the recorder takes
-    their messages itself, in batches (see RecorderNode.on_poll)."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
-
-
 def _receive_time(item) -> int:
     return item[2].get('received_timestamp') or 0
-
-
-def _never_called(message, info) -> None:  # pragma: no cover - the executor never runs it
-    pass
 
 
 class _Topic:
@@ -160,12 +142,12 @@ class RecorderNode(Node):
                                                         sys.argv))
         self.writer.add_metadata(PACKAGES_RECORD, packages_record())
 
-        self.namespace = self.get_namespace()
-        self.explicit = {self.resolve_topic_name(t) for t in cfg.topics}
-        self.include = re.compile(cfg.regex) if cfg.regex else None
-        self.exclude = re.compile(cfg.exclude_regex) if cfg.exclude_regex else None
+        self.selection = TopicSelection(
+            self.get_namespace(), frozenset(self.resolve_topic_name(t) for t in cfg.topics),
+            re.compile(cfg.regex) if cfg.regex else None,
+            re.compile(cfg.exclude_regex) if cfg.exclude_regex else None)
         self.topics: dict[str, _Topic] = {}
-        self.polled = _PolledGroup()
+        self.polled = PolledGroup()
         self.matched = None             # what the ready file last said
         self.nodes_seen: set[str] = set()
         self.parameter_queries: dict[str, dict] = {}
@@ -190,18 +172,10 @@ class RecorderNode(Node):
     # --- which topics ---------------------------------------------------------------------
 
     def in_namespace(self, name: str) -> bool:
-        return self.namespace == '/' or name.startswith(self.namespace.rstrip('/') + '/')
+        return self.selection.in_namespace(name)
 
     def selected(self, name: str) -> bool:
-        if name in self.explicit:
-            return True
-        if any(part.startswith('_') for part in name.split('/')):
-            return False  # hidden topics, as ros2 bag record
-        if self.explicit or self.include:
-            wanted = bool(self.include and self.include.search(name))
-        else:
-            wanted = self.in_namespace(name)
-        return wanted and not (self.exclude and self.exclude.search(name))
+        return self.selection.selected(name)
 
     def subscribe(self, name: str, type_name: str, reliable: bool, latched: bool) -> None:
         try:
@@ -218,7 +192,7 @@ class RecorderNode(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         self.topics[name] = topic
         topic.subscription = self.create_subscription(
-            msg_type, name, _never_called, qos, raw=True, callback_group=self.polled)
+            msg_type, name, never_called, qos, raw=True, callback_group=self.polled)
 
     def ensure_channel(self, topic: _Topic) -> None:
         """Creates the topic's MCAP channel with the QoS its publishers offer right now."""
@@ -254,14 +228,7 @@ class RecorderNode(Node):
 
     @staticmethod
     def take(topic: _Topic, limit: int | None = None) -> list:
-        subscription, out = topic.subscription, []
-        with subscription.handle:
-            while limit is None or len(out) < limit:
-                message = subscription.handle.take_message(subscription.msg_type, True)
-                if message is None:
-                    break
-                out.append((topic, message[0], message[1]))
-        return out
+        return [(topic, data, info) for data, info in take_serialized(topic.subscription, limit)]
 
     def record(self, topic: _Topic, data: bytes, info: dict) -> None:
         if not topic.channel_ready:

@@ -1,0 +1,1 @@
+"""Live view of a run: a Foxglove WebSocket bridge and its layout."""
