@@ -26,18 +26,30 @@ from dataclasses import dataclass, replace
 
 import foxglove
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 
 from rl_bag.msgdefs import ENCODING_UNKNOWN, DefinitionSource
 from rl_bag.qos import adapt_request_to_offers
+from rl_bag.run_topics import RUN_TOPICS
 from rl_bag.ros_qos import from_rclpy, import_message_type, to_rclpy
 from rl_bag.subscriptions import (PolledGroup, TopicSelection, namespace_pattern, never_called,
                                   take_serialized)
 from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_msgs_py import contract
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
 
 MESSAGE_ENCODING = 'cdr'
+# The history depth of the contract's latched topics, by relative name: DDS does not announce a
+# remote publisher's depth, and a late client should get what a late ROS subscriber gets.
+LATCHED_DEPTHS = {
+    **{name: qos.depth for name, (_, qos) in RUN_TOPICS.items()
+       if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL},
+    **{name: contract.LATCHED_QOS.depth for name in (
+        contract.TOPIC_MAP, contract.TOPIC_POLICY_MARKERS, contract.TOPIC_BANDIT_MARKERS,
+        contract.TOPIC_ACTION_COUNTS, contract.TOPIC_ARM_VALUES)},
+}
 
 
 @dataclass(frozen=True)
@@ -56,6 +68,10 @@ class BridgeConfig(ValidatedConfig):
                                   'no limit.', low=0.0, high=100000.0)
     depth: int = param(10, 'History depth of the subscriptions of volatile topics: how many '
                            'messages may wait between two polls.', low=1, high=100000)
+    latched_depth: int = param(1, 'Messages of a latched topic outside the contract kept for '
+                                  'clients that subscribe late (DDS does not tell a '
+                                  "publisher's depth; the contract's latched topics use "
+                                  'theirs).', low=1, high=100000)
     poll_period: float = param(0.02, 'Seconds between takes of what waits on the '
                                      'subscriptions, and between handlings of the clients\' '
                                      'subscribe requests.', low=0.001, high=1.0)
@@ -113,6 +129,8 @@ class FoxgloveBridge(Node):
             namespace_pattern(namespace),
             re.compile(cfg.exclude_regex) if cfg.exclude_regex else None)
         self.definitions = DefinitionSource()
+        self.latched_depths = {self.resolve_topic_name(name): depth
+                               for name, depth in LATCHED_DEPTHS.items()}
         self.topics: dict[str, _Forwarded] = {}
         self.by_channel: dict[int, _Forwarded] = {}
         self.unforwardable: set[str] = set()
@@ -199,8 +217,7 @@ class FoxgloveBridge(Node):
         offers = [i.qos_profile for i in self.get_publishers_info_by_topic(topic.name)]
         request = adapt_request_to_offers(from_rclpy(p) for p in offers)
         if request.latched:
-            # Deep enough for every message a publisher keeps for late subscribers.
-            depth = max([p.depth for p in offers] + [1])
+            depth = self.latched_depths.get(topic.name, self.config.latched_depth)
             topic.history, topic.limit = LatchedHistory(depth), None
         else:
             depth = self.config.depth

@@ -1,0 +1,92 @@
+"""How topic echo prints the contract's batches, and topic info an endpoint."""
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile
+from rclpy.topic_endpoint_info import TopicEndpointInfo, TopicEndpointTypeEnum
+from std_msgs.msg import Float64MultiArray, String
+
+from rl_bag.qos import INFINITE_NS
+from rl_core.tabular_model import TabularModel
+from rl_msgs_py import codec, contract
+from rl_msgs_py.model_codec import encode_model
+from rl_tools.echo_format import format_endpoint, format_message, format_number
+
+
+def test_a_state_batch_prints_as_rows_under_its_field_names():
+    msg = codec.encode_state(codec.make_state_batch([0, 1], [3, 4], [12, 0], [[5.0], [15.0]]))
+    assert format_message(msg) == '\n'.join([
+        'env: 2 rows',
+        'env_index  episode_id  step_id  observation',
+        '        0           3       12            5',
+        '        1           4        0           15'])
+
+
+def test_header_values_print_on_a_line_of_their_own():
+    transition = np.zeros((2, 1, 2))
+    transition[0, 0, 1] = transition[1, 0, 1] = 1.0
+    reward = np.zeros_like(transition)
+    reward[0, 0, 1] = 1.0
+    msg = encode_model(TabularModel(transition, reward, np.array([False, True]), start=0))
+    assert msg.layout.data_offset == len(contract.MODEL_HEADER_FIELDS)
+    lines = format_message(msg).splitlines()
+    assert lines[:3] == ['transition: 2 rows', 'header: n_states=2 n_actions=1 start=0',
+                         'state  action  next_state  probability  reward  terminal']
+    assert lines[3].split() == ['0', '0', '1', '1', '1', '1']
+
+
+def test_an_unnamed_header_prints_its_values():
+    msg = Float64MultiArray(data=[7.0, 0.5, 1.0, 2.0])
+    codec._layout(msg, 1, 'env', 3, 'a,b,c')  # noqa: SLF001 - the contract's layout
+    msg.layout.data_offset = 1
+    assert format_message(msg).splitlines()[1] == 'header: 7'
+
+
+def test_a_q_table_numbers_its_states_and_actions():
+    lines = format_message(codec.encode_q_table(np.array([[0.25, 0.5], [1.0, 0.0]]))
+                           ).splitlines()
+    assert lines == ['state: 2 rows', 'state  action_0  action_1',
+                     '    0      0.25       0.5', '    1         1         0']
+
+
+def test_raw_prints_every_field_as_it_is():
+    msg = codec.encode_state(codec.make_state_batch([0], 0, 1, [[2.0]]))
+    text = format_message(msg, raw=True)
+    assert 'data_offset: 0' in text and 'data: [0.0, 0.0, 1.0, 2.0]' in text
+    assert "label: 'env_index,episode_id,step_id,observation'" in text
+
+
+def test_a_malformed_batch_and_other_messages_print_field_by_field():
+    msg = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    codec._layout(msg, 2, 'env', 2, 'a,b')  # noqa: SLF001 - 4 values announced, 3 sent
+    assert format_message(msg).startswith('layout:')
+    assert format_message(String(data='{"a": 1}')) == "data: '{\"a\": 1}'"
+
+
+def test_numbers_print_whole_without_a_fraction():
+    assert [format_number(v) for v in (3.0, 0.5, -2.0, 1e300, 7)] == [
+        '3', '0.5', '-2', '1e+300', '7']
+
+
+def test_an_endpoint_prints_its_node_and_qos_without_gid():
+    qos = replace_durations(contract.LATCHED_QOS, deadline=INFINITE_NS, lifespan=0)
+    info = TopicEndpointInfo(
+        node_name='env_node', node_namespace='/demo', topic_type='std_msgs/msg/String',
+        endpoint_type=TopicEndpointTypeEnum.PUBLISHER, endpoint_gid=[1] * 16,
+        qos_profile=qos)
+    lines = format_endpoint(info).splitlines()
+    assert lines[:3] + lines[4:5] == [
+        'Node name: env_node', 'Node namespace: /demo', 'Topic type: std_msgs/msg/String',
+        'Endpoint type: PUBLISHER']
+    for line in ('  Reliability: RELIABLE', '  History (Depth): KEEP_LAST (1)',
+                 '  Durability: TRANSIENT_LOCAL', '  Deadline: Infinite',
+                 '  Lifespan: Unspecified'):
+        assert line in lines
+    assert not any('GID' in line for line in lines)
+
+
+def replace_durations(profile, **nanoseconds):
+    copy = QoSProfile(history=profile.history, depth=profile.depth,
+                      reliability=profile.reliability, durability=profile.durability)
+    for name, ns in nanoseconds.items():
+        setattr(copy, name, Duration(nanoseconds=ns))
+    return copy
