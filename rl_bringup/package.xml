@@ -11,6 +11,9 @@
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>rl_env_node</exec_depend>
   <exec_depend>rl_agent_node</exec_depend>
+  <!-- Only for launch/frozenlake_demo.launch.py, on a full ROS 2 install. -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>rl_bag</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -1,0 +1,65 @@
+"""The installed launch file starts what the demo starts, with the same parameter file and
+namespace. launch_ros is not installed here, so the file is read with ast, not run."""
+from __future__ import annotations
+
+import ast
+import inspect
+import os
+
+from ament_index_python.packages import get_package_share_directory
+
+from rl_bringup import demo
+from rl_runtime.processes import ExecutableNotFound, resolve_executable
+
+LAUNCH_FILE = os.path.join(get_package_share_directory('rl_bringup'), 'launch',
+                           'frozenlake_demo.launch.py')
+
+
+def keywords(call: ast.Call) -> dict:
+    return {k.arg: k.value for k in call.keywords}
+
+
+def calls(tree, name: str) -> list[ast.Call]:
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and getattr(n.func, 'id', getattr(n.func, 'attr', None)) == name]
+
+
+def demo_nodes() -> set[tuple[str, str]]:
+    """The (package, executable) pairs demo.py spells, whichever function holds them."""
+    tree = ast.parse(inspect.getsource(demo))
+    pairs = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Tuple) and len(node.elts) == 2 and all(
+                isinstance(e, ast.Constant) and isinstance(e.value, str) for e in node.elts):
+            package, executable = (e.value for e in node.elts)
+            try:
+                resolve_executable(package, executable)
+            except ExecutableNotFound:
+                continue
+            pairs.add((package, executable))
+    return pairs
+
+
+def test_launch_file_starts_the_demos_nodes_with_its_parameters_and_namespace():
+    with open(LAUNCH_FILE, encoding='utf-8') as f:
+        tree = ast.parse(f.read())
+    nodes = [keywords(c) for c in calls(tree, 'Node')]
+    launched = {(n['package'].value, n['executable'].value) for n in nodes}
+    assert launched == demo_nodes() == {('rl_env_node', 'env_node'),
+                                        ('rl_agent_node', 'agent_node')}
+
+    arguments = {keywords(c).get('name', c.args[0]).value: keywords(c)
+                 for c in calls(tree, 'DeclareLaunchArgument')}
+    assert arguments['namespace']['default_value'].value == demo.parse_args([]).namespace
+    for node in nodes:  # both nodes in that namespace, with the params_file argument
+        assert ast.unparse(node['namespace']) == 'namespace'
+        assert ast.unparse(node['parameters']) == 'parameters'
+    assert "parameters = [LaunchConfiguration('params_file')]" in ast.unparse(tree)
+    assert ast.unparse(arguments['params_file']['default_value']) == 'params_file'
+
+    # params_file = os.path.join(get_package_share_directory(PKG), *PARTS): the demo's file.
+    join = next(c for c in calls(tree, 'join')
+                if calls(c, 'get_package_share_directory'))
+    share = get_package_share_directory(join.args[0].args[0].value)
+    path = os.path.join(share, *(a.value for a in join.args[1:]))
+    assert path == demo.default_params_file() and os.path.isfile(path)
