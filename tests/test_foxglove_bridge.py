@@ -189,3 +189,9 @@ def test_bridge_refuses_a_port_in_use(ros_domain):
     assert result.returncode == 2, result.stderr
     assert "invalid parameter 'port'" in result.stderr
     assert 'Address already in use' in result.stderr
+
+
+def test_bridge_refuses_a_host_it_cannot_resolve(ros_domain):
+    cmd = node_command('rl_viz', 'foxglove_bridge', parameters={'host': 'no-such-host.invalid'})
+    result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "invalid parameter 'host'" in result.stderr, result.stderr

@@ -145,7 +145,8 @@ class FoxgloveBridge(Node):
                 name=f'rl_ros2 {namespace}', host=cfg.host, port=cfg.port,
                 server_listener=self.requests, context=self.foxglove_context)
         except RuntimeError as exc:
-            raise ConfigError('port' if 'bind' in str(exc) else 'host',
+            # The SDK says 'Failed to bind port' for both; a name it cannot resolve is the host.
+            raise ConfigError('host' if 'lookup address' in str(exc) else 'port',
                               f'cannot serve on {cfg.host}:{cfg.port}: {exc}') from None
         self.create_timer(cfg.poll_period, self.on_poll)
         self.create_timer(cfg.discovery_period, self.on_discovery)
