@@ -129,9 +129,9 @@ def value_colors(values: np.ndarray, value_range: tuple[float, float] | None = N
     """(n, 4) RGBA on the viridis scale; ``value_range`` (low, high) defaults to the values'
     own range (all one colour, the middle one, when they are all equal)."""
     values = np.asarray(values, dtype=np.float64)
-    low, high = (values.min(), values.max()) if value_range is None else value_range
     if values.size == 0:
         return np.zeros((0, 4))
+    low, high = (values.min(), values.max()) if value_range is None else value_range
     t = np.full(values.shape, 0.5) if high - low <= 0 else np.clip(
         (values - low) / (high - low), 0.0, 1.0)
     stops = np.linspace(0.0, 1.0, len(_VIRIDIS))
