@@ -28,8 +28,8 @@ class PolledGroup(CallbackGroup):
         pass
 
 
-def never_called(message, info) -> None:  # pragma: no cover - the executor never runs it
-    pass
+def never_called(message, info=None) -> None:  # pragma: no cover - never run
+    """The callback of a subscription in a :class:`PolledGroup`."""
 
 
 class RecordedTopic:
@@ -75,16 +75,24 @@ class RecordedTopic:
                 'reordered': self.reordered, 'publishers': self.publishers}
 
 
-def take(topic: RecordedTopic, limit: int | None = None) -> list:
-    """``(topic, bytes, info)`` of every message waiting on the topic's subscription."""
-    subscription, out = topic.subscription, []
+def take_serialized(subscription, limit: int | None = None) -> list[tuple[bytes, dict]]:
+    """Up to ``limit`` (None: all) messages waiting on a ``raw=True`` subscription, oldest
+    first, each as ``(cdr bytes, message info)``; the info holds the middleware's
+    ``received_timestamp``, the publisher's ``source_timestamp`` and its
+    ``publication_sequence_number``. The recorder and the live-view bridge take this way."""
+    out = []
     with subscription.handle:
         while limit is None or len(out) < limit:
             message = subscription.handle.take_message(subscription.msg_type, True)
             if message is None:
                 break
-            out.append((topic, message[0], message[1]))
+            out.append(message)
     return out
+
+
+def take(topic: RecordedTopic, limit: int | None = None) -> list:
+    """``(topic, bytes, info)`` of every message waiting on the topic's subscription."""
+    return [(topic, data, info) for data, info in take_serialized(topic.subscription, limit)]
 
 
 def take_batch(topics, limit: int | None = DRAIN_LIMIT) -> list:

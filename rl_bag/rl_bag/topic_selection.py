@@ -30,3 +30,8 @@ class TopicSelection:
         else:
             wanted = self.in_namespace(name)
         return wanted and not (self.exclude and self.exclude.search(name))
+
+
+def namespace_pattern(namespace: str) -> re.Pattern:
+    """Matches every topic under ``namespace`` (every topic for ``/``)."""
+    return re.compile('^' + re.escape(namespace.rstrip('/')) + '/')
