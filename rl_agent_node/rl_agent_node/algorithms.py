@@ -12,7 +12,8 @@ rng, model)`` with the env's exact :class:`TabularModel` from the latched ``mode
 """
 from __future__ import annotations
 
-from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES
+from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError
+from rl_agent_node.bandits import build_strategy as build_bandit
 from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
@@ -42,10 +43,11 @@ def _bandit_factory(cls):
             raise DescriptionError(f'{cls.name} is a bandit strategy: it needs a single-state '
                                    f'env, {description.get("env_id")} has {n_states} states')
         low, high = description.get('reward_range') or [0.0, 1.0]
-        if cls.UNIT_REWARDS and (low is None or high is None or low < 0 or high > 1):
-            raise DescriptionError(f'{cls.name} needs rewards in [0, 1], '
-                                   f'{description.get("env_id")} pays in [{low}, {high}]')
-        return cls(config, n_arms, rng)
+        try:
+            return build_bandit(cls.name, config, n_arms, rng, (low, high))
+        except RewardRangeError as exc:
+            raise DescriptionError(f'{exc}; {description.get("env_id")} pays in '
+                                   f'[{low}, {high}]') from None
     return factory
 
 

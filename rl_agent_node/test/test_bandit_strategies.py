@@ -4,15 +4,20 @@ import numpy as np
 import pytest
 
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError
-from rl_agent_node.bandits import STRATEGIES, make_strategy
+from rl_agent_node.bandits import STRATEGIES, RewardRangeError, make_strategy
 from rl_agent_node.bandits.base import argmax_untried_first, pick
 from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
-from rl_agent_node.bandits.thompson import beta_samples
+from rl_agent_node.bandits.thompson import (ThompsonConfig, ThompsonSampling, beta_samples,
+                                            standard_normal)
 from rl_core.config import ConfigError
 from rl_core.random_streams import UniformTape
 
 DESCRIPTION = {'env_id': 'Bandit-v0', 'observation_space': {'type': 'Discrete', 'n': 1},
                'action_space': {'type': 'Discrete', 'n': 4}, 'reward_range': [0.0, 1.0]}
+UNBOUNDED = (None, None)
+# Every strategy, and Thompson sampling with each of its posterior models.
+VARIANTS = [(name, {}) for name in sorted(STRATEGIES)] + [
+    ('thompson', {'prior': prior}) for prior in ('beta', 'normal', 'normal_gamma')]
 
 
 def rng(seed=0):
@@ -140,10 +145,12 @@ def test_thompson_posterior_and_its_exact_beta_sampler():
     agent = make_strategy('thompson', 2, rng(), prior_alpha=1.0, prior_beta=1.0)
     for r in (1.0, 1.0, 0.0, 0.5):
         agent.update(0, 1, r, 0, False)
-    assert agent.successes[0, 1] == 2.5 and agent.failures[0, 1] == 1.5
+    posterior = agent.posterior
+    assert posterior.successes[0, 1] == 2.5 and posterior.failures[0, 1] == 1.5
     assert agent.q[0, 1] == pytest.approx(3.5 / 6) and agent.q[0, 0] == 0.5
     with pytest.raises(ValueError):
         agent.update(0, 0, 2.0, 0, False)
+    assert agent.counts[0, 0] == 0, 'a refused reward leaves the counts alone'
     tape = UniformTape([rng(4)], capacity=1 << 16)
     for a, b in ((1.0, 1.0), (0.4, 3.0), (30.0, 70.0)):
         s = np.concatenate([beta_samples(np.full((1, 500), a), np.full((1, 500), b), tape)[0]
@@ -154,22 +161,87 @@ def test_thompson_posterior_and_its_exact_beta_sampler():
         assert np.all((s >= 0) & (s <= 1))
 
 
-@pytest.mark.parametrize('name', sorted(STRATEGIES))
-def test_a_run_picks_the_same_arms_alone_and_in_a_batch(name):
+def test_box_muller_normals_have_standard_moments():
+    tape = UniformTape([rng(5)], capacity=1 << 16)
+    z = np.concatenate([standard_normal(1, 1000, tape)[0] for _ in range(40)])
+    assert abs(z.mean()) < 4 / math.sqrt(z.size)
+    assert z.var() == pytest.approx(1.0, rel=0.03)
+    assert np.mean(np.abs(z) < 1.0) == pytest.approx(0.6827, abs=0.01)
+
+
+def gaussian_agent(prior, rewards, **params):
+    """Arm 1 learned from ``rewards``, arm 0 untouched."""
+    agent = make_strategy('thompson', 2, rng(), reward_range=UNBOUNDED, prior=prior, **params)
+    for r in rewards:
+        agent.update(0, 1, float(r), 0, False)
+    return agent
+
+
+def test_normal_posterior_with_known_sigma_by_hand():
+    rewards = [3.0, 5.0, 4.5, 2.5]
+    agent = gaussian_agent('normal', rewards, prior_mean=1.0, prior_count=2.0, reward_std=2.0)
+    # N((kappa_0 mu_0 + S) / (kappa_0 + n), sigma^2 / (kappa_0 + n)) = N(17 / 6, 4 / 6)
+    assert agent.q[0, 1] == pytest.approx((2 * 1.0 + 15.0) / 6) and agent.q[0, 0] == 1.0
+    samples = np.stack([agent.sample()[0] for _ in range(20000)])
+    assert samples[:, 1].mean() == pytest.approx(17 / 6, abs=0.03)
+    assert samples[:, 1].var() == pytest.approx(4 / 6, rel=0.04)
+    assert samples[:, 0].var() == pytest.approx(4 / 2, rel=0.04)   # the prior: sigma^2 / kappa_0
+
+
+def test_normal_gamma_posterior_by_hand():
+    data = np.random.default_rng(2).normal(40.0, 3.0, size=25)   # far from the prior mean
+    agent = gaussian_agent('normal_gamma', data, prior_mean=0.0, prior_count=0.5,
+                           reward_std=1.0, reward_std_count=2.0)
+    posterior, n = agent.posterior, len(data)
+    assert posterior.average[0, 1] == pytest.approx(data.mean())
+    assert posterior.squares[0, 1] == pytest.approx(np.sum((data - data.mean()) ** 2))
+    kappa, alpha = 0.5 + n, 1.0 + n / 2
+    beta = 1.0 + posterior.squares[0, 1] / 2 + 0.5 * n * data.mean() ** 2 / (2 * kappa)
+    mu = n * data.mean() / kappa
+    assert agent.q[0, 1] == pytest.approx(mu)
+    # The mean's marginal posterior is a Student t: mean mu, variance beta / ((alpha - 1) kappa).
+    samples = np.stack([agent.sample()[0, 1] for _ in range(20000)])
+    var = beta / ((alpha - 1) * kappa)
+    assert samples.mean() == pytest.approx(mu, abs=4 * math.sqrt(var / samples.size))
+    assert samples.var() == pytest.approx(var, rel=0.06)
+
+
+def test_thompson_picks_its_model_by_the_rewards_and_refuses_beta_for_unbounded_ones():
+    assert make_strategy('thompson', 3, rng()).posterior.name == 'beta'
+    assert make_strategy('thompson', 3, rng(), reward_range=UNBOUNDED).posterior.name == \
+        'normal_gamma'
+    assert make_strategy('thompson', 3, rng(), prior='normal').posterior.name == 'normal'
+    assert ThompsonSampling.for_rewards(ThompsonConfig(), (0.0, 1.0)).prior == 'beta'
+    with pytest.raises(RewardRangeError, match='prior beta'):
+        make_strategy('thompson', 3, rng(), reward_range=UNBOUNDED, prior='beta')
+    with pytest.raises(RewardRangeError):
+        make_strategy('thompson', 3, rng(), reward_range=(-1.0, 1.0), prior='beta')
+
+
+@pytest.mark.parametrize('name,params', VARIANTS)
+def test_a_run_picks_the_same_arms_alone_and_in_a_batch_of_50(name, params):
     """Run r of a batch is the run a node seeded with seed r makes: the experiments'
     premise."""
-    seeds, k, steps = [7, 8, 9], 5, 200
-    payouts = np.random.default_rng(0).random((steps, len(seeds), k))
-    batch = make_strategy(name, k, [rng(s) for s in seeds], block=16)
-    alone = [make_strategy(name, k, rng(s)) for s in seeds]
+    seeds, k, steps = list(range(100, 150)), 5, 150
+    gaussian = name != 'thompson' or params.get('prior') in ('normal', 'normal_gamma')
+    noise = np.random.default_rng(0).standard_normal((steps, len(seeds), k))
+
+    def reward(t, run, arm):
+        return noise[t, run, arm] + arm if gaussian else float(noise[t, run, arm] < 0.0)
+
+    batch = make_strategy(name, k, [rng(s) for s in seeds], block=16, **params)
+    watched = [0, 17, 49]
+    alone = {r: make_strategy(name, k, rng(seeds[r]), **params) for r in watched}
     for t in range(steps):
         a = batch.select()
-        batch.learn(a, (payouts[t, np.arange(3), a] < 0.5).astype(float))
-        for r, agent in enumerate(alone):
+        batch.learn(a, np.array([reward(t, r, a[r]) for r in range(len(seeds))]))
+        for r, agent in alone.items():
             b = agent.select_action(0, explore=True)
-            assert b == a[r]
-            agent.update(0, b, float(payouts[t, r, b] < 0.5), 0, False)
-    assert np.array_equal(batch.q[2], alone[2].q[0])
+            assert b == a[r], (t, r)
+            agent.update(0, b, reward(t, r, b), 0, False)
+    for r, agent in alone.items():
+        assert np.array_equal(batch.q[r], agent.q[0])
+        assert np.array_equal(batch.counts[r], agent.counts[0])
 
 
 @pytest.mark.parametrize('name,params,bad', [
@@ -180,6 +252,8 @@ def test_a_run_picks_the_same_arms_alone_and_in_a_batch(name):
     ('ucb_hoeffding', {'p': 0.0}, 'p'), ('ucb_hoeffding', {'p': 1.0}, 'p'),
     ('ucb_hoeffding', {'p': 1.5}, 'p'), ('ucb1', {'exploration': 0.0}, 'exploration'),
     ('thompson', {'prior_alpha': 0.0}, 'prior_alpha'),
+    ('thompson', {'prior': 'cauchy'}, 'prior'), ('thompson', {'reward_std': 0.0}, 'reward_std'),
+    ('thompson', {'prior_count': -1.0}, 'prior_count'),
     ('epsilon_greedy', {'epsilon_schedule': 'sometimes'}, 'epsilon_schedule')])
 def test_bad_parameters_name_themselves(name, params, bad):
     with pytest.raises(ConfigError) as err:
@@ -197,21 +271,47 @@ def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
         factory(config_cls(), dict(DESCRIPTION, observation_space={'type': 'Discrete',
                                                                    'n': 16}), rng())
     config_cls, factory = ALGORITHMS['thompson']
-    with pytest.raises(DescriptionError):
-        factory(config_cls(), dict(DESCRIPTION, reward_range=[None, None]), rng())
+    gaussian = dict(DESCRIPTION, reward_range=[None, None])
+    assert factory(config_cls(), gaussian, rng()).posterior.name == 'normal_gamma'
+    with pytest.raises(DescriptionError, match=r'prior beta.*pays in \[None, None\]'):
+        factory(config_cls(prior='beta'), gaussian, rng())
 
 
-@pytest.mark.parametrize('name', ['ucb1', 'thompson', 'epsilon_greedy'])
-def test_save_and_load_round_trip(name, tmp_path):
-    agent = pulled_once_each(name, [0.0, 1.0, 1.0])
+@pytest.mark.parametrize('name,params', [('ucb1', {}), ('epsilon_greedy', {})] + [
+    ('thompson', {'prior': prior}) for prior in ('beta', 'normal', 'normal_gamma')])
+def test_save_and_load_round_trip(name, params, tmp_path):
+    agent = pulled_once_each(name, [0.0, 1.0, 1.0], **params)
+    agent.update(0, 2, 0.0, 0, False)
     path = str(tmp_path / 'bandit.npz')
     agent.save(path)
-    other = make_strategy(name, 3, rng())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bandit.npz'], 'no temp file left'
+    other = make_strategy(name, 3, rng(), **params)
     other.load(path)
     assert np.array_equal(other.q, agent.q) and np.array_equal(other.counts, agent.counts)
+    if name == 'thompson':   # the same posterior: the same samples from the same stream
+        fresh = make_strategy(name, 3, rng(9), **params)
+        fresh.load(path)
+        assert np.array_equal(fresh.sample(), agent_with_stream(agent, 9).sample())
     wrong = make_strategy('greedy' if name != 'greedy' else 'ucb1', 3, rng())
     with pytest.raises(ValueError):
         wrong.load(path)
+
+
+def agent_with_stream(agent, seed):
+    """``agent``'s learning replayed into a strategy with generator ``seed``."""
+    twin = make_strategy(agent.name, agent.n_arms, rng(seed), **agent.config.as_dict())
+    for key, value in agent.posterior.state().items():
+        setattr(twin.posterior, key, value.copy())
+    twin.counts = agent.counts.copy()
+    return twin
+
+
+def test_a_posterior_of_another_model_is_refused(tmp_path):
+    path = str(tmp_path / 'beta')        # np.savez's rule: .npz is appended
+    pulled_once_each('thompson', [0.0, 1.0]).save(path)
+    other = make_strategy('thompson', 2, rng(), prior='normal')
+    with pytest.raises(ValueError, match='beta posterior'):
+        other.load(path + '.npz')
 
 
 def test_bounds_by_hand():

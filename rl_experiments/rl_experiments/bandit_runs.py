@@ -9,11 +9,12 @@ of node processes with the same seeds produces (``tests/test_bandit_nodes.py`` c
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-from rl_agent_node.bandits import STRATEGIES
-from rl_env_node.envs.bandit import BanditConfig, seeded_arms
+from rl_agent_node.bandits import STRATEGIES, build_strategy
+from rl_env_node.envs.bandit import BanditConfig, describe, seeded_arms
 
 # The 10-arm Bernoulli instance of docs/bandits.md: the best arm (3, 0.8) is the fourth, the
 # closest rival (7, 0.7) 0.1 behind; gaps from 0.1 to 0.7.
@@ -56,6 +57,7 @@ class RunResult:
     theta: np.ndarray             # (R, K) the arms' values after the last pull (drift)
     actions: np.ndarray | None = None   # (R, T) when recorded
     regret: np.ndarray | None = None    # (R, T) cumulative regret, when recorded
+    optimal_counts: np.ndarray | None = None   # (R,) pulls of an optimal arm per run
 
     @property
     def runs(self) -> int:
@@ -70,21 +72,44 @@ class RunResult:
         return np.sqrt(var / n)
 
 
+def reward_range(env_config: BanditConfig):
+    """The env's rewards as its node describes them to the agent ([low, high], None:
+    unbounded): what a strategy is fitted to (``build_strategy``)."""
+    return tuple(describe(env_config, None)['reward_range'])
+
+
+def strategy_config(env_config: BanditConfig, algorithm: str, parameters: dict):
+    """The validated config ``algorithm`` runs with on this env, as the agent node builds it:
+    ``ConfigError`` names a bad parameter, ``RewardRangeError`` says why the strategy cannot
+    serve the env."""
+    config_cls, cls = STRATEGIES[algorithm]
+    return cls.for_rewards(config_cls(**parameters), reward_range(env_config))
+
+
+# How often (in pulls) run_in_process reports its progress.
+PROGRESS_EVERY = 64
+
+
 def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, env_seeds,
                    agent_seeds=None, label: str | None = None, record: bool = False,
-                   block: int = 1024) -> RunResult:
-    """One episode (``env_config.horizon`` pulls) per seed, all seeds at once."""
+                   block: int = 1024, *,
+                   progress: Callable[[int], None] | None = None) -> RunResult:
+    """One episode (``env_config.horizon`` pulls) per seed, all seeds at once; ``progress``
+    (optional) is called with the number of pulls done since its last call."""
     env_seeds = np.asarray(env_seeds, dtype=np.int64)
     agent_seeds = agent_seeds_for(env_seeds) if agent_seeds is None else np.asarray(agent_seeds)
-    config_cls, cls = STRATEGIES[algorithm]
     arms = seeded_arms(env_config, env_seeds, block=block)
-    strategy = cls(config_cls(**parameters), env_config.arms,
-                   [np.random.default_rng(int(s)) for s in agent_seeds], block=block)
+    strategy = build_strategy(algorithm, STRATEGIES[algorithm][0](**parameters),
+                              env_config.arms,
+                              [np.random.default_rng(int(s)) for s in agent_seeds],
+                              reward_range(env_config), block=block)
     horizon, runs = env_config.horizon, len(env_seeds)
     regret_sum, regret_sumsq = np.zeros(horizon), np.zeros(horizon)
     optimal_pulls = np.zeros(horizon, dtype=np.int64)
+    optimal_counts = np.zeros(runs, dtype=np.int64)
     actions = np.zeros((runs, horizon), dtype=np.int32) if record else None
     regret = np.zeros((runs, horizon)) if record else None
+    reported = 0
     for t in range(horizon):
         a = strategy.select(explore=True)
         rewards, _, optimal = arms.pull(a)
@@ -93,12 +118,16 @@ def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, e
         regret_sum[t] = cumulative.sum()
         regret_sumsq[t] = np.dot(cumulative, cumulative)
         optimal_pulls[t] = optimal.sum()
+        optimal_counts += optimal
         if record:
             actions[:, t] = a
             regret[:, t] = cumulative
+        if progress is not None and ((t + 1) % PROGRESS_EVERY == 0 or t + 1 == horizon):
+            progress(t + 1 - reported)
+            reported = t + 1
     return RunResult(label or algorithm, env_seeds, arms.theta0, regret_sum, regret_sumsq,
                      optimal_pulls, arms.cumulative_regret.copy(), strategy.counts.copy(),
-                     strategy.q.copy(), arms.theta.copy(), actions, regret)
+                     strategy.q.copy(), arms.theta.copy(), actions, regret, optimal_counts)
 
 
 def run_preset(env_config: BanditConfig, label: str, env_seeds, **kwargs) -> RunResult:

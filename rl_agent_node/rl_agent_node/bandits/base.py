@@ -12,6 +12,8 @@ with the run's generator.
 from __future__ import annotations
 
 import json
+import os
+
 import numpy as np
 
 from rl_core.random_streams import BlockDraws
@@ -35,6 +37,16 @@ def argmax_untried_first(scores: np.ndarray, untried: np.ndarray | None,
     return pick(np.where(untried.any(axis=1, keepdims=True), untried, best), u)
 
 
+class RewardRangeError(ValueError):
+    """The strategy's model cannot take the rewards the env pays."""
+
+
+def in_unit_range(reward_range) -> bool:
+    """True when an env's ``reward_range`` [low, high] (None: unbounded) lies in [0, 1]."""
+    low, high = reward_range
+    return low is not None and high is not None and 0.0 <= low and high <= 1.0
+
+
 def as_generators(rng) -> list[np.random.Generator]:
     return [rng] if isinstance(rng, np.random.Generator) else list(rng)
 
@@ -51,7 +63,6 @@ class BanditStrategy:
 
     name = 'bandit'
     UNIFORMS_PER_PULL = 1   # fixed, so that batches can draw ahead (tie-breaking)
-    UNIT_REWARDS = False    # True: only defined for rewards in [0, 1]
 
     def __init__(self, config, n_arms: int, rng, initial_value: float = 0.0,
                  prior_weight: float = 0.0, step_size: float = 0.0, block: int = 1):
@@ -69,6 +80,13 @@ class BanditStrategy:
         self.step_size = float(step_size)
         self._uniforms = BlockDraws(self.rngs, (self.UNIFORMS_PER_PULL,), 'random', block)
         self._rows = np.arange(self.runs)
+
+    @classmethod
+    def for_rewards(cls, config, reward_range):
+        """The config to run with on an env paying in ``reward_range`` ([low, high], None:
+        unbounded); raises :class:`RewardRangeError` when the strategy cannot serve it. Every
+        strategy here but Thompson sampling takes any rewards as they are."""
+        return config
 
     # --- the experiments' surface (one entry per run) -----------------------------------------
 
@@ -129,9 +147,22 @@ class BanditStrategy:
         pass
 
     def save(self, path: str) -> None:
-        np.savez(path, format_version=np.int64(SAVE_FORMAT_VERSION), strategy=np.array(self.name),
-                 q=self.q, counts=self.counts, config=np.array(json.dumps(self.config.as_dict())),
-                 **self._extra_state())
+        """Writes ``path`` (``.npz`` appended when missing, as ``np.savez`` does) atomically:
+        a crash leaves the previous file or the new one, never half of one."""
+        path = path if path.endswith('.npz') else path + '.npz'
+        tmp = f'{path}.tmp{os.getpid()}'
+        try:
+            with open(tmp, 'wb') as f:
+                np.savez(f, format_version=np.int64(SAVE_FORMAT_VERSION),
+                         strategy=np.array(self.name), q=self.q, counts=self.counts,
+                         config=np.array(json.dumps(self.config.as_dict())),
+                         **self._extra_state())
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
 
     def load(self, path: str) -> None:
         with np.load(path, allow_pickle=False) as data:
