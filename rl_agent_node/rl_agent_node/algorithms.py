@@ -12,7 +12,7 @@ rng, model)`` with the env's exact :class:`TabularModel` from the latched ``mode
 """
 from __future__ import annotations
 
-from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError
+from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError, range_text
 from rl_agent_node.bandits import build_strategy as build_bandit
 from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
@@ -47,7 +47,7 @@ def _bandit_factory(cls):
             return build_bandit(cls.name, config, n_arms, rng, (low, high))
         except RewardRangeError as exc:
             raise DescriptionError(f'{exc}; {description.get("env_id")} pays in '
-                                   f'[{low}, {high}]') from None
+                                   f'{range_text((low, high))}') from None
     return factory
 
 

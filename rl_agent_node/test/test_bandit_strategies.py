@@ -273,7 +273,7 @@ def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
     config_cls, factory = ALGORITHMS['thompson']
     gaussian = dict(DESCRIPTION, reward_range=[None, None])
     assert factory(config_cls(), gaussian, rng()).posterior.name == 'normal_gamma'
-    with pytest.raises(DescriptionError, match=r'prior beta.*pays in \[None, None\]'):
+    with pytest.raises(DescriptionError, match=r'prior beta.*Bandit-v0 pays in \(-inf, inf\)'):
         factory(config_cls(prior='beta'), gaussian, rng())
 
 
@@ -323,3 +323,20 @@ def test_bounds_by_hand():
     auer = 8 * (1 / 0.1 + 1 / 0.4) * math.log(1000) + (1 + math.pi ** 2 / 3) * 0.5
     assert ucb1_bound(theta, 1000) == pytest.approx(auer)
     assert lai_robbins([0.5, 1.0], 100) == 0.0   # an arm paying always: KL is infinite
+
+
+def test_a_save_that_fails_leaves_the_previous_file_whole(tmp_path, monkeypatch):
+    agent = pulled_once_each('thompson', [0.0, 1.0])
+    path = str(tmp_path / 'bandit.npz')
+    agent.save(path)
+    agent.update(0, 0, 1.0, 0, False)
+
+    def broken():
+        raise OSError('disk full')
+    monkeypatch.setattr(agent, '_extra_state', broken)
+    with pytest.raises(OSError):
+        agent.save(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bandit.npz']
+    other = make_strategy('thompson', 2, rng())
+    other.load(path)
+    assert other.counts.tolist() == [[1, 1]]

@@ -31,7 +31,7 @@ import traceback
 import numpy as np
 from tqdm import tqdm
 
-from rl_agent_node.bandits import RewardRangeError
+from rl_agent_node.bandits import RewardRangeError, range_text
 from rl_core.config import ConfigError
 from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments.bandit_outputs import (bounds, markdown_table, summary_row, window_of,
@@ -39,7 +39,7 @@ from rl_experiments.bandit_outputs import (bounds, markdown_table, summary_row, 
                                            write_summary_csv)
 from rl_experiments.bandit_plot import regret_figure, save_figure
 from rl_experiments.bandit_runs import (PRESETS, STATED_INSTANCE, RunResult, agent_seeds_for,
-                                        run_in_process, strategy_config)
+                                        reward_range, run_in_process, strategy_config)
 from rl_experiments.bandit_specs import (SpecError, StrategySpec, known_names, parse_spec,
                                          parse_sweep)
 
@@ -101,13 +101,13 @@ def strategy_specs(args, config: BanditConfig) -> list[StrategySpec]:
     repeated = sorted({x for x in labels if labels.count(x) > 1})
     if repeated:
         raise SpecError(f'strategies given twice: {", ".join(repeated)}')
+    pays = range_text(reward_range(config))
     for spec in specs:
         try:
             strategy_config(config, spec.algorithm, spec.parameters)
         except RewardRangeError as exc:
             raise RewardRangeError(f'{spec.label}: {exc}; a {config.distribution} bandit '
-                                   f'pays in {"[0, 1]" if config.distribution == "bernoulli"
-                                              else "(-inf, inf)"}') from None
+                                   f'pays in {pays}') from None
     return specs
 
 

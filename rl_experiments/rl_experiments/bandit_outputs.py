@@ -10,30 +10,14 @@ each file replaced atomically (a crash leaves the previous version whole, never 
 """
 from __future__ import annotations
 
-import contextlib
 import csv
-import os
 
 import numpy as np
 
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
+from rl_core.atomic_files import atomic_file
 from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments.bandit_runs import RunResult, agent_seeds_for
-
-
-@contextlib.contextmanager
-def atomic_file(path: str, mode: str = 'w', **kwargs):
-    """A file object whose content replaces ``path`` only once it is complete and on disk."""
-    tmp = f'{path}.tmp{os.getpid()}'
-    try:
-        with open(tmp, mode, **kwargs) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def write_csv(path: str, fieldnames: list[str], rows) -> None:

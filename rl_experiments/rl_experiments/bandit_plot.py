@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from rl_experiments.bandit_outputs import atomic_file, optimal_share
+from rl_core.atomic_files import atomic_file
+from rl_experiments.bandit_outputs import optimal_share
 
 # One colour per family (matplotlib's tab10 palette); a strategy and its preset share one.
 COLOURS = {

@@ -12,10 +12,10 @@ with the run's generator.
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 
+from rl_core.atomic_files import atomic_file
 from rl_core.random_streams import BlockDraws
 
 SAVE_FORMAT_VERSION = 1
@@ -45,6 +45,13 @@ def in_unit_range(reward_range) -> bool:
     """True when an env's ``reward_range`` [low, high] (None: unbounded) lies in [0, 1]."""
     low, high = reward_range
     return low is not None and high is not None and 0.0 <= low and high <= 1.0
+
+
+def range_text(reward_range) -> str:
+    """``[0.0, 1.0]``, or ``(-inf, inf)`` for unbounded ends (None)."""
+    low, high = reward_range
+    return (f'{"(-inf" if low is None else f"[{low}"}, '
+            f'{"inf)" if high is None else f"{high}]"}')
 
 
 def as_generators(rng) -> list[np.random.Generator]:
@@ -150,19 +157,10 @@ class BanditStrategy:
         """Writes ``path`` (``.npz`` appended when missing, as ``np.savez`` does) atomically:
         a crash leaves the previous file or the new one, never half of one."""
         path = path if path.endswith('.npz') else path + '.npz'
-        tmp = f'{path}.tmp{os.getpid()}'
-        try:
-            with open(tmp, 'wb') as f:
-                np.savez(f, format_version=np.int64(SAVE_FORMAT_VERSION),
-                         strategy=np.array(self.name), q=self.q, counts=self.counts,
-                         config=np.array(json.dumps(self.config.as_dict())),
-                         **self._extra_state())
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        with atomic_file(path, 'wb') as f:
+            np.savez(f, format_version=np.int64(SAVE_FORMAT_VERSION), strategy=np.array(self.name),
+                     q=self.q, counts=self.counts,
+                     config=np.array(json.dumps(self.config.as_dict())), **self._extra_state())
 
     def load(self, path: str) -> None:
         with np.load(path, allow_pickle=False) as data:
