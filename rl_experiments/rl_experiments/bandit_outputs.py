@@ -64,9 +64,10 @@ def write_regret_csv(path: str, config: BanditConfig, results: dict[str, RunResu
     horizon = config.horizon
     idx = np.unique(np.linspace(1, horizon, min(points, horizon)).round().astype(int)) - 1
     window = window_of(horizon)
+    # Every strategy ran on the same seeds, so on the same instances: the bounds are shared.
+    lr, auer = bounds(next(iter(results.values())).theta0, idx + 1, config)
     rows = []
     for label, r in results.items():
-        lr, auer = bounds(r.theta0, idx + 1, config)
         mean, se, opt = r.mean_regret(), r.standard_error(), optimal_share(r, window)
         for j, i in enumerate(idx):
             rows.append([label, i + 1, f'{mean[i]:.4f}', f'{se[i]:.4f}',

@@ -4,7 +4,7 @@ share of optimal pulls over time.
 Colours are fixed by strategy family (preset or strategy name), whatever subset runs; the
 members of a family (a sweep, or a preset beside its variants) are shades of its colour. The
 bounds always lie within the regret axes: on a linear scale, when the UCB1 bound dwarfs the
-curves, a second panel zooms on the curves alone.
+curves, a second panel zooms on the curves (and the Lai-Robbins curve).
 """
 from __future__ import annotations
 
@@ -102,8 +102,10 @@ def regret_figure(results: dict, specs, bounds_at, title: str, window: int,
             ax.fill_between(t, mean - 1.96 * se, mean + 1.96 * se, color=colour, alpha=0.25,
                             lw=0)
         ax_o.plot(t, 100 * optimal_share(r, window)[idx], color=colour, lw=1.2, label=label)
+    lr_top = float(np.max(lr)) if np.all(np.isfinite(lr)) else 0.0
     if np.all(np.isfinite(lr)):
-        ax_r.plot(t, lr, 'k--', lw=1.2, label='Lai-Robbins (asymptotic lower bound)')
+        for ax in (ax_r, ax_z) if zoom else (ax_r,):
+            ax.plot(t, lr, 'k--', lw=1.2, label='Lai-Robbins (asymptotic lower bound)')
     if np.all(np.isfinite(auer)):
         ax_r.plot(t, auer, 'k:', lw=1.4, label=f'UCB1 bound, Auer et al. 2002 '
                                                  f'({auer[-1]:.0f} at T)')
@@ -125,12 +127,12 @@ def regret_figure(results: dict, specs, bounds_at, title: str, window: int,
     ax_r.set_ylabel('mean cumulative regret (95% band)' + (', log scale' if log_regret else ''))
     if zoom:   # the strategies' legend beside their curves, the bounds' one in the full view
         bound_lines = [h for h in ax_r.get_lines() if h.get_label() not in results]
-        ax_r.legend(handles=bound_lines, fontsize=7, loc='best')
+        ax_r.legend(handles=bound_lines, fontsize=7, loc='upper left')
         ax_z.legend(fontsize=7, loc='upper left')
         ax_z.set_label('zoom')
-        ax_z.set_ylim(0, 1.1 * curves_top)
-        ax_z.set_ylabel('mean cumulative regret, the curves alone')
-        ax_z.set_title('zoom: below the bounds', fontsize=8)
+        ax_z.set_ylim(0, 1.1 * max(curves_top, lr_top))
+        ax_z.set_ylabel('mean cumulative regret (95% band)')
+        ax_z.set_title('zoom: the curves below the UCB1 bound', fontsize=8)
     else:
         ax_r.legend(fontsize=7, loc='best')
     ax_o.set_ylabel(f'optimal pulls, % of runs (window {window})')
