@@ -8,7 +8,7 @@ sampling picks its posterior model by them) or refuses with :class:`RewardRangeE
 """
 from __future__ import annotations
 
-from rl_agent_node.bandits.base import RewardRangeError, in_unit_range, range_text
+from rl_agent_node.bandits.base import RewardRangeError, range_text
 from rl_agent_node.bandits.epsilon_greedy import (ConstantStep, ConstantStepConfig,
                                                   EpsilonGreedy, EpsilonGreedyConfig, Greedy,
                                                   GreedyConfig, OptimisticConfig,
@@ -31,8 +31,8 @@ STRATEGIES = {
 
 UNIT_RANGE = (0.0, 1.0)
 
-__all__ = ['STRATEGIES', 'UNIT_RANGE', 'RewardRangeError', 'build_strategy', 'in_unit_range',
-           'make_strategy', 'range_text']
+__all__ = ['STRATEGIES', 'UNIT_RANGE', 'RewardRangeError', 'build_strategy', 'make_strategy',
+           'range_text']
 
 
 def build_strategy(name: str, config, n_arms: int, rng, reward_range=UNIT_RANGE,
