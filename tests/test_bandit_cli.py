@@ -278,10 +278,14 @@ def test_colours_are_fixed_by_strategy_whatever_subset_runs(bernoulli_results):
     assert set(COLOURS) >= set(PRESETS)
 
 
-def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path):
+@pytest.mark.parametrize('args', [
+    ['--strategies', 'epsilon_greedy'],
+    # The agent node picks Thompson's model from the env's description as run_in_process does.
+    ['--strategies', 'thompson', '--distribution', 'gaussian'],
+])
+def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, args):
     proc = run(['rl_experiments.bandit_experiments', '--runs', '3', '--horizon', '300',
-                '--strategies', 'epsilon_greedy', '--node-seeds', '1', '--out',
-                str(tmp_path)], env=ros_domain)
+                '--node-seeds', '1', '--out', str(tmp_path)] + args, env=ros_domain)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     with open(tmp_path / 'nodes.csv') as f:
         (row,) = csv.DictReader(f)
