@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_agent_node.bandits import STRATEGIES, RewardRangeError, make_strategy
 from rl_agent_node.bandits.base import argmax_untried_first, pick
 from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
@@ -263,18 +263,17 @@ def test_bad_parameters_name_themselves(name, params, bad):
 
 def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
     for name in STRATEGIES:
-        config_cls, factory = ALGORITHMS[name]
-        algo = factory(config_cls(), DESCRIPTION, rng())
-        assert algo.q.shape == algo.counts.shape == (1, 4)
-    config_cls, factory = ALGORITHMS['ucb1']
+        algo = build_algorithm(name, ALGORITHMS[name].config_cls(), DESCRIPTION, 0, 1)
+        assert algo.table().shape == algo.counts().shape == (1, 4)
     with pytest.raises(DescriptionError):
-        factory(config_cls(), dict(DESCRIPTION, observation_space={'type': 'Discrete',
-                                                                   'n': 16}), rng())
-    config_cls, factory = ALGORITHMS['thompson']
+        build_algorithm('ucb1', ALGORITHMS['ucb1'].config_cls(), dict(
+            DESCRIPTION, observation_space={'type': 'Discrete', 'n': 16}), 0, 1)
+    config_cls = ALGORITHMS['thompson'].config_cls
     gaussian = dict(DESCRIPTION, reward_range=[None, None])
-    assert factory(config_cls(), gaussian, rng()).posterior.name == 'normal_gamma'
+    algo = build_algorithm('thompson', config_cls(), gaussian, 0, 1)
+    assert algo.strategy.posterior.name == 'normal_gamma'
     with pytest.raises(DescriptionError, match=r'prior beta.*Bandit-v0 pays in \(-inf, inf\)'):
-        factory(config_cls(prior='beta'), gaussian, rng())
+        build_algorithm('thompson', config_cls(prior='beta'), gaussian, 0, 1)
 
 
 @pytest.mark.parametrize('name,params', [('ucb1', {}), ('epsilon_greedy', {})] + [
