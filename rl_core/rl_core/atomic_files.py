@@ -4,15 +4,25 @@ from __future__ import annotations
 
 import contextlib
 import os
+import tempfile
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager
 def atomic_file(path: str, mode: str = 'w', **kwargs):
     """A file object (``open(path, mode, **kwargs)``-like) whose content replaces ``path``
-    when the block ends without an exception: temp file, fsync, rename."""
-    tmp = f'{path}.tmp{os.getpid()}'
+    when the block ends without an exception: a temporary file in the same directory, fsync,
+    rename, then fsync of the directory (so that the rename survives a crash too)."""
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', dir=directory)
+    os.chmod(tmp, 0o666 & ~_umask())   # mkstemp's 0600 would hide results from other users
     try:
-        with open(tmp, mode, **kwargs) as f:
+        with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()
             os.fsync(f.fileno())
@@ -20,3 +30,11 @@ def atomic_file(path: str, mode: str = 'w', **kwargs):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
+    try:
+        dir_fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:   # a directory that cannot be opened for fsync (some filesystems)
+        pass
