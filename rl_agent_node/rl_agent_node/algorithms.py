@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from rl_agent_node.algorithm import DescriptionError, EnvSpec, agent_generator  # noqa: F401
-from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES
+from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError, range_text
 from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
@@ -94,20 +94,23 @@ class BanditRuns:
                                    if k.startswith('extra_')})
 
 
-def _spec_check_bandit(cls, spec: EnvSpec) -> None:
+def _spec_check_bandit(cls, config, spec: EnvSpec):
+    """``config`` fitted to the env's rewards (Thompson sampling picks its posterior model by
+    them); DescriptionError when the strategy cannot serve the env."""
     if spec.n_states != 1:
         raise DescriptionError(f'{cls.name} is a bandit strategy: it needs a single-state '
                                f'env, {spec.env_id} has {spec.n_states} states')
-    low, high = spec.reward_range
-    if cls.UNIT_REWARDS and (low is None or high is None or low < 0 or high > 1):
-        raise DescriptionError(f'{cls.name} needs rewards in [0, 1], {spec.env_id} pays in '
-                               f'[{low}, {high}]')
+    try:
+        return cls.for_rewards(config, spec.reward_range)
+    except RewardRangeError as exc:
+        raise DescriptionError(f'{exc}; {spec.env_id} pays in '
+                               f'{range_text(spec.reward_range)}') from None
 
 
 def _bandit_entry(config_cls, cls) -> AlgorithmEntry:
     def build(config, spec: EnvSpec, seed: int, rows: int, model=None):
-        _spec_check_bandit(cls, spec)
-        return BanditRuns(cls, config, spec.n_actions, seed, rows)
+        return BanditRuns(cls, _spec_check_bandit(cls, config, spec), spec.n_actions, seed,
+                          rows)
     return AlgorithmEntry(config_cls, build, per_row=True)
 
 
