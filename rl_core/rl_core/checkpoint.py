@@ -14,10 +14,11 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
 import zipfile
 
 import numpy as np
+
+from rl_core.files import atomic_file
 
 FORMAT_VERSION = 2
 _RESERVED = ('format_version', 'kind', 'json')
@@ -49,26 +50,8 @@ def save(path: str, kind: str, values: dict) -> None:
     buffer = io.BytesIO()
     np.savez(buffer, format_version=np.int64(FORMAT_VERSION), kind=np.array(kind),
              json=np.array(json.dumps(plain, sort_keys=True)), **arrays)
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', dir=directory)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            f.write(buffer.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    try:   # the rename itself survives a crash once the directory is synced
-        dir_fd = os.open(directory, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:
-        pass
+    with atomic_file(path, 'wb') as f:
+        f.write(buffer.getvalue())
 
 
 def load(path: str, kind: str | tuple[str, ...] | None = None) -> dict:

@@ -15,7 +15,7 @@ import csv
 import numpy as np
 
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
-from rl_core.atomic_files import atomic_file
+from rl_core.files import atomic_file
 from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments.bandit_runs import RunResult, agent_seeds_for
 

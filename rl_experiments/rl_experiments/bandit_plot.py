@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rl_core.atomic_files import atomic_file
+from rl_core.files import atomic_file
 from rl_experiments.bandit_outputs import optimal_share
 
 # One colour per family (matplotlib's tab10 palette); a strategy and its preset share one.

@@ -15,7 +15,7 @@ import json
 
 import numpy as np
 
-from rl_core.atomic_files import atomic_file
+from rl_core.files import atomic_file
 from rl_core.random_streams import BlockDraws
 
 SAVE_FORMAT_VERSION = 1
