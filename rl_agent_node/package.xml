@@ -15,6 +15,8 @@
 
   <exec_depend>rl_core</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

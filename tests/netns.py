@@ -1,9 +1,9 @@
-"""Two hosts on one machine: network namespaces joined by a veth pair.
+"""Hosts on one machine: network namespaces on one link (a bridge in a namespace of its own).
 
-Each host gets a link-local address we assign ourselves (169.254.N.1 and 169.254.N.2) and a
-multicast route, so DDS discovery (multicast) and data (unicast) cross the veth pair exactly as
-between two machines on one link. No traffic goes anywhere else: the namespaces have no other
-interface than their loopback and their end of the pair.
+Each host gets a link-local address we assign ourselves (169.254.N.1, .2, ...) and a
+multicast route, so DDS discovery (multicast) and data (unicast) cross the link exactly as
+between machines on one switch. No traffic goes anywhere else: the namespaces have no other
+interface than their loopback and their end of a veth pair to the bridge.
 """
 from __future__ import annotations
 
@@ -49,28 +49,39 @@ def _ip(*args: str) -> None:
     subprocess.run(['ip', *args], check=True, capture_output=True, text=True)
 
 
-class TwoHosts:
-    """``with TwoHosts(workdir) as hosts:`` then ``hosts.command('a', cmd)`` runs ``cmd`` on
-    host a; ``hosts.env(base_env)`` is the environment both hosts' ROS processes need."""
+class Hosts:
+    """``with Hosts(workdir, 'abc') as hosts:`` makes one network namespace per host, all on
+    one link: a bridge in a namespace of its own (the switch) and a veth pair from each host to
+    it, addresses 169.254.N.1, .2, ... that we assign ourselves. ``hosts.command('a', cmd)``
+    runs ``cmd`` on host a; ``hosts.env(base_env)`` is the environment their ROS processes
+    need. Nothing reaches any other network: a host has its loopback and its veth end only."""
 
-    def __init__(self, workdir: str):
+    def __init__(self, workdir: str, names: str = 'ab'):
         tag = f'{os.getpid() % 100000}'
-        self.names = {'a': f'rl{tag}a', 'b': f'rl{tag}b'}
-        self.links = {'a': f'rlv{tag}a', 'b': f'rlv{tag}b'}
+        self.hosts = list(names)
+        self.names = {h: f'rl{tag}{h}' for h in self.hosts}
+        self.switch = f'rl{tag}sw'
+        self.links = {h: f'rlv{tag}{h}' for h in self.hosts}       # the host's end
+        self.ports = {h: f'rlp{tag}{h}' for h in self.hosts}       # the switch's end
         subnet = 1 + os.getpid() % 250
-        self.addresses = {'a': f'169.254.{subnet}.1', 'b': f'169.254.{subnet}.2'}
+        self.addresses = {h: f'169.254.{subnet}.{i + 1}' for i, h in enumerate(self.hosts)}
         self.profile = os.path.join(workdir, 'fastdds_udp_only.xml')
 
     def __enter__(self):
         with open(self.profile, 'w') as f:
             f.write(UDP_ONLY_PROFILE)
         try:
-            for host in 'ab':
-                _ip('netns', 'add', self.names[host])
-            _ip('link', 'add', self.links['a'], 'type', 'veth', 'peer', 'name', self.links['b'])
-            for host in 'ab':
-                ns, link = self.names[host], self.links[host]
+            _ip('netns', 'add', self.switch)
+            _ip('-n', self.switch, 'link', 'add', 'br0', 'type', 'bridge')
+            _ip('-n', self.switch, 'link', 'set', 'br0', 'up')
+            for host in self.hosts:
+                ns, link, port = self.names[host], self.links[host], self.ports[host]
+                _ip('netns', 'add', ns)
+                _ip('link', 'add', link, 'type', 'veth', 'peer', 'name', port)
                 _ip('link', 'set', link, 'netns', ns)
+                _ip('link', 'set', port, 'netns', self.switch)
+                _ip('-n', self.switch, 'link', 'set', port, 'master', 'br0')
+                _ip('-n', self.switch, 'link', 'set', port, 'up')
                 _ip('-n', ns, 'addr', 'add', f'{self.addresses[host]}/24', 'dev', link)
                 _ip('-n', ns, 'link', 'set', link, 'up', 'multicast', 'on')
                 _ip('-n', ns, 'link', 'set', 'lo', 'up')
@@ -81,8 +92,9 @@ class TwoHosts:
         return self
 
     def __exit__(self, *exc):
-        for host in 'ab':   # deleting a namespace deletes its end of the pair, and so the pair
-            subprocess.run(['ip', 'netns', 'delete', self.names[host]], capture_output=True)
+        # Deleting a namespace deletes the veth ends in it, and so the pairs.
+        for ns in [*self.names.values(), self.switch]:
+            subprocess.run(['ip', 'netns', 'delete', ns], capture_output=True)
         return False
 
     def command(self, host: str, cmd: list[str]) -> list[str]:
@@ -100,3 +112,10 @@ class TwoHosts:
         out = subprocess.run(['ip', 'netns', 'exec', self.names[host], 'cat', path],
                              capture_output=True, text=True, check=True)
         return int(out.stdout)
+
+
+class TwoHosts(Hosts):
+    """Two hosts on one link (see :class:`Hosts`)."""
+
+    def __init__(self, workdir: str):
+        super().__init__(workdir, 'ab')

@@ -3,13 +3,13 @@ namespace. launch_ros is not installed here, so the file is read with ast, not r
 from __future__ import annotations
 
 import ast
-import inspect
 import os
 
 from ament_index_python.packages import get_package_share_directory
 
 from rl_bringup import demo
-from rl_runtime.processes import ExecutableNotFound, resolve_executable
+from rl_runtime import run_launch
+from rl_runtime.launching import resolve_executable
 
 LAUNCH_FILE = os.path.join(get_package_share_directory('rl_bringup'), 'launch',
                            'frozenlake_demo.launch.py')
@@ -25,19 +25,10 @@ def calls(tree, name: str) -> list[ast.Call]:
 
 
 def demo_nodes() -> set[tuple[str, str]]:
-    """The (package, executable) pairs demo.py spells, whichever function holds them."""
-    tree = ast.parse(inspect.getsource(demo))
-    pairs = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Tuple) and len(node.elts) == 2 and all(
-                isinstance(e, ast.Constant) and isinstance(e.value, str) for e in node.elts):
-            package, executable = (e.value for e in node.elts)
-            try:
-                resolve_executable(package, executable)
-            except ExecutableNotFound:
-                continue
-            pairs.add((package, executable))
-    return pairs
+    """The (package, executable) pairs the demo starts (through rl_runtime.run_launch)."""
+    for package, executable in run_launch.RUN_NODES:
+        resolve_executable(package, executable)    # they exist, as ros2 run finds them
+    return set(run_launch.RUN_NODES)
 
 
 def test_launch_file_starts_the_demos_nodes_with_its_parameters_and_namespace():

@@ -67,3 +67,18 @@ def test_same_seed_same_q_table_and_namespaces_never_mix(run_harness):
     assert not np.array_equal(a.q_table, c.q_table)
     # And the distributed run is exactly the in-process run with the same seed.
     assert np.array_equal(a.q_table, in_process_q_table(7, 300))
+
+
+def test_sixteen_envs_through_the_nodes_are_the_in_process_run(run_harness):
+    """One batch of 16 envs per message each way: the Q-table through the nodes is exactly
+    the in-process one for the same seeds."""
+    monitor = run_harness.monitor('/sixteen')
+    run_harness.start_env(namespace='/sixteen', parameters={'seed': 9, 'num_envs': 16})
+    run_harness.start_agent(namespace='/sixteen', parameters={
+        'seed': 9, 'train_episodes': 400, 'q_table_every': 0, **TRAINING_PARAMS})
+    assert monitor.spin_until(lambda: monitor.q_tables_received >= 1
+                              and len(monitor.training_episodes()) >= 400, 300)
+    diagnostics = monitor.status('env_node: action input')
+    assert np.array_equal(monitor.q_table, in_process_q_table(9, 400, num_envs=16))
+    # Every step of every message moved the whole batch.
+    assert diagnostics['steps'] == 16 * diagnostics['stepped_batches']

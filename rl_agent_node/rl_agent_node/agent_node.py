@@ -19,13 +19,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
+from visualization_msgs.msg import MarkerArray
 
 from rl_agent_node import checkpoints
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_core.checkpoint import CheckpointError, check_writable
 from rl_core.config import ConfigError, ValidatedConfig, param
-from rl_msgs_py import codec, contract, model_codec
+from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
@@ -192,6 +193,7 @@ class AgentNode(Node):
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
         self.counts_pub = None   # created with an algorithm that counts its actions
+        self.view_pub = None     # the live view's markers, created with the first table
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         namespaces = self.config.env_namespaces or ('',)
@@ -382,6 +384,28 @@ class AgentNode(Node):
         counts = algorithm.counts()
         if self.counts_pub is not None and counts is not None:
             self.counts_pub.publish(codec.encode_action_counts(counts, row_axis))
+        self.publish_view(algorithm.table(), counts)
+
+    def publish_view(self, table: np.ndarray, counts) -> None:
+        """The live view of what was learned, with every Q-table: the greedy policy and V
+        over a grid env's map, or the arms' estimates and pulls of a bandit run (row 0)."""
+        description = next((s.description for s in self.streams if s.description), None)
+        stamp = self.get_clock().now().to_msg()
+        if description is None:
+            return
+        if description.get('map') and not self.entry.per_row:
+            if self.view_pub is None:
+                self.view_pub = self.create_publisher(
+                    MarkerArray, contract.TOPIC_POLICY_MARKERS, contract.LATCHED_QOS)
+            self.view_pub.publish(view_codec.encode_policy_markers(
+                description['map'], table, stamp,
+                action_names=description.get('action_names') or view_codec.FROZEN_LAKE_ACTIONS))
+        elif self.entry.per_row and counts is not None:
+            if self.view_pub is None:
+                self.view_pub = self.create_publisher(
+                    MarkerArray, contract.TOPIC_BANDIT_MARKERS, contract.LATCHED_QOS)
+            self.view_pub.publish(view_codec.encode_bandit_markers(table[0], counts[0], None,
+                                                                   stamp))
 
     # --- slow path -------------------------------------------------------------------------------
 

@@ -11,15 +11,18 @@ from __future__ import annotations
 import secrets
 from dataclasses import dataclass
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import OccupancyGrid
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from rl_core.config import ValidatedConfig, param
 from rl_env_node.env_server import EnvServer, RepublishPolicy, StepOutput
 from rl_env_node.envs.registry import ENVIRONMENTS
-from rl_msgs_py import codec, contract, model_codec
+from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
@@ -117,6 +120,7 @@ class EnvNode(Node):
             node_parameters=cfg.as_dict())
         self.description_pub.publish(codec.encode_description(self.description))
         self.publish_model()
+        self.start_view()
         self.get_logger().info(
             f'serving {cfg.env_id} x{cfg.num_envs} (seed {cfg.seed}, run {self.run_id:x}); '
             f'{"waiting for an agent on" if cfg.start == "auto" else "start on the reset service; actions on"} '
@@ -130,6 +134,32 @@ class EnvNode(Node):
         self.model_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
         self.model_pub.publish(model_codec.encode_model(self.entry.model(self.env)))
+
+    def start_view(self) -> None:
+        """The live view (RViz, Foxglove): a grid env latches its map once and shows where
+        its envs stand at most VIEW_MAX_RATE times a second, from a timer: never on the
+        lock-step path, and nothing at all while nobody looks."""
+        self.map_rows = self.description.get('map')
+        if not self.map_rows:
+            return
+        self.map_pub = self.create_publisher(OccupancyGrid, contract.TOPIC_MAP,
+                                             contract.LATCHED_QOS)
+        self.map_pub.publish(view_codec.encode_map(self.map_rows,
+                                                   self.get_clock().now().to_msg()))
+        self.positions_pub = self.create_publisher(MarkerArray, contract.TOPIC_ENV_MARKERS,
+                                                   contract.VIEW_QOS)
+        self.positions_seen = -1
+        self.create_timer(1.0 / contract.VIEW_MAX_RATE, self.publish_positions)
+
+    def publish_positions(self) -> None:
+        steps = self.server.counters['steps']
+        if not self.server.started or steps == self.positions_seen \
+                or self.positions_pub.get_subscription_count() == 0:
+            return
+        self.positions_seen = steps
+        self.positions_pub.publish(view_codec.encode_env_markers(
+            self.map_rows, self.server.observation.astype(np.int64),
+            self.get_clock().now().to_msg()))
 
     # --- the lock-step loop (hot path) --------------------------------------------------------
 

@@ -161,3 +161,26 @@ VIEW_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+
+# Every topic of a run: relative name -> (type, QoS of its publishers). README.md's topic table
+# says the same (a test holds them equal); the recorder subscribes to these at start-up.
+TOPICS = {
+    TOPIC_STATE: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
+    TOPIC_REWARD: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
+    TOPIC_ACTION: ('std_msgs/msg/Int64MultiArray', STREAM_QOS),
+    TOPIC_DESCRIPTION: ('std_msgs/msg/String', LATCHED_QOS),
+    TOPIC_MODEL: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
+    TOPIC_DIAGNOSTICS: ('diagnostic_msgs/msg/DiagnosticArray', MONITOR_QOS),
+    TOPIC_EPISODE_STATS: ('std_msgs/msg/Float64MultiArray', STATS_QOS),
+    TOPIC_Q_TABLE: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
+    TOPIC_ACTION_COUNTS: ('std_msgs/msg/Int64MultiArray', LATCHED_QOS),
+    TOPIC_REGRET: ('std_msgs/msg/Float64MultiArray', STATS_QOS),
+    TOPIC_ARM_VALUES: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
+    TOPIC_MAP: ('nav_msgs/msg/OccupancyGrid', LATCHED_QOS),
+    TOPIC_ENV_MARKERS: ('visualization_msgs/msg/MarkerArray', VIEW_QOS),
+    TOPIC_POLICY_MARKERS: ('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
+    TOPIC_BANDIT_MARKERS: ('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
+}
+# The QoS profiles by the names README.md gives them.
+QOS_PROFILES = {'stream': STREAM_QOS, 'latched': LATCHED_QOS, 'stats': STATS_QOS,
+                'monitor': MONITOR_QOS, 'snapshot': SNAPSHOT_QOS, 'view': VIEW_QOS}

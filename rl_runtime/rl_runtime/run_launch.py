@@ -18,6 +18,10 @@ from rl_runtime.launching import Launch, NodeProcess
 from rl_runtime.monitor import RunMonitor
 
 ENV_STATUS, AGENT_STATUS = 'env_node: action input', 'agent_node: env input'
+# The (package, executable) of the nodes a run starts (the launch file starts the same).
+ENV_NODE = ('rl_env_node', 'env_node')
+AGENT_NODE = ('rl_agent_node', 'agent_node')
+RUN_NODES = (ENV_NODE, AGENT_NODE)
 
 
 class RunStartError(RuntimeError):
@@ -38,10 +42,10 @@ def start_run(launch: Launch, monitor: RunMonitor, namespace: str, *,
                                   timeout):
             raise RunStartError(f'the recorder did not get ready within {timeout:.0f} s')
         launch.check_alive()
-    env = launch.node('rl_env_node', 'env_node', namespace=namespace, params_file=params_file,
+    env = launch.node(*ENV_NODE, namespace=namespace, params_file=params_file,
                       parameters={**(env_parameters or {}), 'start': 'on_reset'})
-    agent = launch.node('rl_agent_node', 'agent_node', namespace=namespace,
-                        params_file=params_file, parameters=agent_parameters)
+    agent = launch.node(*AGENT_NODE, namespace=namespace, params_file=params_file,
+                        parameters=agent_parameters)
     if start:
         wait_matched(launch, monitor, recorder_ready, timeout)
         monitor.reset_env(timeout=timeout)

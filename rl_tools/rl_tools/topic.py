@@ -29,7 +29,8 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from rl_bag.qos import adapt_request_to_offers
-from rl_bag.ros_qos import from_rclpy, import_message_type, to_rclpy
+from rl_bag.decode import import_message_type
+from rl_bag.ros_qos import from_rclpy, to_rclpy
 from rl_tools.echo_format import format_endpoint, format_message
 
 SETTLE = 1.5       # seconds without a change in the graph before it counts as settled

@@ -31,7 +31,8 @@ from rclpy.qos import DurabilityPolicy
 from rl_bag.msgdefs import ENCODING_UNKNOWN, DefinitionSource
 from rl_bag.qos import adapt_request_to_offers
 from rl_bag.run_topics import RUN_TOPICS
-from rl_bag.ros_qos import from_rclpy, import_message_type, to_rclpy
+from rl_bag.decode import import_message_type
+from rl_bag.ros_qos import from_rclpy, to_rclpy
 from rl_bag.take_loop import PolledGroup, never_called, take_serialized
 from rl_bag.topic_selection import TopicSelection, namespace_pattern
 from rl_core.config import ConfigError, ValidatedConfig, param
