@@ -16,6 +16,7 @@
   <exec_depend>rl_core</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>rl_env_node</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -1,0 +1,319 @@
+"""The two roles of A3C over batches, with no ROS: workers that act and compute gradients, and
+one learner that applies them (Mnih et al. 2016, asynchronous advantage actor-critic).
+
+A worker keeps a local copy of the learner's parameters and their version. It appends each
+row's transitions to that row's segment; a segment is complete after ``n_steps`` transitions
+or at the end of its episode. After each batch the worker computes one gradient over all the
+complete segments against its local parameters and queues it, stamped with their version.
+The learner applies gradients as they come, one optimizer step each, and counts how many
+versions behind its own each one was computed (its staleness). Between them only
+:class:`Gradient` and ``(arrays, version)`` pass, so node adapters can carry them as flat
+vectors (``actor_critic.flatten``).
+"""
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from rl_agent_node.actor_critic import (
+    ActorCriticConfig, clip_by_global_norm, global_norm, initial_parameters, loss_and_gradients,
+    make_optimizer, n_step_returns, parameter_problem, parameter_shapes, policy_and_values)
+from rl_agent_node.atomic_npz import read_npz, save_npz_atomically
+from rl_core.batches import Transitions
+
+# Tags a worker's generator, so a worker and an env given the same seed draw different numbers.
+WORKER_STREAM = 0xA3C
+SAVE_FORMAT_KEY = 'actor_critic_learner_format'
+SAVE_FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Gradient:
+    """A worker's gradient: computed against parameters ``version`` over ``transitions``
+    transitions (their mean loss), clipped by the worker."""
+    version: int
+    arrays: dict[str, np.ndarray]
+    transitions: int
+
+
+class GradientRejected(ValueError):
+    """The learner refused a gradient; ``kind`` names the check it failed."""
+
+    def __init__(self, kind: str, reason: str):
+        super().__init__(reason)
+        self.kind = kind
+
+
+def _index_problem(name: str, values: list[int], size: int) -> str | None:
+    if values and (min(values) < 0 or max(values) >= size):
+        return f'{name} must lie in [0, {size}), got {min(values)}..{max(values)}'
+    return None
+
+
+class ActorCriticWorker:
+    """Acts for ``rows`` with a local copy of the parameters and turns their transitions into
+    gradients. Randomness: one generator derived from ``seed``, one uniform per sampled row."""
+
+    def __init__(self, config: ActorCriticConfig, n_states: int, n_actions: int, seed: int,
+                 rows):
+        rows = tuple(int(r) for r in np.atleast_1d(rows))
+        if not rows or len(set(rows)) != len(rows) or min(rows) < 0:
+            raise ValueError(f'rows must be distinct non-negative numbers, got {rows}')
+        self.config = config
+        self.n_states, self.n_actions = n_states, n_actions
+        self.rows = rows
+        self.rng = np.random.default_rng([WORKER_STREAM, seed])
+        self.shapes = parameter_shapes(config, n_states, n_actions)
+        self.params: dict[str, np.ndarray] | None = None
+        self.version = -1                       # no parameters until the learner sends some
+        self._segments: dict[int, list[tuple]] = {row: [] for row in rows}
+        self._queue: list[Gradient] = []
+        self.transitions = 0                    # transitions turned into gradients
+        self.last_stats: dict | None = None     # loss, entropy, value error, norm of the last
+
+    @property
+    def epsilon(self):
+        return None
+
+    def set_parameters(self, arrays, version: int) -> bool:
+        """Takes the learner's parameters if newer than the local ones; returns whether."""
+        if int(version) <= self.version:
+            return False
+        problem = parameter_problem(arrays, self.shapes)
+        if problem:
+            raise ValueError(f'parameters version {version}: {problem}')
+        self.params = {name: np.array(a, dtype=np.float64) for name, a in arrays.items()}
+        self.version = int(version)
+        return True
+
+    def _require_parameters(self) -> None:
+        if self.params is None:
+            raise RuntimeError('the worker has no parameters yet: set_parameters() with the '
+                               "learner's first")
+
+    def _rows_problem(self, rows: list[int]) -> str | None:
+        unknown = set(rows) - self._segments.keys()
+        if unknown:
+            return f'rows {sorted(unknown)} are not this worker\'s rows {list(self.rows)}'
+        return None
+
+    def act(self, rows, states, explore: bool = True) -> np.ndarray:
+        """One action per row: sampled from pi, or (``explore=False``) the most probable one
+        (the first on ties)."""
+        self._require_parameters()
+        rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
+        states = np.atleast_1d(np.asarray(states, dtype=np.int64))
+        if rows.shape != states.shape:
+            raise ValueError(f'{rows.size} rows but {states.size} states')
+        problem = (self._rows_problem(rows.tolist())
+                   or _index_problem('states', states.tolist(), self.n_states))
+        if problem:
+            raise ValueError(problem)
+        pi, _ = policy_and_values(self.params, states)
+        if not explore:
+            return pi.argmax(axis=1)
+        draws = self.rng.random(states.size)
+        # The first action whose cumulative probability exceeds the draw (capped against
+        # rounding of the last cumulative sum below 1).
+        picked = (pi.cumsum(axis=1) <= draws[:, None]).sum(axis=1)
+        return np.minimum(picked, self.n_actions - 1)
+
+    def learn(self, batch: Transitions) -> None:
+        """Adds each row's transition to its segment and queues one gradient over the segments
+        this completes (none if none). A bad batch raises ``ValueError`` and changes nothing."""
+        self._require_parameters()
+        n = len(batch)
+        columns = [getattr(batch, name) for name in batch.__dataclass_fields__]
+        if any(np.shape(column) != (n,) for column in columns):
+            raise ValueError(f'every column needs shape ({n},), got '
+                             f'{[np.shape(column) for column in columns]}')
+        # Python lists: the checks and the per-row loop below are cheaper on them.
+        rows, states, actions, rewards, next_states, terminated, truncated = (
+            column.tolist() for column in columns)
+        problem = (self._rows_problem(rows)
+                   or _index_problem('states', states, self.n_states)
+                   or _index_problem('next_states', next_states, self.n_states)
+                   or _index_problem('actions', actions, self.n_actions)
+                   or (None if all(map(math.isfinite, rewards))
+                       else 'rewards hold non-finite values'))
+        if problem:
+            raise ValueError(problem)
+        complete = []
+        for i, row in enumerate(rows):
+            segment = self._segments[row]
+            segment.append((states[i], actions[i], rewards[i], next_states[i], terminated[i]))
+            if len(segment) == self.config.n_steps or terminated[i] or truncated[i]:
+                complete.append(segment)
+                self._segments[row] = []
+        if complete:
+            self._queue.append(self._gradient(complete))
+
+    def _gradient(self, segments: list[list[tuple]]) -> Gradient:
+        c = self.config
+        # Bootstrap from V(s_k) unless the segment ended on termination.
+        _, ahead = policy_and_values(self.params, [seg[-1][3] for seg in segments])
+        states, actions, returns = [], [], []
+        for segment, value_ahead in zip(segments, ahead):
+            s, a, r, _, terminated = zip(*segment)
+            states += s
+            actions += a
+            returns.append(n_step_returns(r, 0.0 if terminated[-1] else value_ahead,
+                                          c.discount))
+        loss, grads, stats = loss_and_gradients(self.params, states, actions,
+                                                np.concatenate(returns), c.entropy_coef,
+                                                c.value_coef)
+        grads, norm = clip_by_global_norm(grads, c.max_grad_norm)
+        self.transitions += len(states)
+        self.last_stats = dict(stats, loss=loss, gradient_norm=norm)
+        return Gradient(self.version, grads, len(states))
+
+    def take_gradients(self) -> list[Gradient]:
+        queued, self._queue = self._queue, []
+        return queued
+
+    def end_episodes(self, rows) -> None:
+        """Nothing to do: a segment already ends with its episode's last transition."""
+
+    def pending(self) -> dict[int, int]:
+        """Transitions waiting in each row's unfinished segment."""
+        return {row: len(segment) for row, segment in self._segments.items()}
+
+    def snapshot(self) -> np.ndarray:
+        """pi of every state (states x actions), for display."""
+        self._require_parameters()
+        return policy_and_values(self.params, np.arange(self.n_states))[0]
+
+    def values(self) -> np.ndarray:
+        """V of every state."""
+        self._require_parameters()
+        return policy_and_values(self.params, np.arange(self.n_states))[1]
+
+
+class ActorCriticLearner:
+    """Owns the parameters, their version (one more per applied gradient) and the optimizer's
+    state; checks and applies workers' gradients and keeps their staleness statistics."""
+
+    def __init__(self, config: ActorCriticConfig, n_states: int, n_actions: int, seed: int):
+        self.config = config
+        self.n_states, self.n_actions = n_states, n_actions
+        self.shapes = parameter_shapes(config, n_states, n_actions)
+        self.params = initial_parameters(config, n_states, n_actions,
+                                         np.random.default_rng(seed))
+        self.version = 0
+        self.optimizer = make_optimizer(config, self.shapes)
+        self.staleness_counts: Counter[int] = Counter()
+        self.rejected: Counter[str] = Counter()
+
+    def _problem(self, gradient) -> tuple[str, str] | None:
+        if not isinstance(gradient, Gradient):
+            return 'type', f'expected a Gradient, got {type(gradient).__name__}'
+        version = gradient.version
+        if not isinstance(version, (int, np.integer)) or isinstance(version, bool):
+            return 'version', f'version {version!r} is not an integer'
+        if not 0 <= version <= self.version:
+            return 'version', (f'version {version} is outside the learner\'s versions '
+                               f'0..{self.version}')
+        lag = self.version - int(version)
+        if self.config.max_staleness and lag > self.config.max_staleness:
+            return 'stale', (f'computed {lag} versions behind the learner, more than '
+                             f'max_staleness {self.config.max_staleness}')
+        transitions = gradient.transitions
+        if not isinstance(transitions, (int, np.integer)) or transitions < 1:
+            return 'transitions', f'transitions {transitions!r} is not a positive integer'
+        problem = parameter_problem(gradient.arrays, self.shapes)
+        if problem:
+            kind = 'non-finite' if 'non-finite' in problem else 'shape'
+            return kind, problem
+        norm = global_norm(gradient.arrays)
+        if norm > self.config.max_gradient_norm_accepted:
+            return 'norm', (f'global norm {norm:.6g} above max_gradient_norm_accepted '
+                            f'{self.config.max_gradient_norm_accepted:g}')
+        return None
+
+    def check(self, gradient) -> str | None:
+        """Why the gradient would be rejected, or None if it would be applied."""
+        problem = self._problem(gradient)
+        return problem[1] if problem else None
+
+    def apply(self, gradient: Gradient) -> int:
+        """One optimizer step with the gradient; returns its staleness (learner version minus
+        the gradient's). A rejected gradient raises :class:`GradientRejected` (and is counted
+        in ``rejected`` by kind) and changes nothing else."""
+        problem = self._problem(gradient)
+        if problem:
+            self.rejected[problem[0]] += 1
+            raise GradientRejected(*problem)
+        staleness = self.version - int(gradient.version)
+        self.optimizer.step(self.params, {name: np.asarray(a, dtype=np.float64)
+                                          for name, a in gradient.arrays.items()})
+        self.version += 1
+        self.staleness_counts[staleness] += 1
+        return staleness
+
+    def parameters(self) -> tuple[dict[str, np.ndarray], int]:
+        """Copies of the parameters and their version."""
+        return {name: a.copy() for name, a in self.params.items()}, self.version
+
+    def staleness(self) -> dict:
+        """Applied gradients: count, mean and max staleness, histogram {staleness: count}."""
+        count = sum(self.staleness_counts.values())
+        total = sum(lag * n for lag, n in self.staleness_counts.items())
+        return {'count': count, 'mean': total / count if count else 0.0,
+                'max': max(self.staleness_counts, default=0),
+                'histogram': dict(sorted(self.staleness_counts.items()))}
+
+    def policy(self) -> np.ndarray:
+        """pi of every state (states x actions)."""
+        return policy_and_values(self.params, np.arange(self.n_states))[0]
+
+    def greedy_policy(self) -> np.ndarray:
+        """The most probable action of every state (the first on ties)."""
+        return self.policy().argmax(axis=1)
+
+    # --- persistence: .npz with a format version, no pickle, written atomically ----------------
+
+    def save(self, path: str) -> None:
+        arrays = {f'param_{name}': a for name, a in self.params.items()}
+        arrays.update({f'optimizer_{name}': a for name, a in self.optimizer.state.items()})
+        counters = {'staleness': {str(k): v for k, v in self.staleness_counts.items()},
+                    'rejected': dict(self.rejected)}
+        save_npz_atomically(
+            path, **{SAVE_FORMAT_KEY: np.int64(SAVE_FORMAT_VERSION)},
+            optimizer=np.array(self.config.optimizer),
+            config=np.array(json.dumps(self.config.as_dict())),
+            sizes=np.array([self.n_states, self.n_actions], dtype=np.int64),
+            version=np.int64(self.version), counters=np.array(json.dumps(counters)), **arrays)
+
+    def load(self, path: str) -> None:
+        """Restores a saved learner; a file that does not fit raises ``ValueError`` saying
+        why, and leaves this learner as it was."""
+        data = read_npz(path)
+        if SAVE_FORMAT_KEY not in data:
+            raise ValueError(f'{path}: not an actor-critic learner file (no '
+                             f'{SAVE_FORMAT_KEY!r}; it holds {sorted(data)})')
+        version = int(data[SAVE_FORMAT_KEY])
+        if version != SAVE_FORMAT_VERSION:
+            raise ValueError(f'{path}: actor-critic learner format {version}, this build '
+                             f'reads {SAVE_FORMAT_VERSION}')
+        sizes = tuple(int(v) for v in data['sizes'])
+        if sizes != (self.n_states, self.n_actions):
+            raise ValueError(f'{path}: saved for {sizes[0]} states x {sizes[1]} actions, this '
+                             f'learner has {self.n_states} x {self.n_actions}')
+        params = {k[len('param_'):]: v for k, v in data.items() if k.startswith('param_')}
+        problem = parameter_problem(params, self.shapes)
+        if problem:
+            raise ValueError(f'{path}: {problem} (hidden_units / use_bias differ?)')
+        # Optimizer statistics carry over only between runs of the same optimizer.
+        state = {name: np.zeros_like(a) for name, a in self.optimizer.state.items()}
+        if str(data['optimizer']) == self.config.optimizer:
+            state = {name: data[f'optimizer_{name}'].astype(np.float64) for name in state}
+        counters = json.loads(str(data['counters']))
+        self.params = {name: a.astype(np.float64) for name, a in params.items()}
+        self.optimizer.state.update(state)
+        self.version = int(data['version'])
+        self.staleness_counts = Counter({int(k): v for k, v in counters['staleness'].items()})
+        self.rejected = Counter(counters['rejected'])
