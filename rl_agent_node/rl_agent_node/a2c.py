@@ -1,10 +1,12 @@
 """A2C: the A3C worker and learner (``a3c``) stepped in turn in one process.
 
 W workers, each with its own env, take one env step each in round-robin order; a worker that
-completes segments hands its gradient to the learner, which applies it at once; a worker takes
-the learner's newest parameters before each step. So gradients are never stale (staleness 0) and a run is a pure
-function of its seed: the learner starts from ``seed``, worker w and its env from ``seed + w``
-(the worker's generator is tagged, so it does not repeat the env's numbers).
+completes segments hands its gradient to the learner, which applies it at once, and a worker
+takes the learner's newest parameters before each step. So no gradient is stale (staleness 0),
+and a run is a pure function of its seed: the learner starts from ``seed``, worker w and its
+env from ``seed + w`` (the worker's generator is tagged, so it does not repeat the env's draws).
+All the per-step work is the worker's and the learner's; this loop only moves data between
+them, as the nodes will.
 """
 from __future__ import annotations
 

@@ -79,9 +79,10 @@ class ActorCriticWorker:
     def epsilon(self):
         return None
 
-    def set_parameters(self, arrays, version: int) -> bool:
-        """Takes the learner's parameters if newer than the local ones; returns whether."""
-        if int(version) <= self.version:
+    def set_parameters(self, arrays, version: int, force: bool = False) -> bool:
+        """Takes the learner's parameters if newer than the local ones (or, with ``force``,
+        whatever their version: a learner restarted from an older save); returns whether."""
+        if int(version) <= self.version and not force:
             return False
         problem = parameter_problem(arrays, self.shapes)
         if problem:

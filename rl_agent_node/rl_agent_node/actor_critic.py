@@ -4,7 +4,7 @@ One-hot state -> optional hidden ReLU layer (the shared body) -> two fully conne
 softmax policy pi(a|s) and a value V(s). For a segment of transitions with n-step returns R_t
 the loss, averaged over the transitions, is
 
-    loss = mean_t [ -A_t log pi(a_t|s_t) - entropy_coef H(pi(.|s_t)) + value_coef (R_t - V(s_t))^2 ]
+    loss = mean_t [-A_t log pi(a_t|s_t) - entropy_coef H(pi(.|s_t)) + value_coef (R_t - V(s_t))^2]
 
 with the advantage A_t = R_t - V(s_t) held constant (it weights the policy gradient; only the
 value term trains V) and R_t a constant too (its bootstrap is not differentiated). The
@@ -35,7 +35,7 @@ class ActorCriticConfig(ValidatedConfig):
     n_steps: int = param(5, 'Transitions per segment (t_max of A3C): a row\'s segment is '
                              'learned from once it holds this many or its episode ended.',
                          low=1, high=10_000)
-    entropy_coef: float = param(0.01, 'Weight beta of the entropy bonus that keeps the '
+    entropy_coef: float = param(0.02, 'Weight beta of the entropy bonus that keeps the '
                                       'policy exploring.', low=0.0, high=100.0)
     value_coef: float = param(0.5, 'Weight of the squared value error (R - V)^2.',
                               low=0.0, high=100.0)

@@ -58,6 +58,7 @@ def test_worker_needs_parameters_and_takes_only_newer_ones():
     older = {k: v + 1.0 for k, v in arrays.items()}
     assert not worker.set_parameters(older, version)
     assert np.array_equal(worker.params['w_policy'], arrays['w_policy'])
+    assert worker.set_parameters(older, 0, force=True) and worker.version == 0
     with pytest.raises(ValueError, match='w_policy has shape'):
         worker.set_parameters(dict(arrays, w_policy=np.zeros((2, 2))), version + 1)
 
