@@ -18,6 +18,7 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>rl_env_node</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
