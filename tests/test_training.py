@@ -78,6 +78,7 @@ def test_sixteen_envs_through_the_nodes_are_the_in_process_run(run_harness):
         'seed': 9, 'train_episodes': 400, 'q_table_every': 0, **TRAINING_PARAMS})
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1
                               and len(monitor.training_episodes()) >= 400, 300)
+    assert monitor.spin_until(lambda: monitor.counter('env_node: action input', 'steps') > 0, 10)
     diagnostics = monitor.status('env_node: action input')
     assert np.array_equal(monitor.q_table, in_process_q_table(9, 400, num_envs=16))
     # Every step of every message moved the whole batch.
