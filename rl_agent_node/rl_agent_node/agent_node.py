@@ -106,10 +106,12 @@ class EnvStream:
         if ALGORITHMS[node.config.algorithm].needs_model:
             node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
                                      self.on_model, contract.LATCHED_QOS)
-        self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
-                                                 self.on_state, contract.STREAM_QOS)
+        # Rewards first: when both are waiting, the hot path drains them in this order, so a
+        # state finds its reward in and is answered at once instead of being held.
         create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_REWARD),
                                 self.on_reward, contract.STREAM_QOS)
+        self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
+                                                 self.on_state, contract.STREAM_QOS)
 
     # --- slow path: descriptions and models --------------------------------------------------
 

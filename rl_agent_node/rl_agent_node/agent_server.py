@@ -166,10 +166,7 @@ class StreamServer:
         self.reward_value[i] = batch.reward[ok]
         self.reward_terminated[i] = batch.terminated[ok]
         self.reward_truncated[i] = batch.truncated[ok]
-        out = []
-        while self.held and self._paired(self.held[0]):
-            out.append(self._process(self.held.popleft()))
-        return [o for o in out if o is not None]
+        return self._release_held()
 
     def on_state(self, batch: StateBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
         """Answers the state rows it can (or holds them until their rewards are in).
@@ -221,9 +218,15 @@ class StreamServer:
         self.reward_value[i] = batch.reward[0]
         self.reward_terminated[i] = batch.terminated[0]
         self.reward_truncated[i] = batch.truncated[0]
+        return self._release_held()
+
+    def _release_held(self):
+        """Answers the held states whose rewards are all in now, oldest first."""
         out = []
         while self.held and self._paired(self.held[0]):
-            out.append(self._process(self.held.popleft()))
+            batch = self.held.popleft()
+            out.append(self._process_one(batch) if len(batch) == 1 and self.fast
+                       else self._process(batch))
         return [o for o in out if o is not None]
 
     def _on_one_state(self, batch: StateBatch):

@@ -102,7 +102,9 @@ class EnvNode(Node):
         self.action_sub = create_hot_subscription(
             self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
-        self.watchdog = self.create_timer(min(0.05, cfg.republish_period / 2),
+        # One timer for everything periodic and slow (republishing, the live view's
+        # positions): every timer wakes the executor, whose wait set costs milliseconds.
+        self.watchdog = self.create_timer(min(0.1, cfg.republish_period / 2),
                                           self.on_watchdog)
         self.diagnostics_timer = self.create_timer(cfg.diagnostics_period,
                                                    self.publish_diagnostics)
@@ -140,6 +142,7 @@ class EnvNode(Node):
         its envs stand at most VIEW_MAX_RATE times a second, from a timer: never on the
         lock-step path, and nothing at all while nobody looks."""
         self.map_rows = self.description.get('map')
+        self.positions_pub = None
         if not self.map_rows:
             return
         self.map_pub = self.create_publisher(OccupancyGrid, contract.TOPIC_MAP,
@@ -148,8 +151,7 @@ class EnvNode(Node):
                                                    self.get_clock().now().to_msg()))
         self.positions_pub = self.create_publisher(MarkerArray, contract.TOPIC_ENV_MARKERS,
                                                    contract.VIEW_QOS)
-        self.positions_seen = -1
-        self.create_timer(1.0 / contract.VIEW_MAX_RATE, self.publish_positions)
+        self.positions_seen = -1    # published from the watchdog (<= VIEW_MAX_RATE per second)
 
     def publish_positions(self) -> None:
         steps = self.server.counters['steps']
@@ -195,6 +197,8 @@ class EnvNode(Node):
                 and self.action_sub.get_publisher_count() > 0)
 
     def on_watchdog(self) -> None:
+        if self.positions_pub is not None:
+            self.publish_positions()
         if not self.server.started:
             # Publishing before an agent is matched would drop the first state on the floor.
             if self.config.start == 'auto' and self.agent_matched():

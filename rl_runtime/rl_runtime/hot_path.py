@@ -7,13 +7,15 @@ are created with ``raw=True`` in a callback group the executor never runs (:clas
 :func:`spin` waits on one wait set holding them and the handles of the node's other entities,
 takes *every* queued message of a ready hot subscription and hands the serialized bytes to its
 callback, and calls into the executor only when one of the other entities is ready (a timer,
-a service request, a description): rarely, and never per lock-step message.
+a service request, a description): rarely, and never per lock-step message. Timers (plain
+callbacks, in our nodes) are run directly when ready: the executor's pass costs milliseconds.
 """
 from __future__ import annotations
 
 import time
 
 from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import (ConditionReachedException, ExternalShutdownException,
                              ShutdownException, TimeoutException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -59,14 +61,17 @@ class _Entities:
         self.timers = list(node.timers)
         self.services = list(node.services)
         self.clients = list(node.clients)
-        self.guards = list(node.guards) + [executor._guard]  # noqa: SLF001 - executor.wake()
+        # Not the executor's own guard: it wakes the executor for tasks our nodes never
+        # create, and would cost an extra pass through the executor after every timer.
+        self.guards = list(node.guards)
         self.hot_by_pointer = {s.handle.pointer: s for s in self.hot}
         self.wait_set = _rclpy.WaitSet(
             len(self.hot) + len(self.slow_subscriptions), len(self.guards), len(self.timers),
             len(self.clients), len(self.services), 0, node.context.handle)
 
-    def wait(self, timeout_ns: int = WAIT_NS) -> tuple[list, bool]:
-        """Blocks until something is ready; returns (ready hot subscriptions, slow work?)."""
+    def wait(self, timeout_ns: int = WAIT_NS) -> tuple[list, list, bool]:
+        """Blocks until something is ready; returns (ready hot subscriptions, ready timers,
+        other work for the executor?)."""
         ws = self.wait_set
         ws.clear_entities()
         for s in self.hot:
@@ -84,10 +89,26 @@ class _Entities:
         ws.wait(timeout_ns)
         ready = ws.get_ready_entities('subscription')
         hot = [self.hot_by_pointer[p] for p in ready if p in self.hot_by_pointer]
-        slow = len(ready) > len(hot) or bool(
-            ws.get_ready_entities('timer') or ws.get_ready_entities('service')
-            or ws.get_ready_entities('client') or ws.get_ready_entities('guard_condition'))
-        return hot, slow
+        timers_ready = ws.get_ready_entities('timer')
+        timers = [t for t in self.timers if t.handle.pointer in timers_ready] \
+            if timers_ready else []
+        other = len(ready) > len(hot) or bool(
+            ws.get_ready_entities('service') or ws.get_ready_entities('client')
+            or ws.get_ready_entities('guard_condition'))
+        return hot, timers, other
+
+
+def fire(timer) -> None:
+    """Runs a ready timer's callback as the executor would (resetting the timer first), without
+    the executor's pass over every entity of the node: a plain callback, called at once."""
+    try:
+        with timer.handle:
+            if not timer.handle.is_timer_ready():
+                return
+            timer.handle.call_timer()
+    except InvalidHandle:   # destroyed meanwhile
+        return
+    timer.callback()
 
 
 class HotStats:
@@ -152,11 +173,14 @@ class Spinner:
         self.entities = _Entities(node, executor)
 
     def spin_once(self, timeout_ns: int = WAIT_NS) -> None:
-        hot, slow = self.entities.wait(timeout_ns)
+        hot, timers, other = self.entities.wait(timeout_ns)
         for subscription in hot:
             drain(subscription, self.counters)
-        if slow:
+        for timer in timers:
+            fire(timer)
+        if other:
             run_slow_path(self.executor)
+        if timers or other:   # callbacks may have created entities
             self.entities = _Entities(self.node, self.executor)
 
 
