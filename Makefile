@@ -6,7 +6,7 @@ ARGS ?=
 # DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent.
 DEMO ?= frozenlake
 
-.PHONY: setup demo test bench bandits info analyze play clean
+.PHONY: setup demo test test-fast bench bandits info analyze play clean
 
 setup:
 	@scripts/setup.sh
@@ -20,9 +20,13 @@ demo: setup
 bandits: setup
 	@$(ROS) python -m rl_experiments.bandit_experiments $(ARGS)
 
-## test: every test (pure, multi-process, ros2-run layout, two hosts)
+## test: every test (pure, multi-process, ros2-run layout, several hosts)
 test: setup
 	@$(ROS) python -m pytest $(ARGS)
+
+## test-fast: the pure tier (the packages' own tests: no ROS graph, about a minute)
+test-fast: setup
+	@$(ROS) python -m pytest -m "not graph" $(ARGS)
 
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium
 bench: setup

@@ -6,6 +6,16 @@ import sys
 
 import pytest
 
+TESTS = os.path.dirname(os.path.abspath(__file__))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test of this folder starts nodes or talks DDS: marker ``graph`` (``make
+    test-fast`` runs ``-m 'not graph'``: the packages' pure tests)."""
+    for item in items:
+        if os.path.abspath(str(item.fspath)).startswith(TESTS + os.sep):
+            item.add_marker(pytest.mark.graph)
+
 sys.path.insert(0, os.path.dirname(__file__))
 
 from ros_harness import DomainLease, RunHarness  # noqa: E402

@@ -284,13 +284,13 @@ def test_colours_are_fixed_by_strategy_whatever_subset_runs(bernoulli_results):
     ['--strategies', 'thompson', '--distribution', 'gaussian'],
 ])
 def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, args):
-    proc = run(['rl_experiments.bandit_experiments', '--runs', '3', '--horizon', '300',
-                '--node-seeds', '1', '--out', str(tmp_path)] + args, env=ros_domain)
+    proc = run(['rl_experiments.bandit_experiments', '--runs', '20', '--horizon', '300',
+                '--node-seeds', '20', '--out', str(tmp_path)] + args, env=ros_domain)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     with open(tmp_path / 'nodes.csv') as f:
-        (row,) = csv.DictReader(f)
-    assert row['same_counts'] == 'True' and row['same_regret_on_rows_heard'] == 'True'
-    assert int(row['regret_rows_heard']) > 250
+        rows = list(csv.DictReader(f))
+    # Twenty seeds as twenty rows of one env node: every one the in-process run, exactly.
+    assert len(rows) == 20 and all(r['same_regret_and_counts'] == 'True' for r in rows)
 
 
 def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):

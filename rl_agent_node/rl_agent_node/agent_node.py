@@ -362,7 +362,7 @@ class AgentNode(Node):
 
     def after_episodes(self, stats: np.ndarray) -> None:
         core = self.core
-        self.stats_pub.publish(codec.encode_episode_stats(stats))
+        self.stats_pub.publish(codec.encode_episode_stats_raw(stats))
         if core.snapshot_due:
             self.publish_q_table()
         every = self.config.checkpoint_every

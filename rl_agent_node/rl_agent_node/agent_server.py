@@ -188,7 +188,7 @@ class StreamServer:
             return []
         for part in (batch.step_id > 0, batch.step_id == 0):
             rows = batch.env_index[part]
-            if rows.shape[0] > 1 and np.unique(rows).shape[0] != rows.shape[0]:
+            if rows.shape[0] > 1 and np.bincount(rows, minlength=self.num_rows).max() > 1:
                 self.counters['rejected_malformed'] += 1   # one env twice in one role
                 return []
         if not self._paired(batch):
@@ -332,9 +332,13 @@ class StreamServer:
         stale = e < self.episode_seen[i]
         if stale.any():
             c['rejected_stale'] += int(stale.sum())
-        np.maximum.at(self.episode_seen, i, e)
         later = (k > 0) & ~stale
         first = (k == 0) & ~stale
+        # An env appears at most twice (its final row, then its next episode's first), each
+        # part without repeats (checked on arrival): two plain assignments in that order.
+        for part in (later, first):
+            if part.any():
+                self.episode_seen[i[part]] = np.maximum(self.episode_seen[i[part]], e[part])
         act = np.zeros(i.shape[0], dtype=bool)
         resend = np.zeros(i.shape[0], dtype=bool)
         finished = None

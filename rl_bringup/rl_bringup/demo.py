@@ -25,6 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.algorithms import ALGORITHMS, needs_model
 from rl_agent_node.finite_horizon import best_stationary_return, optimal_return, policy_return
+from rl_agent_node.planning import ValueIteration, ValueIterationConfig
 from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bag.launch import Recording, default_bag_name
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
@@ -99,6 +100,8 @@ class Demo:
 
     def run(self) -> int:
         args = self.args
+        self.optimum = optimal_return(self.model, self.horizon)
+        self.target_value = None if needs_model(self.algorithm) else self.target(self.optimum)
         recording = None if args.no_record else Recording(
             'bags', name=args.bag or default_bag_name('demo'), namespace=args.namespace,
             ready_dir=args.log_dir)
@@ -152,16 +155,20 @@ class Demo:
         print(render_policy(self.env_config.rows, q.argmax(axis=1)), flush=True)
 
     def target(self, optimum: float) -> float:
+        """The speed criterion: the issue's 0.70 on slippery 4x4, else the best stationary
+        policy's exact value less the tolerance (exact search, started from the planned
+        policy, which makes it seconds instead of minutes)."""
         if self.args.target is not None:
             return self.args.target
         if self.env_config.rows == FrozenLakeConfig().rows and self.horizon == 100:
             return 0.70
-        best, _ = best_stationary_return(self.model, self.horizon)
+        plan = ValueIteration(ValueIterationConfig()).plan(self.model)
+        best, _ = best_stationary_return(self.model, self.horizon, incumbent=plan.policy)
         return best - self.args.tolerance
 
     def train(self, launch: Launch, monitor: RunMonitor, optimum: float) -> None:
         args = self.args
-        target = self.target(optimum)
+        target = self.target_value
         start = time.monotonic()
         seen, good, value, reached = 0, 0, float('nan'), None
         last_print, last_steps = start, 0
@@ -193,7 +200,7 @@ class Demo:
             if len(train) >= args.max_train_episodes:
                 print(f'stopping training at {len(train)} episodes (not converged)', flush=True)
                 break
-        self.nodes_seconds, self.target_value = reached, target
+        self.nodes_seconds = reached
         self.train_steps = sum(e['length'] for e in monitor.training_episodes())
         self.train_seconds = time.monotonic() - start
 

@@ -154,12 +154,11 @@ class EnvServer:
             c['rejected_stale'] += int((~current & ~duplicate).sum())
             c['rejected_out_of_range'] += int((current & ~valid_action).sum())
             rows, action = rows[valid], action[valid]
-        if rows.shape[0] > 1:
-            first = np.unique(rows, return_index=True)[1]
-            if first.shape[0] != rows.shape[0]:   # an env answered twice in one message
-                c['rejected_duplicate'] += int(rows.shape[0] - first.shape[0])
-                first.sort()
-                rows, action = rows[first], action[first]
+        if rows.shape[0] > 1 and np.bincount(rows, minlength=self.num_envs).max() > 1:
+            first = np.unique(rows, return_index=True)[1]   # an env answered twice: the
+            c['rejected_duplicate'] += int(rows.shape[0] - first.shape[0])   # first one wins
+            first.sort()
+            rows, action = rows[first], action[first]
         if rows.shape[0] == 0:
             return None
         if self.exclusive_agent:

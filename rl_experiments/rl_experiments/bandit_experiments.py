@@ -169,64 +169,46 @@ def run_strategies(args, config, specs, seeds):
 
 
 def run_nodes(args, config, specs: list[StrategySpec]) -> list[dict]:
-    """The first ``--node-seeds`` seeds of every strategy again, through two node processes."""
+    """The first ``--node-seeds`` seeds of every strategy again, through an env node serving
+    all of them as rows and an agent node running them side by side: per seed, the final
+    regret and the pulls per arm must equal the in-process run's."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, bandit_parameters
+    from rl_experiments.bandit_node_runs import run_seeds_through_nodes
 
     rows = []
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    bar = tqdm(total=len(specs) * args.node_seeds, desc='node runs', unit='run',
-               disable=True if args.quiet else None, dynamic_ncols=True)
     try:
-        for spec in specs:
+        for spec in tqdm(specs, desc='node runs', unit='strategy',
+                         disable=True if args.quiet else None, dynamic_ncols=True):
             label, algorithm, parameters = spec.label, spec.algorithm, spec.parameters
             # ROS names take letters, digits and underscores only.
             name = re.sub(r'[^A-Za-z0-9_]', '_', label)
             seeds = np.arange(args.first_seed, args.first_seed + args.node_seeds)
-            local = run_in_process(config, algorithm, parameters, seeds, label=label,
-                                   record=True)
-            for i, (env_seed, agent_seed) in enumerate(zip(seeds, agent_seeds_for(seeds))):
-                env_p, agent_p = bandit_parameters(config, env_seed, algorithm, parameters,
-                                                   agent_seed)
-                # A namespace per run: nothing of the previous run's processes can match.
-                namespace = f'/bandit_experiments/{name}_{i}'
-                monitor = BanditMonitor(namespace=namespace)
-                start = time.monotonic()
-                try:
-                    with BanditNodes(monitor, os.path.join(args.out, 'logs', f'{name}_{i}'),
-                                     namespace=namespace, env_parameters=env_p,
-                                     agent_parameters=agent_p) as nodes:
-                        nodes.start()
-                        run = nodes.wait_episode(timeout=60.0 + config.horizon / 20.0)
-                finally:
-                    monitor.destroy_node()
-                seconds = time.monotonic() - start
-                heard = np.isfinite(run.cumulative_regret)
-                same_rows = bool(np.allclose(run.cumulative_regret[heard],
-                                             local.regret[i][heard]))
-                same_counts = bool(np.array_equal(run.counts, local.counts[i]))
-                rows.append(dict(strategy=label, env_seed=int(env_seed),
-                                 agent_seed=int(agent_seed), pulls=config.horizon,
-                                 node_regret=float(run.cumulative_regret[-1]),
+            local = run_in_process(config, algorithm, parameters, seeds, label=label)
+            offset = int(agent_seeds_for(seeds)[0] - seeds[0])
+            run = run_seeds_through_nodes(
+                config, algorithm, parameters, int(seeds[0]), len(seeds), offset,
+                namespace=f'/bandit_experiments/{name}',
+                log_dir=os.path.join(args.out, 'logs', name),
+                timeout=120.0 + len(seeds) * config.horizon / 2000.0)
+            same = np.isclose(run.final_regret, local.final_regret, rtol=0, atol=1e-9) \
+                & (run.counts == local.counts).all(axis=1)
+            for i, seed in enumerate(seeds):
+                rows.append(dict(strategy=label, env_seed=int(seed),
+                                 agent_seed=int(seed + offset), pulls=config.horizon,
+                                 node_regret=float(run.final_regret[i]),
                                  in_process_regret=float(local.final_regret[i]),
-                                 regret_rows_heard=int(heard.sum()),
-                                 same_regret_on_rows_heard=same_rows,
-                                 same_counts=same_counts,
-                                 pulls_per_second=config.horizon / seconds))
-                verdict = 'identical' if same_rows and same_counts else 'DIFFERENT'
-                bar.update(1)
-                tqdm.write(f'  nodes {label:15s} seed {env_seed}: regret '
-                           f'{rows[-1]["node_regret"]:8.2f} (in-process '
-                           f'{rows[-1]["in_process_regret"]:8.2f}), {verdict} counts and '
-                           f'regret on {heard.sum()}/{config.horizon} rows heard, '
-                           f'{rows[-1]["pulls_per_second"]:.0f} pulls/s')
-                sys.stdout.flush()
+                                 same_regret_and_counts=bool(same[i]),
+                                 pulls_per_second=len(seeds) * config.horizon / run.seconds))
+            tqdm.write(f'  nodes {label:15s} {len(seeds)} seeds x {config.horizon} pulls in '
+                       f'{run.seconds:.1f} s ({len(seeds) * config.horizon / run.seconds:.0f} '
+                       f'pulls/s): {int(same.sum())}/{len(seeds)} identical to in-process')
+            sys.stdout.flush()
             write_csv(os.path.join(args.out, 'nodes.csv'), list(rows[0]),
                       (row.values() for row in rows))
     finally:
-        bar.close()
         rclpy.try_shutdown()
     return rows
 
@@ -259,7 +241,7 @@ def main(argv=None) -> int:
     if args.node_seeds:
         print(f'\nthrough the nodes, first {args.node_seeds} seed(s) of each strategy:')
         rows = run_nodes(args, config, specs)
-        if not all(r['same_regret_on_rows_heard'] and r['same_counts'] for r in rows):
+        if not all(r['same_regret_and_counts'] for r in rows):
             print('bandit_experiments: node runs differ from the in-process runs',
                   file=sys.stderr)
             return 1

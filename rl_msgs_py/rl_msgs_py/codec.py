@@ -339,6 +339,13 @@ def encode_episode_stats(rows) -> Float64MultiArray:
                     _label(contract.EPISODE_STATS_FIELDS), m)
 
 
+def encode_episode_stats_raw(rows: np.ndarray) -> bytes:
+    """:func:`encode_episode_stats` of a (n, fields) array, as serialized bytes."""
+    m = np.asarray(rows, dtype=np.float64).reshape(-1, len(contract.EPISODE_STATS_FIELDS))
+    return _raw(m.shape[0], contract.ROW_AXIS_EPISODE, m.shape[1],
+                _label(contract.EPISODE_STATS_FIELDS), m, np.float64)
+
+
 def decode_episode_stats(msg) -> list[dict]:
     _, m = _matrix(msg, np.float64, contract.ROW_AXIS_EPISODE,
                    _label(contract.EPISODE_STATS_FIELDS), len(contract.EPISODE_STATS_FIELDS))
