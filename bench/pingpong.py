@@ -120,7 +120,15 @@ def main(argv=None) -> int:
         if args.role == 'echo':
             node = Echo(parts, args.rows, raw)
             executor.add_node(node)
-            hot_path.spin(node, executor) if raw else executor.spin()
+            if raw:
+                hot_path.spin(node, executor)
+            elif args.mode == 'events':
+                # EventsExecutor.spin() delivers nothing here (bench/events_executor_repro.py);
+                # a loop of spin_once does.
+                while rclpy.ok():
+                    executor.spin_once(timeout_sec=0.1)
+            else:
+                executor.spin()
             return 0
         node = Ping(args.seconds, parts, args.rows, raw)
         executor.add_node(node)
