@@ -9,7 +9,8 @@ ping side sends one message, answers every pong, and counts round trips for 5 s.
 
 Measured here (rclpy 7.1.6 from the ros-jazzy-rclpy PyPI wheel, Fast DDS, 2-core machine): with
 ``spin_once`` on the echo side 2000 round trips take 0.5-1.9 s; with ``spin()`` there are 0
-round trips in 5 s, whatever the depth (10, 100, 1000). The ping side works with either
+round trips in 5 s, whatever the depth (10, 100, 1000), while the process spins at ~10% of a
+core and outlives a SIGTERM (only SIGKILL ends it). The ping side works with either
 ``spin_once`` or ``spin_until_future_complete``. So the stall in our benchmark came from
 ``EventsExecutor.spin()`` itself, not from our messages or QoS. Our nodes do not use it: their
 hot path (rl_runtime/hot_path.py) waits on a small wait set of their own.

@@ -19,14 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
-from rl_agent_node.selection import epsilon_greedy
+from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
 from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import ValidatedConfig, param
 
 
 @dataclass(frozen=True)
-class QNetworkConfig(ValidatedConfig):
+class QNetworkConfig(EpsilonGreedyConfig):
     learning_rate: float = param(0.1, 'SGD step size on the loss mean (y - Q(s, a))^2.',
                                  low=0.0, high=10.0, low_open=True)
     discount: float = param(0.99, 'Discount factor gamma.', low=0.0, high=1.0)
@@ -39,13 +39,6 @@ class QNetworkConfig(ValidatedConfig):
     init_scale: float = param(0.01, 'Output weights start uniform in [0, init_scale) as in '
                                     'the survey; hidden weights use Glorot-uniform.',
                               low=0.0, high=10.0)
-    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training (may be '
-                                'changed while running: the decay restarts from it).',
-                           low=0.0, high=1.0, runtime=True)
-    epsilon_decay: float = param(0.999, 'Factor applied to epsilon after every training '
-                                        'episode (1 keeps it constant).',
-                                 low=0.0, high=1.0, low_open=True)
-    epsilon_min: float = param(0.01, 'Floor of the decayed epsilon.', low=0.0, high=1.0)
     replay_capacity: int = param(0, 'Transitions kept for experience replay; 0 learns from '
                                     'each transition once, as it arrives.', low=0, high=10**7)
     batch_size: int = param(32, 'Transitions per SGD step with replay (sampled uniformly, '

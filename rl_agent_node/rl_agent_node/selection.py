@@ -6,7 +6,23 @@ runs, in-process and through the nodes, stay on the same streams).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from rl_core.config import ValidatedConfig, param
+
+
+@dataclass(frozen=True)
+class EpsilonGreedyConfig(ValidatedConfig):
+    """Exploration parameters of every epsilon-greedy learner (same names, docs, ranges)."""
+    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training (may be '
+                                'changed while running: the decay restarts from it).',
+                           low=0.0, high=1.0, runtime=True)
+    epsilon_decay: float = param(0.999, 'Factor applied to epsilon after every training '
+                                        'episode (1 keeps it constant).',
+                                 low=0.0, high=1.0, low_open=True)
+    epsilon_min: float = param(0.01, 'Floor of the decayed epsilon.', low=0.0, high=1.0)
 
 
 def pick(candidates: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
-from rl_agent_node.selection import epsilon_greedy
+from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
 from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import ValidatedConfig, param
@@ -36,7 +36,7 @@ _LOG_ZERO = -1000.0
 
 
 @dataclass(frozen=True)
-class TabularConfig(ValidatedConfig):
+class TabularConfig(EpsilonGreedyConfig):
     """The parameters every tabular learner declares (same names, docs and ranges)."""
     learning_rate: float = param(0.1, 'Learning rate alpha of the update (with the decay '
                                       'schedule: its first value).',
@@ -57,13 +57,6 @@ class TabularConfig(ValidatedConfig):
     initial_value: float = param(0.0, 'Initial value beta of every Q(s, a); large values are '
                                       'optimistic and encourage exploration.',
                                  low=-1e6, high=1e6)
-    epsilon: float = param(1.0, 'Exploration rate epsilon at the start of training (may be '
-                                'changed while running: the decay restarts from it).',
-                           low=0.0, high=1.0, runtime=True)
-    epsilon_decay: float = param(0.999, 'Factor applied to epsilon after every training '
-                                        'episode (1 keeps it constant).',
-                                 low=0.0, high=1.0, low_open=True)
-    epsilon_min: float = param(0.01, 'Floor of the decayed epsilon.', low=0.0, high=1.0)
 
 
 def stable_order(index: np.ndarray, size: int) -> np.ndarray:

@@ -9,23 +9,14 @@ from __future__ import annotations
 
 import time
 
-from rclpy.callback_groups import CallbackGroup
+from rl_runtime.hot_path import HotGroup
 
 # Messages taken from one subscription per poll before moving on to the next.
 DRAIN_LIMIT = 5000
 
 
-class PolledGroup(CallbackGroup):
-    """Subscriptions in this group are never run by the executor."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
+# The executor never runs these subscriptions, nor does the hot path wait on them.
+PolledGroup = HotGroup
 
 
 def never_called(message, info=None) -> None:  # pragma: no cover - never run

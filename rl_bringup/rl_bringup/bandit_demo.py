@@ -19,10 +19,8 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.agent_node import AgentNodeConfig
 from rl_agent_node.bandits import STRATEGIES
@@ -31,7 +29,7 @@ from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
 from rl_experiments.bandit_runs import PRESETS, run_in_process
 from rl_env_node.envs.bandit import BanditConfig
 from rl_core.config import ConfigError
-from rl_runtime.launching import node_parameters
+from rl_runtime.launching import launcher_main, node_parameters
 
 
 def default_params_file() -> str:
@@ -198,14 +196,7 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f'bandit_demo: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        return demo.run()
-    except KeyboardInterrupt:
-        print('\ninterrupted; all node processes stopped', file=sys.stderr)
-        return 130
-    finally:
-        rclpy.try_shutdown()
+    return launcher_main('bandit_demo', demo.run)
 
 
 if __name__ == '__main__':

@@ -19,9 +19,7 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from ament_index_python.packages import get_package_share_directory
-from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.algorithms import ALGORITHMS, needs_model
 from rl_agent_node.finite_horizon import best_stationary_return, optimal_return, policy_return
@@ -29,7 +27,7 @@ from rl_agent_node.planning import ValueIteration, ValueIterationConfig
 from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bag.launch import Recording, default_bag_name
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
-from rl_runtime.launching import Launch, NodeExited, node_parameters
+from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunStartError, start_run
 
@@ -263,14 +261,7 @@ class Demo:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        return Demo(args).run()
-    except KeyboardInterrupt:
-        print('\ninterrupted; all node processes stopped', file=sys.stderr)
-        return 130
-    finally:
-        rclpy.try_shutdown()
+    return launcher_main('demo', Demo(args).run)
 
 
 if __name__ == '__main__':

@@ -27,7 +27,9 @@ SLOW_PATH_LIMIT = 32
 
 
 class HotGroup(CallbackGroup):
-    """Subscriptions in this group are taken by :func:`spin`, never by the executor."""
+    """Subscriptions in this group are never run by the executor: the node's own hot group
+    (``create_hot_subscription``) is drained by :func:`spin`; other instances are polled by
+    their owner (the recorder, the live-view bridge)."""
 
     def can_execute(self, entity) -> bool:
         return False
@@ -57,7 +59,10 @@ class _Entities:
         hot_group = getattr(node, '_rl_hot_group', None)
         subscriptions = list(node.subscriptions)
         self.hot = [s for s in subscriptions if s.callback_group is hot_group]
-        self.slow_subscriptions = [s for s in subscriptions if s.callback_group is not hot_group]
+        # As the executor: a subscription whose group never executes (one its node polls by
+        # itself, as the recorder does) is not waited on, or every message would wake us.
+        self.slow_subscriptions = [s for s in subscriptions if s.callback_group is not hot_group
+                                   and s.callback_group.can_execute(s)]
         self.timers = list(node.timers)
         self.services = list(node.services)
         self.clients = list(node.clients)

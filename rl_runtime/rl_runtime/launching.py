@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import time
 
 import yaml
@@ -225,6 +226,22 @@ class Launch:
             for sig, handler in self._previous_handlers.items():
                 signal.signal(sig, handler)
         return False
+
+
+def launcher_main(program: str, body) -> int:
+    """A launcher's ``main``: rclpy up (no rclpy signal handler: Launch turns the signals
+    into KeyboardInterrupt), ``body()``, and on Ctrl-C, SIGTERM or SIGHUP exit 130 with every
+    process already stopped by the Launch; rclpy down whatever happened."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        return body()
+    except KeyboardInterrupt:
+        print(f'\n{program}: interrupted; all node processes stopped', file=sys.stderr)
+        return 130
+    finally:
+        rclpy.try_shutdown()
 
 
 def wait_until(predicate, timeout: float, interval: float = 0.05) -> bool:
