@@ -45,7 +45,7 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--envs', type=int, default=1)
-    p.add_argument('--seconds', type=float, default=8.0)
+    p.add_argument('--seconds', type=int, default=8)
     p.add_argument('--top', type=int, default=15)
     args = p.parse_args()
     spy = shutil.which('py-spy')
@@ -62,11 +62,14 @@ def main() -> int:
         time.sleep(5)    # discovery and warm-up
         samplers = [subprocess.Popen([spy, 'record', '-d', str(args.seconds), '-r', '400',
                                       '-f', 'raw', '-o', os.path.join(out, f'{name}.txt'),
-                                      '-p', str(proc.pid)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                      '--subprocesses', '-p', str(proc.pid)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
                     for name, proc in nodes.items()]
         for sampler in samplers:
-            sampler.wait()
+            _, err = sampler.communicate()
+            if sampler.returncode:
+                print(f'profile_nodes: py-spy failed: {err.strip()[-300:]}', file=sys.stderr)
+                return 1
     for name in nodes:
         print(f'== {name} ({args.envs} envs): ' + shares(os.path.join(out, f'{name}.txt'),
                                                          args.top))
