@@ -14,6 +14,8 @@ import numpy as np
 
 from rl_agent_node.algorithm import DescriptionError, EnvSpec, agent_generator  # noqa: F401
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES
+from rl_agent_node.double_q_learning import DoubleQLearning, DoubleQLearningConfig
+from rl_agent_node.expected_sarsa import ExpectedSarsa, ExpectedSarsaConfig
 from rl_agent_node.planning import PLANNERS, PlannedAgent
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
@@ -130,6 +132,8 @@ def _planner_entry(name: str) -> AlgorithmEntry:
 
 ALGORITHMS = {
     'q_learning': _tabular_entry(QLearningConfig, QLearning),
+    'double_q_learning': _tabular_entry(DoubleQLearningConfig, DoubleQLearning),
+    'expected_sarsa': _tabular_entry(ExpectedSarsaConfig, ExpectedSarsa),
     **{name: _bandit_entry(config_cls, cls)
        for name, (config_cls, cls) in BANDIT_STRATEGIES.items()},
     'q_network': _tabular_entry(QNetworkConfig, QNetwork),

@@ -156,10 +156,11 @@ class TabularLearner:
 
     # --- step sizes --------------------------------------------------------------------------
 
-    def step_sizes(self, index: np.ndarray) -> np.ndarray:
+    def step_sizes(self, index: np.ndarray, visits: np.ndarray | None = None) -> np.ndarray:
         """alpha for each row's update of flat entry ``index`` (in row order), counting the
-        visits; call once per batch, before applying it."""
-        counts = self.visits.reshape(-1)
+        visits in ``visits`` (default :attr:`visits`; a learner with several tables passes
+        the counts of the table it updates); call once per batch, before applying it."""
+        counts = (self.visits if visits is None else visits).reshape(-1)
         if self.config.learning_rate_schedule != 'visits':
             counts += np.bincount(index, minlength=counts.shape[0])
             return np.full(index.shape[0], self.learning_rate)
