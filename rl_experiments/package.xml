@@ -12,6 +12,7 @@
   <exec_depend>rl_agent_node</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
