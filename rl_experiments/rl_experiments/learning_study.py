@@ -37,7 +37,7 @@ from rl_experiments.in_process import run_in_process
 # The survey's exploration: epsilon 1 -> 0.01, times 0.9997 after every training episode.
 EPSILON = dict(epsilon=1.0, epsilon_decay=0.9997, epsilon_min=0.01)
 # alpha 0.1, times 0.9999 per training episode, down to 0.001 (0.022 when epsilon reaches
-# its floor after 15,350 episodes, 0.005 after 30,000).
+# its floor after 15,350 episodes, 0.014 after 20,000).
 DECAY = dict(learning_rate=0.1, learning_rate_schedule='decay', learning_rate_decay=0.9999,
              learning_rate_min=0.001)
 
@@ -58,7 +58,7 @@ CONFIGS = {
                                                   learning_rate_min=0.02, discount=0.995)),
     'expected_sarsa_decay': ('expected_sarsa', dict(DECAY, discount=0.995)),
 }
-DEFAULT_CONFIGS = ('q_constant_g0.99', 'q_constant', 'q_visits', 'q_decay', 'double_q_decay',
+DEFAULT_CONFIGS = ('q_constant_g0.99', 'q_visits', 'q_decay', 'double_q_decay',
                    'expected_sarsa_decay')
 
 
@@ -73,16 +73,17 @@ def random_map(seed: int) -> tuple[str, ...]:
 
 
 MAPS = {
-    '4x4': MapSpec(FrozenLakeConfig(map_name='4x4', max_episode_steps=100), 20000),
-    '8x8': MapSpec(FrozenLakeConfig(map_name='8x8', max_episode_steps=200), 30000),
-    'random8_seed1': MapSpec(FrozenLakeConfig(desc=random_map(1), max_episode_steps=200), 30000),
-    'random8_seed2': MapSpec(FrozenLakeConfig(desc=random_map(2), max_episode_steps=200), 30000),
+    '8x8': MapSpec(FrozenLakeConfig(map_name='8x8', max_episode_steps=200), 20000),
+    '4x4': MapSpec(FrozenLakeConfig(map_name='4x4', max_episode_steps=100), 15000),
+    'random8_seed1': MapSpec(FrozenLakeConfig(desc=random_map(1), max_episode_steps=200), 20000),
+    'random8_seed2': MapSpec(FrozenLakeConfig(desc=random_map(2), max_episode_steps=200), 20000),
 }
 
 RUN_FIELDS = ('map', 'config', 'algorithm', 'seed', 'episodes', 'env_steps', 'best_stationary',
               'final_value', 'final_ratio', 'reach_steps', 'settle_steps', 'stop_reason',
               'stop_episodes', 'stop_steps', 'kept_value', 'kept_ratio',
               'after_stop_within', 'seconds')
+CURVE_FIELDS = ('map', 'config', 'seed', 'train_episodes', 'env_steps', 'value')
 
 
 def best_stationary(env: FrozenLakeConfig) -> float:
@@ -218,7 +219,7 @@ def markdown(summary: list[dict], args) -> str:
     return '\n'.join(lines)
 
 
-def plot(path: str, curves: list, args, best: dict) -> None:
+def plot(path: str, curves: list, args, best: dict, seeds: int) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -246,7 +247,7 @@ def plot(path: str, curves: list, args, best: dict) -> None:
         ax.set_xlabel('env steps (millions)')
         ax.set_ylabel('exact greedy value / best stationary')
     axes[0][0].legend(fontsize=7, loc='lower right')
-    fig.suptitle(f'median and 10-90% band over {args.seeds} seeds, {args.num_envs} envs per run')
+    fig.suptitle(f'median and 10-90% band over {seeds} seeds')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -286,8 +287,8 @@ def parse_args(argv):
     p.add_argument('--configs', nargs='+', default=list(DEFAULT_CONFIGS), choices=CONFIGS)
     p.add_argument('--seeds', type=int, default=10, help='seeds 0..N-1 (env and agent)')
     p.add_argument('--episodes', type=int, default=0,
-                   help='training episodes per run (default: 20,000 on 4x4, 30,000 on 8x8)')
-    p.add_argument('--num-envs', type=int, default=32, help='envs per run, side by side')
+                   help='training episodes per run (default: 15,000 on 4x4, 20,000 on 8x8)')
+    p.add_argument('--num-envs', type=int, default=64, help='envs per run, side by side')
     p.add_argument('--evaluate-every', type=int, default=100,
                    help='training episodes between exact evaluations')
     p.add_argument('--target', type=float, default=0.99,
@@ -300,6 +301,9 @@ def parse_args(argv):
     rule.add_argument('--min-train-episodes', type=int, default=defaults.min_train_episodes)
     p.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument('--out', default=os.path.join('results', 'learning'))
+    p.add_argument('--summarize', action='store_true',
+                   help='run nothing: report the runs.csv and curves.csv already in --out '
+                        '(say of an interrupted study)')
     args = p.parse_args(argv)
     for name in ('seeds', 'num_envs', 'evaluate_every', 'jobs'):
         if getattr(args, name) < 1:
@@ -311,9 +315,20 @@ def parse_args(argv):
     return args
 
 
-def main(argv=None) -> int:
-    args = parse_args(sys.argv[1:] if argv is None else argv)
-    os.makedirs(args.out, exist_ok=True)
+def read_csv(path: str) -> list[dict]:
+    """A CSV this command wrote, numbers as numbers ('' stays '')."""
+    def value(text: str):
+        for kind in (int, float):
+            try:
+                return kind(text)
+            except ValueError:
+                pass
+        return text
+    with open(path, newline='') as f:
+        return [{k: value(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def run_study(args) -> tuple[list[dict], list[dict]]:
     best = {m: best_stationary(MAPS[m].env) for m in args.maps}
     rule = rule_config(args)
     tasks = [(m, c, seed, args.episodes or MAPS[m].episodes, args.num_envs,
@@ -326,32 +341,74 @@ def main(argv=None) -> int:
     # Spawned workers, not forked ones: a fork of a process that has used rclpy can hang.
     pool = multiprocessing.get_context('spawn').Pool(args.jobs) if args.jobs > 1 else None
     bar = progress(len(tasks))
+    # Each run is written as it ends (an interrupted study keeps what it measured, and
+    # --summarize reports it); the files are rewritten in order at the end.
+    live_runs = open(os.path.join(args.out, 'runs.csv'), 'w', newline='')
+    live_curves = open(os.path.join(args.out, 'curves.csv'), 'w', newline='')
+    run_writer = csv.DictWriter(live_runs, fieldnames=RUN_FIELDS)
+    curve_writer = csv.DictWriter(live_curves, fieldnames=CURVE_FIELDS)
+    run_writer.writeheader()
+    curve_writer.writeheader()
     try:
         results = pool.imap_unordered(run_one, tasks) if pool else map(run_one, tasks)
         for row, curve in results:
             rows.append(row)
             curves += curve
+            run_writer.writerow(row)
+            curve_writer.writerows(curve)
+            live_runs.flush()
+            live_curves.flush()
             bar.update(1)
     finally:
+        live_runs.close()
+        live_curves.close()
         bar.close()
         if pool:
             pool.terminate()
             pool.join()
+    return rows, curves
+
+
+def report(rows: list[dict], curves: list[dict], args, rewrite: bool = True) -> None:
+    """Summary table, CSVs and plot of the runs of ``args.maps`` x ``args.configs``;
+    ``rewrite`` also writes runs.csv and curves.csv back in order."""
+    args.maps = [m for m in args.maps if any(r['map'] == m for r in rows)]
+    args.configs = [c for c in args.configs if any(r['config'] == c for r in rows)]
     order = {(m, c): i for i, (m, c) in enumerate((m, c) for m in args.maps
                                                   for c in args.configs)}
-    rows.sort(key=lambda r: (order[(r['map'], r['config'])], r['seed']))
-    curves.sort(key=lambda c: (order[(c['map'], c['config'])], c['seed'],
-                               c['train_episodes']))
+    rows = sorted((r for r in rows if (r['map'], r['config']) in order),
+                  key=lambda r: (order[(r['map'], r['config'])], r['seed']))
+    curves = sorted((c for c in curves if (c['map'], c['config']) in order),
+                    key=lambda c: (order[(c['map'], c['config'])], c['seed'],
+                                   c['train_episodes']))
     summary = summarize(rows, args)
-    write_csv(os.path.join(args.out, 'runs.csv'), rows, RUN_FIELDS)
-    write_csv(os.path.join(args.out, 'curves.csv'), curves, list(curves[0]))
+    if rewrite:
+        write_csv(os.path.join(args.out, 'runs.csv'), rows, RUN_FIELDS)
+        write_csv(os.path.join(args.out, 'curves.csv'), curves, CURVE_FIELDS)
     write_csv(os.path.join(args.out, 'summary.csv'), summary, list(summary[0]))
     table = markdown(summary, args)
     with open(os.path.join(args.out, 'summary.md'), 'w') as f:
         f.write(table + '\n')
-    plot(os.path.join(args.out, 'learning.png'), curves, args, best)
+    best = {r['map']: r['best_stationary'] for r in rows}
+    plot(os.path.join(args.out, 'learning.png'), curves, args, best,
+         len({r['seed'] for r in rows}))
     print(table)
     print(f'wrote runs.csv, curves.csv, summary.csv, summary.md, learning.png to {args.out}/')
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    os.makedirs(args.out, exist_ok=True)
+    if args.summarize:
+        rows = read_csv(os.path.join(args.out, 'runs.csv'))
+        path = os.path.join(args.out, 'curves.csv')
+        curves = read_csv(path) if os.path.exists(path) else []
+    else:
+        rows, curves = run_study(args)
+    if not rows:
+        print('learning_study: no runs to report', file=sys.stderr)
+        return 1
+    report(rows, curves, args, rewrite=not args.summarize)
     return 0
 
 
