@@ -51,7 +51,12 @@ CONFIGS = {
     'q_visits': ('q_learning', dict(learning_rate_schedule='visits',
                                     learning_rate_exponent=0.51, learning_rate_min=0.02,
                                     discount=0.995)),
+    'q_visits_optimistic': ('q_learning', dict(learning_rate_schedule='visits',
+                                               learning_rate_exponent=0.51,
+                                               learning_rate_min=0.02, discount=0.995,
+                                               initial_value=1.0)),
     'q_decay': ('q_learning', dict(DECAY, discount=0.995)),
+    'q_decay_optimistic': ('q_learning', dict(DECAY, discount=0.995, initial_value=1.0)),
     'double_q_decay': ('double_q_learning', dict(DECAY, discount=0.995)),
     'double_q_visits': ('double_q_learning', dict(learning_rate_schedule='visits',
                                                   learning_rate_exponent=0.51,
@@ -301,6 +306,9 @@ def parse_args(argv):
     rule.add_argument('--min-train-episodes', type=int, default=defaults.min_train_episodes)
     p.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1))
     p.add_argument('--out', default=os.path.join('results', 'learning'))
+    p.add_argument('--append', action='store_true',
+                   help='keep the runs of other maps and configurations already in --out '
+                        '(and report them all)')
     p.add_argument('--summarize', action='store_true',
                    help='run nothing: report the runs.csv and curves.csv already in --out '
                         '(say of an interrupted study)')
@@ -338,17 +346,25 @@ def run_study(args) -> tuple[list[dict], list[dict]]:
           f'{args.seeds} seeds, {args.num_envs} envs each, {args.jobs} jobs); best stationary: '
           + ', '.join(f'{m} {v:.4f}' for m, v in best.items()), flush=True)
     rows, curves = [], []
+    runs_path, curves_path = (os.path.join(args.out, name) for name in ('runs.csv', 'curves.csv'))
+    if args.append and os.path.exists(runs_path):
+        done = {(m, c) for m, c, *_ in tasks}
+        rows = [r for r in read_csv(runs_path) if (r['map'], r['config']) not in done]
+        curves = [c for c in read_csv(curves_path) if (c['map'], c['config']) not in done] \
+            if os.path.exists(curves_path) else []
     # Spawned workers, not forked ones: a fork of a process that has used rclpy can hang.
     pool = multiprocessing.get_context('spawn').Pool(args.jobs) if args.jobs > 1 else None
     bar = progress(len(tasks))
     # Each run is written as it ends (an interrupted study keeps what it measured, and
     # --summarize reports it); the files are rewritten in order at the end.
-    live_runs = open(os.path.join(args.out, 'runs.csv'), 'w', newline='')
-    live_curves = open(os.path.join(args.out, 'curves.csv'), 'w', newline='')
+    live_runs = open(runs_path, 'w', newline='')
+    live_curves = open(curves_path, 'w', newline='')
     run_writer = csv.DictWriter(live_runs, fieldnames=RUN_FIELDS)
     curve_writer = csv.DictWriter(live_curves, fieldnames=CURVE_FIELDS)
     run_writer.writeheader()
     curve_writer.writeheader()
+    run_writer.writerows(rows)
+    curve_writer.writerows(curves)
     try:
         results = pool.imap_unordered(run_one, tasks) if pool else map(run_one, tasks)
         for row, curve in results:
@@ -408,6 +424,9 @@ def main(argv=None) -> int:
     if not rows:
         print('learning_study: no runs to report', file=sys.stderr)
         return 1
+    if args.append:
+        args.maps = list(dict.fromkeys([*(r['map'] for r in rows), *args.maps]))
+        args.configs = list(dict.fromkeys([*(r['config'] for r in rows), *args.configs]))
     report(rows, curves, args, rewrite=not args.summarize)
     return 0
 

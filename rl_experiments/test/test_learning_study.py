@@ -52,3 +52,11 @@ def test_the_study_writes_its_tables(tmp_path):
     assert learning_study.main(['--summarize', '--maps', '4x4', '--configs', 'q_decay',
                                 'double_q_decay', '--out', out]) == 0
     assert open(os.path.join(out, 'summary.md')).read() == first
+    # --append adds a configuration and keeps the runs already there.
+    assert learning_study.main(['--maps', '4x4', '--configs', 'expected_sarsa_decay',
+                                '--seeds', '1', '--episodes', '200', '--num-envs', '8',
+                                '--jobs', '1', '--append', '--out', out]) == 0
+    with open(os.path.join(out, 'runs.csv')) as f:
+        assert [r['config'] for r in csv.DictReader(f)] == \
+            ['q_decay', 'q_decay', 'double_q_decay', 'double_q_decay', 'expected_sarsa_decay']
+    assert 'expected_sarsa_decay' in open(os.path.join(out, 'summary.md')).read()
