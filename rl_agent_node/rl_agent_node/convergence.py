@@ -46,7 +46,7 @@ class ConvergenceConfig(ValidatedConfig):
     patience: int = param(5, 'Evaluations in a row within tolerance that make convergence.',
                           low=1, high=10**6)
     plateau_patience: int = param(
-        60, 'Evaluations without a new best (by more than plateau_delta) that make a plateau; '
+        100, 'Evaluations without a new best (by more than plateau_delta) that make a plateau; '
             '0: no plateau test.', low=0, high=10**6)
     plateau_delta: float = param(0.001, 'A rise of the best value by at most this much is no '
                                         'progress for the plateau test.', low=0.0, high=1.0)

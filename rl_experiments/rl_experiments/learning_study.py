@@ -127,6 +127,37 @@ def settled_from(values: np.ndarray, threshold: float) -> int | None:
     return None if below[-1] == values.size - 1 else int(below[-1]) + 1
 
 
+def rule_columns(rule: ConvergenceConfig, best: float, checkpoints, steps) -> dict:
+    """What the stopping rule would have done in a run with these evaluations: where it
+    stops, why, the best policy it keeps, and how often the learner, had it gone on, was
+    within tolerance after the stop."""
+    values = np.array([v for _, v in checkpoints])
+    stopped, index = stop_point(rule, best, checkpoints)
+    after = values[index + 1:] if index is not None else values[:0]
+    return dict(stop_reason=stopped.decision.reason or 'none',
+                stop_episodes='' if index is None else checkpoints[index][0],
+                stop_steps='' if index is None else int(steps[index]),
+                kept_value=round(stopped.best_value, 6),
+                kept_ratio=round(stopped.best_value / best, 6),
+                after_stop_within=round(float((after >= (1 - rule.tolerance) * best).mean()), 3)
+                if after.size else '')
+
+
+def replay_rule(rows: list[dict], curves: list[dict], rule: ConvergenceConfig) -> None:
+    """Recomputes the rule's columns of ``rows`` from their curves (other rule settings
+    without running anything again)."""
+    by_run = {}
+    for c in curves:
+        by_run.setdefault((c['map'], c['config'], c['seed']), []).append(c)
+    for row in rows:
+        curve = sorted(by_run.get((row['map'], row['config'], row['seed']), []),
+                       key=lambda c: c['train_episodes'])
+        if curve:
+            row.update(rule_columns(rule, row['best_stationary'],
+                                    [(c['train_episodes'], c['value']) for c in curve],
+                                    [c['env_steps'] for c in curve]))
+
+
 def run_one(task) -> tuple[dict, list]:
     map_name, config_name, seed, episodes, num_envs, every, best, target, rule = task
     spec = MAPS[map_name]
@@ -148,21 +179,13 @@ def run_one(task) -> tuple[dict, list]:
     steps = np.array(steps_at[:values.size])
     threshold = target * best
     reach, settle = first_reach(values, threshold), settled_from(values, threshold)
-    stopped, index = stop_point(rule, best, result.checkpoints)
-    within = (values[index + 1:] >= (1 - rule.tolerance) * best).mean() \
-        if index is not None and index + 1 < values.size else float('nan')
     row = dict(map=map_name, config=config_name, algorithm=algorithm, seed=seed,
                episodes=episodes, env_steps=int(steps[-1]), best_stationary=round(best, 6),
                final_value=round(float(values[-1]), 6),
                final_ratio=round(float(values[-1]) / best, 6),
                reach_steps='' if reach is None else int(steps[reach]),
                settle_steps='' if settle is None else int(steps[settle]),
-               stop_reason=stopped.decision.reason or 'none',
-               stop_episodes='' if index is None else result.checkpoints[index][0],
-               stop_steps='' if index is None else int(steps[index]),
-               kept_value=round(stopped.best_value, 6),
-               kept_ratio=round(stopped.best_value / best, 6),
-               after_stop_within='' if np.isnan(within) else round(float(within), 3),
+               **rule_columns(rule, best, result.checkpoints, steps),
                seconds=round(time.perf_counter() - start, 2))
     curve = [dict(map=map_name, config=config_name, seed=seed, train_episodes=e,
                   env_steps=int(s), value=round(v, 6))
@@ -228,9 +251,13 @@ def plot(path: str, curves: list, args, best: dict, seeds: int) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, len(args.maps), figsize=(5 * len(args.maps), 4.2),
+    columns = min(2, len(args.maps))
+    lines = -(-len(args.maps) // columns)
+    fig, axes = plt.subplots(lines, columns, figsize=(6.5 * columns, 4.5 * lines),
                              squeeze=False)
-    for ax, map_name in zip(axes[0], args.maps):
+    for ax in axes.flat[len(args.maps):]:
+        ax.axis('off')
+    for ax, map_name in zip(axes.flat, args.maps):
         for i, config_name in enumerate(args.configs):
             runs = {}
             for c in curves:
@@ -310,8 +337,9 @@ def parse_args(argv):
                    help='keep the runs of other maps and configurations already in --out '
                         '(and report them all)')
     p.add_argument('--summarize', action='store_true',
-                   help='run nothing: report the runs.csv and curves.csv already in --out '
-                        '(say of an interrupted study)')
+                   help='run nothing: report every run in --out/runs.csv and curves.csv (say '
+                        'of an interrupted study), the stopping rule replayed with the '
+                        'settings given here')
     args = p.parse_args(argv)
     for name in ('seeds', 'num_envs', 'evaluate_every', 'jobs'):
         if getattr(args, name) < 1:
@@ -385,9 +413,9 @@ def run_study(args) -> tuple[list[dict], list[dict]]:
     return rows, curves
 
 
-def report(rows: list[dict], curves: list[dict], args, rewrite: bool = True) -> None:
-    """Summary table, CSVs and plot of the runs of ``args.maps`` x ``args.configs``;
-    ``rewrite`` also writes runs.csv and curves.csv back in order."""
+def report(rows: list[dict], curves: list[dict], args) -> None:
+    """Summary table, CSVs (in order) and plot of the runs of ``args.maps`` x
+    ``args.configs``."""
     args.maps = [m for m in args.maps if any(r['map'] == m for r in rows)]
     args.configs = [c for c in args.configs if any(r['config'] == c for r in rows)]
     order = {(m, c): i for i, (m, c) in enumerate((m, c) for m in args.maps
@@ -398,9 +426,8 @@ def report(rows: list[dict], curves: list[dict], args, rewrite: bool = True) -> 
                     key=lambda c: (order[(c['map'], c['config'])], c['seed'],
                                    c['train_episodes']))
     summary = summarize(rows, args)
-    if rewrite:
-        write_csv(os.path.join(args.out, 'runs.csv'), rows, RUN_FIELDS)
-        write_csv(os.path.join(args.out, 'curves.csv'), curves, CURVE_FIELDS)
+    write_csv(os.path.join(args.out, 'runs.csv'), rows, RUN_FIELDS)
+    write_csv(os.path.join(args.out, 'curves.csv'), curves, CURVE_FIELDS)
     write_csv(os.path.join(args.out, 'summary.csv'), summary, list(summary[0]))
     table = markdown(summary, args)
     with open(os.path.join(args.out, 'summary.md'), 'w') as f:
@@ -419,15 +446,16 @@ def main(argv=None) -> int:
         rows = read_csv(os.path.join(args.out, 'runs.csv'))
         path = os.path.join(args.out, 'curves.csv')
         curves = read_csv(path) if os.path.exists(path) else []
+        replay_rule(rows, curves, rule_config(args))
     else:
         rows, curves = run_study(args)
     if not rows:
         print('learning_study: no runs to report', file=sys.stderr)
         return 1
-    if args.append:
-        args.maps = list(dict.fromkeys([*(r['map'] for r in rows), *args.maps]))
-        args.configs = list(dict.fromkeys([*(r['config'] for r in rows), *args.configs]))
-    report(rows, curves, args, rewrite=not args.summarize)
+    if args.append or args.summarize:      # every map and configuration in the files
+        args.maps = list(dict.fromkeys(r['map'] for r in rows))
+        args.configs = list(dict.fromkeys(r['config'] for r in rows))
+    report(rows, curves, args)
     return 0
 
 
