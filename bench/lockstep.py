@@ -171,8 +171,13 @@ def messages_lost(bag_dir: str) -> int | None:
     from rl_bag.run_info import RECORDER_STATS_RECORD
     try:
         bag = Bag(bag_dir)
-        stats = json.loads(bag.metadata_records(RECORDER_STATS_RECORD)[-1]['topics'])
-    except Exception:   # noqa: BLE001 - a figure, not a test: say unknown
+        for _ in bag.messages(topics=()):   # the metadata records are read with the files
+            pass
+        records = [data for name, data in bag.metadata_records()
+                   if name == RECORDER_STATS_RECORD]
+        stats = json.loads(records[-1]['topics'])
+    except Exception as exc:   # noqa: BLE001 - a figure, not a test: say unknown, and why
+        print(f'messages lost: unknown ({type(exc).__name__}: {exc})', file=sys.stderr)
         return None
     lost = 0
     for name, s in stats.items():

@@ -1,7 +1,9 @@
-"""Through the nodes, the visit-count step size settles on the optimum of slippery 4x4, and the
-run is the in-process run with the same seeds."""
+"""Through the nodes, the visit-count step size settles on the optimum of slippery 4x4, the
+agent's stopping rule ends training there by itself, and each run is the in-process run with
+the same seeds."""
 import numpy as np
 
+from rl_agent_node.convergence import ConvergenceConfig
 from rl_agent_node.finite_horizon import policy_return
 from rl_agent_node.q_learning import QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
@@ -36,3 +38,30 @@ def test_visit_count_schedule_settles_on_slippery_4x4_through_the_nodes(run_harn
     here = run_in_process(FrozenLakeConfig(), SEED, 'q_learning', QLearningConfig(**VISITS),
                           SEED, EPISODES, num_envs=NUM_ENVS)
     assert np.array_equal(snapshots[-1], here.algo.table())
+
+
+def test_the_agent_stops_itself_where_the_in_process_run_stops(run_harness):
+    """The stopping rule in the agent node: it evaluates its greedy policy exactly on the
+    model from the wire, stops training by itself, and keeps the best policy: the same stop,
+    the same kept table as in one process with the same seeds."""
+    learner = dict(VISITS, discount=0.995, initial_value=1.0, epsilon_decay=0.9997)
+    rule = dict(stop_rule='converged', evaluate_every=100, stop_patience=5,
+                min_train_episodes=1000)
+    run_harness.start_env(namespace='/stop', parameters={'seed': SEED, 'num_envs': NUM_ENVS})
+    run_harness.start_agent(namespace='/stop', parameters={
+        'seed': SEED, 'train_episodes': 20000, 'q_table_every': 0, **learner, **rule})
+    monitor = run_harness.monitor('/stop')
+    here = run_in_process(FrozenLakeConfig(), SEED, 'q_learning', QLearningConfig(**learner),
+                          SEED, 20000, num_envs=NUM_ENVS,
+                          stop_config=ConvergenceConfig(**rule)).algo_core.rule
+    assert here.decision.reason == 'converged'
+
+    def stopped():
+        status = monitor.status(': env input')
+        return len(monitor.evaluation_episodes()) > 0 and \
+            status.get('evaluations') == here.evaluations
+    assert monitor.spin_until(stopped, 240), (len(monitor.training_episodes()),
+                                              monitor.status(': env input'))
+    assert monitor.status(': env input')['best_episodes'] == here.best_episodes
+    assert np.array_equal(monitor.q_table, here.best_table)
+    assert policy_return(MODEL, monitor.q_table.argmax(axis=1), 100) >= 0.99 * 0.7402

@@ -24,6 +24,7 @@ from visualization_msgs.msg import MarkerArray
 from rl_agent_node import checkpoints
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
+from rl_agent_node.convergence import ConvergenceConfig, make_rule
 from rl_core.checkpoint import CheckpointError, check_writable
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
@@ -103,7 +104,7 @@ class EnvStream:
                                                 contract.STREAM_QOS)
         node.create_subscription(String, topic(contract.TOPIC_DESCRIPTION),
                                  self.on_description, contract.LATCHED_QOS)
-        if ALGORITHMS[node.config.algorithm].needs_model:
+        if node.needs_model:
             node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
                                      self.on_model, contract.LATCHED_QOS)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
@@ -177,7 +178,11 @@ class AgentNode(Node):
         self.config = declare_config(self, AgentNodeConfig)
         self.entry = ALGORITHMS[self.config.algorithm]
         self.algo_config = declare_config(self, self.entry.config_cls)
+        self.stop_config = declare_config(self, ConvergenceConfig)
         reject_unknown_parameters(self)
+        self.check_stop_rule()
+        # Planners plan from the env's exact model; the stopping rule evaluates with it.
+        self.needs_model = self.entry.needs_model or self.stop_config.stop_rule != 'none'
         self.start_state = self.check_checkpoint_paths()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
@@ -218,6 +223,39 @@ class AgentNode(Node):
             return namespace.rstrip('/') or '/'
         return _join(self.get_namespace(), namespace)
 
+    def check_stop_rule(self) -> None:
+        c, rule = self.config, self.stop_config
+        if rule.stop_rule == 'none':
+            return
+        if self.entry.needs_model or self.entry.per_row:
+            raise ConfigError('stop_rule', f'{c.algorithm} does not train a Q-table on a '
+                                           f'tabular env: it has nothing to stop')
+        if c.train_episodes and c.train_episodes < rule.min_train_episodes:
+            raise ConfigError('train_episodes', f'{c.train_episodes} is below '
+                                                f'min_train_episodes {rule.min_train_episodes}')
+
+    def make_stop_rule(self, description: dict, model):
+        """(rule, evaluate) for the core, or (None, None) without a stopping rule."""
+        if self.stop_config.stop_rule == 'none':
+            return None, None
+        horizon = (description.get('parameters') or {}).get('max_episode_steps')
+        if not isinstance(horizon, int) or horizon <= 0:
+            raise DescriptionError('the stopping rule needs the env\'s step limit '
+                                   '(parameters.max_episode_steps)')
+        started = time.monotonic()
+        rule, evaluate = make_rule(self.stop_config, model, horizon, self.config.train_episodes)
+        if rule.optimum is None:
+            self.get_logger().warn('the best stationary value is out of reach of the exact '
+                                   'search: only a plateau or train_episodes stop training')
+        else:
+            source = 'stop_optimum' if self.stop_config.stop_optimum else \
+                f'the best stationary policy within {horizon} steps, computed in ' \
+                f'{time.monotonic() - started:.1f} s'
+            self.get_logger().info(
+                f'stopping rule: converged at >= {1 - self.stop_config.stop_tolerance:g} x '
+                f'{rule.optimum:.4f} ({source})')
+        return rule, evaluate
+
     # --- checkpoints: checked at start-up, written atomically ------------------------------
 
     def check_checkpoint_paths(self):
@@ -246,8 +284,8 @@ class AgentNode(Node):
             return
         core = self.core
         checkpoints.save(self.config.save_path, checkpoints.AgentState(
-            self.config.algorithm, core.train_episodes_done, core.episodes_done, core.mode),
-            core.algorithm)
+            self.config.algorithm, core.train_episodes_done, core.episodes_done, core.mode,
+            convergence={} if core.rule is None else core.rule.state_dict()), core.algorithm)
         self.last_checkpoint_episodes = core.train_episodes_done
         self.get_logger().info(f'checkpoint ({why}): {self.config.save_path} after '
                                f'{core.train_episodes_done} training episodes')
@@ -286,7 +324,12 @@ class AgentNode(Node):
         if stream.server is not None and \
                 time.monotonic() - stream.last_seen < self.config.rebind_after:
             return
-        if self.entry.needs_model and stream.model is None:
+        if self.needs_model and stream.model is None:
+            newest = stream.candidates[list(stream.candidates)[-1]]
+            if newest.get('model') is False and self.core is None:
+                raise ConfigError('algorithm' if self.entry.needs_model else 'stop_rule',
+                                  f'needs the env\'s model, and {newest.get("env_id")} '
+                                  f'publishes none')
             return
         run_id = list(stream.candidates)[-1]       # the newest description
         description = stream.candidates.pop(run_id)
@@ -331,8 +374,10 @@ class AgentNode(Node):
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
                                     self.config.seed, num_rows, stream.model)
         self.spaces = (description.get('observation_space'), description.get('action_space'))
+        rule, evaluate = self.make_stop_rule(description, stream.model)
         self.core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
-                              self.config.q_table_every, self.config.mode)
+                              self.config.q_table_every, self.config.mode, rule=rule,
+                              evaluate=evaluate)
         if self.start_state is not None:
             path, state, algo_state = self.start_state
             try:
@@ -342,6 +387,12 @@ class AgentNode(Node):
             self.core.train_episodes_done = state.train_episodes_done
             self.core.episodes_done = state.episodes_done
             self.last_checkpoint_episodes = state.train_episodes_done
+            if rule is not None and state.convergence:
+                try:
+                    rule.load_state_dict(state.convergence)
+                except ValueError as exc:
+                    raise ConfigError('load_path', f'{path}: {exc}') from None
+            self.resume_mode()
             self.get_logger().info(f'started from {path} ({state.train_episodes_done} training '
                                    f'episodes done, epsilon {algorithm.epsilon})')
         if algorithm.counts() is not None:
@@ -350,6 +401,19 @@ class AgentNode(Node):
         if self.entry.needs_model:
             self.get_logger().info(algorithm.summary())
             self.publish_q_table()
+
+    def resume_mode(self) -> None:
+        """A checkpoint taken after training ended starts in eval (with the kept policy when
+        the stopping rule ended it), not training again."""
+        core, budget = self.core, self.config.train_episodes
+        stopped = core.rule is not None and core.rule.decision.stop
+        if stopped:
+            core.kept_policy = core.rule.best_table.argmax(axis=1)
+        if stopped or (budget and core.train_episodes_done >= budget):
+            core.set_mode('eval')
+            if self.config.mode != 'eval':
+                self.set_parameters([Parameter('mode', value='eval')])
+            self.get_logger().info('training had ended in the checkpoint: evaluating')
 
     # --- the hot path's outputs ----------------------------------------------------------------
 
@@ -369,8 +433,16 @@ class AgentNode(Node):
         if every and core.train_episodes_done - self.last_checkpoint_episodes >= every:
             self.checkpoint_due = True
         if core.switched_to_eval:
-            self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
-                                   f'switching to eval')
+            rule = core.rule
+            if rule is not None and rule.decision.stop:
+                self.get_logger().info(
+                    f'training stopped ({rule.decision.reason}) after '
+                    f'{core.train_episodes_done} training episodes; acting with the best '
+                    f'greedy policy seen (exact value {rule.best_value:.4f}, after '
+                    f'{rule.best_episodes} episodes); switching to eval')
+            else:
+                self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
+                                       f'switching to eval')
             # Through the parameter service's own path, so `mode` reads eval; it publishes
             # the Q-table of the switch.
             self.set_parameters([Parameter('mode', value='eval')])
@@ -382,11 +454,12 @@ class AgentNode(Node):
         self.core.snapshot_due = False
         algorithm = self.core.algorithm
         row_axis = contract.ROW_AXIS_ENV if self.entry.per_row else contract.STATE_AXIS
-        self.q_pub.publish(codec.encode_q_table(algorithm.table(), row_axis))
+        table = self.core.table()
+        self.q_pub.publish(codec.encode_q_table(table, row_axis))
         counts = algorithm.counts()
         if self.counts_pub is not None and counts is not None:
             self.counts_pub.publish(codec.encode_action_counts(counts, row_axis))
-        self.publish_view(algorithm.table(), counts)
+        self.publish_view(table, counts)
 
     def publish_view(self, table: np.ndarray, counts) -> None:
         """The live view of what was learned, with every Q-table: the greedy policy and V
@@ -440,6 +513,12 @@ class AgentNode(Node):
         counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
         counters['matched_action'] = sum(s.action_pub.get_subscription_count()
                                          for s in self.streams)
+        rule = self.core.rule if self.core is not None else None
+        if rule is not None:   # the stopping rule: values as text beside the counters
+            counters.update(evaluations=rule.evaluations, stop_reason=rule.decision.reason,
+                            greedy_value=f'{rule.last_value or 0.0:.6f}',
+                            best_value=f'{max(rule.best_value, 0.0):.6f}',
+                            best_episodes=rule.best_episodes)
         warnings = []
         for stream in self.streams:
             publishers = self.count_publishers(stream.state_topic)

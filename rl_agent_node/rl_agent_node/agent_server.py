@@ -13,8 +13,9 @@ step it last answered and the transition it last learned, so that
   (forged or stale): a forged ``terminated`` costs one fake transition, never the run.
 
 Within one message: learn from its transitions, end its finished episodes (statistics, decay
-per episode, the switch to evaluation after ``train_episodes``), then act on every row that
-needs an answer, with one call into the algorithm.
+per episode, the exact evaluation a stopping rule asks for, the switch to evaluation after
+``train_episodes`` or when the rule stops training), then act on every row that needs an
+answer, with one call into the algorithm (or into the policy the rule kept).
 
 The agent node is a thin adapter around these classes; the in-process rollout loop drives the
 same ones, so both run the same calls in the same order.
@@ -35,11 +36,23 @@ MAX_HELD = 64
 class AgentCore:
     """The algorithm and what every stream shares. ``finish`` turns ended episodes into
     statistics rows (``contract.EPISODE_STATS_FIELDS`` order), decays the algorithm's schedules
-    for training episodes and switches to evaluation after ``train_episodes`` of them."""
+    for training episodes and switches to evaluation after ``train_episodes`` of them.
+
+    With a stopping ``rule`` (:class:`~rl_agent_node.convergence.ConvergenceRule`) and
+    ``evaluate`` (a table -> the exact value of its first-index greedy policy), the greedy
+    policy is evaluated whenever the rule says one is due; when the rule stops training the
+    core switches to evaluation and acts with the best greedy policy the rule saw (``table``
+    is then that policy's table) until the mode is set to train again. The decision depends
+    only on the episodes, so a run stops at the same episode in one process and across nodes."""
 
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
-                 q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0):
+                 q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
+                 rule=None, evaluate=None):
+        if (rule is None) != (evaluate is None):
+            raise ValueError('a stopping rule needs evaluate, and evaluate a rule')
         self.algorithm = algorithm
+        self.rule, self.evaluate = rule, evaluate
+        self.kept_policy: np.ndarray | None = None   # acting in eval once the rule stopped
         self.stats_window = int(stats_window)
         self.train_episodes = int(train_episodes)
         self.q_table_every = int(q_table_every)
@@ -60,6 +73,40 @@ class AgentCore:
             self.mode = mode
             self.successes = np.zeros(0, dtype=bool)
             self.snapshot_due = True
+            if mode == 'train':
+                self.kept_policy = None   # training again, from the learner's own table
+
+    # --- acting: the learner, or the policy the stopping rule kept ---------------------------
+
+    def act(self, rows: np.ndarray, states: np.ndarray, explore: bool) -> np.ndarray:
+        if self.kept_policy is not None and self.evaluating:
+            return self.kept_policy[states]
+        return self.algorithm.act(rows, states, explore)
+
+    def act_one(self, row: int, state: int, explore: bool) -> int:
+        if self.kept_policy is not None and self.evaluating:
+            return int(self.kept_policy[state])
+        return self.algorithm.act_one(row, state, explore)
+
+    def table(self) -> np.ndarray:
+        """The values acted on: the kept policy's table once the rule stopped training."""
+        if self.kept_policy is not None and self.evaluating:
+            return self.rule.best_table
+        return self.algorithm.table()
+
+    def _observe(self) -> None:
+        """The stopping rule's evaluation, when one is due; stops training if it says so."""
+        rule = self.rule
+        if rule is None or self.evaluating or rule.decision.stop:
+            return
+        done = self.train_episodes_done
+        if not (rule.due(done) or (self.train_episodes and done >= self.train_episodes)):
+            return
+        table = np.array(self.algorithm.table(), dtype=np.float64)
+        if rule.observe(done, self.evaluate(table), table).stop:
+            self.kept_policy = rule.best_table.argmax(axis=1)
+            self.set_mode('eval')
+            self.switched_to_eval = True
 
     def finish(self, rows: np.ndarray, episode_ids: np.ndarray, returns: np.ndarray,
                lengths: np.ndarray, evaluation: np.ndarray) -> np.ndarray:
@@ -89,6 +136,8 @@ class AgentCore:
         stats[:, 6] = np.where(evaluation | (epsilon is None), 0.0,
                                0.0 if epsilon is None else epsilon)
         self.switched_to_eval = False
+        if n_train:
+            self._observe()
         if self.train_episodes and before < self.train_episodes <= self.train_episodes_done \
                 and not self.evaluating:
             self.set_mode('eval')
@@ -313,7 +362,7 @@ class StreamServer:
                 self.episode_length[i] = 0
             act, resend = not answered, answered
         if act:
-            action = core.algorithm.act_one(i + self.row_offset, s, not core.evaluating)
+            action = core.act_one(i + self.row_offset, s, not core.evaluating)
             self.acted_episode[i], self.acted_step[i] = e, k
             self.acted_state[i], self.acted_action[i] = s, action
             c['actions'] += 1
@@ -393,7 +442,7 @@ class StreamServer:
         actions = np.zeros(i.shape[0], dtype=np.int64)
         if act.any():
             ir = i[act]
-            chosen = core.algorithm.act(ir + self.row_offset, s[act], not core.evaluating)
+            chosen = core.act(ir + self.row_offset, s[act], not core.evaluating)
             actions[act] = chosen
             self.acted_episode[ir], self.acted_step[ir] = e[act], k[act]
             self.acted_state[ir], self.acted_action[ir] = s[act], chosen

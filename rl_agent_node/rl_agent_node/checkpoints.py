@@ -13,6 +13,7 @@ from rl_core import checkpoint
 
 KIND = 'agent'
 _ALGO = 'algorithm.'
+_RULE = 'convergence.'
 
 
 @dataclass
@@ -23,10 +24,12 @@ class AgentState:
     episodes_done: int = 0
     mode: str = 'train'
     extra: dict = field(default_factory=dict)
+    convergence: dict = field(default_factory=dict)   # the stopping rule's state, if any
 
 
 def save(path: str, state: AgentState, algorithm) -> None:
     values = {_ALGO + k: v for k, v in algorithm.state_dict().items()}
+    values.update({_RULE + k: v for k, v in state.convergence.items()})
     values.update(algorithm_name=state.algorithm, train_episodes_done=state.train_episodes_done,
                   episodes_done=state.episodes_done, mode=state.mode, extra=state.extra)
     checkpoint.save(path, KIND, values)
@@ -38,7 +41,8 @@ def load(path: str) -> tuple[AgentState, dict]:
     try:
         state = AgentState(str(values['algorithm_name']), int(values['train_episodes_done']),
                            int(values['episodes_done']), str(values['mode']),
-                           dict(values.get('extra') or {}))
+                           dict(values.get('extra') or {}),
+                           {k[len(_RULE):]: v for k, v in values.items() if k.startswith(_RULE)})
     except KeyError as exc:
         raise checkpoint.CheckpointError(f'{path}: agent checkpoint without {exc}') from None
     algorithm_state = {k[len(_ALGO):]: v for k, v in values.items() if k.startswith(_ALGO)}

@@ -31,11 +31,24 @@ def policy_return(model: TabularModel, policy: np.ndarray, horizon: int) -> floa
     """The exact expected return from the start within ``horizon`` steps of a stationary
     deterministic ``policy`` (one action per state)."""
     policy = np.asarray(policy, dtype=np.int64)
-    value = np.zeros(model.n_states)
     rows = np.arange(model.n_states)
+    # The policy's chain once (S x S), then one matrix-vector product a step: an agent
+    # evaluates its greedy policy this way every evaluate_every episodes while it trains.
+    transition = model.transition[rows, policy]
+    expected = np.einsum('ij,ij->i', transition, model.reward[rows, policy])
+    continuing = transition * ~model.terminal[None, :]
+    expected[model.terminal] = 0.0
+    continuing[model.terminal] = 0.0
+    value = np.zeros(model.n_states)
     for _ in range(horizon):
-        value = _backup(model, value)[rows, policy]
+        value = expected + continuing @ value
     return float(value[model.start])
+
+
+def greedy_value(model: TabularModel, table: np.ndarray, horizon: int) -> float:
+    """``policy_return`` of the first-index greedy policy of a Q-table (what an agent that
+    breaks no ties would play)."""
+    return policy_return(model, np.asarray(table).argmax(axis=1), horizon)
 
 
 # --- the best stationary policy within a step limit -------------------------------------------

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rl_agent_node.finite_horizon import best_stationary_return, policy_return
 from rl_agent_node.render import render_policy, render_values
 from rl_core import checkpoint
 from rl_core.config import ConfigError, ValidatedConfig, param
@@ -257,3 +258,14 @@ class PlannedAgent:
 
     def load(self, path: str) -> None:
         self.load_state_dict(checkpoint.load(path, self.name))
+
+
+def best_stationary(model: TabularModel, horizon: int) -> tuple[float, np.ndarray]:
+    """The best stationary policy within ``horizon`` steps (its exact value, the policy), by
+    the exact search started from the best of the policies planned with a few discounts (a
+    good incumbent makes the search seconds instead of minutes on 8x8). Raises
+    ``RuntimeError`` when the search is too large."""
+    candidates = [ValueIteration(ValueIterationConfig(discount=g)).plan(model).policy
+                  for g in (0.99, 0.995, 0.999)]
+    incumbent = max(candidates, key=lambda p: policy_return(model, p, horizon))
+    return best_stationary_return(model, horizon, incumbent=incumbent)

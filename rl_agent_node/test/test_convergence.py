@@ -8,11 +8,11 @@ from rl_core.config import ConfigError
 OPTIMUM = 0.8
 
 
-def rule(**kw):
+def rule(budget=0, **kw):
     kw.setdefault('stop_rule', 'converged')
     kw.setdefault('evaluate_every', 100)
     kw.setdefault('min_train_episodes', 0)
-    return ConvergenceRule(ConvergenceConfig(**kw), OPTIMUM)
+    return ConvergenceRule(ConvergenceConfig(**kw), OPTIMUM, budget)
 
 
 def feed(r, values, start=1):
@@ -25,7 +25,7 @@ def first_stop(decisions):
 
 
 def test_a_lucky_spike_does_not_stop_it():
-    r = rule(patience=3, plateau_patience=0)
+    r = rule(stop_patience=3, plateau_patience=0)
     # within tolerance (>= 0.792) twice in a row, then a drop: no three in a row
     decisions = feed(r, [0.1, 0.5, 0.80, 0.79, 0.3, 0.8, 0.795, 0.6, 0.8])
     assert first_stop(decisions) is None
@@ -33,7 +33,7 @@ def test_a_lucky_spike_does_not_stop_it():
 
 
 def test_patience_in_a_row_within_tolerance_converges():
-    r = rule(patience=3, plateau_patience=0)
+    r = rule(stop_patience=3, plateau_patience=0)
     decisions = feed(r, [0.1, 0.5, 0.795, 0.8, 0.793, 0.2])
     assert first_stop(decisions) == (4, 'converged')
     assert r.threshold == pytest.approx(0.792)
@@ -42,13 +42,13 @@ def test_patience_in_a_row_within_tolerance_converges():
 
 
 def test_not_before_min_train_episodes():
-    r = rule(patience=2, min_train_episodes=500)
+    r = rule(stop_patience=2, min_train_episodes=500)
     decisions = feed(r, [0.8] * 6)
     assert first_stop(decisions) == (4, 'converged')      # at 500 episodes
 
 
 def test_a_plateau_stops_a_learner_that_never_settles_and_keeps_its_best():
-    r = rule(patience=3, plateau_patience=5, plateau_delta=0.01)
+    r = rule(stop_patience=3, plateau_patience=5, plateau_delta=0.01)
     swinging = [0.2, 0.6, 0.79, 0.5, 0.785, 0.7, 0.795, 0.6, 0.7, 0.55, 0.8, 0.7]
     decisions = feed(r, swinging)
     # no new best by more than 0.01 after 0.79 (index 2) for 5 evaluations: stop at index 7
@@ -60,19 +60,19 @@ def test_a_plateau_stops_a_learner_that_never_settles_and_keeps_its_best():
 
 
 def test_steady_progress_is_no_plateau():
-    r = rule(patience=3, plateau_patience=3, plateau_delta=0.01)
+    r = rule(stop_patience=3, plateau_patience=3, plateau_delta=0.01)
     assert first_stop(feed(r, np.linspace(0.0, 0.7, 30))) is None
 
 
 def test_the_budget_stops_it():
-    r = rule(patience=3, plateau_patience=0, max_train_episodes=450)
+    r = rule(stop_patience=3, plateau_patience=0, budget=450)
     decisions = feed(r, [0.1, 0.2, 0.3, 0.4, 0.5])
     assert first_stop(decisions) == (4, 'budget')
     assert r.best_value == 0.5
 
 
 def test_stop_rule_none_only_stops_at_the_budget_but_keeps_the_best():
-    r = rule(stop_rule='none', patience=1, plateau_patience=1, max_train_episodes=600)
+    r = rule(stop_rule='none', stop_patience=1, plateau_patience=1, budget=600)
     decisions = feed(r, [0.8, 0.8, 0.7, 0.1, 0.1, 0.1])
     assert first_stop(decisions) == (5, 'budget')
     assert r.best_value == 0.8 and r.best_episodes == 100
@@ -80,7 +80,7 @@ def test_stop_rule_none_only_stops_at_the_budget_but_keeps_the_best():
 
 def test_unknown_optimum_stops_only_by_plateau_or_budget():
     r = ConvergenceRule(ConvergenceConfig(stop_rule='converged', min_train_episodes=0,
-                                          patience=1, plateau_patience=4), None)
+                                          stop_patience=1, plateau_patience=4), None)
     decisions = feed(r, [0.5, 0.9, 0.9, 0.9, 0.9, 0.9])
     assert first_stop(decisions) == (5, 'plateau') and r.threshold is None
 
@@ -91,7 +91,7 @@ def test_a_noisy_learner_near_the_optimum_converges_and_a_noisy_one_far_below_do
     rng = np.random.default_rng(0)
     near = np.where(rng.random(200) < 0.9, OPTIMUM, 0.6)
     far = np.where(rng.random(200) < 0.3, 0.795, 0.6)
-    r_near, r_far = rule(patience=5), rule(patience=5, plateau_patience=60)
+    r_near, r_far = rule(stop_patience=5), rule(stop_patience=5, plateau_patience=60)
     stop_near, stop_far = first_stop(feed(r_near, near)), first_stop(feed(r_far, far))
     assert stop_near[1] == 'converged' and stop_near[0] < 30
     assert stop_far[1] == 'plateau'
@@ -99,7 +99,7 @@ def test_a_noisy_learner_near_the_optimum_converges_and_a_noisy_one_far_below_do
 
 def test_decisions_depend_only_on_the_observations():
     values = np.random.default_rng(4).random(80)
-    a, b = rule(patience=2), rule(patience=2)
+    a, b = rule(stop_patience=2), rule(stop_patience=2)
     assert feed(a, values) == feed(b, values)
 
 
@@ -113,9 +113,9 @@ def test_due_counts_crossed_multiples():
 
 
 def test_state_round_trip():
-    r = rule(patience=4, plateau_patience=10)
+    r = rule(stop_patience=4, plateau_patience=10)
     feed(r, [0.1, 0.79, 0.8, 0.3])
-    other = rule(patience=4, plateau_patience=10)
+    other = rule(stop_patience=4, plateau_patience=10)
     other.load_state_dict(r.state_dict())
     rest = [0.8, 0.8, 0.8, 0.8, 0.8]
     assert feed(other, rest, start=5) == feed(r, rest, start=5)
@@ -124,15 +124,15 @@ def test_state_round_trip():
 
 def test_replaying_checkpoints_finds_the_stop():
     checkpoints = [(100 * (i + 1), v) for i, v in enumerate([0.1, 0.8, 0.8, 0.8, 0.8])]
-    r, index = stop_point(ConvergenceConfig(stop_rule='converged', patience=3,
+    r, index = stop_point(ConvergenceConfig(stop_rule='converged', stop_patience=3,
                                             min_train_episodes=0), OPTIMUM, checkpoints)
     assert index == 3 and r.decision.reason == 'converged' and r.best_episodes == 200
 
 
 def test_config_is_validated():
     with pytest.raises(ConfigError) as err:
-        ConvergenceConfig(min_train_episodes=5000, max_train_episodes=1000)
-    assert err.value.name == 'max_train_episodes'
+        ConvergenceRule(ConvergenceConfig(min_train_episodes=5000), OPTIMUM, budget=1000)
+    assert err.value.name == 'train_episodes'
     with pytest.raises(ConfigError) as err:
         ConvergenceConfig(stop_rule='whenever')
     assert err.value.name == 'stop_rule'

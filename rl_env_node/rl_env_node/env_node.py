@@ -113,7 +113,7 @@ class EnvNode(Node):
             self.entry.describe(self.env_config, self.env),
             node=self.get_fully_qualified_name(), run_id=self.run_id, seed=cfg.seed,
             num_envs=cfg.num_envs, observation_size=self.observation_size,
-            autoreset='same_step', max_rows=cfg.num_envs,
+            autoreset='same_step', max_rows=cfg.num_envs, model=self.entry.model is not None,
             fields={'state': list(contract.state_fields(self.observation_size)),
                     'reward': list(contract.REWARD_FIELDS),
                     'action': list(contract.ACTION_FIELDS)},

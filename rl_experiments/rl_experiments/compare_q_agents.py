@@ -28,7 +28,8 @@ import numpy as np
 
 from rl_agent_node.q_learning import QLearningConfig
 from rl_agent_node.q_network import QNetworkConfig
-from rl_experiments.in_process import greedy_value, run_in_process
+from rl_agent_node.finite_horizon import greedy_value
+from rl_experiments.in_process import run_in_process
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
 # name -> (agent node algorithm, config class, fixed settings)

@@ -14,7 +14,8 @@ import numpy as np
 
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
-from rl_agent_node.finite_horizon import policy_return
+from rl_agent_node.convergence import make_rule
+from rl_agent_node.finite_horizon import greedy_value
 from rl_core import rollout
 from rl_env_node.env_server import EnvServer
 from rl_env_node.envs.registry import ENVIRONMENTS
@@ -35,18 +36,15 @@ class RunResult:
     batch_steps: int = 0
     env_steps: int = 0
     algo: object = None
+    algo_core: object = None    # the agent's AgentCore (mode, stopping rule, kept policy)
     env: object = None
-
-
-def greedy_value(model, q: np.ndarray, horizon: int) -> float:
-    """The exact success probability of the first-index greedy policy of ``q``."""
-    return policy_return(model, np.asarray(q).argmax(axis=1), horizon)
 
 
 def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                  num_envs: int = 1, env_id: str | None = None, train_episodes: int = 0,
-                 q_table_every: int = 0, stats_window: int = 100):
-    """(env server, agent stream server) as an env node and an agent node would build them."""
+                 q_table_every: int = 0, stats_window: int = 100, stop_config=None):
+    """(env server, agent stream server) as an env node and an agent node would build them
+    (``stop_config``: the agent's stopping rule parameters, a ConvergenceConfig)."""
     env_id = env_id or next(name for name, e in ENVIRONMENTS.items()
                             if isinstance(env_config, e.config_cls))
     entry = ENVIRONMENTS[env_id]
@@ -60,7 +58,12 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
     model = entry.model(vector_env) if entry.model is not None else None
     algo = build_algorithm(algorithm, algo_config, description, agent_seed, num_envs,
                            model if ALGORITHMS[algorithm].needs_model else None)
-    core = AgentCore(algo, stats_window, train_episodes, q_table_every)
+    rule = evaluate = None
+    if stop_config is not None:
+        rule, evaluate = make_rule(stop_config, model, env_config.max_episode_steps,
+                                   train_episodes)
+    core = AgentCore(algo, stats_window, train_episodes, q_table_every, rule=rule,
+                     evaluate=evaluate)
     agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID,
                          description['observation_space'].get('n'))
     return env, agent
@@ -68,21 +71,24 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
 
 def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                    train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
-                   num_envs: int = 1, on_stats=None, until=None) -> RunResult:
+                   num_envs: int = 1, on_stats=None, until=None,
+                   stop_config=None) -> RunResult:
     """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
-    evaluation, as its ``train_episodes`` parameter does) and evaluates ``eval_episodes``.
+    evaluation, as its ``train_episodes`` parameter does; with ``stop_config`` its stopping
+    rule may end training sooner) and evaluates ``eval_episodes``.
     With ``checkpoint_every`` the exact greedy value is recorded every that many training
     episodes (a FrozenLake model is needed). ``until(result)``, asked after every batch of
     finished episodes, ends the run early when it says so."""
     env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
-                              num_envs, train_episodes=train_episodes)
+                              num_envs, train_episodes=train_episodes,
+                              stop_config=stop_config)
     core = agent.core
     model = None
     if checkpoint_every:
         model = ENVIRONMENTS[next(n for n, e in ENVIRONMENTS.items()
                                   if isinstance(env_config, e.config_cls))].model(env.env)
     horizon = getattr(env_config, 'max_episode_steps', 0)
-    result = RunResult(algo=core.algorithm, env=env)
+    result = RunResult(algo=core.algorithm, algo_core=core, env=env)
     evaluated = [0]
 
     def stats(rows: np.ndarray) -> None:
@@ -103,7 +109,9 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
             on_stats(rows)
 
     def finished() -> bool:
-        return (core.train_episodes_done >= train_episodes and evaluated[0] >= eval_episodes) \
+        trained = core.train_episodes_done >= train_episodes or (
+            core.rule is not None and core.rule.decision.stop)
+        return (trained and evaluated[0] >= eval_episodes) \
             or (until is not None and until(result))
 
     try:

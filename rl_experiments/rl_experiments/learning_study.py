@@ -6,7 +6,7 @@ batching), in process: the env node's and the agent node's own servers, the same
 seeds as a run through the nodes (``rl_experiments.in_process``). Every ``--evaluate-every``
 training episodes the greedy policy is evaluated exactly (backward induction over the step
 limit) and compared with the best any stationary policy reaches
-(``finite_horizon.best_stationary_return``). Per run: the final value, the env steps until the
+(``planning.best_stationary``). Per run: the final value, the env steps until the
 value first reached ``--target`` x best and until it stayed there, and what the stopping rule
 (``rl_agent_node.convergence``, replayed over the evaluations: it changes nothing before it
 says stop) would have done: when it stops, why, and the value of the best policy it keeps.
@@ -29,8 +29,7 @@ from gymnasium.envs.toy_text.frozen_lake import generate_random_map
 
 from rl_agent_node.algorithms import ALGORITHMS
 from rl_agent_node.convergence import ConvergenceConfig, stop_point
-from rl_agent_node.finite_horizon import best_stationary_return, policy_return
-from rl_agent_node.planning import ValueIteration, ValueIterationConfig
+from rl_agent_node import planning
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_experiments.in_process import run_in_process
 
@@ -94,12 +93,8 @@ CURVE_FIELDS = ('map', 'config', 'seed', 'train_episodes', 'env_steps', 'value')
 def best_stationary(env: FrozenLakeConfig) -> float:
     """The best stationary policy's exact value, searched from the planned policy (a good
     incumbent makes the branch and bound fast)."""
-    model = tabular_model(make_frozen_lake(env))
-    horizon = env.max_episode_steps
-    candidates = [ValueIteration(ValueIterationConfig(discount=g)).plan(model).policy
-                  for g in (0.99, 0.995, 0.999)]
-    incumbent = max(candidates, key=lambda p: policy_return(model, p, horizon))
-    return best_stationary_return(model, horizon, incumbent=incumbent)[0]
+    return planning.best_stationary(tabular_model(make_frozen_lake(env)),
+                                    env.max_episode_steps)[0]
 
 
 def algo_config(name: str):
@@ -109,7 +104,7 @@ def algo_config(name: str):
 
 def rule_config(args) -> ConvergenceConfig:
     return ConvergenceConfig(stop_rule='converged', evaluate_every=args.evaluate_every,
-                             tolerance=args.tolerance, patience=args.patience,
+                             stop_tolerance=args.tolerance, stop_patience=args.patience,
                              plateau_patience=args.plateau_patience,
                              min_train_episodes=args.min_train_episodes)
 
@@ -139,7 +134,7 @@ def rule_columns(rule: ConvergenceConfig, best: float, checkpoints, steps) -> di
                 stop_steps='' if index is None else int(steps[index]),
                 kept_value=round(stopped.best_value, 6),
                 kept_ratio=round(stopped.best_value / best, 6),
-                after_stop_within=round(float((after >= (1 - rule.tolerance) * best).mean()), 3)
+                after_stop_within=round(float((after >= (1 - rule.stop_tolerance) * best).mean()), 3)
                 if after.size else '')
 
 
@@ -327,8 +322,8 @@ def parse_args(argv):
                    help='the share of the best stationary value that counts as reached')
     rule = p.add_argument_group('the stopping rule replayed over every run')
     defaults = ConvergenceConfig()
-    rule.add_argument('--tolerance', type=float, default=defaults.tolerance)
-    rule.add_argument('--patience', type=int, default=defaults.patience)
+    rule.add_argument('--tolerance', type=float, default=defaults.stop_tolerance)
+    rule.add_argument('--patience', type=int, default=defaults.stop_patience)
     rule.add_argument('--plateau-patience', type=int, default=defaults.plateau_patience)
     rule.add_argument('--min-train-episodes', type=int, default=defaults.min_train_episodes)
     p.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1))
