@@ -9,7 +9,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from rl_bag.reader import Bag
-from rl_runtime.processes import resolve_executable
+from rl_runtime.launching import resolve_executable
 
 
 def run_tool(name, *args):

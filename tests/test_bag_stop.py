@@ -10,7 +10,7 @@ import pytest
 from bag_helpers import start_recorder, wait_matched
 
 from rl_bag.reader import Bag
-from rl_runtime.processes import resolve_executable
+from rl_runtime.launching import resolve_executable
 
 SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
 # Generous: the tools stop in well under a second; this only bounds a hang.

@@ -22,7 +22,7 @@ from websockets.asyncio.client import connect
 
 from rl_msgs_py import codec, contract
 from rl_msgs_py.view_codec import encode_policy_markers, inspect_policy_markers
-from rl_runtime.processes import node_command
+from rl_runtime.launching import node_command
 
 SUBPROTOCOL = 'foxglove.sdk.v1'
 NAMESPACE = '/viztest'

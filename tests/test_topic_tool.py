@@ -7,7 +7,7 @@ import subprocess
 import sys
 import time
 
-from rl_runtime.processes import NodeProcess, resolve_executable
+from rl_runtime.launching import NodeProcess, resolve_executable
 
 HERE = os.path.dirname(__file__)
 TOPICS = 21
