@@ -62,9 +62,16 @@ export PATH="$VENV/bin:$PATH"
 src_hash="$(find rl_*/ -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -print0 \
     | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [ "$(cat install/.sources.sha256 2>/dev/null)" != "$src_hash" ]; then
+    # A file removed or renamed in a package would linger in build/ and install/ (and keep
+    # stale imports working here only): when the list of files changes, build from scratch.
+    names_hash="$(find rl_*/ -type f -not -path '*/__pycache__/*' -not -name '*.pyc' | sort | sha256sum)"
+    if [ "$(cat install/.names.sha256 2>/dev/null)" != "$names_hash" ]; then
+        rm -rf build install
+    fi
     echo "setup: colcon build"
     mkdir -p log
     colcon build --base-paths "$ROOT" --event-handlers console_direct- summary- \
         > log/colcon-build.txt 2>&1 || { mkdir -p log; cat log/colcon-build.txt >&2 || true; exit 1; }
     echo "$src_hash" > install/.sources.sha256
+    echo "$names_hash" > install/.names.sha256
 fi
