@@ -58,16 +58,16 @@ fi
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 
-# Rebuild only when a package file changed since the last successful build.
-src_hash="$(find rl_*/ -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -print0 \
-    | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
+# Rebuild only when a package file changed since the last successful build. A file removed or
+# renamed in a package would linger in build/ and install/ (stale imports keep working here
+# only), so when the list of files changes the build starts from scratch.
+pkg_files() { find rl_*/ -type f -not -path '*/__pycache__/*' -not -name '*.pyc' -print0 | sort -z; }
+src_hash="$(pkg_files | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
+names_hash="$(pkg_files | sha256sum | cut -d' ' -f1)"
+if [ "$(cat install/.names.sha256 2>/dev/null)" != "$names_hash" ]; then
+    rm -rf build install
+fi
 if [ "$(cat install/.sources.sha256 2>/dev/null)" != "$src_hash" ]; then
-    # A file removed or renamed in a package would linger in build/ and install/ (and keep
-    # stale imports working here only): when the list of files changes, build from scratch.
-    names_hash="$(find rl_*/ -type f -not -path '*/__pycache__/*' -not -name '*.pyc' | sort | sha256sum)"
-    if [ "$(cat install/.names.sha256 2>/dev/null)" != "$names_hash" ]; then
-        rm -rf build install
-    fi
     echo "setup: colcon build"
     mkdir -p log
     colcon build --base-paths "$ROOT" --event-handlers console_direct- summary- \
