@@ -1,5 +1,7 @@
-"""The main job end to end (short settings), and Ctrl-C leaving nothing running."""
+"""The main job end to end (short settings), the same run twice, and Ctrl-C leaving nothing
+running."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,15 +29,39 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
     out, _ = proc.communicate(timeout=600)
     assert proc.returncode == 0, out
     assert 'optimal success probability 0.744' in out
-    assert 'converged after' in out and 'Q-table (states x actions):' in out
+    assert 'training stopped (converged) after' in out and 'Q-table (states x actions):' in out
     assert 'greedy success rate' in out and 'optimum (dynamic programming, 100 steps)  0.744' in out
     assert 'stopped: agent_node (exit 0), env_node (exit 0)' in out
     assert node_pids(ns) == []
 
 
+def run_of(out: str) -> str:
+    """What a run decided and learned, without its timings."""
+    stop = re.search(r'^training stopped .*$', out, re.M).group(0)
+    table = out[out.index('Q-table (states x actions):'):out.index('greedy success rate')]
+    rate = re.search(r'greedy success rate +\S+ ± \S+ +\(\d+/\d+ episodes', out).group(0)
+    return '\n'.join([stop, table, rate])
+
+
+def test_a_seeded_demo_is_the_same_run_every_time(ros_domain, tmp_path):
+    """Training stops on episodes, not on time: two runs stop at the same episode with the
+    same Q-table and evaluate the same episodes."""
+    runs = []
+    for i in range(2):
+        proc = demo(ros_domain, '--namespace', f'/demo_same_{os.getpid()}_{i}',
+                    '--num-envs', '16', '--eval-episodes', '200', '--no-record', '--no-compare',
+                    '--log-dir', str(tmp_path / str(i)))
+        out, _ = proc.communicate(timeout=600)
+        assert proc.returncode == 0, out
+        runs.append(run_of(out))
+    assert runs[0] == runs[1]
+    print(runs[0])
+
+
 def test_ctrl_c_stops_every_process(ros_domain, tmp_path):
     ns = f'/demo_int_{os.getpid()}'
-    proc = demo(ros_domain, '--namespace', ns, '--log-dir', str(tmp_path))
+    # One env: slow enough to be interrupted while training.
+    proc = demo(ros_domain, '--namespace', ns, '--num-envs', '1', '--log-dir', str(tmp_path))
     deadline = time.monotonic() + 120
     lines = []
     while time.monotonic() < deadline:

@@ -46,9 +46,13 @@ def render_values(rows, values, decimals: int = 6) -> str:
                      for r in range(len(rows)))
 
 
-def render_q_table(q: np.ndarray, action_names=('LEFT', 'DOWN', 'RIGHT', 'UP')) -> str:
+def render_q_table(q: np.ndarray, action_names=('LEFT', 'DOWN', 'RIGHT', 'UP'),
+                   terminal=None) -> str:
+    """One line per state. ``terminal`` (a bool per state) marks the states no update ever
+    touches (their rows keep the initial value, which would read as a real estimate)."""
     names = list(action_names)[:q.shape[1]] + [str(a) for a in range(len(action_names),
                                                                       q.shape[1])]
     header = 'state ' + ' '.join(f'{n:>8}' for n in names)
-    body = [f'{s:>5} ' + ' '.join(f'{v:8.4f}' for v in row) for s, row in enumerate(q)]
+    body = [f'{s:>5} ' + ('  (terminal)' if terminal is not None and terminal[s] else
+                          ' '.join(f'{v:8.4f}' for v in row)) for s, row in enumerate(q)]
     return '\n'.join([header] + body)

@@ -7,7 +7,7 @@ from rl_agent_node.finite_horizon import (best_stationary_return, improve_statio
 from rl_agent_node.planning import (PlannedAgent, PolicyIteration, PolicyIterationConfig,
                                     ValueIteration, ValueIterationConfig, evaluate_policy,
                                     planning_problem)
-from rl_agent_node.render import render_policy, render_values
+from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_core.config import ConfigError
 from rl_core.tabular_model import TabularModel
 
@@ -145,3 +145,11 @@ def test_batched_returns_match_policy_return():
     policies = rng.integers(3, size=(5, 9))
     batched = stationary_returns(model, policies, 17)
     assert np.allclose(batched, [policy_return(model, p, 17) for p in policies], atol=1e-12)
+
+
+def test_the_q_table_marks_terminal_states_instead_of_showing_their_untouched_values():
+    q = np.array([[0.25, 0.5], [1.0, 1.0]])
+    lines = render_q_table(q, ('LEFT', 'RIGHT'), terminal=np.array([False, True])).splitlines()
+    assert lines[0].split() == ['state', 'LEFT', 'RIGHT']
+    assert lines[1].split() == ['0', '0.2500', '0.5000']
+    assert lines[2].split() == ['1', '(terminal)']

@@ -4,11 +4,14 @@ Records the run to a rosbag2-compatible MCAP bag under ``bags/`` (the ``rl_bag``
 started first), starts ``env_node`` (``--num-envs`` environments stepped as one batch) and
 ``agent_node`` as separate OS processes (resolved like ``ros2 run``) with one
 ``--params-file``, starts the episodes once every reader is matched (so the bag holds the run
-from its first step), watches training through ROS topics until the greedy policy has
-converged, switches the agent to greedy evaluation through its parameter service, restarts the
-episodes through the env's reset service, evaluates, prints the results beside the optimum and
-beside the same training in one process with one env, and stops every process (also on
-Ctrl-C, SIGTERM or SIGHUP).
+from its first step) and watches training through ROS topics. The agent ends training by
+itself: its stopping rule evaluates the greedy policy exactly every ``evaluate_every``
+training episodes and stops once it has converged (or stopped improving, or at
+``train_episodes``), then acts greedily with the best policy it saw. Where training stops
+depends on episodes only, never on this machine's speed, so a seeded run is the same run
+everywhere. The demo then takes the first ``--eval-episodes`` evaluation episodes, prints the
+results beside the optimum and beside the same training in one process with one env, and
+stops every process (also on Ctrl-C, SIGTERM or SIGHUP).
 """
 from __future__ import annotations
 
@@ -22,14 +25,14 @@ import numpy as np
 from ament_index_python.packages import get_package_share_directory
 
 from rl_agent_node.algorithms import ALGORITHMS, needs_model
-from rl_agent_node.finite_horizon import best_stationary_return, optimal_return, policy_return
-from rl_agent_node.planning import ValueIteration, ValueIterationConfig
+from rl_agent_node.finite_horizon import optimal_return, policy_return
+from rl_agent_node.planning import best_stationary
 from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bag.launch import Recording, default_bag_name
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'frozenlake': 'frozenlake_demo.yaml', 'q_learning': 'frozenlake_demo.yaml',
@@ -57,15 +60,18 @@ def parse_args(argv):
                    help='built-in map, with its step limit (4x4: 100, 8x8: 200)')
     p.add_argument('--namespace', default='/demo', help='namespace of the whole run')
     p.add_argument('--eval-episodes', type=int, default=1000)
-    p.add_argument('--min-train-episodes', type=int, default=1000)
-    p.add_argument('--max-train-episodes', type=int, default=200000)
-    p.add_argument('--tolerance', type=float, default=0.03,
-                   help='converged when the greedy policy is within this of the optimum '
-                        '(exactly evaluated) for --patience snapshots in a row')
-    p.add_argument('--patience', type=int, default=3)
+    rule = p.add_argument_group('the agent\'s stopping rule (default: the params file)')
+    rule.add_argument('--min-train-episodes', type=int, default=None,
+                      help='training episodes before the rule may stop training')
+    rule.add_argument('--max-train-episodes', type=int, default=None,
+                      help='the training budget (the agent\'s train_episodes)')
+    rule.add_argument('--tolerance', type=float, default=None,
+                      help='converged: the greedy policy\'s exact value >= (1 - tolerance) x '
+                           'the best stationary value, for --patience evaluations in a row')
+    rule.add_argument('--patience', type=int, default=None)
     p.add_argument('--target', type=float, default=None,
                    help='the speed criterion: exact greedy value to reach (default: 0.70 on '
-                        '4x4, best stationary value - tolerance otherwise)')
+                        '4x4, the best stationary value - 0.03 otherwise)')
     p.add_argument('--no-compare', action='store_true',
                    help='skip training the same agent in one process with one env')
     p.add_argument('--log-dir', default=os.path.join('log', 'demo'))
@@ -73,6 +79,13 @@ def parse_args(argv):
                    help='record the run to bags/BAG (default: demo_<date>-<time>)')
     p.add_argument('--no-record', action='store_true', help='do not record a bag')
     return p.parse_args(argv)
+
+
+# --option -> the agent parameter it sets (None: the params file's value stands).
+RULE_OPTIONS = {'min_train_episodes': 'min_train_episodes',
+                'max_train_episodes': 'train_episodes',
+                'tolerance': 'stop_tolerance', 'patience': 'stop_patience'}
+DEFAULT_BUDGET = 20000   # training episodes, when the params file sets neither rule nor budget
 
 
 class Demo:
@@ -95,11 +108,25 @@ class Demo:
         self.num_envs = int(env.get('num_envs', 1))
         self.model = tabular_model(make_frozen_lake(self.env_config))
         self.horizon = self.env_config.max_episode_steps
+        self.planner = needs_model(self.algorithm)
+        self.agent_overrides = {option: getattr(args, name) for name, option in
+                                RULE_OPTIONS.items() if getattr(args, name) is not None}
+        if self.planner:   # nothing to train: every episode is an evaluation episode
+            self.agent_overrides.update(mode='eval', train_episodes=0)
+        agent = dict(self.agent_file, **self.agent_overrides)
+        self.stop_rule = agent.get('stop_rule', 'none')
+        if not self.planner and self.stop_rule == 'none' and not agent.get('train_episodes'):
+            self.agent_overrides['train_episodes'] = DEFAULT_BUDGET
 
     def run(self) -> int:
         args = self.args
         self.optimum = optimal_return(self.model, self.horizon)
-        self.target_value = None if needs_model(self.algorithm) else self.target(self.optimum)
+        if not self.planner:
+            # Computed once here (the agent would otherwise compute it again at start-up).
+            self.best, _ = best_stationary(self.model, self.horizon)
+            if self.stop_rule != 'none':
+                self.agent_overrides.setdefault('stop_optimum', self.best)
+            self.target_value = self.target()
         recording = None if args.no_record else Recording(
             'bags', name=args.bag or default_bag_name('demo'), namespace=args.namespace,
             ready_dir=args.log_dir)
@@ -108,6 +135,7 @@ class Demo:
             try:
                 start_run(launch, monitor, args.namespace, params_file=self.params_file,
                           env_parameters=self.env_overrides,
+                          agent_parameters=self.agent_overrides,
                           recorder_command=recording.command() if recording else None,
                           recorder_ready=recording.matched if recording else None)
                 if recording:
@@ -128,16 +156,16 @@ class Demo:
 
     def train_and_evaluate(self, launch: Launch, monitor: RunMonitor) -> int:
         cfg = self.env_config
-        optimum = optimal_return(self.model, self.horizon)
         print(f'FrozenLake-v1 {len(cfg.rows)}x{len(cfg.rows[0])} map, '
               f'{"slippery" if cfg.is_slippery else "deterministic"}, '
-              f'{self.horizon}-step limit: optimal success probability {optimum:.3f}',
+              f'{self.horizon}-step limit: optimal success probability {self.optimum:.3f}'
+              + ('' if self.planner else f', best stationary policy {self.best:.3f}'),
               flush=True)
-        if needs_model(self.algorithm):
+        if self.planner:
             self.show_plan(launch, monitor)
         else:
-            self.train(launch, monitor, optimum)
-        return self.evaluate(launch, monitor, optimum)
+            self.train(launch, monitor)
+        return self.evaluate(launch, monitor)
 
     def show_plan(self, launch: Launch, monitor: RunMonitor) -> None:
         """A planner needs no training: it planned from the model on the wire."""
@@ -152,38 +180,32 @@ class Demo:
         print('greedy policy:')
         print(render_policy(self.env_config.rows, q.argmax(axis=1)), flush=True)
 
-    def target(self, optimum: float) -> float:
+    def target(self) -> float:
         """The speed criterion: the issue's 0.70 on slippery 4x4, else the best stationary
-        policy's exact value less the tolerance (exact search, started from the planned
-        policy, which makes it seconds instead of minutes)."""
+        policy's exact value less 0.03."""
         if self.args.target is not None:
             return self.args.target
         if self.env_config.rows == FrozenLakeConfig().rows and self.horizon == 100:
             return 0.70
-        plan = ValueIteration(ValueIterationConfig()).plan(self.model)
-        best, _ = best_stationary_return(self.model, self.horizon, incumbent=plan.policy)
-        return best - self.args.tolerance
+        return self.best - 0.03
 
-    def train(self, launch: Launch, monitor: RunMonitor, optimum: float) -> None:
-        args = self.args
+    def train(self, launch: Launch, monitor: RunMonitor) -> None:
+        """Watches training until the agent ends it (its first evaluation episode)."""
         target = self.target_value
         start = time.monotonic()
-        seen, good, value, reached = 0, 0, float('nan'), None
+        seen, value, reached = 0, float('nan'), None
         last_print, last_steps = start, 0
-        while True:
-            monitor.spin_until(lambda: len(monitor.q_tables) > seen or bool(launch.failed()),
-                               0.5)
+        while not monitor.evaluation_episodes():
+            monitor.spin_until(lambda: len(monitor.q_tables) > seen or bool(launch.failed())
+                               or bool(monitor.evaluation_episodes()), 0.5)
             launch.check_alive()
-            train = monitor.training_episodes()
-            # Decisions are made per snapshot (every q_table_every training episodes), so
-            # where training stops depends on episodes, not on this machine's speed.
-            while seen < len(monitor.q_tables):
+            while seen < len(monitor.q_tables):   # the exact value of every snapshot
                 value = policy_return(self.model, monitor.q_tables[seen].argmax(axis=1),
                                       self.horizon)
                 seen += 1
-                good = good + 1 if optimum - value <= args.tolerance else 0
                 if reached is None and value >= target:
                     reached = time.monotonic() - start
+            train = monitor.training_episodes()
             now = time.monotonic()
             if now - last_print >= 2.0 and train:
                 steps = sum(e['length'] for e in train)
@@ -192,15 +214,21 @@ class Demo:
                       f'{(steps - last_steps) / (now - last_print):8.0f} steps/s  '
                       f'greedy policy (exact) {value:.3f}', flush=True)
                 last_print, last_steps = now, steps
-            if len(train) >= args.min_train_episodes and good >= args.patience:
-                print(f'converged after {len(train)} episodes', flush=True)
-                break
-            if len(train) >= args.max_train_episodes:
-                print(f'stopping training at {len(train)} episodes (not converged)', flush=True)
-                break
+        self.train_seconds = time.monotonic() - start
         self.nodes_seconds = reached
         self.train_steps = sum(e['length'] for e in monitor.training_episodes())
-        self.train_seconds = time.monotonic() - start
+        # The reason reaches us with the agent's next diagnostics (once a period).
+        monitor.spin_until(lambda: bool(monitor.status(AGENT_STATUS).get('stop_reason'))
+                           or self.stop_rule == 'none', 5.0)
+        status = monitor.status(AGENT_STATUS)
+        if status.get('stop_reason'):
+            print(f'training stopped ({status["stop_reason"]}) after '
+                  f'{len(monitor.training_episodes())} training episodes; the agent acts with '
+                  f'the best policy it evaluated (after {status["best_episodes"]} episodes, '
+                  f'exact value {status["best_value"]:.3f})', flush=True)
+        else:
+            print(f'training ended after {len(monitor.training_episodes())} episodes',
+                  flush=True)
 
     def compare_in_process(self) -> str:
         """The same agent, one env, in one process (the nodes' own code), to the same
@@ -210,11 +238,12 @@ class Demo:
         algo_config = ALGORITHMS[self.algorithm].config_cls(**{
             k: v for k, v in self.agent_file.items() if k in algo_fields})
         every = int(self.agent_file.get('q_table_every', 100)) or 100
+        budget = int(dict(self.agent_file, **self.agent_overrides).get('train_episodes')
+                     or DEFAULT_BUDGET)
         start = time.monotonic()
         run = run_in_process(
             self.env_config, int(self.env_file.get('seed', 0)), self.algorithm, algo_config,
-            int(self.agent_file.get('seed', 0)), self.args.max_train_episodes,
-            checkpoint_every=every,
+            int(self.agent_file.get('seed', 0)), budget, checkpoint_every=every,
             until=lambda r: bool(r.checkpoints) and r.checkpoints[-1][1] >= self.target_value)
         seconds = time.monotonic() - start
         if not run.checkpoints or run.checkpoints[-1][1] < self.target_value:
@@ -222,16 +251,16 @@ class Demo:
         return (f'in one process with one env: {seconds:.1f} s ({run.checkpoints[-1][0]} '
                 f'episodes, {run.env_steps / seconds:.0f} steps/s)')
 
-    def evaluate(self, launch: Launch, monitor: RunMonitor, optimum: float) -> int:
+    def evaluate(self, launch: Launch, monitor: RunMonitor) -> int:
+        """The first --eval-episodes evaluation episodes (the agent's own, in the order they
+        ended: the same ones on every run of the same seeds)."""
         args = self.args
-        monitor.set_agent_parameters(mode='eval')
-        monitor.reset_env()
-        n0, eval_start = len(monitor.evaluation_episodes()), time.monotonic()
+        eval_start = time.monotonic()
         print(f'evaluating the greedy policy over {args.eval_episodes} episodes ...', flush=True)
-        while len(monitor.evaluation_episodes()) - n0 < args.eval_episodes:
+        while len(monitor.evaluation_episodes()) < args.eval_episodes:
             monitor.spin_until(lambda: False, 0.25)
             launch.check_alive()
-        evals = monitor.evaluation_episodes()[n0:n0 + args.eval_episodes]
+        evals = monitor.evaluation_episodes()[:args.eval_episodes]
         steps = sum(e['length'] for e in evals)
         successes = sum(e['return'] > 0 for e in evals)
         rate = successes / len(evals)
@@ -239,20 +268,22 @@ class Demo:
         q = monitor.q_table
         rows = self.env_config.rows
         print('\nQ-table (states x actions):')
-        print(render_q_table(q))
+        print(render_q_table(q, terminal=self.model.terminal))
         print('\ngreedy policy:')
         print(render_policy(rows, q.argmax(axis=1)))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  '
               f'({successes}/{len(evals)} episodes, {steps / (time.monotonic() - eval_start):.0f}'
               f' steps/s)')
-        print(f'exact value of this policy   {policy_return(self.model, q.argmax(axis=1), self.horizon):.3f}')
-        print(f'optimum (dynamic programming, {self.horizon} steps)  {optimum:.3f}')
-        if not needs_model(self.algorithm):
+        print(f'exact value of this policy   '
+              f'{policy_return(self.model, q.argmax(axis=1), self.horizon):.3f}')
+        print(f'optimum (dynamic programming, {self.horizon} steps)  {self.optimum:.3f}')
+        if not self.planner:
+            print(f'best stationary policy ({self.horizon} steps)  {self.best:.3f}')
             reached = 'not reached' if self.nodes_seconds is None else \
                 f'{self.nodes_seconds:.1f} s'
             print(f'\ntime to a greedy policy worth >= {self.target_value:.3f} (exact):')
             print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
-                  f'({self.train_steps} training steps, '
+                  f'(training: {self.train_steps} steps in {self.train_seconds:.1f} s, '
                   f'{self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)')
             if not args.no_compare:
                 print('  ' + self.compare_in_process(), flush=True)

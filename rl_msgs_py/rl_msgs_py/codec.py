@@ -399,16 +399,19 @@ def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
     return out
 
 
-def decode_diagnostics(msg: DiagnosticArray) -> dict[str, dict[str, int]]:
-    """``{status name: {counter: value}}`` for every integer-valued key."""
+def decode_diagnostics(msg: DiagnosticArray) -> dict[str, dict[str, int | float | str]]:
+    """``{status name: {key: value}}``: counters as ints, the stopping rule's values as
+    floats, anything else as the text it is."""
     out = {}
     for status in msg.status:
         values = {}
         for kv in status.values:
-            try:
-                values[kv.key] = int(kv.value)
-            except ValueError:
-                continue
+            for parse in (int, float, str):
+                try:
+                    values[kv.key] = parse(kv.value)
+                    break
+                except ValueError:
+                    continue
         out[status.name] = values
     return out
 
