@@ -9,10 +9,14 @@ The learner applies gradients as they come, one optimizer step each, and counts 
 versions behind its own each one was computed (its staleness). Between them only
 :class:`Gradient` and ``(arrays, version)`` pass, so node adapters can carry them as flat
 vectors (``actor_critic.flatten``).
+
+The worker is an :class:`rl_agent_node.algorithm.Algorithm` (``a3c_worker`` in
+``algorithms.py``): the agent node and the in-process rollout loop drive it like any other
+agent, and a node adapter (``a3c_link.py``) carries its gradients and the learner's
+parameters over ROS.
 """
 from __future__ import annotations
 
-import json
 import math
 from collections import Counter
 from dataclasses import dataclass
@@ -21,14 +25,28 @@ import numpy as np
 
 from rl_agent_node.actor_critic import (
     ActorCriticConfig, clip_by_global_norm, global_norm, initial_parameters, loss_and_gradients,
-    make_optimizer, n_step_returns, parameter_problem, parameter_shapes, policy_and_values)
-from rl_agent_node.atomic_npz import read_npz, save_npz_atomically
+    make_optimizer, n_step_returns, parameter_problem, parameter_shapes, policy_and_values,
+    unflatten)
+from rl_agent_node.algorithm import generator_state, restore_generator
+from rl_core import checkpoint
 from rl_core.batches import Transitions
+from rl_core.config import param
 
 # Tags a worker's generator, so a worker and an env given the same seed draw different numbers.
 WORKER_STREAM = 0xA3C
-SAVE_FORMAT_KEY = 'actor_critic_learner_format'
-SAVE_FORMAT_VERSION = 1
+# The checkpoint kinds (rl_core.checkpoint) of the two roles.
+LEARNER_KIND = 'a3c_learner'
+WORKER_KIND = 'a3c_worker'
+
+
+@dataclass(frozen=True)
+class A3CWorkerConfig(ActorCriticConfig):
+    """The agent node's parameters for ``algorithm: a3c_worker``: the network's, and where the
+    learner is."""
+    learner_namespace: str = param(
+        '', 'Namespace of the A3C learner, whose a3c_parameters the worker follows and to '
+            'whose a3c_gradients it sends (absolute, or relative to this node\'s namespace); '
+            'empty: this node\'s own namespace.')
 
 
 @dataclass(frozen=True)
@@ -55,14 +73,21 @@ def _index_problem(name: str, values: list[int], size: int) -> str | None:
 
 
 class ActorCriticWorker:
-    """Acts for ``rows`` with a local copy of the parameters and turns their transitions into
-    gradients. Randomness: one generator derived from ``seed``, one uniform per sampled row."""
+    """Acts for its rows with a local copy of the parameters and turns their transitions into
+    gradients. ``rows``: the rows it serves (None: any non-negative row, as the agent node
+    numbers the rows of every env it follows). Randomness: one generator derived from
+    ``seed``, one uniform per sampled row."""
+
+    needs_model = False
+    per_row = False
+    kind = WORKER_KIND
 
     def __init__(self, config: ActorCriticConfig, n_states: int, n_actions: int, seed: int,
-                 rows):
-        rows = tuple(int(r) for r in np.atleast_1d(rows))
-        if not rows or len(set(rows)) != len(rows) or min(rows) < 0:
-            raise ValueError(f'rows must be distinct non-negative numbers, got {rows}')
+                 rows=None):
+        if rows is not None:
+            rows = tuple(int(r) for r in np.atleast_1d(rows))
+            if not rows or len(set(rows)) != len(rows) or min(rows) < 0:
+                raise ValueError(f'rows must be distinct non-negative numbers, got {rows}')
         self.config = config
         self.n_states, self.n_actions = n_states, n_actions
         self.rows = rows
@@ -70,7 +95,7 @@ class ActorCriticWorker:
         self.shapes = parameter_shapes(config, n_states, n_actions)
         self.params: dict[str, np.ndarray] | None = None
         self.version = -1                       # no parameters until the learner sends some
-        self._segments: dict[int, list[tuple]] = {row: [] for row in rows}
+        self._segments: dict[int, list[tuple]] = {row: [] for row in rows or ()}
         self._queue: list[Gradient] = []
         self.transitions = 0                    # transitions turned into gradients
         self.last_stats: dict | None = None     # loss, entropy, value error, norm of the last
@@ -96,7 +121,15 @@ class ActorCriticWorker:
             raise RuntimeError('the worker has no parameters yet: set_parameters() with the '
                                "learner's first")
 
+    @property
+    def ready(self) -> bool:
+        """Whether it has parameters to act with (the learner's first have arrived)."""
+        return self.params is not None
+
     def _rows_problem(self, rows: list[int]) -> str | None:
+        if self.rows is None:
+            return f'rows must be non-negative, got {min(rows)}' if rows and min(rows) < 0 \
+                else None
         unknown = set(rows) - self._segments.keys()
         if unknown:
             return f'rows {sorted(unknown)} are not this worker\'s rows {list(self.rows)}'
@@ -145,7 +178,7 @@ class ActorCriticWorker:
             raise ValueError(problem)
         complete = []
         for i, row in enumerate(rows):
-            segment = self._segments[row]
+            segment = self._segments.setdefault(row, [])
             segment.append((states[i], actions[i], rewards[i], next_states[i], terminated[i]))
             if len(segment) == self.config.n_steps or terminated[i] or truncated[i]:
                 complete.append(segment)
@@ -192,6 +225,42 @@ class ActorCriticWorker:
         """V of every state."""
         self._require_parameters()
         return policy_and_values(self.params, np.arange(self.n_states))[1]
+
+    # --- the rest of the Algorithm protocol ----------------------------------------------------
+
+    def table(self) -> np.ndarray:
+        """The published snapshot: pi per state (its argmax is the greedy policy); uniform
+        before the first parameters."""
+        if self.params is None:
+            return np.full((self.n_states, self.n_actions), 1.0 / self.n_actions)
+        return self.snapshot()
+
+    def counts(self):
+        return None
+
+    def state_dict(self) -> dict:
+        """The local parameters, their version and the generator; unfinished segments are not
+        kept (a resumed worker starts them afresh)."""
+        state = {'version': int(self.version), 'rng': generator_state(self.rng),
+                 'config': self.config.as_dict(), 'algorithm': self.kind,
+                 'transitions': int(self.transitions)}
+        if self.params is not None:
+            state.update({f'param_{k}': v.copy() for k, v in self.params.items()})
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get('algorithm') != self.kind:
+            raise ValueError(f'a {state.get("algorithm")} state, not {self.kind}')
+        params = {k[len('param_'):]: np.asarray(v) for k, v in state.items()
+                  if k.startswith('param_')}
+        if params:
+            problem = parameter_problem(params, self.shapes)
+            if problem:
+                raise ValueError(f'{problem} (hidden_units / use_bias differ?)')
+        restore_generator(self.rng, state['rng'])
+        if params:
+            self.set_parameters(params, int(state['version']), force=True)
+        self.transitions = int(state.get('transitions', 0))
 
 
 class ActorCriticLearner:
@@ -255,6 +324,21 @@ class ActorCriticLearner:
         self.staleness_counts[staleness] += 1
         return staleness
 
+    def apply_flat(self, version, transitions, vector) -> int:
+        """:meth:`apply` for a gradient in its flat wire form (``actor_critic.flatten``); a
+        vector of the wrong size is rejected as ``shape``."""
+        try:
+            arrays = unflatten(vector, self.shapes)
+        except ValueError as exc:
+            self.rejected['shape'] += 1
+            raise GradientRejected('shape', str(exc)) from None
+        return self.apply(Gradient(version, arrays, transitions))
+
+    def reject(self, kind: str) -> None:
+        """Counts a gradient refused before it could be checked here (say an unreadable
+        message), so that every refusal is in ``rejected``."""
+        self.rejected[kind] += 1
+
     def parameters(self) -> tuple[dict[str, np.ndarray], int]:
         """Copies of the parameters and their version."""
         return {name: a.copy() for name, a in self.params.items()}, self.version
@@ -275,46 +359,47 @@ class ActorCriticLearner:
         """The most probable action of every state (the first on ties)."""
         return self.policy().argmax(axis=1)
 
-    # --- persistence: .npz with a format version, no pickle, written atomically ----------------
+    # --- persistence: rl_core.checkpoint (format version, atomic, no pickle) ------------------
+
+    def state_dict(self) -> dict:
+        state = {f'param_{name}': a.copy() for name, a in self.params.items()}
+        state.update({f'optimizer_{name}': a.copy() for name, a in self.optimizer.state.items()})
+        state.update(optimizer=self.config.optimizer, config=self.config.as_dict(),
+                     sizes=[self.n_states, self.n_actions], version=int(self.version),
+                     staleness={str(k): v for k, v in self.staleness_counts.items()},
+                     rejected=dict(self.rejected))
+        return state
 
     def save(self, path: str) -> None:
-        arrays = {f'param_{name}': a for name, a in self.params.items()}
-        arrays.update({f'optimizer_{name}': a for name, a in self.optimizer.state.items()})
-        counters = {'staleness': {str(k): v for k, v in self.staleness_counts.items()},
-                    'rejected': dict(self.rejected)}
-        save_npz_atomically(
-            path, **{SAVE_FORMAT_KEY: np.int64(SAVE_FORMAT_VERSION)},
-            optimizer=np.array(self.config.optimizer),
-            config=np.array(json.dumps(self.config.as_dict())),
-            sizes=np.array([self.n_states, self.n_actions], dtype=np.int64),
-            version=np.int64(self.version), counters=np.array(json.dumps(counters)), **arrays)
+        checkpoint.save(path, LEARNER_KIND, self.state_dict())
 
     def load(self, path: str) -> None:
-        """Restores a saved learner; a file that does not fit raises ``ValueError`` saying
-        why, and leaves this learner as it was."""
-        data = read_npz(path)
-        if SAVE_FORMAT_KEY not in data:
-            raise ValueError(f'{path}: not an actor-critic learner file (no '
-                             f'{SAVE_FORMAT_KEY!r}; it holds {sorted(data)})')
-        version = int(data[SAVE_FORMAT_KEY])
-        if version != SAVE_FORMAT_VERSION:
-            raise ValueError(f'{path}: actor-critic learner format {version}, this build '
-                             f'reads {SAVE_FORMAT_VERSION}')
-        sizes = tuple(int(v) for v in data['sizes'])
-        if sizes != (self.n_states, self.n_actions):
-            raise ValueError(f'{path}: saved for {sizes[0]} states x {sizes[1]} actions, this '
-                             f'learner has {self.n_states} x {self.n_actions}')
-        params = {k[len('param_'):]: v for k, v in data.items() if k.startswith('param_')}
-        problem = parameter_problem(params, self.shapes)
-        if problem:
-            raise ValueError(f'{path}: {problem} (hidden_units / use_bias differ?)')
-        # Optimizer statistics carry over only between runs of the same optimizer.
-        state = {name: np.zeros_like(a) for name, a in self.optimizer.state.items()}
-        if str(data['optimizer']) == self.config.optimizer:
-            state = {name: data[f'optimizer_{name}'].astype(np.float64) for name in state}
-        counters = json.loads(str(data['counters']))
+        """Restores a saved learner; a file that does not fit raises ``CheckpointError`` (a
+        ``ValueError``) saying why, and leaves this learner as it was."""
+        data = checkpoint.load(path, LEARNER_KIND)
+        try:
+            sizes = tuple(int(v) for v in data['sizes'])
+            if sizes != (self.n_states, self.n_actions):
+                raise checkpoint.CheckpointError(
+                    f'{path}: saved for {sizes[0]} states x {sizes[1]} actions, this learner '
+                    f'has {self.n_states} x {self.n_actions}')
+            params = {k[len('param_'):]: v for k, v in data.items() if k.startswith('param_')}
+            problem = parameter_problem(params, self.shapes)
+            if problem:
+                raise checkpoint.CheckpointError(f'{path}: {problem} (hidden_units / use_bias '
+                                                 'differ?)')
+            # Optimizer statistics carry over only between runs of the same optimizer.
+            state = {name: np.zeros_like(a) for name, a in self.optimizer.state.items()}
+            if data['optimizer'] == self.config.optimizer:
+                state = {name: data[f'optimizer_{name}'].astype(np.float64) for name in state}
+            version = int(data['version'])
+            staleness = Counter({int(k): int(v) for k, v in data['staleness'].items()})
+            rejected = Counter({str(k): int(v) for k, v in data['rejected'].items()})
+        except KeyError as exc:
+            raise checkpoint.CheckpointError(f'{path}: learner checkpoint without {exc}') \
+                from None
         self.params = {name: a.astype(np.float64) for name, a in params.items()}
         self.optimizer.state.update(state)
-        self.version = int(data['version'])
-        self.staleness_counts = Counter({int(k): v for k, v in counters['staleness'].items()})
-        self.rejected = Counter(counters['rejected'])
+        self.version = version
+        self.staleness_counts = staleness
+        self.rejected = rejected

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rl_agent_node.one_hot_layers import head, head_gradient, hidden_gradients, hidden_layer
 from rl_core.config import ConfigError, ValidatedConfig, param
 
 # The fixed order of the flat vector; absent arrays (no hidden layer, no biases) are skipped.
@@ -149,20 +150,9 @@ def clip_by_global_norm(arrays: dict[str, np.ndarray],
 
 def _forward(params, states: np.ndarray):
     """Logits (B, A), values (B,) and the body's activity for backprop."""
-    if 'w_hidden' in params:
-        pre = params['w_hidden'][states]                  # one-hot @ W is a row lookup
-        if 'b_hidden' in params:
-            pre = pre + params['b_hidden']
-        body = np.maximum(pre, 0.0)
-        logits = body @ params['w_policy']
-        values = (body @ params['w_value'])[:, 0]
-    else:
-        pre = body = None
-        logits = params['w_policy'][states]
-        values = params['w_value'][states, 0]
-    if 'b_policy' in params:
-        logits = logits + params['b_policy']
-        values = values + params['b_value'][0]
+    pre, body = hidden_layer(params, states)
+    logits = head(params, states, body, 'w_policy', 'b_policy')
+    values = head(params, states, body, 'w_value', 'b_value')[:, 0]
     return logits, values, (pre, body)
 
 
@@ -216,24 +206,15 @@ def loss_and_gradients(params, states, actions, returns, entropy_coef: float,
     d_logits += entropy_coef * pi * (log_pi + entropy[:, None])
     d_logits /= n
     d_values = -2.0 * value_coef * value_error / n
-    grads = {}
+    grads = {'w_policy': head_gradient(params, states, body, 'w_policy', d_logits),
+             'w_value': head_gradient(params, states, body, 'w_value', d_values[:, None])}
     if 'b_policy' in params:
         grads['b_policy'] = d_logits.sum(axis=0)
         grads['b_value'] = np.array([d_values.sum()])
-    if body is None:
-        grads['w_policy'] = np.zeros_like(params['w_policy'])
-        np.add.at(grads['w_policy'], states, d_logits)
-        grads['w_value'] = np.zeros_like(params['w_value'])
-        np.add.at(grads['w_value'][:, 0], states, d_values)
-    else:
-        grads['w_policy'] = body.T @ d_logits
-        grads['w_value'] = body.T @ d_values[:, None]
-        d_pre = (d_logits @ params['w_policy'].T
-                 + d_values[:, None] @ params['w_value'].T) * (pre > 0.0)
-        if 'b_hidden' in params:
-            grads['b_hidden'] = d_pre.sum(axis=0)
-        grads['w_hidden'] = np.zeros_like(params['w_hidden'])
-        np.add.at(grads['w_hidden'], states, d_pre)
+    if body is not None:
+        grads.update(hidden_gradients(params, states, pre,
+                                      d_logits @ params['w_policy'].T
+                                      + d_values[:, None] @ params['w_value'].T))
     grads = {name: grads[name] for name in PARAMETER_ORDER if name in grads}
     stats = {'entropy': float(entropy.mean()), 'value_error': float(np.mean(value_error ** 2))}
     return loss, grads, stats

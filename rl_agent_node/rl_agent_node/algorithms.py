@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from rl_agent_node.a3c import A3CWorkerConfig, ActorCriticWorker
 from rl_agent_node.algorithm import DescriptionError, EnvSpec, agent_generator  # noqa: F401
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError, range_text
 from rl_agent_node.planning import PLANNERS, PlannedAgent
@@ -26,6 +27,9 @@ class AlgorithmEntry:
     build: Callable      # (config, spec: EnvSpec, seed, rows, model=None) -> Algorithm
     needs_model: bool = False
     per_row: bool = False
+    # Sends gradients to a learner and acts with the parameters it publishes (A3C's worker):
+    # the agent node links it to the learner's topics (``a3c_link.py``).
+    sends_gradients: bool = False
 
 
 class BanditRuns:
@@ -133,6 +137,11 @@ def _planner_entry(name: str) -> AlgorithmEntry:
     return AlgorithmEntry(config_cls, build, needs_model=True)
 
 
+def _a3c_worker(config, spec: EnvSpec, seed: int, rows: int, model=None):
+    # Any row: an agent following several env nodes numbers their rows one after the other.
+    return ActorCriticWorker(config, spec.n_states, spec.n_actions, seed)
+
+
 ALGORITHMS = {
     'q_learning': _tabular_entry(QLearningConfig, QLearning),
     **{name: _bandit_entry(config_cls, cls)
@@ -140,6 +149,7 @@ ALGORITHMS = {
     'q_network': _tabular_entry(QNetworkConfig, QNetwork),
     'value_iteration': _planner_entry('value_iteration'),
     'policy_iteration': _planner_entry('policy_iteration'),
+    'a3c_worker': AlgorithmEntry(A3CWorkerConfig, _a3c_worker, sends_gradients=True),
 }
 
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
+from rl_agent_node.one_hot_layers import head, head_gradient, hidden_gradients, hidden_layer
 from rl_agent_node.selection import epsilon_greedy
 from rl_core import checkpoint
 from rl_core.batches import Transitions
@@ -102,18 +103,8 @@ class QNetwork:
 
     def _forward(self, params, states: np.ndarray):
         """Q-values (B, A) of one-hot ``states`` (B,), and the hidden activity for backprop."""
-        if 'w_hidden' in params:
-            pre = params['w_hidden'][states]              # one-hot @ W is a row lookup
-            if 'b_hidden' in params:
-                pre = pre + params['b_hidden']
-            hidden = np.maximum(pre, 0.0)
-            q = hidden @ params['w_out']
-        else:
-            pre = hidden = None
-            q = params['w_out'][states].copy()
-        if 'b_out' in params:
-            q += params['b_out']
-        return q, (pre, hidden)
+        pre, hidden = hidden_layer(params, states)
+        return head(params, states, hidden, 'w_out', 'b_out'), (pre, hidden)
 
     def q_values(self, states, target: bool = False) -> np.ndarray:
         states = np.atleast_1d(np.asarray(states, dtype=np.int64))
@@ -142,19 +133,11 @@ class QNetwork:
         loss = float(np.mean(error ** 2))
         d_q = np.zeros_like(q)
         d_q[rows, actions] = -2.0 * error / states.size
-        grads = {}
+        grads = {'w_out': head_gradient(params, states, hidden, 'w_out', d_q)}
         if 'b_out' in params:
             grads['b_out'] = d_q.sum(axis=0)
-        if hidden is None:
-            grads['w_out'] = np.zeros_like(params['w_out'])
-            np.add.at(grads['w_out'], states, d_q)
-            return loss, grads
-        grads['w_out'] = hidden.T @ d_q
-        d_pre = (d_q @ params['w_out'].T) * (pre > 0.0)
-        if 'b_hidden' in params:
-            grads['b_hidden'] = d_pre.sum(axis=0)
-        grads['w_hidden'] = np.zeros_like(params['w_hidden'])
-        np.add.at(grads['w_hidden'], states, d_pre)
+        if hidden is not None:
+            grads.update(hidden_gradients(params, states, pre, d_q @ params['w_out'].T))
         return loss, grads
 
     def sgd_step(self, states, actions, targets) -> float:

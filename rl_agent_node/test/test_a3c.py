@@ -8,6 +8,7 @@ from rl_agent_node.a3c import ActorCriticLearner, ActorCriticWorker, Gradient, G
 from rl_agent_node.actor_critic import ActorCriticConfig, flatten, unflatten
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
 from rl_core.batches import Transitions
+from rl_core.checkpoint import CheckpointError
 
 N_STATES, N_ACTIONS = 5, 3
 
@@ -181,11 +182,11 @@ def test_load_refuses_files_that_do_not_fit(tmp_path):
     learner, _ = learner_and_worker()
     foreign = str(tmp_path / 'q_network.npz')
     QNetwork(QNetworkConfig(), N_STATES, N_ACTIONS, np.random.default_rng(0)).save(foreign)
-    with pytest.raises(ValueError, match='not an actor-critic learner file'):
+    with pytest.raises(CheckpointError, match='a q_network checkpoint, not a3c_learner'):
         learner.load(foreign)
     text = tmp_path / 'notes.npz'
     text.write_text('not numpy')
-    with pytest.raises(ValueError, match='not a readable .npz file'):
+    with pytest.raises(CheckpointError, match=r'not a checkpoint \(.npz\) of this project'):
         learner.load(str(text))
     deeper = ActorCriticLearner(ActorCriticConfig(hidden_units=4), N_STATES, N_ACTIONS, 0)
     saved = str(tmp_path / 'deeper.npz')
@@ -198,3 +199,45 @@ def test_load_refuses_files_that_do_not_fit(tmp_path):
     with pytest.raises(ValueError, match='saved for 6 states x 3 actions'):
         learner.load(saved)
     assert np.array_equal(flatten(learner.params), before) and learner.version == 0
+
+
+# --- the worker behind the agent's Algorithm protocol -------------------------------------------
+
+def test_the_worker_is_an_agent_algorithm_and_checkpoints_like_one(tmp_path):
+    from rl_agent_node import checkpoints
+    from rl_agent_node.algorithm import Algorithm
+    from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
+    description = {'env_id': 'FrozenLake-v1', 'observation_space': {'type': 'Discrete', 'n': 16},
+                   'action_space': {'type': 'Discrete', 'n': 4}}
+    entry = ALGORITHMS['a3c_worker']
+    assert entry.sends_gradients and not entry.needs_model and not entry.per_row
+    worker = build_algorithm('a3c_worker', entry.config_cls(), description, 3, 2)
+    assert isinstance(worker, Algorithm) and worker.epsilon is None and worker.counts() is None
+    assert not worker.ready and np.allclose(worker.table(), 0.25)     # uniform until set
+    learner = ActorCriticLearner(worker.config, 16, 4, seed=0)
+    worker.set_parameters(*learner.parameters())
+    # Rows of any env stream the agent follows (numbered one after the other) are served.
+    worker.learn(Transitions.of([0, 9], [0, 1], [1, 2], [0.0, 1.0], [4, 2], [False, True]))
+    assert worker.pending() == {0: 1, 9: 0} and len(worker.take_gradients()) == 1
+    assert np.allclose(worker.table(), learner.policy())
+    path = str(tmp_path / 'worker.npz')
+    checkpoints.save(path, checkpoints.AgentState('a3c_worker', 5, 6), worker)
+    state, algo_state = checkpoints.load(path)
+    twin = build_algorithm('a3c_worker', entry.config_cls(), description, 99, 2)
+    twin.load_state_dict(algo_state)
+    assert state.train_episodes_done == 5 and twin.version == worker.version
+    assert np.array_equal(twin.table(), worker.table())
+    assert np.array_equal(twin.act([0, 1], [3, 3]), worker.act([0, 1], [3, 3]))  # same draws
+    with pytest.raises(ValueError, match='a q_learning state'):
+        twin.load_state_dict(dict(algo_state, algorithm='q_learning'))
+
+
+def test_the_learner_takes_the_flat_wire_form_and_counts_what_it_refuses():
+    learner, worker = learner_and_worker()
+    gradient = one_gradient(worker)
+    assert learner.apply_flat(gradient.version, gradient.transitions,
+                              flatten(gradient.arrays)) == 0
+    with pytest.raises(GradientRejected, match='need 20'):
+        learner.apply_flat(1, 1, np.zeros(7))
+    learner.reject('malformed')
+    assert learner.rejected == {'shape': 1, 'malformed': 1} and learner.version == 1
