@@ -19,6 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'agent_node = rl_agent_node.agent_node:main',
+            'a3c_learner = rl_agent_node.a3c_learner:main',
         ],
     },
 )

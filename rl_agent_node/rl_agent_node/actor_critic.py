@@ -93,6 +93,11 @@ def parameter_shapes(config: ActorCriticConfig, n_states: int,
     return shapes
 
 
+def parameter_count(shapes: dict[str, tuple[int, ...]]) -> int:
+    """Values in the flat form of parameters of these shapes."""
+    return sum(int(np.prod(shape, dtype=np.int64)) for shape in shapes.values())
+
+
 def initial_parameters(config: ActorCriticConfig, n_states: int, n_actions: int,
                        rng: np.random.Generator) -> dict[str, np.ndarray]:
     params = {}

@@ -22,6 +22,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from rl_agent_node import checkpoints
+from rl_agent_node.a3c_link import GradientLink
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_core.checkpoint import CheckpointError, check_writable
@@ -198,6 +199,9 @@ class AgentNode(Node):
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         namespaces = self.config.env_namespaces or ('',)
         self.streams = [EnvStream(self, self.resolve_namespace(ns)) for ns in namespaces]
+        # An A3C worker: its gradients to the learner, the learner's parameters to it.
+        self.gradient_link = GradientLink(self, self.algo_config.learner_namespace) \
+            if self.entry.sends_gradients else None
         self.create_timer(1.0, self.publish_diagnostics)
         self.create_timer(0.2, self.on_housekeeping)
         if self.config.snapshot_period > 0.0:
@@ -286,6 +290,8 @@ class AgentNode(Node):
             return
         if self.entry.needs_model and stream.model is None:
             return
+        if self.gradient_link is not None and not self.gradient_link.ready:
+            return   # nothing to act with before the learner's first parameters
         run_id = list(stream.candidates)[-1]       # the newest description
         description = stream.candidates.pop(run_id)
         stream.candidates.clear()
@@ -328,6 +334,8 @@ class AgentNode(Node):
             return
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
                                     self.config.seed, num_rows, stream.model)
+        if self.gradient_link is not None:
+            self.gradient_link.attach(algorithm)
         self.spaces = (description.get('observation_space'), description.get('action_space'))
         self.core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
                               self.config.q_table_every, self.config.mode)
@@ -357,6 +365,8 @@ class AgentNode(Node):
                 stream.action_pub.publish(codec.encode_action_raw(actions))
             if stats is not None:
                 self.after_episodes(stats)
+        if self.gradient_link is not None:
+            self.gradient_link.send()
 
     def after_episodes(self, stats: np.ndarray) -> None:
         core = self.core
@@ -434,6 +444,8 @@ class AgentNode(Node):
     def publish_diagnostics(self) -> None:
         counters = self.stream_counters()
         counters['following'] = sum(s.server is not None for s in self.streams)
+        if self.gradient_link is not None:
+            counters.update(self.gradient_link.counters)
         hot = hot_path.stats(self)
         counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
         counters['matched_action'] = sum(s.action_pub.get_subscription_count()

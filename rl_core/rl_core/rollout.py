@@ -19,32 +19,54 @@ class Stalled(RuntimeError):
     """The agent answered nothing the env could step: in one process nothing else would."""
 
 
+class Lockstep:
+    """One env server and one agent stream server handing their outputs to each other, one
+    batch step per :meth:`step`: what :func:`run` loops over, and what several pairs stepped in
+    turn (the synchronous A2C twin) share."""
+
+    def __init__(self, env, agent, on_stats: Callable | None = None,
+                 on_step: Callable | None = None):
+        self.env, self.agent = env, agent
+        self.on_stats, self.on_step = on_stats, on_step
+        self.output = None           # the env's output the agent answers next
+        self.actions = None          # the agent's answer the env steps next
+        self.steps = 0
+
+    def step(self) -> None:
+        """The agent answers the env's latest output (at the first call: the start)."""
+        if self.output is None:
+            self.output = self.env.start()
+        elif self.actions is None:
+            raise Stalled(f'no action after batch step {self.steps}')
+        else:
+            self.output = self.env.on_action(self.actions)
+            if self.output is None:
+                raise Stalled(f'the env stepped nothing after batch step {self.steps}: '
+                              f'{self.env.counters}')
+        output = self.output
+        if self.on_step is not None:
+            self.on_step(output)
+        answers = self.agent.on_reward(output.reward) if output.reward is not None else []
+        answers += self.agent.on_state(output.state)
+        actions = None
+        for answer, stats in answers:
+            if stats is not None and self.on_stats is not None:
+                self.on_stats(stats)
+            if answer is not None:
+                if actions is not None:
+                    raise Stalled('the agent answered one batch with two messages')
+                actions = answer
+        self.actions = actions
+        self.steps += 1
+
+
 def run(env, agent, until: Callable[[], bool], on_stats: Callable | None = None,
         on_step: Callable | None = None) -> int:
     """Steps until ``until()`` (checked after every batch step); ``on_stats(rows)`` gets every
     batch of finished-episode statistics, ``on_step(output)`` every env output. Returns the
     number of batch steps."""
-    output = env.start()
-    steps = 0
+    pair = Lockstep(env, agent, on_stats, on_step)
     while True:
-        if on_step is not None:
-            on_step(output)
-        answers = agent.on_reward(output.reward) if output.reward is not None else []
-        answers += agent.on_state(output.state)
-        actions = None
-        for answer, stats in answers:
-            if stats is not None and on_stats is not None:
-                on_stats(stats)
-            if answer is not None:
-                if actions is not None:
-                    raise Stalled('the agent answered one batch with two messages')
-                actions = answer
-        steps += 1
+        pair.step()
         if until():
-            return steps
-        if actions is None:
-            raise Stalled(f'no action after batch step {steps}')
-        output = env.on_action(actions)
-        if output is None:
-            raise Stalled(f'the env stepped nothing after batch step {steps}: '
-                          f'{env.counters}')
+            return pair.steps

@@ -162,6 +162,23 @@ VIEW_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+# --- A3C (a3c_codec.py): workers (agent nodes running a3c_worker) and one learner node.
+# Worker -> learner: one gradient per message, a 1 x n layout ('gradient' x 'parameter') after
+# a header of A3C_GRADIENT_HEADER_FIELDS: the version of the parameters it was computed
+# against, the transitions it averages over and the worker's random id. Reliable and deep
+# (STREAM_QOS), so a learner that falls behind for a moment loses none.
+TOPIC_A3C_GRADIENTS = 'a3c_gradients'
+A3C_GRADIENT_AXIS = 'gradient'
+A3C_PARAMETER_AXIS = 'parameter'
+A3C_GRADIENT_HEADER_FIELDS = ('version', 'transitions', 'worker_id')
+# Learner -> workers, latched (LATCHED_QOS, depth 1: a worker reads the newest, a late one gets
+# the current): the flat parameters, a 1 x n layout ('parameters' x 'parameter') after a
+# header of A3C_PARAMETERS_HEADER_FIELDS: their version (one per applied gradient) and the
+# learner's random id (a restarted learner is a new id, whatever its version).
+TOPIC_A3C_PARAMETERS = 'a3c_parameters'
+A3C_PARAMETERS_AXIS = 'parameters'
+A3C_PARAMETERS_HEADER_FIELDS = ('version', 'learner_id')
+
 # Every topic of a run: relative name -> (type, QoS of its publishers). README.md's topic table
 # says the same (a test holds them equal); the recorder subscribes to these at start-up.
 TOPICS = {
@@ -180,6 +197,8 @@ TOPICS = {
     TOPIC_ENV_MARKERS: ('visualization_msgs/msg/MarkerArray', VIEW_QOS),
     TOPIC_POLICY_MARKERS: ('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
     TOPIC_BANDIT_MARKERS: ('visualization_msgs/msg/MarkerArray', LATCHED_QOS),
+    TOPIC_A3C_GRADIENTS: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
+    TOPIC_A3C_PARAMETERS: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
 }
 # The QoS profiles by the names README.md gives them.
 QOS_PROFILES = {'stream': STREAM_QOS, 'latched': LATCHED_QOS, 'stats': STATS_QOS,

@@ -1,0 +1,230 @@
+"""ROS 2 node: the A3C learner. Applies the workers' gradients in the order they arrive and
+publishes the parameters, latched and versioned, for the workers to act with.
+
+    ros2 run rl_agent_node a3c_learner --ros-args -r __ns:=/a3c -p save_path:=a3c.npz
+
+A thin adapter over :class:`rl_agent_node.a3c.ActorCriticLearner`: gradients are taken as
+bytes on the hot path, decoded (``a3c_codec``) and applied one optimizer step each; every
+``publish_every`` updates (and at the latest ``publish_period`` after an unpublished one) the
+parameters go out on the latched ``a3c_parameters``. A gradient that is malformed, of the
+wrong shape, non-finite, huge, from a version the learner never had, or (``max_staleness``)
+too old is refused and counted by reason on diagnostics, never logged per message. The
+staleness of every applied gradient (learner version minus the gradient's) is counted too.
+Workers come and go: none is waited for.
+"""
+from __future__ import annotations
+
+import os
+import secrets
+import time
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from rl_agent_node.a3c import ActorCriticLearner, GradientRejected
+from rl_agent_node.actor_critic import ActorCriticConfig, flatten
+from rl_core.checkpoint import CheckpointError, check_writable
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_msgs_py import a3c_codec, codec, contract
+from rl_msgs_py.codec import ContractError
+from rl_runtime.hot_path import create_hot_subscription
+from rl_runtime.node_main import run_node
+from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+
+# Every refusal the learner counts (diagnostics rejected_<reason>, all present from the start).
+REJECTION_KINDS = ('malformed', 'shape', 'non_finite', 'norm', 'version', 'stale',
+                   'transitions')
+# A worker counts as active while its last gradient is younger than this (seconds).
+ACTIVE_WINDOW = 5.0
+
+
+@dataclass(frozen=True)
+class A3CLearnerConfig(ValidatedConfig):
+    seed: int = param(0, 'Seed of the initial parameters.', low=0, high=2**31 - 1)
+    n_states: int = param(16, 'States of the env the workers serve (the network\'s input '
+                              'width; FrozenLake 4x4: 16).', low=1, high=10**6)
+    n_actions: int = param(4, 'Actions of the env the workers serve.', low=1, high=10**4)
+    publish_every: int = param(1, 'Applied gradients between two parameters messages.',
+                               low=1, high=10**6)
+    publish_period: float = param(0.2, 'Seconds after which updates not yet published go '
+                                       'out anyway (fewer than publish_every since the last).',
+                                  low=0.01, high=3600.0)
+    diagnostics_period: float = param(1.0, 'Seconds between diagnostics messages.',
+                                      low=0.05, high=3600.0)
+    load_path: str = param('', 'Learner checkpoint (.npz) to start from; empty starts fresh.')
+    save_path: str = param('', 'Where to write the learner checkpoint (.npz, atomically): '
+                               'periodically and at shutdown; empty saves nothing.')
+    resume: bool = param(False, 'Start from save_path when it exists (else fresh).')
+    checkpoint_every: int = param(0, 'Applied gradients between checkpoints (0: none).',
+                                  low=0, high=10**9)
+    checkpoint_period: float = param(0.0, 'Seconds between checkpoints (0: none).',
+                                     low=0.0, high=86400.0)
+
+    def validate(self) -> None:
+        if self.resume and not self.save_path:
+            raise ConfigError('resume', 'needs save_path (the checkpoint to resume from)')
+        if (self.checkpoint_every or self.checkpoint_period) and not self.save_path:
+            raise ConfigError('save_path', 'checkpoint_every / checkpoint_period need a '
+                                           'save_path')
+
+
+def staleness_percentile(histogram: dict[int, int], fraction: float) -> int:
+    """The smallest staleness at or below which ``fraction`` of the applied gradients lie."""
+    total = sum(histogram.values())
+    running = 0
+    for lag in sorted(histogram):
+        running += histogram[lag]
+        if running >= fraction * total:
+            return lag
+    return 0
+
+
+class A3CLearnerNode(Node):
+
+    def __init__(self):
+        super().__init__('a3c_learner')
+        # --- parameters (one block; validated once here) ---
+        self.config = declare_config(self, A3CLearnerConfig)
+        self.algo_config = declare_config(self, ActorCriticConfig)
+        reject_unknown_parameters(self)
+        c = self.config
+        self.learner = ActorCriticLearner(self.algo_config, c.n_states, c.n_actions, c.seed)
+        self.start_from_checkpoint()
+        self.learner_id = secrets.randbits(contract.RUN_ID_BITS)
+        self.counters = {'gradients_received': 0, 'gradients_applied': 0,
+                         'transitions_applied': 0, 'parameters_published': 0}
+        self.workers: dict[int, float] = {}     # worker id -> monotonic time of its last
+        self.published_version = -1
+        self.checkpoint_version = self.learner.version
+        self.checkpoint_due = False
+        self.started = time.monotonic()
+
+        self.parameters_pub = self.create_publisher(
+            Float64MultiArray, contract.TOPIC_A3C_PARAMETERS, contract.LATCHED_QOS)
+        self.diagnostics_pub = self.create_publisher(
+            DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
+        create_hot_subscription(self, Float64MultiArray, contract.TOPIC_A3C_GRADIENTS,
+                                self.on_gradient, contract.STREAM_QOS)
+        self.create_timer(c.publish_period, self.on_publish_timer)
+        self.create_timer(c.diagnostics_period, self.publish_diagnostics)
+        if c.checkpoint_period > 0.0:
+            self.create_timer(c.checkpoint_period, self.request_checkpoint)
+        self.create_timer(0.2, self.on_housekeeping)
+        self.publish_parameters()
+        self.get_logger().info(
+            f'A3C learner for {c.n_states} states x {c.n_actions} actions (version '
+            f'{self.learner.version}, {flatten(self.learner.params).size} parameters); '
+            f'gradients on {self.resolve_topic_name(contract.TOPIC_A3C_GRADIENTS)}')
+
+    # --- checkpoints ------------------------------------------------------------------------
+
+    def start_from_checkpoint(self) -> None:
+        c = self.config
+        if c.save_path:
+            try:
+                check_writable(c.save_path)
+            except CheckpointError as exc:
+                raise ConfigError('save_path', str(exc)) from None
+        path, name = (c.save_path, 'save_path') if c.resume and os.path.exists(c.save_path) \
+            else (c.load_path, 'load_path')
+        if not path:
+            return
+        try:
+            self.learner.load(path)
+        except CheckpointError as exc:
+            raise ConfigError(name, str(exc)) from None
+        self.get_logger().info(f'started from {path} (version {self.learner.version})')
+
+    def save_checkpoint(self, why: str) -> None:
+        if not self.config.save_path:
+            return
+        self.learner.save(self.config.save_path)
+        self.checkpoint_version = self.learner.version
+        self.get_logger().info(f'checkpoint ({why}): {self.config.save_path} at version '
+                               f'{self.learner.version}')
+
+    def request_checkpoint(self) -> None:
+        self.checkpoint_due = True
+
+    # --- the hot path -------------------------------------------------------------------------
+
+    def on_gradient(self, data: bytes) -> None:
+        self.counters['gradients_received'] += 1
+        learner = self.learner
+        try:
+            message = a3c_codec.decode_gradient(data)
+        except ContractError:
+            learner.reject('malformed')
+            return
+        try:
+            learner.apply_flat(message.version, message.transitions, message.vector)
+        except GradientRejected:
+            return                          # counted by kind in learner.rejected
+        if message.worker_id not in self.workers:
+            self.get_logger().info(f'worker {message.worker_id:x} joined at version '
+                                   f'{learner.version}')
+        self.workers[message.worker_id] = time.monotonic()
+        self.counters['gradients_applied'] += 1
+        self.counters['transitions_applied'] += message.transitions
+        if learner.version - max(self.published_version, 0) >= self.config.publish_every:
+            self.publish_parameters()
+        every = self.config.checkpoint_every
+        if every and learner.version - self.checkpoint_version >= every:
+            self.checkpoint_due = True
+
+    def publish_parameters(self) -> None:
+        arrays, version = self.learner.parameters()
+        self.parameters_pub.publish(a3c_codec.encode_parameters(version, self.learner_id,
+                                                                flatten(arrays)))
+        self.published_version = version
+        self.counters['parameters_published'] += 1
+
+    # --- slow path ------------------------------------------------------------------------------
+
+    def on_publish_timer(self) -> None:
+        if self.learner.version != self.published_version:
+            self.publish_parameters()
+
+    def on_housekeeping(self) -> None:
+        if self.checkpoint_due:
+            self.checkpoint_due = False
+            self.save_checkpoint('periodic')
+
+    def diagnostics_values(self) -> tuple[dict, str]:
+        learner = self.learner
+        staleness = learner.staleness()
+        now = time.monotonic()
+        counters = dict(self.counters)
+        counters.update(
+            version=learner.version, workers_seen=len(self.workers),
+            workers_active=sum(now - t < ACTIVE_WINDOW for t in self.workers.values()),
+            staleness_max=staleness['max'],
+            staleness_p50=staleness_percentile(staleness['histogram'], 0.5),
+            staleness_p90=staleness_percentile(staleness['histogram'], 0.9),
+            **{f'rejected_{kind}': learner.rejected.get(kind.replace('_', '-'), 0)
+               for kind in REJECTION_KINDS})
+        # Not whole numbers: readable on the topic, skipped by decode_diagnostics.
+        counters['staleness_mean'] = f'{staleness["mean"]:.3f}'
+        counters['updates_per_s'] = f'{counters["gradients_applied"] / max(now - self.started, 1e-9):.1f}'
+        rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
+        message = f'{rejected} gradients rejected' if rejected else 'ok'
+        return counters, message
+
+    def publish_diagnostics(self) -> None:
+        counters, message = self.diagnostics_values()
+        self.diagnostics_pub.publish(codec.encode_diagnostics(
+            f'{self.get_fully_qualified_name()}: gradients', 'a3c_learner', counters,
+            message=message, stamp=self.get_clock().now().to_msg()))
+
+    def close(self) -> None:
+        self.save_checkpoint('shutdown')
+
+
+def main(args=None) -> int:
+    return run_node(A3CLearnerNode, 'a3c_learner', args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
