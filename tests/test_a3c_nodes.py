@@ -1,0 +1,139 @@
+"""A3C through node processes: a learner and asynchronous workers (env node + agent node
+each) learn slippery FrozenLake 4x4; gradients off the contract are refused and counted; a
+worker killed mid-run leaves the others training, and a late one starts from the current
+parameters; workers on two hosts feed a learner on a third."""
+import signal
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from std_msgs.msg import Float64MultiArray
+
+from netns import Hosts, netns_available
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig
+from rl_experiments.a2c_in_process import LakeScore
+from rl_experiments.a3c_nodes import read_learner, start_learner, start_worker
+from rl_msgs_py import a3c_codec, contract
+from rl_runtime.launching import Launch
+
+SCORE = LakeScore(FrozenLakeConfig())
+TARGET = 0.70
+LEARN_TIMEOUT = 170.0
+
+
+def learner_parameters(path: str) -> dict:
+    return {'save_path': path, 'checkpoint_period': 1.0}
+
+
+def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT):
+    """Polls the learner's checkpoint until its greedy policy is worth TARGET (exactly);
+    returns (learner, value)."""
+    deadline = time.monotonic() + timeout
+    learner, value = None, 0.0
+    while time.monotonic() < deadline:
+        for proc in alive:
+            assert proc.poll() is None, proc.log(3000)
+        learner = read_learner(path)
+        if learner is not None:
+            value = SCORE(learner.greedy_policy())
+            if value >= TARGET:
+                return learner, value
+        time.sleep(0.5)
+    pytest.fail(f'not learned within {timeout:.0f} s: version '
+                f'{None if learner is None else learner.version}, greedy value {value:.3f}')
+
+
+def wait_version(path: str, version: int, alive, timeout: float = 120.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for proc in alive:
+            assert proc.poll() is None, proc.log(3000)
+        learner = read_learner(path)
+        if learner is not None and learner.version >= version:
+            return learner
+        time.sleep(0.5)
+    pytest.fail(f'the learner did not reach version {version} within {timeout:.0f} s')
+
+
+def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_domain, tmp_path):
+    path = str(tmp_path / 'learner.npz')
+    rclpy.init()
+    rogue = rclpy.create_node('rogue_worker')
+    try:
+        with Launch(str(tmp_path), ros_domain) as launch:
+            learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
+            for w in range(4):
+                start_worker(launch, '/a3c', w, seed=w)
+            wait_version(path, 50, launch.processes)
+            publisher = rogue.create_publisher(Float64MultiArray, '/a3c/a3c_gradients',
+                                               contract.STREAM_QOS)
+            deadline = time.monotonic() + 30
+            while publisher.get_subscription_count() < 1 and time.monotonic() < deadline:
+                rclpy.spin_once(rogue, timeout_sec=0.1)
+            good_size = 80
+            rogues = {
+                'shape': a3c_codec.encode_gradient(0, 5, 1, np.zeros(good_size - 3)),
+                'non-finite': a3c_codec.encode_gradient(0, 5, 1, np.full(good_size, np.nan)),
+                'norm': a3c_codec.encode_gradient(0, 5, 1, np.full(good_size, 1e6)),
+                'malformed': Float64MultiArray(data=[1.0, 2.0, 3.0]),
+                'version': a3c_codec.encode_gradient(10**9, 5, 1, np.zeros(good_size)),
+            }
+            for _ in range(20):
+                for msg in rogues.values():
+                    publisher.publish(msg)
+                rclpy.spin_once(rogue, timeout_sec=0.02)
+            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+            learner, value = wait_learned(path, launch.processes)
+            launch.stop_all()
+            assert learner_proc.poll() == 0, learner_proc.log(3000)
+        final = read_learner(path)
+    finally:
+        rogue.destroy_node()
+        rclpy.try_shutdown()
+    print(f'4 workers: greedy {value:.3f} at version {learner.version}, staleness '
+          f'{ {k: v for k, v in final.staleness().items() if k != "histogram"} }, '
+          f'rejected {dict(final.rejected)}')
+    assert value >= TARGET
+    assert dict(final.rejected) == {kind: 20 for kind in rogues}
+    staleness = final.staleness()
+    # Four workers ran asynchronously: gradients computed against older parameters arrived.
+    assert staleness['count'] == final.version and staleness['max'] >= 1
+
+
+def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current(
+        ros_domain, tmp_path):
+    path = str(tmp_path / 'learner.npz')
+    with Launch(str(tmp_path), ros_domain) as launch:
+        learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
+        pairs = [start_worker(launch, '/a3c', w, seed=10 + w) for w in range(3)]
+        wait_version(path, 300, launch.processes)
+        killed_env, killed = pairs[0]
+        killed.popen.send_signal(signal.SIGKILL)       # one worker dies mid-run
+        killed.wait(10)
+        launch.processes.remove(killed)
+        at_kill = read_learner(path).version
+        late_env, late = start_worker(launch, '/a3c', 3, seed=13)
+        learner, value = wait_learned(path, launch.processes)
+        joined = [line for line in learner_proc.log().splitlines() if 'joined at version' in line]
+    assert value >= TARGET and learner.version > at_kill
+    # Four workers joined: the three first, then the late one, from the current parameters.
+    assert len(joined) == 4, joined
+    assert int(joined[-1].rsplit(' ', 1)[1]) >= at_kill
+
+
+@pytest.mark.skipif(netns_available() is not None,
+                    reason=f'no network namespaces: {netns_available()}')
+def test_workers_on_two_hosts_feed_a_learner_on_a_third(ros_domain, tmp_path):
+    path = str(tmp_path / 'learner.npz')
+    with Hosts(str(tmp_path), 'abc') as hosts, \
+            Launch(str(tmp_path), hosts.env(ros_domain)) as launch:
+        start_learner(launch, '/a3c', learner_parameters(path), prefix=hosts.command('c', []))
+        for w, host in enumerate('aabb'):
+            start_worker(launch, '/a3c', w, seed=20 + w, prefix=hosts.command(host, []))
+        learner, value = wait_learned(path, launch.processes)
+        sent = hosts.bytes_sent('a'), hosts.bytes_sent('b'), hosts.bytes_sent('c')
+    print(f'workers on a and b, learner on c: greedy {value:.3f} at version '
+          f'{learner.version}; bytes sent {sent}')
+    assert value >= TARGET
+    assert min(sent) > 100_000      # gradients from a and b, parameters from c, all on the link
