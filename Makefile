@@ -3,7 +3,8 @@ SHELL := /bin/bash
 ROS := scripts/ros_env.sh
 ARGS ?=
 # make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning;
-# DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent.
+# DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent; DEMO=a3c runs an
+# A3C learner and asynchronous workers (rl_bringup.a3c_demo).
 DEMO ?= frozenlake
 
 .PHONY: setup demo test bench bandits info analyze play clean
@@ -12,9 +13,10 @@ setup:
 	@scripts/setup.sh
 
 ## demo: train Q-learning on slippery FrozenLake across two node processes, then evaluate it
-##       (DEMO=q_network|value_iteration|policy_iteration runs that agent instead)
+##       (DEMO=q_network|value_iteration|policy_iteration runs that agent instead;
+##        DEMO=a3c: an A3C learner and 4 asynchronous workers, each with its own env node)
 demo: setup
-	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,rl_bringup.demo $(if $(DEMO),--agent $(DEMO))) $(ARGS)
+	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,$(if $(filter a3c,$(DEMO)),rl_bringup.a3c_demo,rl_bringup.demo $(if $(DEMO),--agent $(DEMO)))) $(ARGS)
 
 ## bandits: the bandit testbed in-process (regret CSV + PNG with the Lai-Robbins and Auer bounds)
 bandits: setup

@@ -24,6 +24,7 @@ setup(
         'console_scripts': [
             'demo = rl_bringup.demo:main',
             'bandit_demo = rl_bringup.bandit_demo:main',
+            'a3c_demo = rl_bringup.a3c_demo:main',
         ],
     },
 )

@@ -1,0 +1,225 @@
+"""``make demo DEMO=a3c``: A3C across node processes. One ``a3c_learner`` in ``/a3c`` and W
+workers, each an env node and an ``a3c_worker`` agent node in ``/a3c/w<w>`` (separate
+processes, started as ``ros2 run`` would), train slippery FrozenLake 4x4 asynchronously until
+the learner's greedy policy (argmax pi, exactly evaluated from its latched parameters) is
+worth the target for --patience checks in a row; then every worker evaluates that policy
+greedily through its env node, and the demo prints the success rate beside the optimum, the
+policy, V, steps/s, updates/s and the staleness of the gradients.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import sys
+import time
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from rl_agent_node.finite_horizon import optimal_return
+from rl_agent_node.render import render_policy, render_values
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig
+from rl_experiments.a2c_in_process import LakeScore
+from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
+                                      worker_namespace, worker_parameters)
+from rl_runtime.launching import Launch, NodeExited
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.run_launch import RunStartError, start_run
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='a3c_demo', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--workers', type=int, default=4, help='env + worker pairs (W)')
+    p.add_argument('--namespace', default='/a3c', help="the learner's namespace")
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--target', type=float, default=0.70,
+                   help='exact greedy value the learner must reach')
+    p.add_argument('--patience', type=int, default=3,
+                   help='checks in a row (every --check-every versions) at the target')
+    p.add_argument('--check-every', type=int, default=200)
+    p.add_argument('--max-seconds', type=float, default=900.0)
+    p.add_argument('--eval-episodes', type=int, default=1000)
+    p.add_argument('--log-dir', default=os.path.join('log', 'a3c_demo'))
+    args = p.parse_args(argv)
+    if args.workers < 1:
+        p.error('--workers must be at least 1')
+    return args
+
+
+def spin(monitors, seconds: float) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        for monitor in monitors:
+            monitor.spin_once(0.005)
+
+
+class A3CDemo:
+
+    def __init__(self, args):
+        self.args = args
+        self.lake = FrozenLakeConfig()
+        self.score = LakeScore(self.lake)
+        self.optimum = optimal_return(self.score.model, self.lake.max_episode_steps)
+        self.save_path = os.path.join(args.log_dir, 'a3c_learner.npz')
+
+    def run(self) -> int:
+        args = self.args
+        os.makedirs(args.log_dir, exist_ok=True)
+        if os.path.exists(self.save_path):
+            os.unlink(self.save_path)              # a fresh learner every run
+        with contextlib.ExitStack() as stack:
+            launch = stack.enter_context(Launch(args.log_dir))
+            learner_monitor = RunMonitor(namespace=args.namespace)
+            self.monitors = [learner_monitor]
+            stack.callback(lambda: [m.destroy_node() for m in self.monitors])
+            self.watch = LearnerWatch(learner_monitor)
+            try:
+                start_learner(launch, args.namespace, {'seed': args.seed,
+                                                       'save_path': self.save_path})
+                self.launches = [launch]
+                # Training starts with the first worker: rates are over all of it.
+                self.started = time.monotonic()
+                for w in range(args.workers):
+                    ns = worker_namespace(args.namespace, w)
+                    # Each worker's env and agent log into a folder of their own.
+                    worker_launch = stack.enter_context(
+                        Launch(os.path.join(args.log_dir, f'w{w}')))
+                    monitor = RunMonitor(namespace=ns)
+                    self.monitors.append(monitor)
+                    self.launches.append(worker_launch)
+                    start_run(worker_launch, monitor, ns,
+                              env_parameters={'seed': args.seed + 1000 * w},
+                              agent_parameters=worker_parameters(args.namespace, w, args.seed))
+                print(f'started a3c_learner in {args.namespace} and {args.workers} workers '
+                      f'(env_node + agent_node) in {worker_namespace(args.namespace, 0)}..'
+                      f'w{args.workers - 1} (logs in {args.log_dir}/)', flush=True)
+                self.train()
+                self.evaluate()
+            except (NodeExited, RunStartError) as exc:
+                raise SystemExit(f'a3c_demo: {exc}') from None
+            finally:
+                codes = {}
+                launches = getattr(self, 'launches', [launch])
+                for i in reversed(range(len(launches))):
+                    where = 'learner' if i == 0 else f'w{i - 1}'
+                    codes.update({f'{where} {name}': code
+                                  for name, code in launches[i].stop_all().items()})
+                print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
+        self.report_staleness()
+        return 0
+
+    def check_alive(self) -> None:
+        for launch in self.launches:
+            launch.check_alive()
+
+    def workers(self):
+        return self.monitors[1:]
+
+    def env_steps(self, evaluation: bool = False) -> int:
+        return sum(sum(e['length'] for e in (m.evaluation_episodes() if evaluation
+                                              else m.training_episodes()))
+                   for m in self.workers())
+
+    def train(self) -> None:
+        args, watch = self.args, self.watch
+        print(f'FrozenLake-v1 4x4 slippery, 100-step limit: optimal success probability '
+              f'{self.optimum:.3f}; training until the greedy policy is worth >= '
+              f'{args.target} (exact) at {args.patience} checks in a row', flush=True)
+        start = self.started
+        checked, good, value = -1, 0, float('nan')
+        last_print = start
+        while True:
+            spin(self.monitors, 0.25)
+            self.check_alive()
+            if watch.params is not None and watch.version >= checked + args.check_every:
+                checked = watch.version
+                value = self.score(watch.greedy_policy())
+                good = good + 1 if value >= args.target else 0
+            now = time.monotonic()
+            if now - last_print >= 2.0:
+                status = watch.status()
+                print(f'  version {watch.version:6d}  {status.get("workers_active", 0)} workers '
+                      f'active  {self.env_steps() / (now - start):6.0f} steps/s  '
+                      f'{max(watch.version, 0) / (now - start):5.0f} updates/s  staleness p50 '
+                      f'{status.get("staleness_p50", 0)} p90 {status.get("staleness_p90", 0)}  '
+                      f'greedy (exact) {value:.3f}', flush=True)
+                last_print = now
+            if good >= args.patience:
+                break
+            if now - start > args.max_seconds:
+                print(f'stopping training after {args.max_seconds:.0f} s (not converged)')
+                break
+        self.train_seconds = time.monotonic() - start
+        self.train_steps = self.env_steps()
+        self.train_version = watch.version
+        print(f'converged: version {watch.version}, greedy (exact) {value:.3f}, after '
+              f'{self.train_steps} env steps in {self.train_seconds:.1f} s', flush=True)
+
+    def evaluate(self) -> None:
+        args = self.args
+        for monitor in self.workers():
+            monitor.set_agent_parameters(mode='eval')
+        for monitor in self.workers():
+            monitor.reset_env()
+        counts = [len(m.evaluation_episodes()) for m in self.workers()]
+        start = time.monotonic()
+        print(f'evaluating the greedy policy over {args.eval_episodes} episodes on '
+              f'{args.workers} env nodes ...', flush=True)
+
+        def evaluated():
+            return [e for m, n in zip(self.workers(), counts) for e in m.evaluation_episodes()[n:]]
+        while len(evaluated()) < args.eval_episodes:
+            spin(self.monitors, 0.25)
+            self.check_alive()
+        seconds = time.monotonic() - start
+        episodes = evaluated()[:args.eval_episodes]
+        successes = sum(e['return'] > 0 for e in episodes)
+        rate = successes / len(episodes)
+        stderr = math.sqrt(rate * (1 - rate) / len(episodes))
+        steps = sum(e['length'] for e in evaluated())
+        policy = self.watch.greedy_policy()
+        rows = self.lake.rows
+        print('\ngreedy policy (argmax pi):')
+        print(render_policy(rows, policy))
+        print('\nV(s) (the critic):')
+        print(render_values(rows, self.watch.values(), decimals=3))
+        print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  ({successes}/{len(episodes)} '
+              f'episodes, {steps / seconds:.0f} steps/s)')
+        print(f'exact value of this policy   {self.score(policy):.3f}')
+        print(f'optimum (dynamic programming, 100 steps)  {self.optimum:.3f}')
+        print(f'\ntraining: {self.train_steps} env steps in {self.train_seconds:.1f} s '
+              f'({self.train_steps / self.train_seconds:.0f} steps/s over {args.workers} '
+              f'workers), {self.train_version} updates '
+              f'({self.train_version / self.train_seconds:.0f} updates/s)', flush=True)
+
+    def report_staleness(self) -> None:
+        learner = read_learner(self.save_path)
+        if learner is None:
+            return
+        s = learner.staleness()
+        print(f'staleness of the {s["count"]} applied gradients (learner version minus the '
+              f'version they were computed against): mean {s["mean"]:.2f}, max {s["max"]}')
+        histogram = s['histogram']
+        shown = ', '.join(f'{k}: {v}' for k, v in list(histogram.items())[:8])
+        more = sum(v for k, v in histogram.items() if k >= 8)
+        print(f'  histogram {{{shown}{", >=8: " + str(more) if more else ""}}}; rejected '
+              f'{dict(learner.rejected) or "none"}')
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        return A3CDemo(args).run()
+    except KeyboardInterrupt:
+        print('\ninterrupted; all node processes stopped', file=sys.stderr)
+        return 130
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
