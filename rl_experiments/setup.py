@@ -21,6 +21,7 @@ setup(
             'compare_q_agents = rl_experiments.compare_q_agents:main',
             'bandit_experiments = rl_experiments.bandit_experiments:main',
             'plan = rl_experiments.plan:main',
+            'a3c_study = rl_experiments.a3c_study:main',
         ],
     },
 )

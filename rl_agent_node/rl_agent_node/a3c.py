@@ -274,6 +274,7 @@ class ActorCriticLearner:
         self.params = initial_parameters(config, n_states, n_actions,
                                          np.random.default_rng(seed))
         self.version = 0
+        self.transitions = 0                    # transitions of the applied gradients
         self.optimizer = make_optimizer(config, self.shapes)
         self.staleness_counts: Counter[int] = Counter()
         self.rejected: Counter[str] = Counter()
@@ -321,6 +322,7 @@ class ActorCriticLearner:
         self.optimizer.step(self.params, {name: np.asarray(a, dtype=np.float64)
                                           for name, a in gradient.arrays.items()})
         self.version += 1
+        self.transitions += int(gradient.transitions)
         self.staleness_counts[staleness] += 1
         return staleness
 
@@ -366,6 +368,7 @@ class ActorCriticLearner:
         state.update({f'optimizer_{name}': a.copy() for name, a in self.optimizer.state.items()})
         state.update(optimizer=self.config.optimizer, config=self.config.as_dict(),
                      sizes=[self.n_states, self.n_actions], version=int(self.version),
+                     transitions=int(self.transitions),
                      staleness={str(k): v for k, v in self.staleness_counts.items()},
                      rejected=dict(self.rejected))
         return state
@@ -393,6 +396,7 @@ class ActorCriticLearner:
             if data['optimizer'] == self.config.optimizer:
                 state = {name: data[f'optimizer_{name}'].astype(np.float64) for name in state}
             version = int(data['version'])
+            transitions = int(data['transitions'])
             staleness = Counter({int(k): int(v) for k, v in data['staleness'].items()})
             rejected = Counter({str(k): int(v) for k, v in data['rejected'].items()})
         except KeyError as exc:
@@ -401,5 +405,6 @@ class ActorCriticLearner:
         self.params = {name: a.astype(np.float64) for name, a in params.items()}
         self.optimizer.state.update(state)
         self.version = version
+        self.transitions = transitions
         self.staleness_counts = staleness
         self.rejected = rejected

@@ -94,7 +94,7 @@ class A3CLearnerNode(Node):
         self.start_from_checkpoint()
         self.learner_id = secrets.randbits(contract.RUN_ID_BITS)
         self.counters = {'gradients_received': 0, 'gradients_applied': 0,
-                         'transitions_applied': 0, 'parameters_published': 0}
+                         'parameters_published': 0}
         self.workers: dict[int, float] = {}     # worker id -> monotonic time of its last
         self.published_version = -1
         self.checkpoint_version = self.learner.version
@@ -167,7 +167,6 @@ class A3CLearnerNode(Node):
                                    f'{learner.version}')
         self.workers[message.worker_id] = time.monotonic()
         self.counters['gradients_applied'] += 1
-        self.counters['transitions_applied'] += message.transitions
         if learner.version - max(self.published_version, 0) >= self.config.publish_every:
             self.publish_parameters()
         every = self.config.checkpoint_every
@@ -198,7 +197,8 @@ class A3CLearnerNode(Node):
         now = time.monotonic()
         counters = dict(self.counters)
         counters.update(
-            version=learner.version, workers_seen=len(self.workers),
+            version=learner.version, transitions_applied=learner.transitions,
+            workers_seen=len(self.workers),
             workers_active=sum(now - t < ACTIVE_WINDOW for t in self.workers.values()),
             staleness_max=staleness['max'],
             staleness_p50=staleness_percentile(staleness['histogram'], 0.5),

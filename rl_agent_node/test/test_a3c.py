@@ -170,6 +170,7 @@ def test_save_and_load_round_trip(tmp_path):
     loaded = ActorCriticLearner(learner.config, N_STATES, N_ACTIONS, seed=99)
     loaded.load(path)
     assert loaded.version == 3 and loaded.staleness() == learner.staleness()
+    assert loaded.transitions == learner.transitions == 3
     assert np.array_equal(flatten(loaded.params), flatten(learner.params))
     # The RMSProp statistics came back too: the next step is the same.
     gradient = one_gradient(worker)
