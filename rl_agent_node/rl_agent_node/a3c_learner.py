@@ -14,7 +14,6 @@ Workers come and go: none is waited for.
 """
 from __future__ import annotations
 
-import os
 import secrets
 import time
 from dataclasses import dataclass
@@ -25,8 +24,9 @@ from std_msgs.msg import Float64MultiArray
 
 from rl_agent_node.a3c import ActorCriticLearner, GradientRejected
 from rl_agent_node.actor_critic import ActorCriticConfig, flatten
-from rl_core.checkpoint import CheckpointError, check_writable
-from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_core.checkpoint import CheckpointError
+from rl_core.checkpoint_config import CheckpointConfig
+from rl_core.config import ConfigError, param
 from rl_msgs_py import a3c_codec, codec, contract
 from rl_msgs_py.codec import ContractError
 from rl_runtime.hot_path import create_hot_subscription
@@ -41,7 +41,7 @@ ACTIVE_WINDOW = 5.0
 
 
 @dataclass(frozen=True)
-class A3CLearnerConfig(ValidatedConfig):
+class A3CLearnerConfig(CheckpointConfig):
     seed: int = param(0, 'Seed of the initial parameters.', low=0, high=2**31 - 1)
     n_states: int = param(16, 'States of the env the workers serve (the network\'s input '
                               'width; FrozenLake 4x4: 16).', low=1, high=10**6)
@@ -53,21 +53,8 @@ class A3CLearnerConfig(ValidatedConfig):
                                   low=0.01, high=3600.0)
     diagnostics_period: float = param(1.0, 'Seconds between diagnostics messages.',
                                       low=0.05, high=3600.0)
-    load_path: str = param('', 'Learner checkpoint (.npz) to start from; empty starts fresh.')
-    save_path: str = param('', 'Where to write the learner checkpoint (.npz, atomically): '
-                               'periodically and at shutdown; empty saves nothing.')
-    resume: bool = param(False, 'Start from save_path when it exists (else fresh).')
     checkpoint_every: int = param(0, 'Applied gradients between checkpoints (0: none).',
                                   low=0, high=10**9)
-    checkpoint_period: float = param(0.0, 'Seconds between checkpoints (0: none).',
-                                     low=0.0, high=86400.0)
-
-    def validate(self) -> None:
-        if self.resume and not self.save_path:
-            raise ConfigError('resume', 'needs save_path (the checkpoint to resume from)')
-        if (self.checkpoint_every or self.checkpoint_period) and not self.save_path:
-            raise ConfigError('save_path', 'checkpoint_every / checkpoint_period need a '
-                                           'save_path')
 
 
 def staleness_percentile(histogram: dict[int, int], fraction: float) -> int:
@@ -121,16 +108,10 @@ class A3CLearnerNode(Node):
     # --- checkpoints ------------------------------------------------------------------------
 
     def start_from_checkpoint(self) -> None:
-        c = self.config
-        if c.save_path:
-            try:
-                check_writable(c.save_path)
-            except CheckpointError as exc:
-                raise ConfigError('save_path', str(exc)) from None
-        path, name = (c.save_path, 'save_path') if c.resume and os.path.exists(c.save_path) \
-            else (c.load_path, 'load_path')
-        if not path:
+        start = self.config.start_path()
+        if start is None:
             return
+        path, name = start
         try:
             self.learner.load(path)
         except CheckpointError as exc:

@@ -15,11 +15,9 @@ import os
 import sys
 import time
 
-import rclpy
-from rclpy.signals import SignalHandlerOptions
-
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
+from rl_bringup.demo_main import run_demo
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
@@ -211,14 +209,7 @@ class A3CDemo:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        return A3CDemo(args).run()
-    except KeyboardInterrupt:
-        print('\ninterrupted; all node processes stopped', file=sys.stderr)
-        return 130
-    finally:
-        rclpy.try_shutdown()
+    return run_demo(A3CDemo(args).run)
 
 
 if __name__ == '__main__':
