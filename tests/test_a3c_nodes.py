@@ -3,6 +3,7 @@ each) learn slippery FrozenLake 4x4; gradients off the contract are refused and 
 worker killed mid-run leaves the others training, and a late one starts from the current
 parameters; workers on two hosts feed a learner on a third."""
 import signal
+import subprocess
 import time
 
 import numpy as np
@@ -15,7 +16,7 @@ from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_experiments.a3c_nodes import read_learner, start_learner, start_worker
 from rl_msgs_py import a3c_codec, contract
-from rl_runtime.launching import Launch
+from rl_runtime.launching import Launch, node_command
 
 SCORE = LakeScore(FrozenLakeConfig())
 TARGET = 0.70
@@ -137,3 +138,26 @@ def test_workers_on_two_hosts_feed_a_learner_on_a_third(ros_domain, tmp_path):
           f'{learner.version}; bytes sent {sent}')
     assert value >= TARGET
     assert min(sent) > 100_000      # gradients from a and b, parameters from c, all on the link
+
+
+@pytest.mark.parametrize('params,name', [
+    ({'resume': True}, 'resume'),
+    ({'max_gradient_norm_accepted': 0.5}, 'max_gradient_norm_accepted'),
+    ({'n_states': 0}, 'n_states'),
+    ({'load_path': '/nonexistent/learner.npz'}, 'load_path'),
+    ({'publish_evry': 2}, 'publish_evry'),          # a typo is refused, not ignored
+])
+def test_the_learner_refuses_bad_parameters_by_name(ros_domain, params, name):
+    cmd = node_command('rl_agent_node', 'a3c_learner', parameters=params)
+    result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert f"invalid parameter '{name}'" in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_a_worker_whose_learner_has_another_network_stops_naming_it(ros_domain, tmp_path):
+    with Launch(str(tmp_path), ros_domain) as launch:
+        start_learner(launch, '/a3c', {'n_states': 8})
+        _, agent = start_worker(launch, '/a3c', 0, seed=0)
+        assert agent.wait(60) == 2, agent.log(3000)
+    assert "invalid parameter 'algorithm'" in agent.log()
+    assert 'the learner\'s parameters have 40 values' in agent.log()
