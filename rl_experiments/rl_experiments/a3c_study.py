@@ -4,7 +4,8 @@ Q-learning, and what stale gradients cost.
     scripts/ros2 run rl_experiments a3c_study twin --workers 1 2 4 8 --seeds 5
     scripts/ros2 run rl_experiments a3c_study q_learning --seeds 5
     scripts/ros2 run rl_experiments a3c_study delay --workers 4 --delays 0 4 16 64 --seeds 5
-    scripts/ros2 run rl_experiments a3c_study nodes --workers 1 2 4 --seeds 3
+    scripts/ros2 run rl_experiments a3c_study nodes --workers 1 2 4 8 --seeds 5
+    scripts/ros2 run rl_experiments a3c_study learner_cost
 
 Every run stops at the first evaluation whose greedy policy is worth --target exactly (the
 probability of reaching the goal within the 100-step limit, by dynamic programming over the
@@ -107,7 +108,8 @@ def study_q_learning(args) -> None:
          spread(steps), spread(episodes), spread(seconds, '.1f')])
 
 
-def nodes_run(workers: int, seed: int, target: float, timeout: float):
+def nodes_run(workers: int, seed: int, target: float, timeout: float,
+              learner_parameters: dict | None = None):
     """One run through node processes: (env steps, seconds from the first update, mean
     staleness) at the first parameters worth ``target``, or None. The env steps are the
     version reached times the learner's mean transitions per applied gradient."""
@@ -123,7 +125,8 @@ def nodes_run(workers: int, seed: int, target: float, timeout: float):
             monitor = RunMonitor(namespace='/a3c')
             watch = LearnerWatch(monitor)
             try:
-                start_learner(launch, '/a3c', {'seed': seed, 'save_path': path})
+                start_learner(launch, '/a3c', {'seed': seed, 'save_path': path,
+                                               **(learner_parameters or {})})
                 for w in range(workers):
                     start_worker(launch, '/a3c', w, seed=seed * 100 + w)
                 checked = -1
@@ -158,7 +161,8 @@ def study_nodes(args) -> None:
         for workers in args.workers:
             steps, seconds, staleness = [], [], []
             for seed in range(args.first_seed, args.first_seed + args.seeds):
-                result = nodes_run(workers, seed, args.target, args.timeout)
+                result = nodes_run(workers, seed, args.target, args.timeout,
+                                   json.loads(args.learner))
                 if args.verbose:
                     print(f'  W={workers} seed={seed}: {result and result[:3]}', flush=True)
                 if result is not None:
@@ -171,9 +175,32 @@ def study_nodes(args) -> None:
         rclpy.try_shutdown()
 
 
+def study_learner_cost(args) -> None:
+    """What one gradient costs the learner node's Python, without the DDS transport."""
+    import numpy as np
+    from rclpy.serialization import serialize_message
+    from rl_agent_node.a3c import ActorCriticLearner
+    from rl_agent_node.actor_critic import ActorCriticConfig, flatten
+    from rl_msgs_py import a3c_codec
+    learner = ActorCriticLearner(ActorCriticConfig(), 16, 4, 0)
+    vector = np.random.default_rng(0).normal(size=80) * 0.01
+    data = serialize_message(a3c_codec.encode_gradient(0, 5, 1, vector))
+    n = 5000
+    start = time.perf_counter()
+    for _ in range(n):
+        message = a3c_codec.decode_gradient(data)
+        learner.apply_flat(learner.version, message.transitions, message.vector)
+        arrays, version = learner.parameters()
+        serialize_message(a3c_codec.encode_parameters(version, 1, flatten(arrays)))
+    per = (time.perf_counter() - start) / n
+    print(f'{per * 1e6:.0f} us per gradient (decode, checks, RMSProp step, parameters encoded '
+          f'and serialized): at most {1 / per:,.0f} gradients/s on one core')
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog='a3c_study', description=__doc__.split('\n\n')[0])
-    parser.add_argument('study', choices=('twin', 'delay', 'q_learning', 'nodes'))
+    parser.add_argument('study', choices=('twin', 'delay', 'q_learning', 'nodes',
+                                          'learner_cost'))
     parser.add_argument('--workers', type=int, nargs='+', default=[1, 2, 4, 8])
     parser.add_argument('--delays', type=int, nargs='+', default=[0, 4, 16, 64])
     parser.add_argument('--seeds', type=int, default=5, help='seeds per setting')
@@ -183,6 +210,8 @@ def main(argv=None) -> None:
     parser.add_argument('--max-episodes', type=int, default=50_000, help='q_learning budget')
     parser.add_argument('--eval-every', type=int, default=1000, help='env steps')
     parser.add_argument('--timeout', type=float, default=600.0, help='nodes: s per run')
+    parser.add_argument('--learner', default='{}',
+                        help='nodes: JSON of a3c_learner parameters, e.g. {"publish_every": 8}')
     parser.add_argument('--config', default='{}',
                         help='JSON of A3CWorkerConfig overrides, e.g. {"n_steps": 10}')
     parser.add_argument('--q-config', default='{"epsilon_decay": 0.998}',
@@ -193,7 +222,8 @@ def main(argv=None) -> None:
     if args.study in ('twin', 'delay'):
         print(f'a3c config: {json.dumps(config.as_dict())}', flush=True)
     {'twin': lambda: study_twin(args, config), 'delay': lambda: study_delay(args, config),
-     'q_learning': lambda: study_q_learning(args), 'nodes': lambda: study_nodes(args)}[
+     'q_learning': lambda: study_q_learning(args), 'nodes': lambda: study_nodes(args),
+     'learner_cost': lambda: study_learner_cost(args)}[
         args.study]()
 
 
