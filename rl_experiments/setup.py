@@ -22,6 +22,7 @@ setup(
             'bandit_experiments = rl_experiments.bandit_experiments:main',
             'plan = rl_experiments.plan:main',
             'a3c_study = rl_experiments.a3c_study:main',
+            'learning_study = rl_experiments.learning_study:main',
         ],
     },
 )

@@ -17,12 +17,11 @@ import time
 
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
-from rl_bringup.demo_main import run_demo
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
                                       worker_namespace, worker_parameters)
-from rl_runtime.launching import Launch, NodeExited
+from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunStartError, start_run
 
@@ -209,7 +208,7 @@ class A3CDemo:
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    return run_demo(A3CDemo(args).run)
+    return launcher_main('a3c_demo', A3CDemo(args).run)
 
 
 if __name__ == '__main__':

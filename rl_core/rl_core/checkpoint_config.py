@@ -18,8 +18,9 @@ from rl_core.config import ConfigError, ValidatedConfig, param
 class CheckpointConfig(ValidatedConfig):
     load_path: str = param('', 'Checkpoint (.npz) to start from; empty starts fresh.')
     save_path: str = param('', 'Where to write the checkpoint (.npz, atomically): '
-                               'periodically (checkpoint_every / checkpoint_period) and at '
-                               'shutdown; empty saves nothing.')
+                               'periodically (checkpoint_every / checkpoint_period), at '
+                               'shutdown and, for an agent, when training ends; empty saves '
+                               'nothing.')
     resume: bool = param(False, 'Start from save_path when it exists (else fresh): one '
                                 'command line serves the first start and every restart.')
     checkpoint_period: float = param(0.0, 'Seconds between checkpoints (0: none).',
