@@ -94,4 +94,3 @@ class GradientLink:
                 gradient.version, gradient.transitions, self.worker_id,
                 flatten(gradient.arrays)))
             self.counters['gradients_sent'] += 1
-
