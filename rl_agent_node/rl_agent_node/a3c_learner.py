@@ -188,7 +188,8 @@ class A3CLearnerNode(Node):
                for kind in REJECTION_KINDS})
         # Not whole numbers: readable on the topic, skipped by decode_diagnostics.
         counters['staleness_mean'] = f'{staleness["mean"]:.3f}'
-        counters['updates_per_s'] = f'{counters["gradients_applied"] / max(now - self.started, 1e-9):.1f}'
+        rate = counters['gradients_applied'] / max(now - self.started, 1e-9)
+        counters['updates_per_s'] = f'{rate:.1f}'
         rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
         message = f'{rejected} gradients rejected' if rejected else 'ok'
         return counters, message

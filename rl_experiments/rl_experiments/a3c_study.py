@@ -151,11 +151,10 @@ def nodes_run(workers: int, seed: int, target: float, timeout: float,
     return steps, reached - first, learner.staleness()['mean']
 
 
-def study_nodes(args) -> None:
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    try:
+def study_nodes(args) -> int:
+    from rl_runtime.launching import launcher_main
+
+    def body() -> int:
         table(['workers (node pairs)', f'reached {args.target}', 'env steps: median [min, max]',
                'wall s from the first update', 'mean staleness'])
         for workers in args.workers:
@@ -171,8 +170,8 @@ def study_nodes(args) -> None:
                     staleness.append(result[2])
             row([workers, f'{len(steps)}/{args.seeds}', spread(steps), spread(seconds, '.1f'),
                  spread(staleness, '.1f')])
-    finally:
-        rclpy.try_shutdown()
+        return 0
+    return launcher_main('a3c_study', body)
 
 
 def study_learner_cost(args) -> None:
@@ -197,7 +196,7 @@ def study_learner_cost(args) -> None:
           f'and serialized): at most {1 / per:,.0f} gradients/s on one core')
 
 
-def main(argv=None) -> None:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='a3c_study', description=__doc__.split('\n\n')[0])
     parser.add_argument('study', choices=('twin', 'delay', 'q_learning', 'nodes',
                                           'learner_cost'))
@@ -221,11 +220,13 @@ def main(argv=None) -> None:
     config = A3CWorkerConfig(**json.loads(args.config))
     if args.study in ('twin', 'delay'):
         print(f'a3c config: {json.dumps(config.as_dict())}', flush=True)
+    if args.study == 'nodes':
+        return study_nodes(args)
     {'twin': lambda: study_twin(args, config), 'delay': lambda: study_delay(args, config),
-     'q_learning': lambda: study_q_learning(args), 'nodes': lambda: study_nodes(args),
-     'learner_cost': lambda: study_learner_cost(args)}[
-        args.study]()
+     'q_learning': lambda: study_q_learning(args),
+     'learner_cost': lambda: study_learner_cost(args)}[args.study]()
+    return 0
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())
