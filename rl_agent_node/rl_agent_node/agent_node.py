@@ -9,7 +9,6 @@ replayed bag is not), and checkpoints.
 """
 from __future__ import annotations
 
-import os
 import secrets
 import time
 from dataclasses import dataclass
@@ -22,11 +21,13 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from rl_agent_node import checkpoints
+from rl_agent_node.a3c_link import GradientLink
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_agent_node.convergence import ConvergenceConfig, make_rule
-from rl_core.checkpoint import CheckpointError, check_writable
-from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_core.checkpoint import CheckpointError
+from rl_core.checkpoint_config import CheckpointConfig
+from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
@@ -38,7 +39,9 @@ MODES = ('train', 'eval')
 
 
 @dataclass(frozen=True)
-class AgentNodeConfig(ValidatedConfig):
+class AgentNodeConfig(CheckpointConfig):
+    # The checkpoint block (load_path, save_path, resume, checkpoint_period) is the one every
+    # saving node shares; the agent also saves when training ends.
     algorithm: str = param('q_learning', 'Learning algorithm.', choices=tuple(ALGORITHMS))
     seed: int = param(0, 'Seed of the agent\'s random generators (exploration, tie-breaking; '
                          'a per-row algorithm\'s row r uses seed + r).', low=0, high=2**31 - 1)
@@ -61,23 +64,8 @@ class AgentNodeConfig(ValidatedConfig):
     rebind_after: float = param(
         1.0, 'Seconds the env run being followed must have been silent before a new run '
              '(a restarted env\'s description) is followed instead.', low=0.01, high=3600.0)
-    load_path: str = param('', 'Agent checkpoint (.npz) to start from; empty starts fresh.')
-    save_path: str = param('', 'Where to write the agent checkpoint (.npz, atomically): '
-                               'periodically (checkpoint_every / checkpoint_period), when '
-                               'training ends and at shutdown; empty saves nothing.')
-    resume: bool = param(False, 'Start from save_path when it exists (else fresh): one '
-                                'command line serves the first start and every restart.')
     checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
                                   low=0, high=10**9)
-    checkpoint_period: float = param(0.0, 'Seconds between checkpoints (0: none).',
-                                     low=0.0, high=86400.0)
-
-    def validate(self) -> None:
-        if self.resume and not self.save_path:
-            raise ConfigError('resume', 'needs save_path (the checkpoint to resume from)')
-        if (self.checkpoint_every or self.checkpoint_period) and not self.save_path:
-            raise ConfigError('save_path', 'checkpoint_every / checkpoint_period need a '
-                                           'save_path')
 
 
 def _join(namespace: str, name: str) -> str:
@@ -205,6 +193,9 @@ class AgentNode(Node):
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         namespaces = self.config.env_namespaces or ('',)
         self.streams = [EnvStream(self, self.resolve_namespace(ns)) for ns in namespaces]
+        # An A3C worker: its gradients to the learner, the learner's parameters to it.
+        self.gradient_link = GradientLink(self, self.algo_config.learner_namespace) \
+            if self.entry.sends_gradients else None
         self.create_timer(1.0, self.publish_diagnostics)
         self.create_timer(0.2, self.on_housekeeping)
         if self.config.snapshot_period > 0.0:
@@ -230,6 +221,10 @@ class AgentNode(Node):
         if self.entry.needs_model or self.entry.per_row:
             raise ConfigError('stop_rule', f'{c.algorithm} does not train a Q-table on a '
                                            f'tabular env: it has nothing to stop')
+        if self.entry.sends_gradients:
+            raise ConfigError('stop_rule', f'{c.algorithm} acts with the learner\'s parameters '
+                                           f'and does not own them: one worker stopping '
+                                           f'would stop neither the learner nor the others')
         if c.train_episodes and c.train_episodes < rule.min_train_episodes:
             raise ConfigError('train_episodes', f'{c.train_episodes} is below '
                                                 f'min_train_episodes {rule.min_train_episodes}')
@@ -261,15 +256,10 @@ class AgentNode(Node):
     def check_checkpoint_paths(self):
         """The checkpoint to start from (None: fresh), refused at start-up when unusable."""
         c = self.config
-        if c.save_path:
-            try:
-                check_writable(c.save_path)
-            except CheckpointError as exc:
-                raise ConfigError('save_path', str(exc)) from None
-        path, name = (c.save_path, 'save_path') if c.resume and os.path.exists(c.save_path) \
-            else (c.load_path, 'load_path')
-        if not path:
+        start = c.start_path()
+        if start is None:
             return None
+        path, name = start
         try:
             state, algo_state = checkpoints.load(path)
         except CheckpointError as exc:
@@ -331,6 +321,8 @@ class AgentNode(Node):
                                   f'needs the env\'s model, and {newest.get("env_id")} '
                                   f'publishes none')
             return
+        if self.gradient_link is not None and not self.gradient_link.ready:
+            return   # nothing to act with before the learner's first parameters
         run_id = list(stream.candidates)[-1]       # the newest description
         description = stream.candidates.pop(run_id)
         stream.candidates.clear()
@@ -373,6 +365,8 @@ class AgentNode(Node):
             return
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
                                     self.config.seed, num_rows, stream.model)
+        if self.gradient_link is not None:
+            self.gradient_link.attach(algorithm)
         self.spaces = (description.get('observation_space'), description.get('action_space'))
         rule, evaluate = self.make_stop_rule(description, stream.model)
         self.core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
@@ -423,6 +417,8 @@ class AgentNode(Node):
                 stream.action_pub.publish(codec.encode_action_raw(actions))
             if stats is not None:
                 self.after_episodes(stats)
+        if self.gradient_link is not None:
+            self.gradient_link.send()
 
     def after_episodes(self, stats: np.ndarray) -> None:
         core = self.core
@@ -509,6 +505,8 @@ class AgentNode(Node):
     def publish_diagnostics(self) -> None:
         counters = self.stream_counters()
         counters['following'] = sum(s.server is not None for s in self.streams)
+        if self.gradient_link is not None:
+            counters.update(self.gradient_link.counters)
         hot = hot_path.stats(self)
         counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
         counters['matched_action'] = sum(s.action_pub.get_subscription_count()
