@@ -7,7 +7,7 @@
     is_slippery: true
     max_episode_steps: 100
     seed: 0
-    num_envs: 1
+    num_envs: 16
 
 /**/agent_node:
   ros__parameters:
@@ -27,3 +27,11 @@
     target_update_every: 0
     stats_window: 100
     q_table_every: 100
+    # The agent's stopping rule (docs/learning.md): the greedy policy evaluated exactly every
+    # 100 training episodes; training ends once it stays within 1% of the best stationary value.
+    stop_rule: converged
+    evaluate_every: 100
+    stop_tolerance: 0.01
+    stop_patience: 5
+    min_train_episodes: 1000
+    train_episodes: 20000
