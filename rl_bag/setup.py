@@ -27,6 +27,8 @@ setup(
             'info = rl_bag.info_cli:main',
             'recover = rl_bag.recover:main',
             'reindex = rl_bag.reindex:main',
+            'learn = rl_bag.learn_cli:main',
+            'rerun = rl_bag.rerun:main',
         ],
     },
 )

@@ -92,3 +92,26 @@ def run_training(harness, bag, episodes, **recorder_params):
         'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
     monitor = harness.monitor(NS)
     return recorder, env, agent, monitor
+
+
+def copy_with_metadata(bag_dir, out_dir, change):
+    """A copy of a one-file bag whose metadata records go through ``change(name, data)``
+    (returns the record's new data): every message, schema and channel as recorded."""
+    import shutil
+
+    from rl_bag.mcap_file import McapFile
+    from rl_bag.recover import _Copy
+
+    (source_path,) = Path(bag_dir).glob('*.mcap')
+    out_dir = Path(out_dir)
+    out_dir.mkdir()
+    source = McapFile(str(source_path))
+    with open(out_dir / source_path.name, 'wb') as stream:
+        copy = _Copy(stream, source)
+        for message in source.messages():
+            copy.write(message)
+        for name, data in source.report.metadata_records:
+            copy.writer.add_metadata(name, change(name, dict(data)))
+        copy.writer.finish()
+    shutil.copy(Path(bag_dir) / 'metadata.yaml', out_dir / 'metadata.yaml')
+    return out_dir

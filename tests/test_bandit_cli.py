@@ -293,9 +293,12 @@ def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, ar
     assert int(row['regret_rows_heard']) > 250
 
 
-def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):
-    proc = run(['rl_bringup.bandit_demo', '--strategy', 'thompson', '--horizon', '600',
-                '--log-dir', str(tmp_path)], env=ros_domain)
+def test_demo_runs_a_strategy_ends_with_the_table_and_records_the_run(ros_domain, tmp_path):
+    # Run where the bag may go: the demo records under ./bags.
+    proc = subprocess.run([sys.executable, '-m', 'rl_bringup.bandit_demo', '--strategy',
+                           'thompson', '--horizon', '600', '--log-dir', str(tmp_path / 'log'),
+                           '--bag', 'bandit_run'], env=ros_domain, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     assert 'cumulative regret' in out and 'pulls/s' in out
@@ -304,6 +307,31 @@ def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):
         assert f'{theta:.3f}' in table
     assert 'final cumulative regret' in out and 'Lai-Robbins' in out and 'Auer' in out
     assert 'identical pulls per arm and regret' in out
+    assert 'recording to bags/bandit_run/' in out
+    assert 'stopped: agent_node (exit 0), env_node (exit 0), recorder (exit 0)' in out
+    final = float(out.split('final cumulative regret ')[1].split()[0])
+
+    # The bag holds the run, arm_values included: analyze sums it up as a bandit run.
+    bag = tmp_path / 'bags' / 'bandit_run'
+    assert (bag / 'metadata.yaml').exists()
+    analysis = run(['rl_bag.analyze_cli', str(bag), '-o', str(tmp_path / 'out')])
+    assert analysis.returncode == 0, analysis.stderr
+    text = analysis.stdout
+    assert 'Run kind:             Bandit-v0, thompson' in text
+    assert 'theta:                unknown' not in text
+    episode_0 = next(line for line in text.splitlines() if '(env 0, episode 0, train)' in line)
+    assert episode_0.strip().startswith(f'{final:.2f} after 600 pulls')
+    assert 'Lai-Robbins figure' in episode_0
+    assert (tmp_path / 'out' / 'regret.png').exists()
+
+
+def test_demo_records_nothing_with_no_record(ros_domain, tmp_path):
+    proc = subprocess.run([sys.executable, '-m', 'rl_bringup.bandit_demo', '--horizon', '200',
+                           '--log-dir', str(tmp_path / 'log'), '--no-record'], env=ros_domain,
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'recording to' not in proc.stdout and not (tmp_path / 'bags').exists()
+    assert 'stopped: agent_node (exit 0), env_node (exit 0)\n' in proc.stdout
 
 
 @pytest.mark.parametrize('args,name', [

@@ -64,21 +64,24 @@ def leaf_of(topic: str) -> str:
     return topic.rsplit('/', 1)[-1]
 
 
-def find_namespace(topics, wanted: str | None = None) -> str:
-    """The namespace of the run in the bag (the one asked for, or the only one): where the
-    agent's ``episode_stats`` or a bandit env's ``regret`` is (a bandit's one long episode may
-    not have ended)."""
+def find_namespace(topics, wanted: str | None = None,
+                   leaves: tuple[str, ...] = (EPISODE_STATS, REGRET)) -> str:
+    """The namespace of the run in the bag (the one asked for, or the only one): where one of
+    ``leaves`` is; by default the agent's ``episode_stats`` or a bandit env's ``regret`` (a
+    bandit's one long episode may not have ended)."""
     found = sorted({t[:-len(leaf_of(t))].rstrip('/') or '/' for t in topics
-                    if leaf_of(t) in (EPISODE_STATS, REGRET)})
+                    if leaf_of(t) in leaves})
+    named = leaves[0]
     if wanted is not None:
         wanted = '/' + wanted.strip('/') if wanted.strip('/') else '/'
         if wanted not in found:
-            raise BagError(f'no {EPISODE_STATS} topic in namespace {wanted!r} '
+            raise BagError(f'no {named} topic in namespace {wanted!r} '
                            f'(found: {", ".join(found) or "none"})')
         return wanted
     if not found:
-        raise BagError(f'the bag has no {EPISODE_STATS} topic: nothing to analyse '
-                       '(was the agent recorded?)')
+        raise BagError(f'the bag has no {named} topic: nothing to analyse '
+                       '(was the agent recorded?)' if leaves[0] == EPISODE_STATS else
+                       f'the bag has no {named} topic (was the env recorded?)')
     if len(found) > 1:
         raise BagError(f'the bag holds several runs ({", ".join(found)}); pick one with '
                        '--namespace')
@@ -192,11 +195,27 @@ def pulls_per_arm(run: Run, arms: int) -> np.ndarray | None:
 
 def parameters(run: Run) -> dict[str, dict]:
     """Every node's parameters as the recorder harvested them, by node name."""
+    return parameters_of(run.metadata)
+
+
+def parameters_of(metadata: list[tuple[str, dict]]) -> dict[str, dict]:
+    """:func:`parameters` from a bag's metadata records."""
     out = {}
-    for name, data in run.metadata:
+    for name, data in metadata:
         if name == PARAMETERS_RECORD:
             try:
                 out[data.get('node', '?')] = json.loads(data.get('parameters', '{}'))
             except ValueError:
                 continue
     return out
+
+
+def node_with(params: dict[str, dict], namespace: str, key: str,
+              leaf: str) -> tuple[str, dict] | None:
+    """(name, parameters) of the node of ``namespace`` that has parameter ``key``, the one
+    named ``leaf`` first (``agent_node`` has ``algorithm``, ``env_node`` has ``env_id``)."""
+    prefix = namespace.rstrip('/') + '/'
+    candidates = [(n, p) for n, p in sorted(params.items()) if n.startswith(prefix) and key in p]
+    named = [c for c in candidates if c[0].rsplit('/', 1)[-1] == leaf]
+    chosen = named or candidates
+    return chosen[0] if chosen else None

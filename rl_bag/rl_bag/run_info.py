@@ -47,6 +47,22 @@ def git_state(directory: str | None = None) -> dict[str, str]:
                                          '.', ':(exclude)bags'], cwd) else 'false'}
 
 
+# What a rerun does not depend on: recordings and prose.
+NOT_SOURCES = (':(top,exclude)bags', ':(top,exclude)docs', ':(top,exclude)*.md')
+
+
+def sources_differ(commit: str, other: str, directory: str | None = None) -> bool | None:
+    """Whether any source file differs between two commits (recordings and docs aside); None
+    when git cannot tell (a commit unknown to this repository, no git)."""
+    try:
+        out = subprocess.run(['git', 'diff', '--quiet', commit, other, '--', ':(top)',
+                              *NOT_SOURCES], cwd=directory or os.getcwd(),
+                             capture_output=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {0: False, 1: True}.get(out.returncode)
+
+
 def workspace_packages(prefix_marker: str = 'rl_') -> dict[str, str]:
     """Version (from package.xml) of each ament package named ``rl_*`` in the ament index."""
     try:

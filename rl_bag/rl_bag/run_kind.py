@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rl_bag.run_data import ARM_VALUES, REGRET, Run, parameters
+from rl_bag.run_data import ARM_VALUES, REGRET, Run, node_with, parameters
 
 FROZEN_LAKE, BANDIT, OTHER = 'frozenlake', 'bandit', 'other'
 PLANNERS = ('value_iteration', 'policy_iteration')
@@ -38,14 +38,8 @@ class RunKind:
 
 def agent_algorithm(run: Run) -> str:
     """The ``algorithm`` parameter of the run's agent node ('' when not recorded)."""
-    params = parameters(run)
-    prefix = run.namespace.rstrip('/') + '/'
-    candidates = [p for node, p in sorted(params.items())
-                  if node.startswith(prefix) and 'algorithm' in p]
-    agents = [p for node, p in sorted(params.items())
-              if node.startswith(prefix) and node.endswith('agent_node') and 'algorithm' in p]
-    chosen = agents or candidates
-    return str(chosen[0]['algorithm']) if chosen else ''
+    agent = node_with(parameters(run), run.namespace, 'algorithm', 'agent_node')
+    return str(agent[1]['algorithm']) if agent else ''
 
 
 def detect(run: Run) -> RunKind:

@@ -1,10 +1,13 @@
 """The bandit demo: one strategy against a K-armed bandit across two node processes.
 
-Starts ``env_node`` serving ``Bandit-v0`` and ``agent_node`` running the chosen strategy (each
-resolved like ``ros2 run``, one ``--params-file``), shows the env's truthful cumulative regret
-while the episode of T pulls runs, and ends with a table: pulls per arm, the agent's estimate
-beside the true value of every arm, the final regret beside the Lai-Robbins and UCB1 bounds,
-and the same seeds run in-process (the same classes, no ROS) for comparison.
+Records the run to a rosbag2-compatible MCAP bag under ``bags/`` (the ``rl_bag`` recorder,
+started first; ``--no-record`` skips it), starts ``env_node`` serving ``Bandit-v0`` and
+``agent_node`` running the chosen strategy (each resolved like ``ros2 run``, one
+``--params-file``), shows the env's truthful cumulative regret while the episode of T pulls
+runs, and ends with a table: pulls per arm, the agent's estimate beside the true value of every
+arm, the final regret beside the Lai-Robbins and UCB1 bounds, and the same seeds run in-process
+(the same classes, no ROS) for comparison. ``rl_bag analyze`` sums the bag up as a bandit run
+(regret beside the Lai-Robbins figure, from the env's ``arm_values``).
 
 The demo is an observer that knows the instance it asked for: it takes the true theta from the
 parameters it gives the env node (rebuilt in-process), never from the agent, which only ever
@@ -27,6 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from rl_agent_node.agent_node import AgentNodeConfig
 from rl_agent_node.bandits import STRATEGIES
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
+from rl_bag.launch import Recording, default_bag_name
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
 from rl_experiments.bandit_runs import PRESETS, run_in_process
 from rl_env_node.envs.bandit import BanditConfig
@@ -54,6 +58,9 @@ def parse_args(argv):
     p.add_argument('--namespace', default='/bandit_demo', help='namespace of the whole run')
     p.add_argument('--log-dir', default=os.path.join('log', 'bandit_demo'))
     p.add_argument('--timeout', type=float, default=600.0, help='seconds for the episode')
+    p.add_argument('--bag', default=None,
+                   help='record the run to bags/BAG (default: bandit_<date>-<time>)')
+    p.add_argument('--no-record', action='store_true', help='do not record a bag')
     return p.parse_args(argv)
 
 
@@ -117,13 +124,19 @@ class BanditDemo:
                                agent_seeds=[self.agent_seed])
         theta0 = local.theta0[0]
         lr = lai_robbins(theta0, cfg.horizon, cfg.distribution, cfg.reward_std)
+        recording = None if args.no_record else Recording(
+            'bags', name=args.bag or default_bag_name('bandit'), namespace=args.namespace,
+            ready_dir=args.log_dir)
         monitor = BanditMonitor(namespace=args.namespace, record_actions=False)
         start = time.monotonic()
         try:
             with BanditNodes(monitor, args.log_dir, namespace=args.namespace,
                              params_file=self.params_file, env_parameters=self.env_overrides,
-                             agent_parameters=self.agent_overrides) as nodes:
+                             agent_parameters=self.agent_overrides,
+                             recording=recording) as nodes:
                 nodes.start()
+                if recording is not None:
+                    print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node and agent_node in {args.namespace} '
                       f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
                 run = nodes.wait_episode(args.timeout, on_progress=self.progress(start, theta0),
@@ -139,6 +152,8 @@ class BanditDemo:
         rate = (cfg.horizon - n0) / max(time.monotonic() - t0, 1e-9)
         print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
         self.table(run, local, theta0, lr, rate)
+        if recording is not None:
+            print(f'bag: {recording.bag_dir}/  (make analyze BAG={recording.bag_dir})')
         return 0
 
     def progress(self, start: float, theta0: np.ndarray):

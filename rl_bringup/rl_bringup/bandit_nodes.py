@@ -90,14 +90,16 @@ class NodeRun:
 
 
 class BanditNodes:
-    """Starts the two nodes (the episodes begin once the monitor hears the env's regret and
-    everything is matched, so it sees the first pull), follows one episode, and stops them.
-    Use as a context manager."""
+    """Starts the two nodes (after the recorder, with a ``recording``; the episodes begin once
+    the monitor hears the env's regret and everything is matched, so it and the bag see the
+    first pull), follows one episode, and stops them (the recorder last). Use as a context
+    manager."""
 
     def __init__(self, monitor: BanditMonitor, log_dir: str, namespace: str = '/',
                  params_file: str | None = None, env_parameters: dict | None = None,
-                 agent_parameters: dict | None = None):
+                 agent_parameters: dict | None = None, recording=None):
         self.monitor = monitor
+        self.recording = recording      # an rl_bag.launch.Recording, started first
         self.log_dir = log_dir
         self.namespace = namespace
         self.params_file = params_file
@@ -126,16 +128,18 @@ class BanditNodes:
             raise TimeoutError(f'no {what} within {timeout:.0f} s (logs in {self.log_dir}/)')
 
     def start(self, timeout: float = 30.0) -> None:
-        m = self.monitor
+        m, recording = self.monitor, self.recording
+        recorder_ready = recording.matched if recording is not None else None
         start_run(self.launch, m, self.namespace, params_file=self.params_file,
                   env_parameters=self.env_parameters, agent_parameters=self.agent_parameters,
-                  start=False)
+                  recorder_command=recording.command() if recording is not None else None,
+                  recorder_ready=recorder_ready, timeout=timeout, start=False)
         self._spin_until(lambda: m.description is not None
                          and m.regret_sub.get_publisher_count() > 0, timeout, 'env node')
         if m.description.get('env_id') != 'Bandit-v0':
             raise RuntimeError(f'the env node serves {m.description.get("env_id")}, '
                                f'not a bandit')
-        wait_matched(self.launch, m, timeout=timeout)
+        wait_matched(self.launch, m, recorder_ready, timeout=timeout)
         m.reset_env()
 
     def horizon(self) -> int:

@@ -1,0 +1,175 @@
+"""``ros2 run rl_bag learn BAG``: a Q-table learned offline from a bag's transitions alone,
+saved as an agent checkpoint (``agent_node -p load_path:=FILE`` starts from it), and its greedy
+policy's exact success probability beside the online agent's (the bag's last ``q_table``).
+
+The transitions are rebuilt from the recorded ``state``, ``reward`` and ``action`` rows
+(:mod:`rl_bag.recorded_stream`); the methods are in :mod:`rl_bag.offline`. The learner's
+parameters (learning rate, its schedule, discount) are the recorded agent's.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+
+import numpy as np
+
+from rl_agent_node import checkpoints
+from rl_agent_node.finite_horizon import optimal_return, policy_return
+from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_bag.analyze_cli import default_output
+from rl_bag.cli_common import guarded
+from rl_bag.offline import METHODS, fitted_q, learning_batches, replay, visit_counts
+from rl_bag.reader import BagError
+from rl_bag.recorded_stream import EVAL, TRAIN, RecordedStream, read_stream
+from rl_bag.run_data import node_with, parameters_of
+from rl_core.config import ConfigError
+from rl_core.tabular_model import TabularModel
+
+ALGORITHM = 'q_learning'     # the checkpoint's algorithm: what agent_node runs from it
+
+
+def agent_config(stream: RecordedStream) -> tuple[QLearningConfig, int, str]:
+    """The recorded agent's Q-learning parameters and seed, and where they came from."""
+    agent = node_with(parameters_of(stream.metadata), stream.namespace, 'algorithm',
+                      'agent_node')
+    if agent is None:
+        return QLearningConfig(), 0, 'defaults: the bag has no agent parameters'
+    name, params = agent
+    fields = {f.name for f in dataclasses.fields(QLearningConfig)}
+    try:
+        config = QLearningConfig(**{k: v for k, v in params.items() if k in fields})
+        source = f"{name}'s parameters"
+    except (ConfigError, TypeError) as exc:
+        config, source = QLearningConfig(), f"defaults: {name}'s parameters do not fit ({exc})"
+    return config, int(params.get('seed') or 0), source
+
+
+def env_model(stream: RecordedStream) -> tuple[TabularModel | None, int | None, str]:
+    """(the env's exact model, the episodes' step limit, where the model came from)."""
+    parameters = stream.description.get('parameters') or {}
+    horizon = parameters.get('max_episode_steps')
+    horizon = int(horizon) if horizon else None
+    if stream.model is not None:
+        return stream.model, horizon, "the bag's model topic"
+    if str(stream.description.get('env_id', '')).startswith('FrozenLake'):
+        from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, \
+            tabular_model
+        fields = {f.name for f in dataclasses.fields(FrozenLakeConfig)}
+        config = FrozenLakeConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                     for k, v in parameters.items() if k in fields})
+        return tabular_model(make_frozen_lake(config)), horizon, \
+            "rebuilt from the bag's description"
+    return None, horizon, 'none in the bag'
+
+
+def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | None = None):
+    """(the learner holding the offline Q-table, the replay, a line on how it learned)."""
+    n_states, n_actions = stream.n_states, stream.n_actions
+    if n_states is None or n_actions is None:
+        raise BagError(f'{stream.path}: learn needs Discrete observation and action spaces, '
+                       f'the env has {stream.description.get("observation_space")} and '
+                       f'{stream.description.get("action_space")}')
+    data = stream.transitions()
+    if len(data) == 0:
+        raise BagError(f'{stream.path}: no complete transition in the bag (state, action, '
+                       f'then reward and next state of the same step)')
+    config, seed, source = agent_config(stream)
+    learner = QLearning(config, n_states, n_actions, seed=seed)
+    t = data.transitions
+    if method == 'q_learning':
+        replay(learner, learning_batches(t, data.groups), passes)
+        how = (f'q_learning, {passes} pass(es) over the transitions in recorded order '
+               f'(learning_rate {config.learning_rate} {config.learning_rate_schedule}, '
+               f'discount {config.discount}: {source})')
+    else:
+        learner.q, converged = fitted_q(t, n_states, n_actions, config.discount)
+        learner.visits = visit_counts(t, n_states, n_actions)
+        how = (f'fitted_q: value iteration on the empirical model of the transitions to its '
+               f'fixed point ({"converged" if converged else "NOT converged"}; discount '
+               f'{config.discount}: {source})')
+    learner.epsilon = config.epsilon_min if epsilon is None else epsilon
+    return learner, data, how
+
+
+def report(stream: RecordedStream, learner, data, how: str, method: str, out: str) -> str:
+    modes = data.modes
+    episodes = len({(int(i), int(e)) for i, e in zip(data.transitions.rows, data.episodes)})
+    rows = [('Bag', f'{stream.path} (namespace {stream.namespace}, '
+                    f'{stream.description.get("env_id", "?")}, env run(s) '
+                    f'{", ".join(f"{r:x}" for r in stream.run_ids)})'),
+            ('Transitions', f'{len(data)} of {episodes} episodes ({int((modes == TRAIN).sum())} '
+                            f'in training episodes, {int((modes == EVAL).sum())} in evaluation '
+                            f'ones); {data.unfinished} of {data.actions} actions without an '
+                            f'outcome in the bag'),
+            ('Republished', f'{stream.state.repeated} state, {stream.reward.repeated} reward, '
+                            f'{stream.action.repeated} action rows recorded again, used once'),
+            ('Learned by', how)]
+    conflicts = stream.action.conflicting + stream.state.conflicting + \
+        stream.reward.conflicting
+    if conflicts:
+        rows.append(('Conflicting', f'{conflicts} rows recorded again with other values (the '
+                                    f'first recorded is used)'))
+    lines = [f'{name + ":":<16}{text}' for name, text in rows] + stream.notes
+    model, horizon, model_source = env_model(stream)
+    if model is None or horizon is None or (model.n_states, model.n_actions) != \
+            learner.q.shape:
+        lines.append(f'Exact values:   not computed (env model: {model_source}, step limit: '
+                     f'{horizon})')
+    else:
+        lines.append(f'Exact success probability of the greedy policy within {horizon} steps '
+                     f'(env model: {model_source}):')
+        lines.append(f'  offline ({method})             '
+                     f'{policy_return(model, learner.greedy_policy(), horizon):.3f}')
+        online = stream.q_table
+        if online is not None and online.shape == learner.q.shape:
+            lines.append(f'  online (the bag\'s last q_table) '
+                         f'{policy_return(model, online.argmax(axis=1), horizon):.3f}')
+        else:
+            lines.append('  online                         no q_table of that shape in the bag')
+        lines.append(f'  optimum                        {optimal_return(model, horizon):.3f}')
+    lines.append(f'Wrote {out}: a {ALGORITHM} agent checkpoint (epsilon {learner.epsilon:g}); '
+                 f'start an agent from it with')
+    lines.append(f'  ros2 run rl_agent_node agent_node --ros-args -p load_path:={out}')
+    return '\n'.join(lines) + '\n'
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='learn', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', help='bag directory or .mcap file')
+    parser.add_argument('--out', help='the checkpoint to write (default: '
+                                      'results/<bag name>/agent.npz)')
+    parser.add_argument('--method', choices=METHODS, default='q_learning',
+                        help='q_learning: the agent\'s update replayed --passes times; '
+                             'fitted_q: fitted Q iteration (value iteration on the empirical '
+                             'model) to its fixed point')
+    parser.add_argument('--passes', type=int, default=10,
+                        help='passes over the transitions (q_learning; default 10)')
+    parser.add_argument('--epsilon', type=float, default=None,
+                        help='exploration rate saved in the checkpoint (default: the recorded '
+                             'agent\'s epsilon_min)')
+    parser.add_argument('-n', '--namespace', help='run namespace when the bag holds several')
+    options = parser.parse_args(args)
+    if options.passes < 1:
+        parser.error('--passes must be at least 1')
+    if options.epsilon is not None and not 0.0 <= options.epsilon <= 1.0:
+        parser.error('--epsilon must lie in [0, 1]')
+
+    def body() -> int:
+        stream = read_stream(options.bag, options.namespace)
+        learner, data, how = learn(stream, options.method, options.passes, options.epsilon)
+        out = options.out or os.path.join(default_output(options.bag), 'agent.npz')
+        os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+        checkpoints.save(out, checkpoints.AgentState(ALGORITHM, extra={
+            'learned_from': os.path.abspath(options.bag), 'namespace': stream.namespace,
+            'method': options.method, 'passes': options.passes if options.method ==
+            'q_learning' else 0, 'transitions': len(data)}), learner)
+        sys.stdout.write(report(stream, learner, data, how, options.method, out))
+        return 0
+
+    return guarded('learn', body)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

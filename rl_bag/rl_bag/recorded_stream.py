@@ -1,0 +1,282 @@
+"""The lock-step stream of a recorded run, by ids, and the transitions it is made of.
+
+:func:`read_stream` reads a bag's ``state``, ``reward`` and ``action`` messages of one run
+namespace (decoded by the contract's own ``rl_msgs_py.codec.decode_*`` from the recorded
+bytes), keeps every row once under its key ``(run_id, env_index, episode_id, step_id)`` (the
+first time it was recorded: the env republishes a state and its reward when an answer is late,
+and the agent answers a republished state again, with the same action), and counts what came
+again. :meth:`RecordedStream.transitions` pairs the rows into transitions as the agent did
+(contract v2: rl_msgs_py/README.md):
+
+    action (r, i, e, k) = a_k,  state (r, i, e, k) = s_k,
+    reward (r, i, e, k+1) = r_{k+1}, terminated, truncated,  state (r, i, e, k+1) = s_{k+1}
+
+all of the same env run ``r`` (the header's ``run_id``). Nothing here needs a ROS graph.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from rl_bag.decode import DecodeError, decode, decode_description
+from rl_bag.reader import Bag, BagError
+from rl_bag.run_data import EPISODE_STATS, find_namespace, join, leaf_of
+from rl_core.batches import Transitions
+from rl_msgs_py import codec, contract, model_codec
+
+STATE, REWARD, ACTION = contract.TOPIC_STATE, contract.TOPIC_REWARD, contract.TOPIC_ACTION
+STREAM_TOPICS = (STATE, REWARD, ACTION)
+# Besides the stream: what tells which run it is and what was learned.
+_OTHER = (contract.TOPIC_DESCRIPTION, contract.TOPIC_MODEL, contract.TOPIC_Q_TABLE,
+          EPISODE_STATS)
+# The value columns of each stream topic's rows.
+VALUE_FIELDS = {STATE: ('observation',), REWARD: ('reward', 'terminated', 'truncated'),
+                ACTION: ('action',)}
+# Episode modes from the agent's statistics (an episode without a statistics row: unknown).
+TRAIN, EVAL, UNKNOWN = 0, 1, -1
+
+
+@dataclass(frozen=True)
+class Rows:
+    """One stream topic's rows, each key once (as first recorded), in recorded order."""
+    keys: np.ndarray         # (n, 4) int64: run_id, env_index, episode_id, step_id
+    values: np.ndarray       # (n, m) float64: VALUE_FIELDS of the topic
+    log_time: np.ndarray     # (n,) int64: when the row was first recorded
+    message: np.ndarray      # (n,) int64: index of the message it came in (topic's order)
+    position: np.ndarray     # (n,) int64: its row in that message
+    messages: int            # messages decoded
+    repeated: int            # rows recorded again with the same values (republished)
+    conflicting: int         # rows recorded again with other values (two agents, a forgery)
+    undecoded: int           # messages that broke the contract
+
+    def __len__(self) -> int:
+        return int(self.keys.shape[0])
+
+    def index(self) -> dict[tuple, int]:
+        """key tuple -> row."""
+        return {tuple(k): i for i, k in enumerate(self.keys.tolist())}
+
+    def of_run(self, run_id: int) -> 'Rows':
+        keep = self.keys[:, 0] == run_id
+        return replace(self, keys=self.keys[keep], values=self.values[keep],
+                       log_time=self.log_time[keep], message=self.message[keep],
+                       position=self.position[keep])
+
+
+def _rows(batches: list, topic: str) -> Rows:
+    """Rows of decoded batches [(log_time, batch)]; a key recorded again is kept once."""
+    n_values = len(VALUE_FIELDS[topic])
+    if not batches:
+        empty = np.zeros(0, dtype=np.int64)
+        return Rows(np.zeros((0, 4), np.int64), np.zeros((0, n_values)), empty, empty, empty,
+                    0, 0, 0, 0)
+    keys, values, times, messages, positions = [], [], [], [], []
+    for m, (log_time, b) in enumerate(batches):
+        n = len(b.env_index)
+        keys.append(np.stack([np.full(n, b.run_id, np.int64), b.env_index, b.episode_id,
+                              b.step_id], axis=1))
+        if topic == STATE:
+            values.append(b.observation[:, :1])
+        elif topic == REWARD:
+            values.append(np.stack([b.reward, b.terminated, b.truncated], axis=1))
+        else:
+            values.append(b.action[:, None])
+        times.append(np.full(n, log_time, np.int64))
+        messages.append(np.full(n, m, np.int64))
+        positions.append(np.arange(n, dtype=np.int64))
+    keys = np.concatenate(keys)
+    values = np.concatenate(values).astype(np.float64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    again = np.ones(keys.shape[0], dtype=bool)
+    again[first] = False
+    differs = again & np.any(values != values[first[inverse]], axis=1)
+    keep = np.sort(first)
+    return Rows(keys[keep], values[keep], np.concatenate(times)[keep],
+                np.concatenate(messages)[keep], np.concatenate(positions)[keep],
+                len(batches), int(again.sum() - differs.sum()), int(differs.sum()), 0)
+
+
+@dataclass
+class RecordedStream:
+    """A run's stream as recorded: rows by ids, the env's description, its episodes' modes."""
+    path: str
+    namespace: str
+    description: dict
+    run_ids: list[int]                   # the env runs of the bag's descriptions, in order
+    state: Rows
+    reward: Rows
+    action: Rows
+    modes: dict[tuple[int, int], int]    # (env_index, episode_id) -> TRAIN or EVAL
+    q_table: np.ndarray | None = None    # the agent's last snapshot
+    model: object = None                 # the env's exact model (TabularModel) if published
+    metadata: list = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def topic_rows(self, topic: str) -> Rows:
+        return {STATE: self.state, REWARD: self.reward, ACTION: self.action}[topic]
+
+    @property
+    def n_states(self) -> int | None:
+        space = self.description.get('observation_space') or {}
+        return int(space['n']) if space.get('type') == 'Discrete' else None
+
+    @property
+    def n_actions(self) -> int | None:
+        space = self.description.get('action_space') or {}
+        return int(space['n']) if space.get('type') == 'Discrete' else None
+
+    def transitions(self) -> 'Replay':
+        return pair_transitions(self)
+
+
+def _check_contract(description: dict, path: str) -> None:
+    version = description.get('contract_version')
+    if version != contract.CONTRACT_VERSION:
+        raise BagError(
+            f'{path}: recorded under contract version {version} (its stream messages are laid '
+            f'out differently); this build reads version {contract.CONTRACT_VERSION}: record '
+            f'the run again')
+
+
+def read_stream(path: str, namespace: str | None = None,
+                any_contract: bool = False) -> RecordedStream:
+    """The stream of the run in ``namespace`` (or the bag's only run with a ``state`` topic).
+    A bag of another contract version is refused, or with ``any_contract`` read as far as its
+    messages fit this contract (what does not is counted in ``notes``)."""
+    bag = Bag(path)
+    kept: dict[str, list] = {}
+    try:
+        for message in bag.messages():
+            if leaf_of(message.topic) in STREAM_TOPICS + _OTHER:
+                kept.setdefault(message.topic, []).append(message)
+    except OSError as exc:
+        raise BagError(f'{path}: {exc.strerror or exc}') from None
+    ns = find_namespace(kept, namespace, leaves=(STATE,))
+    types = {t: (c.schema.name if c.schema else '') for t, c in bag.channels.items()}
+
+    def messages(leaf):
+        topic = join(ns, leaf)
+        return topic, types.get(topic, ''), kept.get(topic, [])
+
+    topic, type_name, items = messages(contract.TOPIC_DESCRIPTION)
+    descriptions = []
+    for m in items:
+        try:
+            descriptions.append(decode_description(m.data, type_name or 'std_msgs/msg/String'))
+        except DecodeError:
+            continue
+    if not descriptions:
+        raise BagError(f'{path}: no env description on {topic}: which run the stream belongs '
+                       f'to and its spaces are unknown')
+    if not any_contract:
+        _check_contract(descriptions[-1], path)
+    run_ids = []
+    for d in descriptions:
+        if 'run_id' in d and int(d['run_id']) not in run_ids:
+            run_ids.append(int(d['run_id']))
+    size = int(descriptions[-1].get('observation_size', 1))
+    decoders = {STATE: lambda data: codec.decode_state(data, size),
+                REWARD: codec.decode_reward, ACTION: codec.decode_action}
+    rows, notes = {}, []
+    for leaf in STREAM_TOPICS:
+        topic, _, items = messages(leaf)
+        batches, undecoded, first_error = [], 0, ''
+        for m in items:
+            try:
+                batches.append((m.log_time, decoders[leaf](m.data)))
+            except codec.ContractError as exc:
+                undecoded, first_error = undecoded + 1, first_error or str(exc)
+        rows[leaf] = _rows(batches, leaf)
+        if undecoded:
+            rows[leaf] = replace(rows[leaf], undecoded=undecoded)
+            notes.append(f'{topic}: {undecoded} message(s) not decoded ({first_error})')
+    modes = {}
+    topic, type_name, items = messages(EPISODE_STATS)
+    for m in items:
+        try:
+            for row in decode(m.data, type_name, codec.decode_episode_stats):
+                modes[(row['env_index'], row['episode_id'])] = EVAL if row['evaluation'] \
+                    else TRAIN
+        except DecodeError:
+            continue
+    q_table = model = None
+    topic, type_name, items = messages(contract.TOPIC_Q_TABLE)
+    for m in reversed(items):
+        try:
+            q_table = decode(m.data, type_name, codec.decode_q_table)
+            break
+        except DecodeError:
+            continue
+    topic, type_name, items = messages(contract.TOPIC_MODEL)
+    for m in reversed(items):
+        try:
+            model = decode(m.data, type_name, model_codec.decode_model)
+            break
+        except DecodeError:
+            continue
+    return RecordedStream(path, ns, descriptions[-1], run_ids, rows[STATE], rows[REWARD],
+                          rows[ACTION], modes, q_table, model, bag.metadata_records(), notes)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """The transitions of a recorded stream in the order the agent learned them: by the
+    ``state`` message that brought each next state (one learning batch per message), then by
+    row. ``groups`` numbers those batches (ascending)."""
+    transitions: Transitions
+    groups: np.ndarray        # (n,) int64
+    episodes: np.ndarray      # (n,) int64 episode ids
+    modes: np.ndarray         # (n,) TRAIN, EVAL or UNKNOWN (the episode has no statistics row)
+    actions: int              # action rows of the run
+    unfinished: int           # actions whose outcome is not in the bag (recording ended, reset)
+
+    def __len__(self) -> int:
+        return len(self.transitions)
+
+    def select(self, mask) -> 'Replay':
+        return Replay(self.transitions.select(mask), self.groups[mask], self.episodes[mask],
+                      self.modes[mask], self.actions, self.unfinished)
+
+
+def pair_transitions(stream: RecordedStream) -> Replay:
+    """Every transition of the bag's env runs (pairing never crosses runs)."""
+    states, rewards = stream.state.index(), stream.reward.index()
+    picked = []   # (state row of s_k, reward row, state row of s_{k+1}, action value)
+    unfinished = 0
+    for key, action in zip(stream.action.keys.tolist(), stream.action.values[:, 0].tolist()):
+        run, i, e, k = key
+        after = (run, i, e, k + 1)
+        here, reward, there = states.get((run, i, e, k)), rewards.get(after), states.get(after)
+        if here is None or reward is None or there is None:
+            unfinished += 1
+            continue
+        picked.append((here, reward, there, int(action)))
+    if not picked:
+        empty = np.zeros(0, np.int64)
+        return Replay(Transitions.of(empty, empty, empty, np.zeros(0), empty,
+                                     np.zeros(0, bool)), empty, empty, empty,
+                      len(stream.action), unfinished)
+    here, reward, there, actions = (np.array(c) for c in zip(*picked))
+    st = stream.state
+    order = np.lexsort((st.position[there], st.message[there]))
+    here, reward, there, actions = here[order], reward[order], there[order], actions[order]
+    observations = st.values[:, 0]
+    for name, rows in (('s_k', here), ('s_k+1', there)):
+        obs = observations[rows]
+        n = stream.n_states
+        if n is None or np.any(obs != np.round(obs)) or np.any((obs < 0) | (obs >= n)):
+            raise BagError(f'{stream.path}: observations are not the states of a Discrete '
+                           f'space ({stream.description.get("observation_space")}): a '
+                           f'Q-table cannot be learned from them')
+    keys = st.keys[there]
+    r = stream.reward.values[reward]
+    transitions = Transitions.of(keys[:, 1], observations[here].astype(np.int64), actions,
+                                 r[:, 0], observations[there].astype(np.int64), r[:, 1] == 1.0,
+                                 r[:, 2] == 1.0)
+    modes = np.array([stream.modes.get((i, e), UNKNOWN) for i, e in keys[:, 1:3].tolist()],
+                     dtype=np.int64)
+    groups = st.message[there]
+    return Replay(transitions, groups, keys[:, 2].copy(), modes, len(stream.action),
+                  unfinished)
