@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -77,8 +78,8 @@ def learn(bag, out, method):
 
 
 def values(text: str, method: str) -> tuple[float, float]:
-    offline = float(text.split(f'offline ({method})')[1].split()[0])
-    online = float(text.split("online (the bag's last q_table)")[1].split()[0])
+    offline = float(re.search(rf'offline \({method}[^)]*\) +([0-9.]+)', text).group(1))
+    online = float(re.search(r"online \(the bag's last q_table\) +([0-9.]+)", text).group(1))
     return offline, online
 
 

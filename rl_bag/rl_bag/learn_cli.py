@@ -13,8 +13,6 @@ import dataclasses
 import os
 import sys
 
-import numpy as np
-
 from rl_agent_node import checkpoints
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.q_learning import QLearning, QLearningConfig
@@ -22,7 +20,7 @@ from rl_bag.analyze_cli import default_output
 from rl_bag.cli_common import guarded
 from rl_bag.offline import METHODS, fitted_q, learning_batches, replay, visit_counts
 from rl_bag.reader import BagError
-from rl_bag.recorded_stream import EVAL, TRAIN, RecordedStream, read_stream
+from rl_bag.recorded_stream import EVAL, TRAIN, UNKNOWN, RecordedStream, read_stream
 from rl_bag.run_data import node_with, parameters_of
 from rl_core.config import ConfigError
 from rl_core.tabular_model import TabularModel
@@ -64,8 +62,11 @@ def env_model(stream: RecordedStream) -> tuple[TabularModel | None, int | None, 
     return None, horizon, 'none in the bag'
 
 
-def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | None = None):
-    """(the learner holding the offline Q-table, the replay, a line on how it learned)."""
+def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | None = None,
+          schedule: str = 'visits'):
+    """(the learner holding the offline Q-table, the replay, a line on how it learned).
+    ``schedule`` 'visits' replays with step sizes max(learning_rate_min, 1/n(s, a)^omega),
+    n counted over all passes; 'recorded' with the recorded agent's schedule."""
     n_states, n_actions = stream.n_states, stream.n_actions
     if n_states is None or n_actions is None:
         raise BagError(f'{stream.path}: learn needs Discrete observation and action spaces, '
@@ -79,32 +80,46 @@ def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | Non
     learner = QLearning(config, n_states, n_actions, seed=seed)
     t = data.transitions
     if method == 'q_learning':
+        if schedule == 'visits':
+            # A constant step never settles on a fixed data set: the last few samples of a
+            # rarely taken action decide its value on every pass.
+            learner.config = config = config.replace(learning_rate_schedule='visits')
         replay(learner, learning_batches(t, data.groups), passes)
+        steps = (f'step size max({config.learning_rate_min:g}, 1/n^'
+                 f'{config.learning_rate_exponent:g}) for the n-th update of (s, a)'
+                 if config.learning_rate_schedule == 'visits' else
+                 f'learning_rate {config.learning_rate:g} {config.learning_rate_schedule}')
         how = (f'q_learning, {passes} pass(es) over the transitions in recorded order '
-               f'(learning_rate {config.learning_rate} {config.learning_rate_schedule}, '
-               f'discount {config.discount}: {source})')
+               f'({steps}, discount {config.discount:g}; {source})')
     else:
         learner.q, converged = fitted_q(t, n_states, n_actions, config.discount)
         learner.visits = visit_counts(t, n_states, n_actions)
         how = (f'fitted_q: value iteration on the empirical model of the transitions to its '
-               f'fixed point ({"converged" if converged else "NOT converged"}; discount '
-               f'{config.discount}: {source})')
+               f'fixed point ({"converged" if converged else "NOT converged"}, discount '
+               f'{config.discount:g}; {source})')
     learner.epsilon = config.epsilon_min if epsilon is None else epsilon
     return learner, data, how
 
 
-def report(stream: RecordedStream, learner, data, how: str, method: str, out: str) -> str:
-    modes = data.modes
-    episodes = len({(int(i), int(e)) for i, e in zip(data.transitions.rows, data.episodes)})
+def _episodes(data) -> str:
+    modes, rows, episodes = data.modes, data.transitions.rows, data.episodes
+    kinds = [(TRAIN, 'training'), (EVAL, 'evaluation'), (UNKNOWN, 'unfinished')]
+    counts = [(int((modes == m).sum()), name) for m, name in kinds]
+    n = len({(int(i), int(e)) for i, e in zip(rows, episodes)})
+    return (f'{len(data)} in {n} episodes (' + ', '.join(
+        f'{c} in {name} ones' for c, name in counts if c) + ')')
+
+
+def report(stream: RecordedStream, learner, data, how: str, label: str, out: str) -> str:
+    runs = ', '.join(f'{r:x}' for r in stream.run_ids)
     rows = [('Bag', f'{stream.path} (namespace {stream.namespace}, '
-                    f'{stream.description.get("env_id", "?")}, env run(s) '
-                    f'{", ".join(f"{r:x}" for r in stream.run_ids)})'),
-            ('Transitions', f'{len(data)} of {episodes} episodes ({int((modes == TRAIN).sum())} '
-                            f'in training episodes, {int((modes == EVAL).sum())} in evaluation '
-                            f'ones); {data.unfinished} of {data.actions} actions without an '
-                            f'outcome in the bag'),
-            ('Republished', f'{stream.state.repeated} state, {stream.reward.repeated} reward, '
-                            f'{stream.action.repeated} action rows recorded again, used once'),
+                    f'{stream.description.get("env_id", "?")}, env run {runs})'),
+            ('Transitions', _episodes(data) + (
+                f'; {data.unfinished} of {data.actions} actions without their outcome in the '
+                f'bag' if data.unfinished else '')),
+            ('Republished', f'{stream.state.repeated} state, {stream.reward.repeated} reward '
+                            f'and {stream.action.repeated} action rows recorded again, each '
+                            f'used once'),
             ('Learned by', how)]
     conflicts = stream.action.conflicting + stream.state.conflicting + \
         stream.reward.conflicting
@@ -115,22 +130,23 @@ def report(stream: RecordedStream, learner, data, how: str, method: str, out: st
     model, horizon, model_source = env_model(stream)
     if model is None or horizon is None or (model.n_states, model.n_actions) != \
             learner.q.shape:
-        lines.append(f'Exact values:   not computed (env model: {model_source}, step limit: '
-                     f'{horizon})')
+        lines.append(f'Greedy policy:  no exact value (env model: {model_source}, step '
+                     f'limit: {horizon})')
     else:
-        lines.append(f'Exact success probability of the greedy policy within {horizon} steps '
-                     f'(env model: {model_source}):')
-        lines.append(f'  offline ({method})             '
-                     f'{policy_return(model, learner.greedy_policy(), horizon):.3f}')
+        lines.append(f'Greedy policy:  exact success probability within {horizon} steps (env '
+                     f'model: {model_source})')
+        values = [(f'offline ({label})',
+                   f'{policy_return(model, learner.greedy_policy(), horizon):.3f}')]
         online = stream.q_table
-        if online is not None and online.shape == learner.q.shape:
-            lines.append(f'  online (the bag\'s last q_table) '
-                         f'{policy_return(model, online.argmax(axis=1), horizon):.3f}')
-        else:
-            lines.append('  online                         no q_table of that shape in the bag')
-        lines.append(f'  optimum                        {optimal_return(model, horizon):.3f}')
-    lines.append(f'Wrote {out}: a {ALGORITHM} agent checkpoint (epsilon {learner.epsilon:g}); '
-                 f'start an agent from it with')
+        values.append(("online (the bag's last q_table)",
+                       f'{policy_return(model, online.argmax(axis=1), horizon):.3f}'
+                       if online is not None and online.shape == learner.q.shape else
+                       'no q_table of that shape in the bag'))
+        values.append(('optimum', f'{optimal_return(model, horizon):.3f}'))
+        width = max(len(name) for name, _ in values) + 2
+        lines += [f'  {name:<{width}}{value}' for name, value in values]
+    lines.append(f'Wrote:          {out}, a {ALGORITHM} agent checkpoint (epsilon '
+                 f'{learner.epsilon:g}); an agent starts from it with')
     lines.append(f'  ros2 run rl_agent_node agent_node --ros-args -p load_path:={out}')
     return '\n'.join(lines) + '\n'
 
@@ -146,6 +162,11 @@ def main(args=None) -> int:
                              'model) to its fixed point')
     parser.add_argument('--passes', type=int, default=10,
                         help='passes over the transitions (q_learning; default 10)')
+    parser.add_argument('--schedule', choices=('visits', 'recorded'), default='visits',
+                        help='q_learning step sizes: visits (default): max(learning_rate_min, '
+                             '1/n^learning_rate_exponent) for the n-th update of an entry, '
+                             'counted over all passes; recorded: the agent\'s own schedule (one '
+                             'pass over its training episodes repeats its learning)')
     parser.add_argument('--epsilon', type=float, default=None,
                         help='exploration rate saved in the checkpoint (default: the recorded '
                              'agent\'s epsilon_min)')
@@ -158,14 +179,18 @@ def main(args=None) -> int:
 
     def body() -> int:
         stream = read_stream(options.bag, options.namespace)
-        learner, data, how = learn(stream, options.method, options.passes, options.epsilon)
+        learner, data, how = learn(stream, options.method, options.passes, options.epsilon,
+                                   options.schedule)
         out = options.out or os.path.join(default_output(options.bag), 'agent.npz')
         os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
         checkpoints.save(out, checkpoints.AgentState(ALGORITHM, extra={
             'learned_from': os.path.abspath(options.bag), 'namespace': stream.namespace,
             'method': options.method, 'passes': options.passes if options.method ==
-            'q_learning' else 0, 'transitions': len(data)}), learner)
-        sys.stdout.write(report(stream, learner, data, how, options.method, out))
+            'q_learning' else 0, 'schedule': options.schedule, 'transitions': len(data)}),
+            learner)
+        label = options.method if options.method == 'fitted_q' else \
+            f'q_learning, {options.passes} passes'
+        sys.stdout.write(report(stream, learner, data, how, label, out))
         return 0
 
     return guarded('learn', body)

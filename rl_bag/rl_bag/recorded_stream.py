@@ -53,10 +53,6 @@ class Rows:
     def __len__(self) -> int:
         return int(self.keys.shape[0])
 
-    def index(self) -> dict[tuple, int]:
-        """key tuple -> row."""
-        return {tuple(k): i for i, k in enumerate(self.keys.tolist())}
-
     def of_run(self, run_id: int) -> 'Rows':
         keep = self.keys[:, 0] == run_id
         return replace(self, keys=self.keys[keep], values=self.values[keep],
@@ -71,30 +67,27 @@ def _rows(batches: list, topic: str) -> Rows:
         empty = np.zeros(0, dtype=np.int64)
         return Rows(np.zeros((0, 4), np.int64), np.zeros((0, n_values)), empty, empty, empty,
                     0, 0, 0, 0)
-    keys, values, times, messages, positions = [], [], [], [], []
-    for m, (log_time, b) in enumerate(batches):
-        n = len(b.env_index)
-        keys.append(np.stack([np.full(n, b.run_id, np.int64), b.env_index, b.episode_id,
-                              b.step_id], axis=1))
-        if topic == STATE:
-            values.append(b.observation[:, :1])
-        elif topic == REWARD:
-            values.append(np.stack([b.reward, b.terminated, b.truncated], axis=1))
-        else:
-            values.append(b.action[:, None])
-        times.append(np.full(n, log_time, np.int64))
-        messages.append(np.full(n, m, np.int64))
-        positions.append(np.arange(n, dtype=np.int64))
-    keys = np.concatenate(keys)
-    values = np.concatenate(values).astype(np.float64)
+    counts = np.array([len(b.env_index) for _, b in batches], dtype=np.int64)
+
+    def column(name):
+        return np.concatenate([getattr(b, name) for _, b in batches])
+    keys = np.stack([np.repeat([b.run_id for _, b in batches], counts), column('env_index'),
+                     column('episode_id'), column('step_id')], axis=1).astype(np.int64)
+    if topic == STATE:
+        values = np.concatenate([b.observation[:, :1] for _, b in batches])
+    else:
+        values = np.stack([column(f) for f in VALUE_FIELDS[topic]], axis=1)
+    values = values.astype(np.float64)
+    times = np.repeat([t for t, _ in batches], counts)
+    messages = np.repeat(np.arange(len(batches), dtype=np.int64), counts)
+    positions = np.arange(keys.shape[0]) - np.repeat(np.cumsum(counts) - counts, counts)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     again = np.ones(keys.shape[0], dtype=bool)
     again[first] = False
     differs = again & np.any(values != values[first[inverse]], axis=1)
     keep = np.sort(first)
-    return Rows(keys[keep], values[keep], np.concatenate(times)[keep],
-                np.concatenate(messages)[keep], np.concatenate(positions)[keep],
+    return Rows(keys[keep], values[keep], times[keep], messages[keep], positions[keep],
                 len(batches), int(again.sum() - differs.sum()), int(differs.sum()), 0)
 
 
@@ -242,41 +235,45 @@ class Replay:
 
 def pair_transitions(stream: RecordedStream) -> Replay:
     """Every transition of the bag's env runs (pairing never crosses runs)."""
-    states, rewards = stream.state.index(), stream.reward.index()
-    picked = []   # (state row of s_k, reward row, state row of s_{k+1}, action value)
-    unfinished = 0
-    for key, action in zip(stream.action.keys.tolist(), stream.action.values[:, 0].tolist()):
-        run, i, e, k = key
-        after = (run, i, e, k + 1)
-        here, reward, there = states.get((run, i, e, k)), rewards.get(after), states.get(after)
-        if here is None or reward is None or there is None:
-            unfinished += 1
-            continue
-        picked.append((here, reward, there, int(action)))
-    if not picked:
+    st, rw, ac = stream.state, stream.reward, stream.action
+    following = ac.keys.copy()
+    following[:, 3] += 1                       # the ids of the step each action leads to
+    # One integer per distinct key over all of them: a join by ids is then array indexing.
+    _, codes = np.unique(np.concatenate([st.keys, rw.keys, ac.keys, following]), axis=0,
+                         return_inverse=True)
+    codes = codes.reshape(-1)
+    state_codes, reward_codes, action_codes, next_codes = np.split(
+        codes, np.cumsum([len(st), len(rw), len(ac)]))
+    state_at = np.full(codes.max() + 1 if codes.size else 0, -1, dtype=np.int64)
+    reward_at = state_at.copy()
+    state_at[state_codes] = np.arange(len(st))
+    reward_at[reward_codes] = np.arange(len(rw))
+    here, reward, there = state_at[action_codes], reward_at[next_codes], state_at[next_codes]
+    complete = (here >= 0) & (reward >= 0) & (there >= 0)
+    unfinished = int((~complete).sum())
+    if not complete.any():
         empty = np.zeros(0, np.int64)
         return Replay(Transitions.of(empty, empty, empty, np.zeros(0), empty,
-                                     np.zeros(0, bool)), empty, empty, empty,
-                      len(stream.action), unfinished)
-    here, reward, there, actions = (np.array(c) for c in zip(*picked))
-    st = stream.state
+                                     np.zeros(0, bool)), empty, empty, empty, len(ac),
+                      unfinished)
+    here, reward, there = here[complete], reward[complete], there[complete]
+    actions = ac.values[complete, 0].astype(np.int64)
     order = np.lexsort((st.position[there], st.message[there]))
     here, reward, there, actions = here[order], reward[order], there[order], actions[order]
     observations = st.values[:, 0]
-    for name, rows in (('s_k', here), ('s_k+1', there)):
+    n = stream.n_states
+    for rows in (here, there):
         obs = observations[rows]
-        n = stream.n_states
         if n is None or np.any(obs != np.round(obs)) or np.any((obs < 0) | (obs >= n)):
             raise BagError(f'{stream.path}: observations are not the states of a Discrete '
                            f'space ({stream.description.get("observation_space")}): a '
                            f'Q-table cannot be learned from them')
     keys = st.keys[there]
-    r = stream.reward.values[reward]
+    r = rw.values[reward]
     transitions = Transitions.of(keys[:, 1], observations[here].astype(np.int64), actions,
                                  r[:, 0], observations[there].astype(np.int64), r[:, 1] == 1.0,
                                  r[:, 2] == 1.0)
     modes = np.array([stream.modes.get((i, e), UNKNOWN) for i, e in keys[:, 1:3].tolist()],
                      dtype=np.int64)
     groups = st.message[there]
-    return Replay(transitions, groups, keys[:, 2].copy(), modes, len(stream.action),
-                  unfinished)
+    return Replay(transitions, groups, keys[:, 2].copy(), modes, len(ac), unfinished)

@@ -40,7 +40,7 @@ def describe_plan(plan: RerunPlan, stream, bag: str) -> None:
                           f'{agent.get("seed")}, train_episodes {plan.train_episodes}; last '
                           f'episode {max(plan.targets.values())}')
     for check in plan.checks:
-        _line('Same', check)
+        _line('Checked', check)
     for note in plan.notes:
         _line('Note', note)
 

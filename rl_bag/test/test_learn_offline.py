@@ -4,6 +4,7 @@ in-process runs (the env and agent servers the nodes wrap), so "online" here is 
 really learned."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -82,7 +83,13 @@ def test_more_passes_move_the_table_away_from_the_online_one(run_bag):
     one, _, _ = learn(stream, 'q_learning', 1)
     ten, data, how = learn(stream, 'q_learning', 10)
     assert '10 pass(es)' in how and len(data) > 1000
-    assert not np.array_equal(one.q, ten.q)
+    # By default the step sizes follow the visits (the agent's own schedule with --schedule
+    # recorded): they shrink from pass to pass, so the table settles.
+    assert ten.config.learning_rate_schedule == 'visits' and 'step size max(0.01, 1/n^0.8)' \
+        in how
+    recorded, _, how = learn(stream, 'q_learning', 1, schedule='recorded')
+    assert 'learning_rate 0.2 constant' in how
+    assert not np.array_equal(one.q, ten.q) and not np.array_equal(one.q, recorded.q)
     assert ten.epsilon == AGENT['epsilon_min']
 
 
@@ -137,8 +144,8 @@ def test_the_command_line_writes_an_agent_checkpoint_and_compares_the_values(run
     text = proc.stdout
     assert 'fitted_q: value iteration on the empirical model' in text
     assert "env model: the bag's model topic" in text
-    offline = float(text.split('offline (fitted_q)')[1].split()[0])
-    online = float(text.split("online (the bag's last q_table)")[1].split()[0])
+    offline = float(re.search(r'offline \(fitted_q\) +([0-9.]+)', text).group(1))
+    online = float(re.search(r"online \(the bag's last q_table\) +([0-9.]+)", text).group(1))
     assert 0.0 <= online <= 1.0 and 0.0 <= offline <= 0.744
     state, values = checkpoints.load(str(out))
     assert state.algorithm == 'q_learning' and state.train_episodes_done == 0
