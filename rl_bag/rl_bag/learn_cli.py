@@ -123,6 +123,10 @@ def report(stream: RecordedStream, learner, data, how: str, label: str, out: str
             ('Learned by', how)]
     conflicts = stream.action.conflicting + stream.state.conflicting + \
         stream.reward.conflicting
+    if stream.lost:
+        rows.append(('Lost', 'the recording lacks ' + ', '.join(
+            f'{n} {t} message(s)' for t, n in sorted(stream.lost.items())) +
+            ' (publisher sequence numbers skip): their transitions are left out'))
     if conflicts:
         rows.append(('Conflicting', f'{conflicts} rows recorded again with other values (the '
                                     f'first recorded is used)'))

@@ -22,6 +22,7 @@ import numpy as np
 from rl_bag.decode import DecodeError, decode, decode_description
 from rl_bag.reader import Bag, BagError
 from rl_bag.run_data import EPISODE_STATS, find_namespace, join, leaf_of
+from rl_bag.topic_stats import TopicStats
 from rl_core.batches import Transitions
 from rl_msgs_py import codec, contract, model_codec
 
@@ -106,6 +107,9 @@ class RecordedStream:
     model: object = None                 # the env's exact model (TabularModel) if published
     metadata: list = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    # Messages the recording lacks, by topic (gaps in the publisher's sequence numbers; a
+    # topic with several publishers is not counted).
+    lost: dict[str, int] = field(default_factory=dict)
 
     def topic_rows(self, topic: str) -> Rows:
         return {STATE: self.state, REWARD: self.reward, ACTION: self.action}[topic]
@@ -172,16 +176,20 @@ def read_stream(path: str, namespace: str | None = None,
     size = int(descriptions[-1].get('observation_size', 1))
     decoders = {STATE: lambda data: codec.decode_state(data, size),
                 REWARD: codec.decode_reward, ACTION: codec.decode_action}
-    rows, notes = {}, []
+    rows, notes, lost = {}, [], {}
     for leaf in STREAM_TOPICS:
         topic, _, items = messages(leaf)
         batches, undecoded, first_error = [], 0, ''
+        sequences = TopicStats(topic)
         for m in items:
+            sequences.add(m.log_time, m.sequence)
             try:
                 batches.append((m.log_time, decoders[leaf](m.data)))
             except codec.ContractError as exc:
                 undecoded, first_error = undecoded + 1, first_error or str(exc)
         rows[leaf] = _rows(batches, leaf)
+        if sequences.sequence_ok and sequences.sequence_missing:
+            lost[leaf] = sequences.sequence_missing
         if undecoded:
             rows[leaf] = replace(rows[leaf], undecoded=undecoded)
             notes.append(f'{topic}: {undecoded} message(s) not decoded ({first_error})')
@@ -210,7 +218,8 @@ def read_stream(path: str, namespace: str | None = None,
         except DecodeError:
             continue
     return RecordedStream(path, ns, descriptions[-1], run_ids, rows[STATE], rows[REWARD],
-                          rows[ACTION], modes, q_table, model, bag.metadata_records(), notes)
+                          rows[ACTION], modes, q_table, model, bag.metadata_records(), notes,
+                          lost)
 
 
 @dataclass(frozen=True)

@@ -105,10 +105,18 @@ def describe_comparison(result: Comparison) -> None:
             f'{result.differing[topic]} differ'
         print(f'  {topic:<7} {recorded:7d} recorded, {rerun:7d} rerun: {state} '
               f'(republished: {again[0]} recorded, {again[1]} rerun)')
+    for side, lost in zip(('the recording', "the rerun's recording"), result.lost):
+        if lost:
+            _line('Lost', f'{side} lacks messages (publisher sequence numbers skip): '
+                          + ', '.join(f'{t} {n}' for t, n in sorted(lost.items())))
     if result.identical:
         _line('Result', 'IDENTICAL: the rerun reproduced the recorded transition stream')
     elif not any(r for r, _ in result.rows.values()):
         _line('Result', 'NOTHING COMPARED: the recording has no stream rows this build reads')
+    elif result.only_lost_rows:
+        _line('Result', f'DIFFERENT only by {sum(result.differing.values())} rows a recording '
+                        f'lost (see Lost): every row both hold is the same; the first missing '
+                        f'at {result.first.text()}')
     else:
         _line('Result', f'DIFFERENT: {sum(result.differing.values())} rows differ; the first '
                         f'at {result.first.text()}')

@@ -49,11 +49,29 @@ class Comparison:
     rows: dict[str, tuple[int, int]] = field(default_factory=dict)      # compared: rec, rerun
     repeated: dict[str, tuple[int, int]] = field(default_factory=dict)  # republished rows
     differing: dict[str, int] = field(default_factory=dict)
+    # Of those, rows one side has and the other lacks: (only recorded, only in the rerun).
+    one_sided: dict[str, tuple[int, int]] = field(default_factory=dict)
+    lost: tuple[dict, dict] = ({}, {})   # messages each recording lost, by topic
     differences: list[Difference] = field(default_factory=list)        # the first few, ordered
 
     @property
     def identical(self) -> bool:
         return not any(self.differing.values()) and any(r for r, _ in self.rows.values())
+
+    @property
+    def only_lost_rows(self) -> bool:
+        """Every difference is a row missing from a recording that lost messages on that
+        topic: where both recordings hold a row, it is the same."""
+        if self.identical or not any(self.differing.values()):
+            return False
+        for topic, count in self.differing.items():
+            only_recorded, only_rerun = self.one_sided.get(topic, (0, 0))
+            if count != only_recorded + only_rerun:
+                return False
+            if (only_recorded and not self.lost[1].get(topic)) or \
+                    (only_rerun and not self.lost[0].get(topic)):
+                return False
+        return True
 
     @property
     def first(self) -> Difference | None:
@@ -67,7 +85,7 @@ def _by_ids(rows: Rows) -> dict[tuple[int, int, int], tuple]:
 def compare_streams(recorded: RecordedStream, rerun: RecordedStream,
                     keep: int = 10) -> Comparison:
     """Compares the first env run of each (a recording holds one run per env process)."""
-    result = Comparison()
+    result = Comparison(lost=(dict(recorded.lost), dict(rerun.lost)))
     found = []
     for topic in STREAM_TOPICS:
         a_rows, b_rows = recorded.topic_rows(topic), rerun.topic_rows(topic)
@@ -84,6 +102,8 @@ def compare_streams(recorded: RecordedStream, rerun: RecordedStream,
         result.repeated[topic] = (a_rows.repeated, b_rows.repeated)
         differing = [key for key in a.keys() | b.keys() if a.get(key) != b.get(key)]
         result.differing[topic] = len(differing)
+        result.one_sided[topic] = (sum(1 for key in differing if key not in b),
+                                   sum(1 for key in differing if key not in a))
         found += [Difference(topic, i, e, k, a.get((i, e, k)), b.get((i, e, k)))
                   for i, e, k in differing]
     result.differences = sorted(found, key=Difference.order)[:keep]

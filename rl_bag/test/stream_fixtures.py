@@ -18,12 +18,14 @@ ENV = {'env_id': 'FrozenLake-v1', 'seed': 1, 'num_envs': 1, 'map_name': '4x4',
 
 
 def recorded_run(path, train=150, evaluations=30, republish_every=0, num_envs=1,
-                 agent=None, env=None, run=None, until_episodes=None, parameters=True):
+                 agent=None, env=None, run=None, until_episodes=None, parameters=True,
+                 lose_every=0):
     """Runs ``train`` training episodes, then ``evaluations`` greedy ones, recording it all to
     ``path``; every ``republish_every``-th step the env's output and the agent's answer go out
     twice (a republish and the answer to it). ``run`` is the run record (git commit, ...);
     ``until_episodes`` stops after that many episodes instead; without ``parameters`` the
-    nodes' parameters are left out. Returns the agent stream server."""
+    nodes' parameters are left out; every ``lose_every``-th state message is lost (numbered
+    but not written, as a starved recorder loses it). Returns the agent stream server."""
     agent_params = dict(AGENT, train_episodes=train, **(agent or {}))
     env_params = dict(ENV, num_envs=num_envs, **(env or {}))
     config = FrozenLakeConfig(map_name=env_params['map_name'],
@@ -51,7 +53,10 @@ def recorded_run(path, train=150, evaluations=30, republish_every=0, num_envs=1,
         for _ in range(copies):
             if output.reward is not None:
                 bag.publish('reward', codec.encode_reward(output.reward))
-            bag.publish('state', codec.encode_state(output.state))
+            if lose_every and step % lose_every == lose_every - 1:
+                bag.sequence[f'{bag.ns}/state'] += 1
+            else:
+                bag.publish('state', codec.encode_state(output.state))
         answers = agent_server.on_reward(output.reward) if output.reward is not None else []
         answers += agent_server.on_state(output.state)
         actions = None

@@ -59,6 +59,20 @@ def test_another_seed_shows_where_the_runs_part(bags):
                                    f'{first.step_id}: action recorded ')
 
 
+def test_rows_a_recording_lost_are_told_apart_from_rows_that_differ(bags, tmp_path):
+    recorded_run(tmp_path / 'lossy', train=40, evaluations=5, lose_every=9, run=here_run())
+    a, lossy = read_stream(str(bags / 'a')), read_stream(str(tmp_path / 'lossy'))
+    assert set(lossy.lost) == {'state'} and lossy.lost['state'] > 10
+    result = compare_streams(a, lossy)
+    assert not result.identical and result.only_lost_rows
+    # A lost state message takes its rows (two where an episode ended) with it.
+    assert result.differing['reward'] == result.differing['action'] == 0
+    assert lossy.lost['state'] <= result.differing['state'] <= 2 * lossy.lost['state']
+    assert result.first.rerun is None and result.lost == ({}, lossy.lost)
+    # Rows that differ in value are never put down to a loss.
+    assert not compare_streams(read_stream(str(bags / 'c')), lossy).only_lost_rows
+
+
 def test_the_plan_starts_the_recorded_parameters_without_touching_the_run_s_files(bags):
     stream = read_stream(str(bags / 'a'))
     plan = plan_rerun(stream, ROOT)
