@@ -3,7 +3,9 @@ saved as an agent checkpoint (``agent_node -p load_path:=FILE`` starts from it),
 policy's exact success probability beside the online agent's (the bag's last ``q_table``).
 
 The transitions are rebuilt from the recorded ``state``, ``reward`` and ``action`` rows
-(:mod:`rl_bag.recorded_stream`); the methods are in :mod:`rl_bag.offline`. The learner's
+(:mod:`rl_bag.recorded_stream`); the methods are in :mod:`rl_bag.offline`. The learner is the
+recorded agent's algorithm when it is a tabular learner (Q-learning, Double Q-learning, Expected
+SARSA: the agent's own update, built as the agent node builds it), otherwise Q-learning; its
 parameters (learning rate, its schedule, discount) are the recorded agent's.
 """
 from __future__ import annotations
@@ -14,8 +16,9 @@ import os
 import sys
 
 from rl_agent_node import checkpoints
+from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
 from rl_agent_node.finite_horizon import optimal_return, policy_return
-from rl_agent_node.q_learning import QLearning, QLearningConfig
+from rl_agent_node.tabular import TabularConfig, TabularLearner
 from rl_bag.analyze_cli import default_output
 from rl_bag.cli_common import guarded
 from rl_bag.offline import METHODS, fitted_q, learning_batches, replay, visit_counts
@@ -25,22 +28,39 @@ from rl_bag.run_data import node_with, parameters_of
 from rl_core.config import ConfigError
 from rl_core.tabular_model import TabularModel
 
-ALGORITHM = 'q_learning'     # the checkpoint's algorithm: what agent_node runs from it
+DEFAULT_ALGORITHM = 'q_learning'   # for a bag whose agent ran no tabular learner
+# The algorithms whose learner is a table updated by transitions (what learn can replay).
+TABULAR = tuple(name for name, entry in ALGORITHMS.items()
+                if issubclass(entry.config_cls, TabularConfig) and not entry.needs_model and
+                not entry.per_row)
 
 
-def agent_config(stream: RecordedStream) -> tuple[QLearningConfig, int, str]:
-    """The recorded agent's Q-learning parameters and seed, and where they came from."""
+def recorded_algorithm(stream: RecordedStream) -> str:
+    """The recorded agent's algorithm when learn can replay it, else Q-learning."""
+    agent = node_with(parameters_of(stream.metadata), stream.namespace, 'algorithm',
+                      'agent_node')
+    name = agent[1].get('algorithm') if agent else None
+    return name if name in TABULAR else DEFAULT_ALGORITHM
+
+
+def agent_config(stream: RecordedStream, algorithm: str | None = None):
+    """(the recorded agent's parameters for ``algorithm`` (default: the recorded one), its
+    seed, where they came from)."""
+    algorithm = algorithm or recorded_algorithm(stream)
+    config_cls = ALGORITHMS[algorithm].config_cls
     agent = node_with(parameters_of(stream.metadata), stream.namespace, 'algorithm',
                       'agent_node')
     if agent is None:
-        return QLearningConfig(), 0, 'defaults: the bag has no agent parameters'
+        return config_cls(), 0, 'defaults: the bag has no agent parameters'
     name, params = agent
-    fields = {f.name for f in dataclasses.fields(QLearningConfig)}
+    fields = {f.name for f in dataclasses.fields(config_cls)}
     try:
-        config = QLearningConfig(**{k: v for k, v in params.items() if k in fields})
+        config = config_cls(**{k: v for k, v in params.items() if k in fields})
         source = f"{name}'s parameters"
     except (ConfigError, TypeError) as exc:
-        config, source = QLearningConfig(), f"defaults: {name}'s parameters do not fit ({exc})"
+        config, source = config_cls(), f"defaults: {name}'s parameters do not fit ({exc})"
+    if params.get('algorithm') != algorithm:
+        source += f'; it ran {params.get("algorithm")}, this learns with {algorithm}'
     return config, int(params.get('seed') or 0), source
 
 
@@ -63,7 +83,7 @@ def env_model(stream: RecordedStream) -> tuple[TabularModel | None, int | None, 
 
 
 def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | None = None,
-          schedule: str = 'visits'):
+          schedule: str = 'visits', algorithm: str | None = None):
     """(the learner holding the offline Q-table, the replay, a line on how it learned).
     ``schedule`` 'visits' replays with step sizes max(learning_rate_min, 1/n(s, a)^omega),
     n counted over all passes; 'recorded' with the recorded agent's schedule."""
@@ -76,10 +96,12 @@ def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | Non
     if len(data) == 0:
         raise BagError(f'{stream.path}: no complete transition in the bag (state, action, '
                        f'then reward and next state of the same step)')
-    config, seed, source = agent_config(stream)
-    learner = QLearning(config, n_states, n_actions, seed=seed)
+    algorithm = algorithm or recorded_algorithm(stream)
+    config, seed, source = agent_config(stream, algorithm)
+    learner = build_algorithm(algorithm, config, stream.description, seed, 1)
+    assert isinstance(learner, TabularLearner), algorithm
     t = data.transitions
-    if method == 'q_learning':
+    if method == 'replay':
         if schedule == 'visits':
             # A constant step never settles on a fixed data set: the last few samples of a
             # rarely taken action decide its value on every pass.
@@ -89,10 +111,12 @@ def learn(stream: RecordedStream, method: str, passes: int, epsilon: float | Non
                  f'{config.learning_rate_exponent:g}) for the n-th update of (s, a)'
                  if config.learning_rate_schedule == 'visits' else
                  f'learning_rate {config.learning_rate:g} {config.learning_rate_schedule}')
-        how = (f'q_learning, {passes} pass(es) over the transitions in recorded order '
+        how = (f'{algorithm}, {passes} pass(es) over the transitions in recorded order '
                f'({steps}, discount {config.discount:g}; {source})')
     else:
-        learner.q, converged = fitted_q(t, n_states, n_actions, config.discount)
+        q, converged = fitted_q(t, n_states, n_actions, config.discount)
+        for table in learner.tables.values():    # each of Double Q's two tables alike
+            table[...] = q
         learner.visits = visit_counts(t, n_states, n_actions)
         how = (f'fitted_q: value iteration on the empirical model of the transitions to its '
                f'fixed point ({"converged" if converged else "NOT converged"}, discount '
@@ -149,7 +173,7 @@ def report(stream: RecordedStream, learner, data, how: str, label: str, out: str
         values.append(('optimum', f'{optimal_return(model, horizon):.3f}'))
         width = max(len(name) for name, _ in values) + 2
         lines += [f'  {name:<{width}}{value}' for name, value in values]
-    lines.append(f'Wrote:          {out}, a {ALGORITHM} agent checkpoint (epsilon '
+    lines.append(f'Wrote:          {out}, a {learner.kind} agent checkpoint (epsilon '
                  f'{learner.epsilon:g}); an agent starts from it with')
     lines.append(f'  ros2 run rl_agent_node agent_node --ros-args -p load_path:={out}')
     return '\n'.join(lines) + '\n'
@@ -160,14 +184,17 @@ def main(args=None) -> int:
     parser.add_argument('bag', help='bag directory or .mcap file')
     parser.add_argument('--out', help='the checkpoint to write (default: '
                                       'results/<bag name>/agent.npz)')
-    parser.add_argument('--method', choices=METHODS, default='q_learning',
-                        help='q_learning: the agent\'s update replayed --passes times; '
+    parser.add_argument('--method', choices=METHODS, default='replay',
+                        help='replay: the agent\'s update replayed --passes times; '
                              'fitted_q: fitted Q iteration (value iteration on the empirical '
                              'model) to its fixed point')
     parser.add_argument('--passes', type=int, default=10,
-                        help='passes over the transitions (q_learning; default 10)')
+                        help='passes over the transitions (replay; default 10)')
+    parser.add_argument('--algorithm', choices=TABULAR, default=None,
+                        help='the learner replayed (default: the recorded agent\'s when it is '
+                             'one of these, else q_learning)')
     parser.add_argument('--schedule', choices=('visits', 'recorded'), default='visits',
-                        help='q_learning step sizes: visits (default): max(learning_rate_min, '
+                        help='replay step sizes: visits (default): max(learning_rate_min, '
                              '1/n^learning_rate_exponent) for the n-th update of an entry, '
                              'counted over all passes; recorded: the agent\'s own schedule (one '
                              'pass over its training episodes repeats its learning)')
@@ -184,16 +211,16 @@ def main(args=None) -> int:
     def body() -> int:
         stream = read_stream(options.bag, options.namespace)
         learner, data, how = learn(stream, options.method, options.passes, options.epsilon,
-                                   options.schedule)
+                                   options.schedule, options.algorithm)
         out = options.out or os.path.join(default_output(options.bag), 'agent.npz')
         os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-        checkpoints.save(out, checkpoints.AgentState(ALGORITHM, extra={
+        checkpoints.save(out, checkpoints.AgentState(learner.kind, extra={
             'learned_from': os.path.abspath(options.bag), 'namespace': stream.namespace,
             'method': options.method, 'passes': options.passes if options.method ==
-            'q_learning' else 0, 'schedule': options.schedule, 'transitions': len(data)}),
+            'replay' else 0, 'schedule': options.schedule, 'transitions': len(data)}),
             learner)
         label = options.method if options.method == 'fitted_q' else \
-            f'q_learning, {options.passes} passes'
+            f'{learner.kind}, {options.passes} passes'
         sys.stdout.write(report(stream, learner, data, how, label, out))
         return 0
 

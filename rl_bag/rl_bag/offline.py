@@ -2,7 +2,7 @@
 
 Two methods, both over the same rebuilt transitions (:mod:`rl_bag.recorded_stream`):
 
-* ``q_learning``: the agent's own update (``QLearning.learn``) replayed over the transitions,
+* ``replay``: the agent's own update (``learn`` of its tabular learner) replayed over the transitions,
   ``passes`` times, each pass in the recorded order and in the batches the agent learned them
   in (one ``state`` message each), episodes' ends decaying the step size as online. One pass
   over the training episodes with the recorded parameters IS the online agent's learning: it
@@ -23,7 +23,7 @@ from rl_agent_node.planning import ValueIteration, ValueIterationConfig
 from rl_core.batches import Transitions
 from rl_core.tabular_model import TabularModel
 
-METHODS = ('q_learning', 'fitted_q')
+METHODS = ('replay', 'fitted_q')
 
 
 def learning_batches(transitions: Transitions, groups: np.ndarray) -> list[Transitions]:

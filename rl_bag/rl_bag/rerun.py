@@ -45,6 +45,27 @@ def describe_plan(plan: RerunPlan, stream, bag: str) -> None:
         _line('Note', note)
 
 
+def declared_parameters(kind: str, recorded: dict) -> set:
+    """The parameter names this build's env or agent node declares when started with
+    ``recorded`` (its env or algorithm picks the rest of its parameters)."""
+    import dataclasses
+
+    if kind == 'env':
+        from rl_env_node.env_node import EnvNodeConfig
+        from rl_env_node.envs.registry import ENVIRONMENTS as entries
+        configs, choice = [EnvNodeConfig], recorded.get('env_id')
+    else:
+        from rl_agent_node.agent_node import AgentNodeConfig
+        from rl_agent_node.algorithms import ALGORITHMS as entries
+        from rl_agent_node.convergence import ConvergenceConfig
+        configs, choice = [AgentNodeConfig, ConvergenceConfig], recorded.get('algorithm')
+    if choice not in entries:
+        raise CannotRerun(f'the recorded {kind} node ran {choice!r}, which this build does not '
+                          f'have (it has {", ".join(entries)})')
+    configs.append(entries[choice].config_cls)
+    return {f.name for config in configs for f in dataclasses.fields(config)}
+
+
 def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
               timeout: float) -> tuple[bool, str]:
     """Runs the plan's nodes until every env has finished its last recorded episode; returns
@@ -141,7 +162,8 @@ def main(args=None) -> int:
     def body() -> int:
         stream = read_stream(options.bag, options.bag_namespace, any_contract=True)
         try:
-            plan = plan_rerun(stream, options.git_dir, options.namespace)
+            plan = plan_rerun(stream, options.git_dir, options.namespace,
+                              declared_parameters)
         except CannotRerun as exc:
             raise BagError(str(exc)) from None
         if plan.refusals and not options.force:

@@ -5,12 +5,16 @@ description in MCAP metadata records (:mod:`rl_bag.run_info`). A rerun starts an
 agent node with those parameters (seeds included) in a namespace of its own, and is refused
 when it would not run the same code or speak the same contract: another git commit whose
 sources differ (recordings and docs aside), or another contract version. Parameters that would
-touch files of the recorded run (``save_path`` and its checkpoints) are left out. Pure: no rclpy.
+touch files of the recorded run (``save_path`` and its checkpoints) are switched off. The nodes
+refuse parameters they do not declare, so a recorded parameter this build's node no longer has
+is left out and one added since the recording takes its default, each named in a note (the
+parameter names a node declares come from the caller: pure, no rclpy).
 """
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from typing import Callable
 
 from rl_bag.recorded_stream import REWARD, STATE, RecordedStream
 from rl_bag.run_data import node_with, parameters_of
@@ -20,6 +24,14 @@ from rl_msgs_py import contract
 # Agent parameters a rerun sets: it must never write over the recorded run's checkpoint.
 NO_CHECKPOINTS = {'save_path': '', 'resume': False, 'checkpoint_every': 0,
                   'checkpoint_period': 0.0}
+
+
+# Declared by rclpy in every node, whatever the node's own parameters.
+ROS_PARAMETERS = frozenset({'use_sim_time', 'start_type_description_service'})
+
+# (node kind 'env' or 'agent', its recorded parameters) -> the names this build's node
+# declares with them.
+DeclaredParameters = Callable[[str, dict], set]
 
 
 class CannotRerun(ValueError):
@@ -82,8 +94,29 @@ def external_resets(stream: RecordedStream) -> int:
     return sum(1 for i, e in started if (i, e - 1) in started and (i, e - 1) not in ended)
 
 
+def fit_parameters(kind: str, node: str, parameters: dict, recorded: set, declared: set,
+                   notes: list[str]) -> dict:
+    """Those of ``parameters`` that ``declared`` (this build's node) holds; a note on the
+    ``recorded`` names left out and on those the recording lacks (the node's defaults apply).
+    ``recorded`` also names the parameters recorded unset (an empty array)."""
+    declared = set(declared) | ROS_PARAMETERS
+    kept = {k: v for k, v in parameters.items() if k in declared}
+    dropped = sorted(set(recorded) - declared)
+    added = sorted(declared - set(recorded) - ROS_PARAMETERS)
+    if dropped:
+        notes.append(f'{node} was recorded with parameters this build\'s {kind} node does not '
+                     f'declare, left out: {", ".join(dropped)}')
+    if added:
+        notes.append(f'the recording predates {kind} parameters {", ".join(added)}: the rerun '
+                     f'takes their defaults')
+    return kept
+
+
 def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
-               namespace: str = '/rerun') -> RerunPlan:
+               namespace: str = '/rerun',
+               declared: DeclaredParameters | None = None) -> RerunPlan:
+    """``declared``: the parameter names this build's nodes declare (None: every recorded
+    parameter is passed on)."""
     params = parameters_of(stream.metadata)
     env = node_with(params, stream.namespace, 'env_id', 'env_node')
     agent = node_with(params, stream.namespace, 'algorithm', 'agent_node')
@@ -128,10 +161,16 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
         plan.refusals.append(f'the agent started from {load_path}, which is not there any '
                              f'more (with --force it starts fresh)')
         agent_parameters['load_path'] = ''
+    if declared is not None:
+        plan.env_parameters = fit_parameters('env', env[0], env_parameters, set(env[1]),
+                                             declared('env', env_parameters), plan.notes)
+        plan.agent_parameters = fit_parameters('agent', agent[0], agent_parameters,
+                                               set(agent[1]), declared('agent', agent_parameters),
+                                               plan.notes)
     if len(stream.run_ids) > 1:
         plan.notes.append(f'the bag holds {len(stream.run_ids)} env runs (a restarted env): '
                           f'only the first is rerun and compared')
-    if not plan.train_episodes:
+    if not plan.train_episodes and plan.agent_parameters.get('stop_rule', 'none') == 'none':
         plan.notes.append('the recorded agent had train_episodes 0: if its training was ended '
                           'from outside (a mode switch), the rerun does not repeat that, and '
                           'the streams part there')

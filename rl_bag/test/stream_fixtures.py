@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from bag_fixtures import RunBag
-from rl_agent_node.q_learning import QLearningConfig
+from rl_agent_node.algorithms import ALGORITHMS
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, describe, tabular_model
 from rl_experiments.in_process import RUN_ID, make_servers
 from rl_msgs_py import codec, model_codec
@@ -31,10 +31,12 @@ def recorded_run(path, train=150, evaluations=30, republish_every=0, num_envs=1,
     config = FrozenLakeConfig(map_name=env_params['map_name'],
                               is_slippery=env_params['is_slippery'],
                               max_episode_steps=env_params['max_episode_steps'])
-    algo_config = QLearningConfig(**{k: v for k, v in agent_params.items()
-                                     if k in QLearningConfig.__dataclass_fields__})
-    env_server, agent_server = make_servers(config, env_params['seed'], 'q_learning',
-                                            algo_config, agent_params['seed'], num_envs,
+    config_cls = ALGORITHMS[agent_params['algorithm']].config_cls
+    algo_config = config_cls(**{k: v for k, v in agent_params.items()
+                                if k in config_cls.__dataclass_fields__})
+    env_server, agent_server = make_servers(config, env_params['seed'],
+                                            agent_params['algorithm'], algo_config,
+                                            agent_params['seed'], num_envs,
                                             train_episodes=train, q_table_every=50)
     bag = RunBag(path)
     if run is not None:

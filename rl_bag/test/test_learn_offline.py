@@ -14,6 +14,7 @@ import pytest
 from bag_fixtures import LATCHED, SOURCE, STREAM, RunBag, description, float64_multi_array
 from stream_fixtures import AGENT, online_q, recorded_run
 from rl_agent_node import checkpoints
+from rl_agent_node.algorithms import build_algorithm
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_bag.learn_cli import agent_config, learn
 from rl_bag.metadata import TopicInfo
@@ -63,6 +64,32 @@ def test_one_pass_over_the_training_episodes_is_the_online_learning(run_bag):
     assert np.array_equal(learner.visits, agent.core.algorithm.visits)
 
 
+@pytest.mark.parametrize('algorithm', ['double_q_learning', 'expected_sarsa'])
+def test_the_recorded_learner_is_replayed_whichever_tabular_one_it_was(tmp_path, algorithm):
+    agent = recorded_run(tmp_path / algorithm, train=60, evaluations=5,
+                         agent={'algorithm': algorithm})
+    stream = read_stream(str(tmp_path / algorithm))
+    train = stream.transitions()
+    train = train.select(train.modes == TRAIN)
+    learner, _, how = learn(stream, 'replay', 10)
+    assert type(learner) is type(agent.core.algorithm) and how.startswith(f'{algorithm}, 10')
+    config, seed, _ = agent_config(stream)
+    assert config == agent.core.algorithm.config
+    once = build_algorithm(algorithm, config, stream.description, seed, 1)
+    replay(once, learning_batches(train.transitions, train.groups))
+    if algorithm == 'expected_sarsa':
+        # Replayed once over the training episodes, it ends where the online agent did.
+        assert np.array_equal(once.q, online_q(agent))
+    else:
+        # Double Q's coins come from the generator the agent also explores with, so a replay
+        # (which does not act) draws other coins: the same entries learned, other values.
+        assert np.array_equal(once.counts() > 0, agent.core.algorithm.counts() > 0)
+        assert not np.array_equal(once.q, online_q(agent))
+    fitted, _, _ = learn(stream, 'fitted_q', 1)
+    assert type(fitted) is type(agent.core.algorithm)
+    assert all(np.array_equal(t, fitted.q) for t in fitted.tables.values())
+
+
 def test_batches_of_several_envs_replay_as_the_agent_learned_them(tmp_path):
     agent = recorded_run(tmp_path / 'run4', train=60, evaluations=8, num_envs=4,
                          agent={'learning_rate_schedule': 'visits'})
@@ -80,14 +107,14 @@ def test_batches_of_several_envs_replay_as_the_agent_learned_them(tmp_path):
 
 def test_more_passes_move_the_table_away_from_the_online_one(run_bag):
     stream = read_stream(str(run_bag[0]))
-    one, _, _ = learn(stream, 'q_learning', 1)
-    ten, data, how = learn(stream, 'q_learning', 10)
+    one, _, _ = learn(stream, 'replay', 1)
+    ten, data, how = learn(stream, 'replay', 10)
     assert '10 pass(es)' in how and len(data) > 1000
     # By default the step sizes follow the visits (the agent's own schedule with --schedule
     # recorded): they shrink from pass to pass, so the table settles.
     assert ten.config.learning_rate_schedule == 'visits' and 'step size max(0.01, 1/n^0.8)' \
         in how
-    recorded, _, how = learn(stream, 'q_learning', 1, schedule='recorded')
+    recorded, _, how = learn(stream, 'replay', 1, schedule='recorded')
     assert 'learning_rate 0.2 constant' in how
     assert not np.array_equal(one.q, ten.q) and not np.array_equal(one.q, recorded.q)
     assert ten.epsilon == AGENT['epsilon_min']

@@ -126,3 +126,26 @@ def test_the_command_refuses_before_starting_anything(tmp_path):
     assert 'rerun: refused: the bag was recorded at git commit 000000000000' in proc.stderr
     assert '--force reruns anyway' in proc.stderr and proc.stdout == ''
     assert not (tmp_path / 'log').exists()
+
+
+def test_parameters_the_nodes_no_longer_declare_are_left_out_and_new_ones_named(tmp_path):
+    # An older build's agent: a budget parameter since removed, no stopping-rule parameters.
+    recorded_run(tmp_path / 'older', train=5, evaluations=1, run=here_run(),
+                 agent={'max_train_episodes': 5, 'env_namespaces': None})
+    stream = read_stream(str(tmp_path / 'older'))
+    recorded_agent = set(plan_rerun(stream, ROOT).agent_parameters)
+    assert 'max_train_episodes' in recorded_agent
+
+    def declared(kind, recorded):
+        names = set(recorded) - {'max_train_episodes', 'use_sim_time'}
+        return names | ({'stop_rule', 'env_namespaces'} if kind == 'agent' else set())
+
+    plan = plan_rerun(stream, ROOT, declared=declared)
+    assert set(plan.agent_parameters) == recorded_agent - {'max_train_episodes'}
+    assert plan.agent_parameters['seed'] == 3 and plan.env_parameters['seed'] == 1
+    dropped = [n for n in plan.notes if 'does not declare' in n]
+    assert len(dropped) == 1 and dropped[0].endswith('left out: max_train_episodes')
+    # env_namespaces was recorded (unset), so only stop_rule is new; rclpy's own stay.
+    assert any(n.startswith('the recording predates agent parameters stop_rule:')
+               for n in plan.notes)
+    assert not any('predates env' in n for n in plan.notes)
