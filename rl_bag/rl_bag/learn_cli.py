@@ -220,7 +220,7 @@ def main(args=None) -> int:
             'replay' else 0, 'schedule': options.schedule, 'transitions': len(data)}),
             learner)
         label = options.method if options.method == 'fitted_q' else \
-            f'{learner.kind}, {options.passes} passes'
+            f'replay of {learner.kind}, {options.passes} passes'
         sys.stdout.write(report(stream, learner, data, how, label, out))
         return 0
 
