@@ -202,21 +202,19 @@ def read_stream(path: str, namespace: str | None = None,
                     else TRAIN
         except DecodeError:
             continue
-    q_table = model = None
-    topic, type_name, items = messages(contract.TOPIC_Q_TABLE)
-    for m in reversed(items):
-        try:
-            q_table = decode(m.data, type_name, codec.decode_q_table)
-            break
-        except DecodeError:
-            continue
-    topic, type_name, items = messages(contract.TOPIC_MODEL)
-    for m in reversed(items):
-        try:
-            model = decode(m.data, type_name, model_codec.decode_model)
-            break
-        except DecodeError:
-            continue
+
+    def last_decoded(leaf: str, decoder):
+        """The topic's last message that decodes (None: none does)."""
+        _, type_name, items = messages(leaf)
+        for m in reversed(items):
+            try:
+                return decode(m.data, type_name, decoder)
+            except DecodeError:
+                continue
+        return None
+
+    q_table = last_decoded(contract.TOPIC_Q_TABLE, codec.decode_q_table)
+    model = last_decoded(contract.TOPIC_MODEL, model_codec.decode_model)
     return RecordedStream(path, ns, descriptions[-1], run_ids, rows[STATE], rows[REWARD],
                           rows[ACTION], modes, q_table, model, bag.metadata_records(), notes,
                           lost)
