@@ -5,6 +5,8 @@ import os
 import time
 from pathlib import Path
 
+from rclpy.qos import DurabilityPolicy
+
 from rl_msgs_py import contract
 
 # Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
@@ -18,11 +20,20 @@ DEPENDENCIES = {
     'diagnostic_msgs/msg/DiagnosticArray': ('diagnostic_msgs/DiagnosticStatus',
                                             'diagnostic_msgs/KeyValue', 'std_msgs/Header',
                                             'builtin_interfaces/Time'),
+    # The live view's map and markers: dependencies depth first, each file's in sorted order
+    # of their names as written (``MapMetaData`` before ``std_msgs/Header``).
+    'nav_msgs/msg/OccupancyGrid': ('nav_msgs/MapMetaData', 'builtin_interfaces/Time',
+                                   'geometry_msgs/Pose', 'geometry_msgs/Point',
+                                   'geometry_msgs/Quaternion', 'std_msgs/Header'),
+    'visualization_msgs/msg/MarkerArray': (
+        'visualization_msgs/Marker', 'builtin_interfaces/Duration', 'geometry_msgs/Point',
+        'geometry_msgs/Pose', 'geometry_msgs/Quaternion', 'geometry_msgs/Vector3',
+        'sensor_msgs/CompressedImage', 'std_msgs/Header', 'builtin_interfaces/Time',
+        'std_msgs/ColorRGBA', 'visualization_msgs/MeshFile', 'visualization_msgs/UVCoordinate'),
 }
 # Durability each contract topic is published with.
-LATCHED = {contract.TOPIC_DESCRIPTION, contract.TOPIC_MODEL, contract.TOPIC_Q_TABLE,
-           contract.TOPIC_EPISODE_STATS, contract.TOPIC_ACTION_COUNTS, contract.TOPIC_REGRET,
-           contract.TOPIC_ARM_VALUES}
+LATCHED = {name for name, (_, qos) in contract.TOPICS.items()
+           if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL}
 
 
 def share(package: str) -> Path:
