@@ -19,7 +19,7 @@ from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments import bandit_experiments
 from rl_experiments.bandit_outputs import bounds
 from rl_experiments.bandit_plot import COLOURS, colours_for, regret_figure
-from rl_experiments.bandit_runs import PRESETS, STATED_INSTANCE, run_in_process
+from rl_experiments.bandit_runs import PRESETS, STATED_INSTANCE, run_bandits
 from rl_experiments.bandit_specs import SpecError, parse_spec, parse_sweep
 
 
@@ -180,14 +180,14 @@ def test_progress_bars_show_on_a_terminal_unless_quiet(tmp_path):
 
 
 def test_a_strategy_that_crashes_loses_nothing_of_the_others(tmp_path, monkeypatch, capsys):
-    real = bandit_experiments.run_in_process
+    real = bandit_experiments.run_bandits
 
     def crashing(config, algorithm, parameters, seeds, **kwargs):
         if algorithm == 'ucb1':
             raise RuntimeError('a bug in ucb1')
         return real(config, algorithm, parameters, seeds, **kwargs)
 
-    monkeypatch.setattr(bandit_experiments, 'run_in_process', crashing)
+    monkeypatch.setattr(bandit_experiments, 'run_bandits', crashing)
     code = bandit_experiments.main(['--runs', '3', '--horizon', '50', '--strategies',
                                     'greedy,ucb1,thompson', '--out', str(tmp_path), '--quiet'])
     assert code == 1
@@ -206,7 +206,7 @@ def bernoulli_results():
     config = BanditConfig(arms=len(STATED_INSTANCE), probs=STATED_INSTANCE, horizon=2000)
     labels = ['greedy', 'ucb1', 'thompson']
     specs = [parse_spec(x) for x in labels] + parse_sweep('ucb1:c=0.5,1')
-    results = {s.label: run_in_process(config, s.algorithm, s.parameters, range(20),
+    results = {s.label: run_bandits(config, s.algorithm, s.parameters, range(20),
                                        label=s.label) for s in specs}
     return config, specs, results
 
@@ -280,7 +280,7 @@ def test_colours_are_fixed_by_strategy_whatever_subset_runs(bernoulli_results):
 
 @pytest.mark.parametrize('args', [
     ['--strategies', 'epsilon_greedy'],
-    # The agent node picks Thompson's model from the env's description as run_in_process does.
+    # The agent node picks Thompson's model from the env's description as run_bandits does.
     ['--strategies', 'thompson', '--distribution', 'gaussian'],
 ])
 def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, args):

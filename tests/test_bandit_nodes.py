@@ -8,7 +8,7 @@ import pytest
 import rclpy
 
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, bandit_parameters
-from rl_experiments.bandit_runs import run_in_process
+from rl_experiments.bandit_runs import run_bandits
 from rl_runtime.launching import node_command
 from rl_env_node.envs.bandit import BanditConfig
 
@@ -49,7 +49,7 @@ def test_a_node_run_is_the_in_process_run_with_the_same_seeds(ros, tmp_path, alg
     config = BanditConfig(arms=len(THETA), probs=THETA, horizon=horizon)
     node = through_nodes(tmp_path, config, algorithm, parameters, env_seed=5, agent_seed=77,
                          record_actions=record_actions)
-    local = run_in_process(config, algorithm, parameters, [5], agent_seeds=[77], record=True)
+    local = run_bandits(config, algorithm, parameters, [5], agent_seeds=[77], record=True)
     assert node.missing_regret == 0, 'the monitor missed regret rows'
     assert np.allclose(node.cumulative_regret, local.regret[0])
     # The arms' values are distinct, so each pull's expected regret names the arm pulled:

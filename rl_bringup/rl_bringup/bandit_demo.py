@@ -30,7 +30,7 @@ from rl_agent_node.bandits import STRATEGIES
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
 from rl_bag.launch import Recording, default_bag_name
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
-from rl_experiments.bandit_runs import PRESETS, run_in_process
+from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
 from rl_core.config import ConfigError
 from rl_runtime.launching import launcher_main, node_parameters
@@ -118,7 +118,7 @@ class BanditDemo:
               f'{", ".join(f"{k}={v}" for k, v in self.agent_parameters.items())}); '
               f'env seed {self.env_seed}, agent seed {self.agent_seed}', flush=True)
         # The same run in-process: the true theta and the run to compare with.
-        local = run_in_process(cfg, self.algorithm, self.agent_parameters, [self.env_seed],
+        local = run_bandits(cfg, self.algorithm, self.agent_parameters, [self.env_seed],
                                agent_seeds=[self.agent_seed])
         theta0 = local.theta0[0]
         lr = lai_robbins(theta0, cfg.horizon, cfg.distribution, cfg.reward_std)

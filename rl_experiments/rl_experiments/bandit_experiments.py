@@ -38,8 +38,8 @@ from rl_experiments.bandit_outputs import (bounds, markdown_table, summary_row, 
                                            write_csv, write_regret_csv, write_seeds_csv,
                                            write_summary_csv)
 from rl_experiments.bandit_plot import regret_figure, save_figure
-from rl_experiments.bandit_runs import (PRESETS, STATED_INSTANCE, RunResult, agent_seeds_for,
-                                        reward_range, run_in_process, strategy_config)
+from rl_experiments.bandit_runs import (PRESETS, STATED_INSTANCE, BanditRuns, agent_seeds_for,
+                                        reward_range, run_bandits, strategy_config)
 from rl_experiments.bandit_specs import (SpecError, StrategySpec, known_names, parse_spec,
                                          parse_sweep)
 
@@ -111,7 +111,7 @@ def strategy_specs(args, config: BanditConfig) -> list[StrategySpec]:
     return specs
 
 
-def plot_title(config: BanditConfig, result: RunResult) -> str:
+def plot_title(config: BanditConfig, result: BanditRuns) -> str:
     theta = result.theta0
     return (f'{config.arms}-armed {config.distribution} bandit'
             + (f', sigma {config.reward_std:g}' if config.distribution == 'gaussian' else '')
@@ -121,7 +121,7 @@ def plot_title(config: BanditConfig, result: RunResult) -> str:
                else ', theta = ' + ' '.join(f'{v:g}' for v in theta[0])))
 
 
-def write_outputs(args, config, specs, results: dict[str, RunResult],
+def write_outputs(args, config, specs, results: dict[str, BanditRuns],
                   seconds: dict[str, float]) -> list[dict]:
     """Every output file for the strategies finished so far (each replaced atomically)."""
     by_label = {s.label: s for s in specs}
@@ -150,7 +150,7 @@ def run_strategies(args, config, specs, seeds):
             try:
                 with tqdm(total=config.horizon, desc=spec.label, unit='pull', leave=False,
                           **bars) as pulls:
-                    result = run_in_process(config, spec.algorithm, spec.parameters, seeds,
+                    result = run_bandits(config, spec.algorithm, spec.parameters, seeds,
                                             label=spec.label, progress=pulls.update)
             except Exception:   # a bug: say which strategy, keep what the others measured
                 failed.append(spec.label)
@@ -186,7 +186,7 @@ def run_nodes(args, config, specs: list[StrategySpec]) -> list[dict]:
             # ROS names take letters, digits and underscores only.
             name = re.sub(r'[^A-Za-z0-9_]', '_', label)
             seeds = np.arange(args.first_seed, args.first_seed + args.node_seeds)
-            local = run_in_process(config, algorithm, parameters, seeds, label=label)
+            local = run_bandits(config, algorithm, parameters, seeds, label=label)
             offset = int(agent_seeds_for(seeds)[0] - seeds[0])
             run = run_seeds_through_nodes(
                 config, algorithm, parameters, int(seeds[0]), len(seeds), offset,

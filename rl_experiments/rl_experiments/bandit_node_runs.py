@@ -2,7 +2,7 @@
 
 Seeds s0 .. s0 + R - 1 are the R envs of one env node (env i is seeded s0 + i) and the R runs
 of one agent node (run r draws from default_rng(a0 + r), a0 = s0 + 1,000,000): exactly the runs
-``bandit_runs.run_in_process`` makes for those seeds, so the per-seed results must be
+``bandit_runs.run_bandits`` makes for those seeds, so the per-seed results must be
 identical. One message each way per pull of all R runs, so a hundred seeds of 10,000 pulls take
 minutes, not hours.
 """

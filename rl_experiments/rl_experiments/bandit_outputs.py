@@ -17,7 +17,7 @@ import numpy as np
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
 from rl_core.files import atomic_file
 from rl_env_node.envs.bandit import BanditConfig
-from rl_experiments.bandit_runs import RunResult, agent_seeds_for
+from rl_experiments.bandit_runs import BanditRuns, agent_seeds_for
 
 
 def write_csv(path: str, fieldnames: list[str], rows) -> None:
@@ -40,7 +40,7 @@ def bounds(theta0: np.ndarray, t: np.ndarray, config: BanditConfig) -> tuple[np.
     return lr, np.mean([ucb1_bound(th, t) for th in instances], axis=0)
 
 
-def optimal_share(result: RunResult, window: int) -> np.ndarray:
+def optimal_share(result: BanditRuns, window: int) -> np.ndarray:
     """Share of runs pulling an optimal arm, averaged over a trailing window of pulls."""
     share = result.optimal_pulls / result.runs
     c = np.concatenate([[0.0], np.cumsum(share)])
@@ -49,7 +49,7 @@ def optimal_share(result: RunResult, window: int) -> np.ndarray:
     return (c[t] - c[start]) / (t - start)
 
 
-def stuck_share(result: RunResult) -> float:
+def stuck_share(result: BanditRuns) -> float:
     """Share of runs whose most-pulled arm is not an optimal one (stationary arms only)."""
     best = result.theta0 == result.theta0.max(axis=1, keepdims=True)
     return float(np.mean(~best[np.arange(result.runs), result.counts.argmax(axis=1)]))
@@ -59,7 +59,7 @@ def window_of(horizon: int) -> int:
     return max(1, horizon // 100)
 
 
-def write_regret_csv(path: str, config: BanditConfig, results: dict[str, RunResult],
+def write_regret_csv(path: str, config: BanditConfig, results: dict[str, BanditRuns],
                      points: int) -> None:
     horizon = config.horizon
     idx = np.unique(np.linspace(1, horizon, min(points, horizon)).round().astype(int)) - 1
@@ -78,7 +78,7 @@ def write_regret_csv(path: str, config: BanditConfig, results: dict[str, RunResu
               rows)
 
 
-def summary_row(spec, result: RunResult, config: BanditConfig, seconds: float) -> dict:
+def summary_row(spec, result: BanditRuns, config: BanditConfig, seconds: float) -> dict:
     horizon = config.horizon
     last = max(1, horizon // 10)
     lr_t, auer_t = (float(b[-1]) for b in bounds(result.theta0, np.array([horizon]), config))
@@ -98,7 +98,7 @@ def write_summary_csv(path: str, summary: list[dict]) -> None:
                for row in summary))
 
 
-def write_seeds_csv(path: str, config: BanditConfig, results: dict[str, RunResult]) -> None:
+def write_seeds_csv(path: str, config: BanditConfig, results: dict[str, BanditRuns]) -> None:
     """One row per strategy and seed: final regret, optimal-pull share, pulls per arm."""
     rows = []
     for label, r in results.items():

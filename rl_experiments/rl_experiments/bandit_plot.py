@@ -62,7 +62,7 @@ def colours_for(specs) -> dict:
 
 def regret_figure(results: dict, specs, bounds_at, title: str, window: int,
                   log_t: bool = False, log_regret: bool = False):
-    """The figure (not saved). ``results``: label -> RunResult; ``bounds_at(t)`` gives the
+    """The figure (not saved). ``results``: label -> BanditRuns; ``bounds_at(t)`` gives the
     Lai-Robbins and UCB1 bounds at the pulls t (NaN where they do not apply). Axes carry the
     labels ``regret``, ``zoom`` (when drawn) and ``optimal``."""
     import matplotlib

@@ -43,7 +43,7 @@ def agent_seeds_for(env_seeds) -> np.ndarray:
 
 
 @dataclass
-class RunResult:
+class BanditRuns:
     """Runs of one strategy, summarised per pull t = 1..T (index t - 1)."""
     label: str
     env_seeds: np.ndarray
@@ -86,14 +86,14 @@ def strategy_config(env_config: BanditConfig, algorithm: str, parameters: dict):
     return cls.for_rewards(config_cls(**parameters), reward_range(env_config))
 
 
-# How often (in pulls) run_in_process reports its progress.
+# How often (in pulls) run_bandits reports its progress.
 PROGRESS_EVERY = 64
 
 
-def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, env_seeds,
+def run_bandits(env_config: BanditConfig, algorithm: str, parameters: dict, env_seeds,
                    agent_seeds=None, label: str | None = None, record: bool = False,
                    block: int = 1024, *,
-                   progress: Callable[[int], None] | None = None) -> RunResult:
+                   progress: Callable[[int], None] | None = None) -> BanditRuns:
     """One episode (``env_config.horizon`` pulls) per seed, all seeds at once; ``progress``
     (optional) is called with the number of pulls done since its last call."""
     env_seeds = np.asarray(env_seeds, dtype=np.int64)
@@ -125,11 +125,11 @@ def run_in_process(env_config: BanditConfig, algorithm: str, parameters: dict, e
         if progress is not None and ((t + 1) % PROGRESS_EVERY == 0 or t + 1 == horizon):
             progress(t + 1 - reported)
             reported = t + 1
-    return RunResult(label or algorithm, env_seeds, arms.theta0, regret_sum, regret_sumsq,
+    return BanditRuns(label or algorithm, env_seeds, arms.theta0, regret_sum, regret_sumsq,
                      optimal_pulls, arms.cumulative_regret.copy(), strategy.counts.copy(),
                      strategy.q.copy(), arms.theta.copy(), actions, regret, optimal_counts)
 
 
-def run_preset(env_config: BanditConfig, label: str, env_seeds, **kwargs) -> RunResult:
+def run_preset(env_config: BanditConfig, label: str, env_seeds, **kwargs) -> BanditRuns:
     algorithm, parameters = PRESETS[label]
-    return run_in_process(env_config, algorithm, parameters, env_seeds, label=label, **kwargs)
+    return run_bandits(env_config, algorithm, parameters, env_seeds, label=label, **kwargs)

@@ -9,7 +9,7 @@ import pytest
 
 from rl_agent_node.bandits import RewardRangeError
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
-from rl_experiments.bandit_runs import PRESETS, run_in_process
+from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
 
 THETA = (0.30, 0.55, 0.20, 0.80, 0.45, 0.60, 0.10, 0.70, 0.35, 0.50)
@@ -22,7 +22,7 @@ _cache = {}
 def run(algorithm, **parameters):
     key = (algorithm, tuple(sorted(parameters.items())))
     if key not in _cache:
-        _cache[key] = run_in_process(CONFIG, algorithm, parameters, SEEDS)
+        _cache[key] = run_bandits(CONFIG, algorithm, parameters, SEEDS)
     return _cache[key]
 
 
@@ -83,8 +83,8 @@ def test_the_asymptotic_lower_bound_is_a_log_curve_that_uniformly_good_strategie
 
 @pytest.mark.parametrize('algorithm', ['ucb1', 'thompson', 'greedy'])
 def test_runs_are_reproducible(algorithm):
-    a = run_in_process(BanditConfig(arms=10, probs=THETA, horizon=300), algorithm, {}, [1, 2])
-    b = run_in_process(BanditConfig(arms=10, probs=THETA, horizon=300), algorithm, {}, [2])
+    a = run_bandits(BanditConfig(arms=10, probs=THETA, horizon=300), algorithm, {}, [1, 2])
+    b = run_bandits(BanditConfig(arms=10, probs=THETA, horizon=300), algorithm, {}, [2])
     assert a.final_regret[1] == b.final_regret[0]
     assert np.array_equal(a.counts[1], b.counts[0])
 
@@ -103,9 +103,9 @@ def test_gaussian_thompson_sampling_learns_far_better_than_greedy():
     # Thompson (normal_gamma) 129-139, with known sigma 95-105; the bounds below leave room
     # for 4 standard errors of greedy's share of stuck runs.
     seeds = range(300, 400)
-    greedy = run_in_process(GAUSSIAN, 'greedy', {}, seeds)
-    unknown = run_in_process(GAUSSIAN, 'thompson', {}, seeds)       # auto: normal_gamma
-    known = run_in_process(GAUSSIAN, 'thompson', {'prior': 'normal'}, seeds)
+    greedy = run_bandits(GAUSSIAN, 'greedy', {}, seeds)
+    unknown = run_bandits(GAUSSIAN, 'thompson', {}, seeds)       # auto: normal_gamma
+    known = run_bandits(GAUSSIAN, 'thompson', {'prior': 'normal'}, seeds)
     best = int(np.argmax(GAUSSIAN_THETA))
     assert unknown.final_regret.mean() < 0.6 * greedy.final_regret.mean()
     assert np.mean(unknown.counts.argmax(axis=1) != best) < 0.05
@@ -142,9 +142,9 @@ def test_every_strategy_runs_on_every_bandit(label, algorithm, parameters, distr
     config = BanditConfig(arms=5, distribution=distribution, drift=drift, horizon=200)
     if distribution == 'gaussian' and parameters.get('prior') == 'beta':
         with pytest.raises(RewardRangeError, match='prior beta'):
-            run_in_process(config, algorithm, parameters, range(4))
+            run_bandits(config, algorithm, parameters, range(4))
         return
-    r = run_in_process(config, algorithm, parameters, range(4), record=True)
+    r = run_bandits(config, algorithm, parameters, range(4), record=True)
     assert np.all(r.counts.sum(axis=1) == 200)
     assert np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.regret))
     assert np.all(np.diff(r.regret, axis=1) >= 0), 'regret against the current best arm'
@@ -157,9 +157,9 @@ def test_a_gaussian_thompson_run_alone_is_the_same_run_in_a_batch_of_50(paramete
     config = BanditConfig(arms=10, probs=GAUSSIAN_THETA, distribution='gaussian', drift=drift,
                           horizon=400)
     seeds = np.arange(700, 750)
-    batch = run_in_process(config, 'thompson', parameters, seeds, record=True, block=64)
+    batch = run_bandits(config, 'thompson', parameters, seeds, record=True, block=64)
     for r in (0, 23, 49):
-        alone = run_in_process(config, 'thompson', parameters, seeds[r:r + 1], record=True,
+        alone = run_bandits(config, 'thompson', parameters, seeds[r:r + 1], record=True,
                                block=1)
         assert np.array_equal(alone.actions[0], batch.actions[r])
         assert np.array_equal(alone.regret[0], batch.regret[r])
