@@ -207,7 +207,7 @@ def bernoulli_results():
     labels = ['greedy', 'ucb1', 'thompson']
     specs = [parse_spec(x) for x in labels] + parse_sweep('ucb1:c=0.5,1')
     results = {s.label: run_bandits(config, s.algorithm, s.parameters, range(20),
-                                       label=s.label) for s in specs}
+                                    label=s.label) for s in specs}
     return config, specs, results
 
 

@@ -119,7 +119,7 @@ class BanditDemo:
               f'env seed {self.env_seed}, agent seed {self.agent_seed}', flush=True)
         # The same run in-process: the true theta and the run to compare with.
         local = run_bandits(cfg, self.algorithm, self.agent_parameters, [self.env_seed],
-                               agent_seeds=[self.agent_seed])
+                            agent_seeds=[self.agent_seed])
         theta0 = local.theta0[0]
         lr = lai_robbins(theta0, cfg.horizon, cfg.distribution, cfg.reward_std)
         recording = None if args.no_record else Recording(

@@ -151,7 +151,7 @@ def run_strategies(args, config, specs, seeds):
                 with tqdm(total=config.horizon, desc=spec.label, unit='pull', leave=False,
                           **bars) as pulls:
                     result = run_bandits(config, spec.algorithm, spec.parameters, seeds,
-                                            label=spec.label, progress=pulls.update)
+                                         label=spec.label, progress=pulls.update)
             except Exception:   # a bug: say which strategy, keep what the others measured
                 failed.append(spec.label)
                 tqdm.write(f'bandit_experiments: {spec.label} failed:\n'

@@ -91,9 +91,9 @@ PROGRESS_EVERY = 64
 
 
 def run_bandits(env_config: BanditConfig, algorithm: str, parameters: dict, env_seeds,
-                   agent_seeds=None, label: str | None = None, record: bool = False,
-                   block: int = 1024, *,
-                   progress: Callable[[int], None] | None = None) -> BanditRuns:
+                agent_seeds=None, label: str | None = None, record: bool = False,
+                block: int = 1024, *,
+                progress: Callable[[int], None] | None = None) -> BanditRuns:
     """One episode (``env_config.horizon`` pulls) per seed, all seeds at once; ``progress``
     (optional) is called with the number of pulls done since its last call."""
     env_seeds = np.asarray(env_seeds, dtype=np.int64)

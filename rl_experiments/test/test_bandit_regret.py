@@ -160,7 +160,7 @@ def test_a_gaussian_thompson_run_alone_is_the_same_run_in_a_batch_of_50(paramete
     batch = run_bandits(config, 'thompson', parameters, seeds, record=True, block=64)
     for r in (0, 23, 49):
         alone = run_bandits(config, 'thompson', parameters, seeds[r:r + 1], record=True,
-                               block=1)
+                            block=1)
         assert np.array_equal(alone.actions[0], batch.actions[r])
         assert np.array_equal(alone.regret[0], batch.regret[r])
         assert np.array_equal(alone.q[0], batch.q[r])
