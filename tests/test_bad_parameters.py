@@ -52,3 +52,19 @@ def test_params_file_errors_name_the_parameter(ros_domain, tmp_path):
     result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "invalid parameter 'is_slippery'" in result.stderr
+
+
+def test_help_lists_every_parameter_with_its_description_for_the_chosen_algorithm(ros_domain):
+    """``NODE --help [--ros-args -p ...]``: what ``ros2 param describe`` would show, exit 0."""
+    exe = node_command('rl_agent_node', 'agent_node')[0]
+    result = subprocess.run([exe, '--help', '--ros-args', '-p', 'algorithm:=ucb1'],
+                            env=ros_domain, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith('agent_node parameters')
+    assert "  algorithm (str) = 'ucb1'" in lines
+    assert '  exploration (float) = 2.0' in lines             # ucb1's own parameter
+    assert not any(line.startswith('  use_sim_time') for line in lines)
+    assert '  stop_rule (str) = ' + repr('none') in lines
+    described = lines[lines.index('  stop_rule (str) = ' + repr('none')) + 1]
+    assert 'converged' in described

@@ -19,6 +19,9 @@ from rl_runtime import hot_path
 EXIT_BAD_PARAMETER = 2
 
 
+# Parameters every rclpy node declares itself (not ours to describe).
+ROS_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
 # What `timeout`, CI, systemd and a closed terminal send, besides Ctrl-C.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -46,6 +49,9 @@ def run_node(node_factory, program: str, args=None) -> int:
     node = None
     try:
         node = node_factory()
+        if wants_help(sys.argv if args is None else args):
+            print(describe_parameters(node, program))
+            return 0
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         hot_path.spin(node, executor)
@@ -63,6 +69,32 @@ def run_node(node_factory, program: str, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def wants_help(argv) -> bool:
+    """``-h`` / ``--help`` before ``--ros-args`` (after it, arguments belong to ROS)."""
+    argv = list(argv[1:])
+    if '--ros-args' in argv:
+        argv = argv[:argv.index('--ros-args')]
+    return '-h' in argv or '--help' in argv
+
+
+def describe_parameters(node, program: str) -> str:
+    """Every declared parameter with its type, value and descriptor: what ``ros2 param
+    describe`` shows, for machines without ros2cli. The values are the ones this command line
+    sets (``--ros-args -p algorithm:=ucb1 --help`` lists that algorithm's parameters)."""
+    lines = [f'{program} parameters (--ros-args -p NAME:=VALUE, or --params-file FILE):']
+    parameters = node._parameters  # noqa: SLF001 - rclpy offers no public listing
+    for name in sorted(parameters):
+        if name in ROS_OWN_PARAMETERS:
+            continue
+        value = parameters[name].value     # None: declared without a value (dynamic type)
+        descriptor = node.describe_parameter(name)   # its description names the range
+        kind = type(value).__name__ if value is not None else 'dynamic'
+        lines.append(f'  {name} ({kind}) = {value!r}')
+        if descriptor.description:
+            lines.append(f'      {descriptor.description}')
+    return '\n'.join(lines)
 
 
 def flush_publishers(node, timeout: float = 1.0) -> None:
