@@ -18,6 +18,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
@@ -30,10 +31,13 @@ from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
+from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
 MODES = ('train', 'eval')
+# The publisher of a run two participants announced (a forgery): never followed.
+DISPUTED = b'disputed'
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,11 @@ class EnvStream:
         self.namespace = namespace            # None: the agent's own namespace
         self.server: StreamServer | None = None
         self.description: dict | None = None
-        self.candidates: dict[int, dict] = {}  # run id -> description, not followed yet
+        # run id -> (description, participant that published it), not followed yet
+        self.candidates: dict[int, tuple[dict, bytes | None]] = {}
+        # The DDS participant (writer_ids.participant) of the followed run's description:
+        # state and reward messages of any other writer are foreign, whatever they claim.
+        self.participant: bytes | None = None
         self.last_seen = 0.0                   # monotonic time of the bound run's last message
         self.model = None
         self.incompatible: set[int] = set()
@@ -101,19 +109,30 @@ class EnvStream:
         self.state_topic = topic(contract.TOPIC_STATE)
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
                                                 contract.STREAM_QOS)
-        node.create_subscription(String, topic(contract.TOPIC_DESCRIPTION),
-                                 self.on_description, contract.LATCHED_QOS)
+        create_hot_subscription(node, String, topic(contract.TOPIC_DESCRIPTION),
+                                self.on_description_data, contract.LATCHED_QOS,
+                                with_writer=True)
         if ALGORITHMS[node.config.algorithm].needs_model:
             node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
                                      self.on_model, contract.LATCHED_QOS)
         self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
-                                                 self.on_state, contract.STREAM_QOS)
+                                                 self.on_state, contract.STREAM_QOS,
+                                                 with_writer=True)
         create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_REWARD),
-                                self.on_reward, contract.STREAM_QOS)
+                                self.on_reward, contract.STREAM_QOS, with_writer=True)
 
     # --- slow path: descriptions and models --------------------------------------------------
 
-    def on_description(self, msg: String) -> None:
+    def on_description_data(self, data: bytes, writer: bytes | None) -> None:
+        try:
+            msg = deserialize_message(data, String)
+        except Exception as exc:  # noqa: BLE001 - whatever the bytes are, they are not ours
+            self.node.counters['rejected_malformed'] += 1
+            self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
+            return
+        self.on_description(msg, participant(writer))
+
+    def on_description(self, msg: String, publisher: bytes | None = None) -> None:
         try:
             description = codec.decode_description(msg)
             run_id = int(description['run_id'])
@@ -123,8 +142,17 @@ class EnvStream:
             self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
             return
         if self.server is not None and run_id == self.server.run_id:
+            if publisher != self.participant:   # another participant claims our run
+                self.node.counters['rejected_foreign'] += 1
             return
-        self.candidates[run_id] = description
+        known = self.candidates.get(run_id)
+        if known is not None and known[1] != publisher:
+            # Two participants claim one run: one of them forged it; follow neither.
+            self.candidates[run_id] = (known[0], DISPUTED)
+            self.node.get_logger().warn(f'{self.state_topic}: run {run_id:x} is announced by '
+                                        f'two participants; not following it')
+            return
+        self.candidates[run_id] = (description, publisher)
         self.node.try_bind(self)
 
     def on_model(self, msg: Float64MultiArray) -> None:
@@ -141,10 +169,14 @@ class EnvStream:
 
     # --- hot path ---------------------------------------------------------------------------
 
-    def _decode(self, decoder, data: bytes, rows_per_env: int):
+    def _decode(self, decoder, data: bytes, writer: bytes | None, rows_per_env: int):
         server = self.server
         if server is None:
             self.node.counters['ignored_before_description'] += 1
+            return None
+        if self.participant is not None and (writer is None or writer[:GUID_PREFIX_BYTES]
+                                             != self.participant):
+            server.counters['rejected_foreign'] += 1   # not the followed env's writer
             return None
         try:
             batch = decoder(data, max_rows=rows_per_env * server.num_rows)
@@ -155,14 +187,14 @@ class EnvStream:
             self.last_seen = time.monotonic()
         return batch
 
-    def on_state(self, data: bytes) -> None:
+    def on_state(self, data: bytes, writer: bytes | None = None) -> None:
         # An ended episode's final state and the next one's first state share a message.
-        batch = self._decode(codec.decode_state, data, 2)
+        batch = self._decode(codec.decode_state, data, writer, 2)
         if batch is not None:
             self.node.dispatch(self, self.server.on_state(batch))
 
-    def on_reward(self, data: bytes) -> None:
-        batch = self._decode(codec.decode_reward, data, 1)
+    def on_reward(self, data: bytes, writer: bytes | None = None) -> None:
+        batch = self._decode(codec.decode_reward, data, writer, 1)
         if batch is not None:
             self.node.dispatch(self, self.server.on_reward(batch))
 
@@ -286,9 +318,12 @@ class AgentNode(Node):
             return
         if self.entry.needs_model and stream.model is None:
             return
-        run_id = list(stream.candidates)[-1]       # the newest description
-        description = stream.candidates.pop(run_id)
-        stream.candidates.clear()
+        followable = [r for r, (_, p) in stream.candidates.items() if p is not DISPUTED]
+        if not followable:
+            return
+        run_id = followable[-1]                    # the newest description
+        description, publisher = stream.candidates.pop(run_id)
+        stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
         if run_id in stream.incompatible:
             return
         num_rows = int(description['num_envs'])
@@ -314,6 +349,7 @@ class AgentNode(Node):
         else:
             stream.server.bind(run_id, num_rows)
         stream.description = description
+        stream.participant = publisher
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '

@@ -59,6 +59,17 @@ class EnvNodeConfig(ValidatedConfig):
                                       'another agent.', low=0.01, high=86400.0)
 
 
+def action_message_sizes(max_rows: int) -> tuple[int, int, int]:
+    """(bytes of an action message without rows, bytes per row, bytes with ``max_rows``):
+    the layout's labels are fixed, so its serialized size says how many rows it has."""
+    def size(rows: int) -> int:
+        return len(codec.encode_action_raw(codec.make_action_batch(
+            np.zeros(rows, dtype=np.int64), 0, 0, 0)))
+    empty, per_row = size(0), size(1) - size(0)
+    assert size(2) == empty + 2 * per_row
+    return empty, per_row, empty + max_rows * per_row
+
+
 class EnvNode(Node):
 
     def __init__(self):
@@ -80,6 +91,7 @@ class EnvNode(Node):
             cfg.exclusive_agent, cfg.agent_timeout)
         self.observation_size = 1
         self.reported = {}      # counters at the last diagnostics, for the summary line
+        self.action_sizes = action_message_sizes(cfg.num_envs)
 
         # --- interfaces ---
         self.state_pub = self.create_publisher(
@@ -164,6 +176,12 @@ class EnvNode(Node):
     # --- the lock-step loop (hot path) --------------------------------------------------------
 
     def on_action(self, data: bytes) -> None:
+        empty, per_row, largest = self.action_sizes
+        if len(data) > largest or (len(data) - empty) % per_row:
+            # No action message of at most num_envs rows has this size: refused before it is
+            # parsed, so a flood of garbage costs a length check per message.
+            self.server.counters['rejected_malformed'] += 1
+            return
         try:
             batch = codec.decode_action(data, max_rows=self.config.num_envs)
         except codec.ContractError as exc:

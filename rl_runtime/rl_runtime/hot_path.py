@@ -5,9 +5,10 @@ node (an env node has a dozen services, timers and QoS event handlers): 300-800 
 on the lock-step path, more than everything else a step does. Here the lock-step subscriptions
 are created with ``raw=True`` in a callback group the executor never runs (:class:`HotGroup`);
 :func:`spin` waits on one wait set holding them and the handles of the node's other entities,
-takes *every* queued message of a ready hot subscription and hands the serialized bytes to its
-callback, and calls into the executor only when one of the other entities is ready (a timer,
-a service request, a description): rarely, and never per lock-step message.
+takes the queued messages of a ready hot subscription (up to DRAIN_LIMIT per wake-up, so a
+flood cannot starve the timers) and hands the serialized bytes to its callback, and calls into
+the executor only when one of the other entities is ready (a timer, a service request):
+rarely, and never per lock-step message.
 """
 from __future__ import annotations
 
@@ -18,10 +19,15 @@ from rclpy.executors import (ConditionReachedException, ExternalShutdownExceptio
                              ShutdownException, TimeoutException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from rl_runtime import writer_ids
+
 # The longest a wait blocks: how late a signal (handled between waits) may be noticed.
 WAIT_NS = 100_000_000
 # Executor callbacks run per wake-up at most (the rest at the next one).
 SLOW_PATH_LIMIT = 32
+# Messages taken from one hot subscription per wake-up at most: a flood that arrives faster
+# than it is taken must not starve the timers (diagnostics, republishing) and services.
+DRAIN_LIMIT = 256
 
 
 class HotGroup(CallbackGroup):
@@ -37,14 +43,21 @@ class HotGroup(CallbackGroup):
         pass
 
 
-def create_hot_subscription(node, msg_type, topic: str, callback, qos):
+def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
+                            with_writer: bool = False):
     """A subscription whose ``callback(data: bytes)`` :func:`spin` calls for every message,
-    serialized as received (decode with the contract's ``*_raw``-aware codecs)."""
+    serialized as received (decode with the contract's ``*_raw``-aware codecs).
+    ``with_writer``: ``callback(data, gid)`` with the publisher's GID (None where the
+    middleware gives none; see :mod:`rl_runtime.writer_ids`)."""
     group = getattr(node, '_rl_hot_group', None)
     if group is None:
         group = node._rl_hot_group = HotGroup()
-    return node.create_subscription(msg_type, topic, callback, qos, raw=True,
-                                    callback_group=group)
+    subscription = node.create_subscription(msg_type, topic, callback, qos, raw=True,
+                                            callback_group=group)
+    if with_writer:
+        subscription._rl_writer_take = writer_ids.writer_take(subscription)
+        subscription._rl_with_writer = True
+    return subscription
 
 
 class _Entities:
@@ -106,19 +119,28 @@ def stats(node) -> HotStats:
     return found
 
 
-def drain(subscription, counters: HotStats | None = None) -> int:
-    """Hands every message queued on ``subscription`` to its callback; returns how many."""
+def drain(subscription, counters: HotStats | None = None, limit: int = DRAIN_LIMIT) -> int:
+    """Hands the messages queued on ``subscription`` to its callback, at most ``limit`` (the
+    rest at the next wake-up); returns how many."""
     taken = 0
     handle, msg_type, callback = subscription.handle, subscription.msg_type, \
         subscription.callback
+    with_writer = getattr(subscription, '_rl_with_writer', False)
+    writer_take = getattr(subscription, '_rl_writer_take', None)
     clock = time.perf_counter_ns
-    while True:
-        with handle:
-            message = handle.take_message(msg_type, True)
+    while taken < limit:
+        if writer_take is not None:
+            message = writer_take.take()
+        else:
+            with handle:
+                message = handle.take_message(msg_type, True)
         if message is None:
             break
         start = clock()
-        callback(message[0])
+        if with_writer:
+            callback(message[0], message[1] if writer_take is not None else None)
+        else:
+            callback(message[0])
         if counters is not None:
             counters.busy_ns += clock() - start
         taken += 1

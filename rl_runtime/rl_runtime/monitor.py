@@ -35,6 +35,7 @@ class RunMonitor(Node):
         self.q_tables: list = []          # every snapshot received, in order
         self.description = None
         self.diagnostics: dict[str, dict[str, int]] = {}
+        self.rejected = 0                 # messages that did not decode (see _on_stats)
         ns = self.get_namespace()
         # The statistics come at the rate episodes end (thousands a second with many envs):
         # taken as bytes on the hot path, all that waits at each wake-up.
@@ -54,16 +55,30 @@ class RunMonitor(Node):
             SetParameters, _join(_join(ns, agent_node), 'set_parameters'))
         self.env_reset = self.create_client(Trigger, _join(ns, contract.SERVICE_RESET))
 
+    # Anybody on the domain can publish on these topics (a replayed bag, a rogue): a message
+    # that does not decode is counted in ``rejected`` and ignored, never raised.
+
     def _on_stats(self, msg):
-        self.episodes.extend(codec.decode_episode_stats(msg))
+        try:
+            self.episodes.extend(codec.decode_episode_stats(msg))
+        except ValueError:
+            self.rejected += 1
 
     def _on_q_table(self, msg):
-        self.q_table = codec.decode_q_table(msg)
-        self.q_tables.append(self.q_table)
+        try:
+            q_table = codec.decode_q_table(msg)
+        except ValueError:
+            self.rejected += 1
+            return
+        self.q_table = q_table
+        self.q_tables.append(q_table)
         self.q_tables_received += 1
 
     def _on_description(self, msg):
-        self.description = codec.decode_description(msg)
+        try:
+            self.description = codec.decode_description(msg)
+        except ValueError:
+            self.rejected += 1
 
     def _on_diagnostics(self, msg):
         self.diagnostics.update(codec.decode_diagnostics(msg))

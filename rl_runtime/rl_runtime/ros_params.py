@@ -34,9 +34,10 @@ def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
         doc += f' Range {describe_range(field)}{" for every element" if is_array else ""}.'
     desc = ParameterDescriptor(description=doc, type=_TYPES[type_name(field)],
                                read_only=not meta.get('runtime'))
-    if type_name(field) == 'tuple[float, ...]':
-        # `[1, 0]` in YAML or on the command line is an integer array; let it through and let
-        # the config check every element (and refuse anything that is not numbers).
+    if type_name(field) in ('float', 'tuple[float, ...]'):
+        # `-p epsilon:=1` (or `[1, 0]`) in YAML or on the command line is an integer (array),
+        # which rclpy refuses for a double; let it through and let the config check the value
+        # (it takes a whole number as a float and refuses anything that is not a number).
         desc.dynamic_typing = True
     # The descriptor range is advisory for tools; open bounds are enforced by the config.
     low, high = meta.get('low'), meta.get('high')

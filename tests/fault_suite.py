@@ -1,0 +1,67 @@
+"""What the fault tests share: the run they train, the rogue process, and their one-line report.
+
+Every fault test prints one line ``FAULT <name>: figure=value, ...`` (run them with ``-s``:
+``scripts/ros_env.sh python -m pytest -s tests/test_fault_*.py``); docs/security.md quotes
+the figures.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+import numpy as np
+
+from rl_agent_node.finite_horizon import policy_return
+from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
+from ros_harness import TRAINING_PARAMS
+
+MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
+# Training episodes after which the greedy policy of a seeded run is near-optimal (as in
+# tests/test_rogue_publisher.py), and the bar for it: the exact value within 100 steps.
+EPISODES = 1500
+CONVERGED = 0.70
+ROGUE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'rogue.py')
+ENV_STATUS, AGENT_STATUS = 'env_node: action input', 'agent_node: env input'
+
+
+def report(name: str, **figures) -> None:
+    """The fault suite's line for one test."""
+    text = ', '.join(f'{k}={v:.3g}' if isinstance(v, float) else f'{k}={v}'
+                     for k, v in figures.items())
+    print(f'\nFAULT {name}: {text}', flush=True)
+
+
+def exact_value(q_table) -> float:
+    """The exact success probability of the greedy policy within 100 steps."""
+    return float(policy_return(MODEL, np.asarray(q_table).argmax(axis=1), 100))
+
+
+def agent_parameters(seed: int, episodes: int = EPISODES, **extra) -> dict:
+    return {'seed': seed, 'train_episodes': episodes, 'q_table_every': 0,
+            **TRAINING_PARAMS, **extra}
+
+
+def start_rogue(harness, namespace: str, behaviour: str, *args: str, name: str = 'rogue'):
+    """tests/rogue.py as a member of the test's launch (stopped with it)."""
+    return harness.launch.start(name, [sys.executable, ROGUE, namespace, behaviour, *args])
+
+
+def stop_rogue(proc) -> str:
+    """SIGTERM; returns the rogue's log (its last line: what it sent)."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(30)
+    return proc.log()
+
+
+def rogue_figure(log: str, key: str) -> int:
+    """``sent`` or ``answered`` from the rogue's last line."""
+    words = log.rsplit('rogue: sent', 1)[-1].split()
+    figures = {'sent': words[0], 'answered': words[2]} if len(words) >= 3 else {}
+    return int(figures.get(key, 0))
+
+
+def wait_log(proc, text: str, monitor, timeout: float = 60) -> bool:
+    return monitor.spin_until(lambda: text in proc.log() or proc.poll() is not None, timeout) \
+        and text in proc.log()

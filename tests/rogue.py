@@ -1,0 +1,233 @@
+"""A rogue node for the fault tests, run as its own process (its own interpreter and GIL, so it
+publishes at the highest rate one rclpy publisher reaches):
+
+    python tests/rogue.py NAMESPACE flood-actions [--kinds oversized,malformed,...]
+    python tests/rogue.py NAMESPACE flood-inputs
+    python tests/rogue.py NAMESPACE forge-terminal
+    python tests/rogue.py NAMESPACE forge-description
+
+It reads the real env's run id from the latched description, as any node on the domain can,
+so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
+line ``rogue: sent N ...`` (the figures a test reports) and exits 0.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import signal
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
+
+from rl_core.batches import make_action_batch, make_reward_batch, make_state_batch
+from rl_msgs_py import codec, contract
+
+# Rows of an oversized message: 50,000 rows of 4 int64 values, 1.6 MB.
+OVERSIZED_ROWS = 50_000
+ACTION_KINDS = ('oversized', 'malformed', 'foreign', 'stale')
+
+
+class Stop(Exception):
+    pass
+
+
+def _stop(signum, frame):
+    raise Stop
+
+
+def action_payloads(kinds, run_id: int, rng) -> list[bytes]:
+    """Serialized action messages, every one of which the env must refuse."""
+    out = []
+
+    def action(rows, run=run_id, episode=0, step=0, value=0):
+        return codec.encode_action_raw(make_action_batch(
+            np.arange(rows) % 1, episode, step, value, run, 0, 7))
+    if 'oversized' in kinds:                            # 50,000 rows: more than num_envs
+        out.append(action(OVERSIZED_ROWS))
+    if 'malformed' in kinds:
+        one = action(1)
+        out += [one.replace(b'env_index', b'env_indey'),   # wrong field label, same size
+                one[:-8],                                  # data shorter than announced
+                one + b'\x00' * 8,                         # data longer than announced
+                b'\x00\x01\x00\x00' + rng.bytes(60),       # not a layout at all
+                b'\x07' * 24,                              # not CDR
+                action(3)]                                 # 3 rows, more than num_envs
+    if 'foreign' in kinds:                              # another run's action
+        out.append(action(1, run=(run_id + 1) % 2**52))
+    if 'stale' in kinds:                                # the real run, steps long gone
+        out += [action(1, episode=0, step=k) for k in range(5)]
+    return out
+
+
+def input_payloads(run_id: int, rng) -> tuple[list[bytes], list[bytes]]:
+    """Serialized state and reward messages the agent must refuse or ignore."""
+    state = codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id, 0))
+    reward = codec.encode_reward_raw(make_reward_batch([0], 0, 1, [1.0], [True], [False],
+                                                       run_id, 0))
+    big = np.zeros((OVERSIZED_ROWS, 1))
+    states = [codec.encode_state_raw(make_state_batch(np.zeros(OVERSIZED_ROWS, int), 0, 1, big,
+                                                      run_id, 0)),
+              state.replace(b'observation', b'observatiom'),
+              state[:-8], b'\x00\x01\x00\x00' + rng.bytes(60),
+              codec.encode_state_raw(make_state_batch([0], 0, 1, [[99.0]], run_id, 0)),
+              codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id + 1, 0))]
+    rewards = [reward.replace(b'terminated', b'terminatex'), reward[:-8],
+               b'\x07' * 24,
+               codec.encode_reward_raw(make_reward_batch([5], 0, 1, [1.0], [True], [False],
+                                                         run_id, 0)),
+               codec.encode_reward_raw(make_reward_batch([0], 0, 1, [1.0], [True], [False],
+                                                         run_id + 1, 0))]
+    return states, rewards
+
+
+class Rogue:
+
+    def __init__(self, namespace: str):
+        self.node = rclpy.create_node('rogue', namespace=namespace)
+        self.description = None
+        self.node.create_subscription(String, contract.TOPIC_DESCRIPTION, self.on_description,
+                                      contract.LATCHED_QOS)
+        self.sent = 0
+        self.answered = 0
+        self.figures = {}
+
+    def on_description(self, msg):
+        try:
+            description = codec.decode_description(msg)
+        except codec.ContractError:
+            return
+        if description.get('node') != 'rogue':     # not its own forgery
+            self.description = description
+
+    def spin(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=min(0.05, max(end - time.monotonic(), 0)))
+
+    def wait_description(self):
+        while self.description is None:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+        return int(self.description['run_id'])
+
+    def wait_matched(self, *publishers):
+        while any(p.get_subscription_count() == 0 for p in publishers):
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def publish_forever(self, pairs):
+        """``pairs``: [(publisher, payloads)]; cycles through every payload at full speed."""
+        print('rogue: flooding', flush=True)
+        cycles = [(p, itertools.cycle(payloads)) for p, payloads in pairs]
+        while True:
+            for publisher, payloads in cycles:
+                publisher.publish(next(payloads))
+                self.sent += 1
+
+    # --- behaviours ------------------------------------------------------------------------
+
+    def flood_actions(self, kinds):
+        run_id = self.wait_description()
+        pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                         contract.STREAM_QOS)
+        payloads = action_payloads(kinds, run_id, np.random.default_rng(0))
+        self.wait_matched(pub)
+        self.publish_forever([(pub, payloads)])
+
+    def flood_inputs(self):
+        run_id = self.wait_description()
+        states, rewards = input_payloads(run_id, np.random.default_rng(0))
+        state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE,
+                                               contract.STREAM_QOS)
+        reward_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_REWARD,
+                                                contract.STREAM_QOS)
+        self.wait_matched(state_pub, reward_pub)
+        self.publish_forever([(state_pub, states), (reward_pub, rewards)])
+
+    def forge_terminal(self):
+        """Answers every real action at once with 'reward 1, terminated' for the ids it
+        answers, in the real run: the agent must not take the bait for more than a step."""
+        run_id = self.wait_description()
+        reward_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_REWARD,
+                                                contract.STREAM_QOS)
+        state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE,
+                                               contract.STREAM_QOS)
+
+        def on_action(msg):
+            try:
+                batch = codec.decode_action(msg)
+            except codec.ContractError:
+                return
+            if batch.run_id != run_id:
+                return
+            n = len(batch)
+            step = batch.step_id + 1
+            reward_pub.publish(codec.encode_reward_raw(make_reward_batch(
+                batch.env_index, batch.episode_id, step, np.ones(n), np.ones(n, bool),
+                np.zeros(n, bool), run_id, 0)))
+            state_pub.publish(codec.encode_state_raw(make_state_batch(
+                batch.env_index, batch.episode_id, step, np.zeros((n, 1)), run_id, 0)))
+            self.answered += n
+        self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
+                                      contract.STREAM_QOS, raw=True)
+        print('rogue: forging terminals', flush=True)
+        while True:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+
+    def forge_description(self):
+        """Latches a description of another env (other spaces, a new run id) beside the
+        real one, and publishes that run's states."""
+        self.wait_description()
+        real = self.description
+        forged = dict(real, run_id=int(real['run_id']) ^ 0xABCDEF, node='rogue',
+                      observation_space={'type': 'Discrete', 'n': 64},
+                      action_space={'type': 'Discrete', 'n': 9}, num_envs=3)
+        pub = self.node.create_publisher(String, contract.TOPIC_DESCRIPTION,
+                                         contract.LATCHED_QOS)
+        pub.publish(codec.encode_description(forged))
+        state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE,
+                                               contract.STREAM_QOS)
+        print(f'rogue: forged description {json.dumps({"run_id": forged["run_id"]})}',
+              flush=True)
+        while True:
+            state_pub.publish(codec.encode_state_raw(make_state_batch(
+                [0, 1, 2], 0, 0, [[5.0], [6.0], [7.0]], forged['run_id'], self.sent)))
+            self.sent += 1
+            self.spin(0.01)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument('namespace')
+    p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
+                                         'forge-description'))
+    p.add_argument('--kinds', default=','.join(ACTION_KINDS))
+    args = p.parse_args(argv)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _stop)
+    rogue = Rogue(args.namespace)
+    start = time.monotonic()
+    try:
+        if args.behaviour == 'flood-actions':
+            rogue.flood_actions(args.kinds.split(','))
+        elif args.behaviour == 'flood-inputs':
+            rogue.flood_inputs()
+        elif args.behaviour == 'forge-terminal':
+            rogue.forge_terminal()
+        else:
+            rogue.forge_description()
+    except Stop:
+        pass
+    seconds = time.monotonic() - start
+    print(f'rogue: sent {rogue.sent} answered {rogue.answered} in {seconds:.1f} s', flush=True)
+    rogue.node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

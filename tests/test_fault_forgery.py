@@ -1,0 +1,151 @@
+"""Forged and replayed messages cannot take over or stall a run.
+
+The agent follows the DDS participant that published the run's description
+(rl_runtime.writer_ids): state and reward messages of any other writer are foreign, whatever
+run id they carry. So a rogue that knows the run id (it is in the latched description) and
+answers every action at once with "reward 1, terminated", a forged description of another env,
+or a replayed bag (our own contract-2 recording, or bags/sample, which is contract 1) leave the
+training exactly what it is without them: the Q-table is the in-process run's with the same
+seeds, and its greedy policy is near-optimal.
+"""
+import os
+
+import numpy as np
+from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
+                         exact_value, report, rogue_figure, start_rogue, stop_rogue, wait_log)
+from ros_harness import in_process_q_table
+
+from rl_bag.launch import Recording
+from rl_runtime.launching import resolve_executable
+from rl_runtime.run_launch import start_run, wait_matched
+
+SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
+                      'sample')
+STREAM_TOPICS = ('state', 'reward', 'action', 'description')
+
+
+def train(run_harness, namespace, seed, before_start=None):
+    """Env and agent in ``namespace``; ``before_start(monitor)`` runs once both are up and
+    before the episodes start. Returns the monitor once training has ended."""
+    monitor = run_harness.monitor(namespace)
+    launch = run_harness.launch
+    start_run(launch, monitor, namespace, env_parameters={'seed': seed},
+              agent_parameters=agent_parameters(seed), start=False)
+    if before_start is not None:
+        before_start(monitor)
+    wait_matched(launch, monitor)
+    monitor.reset_env()
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= EPISODES
+                              and monitor.q_tables_received >= 1, 600), \
+        f'{len(monitor.training_episodes())} training episodes'
+    monitor.spin_until(lambda: False, 1.5)      # the last diagnostics
+    return monitor
+
+
+def agent_log(run_harness):
+    """The log of the agent started last (the live run's)."""
+    return [p for p in run_harness.processes if p.name == 'agent_node'][-1].log()
+
+
+def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(run_harness):
+    seed, rogue = 17, []
+
+    def start_forger(monitor):
+        rogue.append(start_rogue(run_harness, '/forged', 'forge-terminal'))
+        assert wait_log(rogue[0], 'forging terminals', monitor), rogue[0].log()
+
+    monitor = train(run_harness, '/forged', seed, start_forger)
+    log = stop_rogue(rogue[0])
+    answered = rogue_figure(log, 'answered')
+    # Every forged reward and state is refused as another writer's (two per answer).
+    monitor.spin_until(lambda: monitor.counter(AGENT_STATUS, 'rejected_foreign')
+                       >= 2 * answered, 10)
+    foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    q = monitor.q_table
+    exact = exact_value(q)
+    report('forged_terminal', forged_answers=answered, agent_rejected_foreign=foreign,
+           republished=monitor.counter(ENV_STATUS, 'republished'), exact_greedy=exact)
+    assert answered > 10000, log
+    # (+2: a reward and a state sent just before the rogue stopped, not yet counted by it)
+    assert 2 * answered <= foreign <= 2 * answered + 2, (foreign, answered)
+    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert exact >= CONVERGED
+
+
+def test_a_forged_description_of_another_env_is_never_followed(run_harness):
+    seed, rogue = 12, []
+
+    def start_forger(monitor):
+        rogue.append(start_rogue(run_harness, '/described', 'forge-description'))
+        assert wait_log(rogue[0], 'forged description', monitor), rogue[0].log()
+
+    monitor = train(run_harness, '/described', seed, start_forger)
+    log = stop_rogue(rogue[0])
+    q = monitor.q_table
+    exact = exact_value(q)
+    foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    report('forged_description', forged_states=rogue_figure(log, 'sent'),
+           agent_rejected_foreign=foreign, exact_greedy=exact)
+    assert rogue_figure(log, 'sent') > 100 and foreign > 100
+    assert 'env restarted' not in agent_log(run_harness)
+    assert q.shape == (16, 4)
+    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert exact >= CONVERGED
+
+
+def record_short_run(run_harness, tmp_path) -> str:
+    """A contract-2 bag of a short run in /recorded (100 training episodes)."""
+    recording = Recording(str(tmp_path), name='recorded', namespace='/recorded',
+                          ready_dir=str(tmp_path))
+    monitor = run_harness.monitor('/recorded')
+    env, agent = start_run(run_harness.launch, monitor, '/recorded',
+                           env_parameters={'seed': 5},
+                           agent_parameters=agent_parameters(5, 100),
+                           recorder_command=recording.command(),
+                           recorder_ready=recording.matched)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 100, 300)
+    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    for proc in (agent, env, recorder):
+        assert proc.stop() == 0, proc.log()
+    return recording.bag_dir
+
+
+def player(run_harness, bag, source, target, name):
+    topics = [f'{source}/{t}' for t in STREAM_TOPICS]
+    cmd = [resolve_executable('rl_bag', 'player'), bag, '--loop', '-r', '2.0',
+           '--topics', *topics,
+           '--remap', *[f'{source}/{t}:={target}/{t}' for t in STREAM_TOPICS]]
+    return run_harness.launch.start(name, cmd)
+
+
+def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
+    """Our own recording of another run and bags/sample (contract 1), looping into the live
+    namespace while it trains."""
+    bag = record_short_run(run_harness, tmp_path)
+    seed, players = 13, []
+
+    def start_players(monitor):
+        players.append(player(run_harness, bag, '/recorded', '/live', 'player_v2'))
+        players.append(player(run_harness, SAMPLE, '/sample', '/live', 'player_v1'))
+        for proc in players:
+            assert wait_log(proc, 'playing', monitor), proc.log()
+
+    monitor = train(run_harness, '/live', seed, start_players)
+    for proc in players:
+        assert proc.poll() is None, proc.log()       # still looping: replayed throughout
+    q = monitor.q_table
+    exact = exact_value(q)
+    agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    agent_malformed = monitor.counter(AGENT_STATUS, 'rejected_malformed')
+    env_foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
+    env_malformed = monitor.counter(ENV_STATUS, 'rejected_malformed')
+    report('replayed_bags', agent_rejected_foreign=agent_foreign,
+           agent_rejected_malformed=agent_malformed, env_rejected_foreign=env_foreign,
+           env_rejected_malformed=env_malformed, exact_greedy=exact)
+    log = agent_log(run_harness)
+    assert 'env restarted' not in log
+    assert 'contract_version 1' in log                # the sample's description, refused
+    assert agent_foreign > 100 and env_foreign > 100  # our recording's states and actions
+    assert agent_malformed + env_malformed > 100      # the sample's contract-1 messages
+    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert exact >= CONVERGED
