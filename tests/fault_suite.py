@@ -9,12 +9,15 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 
 import numpy as np
 
 from rl_agent_node.finite_horizon import policy_return
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from ros_harness import TRAINING_PARAMS
+
+from rl_runtime.run_launch import start_run, wait_matched
 
 MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 # Training episodes after which the greedy policy of a seeded run is near-optimal (as in
@@ -65,3 +68,27 @@ def rogue_figure(log: str, key: str) -> int:
 def wait_log(proc, text: str, monitor, timeout: float = 60) -> bool:
     return monitor.spin_until(lambda: text in proc.log() or proc.poll() is not None, timeout) \
         and text in proc.log()
+
+
+def train(run_harness, namespace, seed, before_start=None, before_nodes=None):
+    """Env and agent in ``namespace``; ``before_nodes(monitor)`` runs before they are started,
+    ``before_start(monitor)`` once both are up and before the episodes start. Returns the
+    monitor once training has ended and the seconds from the first reset to the last training
+    episode."""
+    monitor = run_harness.monitor(namespace)
+    launch = run_harness.launch
+    if before_nodes is not None:
+        before_nodes(monitor)
+    start_run(launch, monitor, namespace, env_parameters={'seed': seed},
+              agent_parameters=agent_parameters(seed), start=False)
+    if before_start is not None:
+        before_start(monitor)
+    wait_matched(launch, monitor)
+    monitor.reset_env()
+    start = time.monotonic()
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= EPISODES
+                              and monitor.q_tables_received >= 1, 600), \
+        f'{len(monitor.training_episodes())} training episodes'
+    seconds = time.monotonic() - start
+    monitor.spin_until(lambda: False, 1.5)      # the last diagnostics
+    return monitor, seconds

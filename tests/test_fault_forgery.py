@@ -12,34 +12,17 @@ import os
 
 import numpy as np
 from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
-                         exact_value, report, rogue_figure, start_rogue, stop_rogue, wait_log)
+                         exact_value, report, rogue_figure, start_rogue, stop_rogue, train,
+                         wait_log)
 from ros_harness import in_process_q_table
 
 from rl_bag.launch import Recording
 from rl_runtime.launching import resolve_executable
-from rl_runtime.run_launch import start_run, wait_matched
+from rl_runtime.run_launch import start_run
 
 SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
                       'sample')
 STREAM_TOPICS = ('state', 'reward', 'action', 'description')
-
-
-def train(run_harness, namespace, seed, before_start=None):
-    """Env and agent in ``namespace``; ``before_start(monitor)`` runs once both are up and
-    before the episodes start. Returns the monitor once training has ended."""
-    monitor = run_harness.monitor(namespace)
-    launch = run_harness.launch
-    start_run(launch, monitor, namespace, env_parameters={'seed': seed},
-              agent_parameters=agent_parameters(seed), start=False)
-    if before_start is not None:
-        before_start(monitor)
-    wait_matched(launch, monitor)
-    monitor.reset_env()
-    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= EPISODES
-                              and monitor.q_tables_received >= 1, 600), \
-        f'{len(monitor.training_episodes())} training episodes'
-    monitor.spin_until(lambda: False, 1.5)      # the last diagnostics
-    return monitor
 
 
 def agent_log(run_harness):
@@ -54,7 +37,7 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
         rogue.append(start_rogue(run_harness, '/forged', 'forge-terminal'))
         assert wait_log(rogue[0], 'forging terminals', monitor), rogue[0].log()
 
-    monitor = train(run_harness, '/forged', seed, start_forger)
+    monitor, _ = train(run_harness, '/forged', seed, start_forger)
     log = stop_rogue(rogue[0])
     answered = rogue_figure(log, 'answered')
     # Every forged reward and state is refused as another writer's (two per answer).
@@ -79,7 +62,7 @@ def test_a_forged_description_of_another_env_is_never_followed(run_harness):
         rogue.append(start_rogue(run_harness, '/described', 'forge-description'))
         assert wait_log(rogue[0], 'forged description', monitor), rogue[0].log()
 
-    monitor = train(run_harness, '/described', seed, start_forger)
+    monitor, _ = train(run_harness, '/described', seed, start_forger)
     log = stop_rogue(rogue[0])
     q = monitor.q_table
     exact = exact_value(q)
@@ -120,7 +103,8 @@ def player(run_harness, bag, source, target, name):
 
 def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     """Our own recording of another run and bags/sample (contract 1), looping into the live
-    namespace while it trains."""
+    namespace from before the env and agent start (so the recorded description, latched, is
+    the first one the agent sees) until training has ended."""
     bag = record_short_run(run_harness, tmp_path)
     seed, players = 13, []
 
@@ -130,7 +114,7 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
         for proc in players:
             assert wait_log(proc, 'playing', monitor), proc.log()
 
-    monitor = train(run_harness, '/live', seed, start_players)
+    monitor, _ = train(run_harness, '/live', seed, before_nodes=start_players)
     for proc in players:
         assert proc.poll() is None, proc.log()       # still looping: replayed throughout
     q = monitor.q_table
@@ -144,6 +128,7 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
            env_rejected_malformed=env_malformed, exact_greedy=exact)
     log = agent_log(run_harness)
     assert 'env restarted' not in log
+    assert 'a replayed bag?' in log                   # our recording's description, refused
     assert 'contract_version 1' in log                # the sample's description, refused
     assert agent_foreign > 100 and env_foreign > 100  # our recording's states and actions
     assert agent_malformed + env_malformed > 100      # the sample's contract-1 messages

@@ -39,6 +39,9 @@ from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
 MODES = ('train', 'eval')
 # The publisher of a run two participants announced (a forgery): never followed.
 DISPUTED = b'disputed'
+# The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
+# endpoints from DDS discovery before it learns which node owns them).
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 @dataclass(frozen=True)
@@ -96,8 +99,9 @@ class EnvStream:
         self.namespace = namespace            # None: the agent's own namespace
         self.server: StreamServer | None = None
         self.description: dict | None = None
-        # run id -> (description, participant that published it), not followed yet
+        # run id -> (description, GID of the writer that published it), not followed yet
         self.candidates: dict[int, tuple[dict, bytes | None]] = {}
+        self.refused: set[int] = set()         # runs whose description its node did not write
         # The DDS participant (writer_ids.participant) of the followed run's description:
         # state and reward messages of any other writer are foreign, whatever they claim.
         self.participant: bytes | None = None
@@ -108,6 +112,7 @@ class EnvStream:
         def topic(name):
             return name if namespace is None else _join(namespace, name)
         self.state_topic = topic(contract.TOPIC_STATE)
+        self.description_topic = node.resolve_topic_name(topic(contract.TOPIC_DESCRIPTION))
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
                                                 contract.STREAM_QOS)
         # The description is taken with its writer's GID: the run is bound to that participant.
@@ -134,9 +139,9 @@ class EnvStream:
             self.node.counters['rejected_malformed'] += 1
             self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
             return
-        self.on_description(msg, participant(writer))
+        self.on_description(msg, writer)
 
-    def on_description(self, msg: String, publisher: bytes | None = None) -> None:
+    def on_description(self, msg: String, writer: bytes | None = None) -> None:
         try:
             description = codec.decode_description(msg)
             run_id = int(description['run_id'])
@@ -145,19 +150,36 @@ class EnvStream:
             self.node.counters['rejected_malformed'] += 1
             self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
             return
+        publisher = participant(writer)
         if self.server is not None and run_id == self.server.run_id:
             if publisher != self.participant:   # another participant claims our run
                 self.node.counters['rejected_foreign'] += 1
             return
+        if run_id in self.refused:
+            self.node.counters['rejected_foreign'] += 1
+            return
         known = self.candidates.get(run_id)
-        if known is not None and known[1] != publisher:
+        if known is not None and participant(known[1]) != publisher:
             # Two participants claim one run: one of them forged it; follow neither.
             self.candidates[run_id] = (known[0], DISPUTED)
             self.node.get_logger().warn(f'{self.state_topic}: run {run_id:x} is announced by '
                                         f'two participants; not following it')
             return
-        self.candidates[run_id] = (description, publisher)
+        self.candidates[run_id] = (description, writer)
         self.node.try_bind(self)
+
+    def written_by_its_node(self, description: dict, writer: bytes | None) -> bool | None:
+        """Whether the description's writer belongs to the node the description names (a
+        replayed bag's player, or a rogue that does not pose as the env node, does not); None
+        while the graph does not know that writer yet. Without GIDs: True."""
+        if writer is None:
+            return True
+        for info in self.node.get_publishers_info_by_topic(self.description_topic):
+            if bytes(info.endpoint_gid) == writer:
+                if info.node_name == UNKNOWN_NODE:   # its node not announced yet
+                    return None
+                return _join(info.node_namespace, info.node_name) == description.get('node')
+        return None
 
     def on_model(self, msg: Float64MultiArray) -> None:
         if self.model is not None:
@@ -223,7 +245,7 @@ class AgentNode(Node):
         self.core: AgentCore | None = None
         self.rows = 0                      # env rows numbered so far (all streams)
         self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
-                         'rejected_out_of_range': 0}
+                         'rejected_out_of_range': 0, 'rejected_foreign': 0}
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
         self.snapshot_transitions = -1
@@ -364,11 +386,24 @@ class AgentNode(Node):
                                   f'needs the env\'s model, and {newest.get("env_id")} '
                                   f'publishes none')
             return
-        followable = [r for r, (_, p) in stream.candidates.items() if p is not DISPUTED]
-        if not followable:
+        run_id = None
+        for candidate in reversed([r for r, (_, w) in stream.candidates.items()
+                                   if w is not DISPUTED]):       # the newest first
+            verdict = stream.written_by_its_node(*stream.candidates[candidate])
+            if verdict is None:
+                return          # the graph does not know its writer yet: at the next try
+            if verdict:
+                run_id = candidate
+                break
+            stream.candidates.pop(candidate)
+            stream.refused.add(candidate)
+            self.counters['rejected_foreign'] += 1
+            self.get_logger().warn(
+                f'{stream.state_topic}: run {candidate:x} is described by a node other than '
+                f'the one it names (a replayed bag?); not following it')
+        if run_id is None:
             return
-        run_id = followable[-1]                    # the newest description
-        description, publisher = stream.candidates.pop(run_id)
+        description, writer = stream.candidates.pop(run_id)
         stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
         if run_id in stream.incompatible:
             return
@@ -395,7 +430,7 @@ class AgentNode(Node):
         else:
             stream.server.bind(run_id, num_rows)
         stream.description = description
-        stream.participant = publisher
+        stream.participant = participant(writer)
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
