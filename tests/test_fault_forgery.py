@@ -38,6 +38,7 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
         assert wait_log(rogue[0], 'forging terminals', monitor), rogue[0].log()
 
     monitor, _ = train(run_harness, '/forged', seed, start_forger)
+    state_publishers = monitor.counter(AGENT_STATUS, 'state_publishers')   # env and rogue
     log = stop_rogue(rogue[0])
     answered = rogue_figure(log, 'answered')
     # Every forged reward and state is refused as another writer's (two per answer).
@@ -47,8 +48,10 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
     q = monitor.q_table
     exact = exact_value(q)
     report('forged_terminal', forged_answers=answered, agent_rejected_foreign=foreign,
+           state_publishers=state_publishers,
            republished=monitor.counter(ENV_STATUS, 'republished'), exact_greedy=exact)
     assert answered > 10000, log
+    assert state_publishers == 2 and '2 publishers on state' in agent_log(run_harness)
     # (+2: a reward and a state sent just before the rogue stopped, not yet counted by it)
     assert 2 * answered <= foreign <= 2 * answered + 2, (foreign, answered)
     assert np.array_equal(q, in_process_q_table(seed, EPISODES))

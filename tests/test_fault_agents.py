@@ -1,0 +1,50 @@
+"""Two agents on one env: the env sees both (diagnostics `action_publishers`,
+`agents_answering`, a WARN status and a log line), and with `exclusive_agent` it serves only
+the first agent whose action it accepted, refusing the other's as foreign."""
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from fault_suite import ENV_STATUS, report
+
+from rl_msgs_py import contract
+
+
+def two_agents(run_harness, namespace, env_parameters):
+    run_harness.start_env(namespace=namespace, parameters={'republish_period': 0.2,
+                                                          **env_parameters})
+    for seed, name in ((1, 'agent_a'), (2, 'agent_b')):
+        run_harness.start_agent(namespace=namespace, parameters={'seed': seed},
+                                extra_ros_args=('-r', f'__node:={name}'))
+    monitor = run_harness.monitor(namespace)
+    monitor.env_statuses = []       # the env's DiagnosticStatus messages (level, message)
+    monitor.create_subscription(
+        DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+        lambda msg: monitor.env_statuses.extend(
+            s for s in msg.status if s.name.endswith(ENV_STATUS)), contract.MONITOR_QOS)
+    assert monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'action_publishers') == 2
+                              and monitor.counter(ENV_STATUS, 'steps') > 500, 120), \
+        monitor.status(ENV_STATUS)
+    return monitor
+
+
+def env_log(run_harness):
+    return [p for p in run_harness.processes if p.name.startswith('env_node')][-1].log()
+
+
+def test_a_second_agent_is_reported(run_harness):
+    monitor = two_agents(run_harness, '/shared', {})
+    assert monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'agents_answering') == 2, 30)
+    last = monitor.env_statuses[-1]
+    report('two_agents', action_publishers=monitor.counter(ENV_STATUS, 'action_publishers'),
+           agents_answering=monitor.counter(ENV_STATUS, 'agents_answering'))
+    assert last.level == DiagnosticStatus.WARN and '2 agents publish actions' in last.message
+    assert 'agents publish actions to this env' in env_log(run_harness)
+
+
+def test_an_exclusive_env_serves_one_agent(run_harness):
+    monitor = two_agents(run_harness, '/exclusive', {'exclusive_agent': True})
+    monitor.spin_until(lambda: False, 3.0)   # a few periods with both agents answering
+    assert monitor.counter(ENV_STATUS, 'agents_answering') == 1
+    foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
+    report('exclusive_agent', action_publishers=monitor.counter(ENV_STATUS, 'action_publishers'),
+           agents_answering=1, env_rejected_foreign=foreign)
+    assert foreign > 100          # the second agent's actions, each refused
+    assert 'agents publish actions to this env' in env_log(run_harness)
