@@ -34,6 +34,9 @@ def test_env_node_refuses(ros_domain, params, name):
     ({'mode': 'explore'}, 'mode'),
     ({'algorithm': 'sarsa_lambda'}, 'algorithm'),
     ({'load_path': '/nonexistent/q.npz'}, 'load_path'),
+    ({'resume': True}, 'resume'),                                  # the shared checkpoint block
+    ({'algorithm': 'value_iteration', 'stop_rule': 'converged'}, 'stop_rule'),
+    ({'algorithm': 'a3c_worker', 'stop_rule': 'converged'}, 'stop_rule'),
 ])
 def test_agent_node_refuses(ros_domain, params, name):
     result = run_node(ros_domain, 'rl_agent_node', 'agent_node', params)

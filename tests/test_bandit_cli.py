@@ -19,7 +19,7 @@ from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments import bandit_experiments
 from rl_experiments.bandit_outputs import bounds
 from rl_experiments.bandit_plot import COLOURS, colours_for, regret_figure
-from rl_experiments.bandit_runs import PRESETS, STATED_INSTANCE, run_in_process
+from rl_experiments.bandit_runs import PRESETS, STATED_INSTANCE, run_bandits
 from rl_experiments.bandit_specs import SpecError, parse_spec, parse_sweep
 
 
@@ -180,14 +180,14 @@ def test_progress_bars_show_on_a_terminal_unless_quiet(tmp_path):
 
 
 def test_a_strategy_that_crashes_loses_nothing_of_the_others(tmp_path, monkeypatch, capsys):
-    real = bandit_experiments.run_in_process
+    real = bandit_experiments.run_bandits
 
     def crashing(config, algorithm, parameters, seeds, **kwargs):
         if algorithm == 'ucb1':
             raise RuntimeError('a bug in ucb1')
         return real(config, algorithm, parameters, seeds, **kwargs)
 
-    monkeypatch.setattr(bandit_experiments, 'run_in_process', crashing)
+    monkeypatch.setattr(bandit_experiments, 'run_bandits', crashing)
     code = bandit_experiments.main(['--runs', '3', '--horizon', '50', '--strategies',
                                     'greedy,ucb1,thompson', '--out', str(tmp_path), '--quiet'])
     assert code == 1
@@ -206,8 +206,8 @@ def bernoulli_results():
     config = BanditConfig(arms=len(STATED_INSTANCE), probs=STATED_INSTANCE, horizon=2000)
     labels = ['greedy', 'ucb1', 'thompson']
     specs = [parse_spec(x) for x in labels] + parse_sweep('ucb1:c=0.5,1')
-    results = {s.label: run_in_process(config, s.algorithm, s.parameters, range(20),
-                                       label=s.label) for s in specs}
+    results = {s.label: run_bandits(config, s.algorithm, s.parameters, range(20),
+                                    label=s.label) for s in specs}
     return config, specs, results
 
 
@@ -280,7 +280,7 @@ def test_colours_are_fixed_by_strategy_whatever_subset_runs(bernoulli_results):
 
 @pytest.mark.parametrize('args', [
     ['--strategies', 'epsilon_greedy'],
-    # The agent node picks Thompson's model from the env's description as run_in_process does.
+    # The agent node picks Thompson's model from the env's description as run_bandits does.
     ['--strategies', 'thompson', '--distribution', 'gaussian'],
 ])
 def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, args):
@@ -293,9 +293,12 @@ def test_experiments_through_the_nodes_match_in_process(ros_domain, tmp_path, ar
     assert len(rows) == 20 and all(r['same_regret_and_counts'] == 'True' for r in rows)
 
 
-def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):
-    proc = run(['rl_bringup.bandit_demo', '--strategy', 'thompson', '--horizon', '600',
-                '--log-dir', str(tmp_path)], env=ros_domain)
+def test_demo_runs_a_strategy_ends_with_the_table_and_records_the_run(ros_domain, tmp_path):
+    # Run where the bag may go: the demo records under ./bags.
+    proc = subprocess.run([sys.executable, '-m', 'rl_bringup.bandit_demo', '--strategy',
+                           'thompson', '--horizon', '600', '--log-dir', str(tmp_path / 'log'),
+                           '--bag', 'bandit_run'], env=ros_domain, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     assert 'cumulative regret' in out and 'pulls/s' in out
@@ -304,6 +307,31 @@ def test_demo_runs_a_strategy_and_ends_with_the_table(ros_domain, tmp_path):
         assert f'{theta:.3f}' in table
     assert 'final cumulative regret' in out and 'Lai-Robbins' in out and 'Auer' in out
     assert 'identical pulls per arm and regret' in out
+    assert 'recording to bags/bandit_run/' in out
+    assert 'stopped: agent_node (exit 0), env_node (exit 0), recorder (exit 0)' in out
+    final = float(out.split('final cumulative regret ')[1].split()[0])
+
+    # The bag holds the run, arm_values included: analyze sums it up as a bandit run.
+    bag = tmp_path / 'bags' / 'bandit_run'
+    assert (bag / 'metadata.yaml').exists()
+    analysis = run(['rl_bag.analyze_cli', str(bag), '-o', str(tmp_path / 'out')])
+    assert analysis.returncode == 0, analysis.stderr
+    text = analysis.stdout
+    assert 'Run kind:             Bandit-v0, thompson' in text
+    assert 'theta:                unknown' not in text
+    episode_0 = next(line for line in text.splitlines() if '(env 0, episode 0, train)' in line)
+    assert episode_0.strip().startswith(f'{final:.2f} after 600 pulls')
+    assert 'Lai-Robbins figure' in episode_0
+    assert (tmp_path / 'out' / 'regret.png').exists()
+
+
+def test_demo_records_nothing_with_no_record(ros_domain, tmp_path):
+    proc = subprocess.run([sys.executable, '-m', 'rl_bringup.bandit_demo', '--horizon', '200',
+                           '--log-dir', str(tmp_path / 'log'), '--no-record'], env=ros_domain,
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert 'recording to' not in proc.stdout and not (tmp_path / 'bags').exists()
+    assert 'stopped: agent_node (exit 0), env_node (exit 0)\n' in proc.stdout
 
 
 @pytest.mark.parametrize('args,name', [
