@@ -27,8 +27,11 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from rl_core.batches import make_action_batch, make_reward_batch, make_state_batch
 from rl_msgs_py import codec, contract
 
-# Rows of an oversized message: 50,000 rows of 4 int64 values, 1.6 MB.
-OVERSIZED_ROWS = 50_000
+# Rows of an oversized message: 5,000 rows of 4 int64 values, 160 kB, far above any num_envs.
+# (The 50,000 rows, 1.6 MB, are refused the same way, by their size alone; but every
+# reader and writer of the stream QoS keeps up to 1000 samples, each slot grown to the largest
+# one seen: in a flood of 1.6 MB messages each process grew to 1.6 GB.)
+OVERSIZED_ROWS = 5_000
 ACTION_KINDS = ('oversized', 'malformed', 'foreign', 'stale')
 
 

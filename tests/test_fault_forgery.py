@@ -105,19 +105,24 @@ def player(run_harness, bag, source, target, name):
 
 
 def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
-    """Our own recording of another run and bags/sample (contract 1), looping into the live
-    namespace from before the env and agent start (so the recorded description, latched, is
-    the first one the agent sees) until training has ended."""
+    """Our own recording of another run, looping into the live namespace from before the env
+    and agent start (so its description, latched, is the first one the agent sees), and
+    bags/sample (contract 1) from when they are up, until training has ended."""
     bag = record_short_run(run_harness, tmp_path)
     seed, players = 13, []
 
-    def start_players(monitor):
-        players.append(player(run_harness, bag, '/recorded', '/live', 'player_v2'))
-        players.append(player(run_harness, SAMPLE, '/sample', '/live', 'player_v1'))
-        for proc in players:
-            assert wait_log(proc, 'playing', monitor), proc.log()
+    def start_player(monitor, *args):
+        players.append(player(run_harness, *args))
+        assert wait_log(players[-1], 'playing', monitor), players[-1].log()
 
-    monitor, _ = train(run_harness, '/live', seed, before_nodes=start_players)
+    monitor, _ = train(run_harness, '/live', seed,
+                       before_nodes=lambda m: start_player(m, bag, '/recorded', '/live',
+                                                           'player_v2'),
+                       before_start=lambda m: start_player(m, SAMPLE, '/sample', '/live',
+                                                           'player_v1'))
+    # The sample's contract-1 messages reach both nodes (its actions and description at least).
+    monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'rejected_malformed') > 100
+                       and 'contract_version 1' in agent_log(run_harness), 30)
     for proc in players:
         assert proc.poll() is None, proc.log()       # still looping: replayed throughout
     q = monitor.q_table
@@ -134,6 +139,6 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     assert 'a replayed bag?' in log                   # our recording's description, refused
     assert 'contract_version 1' in log                # the sample's description, refused
     assert agent_foreign > 100 and env_foreign > 100  # our recording's states and actions
-    assert agent_malformed + env_malformed > 100      # the sample's contract-1 messages
+    assert env_malformed > 100                        # the sample's contract-1 actions
     assert np.array_equal(q, in_process_q_table(seed, EPISODES))
     assert exact >= CONVERGED
