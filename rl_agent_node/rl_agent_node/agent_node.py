@@ -17,6 +17,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
@@ -32,10 +33,16 @@ from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
+from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
 MODES = ('train', 'eval')
+# The publisher of a run two participants announced (a forgery): never followed.
+DISPUTED = b'disputed'
+# The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
+# endpoints from DDS discovery before it learns which node owns them).
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 @dataclass(frozen=True)
@@ -80,7 +87,12 @@ class EnvStream:
         self.namespace = namespace            # None: the agent's own namespace
         self.server: StreamServer | None = None
         self.description: dict | None = None
-        self.candidates: dict[int, dict] = {}  # run id -> description, not followed yet
+        # run id -> (description, GID of the writer that published it), not followed yet
+        self.candidates: dict[int, tuple[dict, bytes | None]] = {}
+        self.refused: set[int] = set()         # runs whose description its node did not write
+        # The DDS participant (writer_ids.participant) of the followed run's description:
+        # state and reward messages of any other writer are foreign, whatever they claim.
+        self.participant: bytes | None = None
         self.last_seen = 0.0                   # monotonic time of the bound run's last message
         self.model = None
         self.incompatible: set[int] = set()
@@ -88,23 +100,36 @@ class EnvStream:
         def topic(name):
             return name if namespace is None else _join(namespace, name)
         self.state_topic = topic(contract.TOPIC_STATE)
+        self.description_topic = node.resolve_topic_name(topic(contract.TOPIC_DESCRIPTION))
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
                                                 contract.STREAM_QOS)
-        node.create_subscription(String, topic(contract.TOPIC_DESCRIPTION),
-                                 self.on_description, contract.LATCHED_QOS)
+        # The description is taken with its writer's GID: the run is bound to that participant.
+        create_hot_subscription(node, String, topic(contract.TOPIC_DESCRIPTION),
+                                self.on_description_data, contract.LATCHED_QOS,
+                                with_writer=True)
         if node.needs_model:
             node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
                                      self.on_model, contract.LATCHED_QOS)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
         # state finds its reward in and is answered at once instead of being held.
         create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_REWARD),
-                                self.on_reward, contract.STREAM_QOS)
+                                self.on_reward, contract.STREAM_QOS, with_writer=True)
         self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
-                                                 self.on_state, contract.STREAM_QOS)
+                                                 self.on_state, contract.STREAM_QOS,
+                                                 with_writer=True)
 
     # --- slow path: descriptions and models --------------------------------------------------
 
-    def on_description(self, msg: String) -> None:
+    def on_description_data(self, data: bytes, writer: bytes | None) -> None:
+        try:
+            msg = deserialize_message(data, String)
+        except Exception as exc:  # noqa: BLE001 - whatever the bytes are, they are not ours
+            self.node.counters['rejected_malformed'] += 1
+            self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
+            return
+        self.on_description(msg, writer)
+
+    def on_description(self, msg: String, writer: bytes | None = None) -> None:
         try:
             description = codec.decode_description(msg)
             run_id = int(description['run_id'])
@@ -113,10 +138,36 @@ class EnvStream:
             self.node.counters['rejected_malformed'] += 1
             self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
             return
+        publisher = participant(writer)
         if self.server is not None and run_id == self.server.run_id:
+            if publisher != self.participant:   # another participant claims our run
+                self.node.counters['rejected_foreign'] += 1
             return
-        self.candidates[run_id] = description
+        if run_id in self.refused:
+            self.node.counters['rejected_foreign'] += 1
+            return
+        known = self.candidates.get(run_id)
+        if known is not None and participant(known[1]) != publisher:
+            # Two participants claim one run: one of them forged it; follow neither.
+            self.candidates[run_id] = (known[0], DISPUTED)
+            self.node.get_logger().warn(f'{self.state_topic}: run {run_id:x} is announced by '
+                                        f'two participants; not following it')
+            return
+        self.candidates[run_id] = (description, writer)
         self.node.try_bind(self)
+
+    def written_by_its_node(self, description: dict, writer: bytes | None) -> bool | None:
+        """Whether the description's writer belongs to the node the description names (a
+        replayed bag's player, or a rogue that does not pose as the env node, does not); None
+        while the graph does not know that writer yet. Without GIDs: True."""
+        if writer is None:
+            return True
+        for info in self.node.get_publishers_info_by_topic(self.description_topic):
+            if bytes(info.endpoint_gid) == writer:
+                if info.node_name == UNKNOWN_NODE:   # its node not announced yet
+                    return None
+                return _join(info.node_namespace, info.node_name) == description.get('node')
+        return None
 
     def on_model(self, msg: Float64MultiArray) -> None:
         if self.model is not None:
@@ -132,10 +183,14 @@ class EnvStream:
 
     # --- hot path ---------------------------------------------------------------------------
 
-    def _decode(self, decoder, data: bytes, rows_per_env: int):
+    def _decode(self, decoder, data: bytes, writer: bytes | None, rows_per_env: int):
         server = self.server
         if server is None:
             self.node.counters['ignored_before_description'] += 1
+            return None
+        if self.participant is not None and (writer is None or writer[:GUID_PREFIX_BYTES]
+                                             != self.participant):
+            server.counters['rejected_foreign'] += 1   # not the followed env's writer
             return None
         try:
             batch = decoder(data, max_rows=rows_per_env * server.num_rows)
@@ -146,14 +201,14 @@ class EnvStream:
             self.last_seen = time.monotonic()
         return batch
 
-    def on_state(self, data: bytes) -> None:
+    def on_state(self, data: bytes, writer: bytes | None = None) -> None:
         # An ended episode's final state and the next one's first state share a message.
-        batch = self._decode(codec.decode_state, data, 2)
+        batch = self._decode(codec.decode_state, data, writer, 2)
         if batch is not None:
             self.node.dispatch(self, self.server.on_state(batch))
 
-    def on_reward(self, data: bytes) -> None:
-        batch = self._decode(codec.decode_reward, data, 1)
+    def on_reward(self, data: bytes, writer: bytes | None = None) -> None:
+        batch = self._decode(codec.decode_reward, data, writer, 1)
         if batch is not None:
             self.node.dispatch(self, self.server.on_reward(batch))
 
@@ -178,7 +233,7 @@ class AgentNode(Node):
         self.core: AgentCore | None = None
         self.rows = 0                      # env rows numbered so far (all streams)
         self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
-                         'rejected_out_of_range': 0}
+                         'rejected_out_of_range': 0, 'rejected_foreign': 0}
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
         self.snapshot_transitions = -1
@@ -315,7 +370,7 @@ class AgentNode(Node):
                 time.monotonic() - stream.last_seen < self.config.rebind_after:
             return
         if self.needs_model and stream.model is None:
-            newest = stream.candidates[list(stream.candidates)[-1]]
+            newest = stream.candidates[list(stream.candidates)[-1]][0]
             if newest.get('model') is False and self.core is None:
                 raise ConfigError('algorithm' if self.entry.needs_model else 'stop_rule',
                                   f'needs the env\'s model, and {newest.get("env_id")} '
@@ -323,9 +378,25 @@ class AgentNode(Node):
             return
         if self.gradient_link is not None and not self.gradient_link.ready:
             return   # nothing to act with before the learner's first parameters
-        run_id = list(stream.candidates)[-1]       # the newest description
-        description = stream.candidates.pop(run_id)
-        stream.candidates.clear()
+        run_id = None
+        for candidate in reversed([r for r, (_, w) in stream.candidates.items()
+                                   if w is not DISPUTED]):       # the newest first
+            verdict = stream.written_by_its_node(*stream.candidates[candidate])
+            if verdict is None:
+                return          # the graph does not know its writer yet: at the next try
+            if verdict:
+                run_id = candidate
+                break
+            stream.candidates.pop(candidate)
+            stream.refused.add(candidate)
+            self.counters['rejected_foreign'] += 1
+            self.get_logger().warn(
+                f'{stream.state_topic}: run {candidate:x} is described by a node other than '
+                f'the one it names (a replayed bag?); not following it')
+        if run_id is None:
+            return
+        description, writer = stream.candidates.pop(run_id)
+        stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
         if run_id in stream.incompatible:
             return
         num_rows = int(description['num_envs'])
@@ -351,6 +422,7 @@ class AgentNode(Node):
         else:
             stream.server.bind(run_id, num_rows)
         stream.description = description
+        stream.participant = participant(writer)
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
