@@ -97,6 +97,7 @@ class Rogue:
                                       contract.LATCHED_QOS)
         self.sent = 0
         self.answered = 0
+        self.rate = 0.0           # flood messages a second (0: full speed)
         self.figures = {}
 
     def on_description(self, msg):
@@ -122,13 +123,19 @@ class Rogue:
             rclpy.spin_once(self.node, timeout_sec=0.05)
 
     def publish_forever(self, pairs):
-        """``pairs``: [(publisher, payloads)]; cycles through every payload at full speed."""
+        """``pairs``: [(publisher, payloads)]; cycles through every payload at ``self.rate``
+        messages a second (0: as fast as the publisher goes)."""
         print('rogue: flooding', flush=True)
         cycles = [(p, itertools.cycle(payloads)) for p, payloads in pairs]
+        start = time.monotonic()
         while True:
             for publisher, payloads in cycles:
                 publisher.publish(next(payloads))
                 self.sent += 1
+            if self.rate:
+                ahead = self.sent / self.rate - (time.monotonic() - start)
+                if ahead > 0:
+                    time.sleep(ahead)
 
     # --- behaviours ------------------------------------------------------------------------
 
@@ -208,11 +215,14 @@ def main(argv=None) -> int:
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description'))
     p.add_argument('--kinds', default=','.join(ACTION_KINDS))
+    p.add_argument('--rate', type=float, default=0.0,
+                   help='messages a second to flood with (0: as fast as one publisher goes)')
     args = p.parse_args(argv)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _stop)
     rogue = Rogue(args.namespace)
+    rogue.rate = args.rate
     start = time.monotonic()
     try:
         if args.behaviour == 'flood-actions':

@@ -1,11 +1,15 @@
-"""Floods of garbage at the highest rate one publisher reaches, while training: a rogue process
+"""Floods of garbage while training, FLOOD_RATE messages a second from each of two rogue processes
 cycling through every kind of action message the env must refuse (50,000-row ones of 1.6 MB,
 malformed, another run's, stale steps), and another flooding the agent's `state` and `reward`
 with its own kinds. Every message is refused whole before any per-row work (the env by its
 serialized size, the agent by its writer), the refusals are counted and logged once per
 diagnostics period, diagnostics keep coming, and the training is exactly the undisturbed one's.
 The throughput beside an undisturbed run is printed (not asserted: the two rogues, the nodes
-and the test share two cores with other work)."""
+and the test share two cores with other work).
+
+At the full rate of a publisher (``tests/rogue.py NS flood-actions`` without ``--rate``) the
+run keeps serving and stays undisturbed but slows to a crawl: every real action waits behind up
+to a queue's depth of garbage that must be taken to be refused (docs/security.md)."""
 import time
 
 import numpy as np
@@ -17,6 +21,8 @@ from ros_harness import in_process_q_table
 from rl_msgs_py import contract
 
 SEED = 2
+# Messages a second from each rogue: twice the lock-step's own message rate at one env.
+FLOOD_RATE = 2000
 # The longest silence of a node's diagnostics (published every second) that passes: what the
 # issue saw was 25-45 s per oversized message; this is far above any scheduling hiccup.
 DIAGNOSTICS_GAP = 10.0
@@ -47,8 +53,10 @@ def test_floods_of_garbage_leave_the_run_serving_and_training_unchanged(run_harn
 
     def start_rogues(monitor):
         flood['times'] = diagnostics_times(monitor)
-        rogues.append(start_rogue(run_harness, '/flood', 'flood-actions', name='rogue_actions'))
-        rogues.append(start_rogue(run_harness, '/flood', 'flood-inputs', name='rogue_inputs'))
+        rogues.append(start_rogue(run_harness, '/flood', 'flood-actions', '--rate',
+                                  str(FLOOD_RATE), name='rogue_actions'))
+        rogues.append(start_rogue(run_harness, '/flood', 'flood-inputs', '--rate',
+                                  str(FLOOD_RATE), name='rogue_inputs'))
         for proc in rogues:
             assert wait_log(proc, 'flooding', monitor), proc.log()
         flood['start'] = time.monotonic()
