@@ -1,0 +1,53 @@
+"""An agent killed mid-training (SIGKILL: nothing is saved on the way out) and started again
+with the very same command line continues from its last periodic checkpoint: the episode count
+and epsilon go on from there, training ends at the budget, and the policy is near-optimal."""
+import signal
+
+import numpy as np
+from fault_suite import CONVERGED, exact_value
+from ros_harness import TRAINING_PARAMS
+
+from rl_agent_node import checkpoints
+
+EPISODES, EVERY = 1500, 100
+AGENT_STATUS = 'agent_node: env input'
+
+
+def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness, tmp_path):
+    ns = '/resume'
+    path = str(tmp_path / 'agent.npz')
+    # resume: load the checkpoint when it exists, start fresh when it does not.
+    parameters = {'seed': 5, 'train_episodes': EPISODES, 'save_path': path, 'resume': True,
+                  'checkpoint_every': EVERY, 'q_table_every': 0, **TRAINING_PARAMS}
+    run_harness.start_env(namespace=ns, parameters={'seed': 5, 'republish_period': 0.3})
+    agent = run_harness.start_agent(namespace=ns, parameters=parameters)
+    monitor = run_harness.monitor(ns)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 4 * EVERY + 50, 300)
+    assert 'started from' not in agent.log()              # no checkpoint yet: fresh
+
+    agent.popen.send_signal(signal.SIGKILL)
+    agent.wait(10)
+    saved, algorithm_state = checkpoints.load(path)
+    seen = len(monitor.training_episodes())
+    # Written every EVERY training episodes (by the next 0.2 s housekeeping timer after it).
+    assert EVERY <= saved.train_episodes_done <= seen
+    saved_epsilon = float(algorithm_state['epsilon'])
+    assert saved_epsilon < 1.0
+
+    again = run_harness.start_agent(namespace=ns, parameters=parameters)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) > seen, 60)
+    assert f'started from {path} ({saved.train_episodes_done} training episodes done' \
+        in again.log()
+    # Epsilon goes on from the checkpoint's (decayed once per episode since), not from 1.
+    first_after = monitor.training_episodes()[seen]
+    assert first_after['epsilon'] <= saved_epsilon + 1e-12
+    assert first_after['epsilon'] >= saved_epsilon * TRAINING_PARAMS['epsilon_decay'] ** 5
+
+    # The budget counts the episodes before the kill: the second agent trains only the rest.
+    assert monitor.spin_until(lambda: bool(monitor.evaluation_episodes()), 600)
+    trained_after = len(monitor.training_episodes()) - seen
+    assert trained_after <= EPISODES - saved.train_episodes_done + 5
+    final, _ = checkpoints.load(path)
+    assert final.train_episodes_done == EPISODES
+    assert monitor.spin_until(lambda: monitor.q_tables_received >= 1, 30)
+    assert exact_value(np.asarray(monitor.q_table)) >= CONVERGED
