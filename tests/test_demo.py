@@ -1,11 +1,13 @@
-"""The main job end to end (short settings), the same run twice, and Ctrl-C leaving nothing
-running."""
+"""The main job end to end (short settings), the same run twice, and Ctrl-C, SIGTERM or SIGHUP
+leaving nothing running."""
 import os
 import re
 import signal
 import subprocess
 import sys
 import time
+
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -58,8 +60,11 @@ def test_a_seeded_demo_is_the_same_run_every_time(ros_domain, tmp_path):
     print(runs[0])
 
 
-def test_ctrl_c_stops_every_process(ros_domain, tmp_path):
-    ns = f'/demo_int_{os.getpid()}'
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
+                         ids=['ctrl_c', 'sigterm', 'sighup'])
+def test_every_stop_signal_stops_every_process(ros_domain, tmp_path, stop):
+    """Ctrl-C, and what `timeout`, CI, systemd (SIGTERM) and a closed terminal (SIGHUP) send."""
+    ns = f'/demo_{stop.name.lower()}_{os.getpid()}'
     # One env: slow enough to be interrupted while training.
     proc = demo(ros_domain, '--namespace', ns, '--num-envs', '1', '--log-dir', str(tmp_path))
     deadline = time.monotonic() + 120
@@ -70,7 +75,7 @@ def test_ctrl_c_stops_every_process(ros_domain, tmp_path):
         if 'episode' in line and 'success rate' in line:
             break
     assert len(node_pids(ns)) == 3, ''.join(lines)     # env, agent and the recorder
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(stop)
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 130, out
     assert 'all node processes stopped' in out
