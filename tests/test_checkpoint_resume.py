@@ -4,7 +4,7 @@ and epsilon go on from there, training ends at the budget, and the policy is nea
 import signal
 
 import numpy as np
-from fault_suite import CONVERGED, exact_value
+from fault_suite import CONVERGED, exact_value, report
 from ros_harness import TRAINING_PARAMS
 
 from rl_agent_node import checkpoints
@@ -50,4 +50,8 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     final, _ = checkpoints.load(path)
     assert final.train_episodes_done == EPISODES
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1, 30)
-    assert exact_value(np.asarray(monitor.q_table)) >= CONVERGED
+    exact = exact_value(np.asarray(monitor.q_table))
+    report('checkpoint_resume', killed_after=seen, resumed_from=saved.train_episodes_done,
+           epsilon_saved=saved_epsilon, epsilon_after=first_after['epsilon'],
+           trained_after_restart=trained_after, exact_greedy=exact)
+    assert exact >= CONVERGED

@@ -31,3 +31,15 @@ def test_rerun_with_nothing_changed_is_quick():
     # Nothing to install and nothing to build: neither step announces itself.
     assert 'installing' not in result.stdout and 'colcon build' not in result.stdout
     print(f'no-op setup took {time.monotonic() - start:.1f} s')
+
+
+@pytest.mark.parametrize('chosen,expected', [(None, 'LOCALHOST'), ('SUBNET', 'SUBNET')])
+def test_ros_env_keeps_discovery_on_this_machine_unless_the_user_chose(chosen, expected):
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
+    if chosen:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = chosen
+    result = subprocess.run([os.path.join(ROOT, 'scripts', 'ros_env.sh'), 'printenv',
+                             'ROS_AUTOMATIC_DISCOVERY_RANGE'], env=env, capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == expected
