@@ -14,6 +14,12 @@ core and outlives a SIGTERM (only SIGKILL ends it). The ping side works with eit
 ``spin_once`` or ``spin_until_future_complete``. So the stall in our benchmark came from
 ``EventsExecutor.spin()`` itself, not from our messages or QoS. Our nodes do not use it: their
 hot path (rl_runtime/hot_path.py) waits on a small wait set of their own.
+
+Upstream: the EventsExecutor is experimental and was backported to Jazzy in rclpy 7.1.4
+(ros2/rclpy#1435, from #1389); later Jazzy releases fix parts of it (7.1.9: resuming async
+tasks awaiting a future, #1560; 7.1.11: async subscription and service callbacks, #1613). We
+found no upstream report of this exact stall; the PyPI wheel here is 7.1.6, so the next step
+is to rerun this script against a newer wheel before reporting it.
 """
 import sys
 import time
