@@ -52,15 +52,24 @@ class Listener(Node):
         executor.remove_node(self)
 
     def call(self, name):
+        """The player's answer. A request sent before the server has matched this client's
+        response reader can go unanswered (discovery is asymmetric: service_is_ready() is the
+        client's view), so an unanswered request is sent again. That is only ever the first
+        call of a test (is_paused, in wait_player_matched): by then both sides have matched."""
         client = self.clients_by_name[name]
         deadline = time.monotonic() + 30
         while not client.service_is_ready():
             assert time.monotonic() < deadline, f'no /player/{name} service'
             self.spin_for(0.05)
-        future = client.call_async(Trigger.Request())
-        while not future.done():
-            self.spin_for(0.02)
-        return future.result()
+        while True:
+            future = client.call_async(Trigger.Request())
+            answer_by = time.monotonic() + 3.0
+            while not future.done() and time.monotonic() < answer_by:
+                self.spin_for(0.02)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+            assert time.monotonic() < deadline, f'/player/{name} never answered'
 
     def wait_player_matched(self, topics):
         """Until the player's publishers see our subscriptions (discovery is asymmetric)."""
