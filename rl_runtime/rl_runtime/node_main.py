@@ -40,7 +40,8 @@ def install_stop_signals() -> None:
 def run_node(node_factory, program: str, args=None) -> int:
     """Builds the node with ``node_factory()`` and spins it until Ctrl-C or shutdown.
 
-    A :class:`ConfigError` at start-up prints one line naming the parameter and returns 2.
+    A :class:`ConfigError` at start-up prints one line naming the parameter and returns 2;
+    ``--help`` (before ``--ros-args``) prints the node's parameters and returns 0.
     """
     # rclpy's own SIGINT handler shuts the context down under a running callback, which then
     # fails mid-publish; a plain KeyboardInterrupt (SIGINT or SIGTERM) unwinds cleanly instead.
@@ -82,7 +83,7 @@ def wants_help(argv) -> bool:
 def describe_parameters(node, program: str) -> str:
     """Every declared parameter with its type, value and descriptor: what ``ros2 param
     describe`` shows, for machines without ros2cli. The values are the ones this command line
-    sets (``--ros-args -p algorithm:=ucb1 --help`` lists that algorithm's parameters)."""
+    sets (``--help --ros-args -p algorithm:=ucb1`` lists that algorithm's parameters)."""
     lines = [f'{program} parameters (--ros-args -p NAME:=VALUE, or --params-file FILE):']
     parameters = node._parameters  # noqa: SLF001 - rclpy offers no public listing
     for name in sorted(parameters):
