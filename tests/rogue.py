@@ -62,8 +62,10 @@ def action_payloads(kinds, run_id: int, rng) -> list[bytes]:
                 action(3)]                                 # 3 rows, more than num_envs
     if 'foreign' in kinds:                              # another run's action
         out.append(action(1, run=(run_id + 1) % 2**52))
-    if 'stale' in kinds:                                # the real run, steps long gone
-        out += [action(1, episode=0, step=k) for k in range(5)]
+    if 'stale' in kinds:   # the real run, steps no episode reaches (the step limit is 100):
+        # steps 0-4 of episode 0 would be the run's very first ones, and the env would take
+        # a rogue's action that came before the agent's
+        out += [action(1, episode=0, step=1000 + k) for k in range(5)]
     return out
 
 
