@@ -62,21 +62,25 @@ def type_hash(type_name: str) -> str:
     return next(h['hash_string'] for h in hashes if h['type_name'] == type_name)
 
 
-def wait_matched(bag_dir, namespace, topics=('state', 'reward', 'description'), proc=None):
-    """Until the recorder's ready file says these topics have a matched publisher."""
+def wait_matched(bag_dir, namespace, topics=('state', 'reward', 'description'), proc=None,
+                 nodes=()):
+    """Until the recorder's ready file says these topics have a matched publisher and these
+    nodes' parameters are recorded."""
     import json
     deadline = time.monotonic() + 60
     names = [f'{namespace}/{t}' for t in topics]
+    wanted = {f'{namespace}/{n}' for n in nodes}
     while time.monotonic() < deadline:
         try:
-            matched = json.load(open(str(bag_dir) + '.ready'))['matched']
+            state = json.load(open(str(bag_dir) + '.ready'))
         except (OSError, ValueError):
-            matched = {}
-        if all(matched.get(n, 0) for n in names):
+            state = {}
+        matched = state.get('matched', {})
+        if all(matched.get(n, 0) for n in names) and wanted <= set(state.get('parameters', ())):
             return
         assert proc is None or proc.poll() is None
         time.sleep(0.02)
-    raise AssertionError(f'recorder did not match {names}')
+    raise AssertionError(f'recorder did not match {names} or record {sorted(wanted)}')
 
 
 def start_recorder(harness, bag_dir, namespace, **parameters):
@@ -101,6 +105,8 @@ def run_training(harness, bag, episodes, **recorder_params):
     wait_matched(bag, NS, proc=env)     # then the agent: see rl_bag.launch
     agent = harness.start_agent(namespace=NS, parameters={
         'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
+    # A short run may end before the recorder has asked both nodes for their parameters.
+    wait_matched(bag, NS, topics=(), proc=agent, nodes=('env_node', 'agent_node'))
     monitor = harness.monitor(NS)
     return recorder, env, agent, monitor
 

@@ -69,20 +69,24 @@ class Recording:
         only then); False on timeout or when ``failed()`` says the recorder died."""
         return self._wait(lambda s: True, timeout, failed)
 
-    def matched(self, topics=()) -> bool:
-        """Whether the recorder is ready and each topic (relative names resolve in the
-        namespace) has a publisher matched with its subscription; never blocks."""
+    def matched(self, topics=(), nodes=()) -> bool:
+        """Whether the recorder is ready, each topic has a publisher matched with its
+        subscription, and each node's parameters are recorded (or the recorder gave up on
+        them: it logs that); relative names resolve in the namespace. Never blocks."""
         state = self.state()
-        names = [t if t.startswith('/') else
-                 (self.namespace or '').rstrip('/') + '/' + t for t in topics]
-        return state is not None and all(state.get('matched', {}).get(n, 0) > 0
-                                         for n in names)
+        if state is None:
+            return False
+        harvested = set(state.get('parameters', ()))
+        return all(state.get('matched', {}).get(self._absolute(t), 0) > 0 for t in topics) \
+            and all(self._absolute(n) in harvested for n in nodes)
+
+    def _absolute(self, name: str) -> str:
+        return name if name.startswith('/') else (self.namespace or '').rstrip('/') + '/' + name
 
     def wait_matched(self, topics, timeout: float = 30.0, failed=lambda: False) -> bool:
         """True once each topic (relative names resolve in the namespace) has a publisher
         matched with the recorder's subscription."""
-        names = [t if t.startswith('/') else
-                 (self.namespace or '').rstrip('/') + '/' + t for t in topics]
+        names = [self._absolute(t) for t in topics]
         return self._wait(lambda s: all(s.get('matched', {}).get(n, 0) > 0 for n in names),
                           timeout, failed)
 

@@ -67,7 +67,7 @@ class RecorderNode(Node):
             cfg.regex, cfg.exclude_regex)
         self.topics: dict[str, RecordedTopic] = {}
         self.polled = PolledGroup()
-        self.matched = None             # what the ready file last said
+        self.matched = None             # what the ready file last said (matched, harvested)
         self.harvester = ParameterHarvester(self, self.selection.in_namespace,
                                             self.record_parameters)
         self.description_topic = self.resolve_topic_name(contract.TOPIC_DESCRIPTION)
@@ -172,15 +172,18 @@ class RecorderNode(Node):
         self.update_ready_file()
 
     def update_ready_file(self) -> None:
-        """The ready file says the recorder is subscribed, and how many publishers each
-        subscription has matched: a launcher starts the next node once the previous one's
-        topics are matched, so no first message is missed."""
+        """The ready file says the recorder is subscribed, how many publishers each
+        subscription has matched, and whose parameters it has asked for (recorded, or given up
+        on): a launcher starts the next node once the previous one's topics are matched, and
+        the episodes once the nodes' parameters are in the bag, so a short run loses
+        neither its first messages nor its parameters."""
         if not self.config.ready_file:
             return
         matched = {name: t.subscription.get_publisher_count() for name, t in self.topics.items()}
-        if matched != self.matched:
-            self.matched = matched
-            write_ready_file(self.config.ready_file, self.bag_dir, matched)
+        harvested = sorted(self.harvester.done)
+        if (matched, harvested) != self.matched:
+            self.matched = (matched, harvested)
+            write_ready_file(self.config.ready_file, self.bag_dir, matched, harvested)
 
     # --- shutdown -------------------------------------------------------------------------
 
@@ -204,11 +207,12 @@ class RecorderNode(Node):
             f'{len(metadata.files)} file(s); {gaps} messages missing between received ones')
 
 
-def write_ready_file(path: str, bag_dir: str, matched: dict) -> None:
+def write_ready_file(path: str, bag_dir: str, matched: dict, parameters=()) -> None:
     tmp = path + '.tmp'
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(tmp, 'w', encoding='utf-8') as f:
-        json.dump({'bag': os.path.abspath(bag_dir), 'pid': os.getpid(), 'matched': matched}, f)
+        json.dump({'bag': os.path.abspath(bag_dir), 'pid': os.getpid(), 'matched': matched,
+                   'parameters': list(parameters)}, f)
     os.replace(tmp, path)
 
 

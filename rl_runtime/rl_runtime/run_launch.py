@@ -34,8 +34,9 @@ def start_run(launch: Launch, monitor: RunMonitor, namespace: str, *,
               recorder_command: list[str] | None = None, timeout: float = 60.0,
               start: bool = True) -> tuple[NodeProcess, NodeProcess]:
     """Starts (the recorder,) the env node and the agent node in ``namespace`` and, with
-    ``start``, the episodes once everything is matched. ``recorder_ready(topics)`` says
-    whether the recorder has matched those topics (``rl_bag.launch.Recording.matched``)."""
+    ``start``, the episodes once everything is matched. ``recorder_ready(topics, nodes=())``
+    says whether the recorder has matched those topics and recorded those nodes' parameters
+    (``rl_bag.launch.Recording.matched``)."""
     if recorder_command is not None:
         recorder = launch.start('recorder', recorder_command)
         if not monitor.spin_until(lambda: recorder_ready(()) or recorder.poll() is not None,
@@ -63,6 +64,8 @@ def wait_matched(launch: Launch, monitor: RunMonitor, recorder_ready=None,
     with each other and with every reader; raises RunStartError (or NodeExited) if not."""
     recorded = (contract.TOPIC_STATE, contract.TOPIC_REWARD, contract.TOPIC_ACTION,
                 contract.TOPIC_DESCRIPTION)
+    # Their parameters too: a run shorter than the recorder's questions would lose them.
+    recorded_nodes = (ENV_NODE[1], AGENT_NODE[1])
 
     def writers_matched() -> bool:
         env = monitor.status(ENV_STATUS)
@@ -77,7 +80,8 @@ def wait_matched(launch: Launch, monitor: RunMonitor, recorder_ready=None,
 
     def ready() -> bool:
         launch.check_alive()
-        return (recorder_ready is None or recorder_ready(recorded)) and writers_matched()
+        return (recorder_ready is None or recorder_ready(recorded, nodes=recorded_nodes)) \
+            and writers_matched()
 
     if not monitor.spin_until(ready, timeout):
         raise RunStartError(
