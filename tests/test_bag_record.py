@@ -77,6 +77,8 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
     for topic, items in messages.items():
         times = [m.log_time for m in items]
         assert times == sorted(times), f'log times go backwards on {topic}'
+        if contract.TOPICS.get(topic.rsplit('/', 1)[1], (None, None))[1] is contract.VIEW_QOS:
+            continue    # the live view keeps only its newest message (depth 1), by design
         if not topic.endswith('diagnostics'):   # two publishers: numbers interleave
             assert [m.sequence for m in items] == list(range(1, len(items) + 1)), topic
 
