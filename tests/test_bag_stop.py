@@ -59,6 +59,12 @@ def test_sigterm_closes_the_recording_with_its_metadata(run_harness, tmp_path):
     recorder = start_recorder(run_harness, bag, '/stop')
     env = run_harness.start_env(namespace='/stop')
     wait_matched(bag, '/stop', topics=('description',), proc=env)
+    # Matched is not yet received: wait until the latched description is in the file (the
+    # recorder flushes twice a second; the reader reads a file still being written).
+    deadline = time.monotonic() + 30
+    while '/stop/description' not in {m.topic for m in Bag(str(bag)).messages()}:
+        assert time.monotonic() < deadline, 'the description never reached the bag'
+        time.sleep(0.2)
     os.killpg(recorder.pid, signal.SIGTERM)
     assert recorder.wait(STOP_LIMIT) == 0, run_harness.log(recorder)
     assert sorted(os.listdir(bag)) == ['metadata.yaml', 'stopped_0.mcap']
