@@ -8,9 +8,10 @@
    message objects (what the issue's target compares with), and as serialized bytes through
    the nodes' hot path (the floor under the nodes);
 4. env_node <-> agent_node: one env (the per-step breakdown from the nodes' own accounting of
-   their hot-path work), N envs per batch for N in --sizes, two env nodes feeding one agent,
-   and N = 256 with and without the recorder (messages lost counted against the publishers'
-   sequence numbers).
+   their hot-path work), N envs per batch for N in --sizes (the env's default lanes; where
+   that is more than one, also with one lane, to show what the pipelining gives), two env
+   nodes feeding one agent, and N = 256 with and without the recorder (messages lost counted
+   against the publishers' sequence numbers).
 Figures are printed and written to results/bench.json; nothing is asserted.
 """
 from __future__ import annotations
@@ -30,6 +31,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from rl_agent_node.q_learning import QLearningConfig
 from rl_core import rollout
+from rl_env_node.env_server import default_lanes
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import make_servers
 from rl_runtime.launching import Launch
@@ -70,8 +72,10 @@ def in_process_single(seconds: float) -> float:
 
 
 def in_process_vector(num_envs: int, seconds: float) -> float:
+    """One lane: in one thread nothing overlaps, and one batch per step is the fastest."""
     env, agent = make_servers(FrozenLakeConfig(), 0, 'q_learning',
-                              QLearningConfig(epsilon_decay=AGENT['epsilon_decay']), 1, num_envs)
+                              QLearningConfig(epsilon_decay=AGENT['epsilon_decay']), 1, num_envs,
+                              lanes=1)
     start = time.perf_counter()
     rollout.run(env, agent, lambda: time.perf_counter() - start >= seconds)
     return env.counters['steps'] / (time.perf_counter() - start)
@@ -98,8 +102,10 @@ def ping_pong(mode: str, seconds: float, rows: int = 1, pattern: str = 'lockstep
 
 # --- through the nodes ----------------------------------------------------------------------
 
-def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = False) -> dict:
-    """Steps/s of env node(s) <-> agent node, measured from the env's own counters."""
+def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = False,
+          lanes: int = 0) -> dict:
+    """Steps/s of env node(s) <-> agent node, measured from the env's own counters
+    (``lanes``: the env's parameter, 0 for its default)."""
     ns = f'/bench{os.getpid()}_{int(time.time() * 1000) % 100000}'
     log_dir = tempfile.mkdtemp(prefix='bench_')
     monitor = RunMonitor(namespace=ns, name='bench_monitor')
@@ -113,7 +119,7 @@ def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = Fals
                     recording = Recording(log_dir, name='bag', namespace=ns, ready_dir=log_dir)
                     recorder = dict(recorder_command=recording.command(),
                                     recorder_ready=recording.matched)
-                start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs},
+                start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs, 'lanes': lanes},
                           agent_parameters=AGENT, **recorder)
                 env_monitors = [monitor]
             else:
@@ -154,6 +160,7 @@ def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = Fals
         return sum(x.get(key, 0) - y.get(key, 0) for x, y in zip(a, b))
     batches = max(delta('stepped_batches'), 1)
     result = {'nodes_steps_per_s': total / elapsed, 'steps': delta('steps'),
+              'lanes': lanes or default_lanes(num_envs),
               'republished': delta('republished'),
               'rows_per_message': delta('steps') / batches,
               'env_busy_us_per_batch': delta('hot_busy_us') / batches,
@@ -225,6 +232,8 @@ def main(argv=None) -> int:
             for n in sizes:
                 add(f'in_process_vector_{n}', in_process_vector(n, args.seconds / 2))
                 add(f'nodes_{n}', nodes(n, args.seconds))
+                if default_lanes(n) > 1:
+                    add(f'nodes_{n}_one_lane', nodes(n, args.seconds, lanes=1))
             add('env_nodes_2', nodes(sizes[len(sizes) // 2], args.seconds, env_nodes=2))
             add('recorder_on', nodes(256, args.seconds, record=True))
             add('recorder_off', nodes(256, args.seconds))
@@ -251,6 +260,8 @@ def main(argv=None) -> int:
         'lockstep_breakdown_us': breakdown,
         'batched': {str(n): dict(best_run(f'nodes_{n}'), in_process_vector_steps_per_s=best(
             rounds[f'in_process_vector_{n}'])) for n in sizes},
+        'one_lane': {str(n): best_run(f'nodes_{n}_one_lane') for n in sizes
+                     if f'nodes_{n}_one_lane' in rounds},
         'env_nodes_2': dict(best_run('env_nodes_2'), N=sizes[len(sizes) // 2]),
         'recorder': {'N': 256,
                      'nodes_steps_per_s_recording': best_run('recorder_on')['nodes_steps_per_s'],
@@ -286,13 +297,18 @@ def print_table(out: dict) -> None:
     print(f'  per step: {b["step_us"]:.0f} us = hot-path round trip {b["round_trip_raw_us"]:.0f}'
           f' us + env node {b["env_node_us"]:.0f} us + agent node {b["agent_node_us"]:.0f} us '
           f'+ the rest')
-    print(f'{"N":>6} {"nodes steps/s":>14} {"in-process vector":>18} {"nodes/vector":>13} '
-          f'{"nodes/single":>13} {"rows/msg":>9} {"republished":>12}')
+    print(f'{"N":>6} {"lanes":>5} {"nodes steps/s":>14} {"in-process vector":>18} '
+          f'{"nodes/vector":>13} {"nodes/single":>13} {"rows/msg":>9} {"republished":>12}')
     for n, r in out['batched'].items():
         vec = r['in_process_vector_steps_per_s']
-        print(f'{n:>6} {r["nodes_steps_per_s"]:14.0f} {vec:18.0f} '
+        print(f'{n:>6} {r["lanes"]:5d} {r["nodes_steps_per_s"]:14.0f} {vec:18.0f} '
               f'{r["nodes_steps_per_s"] / vec:13.2f} {r["nodes_steps_per_s"] / single:13.2f} '
               f'{r["rows_per_message"]:9.1f} {r["republished"]:12d}')
+    for n, r in out['one_lane'].items():
+        lanes = out['batched'][n]
+        print(f'N = {n} with one lane: {r["nodes_steps_per_s"]:.0f} steps/s '
+              f'({lanes["lanes"]} lanes: {lanes["nodes_steps_per_s"] / r["nodes_steps_per_s"]:.2f}'
+              f' x that)')
     e2 = out['env_nodes_2']
     print(f'two env nodes x {e2["N"]} envs, one agent: {e2["nodes_steps_per_s"]:.0f} steps/s')
     rec = out['recorder']

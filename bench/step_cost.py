@@ -21,7 +21,7 @@ from rl_msgs_py import codec
 
 def run(steps: int, envs: int) -> float:
     env, agent = make_servers(FrozenLakeConfig(), 0, 'q_learning', QLearningConfig(), 1, envs)
-    out = env.start()
+    out, = env.start()
     start = time.process_time()
     for _ in range(steps):
         answers = []
@@ -31,7 +31,7 @@ def run(steps: int, envs: int) -> float:
         answers += agent.on_state(codec.decode_state(
             codec.encode_state_raw(out.state), max_rows=2 * envs))
         action = next(a for a, _ in answers if a is not None)
-        out = env.on_action(codec.decode_action(codec.encode_action_raw(action), max_rows=envs))
+        out, = env.on_action(codec.decode_action(codec.encode_action_raw(action), max_rows=envs))
     return (time.process_time() - start) / max(steps, 1)
 
 

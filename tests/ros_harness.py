@@ -93,10 +93,12 @@ class RunHarness:
 TRAINING_PARAMS = {'epsilon_decay': 0.998}
 
 
-def in_process_q_table(seed: int, episodes: int, num_envs: int = 1) -> np.ndarray:
+def in_process_q_table(seed: int, episodes: int, num_envs: int = 1,
+                       lanes: int = 0) -> np.ndarray:
     """The Q-table of the same seeded run without ROS (rl_experiments.in_process runs the
     nodes' own env and agent servers), on the default slippery 4x4 map, after ``episodes``
     training episodes (where an agent with ``train_episodes`` switches to evaluation)."""
     run = run_in_process(FrozenLakeConfig(), seed, 'q_learning',
-                         QLearningConfig(**TRAINING_PARAMS), seed, episodes, num_envs=num_envs)
+                         QLearningConfig(**TRAINING_PARAMS), seed, episodes, num_envs=num_envs,
+                         lanes=lanes)
     return run.algo.table()

@@ -18,6 +18,7 @@ def run_node(env, package, exe, params, extra=()):
     ({'desc': ['SFX', 'FFG']}, 'desc'),
     ({'env_id': 'CartPole-v1'}, 'env_id'),
     ({'num_envs': 0}, 'num_envs'),
+    ({'num_envs': 2, 'lanes': 3}, 'lanes'),    # more lanes than envs
     ({'map_nam': '4x4'}, 'map_nam'),          # a typo is refused, not ignored
 ])
 def test_env_node_refuses(ros_domain, params, name):

@@ -3,6 +3,7 @@ import math
 import time
 
 import numpy as np
+import pytest
 
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
@@ -71,20 +72,25 @@ def test_same_seed_same_q_table_and_namespaces_never_mix(run_harness):
     assert np.array_equal(a.q_table, in_process_q_table(7, 300))
 
 
-def test_sixteen_envs_through_the_nodes_are_the_in_process_run(run_harness):
-    """One batch of 16 envs per message each way: the Q-table through the nodes is exactly
-    the in-process one for the same seeds."""
-    monitor = run_harness.monitor('/sixteen')
+@pytest.mark.parametrize('lanes', [1, 2])
+def test_sixteen_envs_through_the_nodes_are_the_in_process_run(run_harness, lanes):
+    """One batch of 16 envs per message each way (with two lanes: 8 envs per message, the
+    lanes taking turns): the Q-table through the nodes is exactly the in-process one for the
+    same seeds."""
+    namespace = f'/sixteen{lanes}'
+    monitor = run_harness.monitor(namespace)
     # The episodes start once env, agent and this monitor are matched: 400 episodes of 16 envs
     # take well under a second, over before a late monitor would have matched.
-    start_matched_run(run_harness.launch, monitor, '/sixteen',
-                      env_parameters={'seed': 9, 'num_envs': 16},
+    start_matched_run(run_harness.launch, monitor, namespace,
+                      env_parameters={'seed': 9, 'num_envs': 16, 'lanes': lanes},
                       agent_parameters={'seed': 9, 'train_episodes': 400, 'q_table_every': 0,
                                         **TRAINING_PARAMS})
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1
                               and len(monitor.training_episodes()) >= 400, 300)
     assert monitor.spin_until(lambda: monitor.counter('env_node: action input', 'steps') > 0, 10)
     diagnostics = monitor.status('env_node: action input')
-    assert np.array_equal(monitor.q_table, in_process_q_table(9, 400, num_envs=16))
-    # Every step of every message moved the whole batch.
-    assert diagnostics['steps'] == 16 * diagnostics['stepped_batches']
+    assert np.array_equal(monitor.q_table,
+                          in_process_q_table(9, 400, num_envs=16, lanes=lanes))
+    # Every step of every message moved the whole lane.
+    assert diagnostics['steps'] == 16 // lanes * diagnostics['stepped_batches']
+    assert diagnostics['republished'] == 0

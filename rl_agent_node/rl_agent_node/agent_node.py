@@ -38,6 +38,10 @@ from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
 MODES = ('train', 'eval')
+# Finished episodes' statistics go out coalesced, at most once per this many seconds (the rest
+# from the housekeeping timer): a fast run ends episodes in every batch, and each message
+# costs a delivery to every reader (50-100 us of the agent's time per reader on a VM).
+STATS_PERIOD = 0.05
 # The publisher of a run two participants announced (a forgery): never followed.
 DISPUTED = b'disputed'
 # The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
@@ -240,6 +244,8 @@ class AgentNode(Node):
 
         self.stats_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
+        self.stats_rows: list[np.ndarray] = []   # finished episodes not yet published
+        self.stats_sent_at = 0.0
         self.q_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
         self.counts_pub = None   # created with an algorithm that counts its actions
@@ -494,7 +500,10 @@ class AgentNode(Node):
 
     def after_episodes(self, stats: np.ndarray) -> None:
         core = self.core
-        self.stats_pub.publish(codec.encode_episode_stats_raw(stats))
+        self.stats_rows.append(stats)
+        now = time.monotonic()
+        if now - self.stats_sent_at >= STATS_PERIOD or core.switched_to_eval:
+            self.publish_stats(now)
         if core.snapshot_due:
             self.publish_q_table()
         every = self.config.checkpoint_every
@@ -515,6 +524,15 @@ class AgentNode(Node):
             # the Q-table of the switch.
             self.set_parameters([Parameter('mode', value='eval')])
             self.save_checkpoint('training ended')
+
+    def publish_stats(self, now: float | None = None) -> None:
+        """The finished episodes' rows not yet published, in the order they ended."""
+        if self.stats_rows:
+            rows = self.stats_rows[0] if len(self.stats_rows) == 1 else \
+                np.concatenate(self.stats_rows)
+            self.stats_rows = []
+            self.stats_pub.publish(codec.encode_episode_stats_raw(rows))
+        self.stats_sent_at = time.monotonic() if now is None else now
 
     def publish_q_table(self) -> None:
         if self.core is None:
@@ -553,6 +571,7 @@ class AgentNode(Node):
     # --- slow path -------------------------------------------------------------------------------
 
     def on_housekeeping(self) -> None:
+        self.publish_stats()
         for stream in self.streams:
             if stream.candidates:
                 self.try_bind(stream)
@@ -606,6 +625,7 @@ class AgentNode(Node):
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
+        self.publish_stats()
         if self.config.save_path and self.core is not None:
             self.save_checkpoint('shutdown')
 

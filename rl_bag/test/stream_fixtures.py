@@ -49,7 +49,7 @@ def recorded_run(path, train=150, evaluations=30, republish_every=0, num_envs=1,
     bag.publish('description', codec.encode_description(description))
     bag.publish('model', model_codec.encode_model(tabular_model(_single(config))))
     core = agent_server.core
-    output, step = env_server.start(), 0
+    (output,), step = env_server.start(), 0
     while True:
         copies = 2 if republish_every and step % republish_every == republish_every - 1 else 1
         for _ in range(copies):
@@ -79,7 +79,7 @@ def recorded_run(path, train=150, evaluations=30, republish_every=0, num_envs=1,
             break
         for _ in range(copies):
             bag.publish('action', codec.encode_action(actions))
-        output = env_server.on_action(actions)
+        output, = env_server.on_action(actions)
     bag.close()
     return agent_server
 

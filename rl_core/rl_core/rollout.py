@@ -12,6 +12,7 @@ run as through the nodes, step for step, only faster.
 """
 from __future__ import annotations
 
+from collections import deque
 from typing import Callable
 
 
@@ -21,29 +22,39 @@ class Stalled(RuntimeError):
 
 class Lockstep:
     """One env server and one agent stream server handing their outputs to each other, one
-    batch step per :meth:`step`: what :func:`run` loops over, and what several pairs stepped in
-    turn (the synchronous A2C twin) share."""
+    agent answer per :meth:`step`: what :func:`run` loops over, and what several pairs stepped
+    in turn (the synchronous A2C twin) share.
+
+    The env's outputs wait in a queue, oldest first, as they would in the agent's subscription:
+    with one lane the queue holds one output at a time (strict lock-step); with L lanes the L
+    lanes take turns in the order the nodes see them (the agent answers lane 1 while the env
+    steps lane 0, and so on), so a seeded run is the same run here and through the nodes."""
 
     def __init__(self, env, agent, on_stats: Callable | None = None,
                  on_step: Callable | None = None):
         self.env, self.agent = env, agent
         self.on_stats, self.on_step = on_stats, on_step
-        self.output = None           # the env's output the agent answers next
-        self.actions = None          # the agent's answer the env steps next
+        self.pending: deque = deque()   # env outputs the agent has yet to answer, oldest first
+        self.actions = None             # the agent's last answer, stepped at the next step
+        self.started = False
         self.steps = 0
 
     def step(self) -> None:
-        """The agent answers the env's latest output (at the first call: the start)."""
-        if self.output is None:
-            self.output = self.env.start()
-        elif self.actions is None:
-            raise Stalled(f'no action after batch step {self.steps}')
-        else:
-            self.output = self.env.on_action(self.actions)
-            if self.output is None:
-                raise Stalled(f'the env stepped nothing after batch step {self.steps}: '
+        """The env steps the agent's last answer (at the first call: starts), then the agent
+        answers the oldest output waiting."""
+        if not self.started:
+            self.pending.extend(self.env.start())
+            self.started = True
+        elif self.actions is not None:
+            outputs = self.env.on_action(self.actions)
+            if not outputs:
+                raise Stalled(f'the env stepped nothing after agent step {self.steps}: '
                               f'{self.env.counters}')
-        output = self.output
+            self.pending.extend(outputs)
+        self.actions = None
+        if not self.pending:
+            raise Stalled(f'no action after agent step {self.steps}')
+        output = self.pending.popleft()
         if self.on_step is not None:
             self.on_step(output)
         answers = self.agent.on_reward(output.reward) if output.reward is not None else []
@@ -62,9 +73,9 @@ class Lockstep:
 
 def run(env, agent, until: Callable[[], bool], on_stats: Callable | None = None,
         on_step: Callable | None = None) -> int:
-    """Steps until ``until()`` (checked after every batch step); ``on_stats(rows)`` gets every
+    """Steps until ``until()`` (checked after every agent answer); ``on_stats(rows)`` gets every
     batch of finished-episode statistics, ``on_step(output)`` every env output. Returns the
-    number of batch steps."""
+    number of agent answers (batch steps: one per lane stepped)."""
     pair = Lockstep(env, agent, on_stats, on_step)
     while True:
         pair.step()

@@ -19,8 +19,9 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from rl_core.config import ValidatedConfig, param
-from rl_env_node.env_server import EnvServer, RepublishPolicy, StepOutput
+from rl_core.config import ConfigError, ValidatedConfig, param
+from rl_env_node.env_server import (TWO_LANES_FROM, EnvServer, RepublishPolicy, StepOutput,
+                                    default_lanes)
 from rl_env_node.envs.registry import ENVIRONMENTS
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
@@ -38,6 +39,11 @@ class EnvNodeConfig(ValidatedConfig):
                       low=0, high=2**31 - 1)
     num_envs: int = param(1, 'Environments served side by side, one row each per message.',
                           low=1, high=65536)
+    lanes: int = param(
+        0, 'Lanes the envs are stepped in, each its own batch with its own state, reward and '
+           'action messages: while the agent answers one lane the env steps another, so the '
+           'two nodes compute at once (env i is in lane i * lanes // num_envs). 0: 2 lanes '
+           f'from {TWO_LANES_FROM} envs, else 1.', low=0, high=65536)
     start: str = param('auto', 'auto: start the episodes once an agent is matched; on_reset: '
                                'only when the reset service is called (a launcher that must '
                                'first see a recorder matched with every node).',
@@ -57,6 +63,11 @@ class EnvNodeConfig(ValidatedConfig):
                'agent_timeout.')
     agent_timeout: float = param(5.0, 'Seconds of silence after which an exclusive env serves '
                                       'another agent.', low=0.01, high=86400.0)
+
+    def validate(self) -> None:
+        if self.lanes > self.num_envs:
+            raise ConfigError('lanes', f'{self.lanes} lanes for {self.num_envs} envs: at most '
+                                       f'one lane per env')
 
 
 def action_message_sizes(max_rows: int) -> tuple[int, int, int]:
@@ -88,7 +99,8 @@ class EnvNode(Node):
             self.env, cfg.seed, self.run_id, self.info_fields,
             RepublishPolicy(cfg.republish_period, max(cfg.max_republish_period,
                                                       cfg.republish_period)),
-            cfg.exclusive_agent, cfg.agent_timeout)
+            cfg.exclusive_agent, cfg.agent_timeout,
+            lanes=cfg.lanes or default_lanes(cfg.num_envs))
         self.observation_size = 1
         self.reported = {}      # counters at the last diagnostics, for the summary line
         self.action_sizes = action_message_sizes(cfg.num_envs)
@@ -124,7 +136,8 @@ class EnvNode(Node):
         self.description = dict(
             self.entry.describe(self.env_config, self.env),
             node=self.get_fully_qualified_name(), run_id=self.run_id, seed=cfg.seed,
-            num_envs=cfg.num_envs, observation_size=self.observation_size,
+            num_envs=cfg.num_envs, lanes=self.server.lanes,
+            observation_size=self.observation_size,
             autoreset='same_step', max_rows=cfg.num_envs, model=self.entry.model is not None,
             fields={'state': list(contract.state_fields(self.observation_size)),
                     'reward': list(contract.REWARD_FIELDS),
@@ -189,11 +202,13 @@ class EnvNode(Node):
         except codec.ContractError as exc:
             self.server.counters[f'rejected_{exc.reason}'] += 1
             return
-        out = self.server.on_action(batch)
-        if out is not None:
-            self.publish(out)
+        self.publish(self.server.on_action(batch))
 
-    def publish(self, out: StepOutput) -> None:
+    def publish(self, outputs: list[StepOutput]) -> None:
+        for out in outputs:
+            self.publish_one(out)
+
+    def publish_one(self, out: StepOutput) -> None:
         """Reward first, then the state it leads to; the agent pairs them by ids either way."""
         if out.reward is not None:
             self.reward_pub.publish(codec.encode_reward_raw(out.reward))
@@ -225,9 +240,7 @@ class EnvNode(Node):
             return
         if self.state_pub.get_subscription_count() == 0:
             return
-        out = self.server.stalled()
-        if out is not None:
-            self.publish(out)
+        self.publish(self.server.stalled())
 
     def on_reset(self, request, response):
         first = not self.server.started

@@ -10,6 +10,14 @@ through the nodes and a run in one process the same run.
 State rows come in a fixed order: first the rows of the envs that stepped (step k+1 > 0, in the
 order of the reward rows, which have the same ids), then the first states of the episodes that
 started (step 0).
+
+Lanes pipeline the two sides. With ``lanes`` L > 1 the N envs are split into L contiguous lanes
+(env i is in lane i * L // N) and each lane is its own batch: its own state and reward
+messages, answered and stepped on its own. While the agent answers one lane the env steps
+another, so on two cores both nodes compute at once instead of taking turns (EnvPool's
+``batch_size`` < ``num_envs`` is the same idea). Every method that publishes returns one
+output per lane it touches, lowest lane first; an action message that mixes lanes is stepped
+lane by lane, so the lanes stay apart whatever the agent sends.
 """
 from __future__ import annotations
 
@@ -21,6 +29,14 @@ import numpy as np
 from rl_core.batches import ActionBatch, RewardBatch, StateBatch
 
 REJECTION_REASONS = ('malformed', 'out_of_range', 'stale', 'duplicate', 'foreign')
+# Two lanes from this many envs on (lanes=0, the default): measured on two cores, the overlap
+# pays once a lane has about a thousand rows; below that the cost of a message more each way
+# outweighs it (bench/lockstep.py measures both).
+TWO_LANES_FROM = 2048
+
+
+def default_lanes(num_envs: int) -> int:
+    return 2 if num_envs >= TWO_LANES_FROM else 1
 
 
 @dataclass(frozen=True)
@@ -51,16 +67,21 @@ class RepublishPolicy:
 
 class EnvServer:
     """``server = EnvServer(vector_env, seed, run_id)``; ``server.start()`` gives the first
-    states, ``server.on_action(actions)`` steps and gives the next ones."""
+    states, ``server.on_action(actions)`` steps and gives the next ones (a list of outputs,
+    one per lane)."""
 
     def __init__(self, env, seed: int, run_id: int, info_fields: tuple[str, ...] | None = None,
                  republish: RepublishPolicy = RepublishPolicy(), exclusive_agent: bool = False,
-                 agent_timeout: float = 5.0, clock=time.monotonic):
+                 agent_timeout: float = 5.0, clock=time.monotonic, lanes: int = 1):
         self.env = env
         self.seed = int(seed)
         self.run_id = int(run_id)
         self.num_envs = n = int(env.num_envs)
         self.n_actions = int(env.single_action_space.n)
+        if not 1 <= lanes <= n:
+            raise ValueError(f'lanes must be in [1, num_envs={n}], got {lanes}')
+        self.lanes = int(lanes)
+        self.lane_of = np.arange(n) * self.lanes // n
         self.info_keys = tuple(info_fields[3:]) if info_fields else ()
         self.republish = republish
         self.exclusive_agent = exclusive_agent
@@ -96,13 +117,13 @@ class EnvServer:
 
     # --- start and reset ----------------------------------------------------------------
 
-    def start(self) -> StepOutput:
+    def start(self) -> list[StepOutput]:
         """The first reset (env i seeded with seed + i): every env's step-0 state."""
         obs, _ = self.env.reset(seed=self.seed)
         self.started = True
         return self._begin(self._all, obs)
 
-    def reset(self) -> StepOutput:
+    def reset(self) -> list[StepOutput]:
         """Abandons the episodes in flight (no final row: no action was taken since their last
         reward) and starts new ones on every env; before the start it is the start."""
         if not self.started:
@@ -110,32 +131,47 @@ class EnvServer:
         obs, _ = self.env.reset()
         return self._begin(self._all, obs)
 
-    def _begin(self, rows: np.ndarray, obs: np.ndarray) -> StepOutput:
+    def _begin(self, rows: np.ndarray, obs: np.ndarray) -> list[StepOutput]:
         self.episode_id[rows] += 1
         self.step_id[rows] = 0
         self.observation[rows] = obs
-        return self._publish_states(rows, started=rows)
+        return [self._publish_states(lane, started=lane) for lane in self._by_lane(rows)]
+
+    def _by_lane(self, rows: np.ndarray, *with_rows: np.ndarray):
+        """``rows`` (and arrays aligned with them) split by lane, lowest lane first, each in
+        its given order: one piece when they are all in one lane (the usual case)."""
+        if self.lanes == 1:
+            return [rows] if not with_rows else [(rows, *with_rows)]
+        lane = self.lane_of[rows]
+        if lane.shape[0] == 0 or lane.min() == lane.max():
+            return [rows] if not with_rows else [(rows, *with_rows)]
+        pieces = []
+        for j in np.unique(lane):
+            m = lane == j
+            pieces.append(rows[m] if not with_rows else (rows[m], *(a[m] for a in with_rows)))
+        return pieces
 
     # --- the lock-step ------------------------------------------------------------------
 
-    def on_action(self, batch: ActionBatch) -> StepOutput | None:
+    def on_action(self, batch: ActionBatch) -> list[StepOutput]:
         """Steps every env whose row is valid (ids of the step it awaits, an action in range);
-        counts the others by reason. None when nothing stepped."""
+        counts the others by reason. Empty when nothing stepped."""
         c = self.counters
         if batch.run_id != self.run_id:
             c['rejected_foreign'] += 1
-            return None
+            return []
         now = self.clock()
         if self.exclusive_agent and not self._agent_allowed(batch.agent_id, now):
             c['rejected_foreign'] += 1
-            return None
+            return []
         c['action_messages'] += 1
         n = len(batch)
         if not self.started:
             c['rejected_stale'] += n
-            return None
+            return []
         if n == 1 and self._step_one is not None:
-            return self._on_one_action(batch, now)
+            out = self._on_one_action(batch, now)
+            return [] if out is None else [out]
         rows, episode, step, action = batch.env_index, batch.episode_id, batch.step_id, \
             batch.action
         in_range = rows < self.num_envs
@@ -160,13 +196,13 @@ class EnvServer:
             first.sort()
             rows, action = rows[first], action[first]
         if rows.shape[0] == 0:
-            return None
+            return []
         if self.exclusive_agent:
             self.bound_agent, self.bound_agent_seen = batch.agent_id, now
         self.agents_recent.add(batch.agent_id)
         self.rtt = 0.9 * self.rtt + 0.1 * float(now - self.published_at[rows].min()) \
             if self.rtt else float(now - self.published_at[rows].min())
-        return self._step(rows, action)
+        return [self._step(r, a) for r, a in self._by_lane(rows, action)]
 
     def _on_one_action(self, batch: ActionBatch, now: float) -> StepOutput | None:
         """:meth:`on_action` for a one-row message, in plain Python: one env stepped one step
@@ -302,17 +338,17 @@ class EnvServer:
 
     # --- recovery -----------------------------------------------------------------------
 
-    def stalled(self) -> StepOutput | None:
+    def stalled(self) -> list[StepOutput]:
         """The awaited states whose answer is overdue (see :class:`RepublishPolicy`), again."""
         if not self.started:
-            return None
+            return []
         due = self.awaiting & self.republish.due(self.published_at, self.attempts, self.rtt,
                                                  self.clock())
         if not due.any():
-            return None
+            return []
         rows = np.flatnonzero(due)
         self.counters['republished'] += int(rows.shape[0])
-        return self._publish_states(rows, republish=True)
+        return [self._publish_states(lane, republish=True) for lane in self._by_lane(rows)]
 
     def take_agents_recent(self) -> set[int]:
         """Agent ids that had actions accepted since the last call (then forgotten)."""

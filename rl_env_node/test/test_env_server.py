@@ -22,8 +22,14 @@ def server(n=2, slippery=False, **kwargs):
     return EnvServer(env, 0, RUN, **kwargs)
 
 
+def one(outputs):
+    """The output of a one-lane server's call (None when it published nothing)."""
+    assert len(outputs) <= 1
+    return outputs[0] if outputs else None
+
+
 def act(s, rows, episode, step, action, run=RUN, agent=1):
-    return s.on_action(make_action_batch(rows, episode, step, action, run, 0, agent))
+    return one(s.on_action(make_action_batch(rows, episode, step, action, run, 0, agent)))
 
 
 def test_each_kind_of_bad_action_is_counted_and_only_valid_ones_step():
@@ -58,7 +64,7 @@ def test_a_batch_steps_every_valid_row_once_and_rejects_the_rest():
 
 def test_an_ended_episode_sends_its_final_row_and_the_next_first_row_together():
     s = server(n=2)
-    first = s.start()
+    first = one(s.start())
     assert first.reward is None and first.state.step_id.tolist() == [0, 0]
     # Deterministic 4x4: DOWN, DOWN, RIGHT, DOWN, RIGHT, RIGHT reaches the goal from 0.
     path = [1, 1, 2, 1, 2, 2]
@@ -88,23 +94,23 @@ def test_republishing_waits_for_a_period_then_backs_off_and_never_beats_the_roun
     s = server(n=3, republish=RepublishPolicy(period=0.5, max_period=4.0), clock=clock)
     s.start()
     clock.now += 0.4
-    assert s.stalled() is None
+    assert one(s.stalled()) is None
     clock.now += 0.2
-    again = s.stalled()
+    again = one(s.stalled())
     assert again.state.env_index.tolist() == [0, 1, 2] and s.counters['republished'] == 3
     clock.now += 0.6                          # the second attempt waits twice as long
-    assert s.stalled() is None
+    assert one(s.stalled()) is None
     clock.now += 0.5
-    assert s.stalled() is not None
+    assert one(s.stalled()) is not None
     act(s, [0, 1, 2], 0, 0, [1, 1, 1])        # answered: the period starts over
     clock.now += 0.6
-    assert s.stalled().state.step_id.tolist() == [1, 1, 1]
+    assert one(s.stalled()).state.step_id.tolist() == [1, 1, 1]
     s.rtt = 1.0                               # an agent that takes a second per answer
     act(s, [0, 1, 2], 0, 1, [1, 1, 1])
     clock.now += 2.0
-    assert s.stalled() is None                # 4 round trips have not passed yet
+    assert one(s.stalled()) is None                # 4 round trips have not passed yet
     clock.now += 2.5
-    assert s.stalled() is not None
+    assert one(s.stalled()) is not None
 
 
 def test_a_republished_state_answered_twice_costs_a_cheap_duplicate():
@@ -112,7 +118,7 @@ def test_a_republished_state_answered_twice_costs_a_cheap_duplicate():
     s = server(n=1, clock=clock)
     s.start()
     clock.now += 1.0
-    s.stalled()
+    one(s.stalled())
     act(s, 0, 0, 0, 1)
     act(s, 0, 0, 0, 1)
     assert s.counters['accepted'] == 1 and s.counters['rejected_duplicate'] == 1
@@ -134,7 +140,7 @@ def test_reset_abandons_the_episodes_in_flight():
     s = server(n=2)
     s.start()
     act(s, [0, 1], 0, 0, [1, 1])
-    out = s.reset()
+    out = one(s.reset())
     assert out.reward is None and out.state.episode_id.tolist() == [1, 1]
     assert out.state.step_id.tolist() == [0, 0]
     assert act(s, 0, 0, 1, 1) is None and s.counters['rejected_stale'] == 1
@@ -143,3 +149,51 @@ def test_reset_abandons_the_episodes_in_flight():
 def test_before_the_start_every_action_is_stale():
     s = server(n=1)
     assert act(s, 0, 0, 0, 1) is None and s.counters['rejected_stale'] == 1
+
+
+def test_lanes_split_the_envs_into_batches_that_are_stepped_apart():
+    s = server(n=5, lanes=2)                  # env i in lane i * 2 // 5: [0, 1, 2], [3, 4]
+    first = s.start()
+    assert [o.state.env_index.tolist() for o in first] == [[0, 1, 2], [3, 4]]
+    assert [o.started.tolist() for o in first] == [[0, 1, 2], [3, 4]]
+    out = s.on_action(make_action_batch([3, 4], 0, 0, [1, 1], RUN, 0, 1))
+    assert len(out) == 1 and out[0].state.env_index.tolist() == [3, 4]
+    assert s.step_id.tolist() == [0, 0, 0, 1, 1]
+    # An answer that mixes lanes is stepped lane by lane: the lanes stay apart.
+    out = s.on_action(make_action_batch([4, 0, 3, 1, 2], 0, [1, 0, 1, 0, 0], 1, RUN, 0, 1))
+    assert [o.reward.env_index.tolist() for o in out] == [[0, 1, 2], [4, 3]]
+    assert [o.state.env_index.tolist() for o in out] == [[0, 1, 2], [4, 3]]
+    assert out[0].state.batch < out[1].state.batch
+
+
+def test_lanes_are_republished_and_reset_each_in_its_own_message():
+    clock = Clock()
+    s = server(n=4, lanes=2, clock=clock)
+    s.start()
+    s.on_action(make_action_batch([0, 1], 0, 0, [1, 1], RUN, 0, 1))
+    clock.now += 10.0
+    again = s.stalled()
+    assert [o.state.env_index.tolist() for o in again] == [[0, 1], [2, 3]]
+    assert again[0].reward.env_index.tolist() == [0, 1] and again[1].reward is None
+    assert [o.state.episode_id.tolist() for o in s.reset()] == [[1, 1], [1, 1]]
+
+
+def test_a_lane_steps_exactly_as_it_would_in_a_server_of_its_own_envs():
+    # Per-env random streams: the lanes' interleaving does not change any env's episode.
+    laned, plain = server(n=4, slippery=True, lanes=2), server(n=4, slippery=True)
+    laned.start(), plain.start()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        actions = rng.integers(4, size=4)
+        ids = (plain.episode_id.copy(), plain.step_id.copy())
+        for rows in ([2, 3], [0, 1]):
+            laned.on_action(make_action_batch(rows, ids[0][rows], ids[1][rows],
+                                              actions[rows], RUN, 0, 1))
+        plain.on_action(make_action_batch([0, 1, 2, 3], *ids, actions, RUN, 0, 1))
+        assert laned.observation.tolist() == plain.observation.tolist()
+        assert laned.episode_id.tolist() == plain.episode_id.tolist()
+
+
+def test_more_lanes_than_envs_are_refused():
+    with pytest.raises(ValueError, match='lanes'):
+        server(n=2, lanes=3)

@@ -17,7 +17,7 @@ from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
 from rl_agent_node.convergence import make_rule
 from rl_agent_node.finite_horizon import greedy_value
 from rl_core import rollout
-from rl_env_node.env_server import EnvServer
+from rl_env_node.env_server import EnvServer, default_lanes
 from rl_env_node.envs.registry import ENVIRONMENTS
 
 # Any ids do in one process; they only have to agree between the two sides.
@@ -42,9 +42,11 @@ class RunResult:
 
 def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                  num_envs: int = 1, env_id: str | None = None, train_episodes: int = 0,
-                 q_table_every: int = 0, stats_window: int = 100, stop_config=None):
+                 q_table_every: int = 0, stats_window: int = 100, stop_config=None,
+                 lanes: int = 0):
     """(env server, agent stream server) as an env node and an agent node would build them
-    (``stop_config``: the agent's stopping rule parameters, a ConvergenceConfig)."""
+    (``stop_config``: the agent's stopping rule parameters, a ConvergenceConfig; ``lanes``:
+    the env node's parameter, 0 for its default)."""
     env_id = env_id or next(name for name, e in ENVIRONMENTS.items()
                             if isinstance(env_config, e.config_cls))
     entry = ENVIRONMENTS[env_id]
@@ -53,7 +55,8 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
     if entry.info_topic:
         from rl_msgs_py import contract   # the field names are the contract's
         info_fields = contract.STEP_INFO_FIELDS[entry.info_topic]
-    env = EnvServer(vector_env, env_seed, RUN_ID, info_fields)
+    env = EnvServer(vector_env, env_seed, RUN_ID, info_fields,
+                    lanes=lanes or default_lanes(num_envs))
     description = dict(entry.describe(env_config, vector_env), num_envs=num_envs)
     model = entry.model(vector_env) if entry.model is not None else None
     algo = build_algorithm(algorithm, algo_config, description, agent_seed, num_envs,
@@ -72,7 +75,7 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
 def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                    train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
                    num_envs: int = 1, on_stats=None, until=None,
-                   stop_config=None) -> RunResult:
+                   stop_config=None, lanes: int = 0) -> RunResult:
     """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
     evaluation, as its ``train_episodes`` parameter does; with ``stop_config`` its stopping
     rule may end training sooner) and evaluates ``eval_episodes``.
@@ -81,7 +84,7 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
     finished episodes, ends the run early when it says so."""
     env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
                               num_envs, train_episodes=train_episodes,
-                              stop_config=stop_config)
+                              stop_config=stop_config, lanes=lanes)
     core = agent.core
     model = None
     if checkpoint_every:
