@@ -135,11 +135,15 @@ def _ids(m: np.ndarray) -> np.ndarray:
         return np.array([values], dtype=np.int64)
     ids = m[:, :3]
     if m.dtype != np.int64:
-        if not (np.isfinite(ids) & (ids == np.trunc(ids))).all():
+        # NaN, infinities, fractions and values beyond int64 do not survive the round trip
+        # (one cast and one comparison: half the cost of testing each property).
+        with np.errstate(invalid='ignore'):
+            whole = ids.astype(np.int64)
+        if not (whole == ids).all():
             raise ContractError(MALFORMED, 'env_index, episode_id and step_id must be whole '
                                            'numbers')
-        ids = ids.astype(np.int64)
-    if (ids < 0).any():
+        ids = whole
+    if ids.min() < 0:
         name = contract.HEADER_FIELDS[int(np.flatnonzero((ids < 0).any(axis=0))[0])]
         raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
     return ids
