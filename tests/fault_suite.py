@@ -70,6 +70,17 @@ def wait_log(proc, text: str, monitor, timeout: float = 60) -> bool:
         and text in proc.log()
 
 
+def rogue_hook(harness, namespace: str, behaviour: str, ready: str):
+    """(a ``train`` hook that starts a rogue and waits for its ``ready`` line, the list the
+    started rogue lands in)."""
+    started = []
+
+    def start(monitor):
+        started.append(start_rogue(harness, namespace, behaviour))
+        assert wait_log(started[0], ready, monitor), started[0].log()
+    return start, started
+
+
 def train(run_harness, namespace, seed, before_start=None, before_nodes=None):
     """Env and agent in ``namespace``; ``before_nodes(monitor)`` runs before they are started,
     ``before_start(monitor)`` once both are up and before the episodes start. Returns the

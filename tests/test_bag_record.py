@@ -14,7 +14,7 @@ from rosbags.highlevel import AnyReader
 
 from rl_bag.qos import parse_profiles
 from rl_bag.reader import Bag
-from rl_msgs_py import contract
+from rl_msgs_py import codec, contract
 
 
 def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_harness,
@@ -77,14 +77,19 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
     for topic, items in messages.items():
         times = [m.log_time for m in items]
         assert times == sorted(times), f'log times go backwards on {topic}'
-        if contract.TOPICS.get(topic.rsplit('/', 1)[1], (None, None))[1] is contract.VIEW_QOS:
-            continue    # the live view keeps only its newest message (depth 1), by design
+        qos = contract.TOPICS.get(topic.rsplit('/', 1)[1], (None, None))[1]
+        if qos is not None and qos.depth == 1:
+            continue    # a depth-1 topic (the live view's) keeps only its newest, by design
         if not topic.endswith('diagnostics'):   # two publishers: numbers interleave
             assert [m.sequence for m in items] == list(range(1, len(items) + 1)), topic
 
     # --- and the counts equal the nodes' own counters, at every diagnostics message ---
     def published_before(leaf, stamp):
         return sum(1 for m in messages[f'{NS}/{leaf}'] if m.publish_time < stamp)
+
+    def episode_rows_before(stamp):   # the agent coalesces finished episodes' rows
+        return sum(len(codec.decode_episode_stats(m.data))
+                   for m in messages[f'{NS}/episode_stats'] if m.publish_time < stamp)
 
     diag_times = {m.data: m.publish_time for m in messages[f'{NS}/diagnostics']}
     checked = 0
@@ -107,7 +112,7 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                         c['steps'] + c['republished']
                 elif 'actions' in c:  # the agent (once it follows the env's stream)
                     assert published_before('action', stamp) == c['actions']
-                    assert published_before('episode_stats', stamp) == c['episodes']
+                    assert episode_rows_before(stamp) == c['episodes']
                 else:
                     continue
                 checked += 1

@@ -40,9 +40,6 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
 def run_of(out: str) -> str:
     """What a run decided and learned, without its timings."""
     stop = re.search(r'^training stopped .*$', out, re.M).group(0)
-    # How many training episodes the monitor had counted when it printed is a timing: the
-    # rule's decision (reason, best policy and the episodes it was found after) is not.
-    stop = re.sub(r'after \d+ training episodes', 'after N training episodes', stop)
     table = out[out.index('Q-table (states x actions):'):out.index('greedy success rate')]
     rate = re.search(r'greedy success rate +\S+ ± \S+ +\(\d+/\d+ episodes', out).group(0)
     return '\n'.join([stop, table, rate])

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
-                         exact_value, report, rogue_figure, start_rogue, stop_rogue, train,
+                         exact_value, report, rogue_figure, rogue_hook, stop_rogue, train,
                          wait_log)
 from ros_harness import in_process_q_table
 
@@ -31,12 +31,9 @@ def agent_log(run_harness):
 
 
 def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(run_harness):
-    seed, rogue = 17, []
-
-    def start_forger(monitor):
-        rogue.append(start_rogue(run_harness, '/forged', 'forge-terminal'))
-        assert wait_log(rogue[0], 'forging terminals', monitor), rogue[0].log()
-
+    seed = 17
+    start_forger, rogue = rogue_hook(run_harness, '/forged', 'forge-terminal',
+                                     'forging terminals')
     monitor, _ = train(run_harness, '/forged', seed, start_forger)
     state_publishers = monitor.counter(AGENT_STATUS, 'state_publishers')   # env and rogue
     log = stop_rogue(rogue[0])
@@ -59,12 +56,9 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
 
 
 def test_a_forged_description_of_another_env_is_never_followed(run_harness):
-    seed, rogue = 12, []
-
-    def start_forger(monitor):
-        rogue.append(start_rogue(run_harness, '/described', 'forge-description'))
-        assert wait_log(rogue[0], 'forged description', monitor), rogue[0].log()
-
+    seed = 12
+    start_forger, rogue = rogue_hook(run_harness, '/described', 'forge-description',
+                                     'forged description')
     monitor, _ = train(run_harness, '/described', seed, start_forger)
     log = stop_rogue(rogue[0])
     q = monitor.q_table

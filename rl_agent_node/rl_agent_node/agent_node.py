@@ -247,7 +247,7 @@ class AgentNode(Node):
         self.stats_rows: list[np.ndarray] = []   # finished episodes not yet published
         self.stats_sent_at = 0.0
         self.q_pub = self.create_publisher(
-            Float64MultiArray, contract.TOPIC_Q_TABLE, contract.LATCHED_QOS)
+            Float64MultiArray, contract.TOPIC_Q_TABLE, contract.SNAPSHOT_QOS)
         self.counts_pub = None   # created with an algorithm that counts its actions
         self.view_pub = None     # the live view's markers, created with the first table
         self.diagnostics_pub = self.create_publisher(
@@ -469,7 +469,7 @@ class AgentNode(Node):
                                    f'episodes done, epsilon {algorithm.epsilon})')
         if algorithm.counts() is not None:
             self.counts_pub = self.create_publisher(
-                Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.LATCHED_QOS)
+                Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.SNAPSHOT_QOS)
         if self.entry.needs_model:
             self.get_logger().info(algorithm.summary())
             self.publish_q_table()
@@ -594,8 +594,10 @@ class AgentNode(Node):
         return total
 
     def publish_diagnostics(self) -> None:
+        self.publish_stats()    # every episode the counters count is out before them
         counters = self.stream_counters()
         counters['following'] = sum(s.server is not None for s in self.streams)
+        counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
         if self.gradient_link is not None:
             counters.update(self.gradient_link.counters)
         hot = hot_path.stats(self)

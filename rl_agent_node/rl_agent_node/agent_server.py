@@ -240,9 +240,7 @@ class StreamServer:
             if rows.shape[0] > 1 and np.bincount(rows, minlength=self.num_rows).max() > 1:
                 self.counters['rejected_malformed'] += 1   # one env twice in one role
                 return []
-        if self.held or not self._paired(batch):
-            # Behind a held state even when paired: states are handled in the order they came
-            # (the lanes' order, so a seeded run is the same run every time).
+        if not self._paired(batch):
             self.held.append(batch)
             self.counters['held'] += 1
             if len(self.held) > MAX_HELD:
@@ -291,8 +289,8 @@ class StreamServer:
                 0 <= state < self.n_states and state == int(state))):
             c['rejected_out_of_range'] += 1
             return []
-        if self.held or (k > 0 and (self.reward_episode[i] != batch.episode_id[0]
-                                    or self.reward_step[i] != k)):
+        if k > 0 and (self.reward_episode[i] != batch.episode_id[0]
+                      or self.reward_step[i] != k):
             self.held.append(batch)
             c['held'] += 1
             if len(self.held) > MAX_HELD:

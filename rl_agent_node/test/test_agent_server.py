@@ -60,21 +60,6 @@ def test_a_state_that_overtakes_its_reward_waits_for_it():
     assert len(s.core.algorithm.learned) == 1
 
 
-def test_states_are_handled_in_the_order_they_came_even_behind_a_held_one():
-    # Two lanes: lane 0's state overtook its reward; lane 1's came complete after it, and
-    # waits its turn, so the learning order is the arrival order whatever DDS does.
-    s = stream(n=2)
-    s.on_state(state([0], 0, 0, [0]))
-    s.on_state(state([1], 0, 0, [0]))
-    assert s.on_state(state([0], 0, 1, [4])) == []
-    s.on_reward(reward([1], 0, 1, 0.0))
-    assert s.on_state(state([1], 0, 1, [1])) == []
-    assert s.counters['held'] == 2
-    first, second = answers(s.on_reward(reward([0], 0, 1, 0.0)))
-    assert first.env_index.tolist() == [0] and second.env_index.tolist() == [1]
-    assert [t[0] for t in s.core.algorithm.learned] == [0, 1]
-
-
 def test_a_repeated_state_gets_the_same_action_and_is_not_learned_twice():
     s = stream(n=1)
     first = answers(s.on_state(state([0], 0, 0, [0])))[0].action[0]

@@ -121,8 +121,9 @@ MONITOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-# Q-table snapshots: latched, with room for the snapshots published back to back (a periodic
-# one and the one at a mode switch), so an observer that spins slowly still gets them all.
+# Q-table snapshots (q_table, action_counts): latched, with room for the snapshots published
+# back to back (a periodic one and the one at a mode switch), so an observer that spins slowly
+# and a recorder still get them all; a late subscriber gets the last thousand.
 SNAPSHOT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
@@ -189,8 +190,8 @@ TOPICS = {
     TOPIC_MODEL: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
     TOPIC_DIAGNOSTICS: ('diagnostic_msgs/msg/DiagnosticArray', MONITOR_QOS),
     TOPIC_EPISODE_STATS: ('std_msgs/msg/Float64MultiArray', STATS_QOS),
-    TOPIC_Q_TABLE: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
-    TOPIC_ACTION_COUNTS: ('std_msgs/msg/Int64MultiArray', LATCHED_QOS),
+    TOPIC_Q_TABLE: ('std_msgs/msg/Float64MultiArray', SNAPSHOT_QOS),
+    TOPIC_ACTION_COUNTS: ('std_msgs/msg/Int64MultiArray', SNAPSHOT_QOS),
     TOPIC_REGRET: ('std_msgs/msg/Float64MultiArray', STATS_QOS),
     TOPIC_ARM_VALUES: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
     TOPIC_MAP: ('nav_msgs/msg/OccupancyGrid', LATCHED_QOS),

@@ -47,7 +47,7 @@ MESSAGE_ENCODING = 'cdr'
 LATCHED_DEPTHS = {
     **{name: qos.depth for name, (_, qos) in RUN_TOPICS.items()
        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL},
-    **{name: contract.LATCHED_QOS.depth for name in (
+    **{name: contract.TOPICS[name][1].depth for name in (
         contract.TOPIC_MAP, contract.TOPIC_POLICY_MARKERS, contract.TOPIC_BANDIT_MARKERS,
         contract.TOPIC_ACTION_COUNTS, contract.TOPIC_ARM_VALUES)},
 }
