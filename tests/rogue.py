@@ -17,6 +17,7 @@ import itertools
 import json
 import signal
 import sys
+import threading
 import time
 
 import numpy as np
@@ -39,8 +40,19 @@ class Stop(Exception):
     pass
 
 
+# Set by SIGINT/SIGTERM; the loops below raise Stop when they see it. Raising from the handler
+# itself could land inside rclpy's executor, which may swallow it (a rogue then never stopped).
+STOPPING = threading.Event()
+
+
 def _stop(signum, frame):
-    raise Stop
+    STOPPING.set()
+
+
+def spin_once(node, timeout_sec: float) -> None:
+    rclpy.spin_once(node, timeout_sec=timeout_sec)
+    if STOPPING.is_set():
+        raise Stop
 
 
 def action_payloads(kinds, run_id: int, rng) -> list[bytes]:
@@ -113,16 +125,16 @@ class Rogue:
     def spin(self, seconds: float):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            rclpy.spin_once(self.node, timeout_sec=min(0.05, max(end - time.monotonic(), 0)))
+            spin_once(self.node, timeout_sec=min(0.05, max(end - time.monotonic(), 0)))
 
     def wait_description(self):
         while self.description is None:
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            spin_once(self.node, timeout_sec=0.05)
         return int(self.description['run_id'])
 
     def wait_matched(self, *publishers):
         while any(p.get_subscription_count() == 0 for p in publishers):
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            spin_once(self.node, timeout_sec=0.05)
 
     def publish_forever(self, pairs):
         """``pairs``: [(publisher, payloads)]; cycles through every payload at ``self.rate``
@@ -131,6 +143,8 @@ class Rogue:
         cycles = [(p, itertools.cycle(payloads)) for p, payloads in pairs]
         start = time.monotonic()
         while True:
+            if STOPPING.is_set():
+                raise Stop
             for publisher, payloads in cycles:
                 publisher.publish(next(payloads))
                 self.sent += 1
@@ -187,7 +201,7 @@ class Rogue:
                                       contract.STREAM_QOS, raw=True)
         print('rogue: forging terminals', flush=True)
         while True:
-            rclpy.spin_once(self.node, timeout_sec=0.1)
+            spin_once(self.node, timeout_sec=0.1)
 
     def forge_description(self):
         """Latches a description of another env (other spaces, a new run id) beside the
