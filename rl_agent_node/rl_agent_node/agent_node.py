@@ -607,6 +607,7 @@ class AgentNode(Node):
         rule = self.core.rule if self.core is not None else None
         if rule is not None:   # the stopping rule: values as text beside the counters
             counters.update(evaluations=rule.evaluations, stop_reason=rule.decision.reason,
+                            stop_episodes=rule.last_episodes if rule.decision.stop else 0,
                             greedy_value=f'{rule.last_value or 0.0:.6f}',
                             best_value=f'{max(rule.best_value, 0.0):.6f}',
                             best_episodes=rule.best_episodes)

@@ -223,7 +223,7 @@ class Demo:
         status = monitor.status(AGENT_STATUS)
         if status.get('stop_reason'):
             print(f'training stopped ({status["stop_reason"]}) after '
-                  f'{status["train_episodes"]} training episodes; the agent acts with '
+                  f'{status["stop_episodes"]} training episodes; the agent acts with '
                   f'the best policy it evaluated (after {status["best_episodes"]} episodes, '
                   f'exact value {status["best_value"]:.3f})', flush=True)
         else:
