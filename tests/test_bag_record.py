@@ -92,7 +92,7 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                    for m in messages[f'{NS}/episode_stats'] if m.publish_time < stamp)
 
     diag_times = {m.data: m.publish_time for m in messages[f'{NS}/diagnostics']}
-    checked = 0
+    checked, agent_episodes = 0, 0
     with AnyReader([bag]) as reader:
         for connection, _, raw in reader.messages(
                 [c for c in reader.connections if c.topic.endswith('diagnostics')]):
@@ -112,11 +112,17 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                         c['steps'] + c['republished']
                 elif 'actions' in c:  # the agent (once it follows the env's stream)
                     assert published_before('action', stamp) == c['actions']
-                    assert episode_rows_before(stamp) == c['episodes']
+                    # Rows go out coalesced, flushed before each diagnostics message; but
+                    # the recorder's clock for the two topics is the publisher's source
+                    # timestamp, so only "never a row before it was counted" is exact here.
+                    assert episode_rows_before(stamp) <= c['episodes']
+                    agent_episodes = max(agent_episodes, c['episodes'])
                 else:
                     continue
                 checked += 1
     assert checked >= 4
+    # ... and every episode the agent counted is in the bag (it flushes its rows on stopping).
+    assert episode_rows_before(2 ** 63) >= agent_episodes > 0
 
     # --- the run's metadata is enough to repeat it ---
     bag_reader = Bag(str(bag))
