@@ -119,7 +119,8 @@ def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = Fals
                     recording = Recording(log_dir, name='bag', namespace=ns, ready_dir=log_dir)
                     recorder = dict(recorder_command=recording.command(),
                                     recorder_ready=recording.matched)
-                start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs, 'lanes': lanes},
+                start_run(launch, monitor, ns,
+                          env_parameters={'num_envs': num_envs, 'lanes': lanes},
                           agent_parameters=AGENT, **recorder)
                 env_monitors = [monitor]
             else:
