@@ -148,10 +148,12 @@ class EnvNode(Node):
         self.description_pub.publish(codec.encode_description(self.description))
         self.publish_model()
         self.start_view()
+        lanes = f' in {self.server.lanes} lanes' if self.server.lanes > 1 else ''
+        waiting = 'waiting for an agent on' if cfg.start == 'auto' else \
+            'start on the reset service; actions on'
         self.get_logger().info(
-            f'serving {cfg.env_id} x{cfg.num_envs} (seed {cfg.seed}, run {self.run_id:x}); '
-            f'{"waiting for an agent on" if cfg.start == "auto" else "start on the reset service; actions on"} '
-            f'{self.action_sub.topic_name}')
+            f'serving {cfg.env_id} x{cfg.num_envs}{lanes} (seed {cfg.seed}, run '
+            f'{self.run_id:x}); {waiting} {self.action_sub.topic_name}')
 
     def publish_model(self) -> None:
         """Latches the exact MDP once, if the env has one: a planner on any host needs nothing
