@@ -22,7 +22,8 @@ def run_tool(name, *args):
 def test_sigkill_then_recover_and_reindex(run_harness, tmp_path):
     bag = tmp_path / 'killed'
     recorder, env, agent, monitor = run_training(run_harness, bag, episodes=100000)
-    assert monitor.spin_until(lambda: len(monitor.episodes) >= 150, 300)
+    # (400: the agent's episode rows go out coalesced, so the bag is mostly the stream's.)
+    assert monitor.spin_until(lambda: len(monitor.episodes) >= 400, 300)
     os.killpg(recorder.pid, signal.SIGKILL)
     recorder.wait(10)
     for proc in (agent, env):

@@ -9,7 +9,7 @@ from ros_harness import TRAINING_PARAMS
 
 from rl_agent_node import checkpoints
 
-EPISODES, EVERY = 1500, 100
+EPISODES, EVERY = 3000, 100
 AGENT_STATUS = 'agent_node: env input'
 
 
@@ -17,8 +17,11 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     ns = '/resume'
     path = str(tmp_path / 'agent.npz')
     # resume: load the checkpoint when it exists, start fresh when it does not.
+    # The stopping rule only keeps the best policy it evaluated (no stop before the budget): a
+    # constant step size leaves the learner's last table below 0.70 in about one run of ten.
     parameters = {'seed': 5, 'train_episodes': EPISODES, 'save_path': path, 'resume': True,
-                  'checkpoint_every': EVERY, 'q_table_every': 0, **TRAINING_PARAMS}
+                  'checkpoint_every': EVERY, 'q_table_every': 0, 'stop_rule': 'converged',
+                  'min_train_episodes': EPISODES, **TRAINING_PARAMS}
     run_harness.start_env(namespace=ns, parameters={'seed': 5, 'republish_period': 0.3})
     agent = run_harness.start_agent(namespace=ns, parameters=parameters)
     monitor = run_harness.monitor(ns)
