@@ -135,21 +135,17 @@ class EnvServer:
         self.episode_id[rows] += 1
         self.step_id[rows] = 0
         self.observation[rows] = obs
-        return [self._publish_states(lane, started=lane) for lane in self._by_lane(rows)]
+        return [self._publish_states(rows[m], started=rows[m]) for m in self._lanes_of(rows)]
 
-    def _by_lane(self, rows: np.ndarray, *with_rows: np.ndarray):
-        """``rows`` (and arrays aligned with them) split by lane, lowest lane first, each in
-        its given order: one piece when they are all in one lane (the usual case)."""
+    def _lanes_of(self, rows: np.ndarray) -> list:
+        """Selectors of ``rows`` by lane, lowest lane first, each keeping the rows' order: one
+        that takes them all when they are in one lane (the usual case)."""
         if self.lanes == 1:
-            return [rows] if not with_rows else [(rows, *with_rows)]
+            return [slice(None)]
         lane = self.lane_of[rows]
         if lane.shape[0] == 0 or lane.min() == lane.max():
-            return [rows] if not with_rows else [(rows, *with_rows)]
-        pieces = []
-        for j in np.unique(lane):
-            m = lane == j
-            pieces.append(rows[m] if not with_rows else (rows[m], *(a[m] for a in with_rows)))
-        return pieces
+            return [slice(None)]
+        return [lane == j for j in np.unique(lane)]
 
     # --- the lock-step ------------------------------------------------------------------
 
@@ -202,7 +198,7 @@ class EnvServer:
         self.agents_recent.add(batch.agent_id)
         self.rtt = 0.9 * self.rtt + 0.1 * float(now - self.published_at[rows].min()) \
             if self.rtt else float(now - self.published_at[rows].min())
-        return [self._step(r, a) for r, a in self._by_lane(rows, action)]
+        return [self._step(rows[m], action[m]) for m in self._lanes_of(rows)]
 
     def _on_one_action(self, batch: ActionBatch, now: float) -> StepOutput | None:
         """:meth:`on_action` for a one-row message, in plain Python: one env stepped one step
@@ -348,7 +344,7 @@ class EnvServer:
             return []
         rows = np.flatnonzero(due)
         self.counters['republished'] += int(rows.shape[0])
-        return [self._publish_states(lane, republish=True) for lane in self._by_lane(rows)]
+        return [self._publish_states(rows[m], republish=True) for m in self._lanes_of(rows)]
 
     def take_agents_recent(self) -> set[int]:
         """Agent ids that had actions accepted since the last call (then forgotten)."""
