@@ -113,18 +113,18 @@ class AgentCore:
         """Episodes that ended, in order; returns their statistics rows."""
         m = rows.shape[0]
         success = returns > self.success_threshold
-        history = np.concatenate([self.successes, success])
-        cumulative = np.concatenate([[0], np.cumsum(history)])
+        history = np.concatenate((self.successes, success))
+        cumulative = np.zeros(history.shape[0] + 1, dtype=np.int64)
+        np.cumsum(history, out=cumulative[1:])
         end = np.arange(self.successes.shape[0] + 1, history.shape[0] + 1)
         begin = np.maximum(end - self.stats_window, 0)
-        rate = (cumulative[end] - cumulative[begin]) / (end - begin)
+        rate = (cumulative.take(end) - cumulative.take(begin)) / (end - begin)
         self.successes = history[-self.stats_window:]
         self.episodes_done += m
-        training = ~evaluation
-        n_train = int(training.sum())
+        n_train = m - int(np.count_nonzero(evaluation))
         before = self.train_episodes_done
         if n_train:
-            self.algorithm.end_episodes(rows[training])
+            self.algorithm.end_episodes(rows if n_train == m else rows[~evaluation])
             self.train_episodes_done += n_train
             every = self.q_table_every
             if every and before // every != self.train_episodes_done // every:
@@ -133,8 +133,8 @@ class AgentCore:
         stats = np.empty((m, 7))
         stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3] = rows, episode_ids, returns, lengths
         stats[:, 4], stats[:, 5] = rate, evaluation
-        stats[:, 6] = np.where(evaluation | (epsilon is None), 0.0,
-                               0.0 if epsilon is None else epsilon)
+        # epsilon where the episode trained (evaluation rows act greedily: 0)
+        np.multiply(~evaluation, 0.0 if epsilon is None else float(epsilon), out=stats[:, 6])
         self.switched_to_eval = False
         if n_train:
             self._observe()
@@ -207,14 +207,15 @@ class StreamServer:
         if ok is None:
             return []
         ok &= batch.step_id > 0
+        columns = (batch.env_index, batch.episode_id, batch.step_id, batch.reward,
+                   batch.terminated, batch.truncated)
         if not ok.all():
             self.counters['rejected_out_of_range'] += int((batch.step_id == 0).sum())
-        i = batch.env_index[ok]
-        self.reward_episode[i] = batch.episode_id[ok]
-        self.reward_step[i] = batch.step_id[ok]
-        self.reward_value[i] = batch.reward[ok]
-        self.reward_terminated[i] = batch.terminated[ok]
-        self.reward_truncated[i] = batch.truncated[ok]
+            columns = tuple(column[ok] for column in columns)
+        i, episode, step, value, terminated, truncated = columns
+        self.reward_episode[i], self.reward_step[i] = episode, step
+        self.reward_value[i] = value
+        self.reward_terminated[i], self.reward_truncated[i] = terminated, truncated
         return self._release_held()
 
     def on_state(self, batch: StateBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
@@ -235,12 +236,12 @@ class StreamServer:
             batch = batch.select(ok)
         if len(batch) == 0:
             return []
-        for part in (batch.step_id > 0, batch.step_id == 0):
-            rows = batch.env_index[part]
-            if rows.shape[0] > 1 and np.bincount(rows, minlength=self.num_rows).max() > 1:
-                self.counters['rejected_malformed'] += 1   # one env twice in one role
-                return []
-        if not self._paired(batch):
+        later = batch.step_id > 0
+        if len(batch) > 1 and np.bincount(batch.env_index + self.num_rows * ~later,
+                                          minlength=2 * self.num_rows).max() > 1:
+            self.counters['rejected_malformed'] += 1   # one env twice in one role
+            return []
+        if not self._paired(batch, later):
             self.held.append(batch)
             self.counters['held'] += 1
             if len(self.held) > MAX_HELD:
@@ -248,7 +249,7 @@ class StreamServer:
                 self.counters['unpaired_steps'] += 1
             return []
         result = self._process_one(batch) if len(batch) == 1 and self.fast else \
-            self._process(batch)
+            self._process(batch, later)
         return [] if result is None else [result]
 
     # --- the same for one-row messages, in plain Python ----------------------------------------
@@ -300,13 +301,13 @@ class StreamServer:
         result = self._process_one(batch)
         return [] if result is None else [result]
 
-    def _paired(self, batch: StateBatch) -> bool:
-        later = batch.step_id > 0
-        if not later.any():
-            return True
-        i = batch.env_index[later]
-        return bool(((self.reward_episode[i] == batch.episode_id[later])
-                     & (self.reward_step[i] == batch.step_id[later])).all())
+    def _paired(self, batch: StateBatch, later: np.ndarray | None = None) -> bool:
+        """Whether the reward of every row past step 0 is in."""
+        i, k = batch.env_index, batch.step_id
+        if later is None:
+            later = k > 0
+        return bool((((self.reward_episode[i] == batch.episode_id) & (self.reward_step[i] == k))
+                     | ~later).all())
 
     # --- learning and acting ------------------------------------------------------------------
 
@@ -374,62 +375,86 @@ class StreamServer:
         return ActionBatch(np.array([i]), np.array([e]), np.array([k]), np.array([action]),
                            self.run_id, batch.batch, self.agent_id), stats
 
-    def _process(self, batch: StateBatch):
+    def _process(self, batch: StateBatch, later: np.ndarray | None = None):
         core, c = self.core, self.counters
         i, e, k = batch.env_index, batch.episode_id, batch.step_id
         s = batch.observation[:, 0].astype(np.int64)
+        n = i.shape[0]
+        offset = self.row_offset
         stale = e < self.episode_seen[i]
-        if stale.any():
-            c['rejected_stale'] += int(stale.sum())
-        later = (k > 0) & ~stale
-        first = (k == 0) & ~stale
-        # An env appears at most twice (its final row, then its next episode's first), each
-        # part without repeats (checked on arrival): two plain assignments in that order.
-        for part in (later, first):
-            if part.any():
-                self.episode_seen[i[part]] = np.maximum(self.episode_seen[i[part]], e[part])
-        act = np.zeros(i.shape[0], dtype=bool)
-        resend = np.zeros(i.shape[0], dtype=bool)
+        later = k > 0 if later is None else later
+        n_stale = int(np.count_nonzero(stale))
+        if n_stale:
+            c['rejected_stale'] += n_stale
+            first = ~later & ~stale
+            later = later & ~stale
+        else:
+            first = ~later
+        n_later = int(np.count_nonzero(later))
+        n_first = int(np.count_nonzero(first))
+        # Each part is taken whole when it is the whole message (the usual later-only case):
+        # numpy's masked copies are most of the cost of a batch.
+        act = np.zeros(n, dtype=bool)
+        resend = np.zeros(n, dtype=bool)
         finished = None
-        if later.any():
-            ia, ea, ka, sa = i[later], e[later], k[later], s[later]
-            previous = (self.acted_episode[ia] == ea) & (self.acted_step[ia] == ka - 1)
+        if n_later:
+            whole = n_later == n
+            ia, ea, ka, sa = (i, e, k, s) if whole else (i[later], e[later], k[later], s[later])
+            # Not stale, so the episode seen is this row's (each env once per part).
+            self.episode_seen[ia] = ea
+            same_episode = self.acted_episode[ia] == ea
+            acted_step = self.acted_step[ia]
+            previous = same_episode & (acted_step == ka - 1)
+            answered = same_episode & (acted_step == ka)
             already = (self.learned_episode[ia] == ea) & (self.learned_step[ia] == ka)
-            answered = (self.acted_episode[ia] == ea) & (self.acted_step[ia] == ka)
             learn = previous & ~already
             reward = self.reward_value[ia]
             terminated = self.reward_terminated[ia]
             truncated = self.reward_truncated[ia]
-            if learn.any():
-                rl = ia[learn]
+            tracked = self.episode_id[ia] == ea
+            n_learn = int(np.count_nonzero(learn))
+            if n_learn:
+                if n_learn == ia.shape[0]:
+                    rl, el, kl, rw, sl, tl, ul, tr = ia, ea, ka, reward, sa, terminated, \
+                        truncated, tracked
+                else:
+                    rl, el, kl, rw, sl, tl, ul, tr = ia[learn], ea[learn], ka[learn], \
+                        reward[learn], sa[learn], terminated[learn], truncated[learn], \
+                        tracked[learn]
                 if not core.evaluating:
                     core.algorithm.learn(Transitions(
-                        rl + self.row_offset, self.acted_state[rl], self.acted_action[rl],
-                        reward[learn], sa[learn], terminated[learn], truncated[learn]))
-                self.learned_episode[rl], self.learned_step[rl] = ea[learn], ka[learn]
-                c['transitions'] += int(rl.shape[0])
-                tracked = self.episode_id[rl] == ea[learn]
-                rt = rl[tracked]
-                self.episode_return[rt] += reward[learn][tracked]
-                self.episode_length[rt] += 1
-            c['unpaired_steps'] += int((~previous & ~already & ~answered).sum())
+                        rl + offset, self.acted_state[rl], self.acted_action[rl], rw, sl, tl,
+                        ul))
+                self.learned_episode[rl], self.learned_step[rl] = el, kl
+                c['transitions'] += n_learn
+                if not tr.all():
+                    rl, rw = rl[tr], rw[tr]
+                self.episode_return[rl] += rw
+                self.episode_length[rl] += 1
+            c['unpaired_steps'] += ia.shape[0] - int(np.count_nonzero(previous | already
+                                                                      | answered))
             done = terminated | truncated
-            ended = learn & done & (self.episode_id[ia] == ea)
+            ended = learn & done & tracked
             if ended.any():
                 re = ia[ended]
-                finished = (re, ea[ended], self.episode_return[re].copy(),
-                            self.episode_length[re].copy(), self.episode_eval[re].copy())
+                finished = (re, ea[ended], self.episode_return[re], self.episode_length[re],
+                            self.episode_eval[re])
                 self.episode_id[re] = -1
-            act[later] = ~done & ~answered
-            resend[later] = ~done & answered
+            go_on = ~done
+            if whole:
+                act, resend = go_on & ~answered, go_on & answered
+            else:
+                act[later], resend[later] = go_on & ~answered, go_on & answered
         stats = None
         if finished is not None:
             # Episodes end before anything else is decided: the next episodes start in the
             # mode that follows (train_episodes reached), and act with the decayed epsilon.
             c['episodes'] += int(finished[0].shape[0])
-            stats = core.finish(finished[0] + self.row_offset, *finished[1:])
-        if first.any():
+            stats = core.finish(finished[0] + offset, *finished[1:])
+        if n_first:
             ib, eb = i[first], e[first]
+            seen = self.episode_seen[ib]
+            self.episode_seen[ib] = np.maximum(seen, eb)
             answered = (self.acted_episode[ib] == eb) & (self.acted_step[ib] == 0)
             new = ~answered
             if new.any():
@@ -439,20 +464,25 @@ class StreamServer:
                 self.episode_return[rn] = 0.0
                 self.episode_length[rn] = 0
             act[first], resend[first] = new, answered
-        actions = np.zeros(i.shape[0], dtype=np.int64)
-        if act.any():
-            ir = i[act]
-            chosen = core.act(ir + self.row_offset, s[act], not core.evaluating)
-            actions[act] = chosen
-            self.acted_episode[ir], self.acted_step[ir] = e[act], k[act]
-            self.acted_state[ir], self.acted_action[ir] = s[act], chosen
-            c['actions'] += int(ir.shape[0])
-        if resend.any():
-            actions[resend] = self.acted_action[i[resend]]
-            c['resent'] += int(resend.sum())
-        out = act | resend
-        if not out.any():
+        n_act = int(np.count_nonzero(act))
+        n_resend = int(np.count_nonzero(resend))
+        if not (n_act or n_resend):
             return None if stats is None else (None, stats)
+        if n_act:
+            ir, er, kr, sr = i[act], e[act], k[act], s[act]
+            chosen = core.act(ir + offset, sr, not core.evaluating)
+            self.acted_episode[ir], self.acted_step[ir] = er, kr
+            self.acted_state[ir], self.acted_action[ir] = sr, chosen
+            c['actions'] += n_act
+            if not n_resend:
+                return ActionBatch(ir, er, kr, chosen, self.run_id, batch.batch,
+                                   self.agent_id), stats
+        c['resent'] += n_resend
+        out = act | resend
+        actions = np.zeros(n, dtype=np.int64)
+        if n_act:
+            actions[act] = chosen
+        actions[resend] = self.acted_action[i[resend]]
         answer = ActionBatch(i[out], e[out], k[out], actions[out], self.run_id, batch.batch,
                              self.agent_id)
         return answer, stats

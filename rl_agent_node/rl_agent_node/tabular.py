@@ -69,40 +69,66 @@ def stable_order(index: np.ndarray, size: int) -> np.ndarray:
     return np.argsort(index, kind='stable')
 
 
+# (base, base ** 0 .. len - 1) of the last constant step size: reused batch after batch.
+_kept_powers: list = [None, np.ones(1)]
+
+
+def _powers(base: float, n: int) -> np.ndarray:
+    """base ** 0 .. n (at least)."""
+    if _kept_powers[0] != base or _kept_powers[1].shape[0] <= n:
+        _kept_powers[:] = [base, np.power(base, np.arange(max(2 * n, 64) + 1))]
+    return _kept_powers[1]
+
+
 def apply_in_row_order(table: np.ndarray, index: np.ndarray, targets: np.ndarray,
-                       alphas: np.ndarray) -> None:
+                       alphas: float | np.ndarray) -> None:
     """``table.flat[index[j]] <- Q + alphas[j] (targets[j] - Q)`` for j in row order (see the
-    module docstring), in place."""
+    module docstring), in place. ``alphas`` is one step size per row, or one for them all
+    (the constant and decay schedules: powers of 1 - alpha then stand for the log-sums)."""
     flat = table.reshape(-1)
-    if index.shape[0] == 1:
+    n = index.shape[0]
+    constant = isinstance(alphas, float)
+    if n == 1:
         flat[index] += alphas * (targets - flat[index])
         return
     order = stable_order(index, flat.shape[0])
     idx = index.take(order)
-    first = np.empty(idx.shape[0], dtype=bool)
+    first = np.empty(n, dtype=bool)
     first[0] = True
     np.not_equal(idx[1:], idx[:-1], out=first[1:])
-    if first.all():                       # every entry once: the direct form
-        flat[idx] += alphas[order] * (targets[order] - flat[idx])
+    starts = first.nonzero()[0]
+    y = targets.take(order)
+    if starts.shape[0] == n:              # every entry once: the direct form
+        flat[idx] += (alphas if constant else alphas.take(order)) * (y - flat[idx])
         return
-    starts = np.flatnonzero(first)
-    ends = np.append(starts[1:], idx.shape[0])
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:]
+    ends[-1] = n
     sizes = ends - starts
-    a, y = alphas[order], targets[order]
-    log_keep = np.log1p(-np.minimum(a, 1.0), out=np.full(a.shape, _LOG_ZERO),
-                        where=a < 1.0)
-    # after[j] = sum of log(1 - alpha_l) over the later rows l of j's entry.
-    suffix = np.concatenate([np.cumsum(log_keep[::-1])[::-1], [0.0]])
-    group_end = np.repeat(ends, sizes)
-    after = suffix[np.arange(idx.shape[0]) + 1] - suffix[group_end]
-    weighted = a * y * np.exp(after)
-    keep_all = np.exp(suffix[starts] - suffix[ends])
-    entries = idx[starts]
-    new = flat[entries] * keep_all + np.add.reduceat(weighted, starts)
+    entries = idx.take(starts)
+    if constant:
+        # Row j of an entry updated m times keeps (1 - alpha)^(rows after it) of its step.
+        a = alphas
+        powers = _powers(1.0 - min(a, 1.0), n)
+        after = np.repeat(ends - 1, sizes)
+        after -= np.arange(n)
+        weighted = (a * y) * powers.take(after)
+        keep_all = powers.take(sizes)
+    else:
+        a = alphas.take(order)
+        log_keep = np.log1p(-np.minimum(a, 1.0), out=np.full(n, _LOG_ZERO), where=a < 1.0)
+        # suffix[j] = sum of log(1 - alpha_l) over the rows l >= j (of every entry).
+        suffix = np.zeros(n + 1)
+        np.cumsum(log_keep[::-1], out=suffix[n - 1::-1])
+        after = suffix[1:] - np.repeat(suffix.take(ends), sizes)
+        weighted = a * y * np.exp(after)
+        keep_all = np.exp(suffix.take(starts) - suffix.take(ends))
+    new = flat.take(entries) * keep_all + np.add.reduceat(weighted, starts)
     single = sizes == 1
     if single.any():                      # the direct form where one row touches the entry
         s = starts[single]
-        new[single] = flat[entries[single]] + a[s] * (y[s] - flat[entries[single]])
+        q = flat.take(entries[single])
+        new[single] = q + (a if constant else a[s]) * (y[s] - q)
     flat[entries] = new
 
 
@@ -169,14 +195,16 @@ class TabularLearner:
 
     # --- step sizes --------------------------------------------------------------------------
 
-    def step_sizes(self, index: np.ndarray, visits: np.ndarray | None = None) -> np.ndarray:
-        """alpha for each row's update of flat entry ``index`` (in row order), counting the
+    def step_sizes(self, index: np.ndarray,
+                   visits: np.ndarray | None = None) -> float | np.ndarray:
+        """alpha for each row's update of flat entry ``index`` (in row order; one float when
+        the schedule gives every row of the batch the same), counting the
         visits in ``visits`` (default :attr:`visits`; a learner with several tables passes
         the counts of the table it updates); call once per batch, before applying it."""
         counts = (self.visits if visits is None else visits).reshape(-1)
         if self.config.learning_rate_schedule != 'visits':
             counts += np.bincount(index, minlength=counts.shape[0])
-            return np.full(index.shape[0], self.learning_rate)
+            return float(self.learning_rate)   # one alpha for the whole batch
         if index.shape[0] == 1:
             counts[index] += 1
             n = counts[index].astype(np.float64)
