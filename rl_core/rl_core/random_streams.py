@@ -75,11 +75,16 @@ class UniformTape:
         """Makes at least ``need`` unread values available to every run."""
         if need > self.capacity:
             raise ValueError(f'cannot reserve {need} values with capacity {self.capacity}')
-        for r in np.flatnonzero(self.capacity - self._next < need):
+        low = np.flatnonzero(self._next > self.capacity - need)
+        if low.shape[0] == 0:
+            return
+        capacity = self.capacity
+        for r in low.tolist():
             used = int(self._next[r])
-            self._buffer[r] = np.concatenate([self._buffer[r, used:],
-                                              self._draw(self.generators[r], used)])
-            self._next[r] = 0
+            row = self._buffer[r]
+            row[:capacity - used] = row[used:]        # the unread values move to the front
+            getattr(self.generators[r], self.kind)(out=row[capacity - used:])
+        self._next[low] = 0
 
     def peek(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """The values ``offsets`` ahead of each row's next unread one (after reserve)."""

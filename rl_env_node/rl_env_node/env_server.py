@@ -269,43 +269,46 @@ class EnvServer:
         c['accepted'] += n
         c['steps'] += n
         c['stepped_batches'] += 1
-        self.applied_episode[rows] = self.episode_id[rows]
-        self.applied_step[rows] = self.step_id[rows]
-        self.step_id[rows] += 1
+        episode = self.episode_id[rows]
+        step = self.step_id[rows]
+        self.applied_episode[rows], self.applied_step[rows] = episode, step
+        step = step + 1
+        self.step_id[rows] = step
         ended = info['_final_obs']
-        final = np.where(ended, info['final_obs'], obs)
+        final = np.where(ended, info['final_obs'], obs).astype(np.float64)
         self.observation[rows] = final
         self.reward[rows], self.terminated[rows], self.truncated[rows] = reward, terminated, \
             truncated
         self.batch += 1
-        reward_batch = RewardBatch(rows, self.episode_id[rows], self.step_id[rows],
-                                   np.asarray(reward, dtype=np.float64), terminated, truncated,
-                                   self.run_id, self.batch)
+        reward_batch = RewardBatch(rows, episode, step, np.asarray(reward, dtype=np.float64),
+                                   terminated, truncated, self.run_id, self.batch)
         info_rows = None
         if self.info_keys:
-            info_rows = np.column_stack([rows, self.episode_id[rows], self.step_id[rows]]
+            info_rows = np.column_stack([rows, episode, step]
                                         + [np.asarray(info[k], dtype=np.float64)
                                            for k in self.info_keys])
-        if ended.any():
+        n_ended = int(np.count_nonzero(ended))
+        if n_ended:
+            # Same-step autoreset: the final rows, then the next episodes' first rows.
             restarted = rows[ended]
-            self.counters['episodes'] += int(restarted.shape[0])
-            self.episode_id[restarted] += 1
+            self.counters['episodes'] += n_ended
+            next_episode = episode[ended] + 1
+            self.episode_id[restarted] = next_episode
             self.step_id[restarted] = 0
-            state_rows = np.concatenate([rows, restarted])
-            observations = np.concatenate([final, obs[ended]]).astype(np.float64)
-            episode = np.concatenate([reward_batch.episode_id, self.episode_id[restarted]])
-            step = np.concatenate([reward_batch.step_id, self._zeros[:restarted.shape[0]]])
-            self.observation[restarted] = obs[ended]
+            first = obs[ended].astype(np.float64)
+            self.observation[restarted] = first
+            state_rows = np.concatenate((rows, restarted))
+            observations = np.concatenate((final, first))
+            state_episode = np.concatenate((episode, next_episode))
+            state_step = np.concatenate((step, self._zeros[:n_ended]))
         else:
             restarted = None
-            state_rows, observations = rows, final.astype(np.float64)
-            episode, step = reward_batch.episode_id, reward_batch.step_id
+            state_rows, observations, state_episode, state_step = rows, final, episode, step
         self.awaiting[rows] = True
-        now = self.clock()
-        self.published_at[rows] = now
+        self.published_at[rows] = self.clock()
         self.attempts[rows] = 0
-        state = StateBatch(state_rows, episode, step, observations[:, None], self.run_id,
-                           self.batch)
+        state = StateBatch(state_rows, state_episode, state_step, observations[:, None],
+                           self.run_id, self.batch)
         return StepOutput(state, reward_batch, info_rows, restarted)
 
     def _publish_states(self, rows: np.ndarray, started: np.ndarray | None = None,
