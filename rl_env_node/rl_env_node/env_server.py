@@ -30,10 +30,9 @@ from rl_core.batches import ActionBatch, RewardBatch, StateBatch
 
 REJECTION_REASONS = ('malformed', 'out_of_range', 'stale', 'duplicate', 'foreign')
 # Two lanes from this many envs on (lanes=0, the default): measured on two cores, the overlap
-# pays once a lane has about five hundred rows (1024 envs: 5-13% more steps/s in 3 of 3
-# alternating rounds); below that the cost of a message more each way outweighs it
-# (bench/lockstep.py measures both).
-TWO_LANES_FROM = 1024
+# pays once a lane has about a thousand rows; below that the cost of a message more each way
+# outweighs it (bench/lockstep.py measures both).
+TWO_LANES_FROM = 2048
 
 
 def default_lanes(num_envs: int) -> int:
