@@ -9,8 +9,9 @@ textbook one-transition-at-a-time update. It vectorises: for the m rows j of one
 
     Q_m = Q_0 prod_j (1 - alpha_j) + sum_j alpha_j y_j prod_{l > j} (1 - alpha_l),
 
-computed with log-sums (so thousands of rows on one entry cost one pass); entries updated by a
-single row of the batch take the direct form Q + alpha (y - Q).
+computed with log-sums (so thousands of rows on one entry cost one pass), or, when every row has
+the same alpha (the constant and decay schedules), with kept powers of 1 - alpha; entries updated
+by a single row of the batch take the direct form Q + alpha (y - Q).
 
 Step sizes (``learning_rate_schedule``): ``constant`` alpha (the survey's), ``decay`` (alpha
 multiplied by ``learning_rate_decay`` after every training episode, floored at
