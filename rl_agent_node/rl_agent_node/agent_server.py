@@ -392,8 +392,8 @@ class StreamServer:
             first = ~later
         n_later = int(np.count_nonzero(later))
         n_first = int(np.count_nonzero(first))
-        # Each part is taken whole when it is the whole message (the usual later-only case):
-        # numpy's masked copies are most of the cost of a batch.
+        # A part that is the whole message (no episode ended) is used as it is: a masked copy
+        # costs as much as the arithmetic on it.
         act = np.zeros(n, dtype=bool)
         resend = np.zeros(n, dtype=bool)
         finished = None

@@ -70,15 +70,18 @@ def stable_order(index: np.ndarray, size: int) -> np.ndarray:
     return np.argsort(index, kind='stable')
 
 
-# (base, base ** 0 .. len - 1) of the last constant step size: reused batch after batch.
-_kept_powers: list = [None, np.ones(1)]
+# (base, base ** 0, base ** 1, ...) for the last constant step size: reused batch after batch.
+_kept_powers: tuple = (None, np.ones(1))
 
 
 def _powers(base: float, n: int) -> np.ndarray:
     """base ** 0 .. n (at least)."""
-    if _kept_powers[0] != base or _kept_powers[1].shape[0] <= n:
-        _kept_powers[:] = [base, np.power(base, np.arange(max(2 * n, 64) + 1))]
-    return _kept_powers[1]
+    global _kept_powers
+    kept_base, powers = _kept_powers
+    if kept_base != base or powers.shape[0] <= n:
+        powers = np.power(base, np.arange(max(2 * n, 64) + 1))
+        _kept_powers = (base, powers)
+    return powers
 
 
 def apply_in_row_order(table: np.ndarray, index: np.ndarray, targets: np.ndarray,
