@@ -1,13 +1,16 @@
 """The env node steps only on a valid action for the current step; everything else is
 rejected by reason and counted (driven in-process, message by message, through the bytes the
 node takes off the wire)."""
+import time
+
 import pytest
 import rclpy
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Int64MultiArray
 
 from rl_env_node.env_node import EnvNode
-from rl_msgs_py import codec
+from rl_msgs_py import codec, contract
+from rl_runtime import hot_path
 
 
 @pytest.fixture
@@ -64,6 +67,35 @@ def test_an_oversized_message_is_rejected_whole_before_any_row(env_node):
         list(range(50_000)), 0, 0, 1, env_node.run_id)))
     assert env_node.server.counters['rejected_malformed'] == 1
     assert env_node.server.counters['accepted'] == 0
+
+
+def test_an_oversized_message_off_the_wire_is_refused_before_it_is_copied(env_node):
+    """Through DDS: the hot path hands the node b'' for a message longer than any action
+    message of num_envs rows (no 1.6 MB bytes object per flooded message), and the next valid
+    one as it came."""
+    sender = rclpy.create_node('sender')
+    try:
+        pub = sender.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                      contract.STREAM_QOS)
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        handed = []
+        on_action = env_node.action_sub.callback
+        env_node.action_sub.callback = lambda data: (handed.append(len(data)), on_action(data))
+        oversized = codec.encode_action_raw(codec.make_action_batch(
+            list(range(50_000)), 0, 0, 1, env_node.run_id))
+        valid = codec.encode_action_raw(codec.make_action_batch([0], 0, 0, [2], env_node.run_id))
+        pub.publish(oversized)
+        pub.publish(valid)
+        while len(handed) < 2 and time.monotonic() < deadline:
+            hot_path.drain(env_node.action_sub)
+            time.sleep(0.01)
+        assert handed == [0, len(valid)]
+        assert env_node.server.counters['rejected_malformed'] == 1
+        assert env_node.server.counters['accepted'] == 1
+    finally:
+        sender.destroy_node()
 
 
 def test_episode_end_resets_with_a_new_episode_id(env_node):

@@ -123,8 +123,10 @@ class EnvNode(Node):
             Float64MultiArray, contract.TOPIC_ARM_VALUES, contract.LATCHED_QOS) \
             if self.entry.has_arm_values else None
         self.arm_values_steps = 0
+        # An action message longer than any of num_envs rows is refused before it is copied.
         self.action_sub = create_hot_subscription(
-            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS)
+            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS,
+            max_bytes=self.action_sizes[2])
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
         # One timer for everything periodic and slow (republishing, the live view's
         # positions): every timer wakes the executor, whose wait set costs milliseconds.
@@ -194,7 +196,7 @@ class EnvNode(Node):
 
     def on_action(self, data: bytes) -> None:
         empty, per_row, largest = self.action_sizes
-        if len(data) > largest or (len(data) - empty) % per_row:
+        if not empty <= len(data) <= largest or (len(data) - empty) % per_row:
             # No action message of at most num_envs rows has this size: refused before it is
             # parsed, so a flood of garbage costs a length check per message.
             self.server.counters['rejected_malformed'] += 1

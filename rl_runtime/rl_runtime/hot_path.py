@@ -48,19 +48,21 @@ class HotGroup(CallbackGroup):
 
 
 def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
-                            with_writer: bool = False):
+                            with_writer: bool = False, max_bytes: int | None = None):
     """A subscription whose ``callback(data: bytes)`` :func:`spin` calls for every message,
     serialized as received (decode with the contract's ``*_raw``-aware codecs).
     ``with_writer``: ``callback(data, gid)`` with the publisher's GID (None where the
-    middleware gives none; see :mod:`rl_runtime.writer_ids`)."""
+    middleware gives none; see :mod:`rl_runtime.writer_ids`). ``max_bytes``: a longer message
+    is handed over as ``b''`` without being copied into Python (where the middleware allows;
+    the take's ``max_bytes`` may be changed later, as ``subscription._rl_writer_take``)."""
     group = getattr(node, '_rl_hot_group', None)
     if group is None:
         group = node._rl_hot_group = HotGroup()
     subscription = node.create_subscription(msg_type, topic, callback, qos, raw=True,
                                             callback_group=group)
-    if with_writer:
-        subscription._rl_writer_take = writer_ids.writer_take(subscription)
-        subscription._rl_with_writer = True
+    if with_writer or max_bytes is not None:
+        subscription._rl_writer_take = writer_ids.writer_take(subscription, max_bytes)
+        subscription._rl_with_writer = with_writer
     return subscription
 
 

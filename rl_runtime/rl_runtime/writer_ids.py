@@ -81,11 +81,15 @@ def _libraries():
 
 
 class WriterTake:
-    """``take()`` -> ``(serialized bytes, publisher gid)`` or None when nothing is queued."""
+    """``take()`` -> ``(serialized bytes, publisher gid)`` or None when nothing is queued.
+    A message longer than ``max_bytes`` comes as ``b''`` (what every decoder refuses as
+    malformed) without being copied into Python: a flood of oversized messages costs the
+    copy out of the middleware only, not a fresh megabyte-sized bytes object each."""
 
-    def __init__(self, subscription, libraries):
+    def __init__(self, subscription, libraries, max_bytes: int | None = None):
         self.rcl, self.rcutils = libraries
         self.handle = subscription.handle
+        self.max_bytes = max_bytes
         self.message = _SerializedMessage()
         self.info = _MessageInfo()
         allocator = self.rcutils.rcutils_get_default_allocator()
@@ -100,8 +104,10 @@ class WriterTake:
         with self.handle:
             ret = self._take(self.handle.pointer, self._message_ref, self._info_ref, None)
         if ret == RCL_RET_OK:
-            return (ctypes.string_at(self.message.buffer, self.message.buffer_length),
-                    bytes(self.info.publisher_gid.data))
+            length = self.message.buffer_length
+            data = b'' if self.max_bytes is not None and length > self.max_bytes else \
+                ctypes.string_at(self.message.buffer, length)
+            return data, bytes(self.info.publisher_gid.data)
         if ret != RCL_RET_SUBSCRIPTION_TAKE_FAILED:
             self.rcutils.rcutils_reset_error()
             raise RuntimeError(f'rcl_take_serialized_message failed ({ret})')
@@ -113,11 +119,11 @@ class WriterTake:
             rcutils.rcutils_uint8_array_fini(ctypes.byref(self.message))
 
 
-def writer_take(subscription) -> WriterTake | None:
+def writer_take(subscription, max_bytes: int | None = None) -> WriterTake | None:
     """A :class:`WriterTake` for a ``raw=True`` subscription, or None where GIDs are not
     available (another middleware, no ctypes binding)."""
     libraries = _libraries()
-    return None if libraries is None else WriterTake(subscription, libraries)
+    return None if libraries is None else WriterTake(subscription, libraries, max_bytes)
 
 
 def participant(gid: bytes | None) -> bytes | None:
