@@ -57,6 +57,23 @@ def wait_version(path: str, version: int, alive, timeout: float = 120.0):
     pytest.fail(f'the learner did not reach version {version} within {timeout:.0f} s')
 
 
+def joined_lines(learner_proc) -> list[str]:
+    return [line for line in learner_proc.log().splitlines() if 'joined at version' in line]
+
+
+def wait_joined(learner_proc, count: int, alive, timeout: float = 120.0) -> None:
+    """Until ``count`` workers have sent the learner a gradient (its log says so)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for proc in alive:
+            assert proc.poll() is None, proc.log(3000)
+        if len(joined_lines(learner_proc)) >= count:
+            return
+        time.sleep(0.2)
+    pytest.fail(f'{len(joined_lines(learner_proc))} of {count} workers joined within '
+                f'{timeout:.0f} s')
+
+
 def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_domain, tmp_path):
     path = str(tmp_path / 'learner.npz')
     rclpy.init()
@@ -108,6 +125,9 @@ def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current
     with Launch(str(tmp_path), ros_domain) as launch:
         learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
         pairs = [start_worker(launch, '/a3c', w, seed=10 + w) for w in range(3)]
+        # The worker killed must have joined: two fast ones can take the learner to version
+        # 300 before the third has sent anything (seen in CI).
+        wait_joined(learner_proc, 3, launch.processes)
         wait_version(path, 300, launch.processes)
         killed_env, killed = pairs[0]
         killed.popen.send_signal(signal.SIGKILL)       # one worker dies mid-run
@@ -116,7 +136,7 @@ def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current
         at_kill = read_learner(path).version
         late_env, late = start_worker(launch, '/a3c', 3, seed=13)
         learner, value = wait_learned(path, launch.processes)
-        joined = [line for line in learner_proc.log().splitlines() if 'joined at version' in line]
+        joined = joined_lines(learner_proc)
     assert value >= TARGET and learner.version > at_kill
     # Four workers joined: the three first, then the late one, from the current parameters.
     assert len(joined) == 4, joined
