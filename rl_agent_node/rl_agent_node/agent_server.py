@@ -453,8 +453,7 @@ class StreamServer:
             stats = core.finish(finished[0] + offset, *finished[1:])
         if n_first:
             ib, eb = i[first], e[first]
-            seen = self.episode_seen[ib]
-            self.episode_seen[ib] = np.maximum(seen, eb)
+            self.episode_seen[ib] = np.maximum(self.episode_seen[ib], eb)
             answered = (self.acted_episode[ib] == eb) & (self.acted_step[ib] == 0)
             new = ~answered
             if new.any():

@@ -68,8 +68,9 @@ class UniformTape:
             if self.generators else np.zeros((0, self.capacity))
         self._next = np.zeros(len(self.generators), dtype=np.int64)
 
-    def _draw(self, generator: np.random.Generator, count: int) -> np.ndarray:
-        return getattr(generator, self.kind)(count)
+    def _draw(self, generator: np.random.Generator, count: int,
+              out: np.ndarray | None = None) -> np.ndarray:
+        return getattr(generator, self.kind)(count, out=out)
 
     def reserve(self, need: int) -> None:
         """Makes at least ``need`` unread values available to every run."""
@@ -83,7 +84,7 @@ class UniformTape:
             used = int(self._next[r])
             row = self._buffer[r]
             row[:capacity - used] = row[used:]        # the unread values move to the front
-            getattr(self.generators[r], self.kind)(out=row[capacity - used:])
+            self._draw(self.generators[r], used, out=row[capacity - used:])
         self._next[low] = 0
 
     def peek(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:

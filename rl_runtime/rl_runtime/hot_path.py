@@ -53,8 +53,7 @@ def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
     serialized as received (decode with the contract's ``*_raw``-aware codecs).
     ``with_writer``: ``callback(data, gid)`` with the publisher's GID (None where the
     middleware gives none; see :mod:`rl_runtime.writer_ids`). ``max_bytes``: a longer message
-    is handed over as ``b''`` without being copied into Python (where the middleware allows;
-    the take's ``max_bytes`` may be changed later, as ``subscription._rl_writer_take``)."""
+    is handed over as ``b''`` without being copied into Python (where the middleware allows)."""
     group = getattr(node, '_rl_hot_group', None)
     if group is None:
         group = node._rl_hot_group = HotGroup()
