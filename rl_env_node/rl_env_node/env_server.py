@@ -99,6 +99,11 @@ class EnvServer:
         # The ids of the last action applied to each env: a second copy is a duplicate.
         self.applied_episode = np.full(n, -1, dtype=np.int64)
         self.applied_step = np.full(n, -1, dtype=np.int64)
+        # Envs whose episode ended at their last step and whose next episode's step 0 is not
+        # answered yet: a republished step-0 state comes with that final row and its reward
+        # again, or a lost final reward would lose the episode's last transition for good.
+        self.final_pending = np.zeros(n, dtype=bool)
+        self.final_observation = np.zeros(n, dtype=np.float64)
         self.awaiting = np.zeros(n, dtype=bool)
         self.published_at = np.zeros(n)
         self.attempts = np.zeros(n, dtype=np.int64)
@@ -134,6 +139,7 @@ class EnvServer:
     def _begin(self, rows: np.ndarray, obs: np.ndarray) -> list[StepOutput]:
         self.episode_id[rows] += 1
         self.step_id[rows] = 0
+        self.final_pending[rows] = False
         self.observation[rows] = obs
         return [self._publish_states(rows[m], started=rows[m]) for m in self._lanes_of(rows)]
 
@@ -235,11 +241,13 @@ class EnvServer:
         reward_batch = RewardBatch(rows, np.array([episode]), np.array([step + 1]),
                                    np.array([float(reward)]), np.array([terminated]),
                                    np.array([truncated]), self.run_id, self.batch)
+        self.final_pending[i] = ended
         if ended:
             c['episodes'] += 1
             self.episode_id[i] = episode + 1
             self.step_id[i] = 0
             self.observation[i] = obs
+            self.final_observation[i] = final
             state = StateBatch(np.array([i, i]), np.array([episode, episode + 1]),
                                np.array([step + 1, 0]), np.array([[float(final)], [float(obs)]]),
                                self.run_id, self.batch)
@@ -288,9 +296,11 @@ class EnvServer:
                                         + [np.asarray(info[k], dtype=np.float64)
                                            for k in self.info_keys])
         n_ended = int(np.count_nonzero(ended))
+        self.final_pending[rows] = ended
         if n_ended:
             # Same-step autoreset: the final rows, then the next episodes' first rows.
             restarted = rows[ended]
+            self.final_observation[restarted] = final[ended]
             self.counters['episodes'] += n_ended
             next_episode = episode[ended] + 1
             self.episode_id[restarted] = next_episode
@@ -314,7 +324,9 @@ class EnvServer:
     def _publish_states(self, rows: np.ndarray, started: np.ndarray | None = None,
                         republish: bool = False) -> StepOutput:
         """The awaited states of ``rows`` (and the rewards that led to those past step 0):
-        rows past step 0 first, then the step-0 ones."""
+        rows past step 0 first, then the step-0 ones. Republished, a step-0 row whose previous
+        episode ended at the env's last step brings that episode's final row and reward along,
+        as the message of that step had them (between the two)."""
         stepped = rows[self.step_id[rows] > 0]
         fresh = rows[self.step_id[rows] == 0]
         ordered = np.concatenate([stepped, fresh]) if stepped.size and fresh.size \
@@ -326,13 +338,25 @@ class EnvServer:
             self.attempts[ordered] += 1
         else:
             self.attempts[ordered] = 0
+        episode, step, observation = self.episode_id[ordered], self.step_id[ordered], \
+            self.observation[ordered]
+        ended = fresh[self.final_pending[fresh]] if republish and fresh.size else fresh[:0]
+        if ended.size:
+            final_episode, final_step = self.applied_episode[ended], self.applied_step[ended] + 1
+            cut = stepped.shape[0]
+            stepped = np.concatenate([stepped, ended])
+            ordered = np.concatenate([ordered[:cut], ended, ordered[cut:]])
+            episode = np.concatenate([episode[:cut], final_episode, episode[cut:]])
+            step = np.concatenate([step[:cut], final_step, step[cut:]])
+            observation = np.concatenate([observation[:cut], self.final_observation[ended],
+                                          observation[cut:]])
         reward = None
         if stepped.size:
-            reward = RewardBatch(stepped, self.episode_id[stepped], self.step_id[stepped],
+            reward = RewardBatch(stepped, episode[:stepped.shape[0]], step[:stepped.shape[0]],
                                  self.reward[stepped], self.terminated[stepped],
                                  self.truncated[stepped], self.run_id, self.batch)
-        state = StateBatch(ordered, self.episode_id[ordered], self.step_id[ordered],
-                           self.observation[ordered][:, None], self.run_id, self.batch)
+        state = StateBatch(ordered, episode, step, observation[:, None], self.run_id,
+                           self.batch)
         return StepOutput(state, reward, None, started)
 
     # --- recovery -----------------------------------------------------------------------

@@ -113,6 +113,44 @@ def test_republishing_waits_for_a_period_then_backs_off_and_never_beats_the_roun
     assert one(s.stalled()) is not None
 
 
+def test_a_republished_first_state_brings_the_ended_episodes_final_row_and_reward_again():
+    """A lost final reward must not lose the episode's last transition: until the next
+    episode's step 0 is answered, its republish carries the final row and reward as well."""
+    clock = Clock()
+    s = server(n=2, clock=clock)
+    s.start()
+    for k, a in enumerate([1, 1, 2, 1, 2, 2]):          # env 0 reaches the goal at step 6
+        act(s, [0, 1], 0, k, [a, 0])
+    act(s, 1, 0, 6, 0)                                   # env 1 steps on; env 0 waits at 0
+    clock.now += 1.0
+    again = one(s.stalled())
+    assert again.state.env_index.tolist() == [1, 0, 0]   # stepped, final, first
+    assert again.state.episode_id.tolist() == [0, 0, 1]
+    assert again.state.step_id.tolist() == [7, 6, 0]
+    assert again.state.observation[:, 0].tolist() == [0.0, 15.0, 0.0]
+    assert again.reward.env_index.tolist() == [1, 0]
+    assert again.reward.step_id.tolist() == [7, 6]
+    assert again.reward.reward.tolist() == [0.0, 1.0]
+    assert again.reward.terminated.tolist() == [False, True]
+    assert s.awaiting.tolist() == [True, True]
+    act(s, [0, 1], [1, 0], [0, 7], [1, 0])                # answered: the final row is done
+    clock.now += 1.0
+    again = one(s.stalled())
+    assert again.state.step_id.tolist() == [1, 8] and again.reward.step_id.tolist() == [1, 8]
+
+
+def test_a_reset_leaves_no_final_row_to_republish():
+    clock = Clock()
+    s = server(n=1, clock=clock)
+    s.start()
+    for k, a in enumerate([1, 1, 2, 1, 2, 2]):
+        act(s, 0, 0, k, a)
+    one(s.reset())                      # the episode that just began is abandoned at step 0
+    clock.now += 1.0
+    again = one(s.stalled())
+    assert again.state.step_id.tolist() == [0] and again.reward is None
+
+
 def test_a_republished_state_answered_twice_costs_a_cheap_duplicate():
     clock = Clock()
     s = server(n=1, clock=clock)
