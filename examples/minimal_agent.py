@@ -74,8 +74,9 @@ class MinimalAgent(Node):
                     target = r + (0.0 if term else GAMMA * self.q[s].max())
                     self.q[prev[2], prev[3]] += ALPHA * (target - self.q[prev[2], prev[3]])
                     self.learned[i] = (e, k)
+                    if term or trunc:            # an episode ended (once, not per copy)
+                        self.epsilon = max(0.01, self.epsilon * EPSILON_DECAY)
                 if term or trunc:                # learn the final row, never answer it
-                    self.epsilon = max(0.01, self.epsilon * EPSILON_DECAY)
                     continue
             if prev and prev[:2] == (e, k):      # a republish: the same answer again
                 answers.append((i, e, k, prev[3]))

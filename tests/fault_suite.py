@@ -45,9 +45,11 @@ def agent_parameters(seed: int, episodes: int = EPISODES, **extra) -> dict:
             **TRAINING_PARAMS, **extra}
 
 
-def start_rogue(harness, namespace: str, behaviour: str, *args: str, name: str = 'rogue'):
-    """tests/rogue.py as a member of the test's launch (stopped with it)."""
-    return harness.launch.start(name, [sys.executable, ROGUE, namespace, behaviour, *args])
+def start_rogue(harness, namespace: str, behaviour: str, *args: str, name: str = 'rogue',
+                nice: int = 0):
+    """tests/rogue.py as a member of the test's launch (stopped with it), at ``nice``."""
+    return harness.launch.start(name, ['nice', '-n', str(nice), sys.executable, ROGUE,
+                                       namespace, behaviour, *args])
 
 
 def stop_rogue(proc) -> str:
@@ -79,6 +81,14 @@ def rogue_hook(harness, namespace: str, behaviour: str, ready: str):
         started.append(start_rogue(harness, namespace, behaviour))
         assert wait_log(started[0], ready, monitor), started[0].log()
     return start, started
+
+
+def stop_run(harness, namespace: str) -> None:
+    """Stops the nodes started in ``namespace`` (after training they go on evaluating, and
+    would share the cores with whatever the test runs next)."""
+    for proc in harness.launch.processes:
+        if f'__ns:={namespace}' in proc.cmd and proc.poll() is None:
+            proc.stop()
 
 
 def train(run_harness, namespace, seed, before_start=None, before_nodes=None):

@@ -2,7 +2,7 @@
 publishes at the highest rate one rclpy publisher reaches):
 
     python tests/rogue.py NAMESPACE flood-actions [--kinds oversized,malformed,...]
-    python tests/rogue.py NAMESPACE flood-inputs
+    python tests/rogue.py NAMESPACE flood-inputs [--kinds ...] [--oversized-rows 50000]
     python tests/rogue.py NAMESPACE forge-terminal
     python tests/rogue.py NAMESPACE forge-description
 
@@ -28,12 +28,14 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from rl_core.batches import make_action_batch, make_reward_batch, make_state_batch
 from rl_msgs_py import codec, contract
 
-# Rows of an oversized message: 5,000 rows of 4 int64 values, 160 kB, far above any num_envs.
-# (The issue's 50,000 rows, 1.6 MB, are refused the same way, by their size alone; but every
-# reader and writer of the stream QoS keeps up to 1000 samples, each slot grown to the largest
-# one seen: in a flood of 1.6 MB messages each process grew to 1.6 GB.)
+# Rows of an oversized message by default: 5,000 rows of 4 int64 values, 160 kB, far above any
+# num_envs. (The issue's 50,000 rows, 1.6 MB, are refused the same way, by their size alone,
+# ``--oversized-rows 50000``; but every reader and writer of the stream QoS keeps up to 1000
+# samples, each slot grown to the largest one seen: in a flood of 1.6 MB messages each process
+# grew to 1.6 GB.)
 OVERSIZED_ROWS = 5_000
 ACTION_KINDS = ('oversized', 'malformed', 'foreign', 'stale')
+INPUT_KINDS = ('oversized', 'malformed', 'foreign')
 
 
 class Stop(Exception):
@@ -55,15 +57,16 @@ def spin_once(node, timeout_sec: float) -> None:
         raise Stop
 
 
-def action_payloads(kinds, run_id: int, rng) -> list[bytes]:
+def action_payloads(kinds, run_id: int, rng, oversized_rows: int = OVERSIZED_ROWS
+                    ) -> list[bytes]:
     """Serialized action messages, every one of which the env must refuse."""
     out = []
 
     def action(rows, run=run_id, episode=0, step=0, value=0):
         return codec.encode_action_raw(make_action_batch(
             np.arange(rows) % 1, episode, step, value, run, 0, 7))
-    if 'oversized' in kinds:                            # 50,000 rows: more than num_envs
-        out.append(action(OVERSIZED_ROWS))
+    if 'oversized' in kinds:                            # more rows than num_envs
+        out.append(action(oversized_rows))
     if 'malformed' in kinds:
         one = action(1)
         out += [one.replace(b'env_index', b'env_indey'),   # wrong field label, same size
@@ -81,24 +84,33 @@ def action_payloads(kinds, run_id: int, rng) -> list[bytes]:
     return out
 
 
-def input_payloads(run_id: int, rng) -> tuple[list[bytes], list[bytes]]:
-    """Serialized state and reward messages the agent must refuse or ignore."""
+def input_payloads(kinds, run_id: int, rng, oversized_rows: int = OVERSIZED_ROWS
+                   ) -> tuple[list[bytes], list[bytes]]:
+    """Serialized state and reward messages the agent must refuse or ignore (all of them come
+    from a writer that is not the env's: refused by that alone)."""
     state = codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id, 0))
     reward = codec.encode_reward_raw(make_reward_batch([0], 0, 1, [1.0], [True], [False],
                                                        run_id, 0))
-    big = np.zeros((OVERSIZED_ROWS, 1))
-    states = [codec.encode_state_raw(make_state_batch(np.zeros(OVERSIZED_ROWS, int), 0, 1, big,
-                                                      run_id, 0)),
-              state.replace(b'observation', b'observatiom'),
-              state[:-8], b'\x00\x01\x00\x00' + rng.bytes(60),
-              codec.encode_state_raw(make_state_batch([0], 0, 1, [[99.0]], run_id, 0)),
-              codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id + 1, 0))]
-    rewards = [reward.replace(b'terminated', b'terminatex'), reward[:-8],
-               b'\x07' * 24,
-               codec.encode_reward_raw(make_reward_batch([5], 0, 1, [1.0], [True], [False],
-                                                         run_id, 0)),
-               codec.encode_reward_raw(make_reward_batch([0], 0, 1, [1.0], [True], [False],
-                                                         run_id + 1, 0))]
+    states, rewards = [], []
+    if 'oversized' in kinds:
+        rows = np.zeros(oversized_rows, int)
+        states.append(codec.encode_state_raw(make_state_batch(
+            rows, 0, 1, np.zeros((oversized_rows, 1)), run_id, 0)))
+        rewards.append(codec.encode_reward_raw(make_reward_batch(
+            rows, 0, 1, np.ones(oversized_rows), np.ones(oversized_rows, bool),
+            np.zeros(oversized_rows, bool), run_id, 0)))
+    if 'malformed' in kinds:
+        states += [state.replace(b'observation', b'observatiom'), state[:-8],
+                   b'\x00\x01\x00\x00' + rng.bytes(60),
+                   codec.encode_state_raw(make_state_batch([0], 0, 1, [[99.0]], run_id, 0))]
+        rewards += [reward.replace(b'terminated', b'terminatex'), reward[:-8], b'\x07' * 24,
+                    codec.encode_reward_raw(make_reward_batch([5], 0, 1, [1.0], [True],
+                                                              [False], run_id, 0))]
+    if 'foreign' in kinds:                              # another run's
+        states.append(codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id + 1,
+                                                              0)))
+        rewards.append(codec.encode_reward_raw(make_reward_batch(
+            [0], 0, 1, [1.0], [True], [False], run_id + 1, 0)))
     return states, rewards
 
 
@@ -155,17 +167,19 @@ class Rogue:
 
     # --- behaviours ------------------------------------------------------------------------
 
-    def flood_actions(self, kinds):
+    def flood_actions(self, kinds, oversized_rows: int):
         run_id = self.wait_description()
         pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
                                          contract.STREAM_QOS)
-        payloads = action_payloads(kinds, run_id, np.random.default_rng(0))
+        payloads = action_payloads(kinds, run_id, np.random.default_rng(0),
+                                   oversized_rows)
         self.wait_matched(pub)
         self.publish_forever([(pub, payloads)])
 
-    def flood_inputs(self):
+    def flood_inputs(self, kinds, oversized_rows: int):
         run_id = self.wait_description()
-        states, rewards = input_payloads(run_id, np.random.default_rng(0))
+        states, rewards = input_payloads(kinds, run_id, np.random.default_rng(0),
+                                         oversized_rows)
         state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE,
                                                contract.STREAM_QOS)
         reward_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_REWARD,
@@ -230,7 +244,11 @@ def main(argv=None) -> int:
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description'))
-    p.add_argument('--kinds', default=','.join(ACTION_KINDS))
+    p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
+                   f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
+                   f'{",".join(INPUT_KINDS)})')
+    p.add_argument('--oversized-rows', type=int, default=OVERSIZED_ROWS,
+                   help='rows of the oversized messages')
     p.add_argument('--rate', type=float, default=0.0,
                    help='messages a second to flood with (0: as fast as one publisher goes)')
     args = p.parse_args(argv)
@@ -242,9 +260,11 @@ def main(argv=None) -> int:
     start = time.monotonic()
     try:
         if args.behaviour == 'flood-actions':
-            rogue.flood_actions(args.kinds.split(','))
+            rogue.flood_actions((args.kinds or ','.join(ACTION_KINDS)).split(','),
+                                args.oversized_rows)
         elif args.behaviour == 'flood-inputs':
-            rogue.flood_inputs()
+            rogue.flood_inputs((args.kinds or ','.join(INPUT_KINDS)).split(','),
+                               args.oversized_rows)
         elif args.behaviour == 'forge-terminal':
             rogue.forge_terminal()
         else:

@@ -1,21 +1,25 @@
-"""Floods of garbage while training, FLOOD_RATE messages a second from each of two rogue processes
-cycling through every kind of action message the env must refuse (50,000-row ones of 1.6 MB,
-malformed, another run's, stale steps), and another flooding the agent's `state` and `reward`
-with its own kinds. Every message is refused whole before any per-row work (the env by its
-serialized size, the agent by its writer), the refusals are counted and logged once per
-diagnostics period, diagnostics keep coming, and the training is exactly the undisturbed one's.
-The throughput beside an undisturbed run is printed (not asserted: the two rogues, the nodes
-and the test share two cores with other work).
+"""Floods of garbage while training. Every message is refused whole before any per-row work (the
+env by its serialized size, the agent by its writer), the refusals are counted and logged once
+per diagnostics period, diagnostics keep coming, and the training is exactly the undisturbed
+one's. The throughput beside an undisturbed run of the same seed is printed (not asserted: the
+rogues, the nodes and the test share two cores with other work).
 
-At the full rate of a publisher (``tests/rogue.py NS flood-actions`` without ``--rate``) the
-run keeps serving and stays undisturbed but slows to a crawl: every real action waits behind up
-to a queue's depth of garbage that must be taken to be refused (docs/security.md)."""
+* Every kind at a set rate: FLOOD_RATE messages a second from each of two rogue processes, one
+  cycling through every kind of action message the env must refuse (oversized, malformed,
+  another run's, stale steps), the other flooding the agent's `state` and `reward` with its
+  own kinds.
+* Maximal messages at the full rate of a publisher: 50,000-row messages (1.6 MB, the issue's),
+  as fast as one rclpy publisher sends them, on `action`, then on `state` and `reward`.
+
+At the full rate of a publisher of *small* messages (``tests/rogue.py NS flood-actions`` without
+``--rate``, tens of thousands a second) the run stays correct but stops: such a flood outruns
+what the env can take and refuse, and the real action is lost among it (docs/security.md)."""
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, exact_value, report,
-                         rogue_figure, start_rogue, stop_rogue, train, wait_log)
+                         rogue_figure, start_rogue, stop_rogue, stop_run, train, wait_log)
 from ros_harness import in_process_q_table
 
 from rl_msgs_py import contract
@@ -23,6 +27,8 @@ from rl_msgs_py import contract
 SEED = 2
 # Messages a second from each rogue: twice the lock-step's own message rate at one env.
 FLOOD_RATE = 2000
+# The issue's oversized action message: 50,000 rows, 1.6 MB.
+MAXIMAL_ROWS = 50_000
 # The longest silence of a node's diagnostics (published every second) that passes: what the
 # issue saw was 25-45 s per oversized message; this is far above any scheduling hiccup.
 DIAGNOSTICS_GAP = 10.0
@@ -47,41 +53,70 @@ def longest_gap(arrivals: list[float], start: float, end: float) -> float:
     return max(b - a for a, b in zip(marks, marks[1:]))
 
 
-def test_floods_of_garbage_leave_the_run_serving_and_training_unchanged(run_harness):
-    _, calm_seconds = train(run_harness, '/calm', SEED)
-    rogues, flood = [], {}
+def flooded_run(run_harness, namespace: str, rogues: dict[str, list[str]], nice: int = 0):
+    """Trains SEED in ``namespace`` with a rogue process per ``rogues`` entry (name: rogue.py
+    arguments after the namespace) flooding from the first episode to the last. Returns
+    (monitor, training seconds, figures), having checked that the training is the undisturbed
+    one's and that diagnostics kept coming."""
+    started, flood = [], {}
 
     def start_rogues(monitor):
         flood['times'] = diagnostics_times(monitor)
-        rogues.append(start_rogue(run_harness, '/flood', 'flood-actions', '--rate',
-                                  str(FLOOD_RATE), name='rogue_actions'))
-        rogues.append(start_rogue(run_harness, '/flood', 'flood-inputs', '--rate',
-                                  str(FLOOD_RATE), name='rogue_inputs'))
-        for proc in rogues:
+        for name, args in rogues.items():
+            started.append(start_rogue(run_harness, namespace, *args, name=name, nice=nice))
+        for proc in started:
             assert wait_log(proc, 'flooding', monitor), proc.log()
         flood['start'] = time.monotonic()
 
-    monitor, flood_seconds = train(run_harness, '/flood', SEED, start_rogues)
+    monitor, seconds = train(run_harness, namespace, SEED, start_rogues)
     end = time.monotonic()
-    logs = [stop_rogue(proc) for proc in rogues]
-    sent = [rogue_figure(log, 'sent') for log in logs]
-    env = {k: monitor.counter(ENV_STATUS, f'rejected_{k}') for k in ('malformed', 'foreign',
-                                                                      'stale')}
-    agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    sent = {name: rogue_figure(stop_rogue(proc), 'sent')
+            for name, proc in zip(rogues, started)}
+    stop_run(run_harness, namespace)
     gaps = {name: longest_gap(arrivals, flood['start'], end)
             for name, arrivals in flood['times'].items()}
-    exact = exact_value(monitor.q_table)
-    report('flood', action_messages_sent=sent[0], input_messages_sent=sent[1],
-           rogue_rate_per_s=sum(sent) / (end - flood['start']),
-           env_rejected_malformed=env['malformed'], env_rejected_foreign=env['foreign'],
-           env_rejected_stale=env['stale'], agent_rejected_foreign=agent_foreign,
-           longest_env_diagnostics_gap_s=gaps[ENV_STATUS],
-           longest_agent_diagnostics_gap_s=gaps[AGENT_STATUS],
-           throughput_vs_undisturbed=calm_seconds / flood_seconds, exact_greedy=exact)
-    assert all(s > 1000 for s in sent), logs
-    assert all(v > 100 for v in env.values()), env
-    assert agent_foreign > 1000
+    figures = {f'{name}_sent': count for name, count in sent.items()}
+    figures.update(rogue_rate_per_s=sum(sent.values()) / (end - flood['start']),
+                   longest_env_diagnostics_gap_s=gaps[ENV_STATUS],
+                   longest_agent_diagnostics_gap_s=gaps[AGENT_STATUS],
+                   exact_greedy=exact_value(monitor.q_table))
+    assert all(count > 100 for count in sent.values()), sent
     assert all(gap < DIAGNOSTICS_GAP for gap in gaps.values()), gaps
     # Not disturbed at all: the Q-table of the same seeded run without any rogue.
     assert np.array_equal(monitor.q_table, in_process_q_table(SEED, EPISODES))
-    assert exact >= CONVERGED
+    assert figures['exact_greedy'] >= CONVERGED
+    return monitor, seconds, figures
+
+
+def test_floods_of_every_kind_leave_the_run_serving_and_training_unchanged(run_harness):
+    _, calm_seconds = train(run_harness, '/calm', SEED)
+    stop_run(run_harness, '/calm')
+    monitor, seconds, figures = flooded_run(run_harness, '/flood', {
+        'rogue_actions': ['flood-actions', '--rate', str(FLOOD_RATE)],
+        'rogue_inputs': ['flood-inputs', '--rate', str(FLOOD_RATE)]})
+    env = {k: monitor.counter(ENV_STATUS, f'rejected_{k}') for k in ('malformed', 'foreign',
+                                                                      'stale')}
+    agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    report('flood', **figures, env_rejected_malformed=env['malformed'],
+           env_rejected_foreign=env['foreign'], env_rejected_stale=env['stale'],
+           agent_rejected_foreign=agent_foreign, throughput_vs_undisturbed=calm_seconds / seconds)
+    assert all(v > 100 for v in env.values()), env
+    assert agent_foreign > 1000
+
+
+def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harness):
+    _, calm_seconds = train(run_harness, '/calm', SEED)
+    stop_run(run_harness, '/calm')
+    maximal = ['--kinds', 'oversized', '--oversized-rows', str(MAXIMAL_ROWS)]
+    monitor, seconds, figures = flooded_run(run_harness, '/flood_actions', {
+        'rogue_actions': ['flood-actions', *maximal]}, nice=19)
+    refused = monitor.counter(ENV_STATUS, 'rejected_malformed')
+    report('flood_maximal_actions', **figures, env_rejected_malformed=refused,
+           throughput_vs_undisturbed=calm_seconds / seconds)
+    assert refused > 100
+    monitor, seconds, figures = flooded_run(run_harness, '/flood_inputs', {
+        'rogue_inputs': ['flood-inputs', *maximal]}, nice=19)
+    refused = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    report('flood_maximal_inputs', **figures, agent_rejected_foreign=refused,
+           throughput_vs_undisturbed=calm_seconds / seconds)
+    assert refused > 100

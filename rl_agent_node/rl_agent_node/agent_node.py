@@ -31,7 +31,7 @@ from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import create_hot_subscription
+from rl_runtime.hot_path import create_hot_subscription, take_only_from
 from rl_runtime.node_main import run_node
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
@@ -116,11 +116,12 @@ class EnvStream:
                                      self.on_model, contract.LATCHED_QOS)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
         # state finds its reward in and is answered at once instead of being held.
-        create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_REWARD),
-                                self.on_reward, contract.STREAM_QOS, with_writer=True)
-        self.state_sub = create_hot_subscription(node, Float64MultiArray, self.state_topic,
-                                                 self.on_state, contract.STREAM_QOS,
-                                                 with_writer=True)
+        self.reward_sub = create_hot_subscription(
+            node, Float64MultiArray, topic(contract.TOPIC_REWARD), self.on_reward,
+            contract.STREAM_READER_QOS, with_writer=True)
+        self.state_sub = create_hot_subscription(
+            node, Float64MultiArray, self.state_topic, self.on_state,
+            contract.STREAM_READER_QOS, with_writer=True)
 
     # --- slow path: descriptions and models --------------------------------------------------
 
@@ -429,6 +430,10 @@ class AgentNode(Node):
             stream.server.bind(run_id, num_rows)
         stream.description = description
         stream.participant = participant(writer)
+        # Another participant's states and rewards are refused by their writer alone: not
+        # even copied out of the middleware (a flood of them costs a GID compare each).
+        for subscription in (stream.state_sub, stream.reward_sub):
+            take_only_from(subscription, stream.participant)
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '

@@ -125,8 +125,8 @@ class EnvNode(Node):
         self.arm_values_steps = 0
         # An action message longer than any of num_envs rows is refused before it is copied.
         self.action_sub = create_hot_subscription(
-            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action, contract.STREAM_QOS,
-            max_bytes=self.action_sizes[2])
+            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action,
+            contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2])
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
         # One timer for everything periodic and slow (republishing, the live view's
         # positions): every timer wakes the executor, whose wait set costs milliseconds.

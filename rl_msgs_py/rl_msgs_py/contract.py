@@ -93,6 +93,19 @@ STREAM_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+# What the lock-step nodes' own stream readers keep (the env's `action`, the agent's `state` and
+# `reward`): they take every message as it comes, and at most one message per lane and topic
+# is in flight (a few more with republishes), so a shallow queue loses nothing in a run, and it
+# bounds what a flood of garbage costs them: a valid message waits behind at most this many,
+# and the middleware grows each slot to the largest message seen (1.6 MB garbage messages grew
+# a depth-1000 reader to 1.6 GB). A message pushed out is republished like a lost one. The
+# writers keep STREAM_QOS's depth for slower readers (a recorder).
+STREAM_READER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 # Latched: a late subscriber (an agent started after the env, a recorder) still gets the last one.
 LATCHED_QOS = QoSProfile(
@@ -202,5 +215,6 @@ TOPICS = {
     TOPIC_A3C_PARAMETERS: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
 }
 # The QoS profiles by the names README.md gives them.
-QOS_PROFILES = {'stream': STREAM_QOS, 'latched': LATCHED_QOS, 'stats': STATS_QOS,
-                'monitor': MONITOR_QOS, 'snapshot': SNAPSHOT_QOS, 'view': VIEW_QOS}
+QOS_PROFILES = {'stream': STREAM_QOS, 'stream reader': STREAM_READER_QOS,
+                'latched': LATCHED_QOS, 'stats': STATS_QOS, 'monitor': MONITOR_QOS,
+                'snapshot': SNAPSHOT_QOS, 'view': VIEW_QOS}

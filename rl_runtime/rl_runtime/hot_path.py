@@ -65,6 +65,15 @@ def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
     return subscription
 
 
+def take_only_from(subscription, participant: bytes | None) -> None:
+    """Messages of ``subscription`` (created ``with_writer``) from any participant but
+    ``participant`` (a GUID prefix; None: any) reach its callback as ``b''``, with their GID,
+    and are not copied into Python."""
+    take = getattr(subscription, '_rl_writer_take', None)
+    if take is not None:
+        take.only_from = participant
+
+
 class _Entities:
     """The handles the hot wait set holds, rebuilt after the slow path ran (callbacks may
     create entities)."""

@@ -82,14 +82,16 @@ def _libraries():
 
 class WriterTake:
     """``take()`` -> ``(serialized bytes, publisher gid)`` or None when nothing is queued.
-    A message longer than ``max_bytes`` comes as ``b''`` (what every decoder refuses as
-    malformed) without being copied into Python: a flood of oversized messages costs the
-    copy out of the middleware only, not a fresh megabyte-sized bytes object each."""
+    A message longer than ``max_bytes``, or written by a participant other than ``only_from``
+    (a GUID prefix; None: any), comes as ``b''`` (what every decoder refuses as malformed)
+    without being copied into Python: a flood of oversized or foreign messages costs the copy
+    out of the middleware only, not a fresh megabyte-sized bytes object each."""
 
     def __init__(self, subscription, libraries, max_bytes: int | None = None):
         self.rcl, self.rcutils = libraries
         self.handle = subscription.handle
         self.max_bytes = max_bytes
+        self.only_from: bytes | None = None
         self.message = _SerializedMessage()
         self.info = _MessageInfo()
         allocator = self.rcutils.rcutils_get_default_allocator()
@@ -104,10 +106,12 @@ class WriterTake:
         with self.handle:
             ret = self._take(self.handle.pointer, self._message_ref, self._info_ref, None)
         if ret == RCL_RET_OK:
+            gid = bytes(self.info.publisher_gid.data)
             length = self.message.buffer_length
-            data = b'' if self.max_bytes is not None and length > self.max_bytes else \
-                ctypes.string_at(self.message.buffer, length)
-            return data, bytes(self.info.publisher_gid.data)
+            if (self.max_bytes is not None and length > self.max_bytes) or (
+                    self.only_from is not None and gid[:GUID_PREFIX_BYTES] != self.only_from):
+                return b'', gid
+            return ctypes.string_at(self.message.buffer, length), gid
         if ret != RCL_RET_SUBSCRIPTION_TAKE_FAILED:
             self.rcutils.rcutils_reset_error()
             raise RuntimeError(f'rcl_take_serialized_message failed ({ret})')
