@@ -46,8 +46,10 @@ def test_two_env_nodes_on_two_hosts_feed_one_agent_on_a_third(ros_domain, tmp_pa
                                 # below 0.70 in about one run of ten at any one moment; the
                                 # rule keeps the best one it evaluated and acts with it.
                                 'stop_rule': 'converged'})
-        # Both envs are followed, and training is under way on both.
-        assert wait_for(lambda: agent.log().count('env found') == 2 and os.path.exists(path),
+        # Both envs are followed, and training is under way on both (under load the second
+        # env may be found only just before the first checkpoint: wait for its traffic too).
+        assert wait_for(lambda: agent.log().count('env found') == 2 and os.path.exists(path)
+                        and min(hosts.bytes_sent(h) for h in 'ab') > 100_000,
                         300, launch.processes), agent.log(3000)
         sent_before = hosts.bytes_sent('a'), hosts.bytes_sent('b')
         first, _ = checkpoints.load(path)
