@@ -108,15 +108,13 @@ def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harne
     _, calm_seconds = train(run_harness, '/calm', SEED)
     stop_run(run_harness, '/calm')
     maximal = ['--kinds', 'oversized', '--oversized-rows', str(MAXIMAL_ROWS)]
-    monitor, seconds, figures = flooded_run(run_harness, '/flood_actions', {
-        'rogue_actions': ['flood-actions', *maximal]}, nice=19)
-    refused = monitor.counter(ENV_STATUS, 'rejected_malformed')
-    report('flood_maximal_actions', **figures, env_rejected_malformed=refused,
-           throughput_vs_undisturbed=calm_seconds / seconds)
-    assert refused > 100
-    monitor, seconds, figures = flooded_run(run_harness, '/flood_inputs', {
-        'rogue_inputs': ['flood-inputs', *maximal]}, nice=19)
-    refused = monitor.counter(AGENT_STATUS, 'rejected_foreign')
-    report('flood_maximal_inputs', **figures, agent_rejected_foreign=refused,
-           throughput_vs_undisturbed=calm_seconds / seconds)
-    assert refused > 100
+    # (rogue, its flood, the status and counter of the node that refuses it)
+    for rogue, behaviour, status, counter in [
+            ('actions', 'flood-actions', ENV_STATUS, 'env_rejected_malformed'),
+            ('inputs', 'flood-inputs', AGENT_STATUS, 'agent_rejected_foreign')]:
+        monitor, seconds, figures = flooded_run(run_harness, f'/flood_{rogue}', {
+            f'rogue_{rogue}': [behaviour, *maximal]}, nice=19)
+        refused = monitor.counter(status, counter.split('_', 1)[1])
+        report(f'flood_maximal_{rogue}', **figures, **{counter: refused},
+               throughput_vs_undisturbed=calm_seconds / seconds)
+        assert refused > 100
