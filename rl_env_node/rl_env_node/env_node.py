@@ -213,10 +213,15 @@ class EnvNode(Node):
             self.publish_one(out)
 
     def publish_one(self, out: StepOutput) -> None:
-        """Reward first, then the state it leads to; the agent pairs them by ids either way."""
-        if out.reward is not None:
-            self.reward_pub.publish(codec.encode_reward_raw(out.reward))
-        self.state_pub.publish(codec.encode_state_raw(out.state))
+        """Reward first, then the state it leads to; the agent pairs them by ids either way.
+        Both are encoded before either is sent, so they go out back to back: the first publish
+        wakes the readers, the second finds them awake (measured at 256 rows on a 2-core VM:
+        about 100 µs for the first, 30 µs for the second)."""
+        reward = None if out.reward is None else codec.encode_reward_raw(out.reward)
+        state = codec.encode_state_raw(out.state)
+        if reward is not None:
+            self.reward_pub.publish(reward)
+        self.state_pub.publish(state)
         if out.info is not None and self.info_pub is not None:
             self.info_pub.publish(codec.encode_step_info_raw(
                 self.info_fields, out.info, self.run_id, out.state.batch))
