@@ -8,6 +8,7 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy
 
 from rl_msgs_py import contract
+from rl_runtime import run_launch
 
 # Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
 # from the .msg files, independently of rl_bag.msgdefs).
@@ -100,14 +101,20 @@ NS = '/rec'
 
 
 def run_training(harness, bag, episodes, **recorder_params):
+    """A seeded training run in NS with its recorder, started as the launchers start one
+    (``rl_runtime.run_launch.start_run``): the env waits for its reset service, which is
+    called only once the recorder has matched every writer of the run and recorded both nodes'
+    parameters (a short run may end before the recorder asks for them), so the bag holds the
+    run from its first step."""
     recorder = start_recorder(harness, bag, NS, **recorder_params)
-    env = harness.start_env(namespace=NS, parameters={'seed': 3})
-    wait_matched(bag, NS, proc=env)     # then the agent: see rl_bag.launch
+    env = harness.start_env(namespace=NS, parameters={'seed': 3, 'start': 'on_reset'})
     agent = harness.start_agent(namespace=NS, parameters={
         'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
-    # A short run may end before the recorder has asked both nodes for their parameters.
-    wait_matched(bag, NS, topics=(), proc=agent, nodes=('env_node', 'agent_node'))
+    wait_matched(bag, NS, topics=('state', 'reward', 'action', 'description'), proc=agent,
+                 nodes=('env_node', 'agent_node'))
     monitor = harness.monitor(NS)
+    run_launch.wait_matched(harness.launch, monitor)    # env and agent matched, both ways
+    monitor.reset_env(timeout=60.0)
     return recorder, env, agent, monitor
 
 

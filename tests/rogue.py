@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
@@ -125,6 +126,13 @@ class Rogue:
         self.answered = 0
         self.rate = 0.0           # flood messages a second (0: full speed)
         self.figures = {}
+
+    def wait_delivered(self, timeout_s: float = 2.0) -> None:
+        """Until every reader has acknowledged what was published (at most ``timeout_s`` per
+        publisher): the figures printed at the end count messages the readers got, not ones
+        still queued when the process exits."""
+        for pub in self.node.publishers:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def on_description(self, msg):
         try:
@@ -272,6 +280,7 @@ def main(argv=None) -> int:
     except Stop:
         pass
     seconds = time.monotonic() - start
+    rogue.wait_delivered()
     print(f'rogue: sent {rogue.sent} answered {rogue.answered} in {seconds:.1f} s', flush=True)
     rogue.node.destroy_node()
     rclpy.try_shutdown()

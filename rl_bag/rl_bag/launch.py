@@ -3,14 +3,15 @@
     recording = Recording('bags', namespace='/demo')
     group.start('recorder', recording.command())      # before any node of the run
     recording.wait_ready(timeout=30.0, failed=lambda: proc.poll() is not None)
-    start the env node
-    recording.wait_matched(ENV_TOPICS)                 # the recorder hears the env
-    start the agent node; run; stop the nodes
+    start the env node with start:=on_reset, and the agent node
+    until recording.matched(('state', 'reward', 'action', 'description'),
+                            nodes=('env_node', 'agent_node')) and the two nodes are matched
+    call the env's reset service; run; stop the nodes
     stop the recorder last (SIGINT): it takes what is still queued, then closes the bag.
 
-Why the order: a node started after the recorder finds it within 50 ms (the recorder announces
-itself that often), but the env finds a newly started agent only at its own next announcement,
-so with the env already matched, the recorder is matched with the agent before the first step.
+Why: the recorder's subscriptions are volatile, so a message published before the recorder has
+matched its writer is not in the bag. Only the reset starts the episodes, and it is called when
+every writer of the run is matched (``rl_runtime.run_launch.start_run`` does all of this).
 """
 from __future__ import annotations
 
@@ -19,10 +20,6 @@ import os
 import time
 
 from ament_index_python.packages import get_package_prefix
-
-
-# The env node's topics: matched before the agent starts (see above).
-ENV_TOPICS = ('state', 'reward', 'description')
 
 
 def recorder_executable() -> str:
