@@ -2,7 +2,7 @@
 
     recording = Recording('bags', namespace='/demo')
     group.start('recorder', recording.command())      # before any node of the run
-    recording.wait_ready(timeout=30.0, failed=lambda: proc.poll() is not None)
+    until recording.matched(): the recorder is subscribed (check that it is still alive)
     start the env node with start:=on_reset, and the agent node
     until recording.matched(('state', 'reward', 'action', 'description'),
                             nodes=('env_node', 'agent_node')) and the two nodes are matched
@@ -61,11 +61,6 @@ class Recording:
         except (OSError, ValueError):
             return None
 
-    def wait_ready(self, timeout: float = 30.0, failed=lambda: False) -> bool:
-        """True once the recorder is subscribed to the run's topics (start the run's nodes
-        only then); False on timeout or when ``failed()`` says the recorder died."""
-        return self._wait(lambda s: True, timeout, failed)
-
     def matched(self, topics=(), nodes=()) -> bool:
         """Whether the recorder is ready, each topic has a publisher matched with its
         subscription, and each node's parameters are recorded (or the recorder gave up on
@@ -79,24 +74,6 @@ class Recording:
 
     def _absolute(self, name: str) -> str:
         return name if name.startswith('/') else (self.namespace or '').rstrip('/') + '/' + name
-
-    def wait_matched(self, topics, timeout: float = 30.0, failed=lambda: False) -> bool:
-        """True once each topic (relative names resolve in the namespace) has a publisher
-        matched with the recorder's subscription."""
-        names = [self._absolute(t) for t in topics]
-        return self._wait(lambda s: all(s.get('matched', {}).get(n, 0) > 0 for n in names),
-                          timeout, failed)
-
-    def _wait(self, condition, timeout: float, failed) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            state = self.state()
-            if state is not None and condition(state):
-                return True
-            if failed():
-                return False
-            time.sleep(0.02)
-        return False
 
 
 def _format(value) -> str:
