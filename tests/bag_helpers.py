@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy
 
+from rl_bag.launch import Recording
 from rl_msgs_py import contract
 from rl_runtime import run_launch
 
@@ -101,20 +102,19 @@ NS = '/rec'
 
 
 def run_training(harness, bag, episodes, **recorder_params):
-    """A seeded training run in NS with its recorder, started as the launchers start one
-    (``rl_runtime.run_launch.start_run``): the env waits for its reset service, which is
-    called only once the recorder has matched every writer of the run and recorded both nodes'
-    parameters (a short run may end before the recorder asks for them), so the bag holds the
-    run from its first step."""
-    recorder = start_recorder(harness, bag, NS, **recorder_params)
-    env = harness.start_env(namespace=NS, parameters={'seed': 3, 'start': 'on_reset'})
-    agent = harness.start_agent(namespace=NS, parameters={
-        'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99})
-    wait_matched(bag, NS, topics=('state', 'reward', 'action', 'description'), proc=agent,
-                 nodes=('env_node', 'agent_node'))
+    """A seeded training run in NS recorded into ``bag``, started as the launchers start one
+    (``rl_runtime.run_launch.start_run``: the episodes start once the recorder has matched
+    every writer of the run and recorded both nodes' parameters, so the bag holds the run from
+    its first step). Returns (recorder, env, agent, monitor)."""
+    recording = Recording(str(bag.parent), name=bag.name, namespace=NS,
+                          ready_dir=str(bag.parent), parameters=recorder_params)
     monitor = harness.monitor(NS)
-    run_launch.wait_matched(harness.launch, monitor)    # env and agent matched, both ways
-    monitor.reset_env(timeout=60.0)
+    env, agent = run_launch.start_run(
+        harness.launch, monitor, NS, env_parameters={'seed': 3},
+        agent_parameters={'seed': 3, 'train_episodes': episodes, 'q_table_every': 50,
+                          'epsilon_decay': 0.99},
+        recorder_command=recording.command(), recorder_ready=recording.matched)
+    recorder = next(p for p in harness.processes if p.name == 'recorder')
     return recorder, env, agent, monitor
 
 
