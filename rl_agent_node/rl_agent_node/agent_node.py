@@ -373,6 +373,22 @@ class AgentNode(Node):
         description or a replayed bag never takes over a run that is still talking."""
         if not stream.candidates:
             return
+        # Refused whether or not a run is followed: a replayed bag's description is refused
+        # (and said so) as soon as the graph knows its writer, not only if it came first.
+        verdicts = {}
+        for candidate in [r for r, (_, w) in stream.candidates.items() if w is not DISPUTED]:
+            verdict = stream.written_by_its_node(*stream.candidates[candidate])
+            if verdict is False:
+                stream.candidates.pop(candidate)
+                stream.refused.add(candidate)
+                self.counters['rejected_foreign'] += 1
+                self.get_logger().warn(
+                    f'{stream.state_topic}: run {candidate:x} is described by a node other '
+                    f'than the one it names (a replayed bag?); not following it')
+            else:
+                verdicts[candidate] = verdict
+        if not stream.candidates:
+            return
         if stream.server is not None and \
                 time.monotonic() - stream.last_seen < self.config.rebind_after:
             return
@@ -385,23 +401,11 @@ class AgentNode(Node):
             return
         if self.gradient_link is not None and not self.gradient_link.ready:
             return   # nothing to act with before the learner's first parameters
-        run_id = None
-        for candidate in reversed([r for r, (_, w) in stream.candidates.items()
-                                   if w is not DISPUTED]):       # the newest first
-            verdict = stream.written_by_its_node(*stream.candidates[candidate])
-            if verdict is None:
-                return          # the graph does not know its writer yet: at the next try
-            if verdict:
-                run_id = candidate
-                break
-            stream.candidates.pop(candidate)
-            stream.refused.add(candidate)
-            self.counters['rejected_foreign'] += 1
-            self.get_logger().warn(
-                f'{stream.state_topic}: run {candidate:x} is described by a node other than '
-                f'the one it names (a replayed bag?); not following it')
-        if run_id is None:
+        if not verdicts:
             return
+        run_id = list(verdicts)[-1]              # the newest
+        if verdicts[run_id] is None:
+            return          # the graph does not know its writer yet: at the next try
         description, writer = stream.candidates.pop(run_id)
         stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
         if run_id in stream.incompatible:
