@@ -23,7 +23,6 @@ import time
 import numpy as np
 import rclpy
 from rclpy.duration import Duration
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
@@ -200,13 +199,10 @@ class Rogue:
         """Answers every real action at once with 'reward 1, terminated' for the ids it
         answers, in the real run: the agent must not take the bait for more than a step."""
         run_id = self.wait_description()
-        # Keep every answer until the agent has acknowledged it (the test counts each one
-        # refused): with the stream QoS's 1000, a sample lost in transport under load and
-        # already pushed out of the writer's history is never repaired.
-        every = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                           durability=DurabilityPolicy.VOLATILE)
-        reward_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_REWARD, every)
-        state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE, every)
+        reward_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_REWARD,
+                                                contract.STREAM_QOS)
+        state_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_STATE,
+                                               contract.STREAM_QOS)
 
         def on_action(msg):
             try:
