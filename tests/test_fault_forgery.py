@@ -38,19 +38,26 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
     state_publishers = monitor.counter(AGENT_STATUS, 'state_publishers')   # env and rogue
     log = stop_rogue(rogue[0])
     answered = rogue_figure(log, 'answered')
-    # Every forged reward and state is refused as another writer's (two per answer).
-    monitor.spin_until(lambda: monitor.counter(AGENT_STATUS, 'rejected_foreign')
-                       >= 2 * answered, 10)
+    # Every forged reward and state is refused as another writer's (two per answer), or was
+    # dropped by the middleware before the agent could take it: under load a repaired loss
+    # delivers a burst of the rogue's answers at once, more than the reader's history holds.
+    def refused_or_lost():
+        return (monitor.counter(AGENT_STATUS, 'rejected_foreign')
+                + monitor.counter(AGENT_STATUS, 'lost_foreign'))
+    monitor.spin_until(lambda: refused_or_lost() >= 2 * answered, 10)
     foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+    lost_foreign = monitor.counter(AGENT_STATUS, 'lost_foreign')
     q = monitor.q_table
     exact = exact_value(q)
     report('forged_terminal', forged_answers=answered, agent_rejected_foreign=foreign,
+           agent_lost_foreign=lost_foreign, agent_lost=monitor.counter(AGENT_STATUS, 'lost'),
            state_publishers=state_publishers,
            republished=monitor.counter(ENV_STATUS, 'republished'), exact_greedy=exact)
     assert answered > 10000, log
     assert state_publishers == 2 and '2 publishers on state' in agent_log(run_harness)
     # (+2: a reward and a state sent just before the rogue stopped, not yet counted by it)
-    assert 2 * answered <= foreign <= 2 * answered + 2, (foreign, answered)
+    assert 2 * answered <= foreign + lost_foreign <= 2 * answered + 2, \
+        (foreign, lost_foreign, answered)
     assert np.array_equal(q, in_process_q_table(seed, EPISODES))
     assert exact >= CONVERGED
 

@@ -33,7 +33,7 @@ from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription, take_only_from
 from rl_runtime.node_main import run_node
-from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
+from rl_runtime.writer_ids import GUID_PREFIX_BYTES, lost_messages, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
@@ -613,6 +613,11 @@ class AgentNode(Node):
         counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
         counters['matched_action'] = sum(s.action_pub.get_subscription_count()
                                          for s in self.streams)
+        # Dropped by the middleware unseen (a burst overflowed the reader's history).
+        lost = [lost_messages(sub, s.participant) for s in self.streams
+                for sub in (s.state_sub, s.reward_sub)]
+        counters['lost'] = sum(own for own, _ in lost)
+        counters['lost_foreign'] = sum(other for _, other in lost)
         rule = self.core.rule if self.core is not None else None
         if rule is not None:   # the stopping rule: values as text beside the counters
             counters.update(evaluations=rule.evaluations, stop_reason=rule.decision.reason,

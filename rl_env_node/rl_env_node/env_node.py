@@ -28,6 +28,7 @@ from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.writer_ids import lost_messages
 
 START_MODES = ('auto', 'on_reset')
 
@@ -270,7 +271,9 @@ class EnvNode(Node):
                         # Readers this node's stream writers have matched: a launcher starts
                         # the episodes once they match every reader of the graph.
                         matched_state=self.state_pub.get_subscription_count(),
-                        matched_reward=self.reward_pub.get_subscription_count())
+                        matched_reward=self.reward_pub.get_subscription_count(),
+                        # Dropped by the middleware unseen (a burst overflowed the history).
+                        lost=sum(lost_messages(self.action_sub, None)))
         warnings = []
         if publishers > 1 or len(agents) > 1:
             warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '

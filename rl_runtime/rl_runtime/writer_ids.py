@@ -85,13 +85,20 @@ class WriterTake:
     A message longer than ``max_bytes``, or written by a participant other than ``only_from``
     (a GUID prefix; None: any), comes as ``b''`` (what every decoder refuses as malformed)
     without being copied into Python: a flood of oversized or foreign messages costs the copy
-    out of the middleware only, not a fresh megabyte-sized bytes object each."""
+    out of the middleware only, not a fresh megabyte-sized bytes object each.
+
+    ``lost``: per writer GID, how many of its messages the middleware dropped before they
+    could be taken (gaps in the writer's sequence numbers after its first message taken: the
+    reader's history overflowed, or the writer no longer held them to repair a loss). A
+    KEEP_LAST reader drops silently: no "message lost" event is raised for it."""
 
     def __init__(self, subscription, libraries, max_bytes: int | None = None):
         self.rcl, self.rcutils = libraries
         self.handle = subscription.handle
         self.max_bytes = max_bytes
         self.only_from: bytes | None = None
+        self.last_sequence: dict[bytes, int] = {}
+        self.lost: dict[bytes, int] = {}
         self.message = _SerializedMessage()
         self.info = _MessageInfo()
         allocator = self.rcutils.rcutils_get_default_allocator()
@@ -107,6 +114,11 @@ class WriterTake:
             ret = self._take(self.handle.pointer, self._message_ref, self._info_ref, None)
         if ret == RCL_RET_OK:
             gid = bytes(self.info.publisher_gid.data)
+            sequence = self.info.publication_sequence_number
+            last = self.last_sequence.get(gid)
+            self.last_sequence[gid] = sequence
+            if last is not None and sequence > last + 1:
+                self.lost[gid] = self.lost.get(gid, 0) + sequence - last - 1
             length = self.message.buffer_length
             if (self.max_bytes is not None and length > self.max_bytes) or (
                     self.only_from is not None and gid[:GUID_PREFIX_BYTES] != self.only_from):
@@ -128,6 +140,17 @@ def writer_take(subscription, max_bytes: int | None = None) -> WriterTake | None
     available (another middleware, no ctypes binding)."""
     libraries = _libraries()
     return None if libraries is None else WriterTake(subscription, libraries, max_bytes)
+
+
+def lost_messages(subscription, participant: bytes | None) -> tuple[int, int]:
+    """(messages of ``participant``'s writers, of all other writers) that the middleware
+    dropped before ``subscription`` (created with a :class:`WriterTake`) took them; (0, 0)
+    without one."""
+    take = getattr(subscription, '_rl_writer_take', None)
+    if take is None:
+        return 0, 0
+    own = sum(n for gid, n in take.lost.items() if gid[:GUID_PREFIX_BYTES] == participant)
+    return own, sum(take.lost.values()) - own
 
 
 def participant(gid: bytes | None) -> bytes | None:
