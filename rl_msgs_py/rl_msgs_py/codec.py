@@ -122,19 +122,27 @@ def _matrix(msg, dtype, row_label: str, col_label: str, cols: int | None,
     return [int(v) for v in header], view.data[h:].reshape(rows, n_cols)
 
 
-def _ids(m: np.ndarray) -> np.ndarray:
-    """The id columns (env_index, episode_id, step_id) as int64, checked in one pass."""
-    if m.shape[0] == 1:   # one row: plain Python beats numpy's per-call cost
-        values = m[0, :3].tolist()
+def _columns(m: np.ndarray) -> np.ndarray:
+    """The (rows, fields) matrix as (fields, rows), each field contiguous: one copy out of the
+    message, after which every check and every consumer reads whole columns (strided ones
+    made the servers a third slower per batch)."""
+    return np.ascontiguousarray(m.T)
+
+
+def _ids(cols: np.ndarray) -> np.ndarray:
+    """The id columns (env_index, episode_id, step_id) of ``cols`` as a (3, rows) int64 array,
+    checked in one pass."""
+    ids = cols[:3]
+    if cols.shape[1] == 1:   # one row: plain Python beats numpy's per-call cost
+        values = ids[:, 0].tolist()
         if not all(math.isfinite(v) and v == int(v) for v in values):
             raise ContractError(MALFORMED, 'env_index, episode_id and step_id must be whole '
                                            'numbers')
         for name, v in zip(contract.HEADER_FIELDS, values):
             if v < 0:
                 raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
-        return np.array([values], dtype=np.int64)
-    ids = m[:, :3]
-    if m.dtype != np.int64:
+        return np.array(values, dtype=np.int64).reshape(3, 1)
+    if cols.dtype != np.int64:
         # NaN, infinities, fractions and values beyond int64 do not survive the round trip
         # (one cast and one comparison: half the cost of testing each property).
         with np.errstate(invalid='ignore'):
@@ -144,7 +152,7 @@ def _ids(m: np.ndarray) -> np.ndarray:
                                            'numbers')
         ids = whole
     if ids.min() < 0:
-        name = contract.HEADER_FIELDS[int(np.flatnonzero((ids < 0).any(axis=0))[0])]
+        name = contract.HEADER_FIELDS[int(np.flatnonzero((ids < 0).any(axis=1))[0])]
         raise ContractError(OUT_OF_RANGE, f'{name} must be non-negative')
     return ids
 
@@ -174,11 +182,11 @@ def _general_decode_state(msg, observation_size: int = 1,
     fields = contract.state_fields(observation_size)
     (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV, _label(fields),
                                  len(fields), contract.STREAM_HEADER_FIELDS, max_rows)
-    ids = _ids(m)
-    observation = m[:, 3:]
-    if not np.isfinite(observation).all():
+    cols = _columns(m)
+    ids = _ids(cols)
+    if not np.isfinite(cols[3:]).all():
         raise ContractError(MALFORMED, 'observation must be finite')
-    return StateBatch(ids[:, 0], ids[:, 1], ids[:, 2], observation.copy(), run_id, batch)
+    return StateBatch(ids[0], ids[1], ids[2], np.ascontiguousarray(cols[3:].T), run_id, batch)
 
 
 # --- reward ---------------------------------------------------------------------------------
@@ -201,15 +209,15 @@ def _general_decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
     (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV,
                                  _label(contract.REWARD_FIELDS), len(contract.REWARD_FIELDS),
                                  contract.STREAM_HEADER_FIELDS, max_rows)
-    ids = _ids(m)
-    if not np.isfinite(m[:, 3]).all():
+    cols = _columns(m)
+    ids = _ids(cols)
+    if not np.isfinite(cols[3]).all():
         raise ContractError(MALFORMED, 'reward must be finite')
-    flags = m[:, 4:6]
+    flags = cols[4:6]
     if not ((flags == 0.0) | (flags == 1.0)).all():
         raise ContractError(MALFORMED, 'terminated and truncated must be 0 or 1')
-    flags = flags.astype(bool)
-    return RewardBatch(ids[:, 0], ids[:, 1], ids[:, 2], m[:, 3].copy(), flags[:, 0],
-                       flags[:, 1], run_id, batch)
+    return RewardBatch(ids[0], ids[1], ids[2], cols[3], flags[0] == 1.0, flags[1] == 1.0,
+                       run_id, batch)
 
 
 # --- action ---------------------------------------------------------------------------------
@@ -236,8 +244,9 @@ def _general_decode_action(msg, max_rows: int | None = None) -> ActionBatch:
     (run_id, batch, agent_id), m = _matrix(
         msg, np.int64, contract.ROW_AXIS_ENV, _label(contract.ACTION_FIELDS),
         len(contract.ACTION_FIELDS), contract.ACTION_HEADER_FIELDS, max_rows)
-    ids = _ids(m)
-    return ActionBatch(ids[:, 0], ids[:, 1], ids[:, 2], m[:, 3].copy(), run_id, batch, agent_id)
+    cols = _columns(m)
+    ids = _ids(cols)
+    return ActionBatch(ids[0], ids[1], ids[2], cols[3], run_id, batch, agent_id)
 
 
 # --- per-step env info (a bandit's regret) ----------------------------------------------------
@@ -269,17 +278,18 @@ def decode_regret(msg) -> RegretBatch:
     (run_id, batch), m = _matrix(msg, np.float64, contract.ROW_AXIS_ENV,
                                  _label(contract.REGRET_FIELDS), len(contract.REGRET_FIELDS),
                                  contract.STREAM_HEADER_FIELDS)
-    ids = _ids(m)
-    regret = m[:, 3:5]
+    cols = _columns(m)
+    ids = _ids(cols)
+    regret = cols[3:5]
     if not np.isfinite(regret).all():
         raise ContractError(MALFORMED, 'regret must be finite')
     if (regret < 0.0).any():
         raise ContractError(OUT_OF_RANGE, 'regret is never negative')
-    optimal = m[:, 5]
+    optimal = cols[5]
     if not ((optimal == 0.0) | (optimal == 1.0)).all():
         raise ContractError(MALFORMED, 'optimal must be 0 or 1')
-    return RegretBatch(ids[:, 0], ids[:, 1], ids[:, 2], regret[:, 0].copy(), regret[:, 1].copy(),
-                       optimal.astype(bool), run_id, batch)
+    return RegretBatch(ids[0], ids[1], ids[2], regret[0], regret[1], optimal == 1.0,
+                       run_id, batch)
 
 
 # --- the arms' true values (bandits, for observers) -----------------------------------------
