@@ -4,25 +4,31 @@ The agent follows the DDS participant that published the run's description
 (rl_runtime.writer_ids): state and reward messages of any other writer are foreign, whatever
 run id they carry. So a rogue that knows the run id (it is in the latched description) and
 answers every action at once with "reward 1, terminated", a forged description of another env,
-or a replayed bag (our own contract-2 recording, or bags/sample, which is contract 1) leave the
+or a replayed bag (our own recording of another run, or bags/sample) leave the
 training exactly what it is without them: the Q-table is the in-process run's with the same
 seeds, and its greedy policy is near-optimal.
 """
 import os
+import re
+import time
 
 import numpy as np
 from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
                          exact_value, report, rogue_figure, rogue_hook, stop_rogue, train,
                          wait_log)
 from ros_harness import in_process_q_table
+from std_msgs.msg import String
 
+from rl_agent_node.agent_node import DESCRIPTION_GRACE, RESUBSCRIBE_PERIOD
 from rl_bag.launch import Recording
+from rl_msgs_py import contract
 from rl_runtime.launching import resolve_executable
 from rl_runtime.run_launch import start_run
 
 SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
                       'sample')
 STREAM_TOPICS = ('state', 'reward', 'action', 'description')
+REFUSED_RUN = re.compile(r'run ([0-9a-f]+) is described by a node other than the one it names')
 
 
 def agent_log(run_harness):
@@ -108,7 +114,8 @@ def player(run_harness, bag, source, target, name):
 def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     """Our own recording of another run, looping into the live namespace from before the env
     and agent start (so its description, latched, is the first one the agent sees), and
-    bags/sample (contract 1) from when they are up, until training has ended."""
+    bags/sample (a run of /sample/env_node) from when they are up, until training has ended.
+    Both are another run's messages: refused as foreign, their descriptions as replayed."""
     bag = record_short_run(run_harness, tmp_path)
     seed, players = 13, []
 
@@ -121,24 +128,43 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
                                                            'player_v2'),
                        before_start=lambda m: start_player(m, SAMPLE, '/sample', '/live',
                                                            'player_v1'))
-    monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'rejected_malformed') > 100, 10)
+    # Both players' descriptions reached the agent and were refused (two runs named).
+    monitor.spin_until(lambda: len(set(REFUSED_RUN.findall(agent_log(run_harness)))) >= 2, 10)
     for proc in players:
         assert proc.poll() is None, proc.log()       # still looping: replayed throughout
     q = monitor.q_table
     exact = exact_value(q)
     agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
-    agent_malformed = monitor.counter(AGENT_STATUS, 'rejected_malformed')
     env_foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
-    env_malformed = monitor.counter(ENV_STATUS, 'rejected_malformed')
     report('replayed_bags', agent_rejected_foreign=agent_foreign,
-           agent_rejected_malformed=agent_malformed, env_rejected_foreign=env_foreign,
-           env_rejected_malformed=env_malformed, exact_greedy=exact)
+           env_rejected_foreign=env_foreign, exact_greedy=exact)
     log = agent_log(run_harness)
     assert 'env restarted' not in log
-    assert 'a replayed bag?' in log                   # our recording's description, refused
-    # The sample's contract-1 messages are refused when they arrive (malformed, counted), but
-    # in some runs the sample player's messages never reached the nodes at all (its
-    # publishers in the graph, no delivery; cause not found): not asserted until understood.
-    assert agent_foreign > 100 and env_foreign > 100  # our recording's states and actions
+    assert len(set(REFUSED_RUN.findall(log))) == 2, log   # each bag's run, refused
+    assert 'a replayed bag?' in log
+    assert agent_foreign > 100 and env_foreign > 100  # the bags' states and actions
     assert np.array_equal(q, in_process_q_table(seed, EPISODES))
     assert exact >= CONVERGED
+
+
+def test_a_description_writer_never_heard_from_is_subscribed_again_for_once(run_harness):
+    """A latched description pushed out of the agent's reader is never sent again to it; the
+    agent notices a description writer it never heard from and subscribes again, which also
+    redelivers the env's. A writer that never publishes stands for the lost one here: it costs
+    one new subscription, not one every period, and the run goes on."""
+    monitor = run_harness.monitor('/silent')
+    silent = monitor.create_publisher(String, '/silent/description', contract.LATCHED_QOS)
+    start_run(run_harness.launch, monitor, '/silent', env_parameters={'seed': 3},
+              agent_parameters=agent_parameters(3, 100))
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 100, 300)
+    patience = DESCRIPTION_GRACE + RESUBSCRIBE_PERIOD + 2
+    assert monitor.spin_until(
+        lambda: monitor.counter(AGENT_STATUS, 'description_resubscriptions') == 1, patience), \
+        monitor.status(AGENT_STATUS)
+    deadline = time.monotonic() + patience        # and no second one for the same writer
+    monitor.spin_until(lambda: time.monotonic() > deadline, patience + 1)
+    assert monitor.counter(AGENT_STATUS, 'description_resubscriptions') == 1
+    log = agent_log(run_harness)
+    assert log.count('writer(s) never arrived; subscribing again') == 1, log
+    assert 'env found' in log and 'env restarted' not in log
+    assert silent.get_subscription_count() >= 1

@@ -31,7 +31,7 @@ from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import create_hot_subscription, take_only_from
+from rl_runtime.hot_path import create_hot_subscription, take_only_from, takes_writers
 from rl_runtime.node_main import run_node
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, lost_messages, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
@@ -47,6 +47,10 @@ DISPUTED = b'disputed'
 # The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
 # endpoints from DDS discovery before it learns which node owns them).
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+# A description writer in the graph this long without a description taken from it: it was
+# lost (pushed out of the reader), and the agent subscribes again, at most once a period.
+DESCRIPTION_GRACE = 2.0
+RESUBSCRIBE_PERIOD = 5.0
 
 
 @dataclass(frozen=True)
@@ -108,12 +112,14 @@ class EnvStream:
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
                                                 contract.STREAM_QOS)
         # The description is taken with its writer's GID: the run is bound to that participant.
-        create_hot_subscription(node, String, topic(contract.TOPIC_DESCRIPTION),
-                                self.on_description_data, contract.LATCHED_QOS,
-                                with_writer=True)
+        self.description_sub = self.subscribe_descriptions()
+        self.heard: set[bytes] = set()              # description writers taken from
+        self.unheard_since: dict[bytes, float] = {}  # writers in the graph, not yet taken from
+        self.retried: set[bytes] = set()             # writers subscribed again for
+        self.resubscribed_at = float('-inf')
         if node.needs_model:
             node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
-                                     self.on_model, contract.LATCHED_QOS)
+                                     self.on_model, contract.LATCHED_READER_QOS)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
         # state finds its reward in and is answered at once instead of being held.
         self.reward_sub = create_hot_subscription(
@@ -125,7 +131,39 @@ class EnvStream:
 
     # --- slow path: descriptions and models --------------------------------------------------
 
+    def subscribe_descriptions(self):
+        return create_hot_subscription(self.node, String, self.description_topic,
+                                       self.on_description_data, contract.LATCHED_READER_QOS,
+                                       with_writer=True)
+
+    def recover_lost_descriptions(self) -> None:
+        """A latched description pushed out of the reader before it was taken (by a burst of
+        other writers' descriptions) is never sent again to that reader; a new reader gets
+        every writer's latest at once. So when a description writer has been in the graph for
+        DESCRIPTION_GRACE without one taken from it, the agent subscribes again."""
+        now = time.monotonic()
+        if now - self.resubscribed_at < RESUBSCRIBE_PERIOD or \
+                not takes_writers(self.description_sub):
+            return
+        writers = {bytes(info.endpoint_gid)
+                   for info in self.node.get_publishers_info_by_topic(self.description_topic)}
+        self.unheard_since = {w: self.unheard_since.get(w, now) for w in writers - self.heard}
+        # Once per writer: one that never publishes, or offers an incompatible QoS, costs one.
+        overdue = [w for w, since in self.unheard_since.items()
+                   if now - since >= DESCRIPTION_GRACE and w not in self.retried]
+        if not overdue:
+            return
+        self.node.get_logger().info(f'{self.state_topic}: the description of '
+                                    f'{len(overdue)} writer(s) never arrived; subscribing again')
+        self.node.destroy_subscription(self.description_sub)
+        self.description_sub = self.subscribe_descriptions()
+        self.retried.update(self.unheard_since)
+        self.resubscribed_at = now
+        self.node.counters['description_resubscriptions'] += 1
+
     def on_description_data(self, data: bytes, writer: bytes | None) -> None:
+        if writer is not None:
+            self.heard.add(writer)
         try:
             msg = deserialize_message(data, String)
         except Exception as exc:  # noqa: BLE001 - whatever the bytes are, they are not ours
@@ -238,7 +276,8 @@ class AgentNode(Node):
         self.core: AgentCore | None = None
         self.rows = 0                      # env rows numbered so far (all streams)
         self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
-                         'rejected_out_of_range': 0, 'rejected_foreign': 0}
+                         'rejected_out_of_range': 0, 'rejected_foreign': 0,
+                         'description_resubscriptions': 0}
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
         self.snapshot_transitions = -1
@@ -582,6 +621,7 @@ class AgentNode(Node):
     def on_housekeeping(self) -> None:
         self.publish_stats()
         for stream in self.streams:
+            stream.recover_lost_descriptions()
             if stream.candidates:
                 self.try_bind(stream)
         if self.checkpoint_due:

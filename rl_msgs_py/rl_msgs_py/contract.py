@@ -115,6 +115,17 @@ LATCHED_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
+# What a reader of latched topics that several writers may share keeps (the agent's
+# `description` and `model`): on discovery every writer's latched message arrives at once, and
+# at depth 1 a replayed bag's description pushed the env's out before it was taken (latched
+# messages are not sent again).
+LATCHED_READER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 # Episode statistics: latched with a long history, so a monitor, plot or recorder that joins
 # late (or whose discovery loses the race with a fast first episode) still sees every episode
 # of the last thousand.
@@ -216,5 +227,5 @@ TOPICS = {
 }
 # The QoS profiles by the names README.md gives them.
 QOS_PROFILES = {'stream': STREAM_QOS, 'stream reader': STREAM_READER_QOS,
-                'latched': LATCHED_QOS, 'stats': STATS_QOS, 'monitor': MONITOR_QOS,
+                'latched': LATCHED_QOS, 'latched reader': LATCHED_READER_QOS, 'stats': STATS_QOS, 'monitor': MONITOR_QOS,
                 'snapshot': SNAPSHOT_QOS, 'view': VIEW_QOS}

@@ -65,6 +65,12 @@ def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
     return subscription
 
 
+def takes_writers(subscription) -> bool:
+    """Whether ``subscription``'s callback gets each message's writer GID (the middleware
+    hands it over)."""
+    return getattr(subscription, '_rl_writer_take', None) is not None
+
+
 def take_only_from(subscription, participant: bytes | None) -> None:
     """Messages of ``subscription`` (created ``with_writer``) from any participant but
     ``participant`` (a GUID prefix; None: any) reach its callback as ``b''``, with their GID,
