@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from rl_msgs_py import contract
 from rl_runtime import hot_path
-from rl_runtime.writer_ids import lost_messages, participant
+from rl_runtime.writer_ids import participant
 
 
 @pytest.fixture
@@ -110,5 +110,5 @@ def test_messages_pushed_out_of_the_readers_history_are_counted_lost_by_writer(n
     assert burst('theirs', 1) == 2
     assert burst('mine', 300) == 12                    # the newest 10 of 300 taken
     assert burst('theirs', 50) == 22
-    assert lost_messages(subscription, participant(gids['mine'])) == (290, 40)
-    assert lost_messages(subscription, participant(gids['theirs'])) == (40, 290)
+    assert hot_path.lost_messages(subscription, participant(gids['mine'])) == (290, 40)
+    assert hot_path.lost_messages(subscription, participant(gids['theirs'])) == (40, 290)

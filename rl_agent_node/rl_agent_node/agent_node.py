@@ -31,9 +31,10 @@ from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import create_hot_subscription, take_only_from, takes_writers
+from rl_runtime.hot_path import (create_hot_subscription, lost_messages, take_only_from,
+                                 takes_writers)
 from rl_runtime.node_main import run_node
-from rl_runtime.writer_ids import GUID_PREFIX_BYTES, lost_messages, participant
+from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 

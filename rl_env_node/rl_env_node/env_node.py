@@ -25,10 +25,9 @@ from rl_env_node.env_server import (TWO_LANES_FROM, EnvServer, RepublishPolicy, 
 from rl_env_node.envs.registry import ENVIRONMENTS
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import create_hot_subscription
+from rl_runtime.hot_path import create_hot_subscription, lost_messages
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
-from rl_runtime.writer_ids import lost_messages
 
 START_MODES = ('auto', 'on_reset')
 

@@ -227,5 +227,6 @@ TOPICS = {
 }
 # The QoS profiles by the names README.md gives them.
 QOS_PROFILES = {'stream': STREAM_QOS, 'stream reader': STREAM_READER_QOS,
-                'latched': LATCHED_QOS, 'latched reader': LATCHED_READER_QOS, 'stats': STATS_QOS, 'monitor': MONITOR_QOS,
-                'snapshot': SNAPSHOT_QOS, 'view': VIEW_QOS}
+                'latched': LATCHED_QOS, 'latched reader': LATCHED_READER_QOS,
+                'stats': STATS_QOS, 'monitor': MONITOR_QOS, 'snapshot': SNAPSHOT_QOS,
+                'view': VIEW_QOS}

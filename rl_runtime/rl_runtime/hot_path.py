@@ -71,6 +71,18 @@ def takes_writers(subscription) -> bool:
     return getattr(subscription, '_rl_writer_take', None) is not None
 
 
+def lost_messages(subscription, participant: bytes | None) -> tuple[int, int]:
+    """(messages of ``participant``'s writers, of all other writers) that the middleware
+    dropped before ``subscription`` took them (see :class:`writer_ids.WriterTake`); (0, 0)
+    where it does not take writers."""
+    take = getattr(subscription, '_rl_writer_take', None)
+    if take is None:
+        return 0, 0
+    own = sum(n for gid, n in take.lost.items()
+              if gid[:writer_ids.GUID_PREFIX_BYTES] == participant)
+    return own, sum(take.lost.values()) - own
+
+
 def take_only_from(subscription, participant: bytes | None) -> None:
     """Messages of ``subscription`` (created ``with_writer``) from any participant but
     ``participant`` (a GUID prefix; None: any) reach its callback as ``b''``, with their GID,

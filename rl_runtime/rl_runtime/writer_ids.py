@@ -142,17 +142,6 @@ def writer_take(subscription, max_bytes: int | None = None) -> WriterTake | None
     return None if libraries is None else WriterTake(subscription, libraries, max_bytes)
 
 
-def lost_messages(subscription, participant: bytes | None) -> tuple[int, int]:
-    """(messages of ``participant``'s writers, of all other writers) that the middleware
-    dropped before ``subscription`` (created with a :class:`WriterTake`) took them; (0, 0)
-    without one."""
-    take = getattr(subscription, '_rl_writer_take', None)
-    if take is None:
-        return 0, 0
-    own = sum(n for gid, n in take.lost.items() if gid[:GUID_PREFIX_BYTES] == participant)
-    return own, sum(take.lost.values()) - own
-
-
 def participant(gid: bytes | None) -> bytes | None:
     """The participant (GUID prefix) of a writer's GID; None for an unknown writer."""
     return None if gid is None else gid[:GUID_PREFIX_BYTES]
