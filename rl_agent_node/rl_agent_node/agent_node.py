@@ -676,8 +676,8 @@ class AgentNode(Node):
                                 f'{publishers} publishers on {stream.state_topic}')
         for warning in warnings:
             self.get_logger().warn(warning, throttle_duration_sec=10.0)
-        level = DiagnosticStatus.WARN if warnings or any(
-            v for k, v in counters.items() if k.startswith('rejected_')) else DiagnosticStatus.OK
+        # WARN with a warning; otherwise the codec's rule (anything rejected or lost).
+        level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
             f'{self.get_fully_qualified_name()}: env input', self.config.algorithm, counters,
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))

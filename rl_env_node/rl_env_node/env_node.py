@@ -287,8 +287,8 @@ class EnvNode(Node):
         for warning in warnings:
             self.get_logger().warn(warning)
         self.reported = counters
-        level = DiagnosticStatus.WARN if warnings or any(
-            v for k, v in counters.items() if k.startswith('rejected_')) else DiagnosticStatus.OK
+        # WARN with a warning; otherwise the codec's rule (anything rejected or lost).
+        level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
             f'{self.get_fully_qualified_name()}: action input', self.config.env_id, counters,
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))

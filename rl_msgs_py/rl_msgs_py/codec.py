@@ -399,13 +399,16 @@ def decode_description(msg: String) -> dict:
 def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
                        message: str = '', stamp=None, level=None) -> DiagnosticArray:
     """Counters (cumulative since the node started) as one ``DiagnosticStatus``: WARN once
-    anything was rejected (or when ``level`` says so), with ``message`` or a summary."""
+    anything was rejected or lost (``rejected_*``, ``lost*``), or when ``level`` says so, with
+    ``message`` or a summary."""
     rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
+    lost = sum(v for k, v in counters.items() if k.startswith('lost'))
+    trouble = ', '.join(part for part in (f'{rejected} messages rejected' if rejected else '',
+                                          f'{lost} lost' if lost else '') if part)
     status = DiagnosticStatus(
         level=level if level is not None else (
-            DiagnosticStatus.WARN if rejected else DiagnosticStatus.OK),
-        name=name, hardware_id=hardware_id,
-        message=message or (f'{rejected} messages rejected' if rejected else 'ok'),
+            DiagnosticStatus.WARN if trouble else DiagnosticStatus.OK),
+        name=name, hardware_id=hardware_id, message=message or trouble or 'ok',
         values=[KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())])
     out = DiagnosticArray(status=[status])
     if stamp is not None:

@@ -67,6 +67,16 @@ def test_diagnostics_round_trip():
         'env: action input': {'accepted': 10, 'rejected_stale': 2}}
 
 
+@pytest.mark.parametrize('counters,level,message', [
+    ({'accepted': 10, 'lost': 0, 'rejected_stale': 0}, b'\x00', 'ok'),
+    ({'accepted': 10, 'lost': 3, 'lost_foreign': 4}, b'\x01', '7 lost'),
+    ({'rejected_stale': 2, 'lost': 1}, b'\x01', '2 messages rejected, 1 lost'),
+])
+def test_diagnostics_warn_once_anything_was_rejected_or_lost(counters, level, message):
+    status = codec.encode_diagnostics('agent: env input', 'q_learning', counters).status[0]
+    assert (status.level, status.message) == (level, message)
+
+
 HEADER = [7, 1, 9]   # run id, batch, agent id
 
 
