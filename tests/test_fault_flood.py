@@ -79,7 +79,11 @@ def flooded_run(run_harness, namespace: str, rogues: dict[str, list[str]], nice:
     figures.update(rogue_rate_per_s=sum(sent.values()) / (end - flood['start']),
                    longest_env_diagnostics_gap_s=gaps[ENV_STATUS],
                    longest_agent_diagnostics_gap_s=gaps[AGENT_STATUS],
-                   exact_greedy=exact_value(monitor.q_table))
+                   exact_greedy=exact_value(monitor.q_table),
+                   # what the middleware dropped unseen (a flood outruns a reader's history)
+                   env_lost=monitor.counter(ENV_STATUS, 'lost'),
+                   agent_lost=monitor.counter(AGENT_STATUS, 'lost'),
+                   agent_lost_foreign=monitor.counter(AGENT_STATUS, 'lost_foreign'))
     assert all(count > 100 for count in sent.values()), sent
     assert all(gap < DIAGNOSTICS_GAP for gap in gaps.values()), gaps
     # Not disturbed at all: the Q-table of the same seeded run without any rogue.
