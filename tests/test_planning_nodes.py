@@ -11,12 +11,13 @@ from rl_agent_node.finite_horizon import policy_return
 from rl_agent_node.planning import ValueIteration, ValueIterationConfig
 from rl_agent_node.q_learning import QLearningConfig
 from rl_agent_node.q_network import QNetworkConfig
+from rl_core.tabular_model import TabularModel
 from rl_experiments.in_process import run_in_process
 from rl_experiments.node_run import (agent_parameters, env_parameters, matches_snapshots,
                                  run_through_nodes)
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import contract
-from rl_msgs_py.model_codec import decode_model
+from rl_msgs_py.model_codec import decode_model, encode_model
 from rl_runtime.node_main import EXIT_BAD_PARAMETER
 
 DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
@@ -118,3 +119,32 @@ def test_q_network_learns_slippery_4x4_through_the_nodes(rclpy_context, tmp_path
           f'{evals.size} episodes, exact {exact:.3f} ({run.seconds:.0f} s)')
     assert evals.size == 500 and rate >= 0.70 and exact >= 0.70
     assert abs(rate - exact) < 4 * stderr
+
+
+def test_a_model_latched_by_another_participant_is_never_planned_with(run_harness):
+    """A forged model (every reward moved to state 1) latched before the agent starts, and
+    the agent up before the env: the agent keeps models by the participant that latched
+    them, and plans with the one of the env it binds."""
+    ns = '/forged_model'
+    monitor = run_harness.monitor(ns)
+    real = tabular_model(make_frozen_lake(DETERMINISTIC))
+    forged = TabularModel(real.transition, np.zeros_like(real.reward), real.terminal,
+                          real.start)
+    forged.reward[:, :, 1] = 1.0
+    rogue = monitor.create_publisher(Float64MultiArray, f'{ns}/{contract.TOPIC_MODEL}',
+                                     contract.LATCHED_QOS)
+    rogue.publish(encode_model(forged))
+    agent = run_harness.start_agent(namespace=ns, parameters={
+        'algorithm': 'value_iteration', 'discount': 0.9, 'reward_convention': 'survey',
+        'mode': 'eval'})
+    assert monitor.spin_until(lambda: 'model received' in run_harness.log(agent), 30), \
+        run_harness.log(agent)                      # the forged one, before any env
+    run_harness.start_env(namespace=ns, parameters={'is_slippery': False})
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 5
+                              and monitor.q_table is not None, 60)
+    want = ValueIteration(ValueIterationConfig(discount=0.9, reward_convention='survey')).plan(
+        real)
+    assert np.allclose(monitor.q_table, want.q, atol=1e-9)
+    assert all(e['return'] == 1.0 and e['length'] == 6
+               for e in monitor.evaluation_episodes()[:5])
+    assert run_harness.log(agent).count('model received') == 2

@@ -52,6 +52,8 @@ UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 # lost (pushed out of the reader), and the agent subscribes again, at most once a period.
 DESCRIPTION_GRACE = 2.0
 RESUBSCRIBE_PERIOD = 5.0
+# Models kept from participants not (yet) followed: a bound on what a crowd of rogues costs.
+MAX_MODELS = 64
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,7 @@ class EnvStream:
         # state and reward messages of any other writer are foreign, whatever they claim.
         self.participant: bytes | None = None
         self.last_seen = 0.0                   # monotonic time of the bound run's last message
-        self.model = None
+        self.model = None                      # the followed run's env's model
         self.incompatible: set[int] = set()
 
         def topic(name):
@@ -118,9 +120,13 @@ class EnvStream:
         self.unheard_since: dict[bytes, float] = {}  # writers in the graph, not yet taken from
         self.retried: set[bytes] = set()             # writers subscribed again for
         self.resubscribed_at = float('-inf')
+        # Models by the participant that latched them: the run bound is planned with its own
+        # env's model, never with one a rogue or a replayed bag latched first.
+        self.models: dict[bytes | None, object] = {}
         if node.needs_model:
-            node.create_subscription(Float64MultiArray, topic(contract.TOPIC_MODEL),
-                                     self.on_model, contract.LATCHED_READER_QOS)
+            create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_MODEL),
+                                    self.on_model_data, contract.LATCHED_READER_QOS,
+                                    with_writer=True)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
         # state finds its reward in and is answered at once instead of being held.
         self.reward_sub = create_hot_subscription(
@@ -213,16 +219,24 @@ class EnvStream:
                 return _join(info.node_namespace, info.node_name) == description.get('node')
         return None
 
-    def on_model(self, msg: Float64MultiArray) -> None:
-        if self.model is not None:
+    def on_model_data(self, data: bytes, writer: bytes | None) -> None:
+        publisher = participant(writer)
+        if publisher in self.models:
             return
         try:
-            self.model = model_codec.decode_model(msg)
+            model = model_codec.decode_model(deserialize_message(data, Float64MultiArray))
         except codec.ContractError as exc:
             self.node.counters[f'rejected_{exc.reason}'] += 1
             return
-        self.node.get_logger().info(f'model received: {self.model.n_states} states x '
-                                    f'{self.model.n_actions} actions')
+        except Exception:  # noqa: BLE001 - whatever the bytes are, they are not a model
+            self.node.counters['rejected_malformed'] += 1
+            return
+        if len(self.models) >= MAX_MODELS:   # the oldest not bound goes
+            oldest = next((p for p in self.models if p != self.participant), None)
+            self.models.pop(oldest, None)
+        self.models[publisher] = model
+        self.node.get_logger().info(f'model received: {model.n_states} states x '
+                                    f'{model.n_actions} actions')
         self.node.try_bind(self)
 
     # --- hot path ---------------------------------------------------------------------------
@@ -432,13 +446,6 @@ class AgentNode(Node):
         if stream.server is not None and \
                 time.monotonic() - stream.last_seen < self.config.rebind_after:
             return
-        if self.needs_model and stream.model is None:
-            newest = stream.candidates[list(stream.candidates)[-1]][0]
-            if newest.get('model') is False and self.core is None:
-                raise ConfigError('algorithm' if self.entry.needs_model else 'stop_rule',
-                                  f'needs the env\'s model, and {newest.get("env_id")} '
-                                  f'publishes none')
-            return
         if self.gradient_link is not None and not self.gradient_link.ready:
             return   # nothing to act with before the learner's first parameters
         if not verdicts:
@@ -446,7 +453,16 @@ class AgentNode(Node):
         run_id = list(verdicts)[-1]              # the newest
         if verdicts[run_id] is None:
             return          # the graph does not know its writer yet: at the next try
-        description, writer = stream.candidates.pop(run_id)
+        description, writer = stream.candidates[run_id]
+        model = stream.models.get(participant(writer))
+        if self.needs_model and model is None:   # its own env's model, once it is in
+            if description.get('model') is False and self.core is None:
+                raise ConfigError('algorithm' if self.entry.needs_model else 'stop_rule',
+                                  f'needs the env\'s model, and {description.get("env_id")} '
+                                  f'publishes none')
+            return
+        stream.candidates.pop(run_id)
+        stream.model = model
         stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
         if run_id in stream.incompatible:
             return
