@@ -1,8 +1,7 @@
-"""Helpers for the recording tests: start a recorder first, read bags with third-party readers."""
+"""Helpers for the recording tests: a recorded training run, bags read with third-party readers."""
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy
@@ -62,40 +61,6 @@ def type_hash(type_name: str) -> str:
     package, _, leaf = type_name.partition('/msg/')
     hashes = json.loads((share(package) / 'msg' / f'{leaf}.json').read_text())['type_hashes']
     return next(h['hash_string'] for h in hashes if h['type_name'] == type_name)
-
-
-def wait_matched(bag_dir, namespace, topics=('state', 'reward', 'description'), proc=None,
-                 nodes=()):
-    """Until the recorder's ready file says these topics have a matched publisher and these
-    nodes' parameters are recorded."""
-    import json
-    deadline = time.monotonic() + 60
-    names = [f'{namespace}/{t}' for t in topics]
-    wanted = {f'{namespace}/{n}' for n in nodes}
-    while time.monotonic() < deadline:
-        try:
-            state = json.load(open(str(bag_dir) + '.ready'))
-        except (OSError, ValueError):
-            state = {}
-        matched = state.get('matched', {})
-        if all(matched.get(n, 0) for n in names) and wanted <= set(state.get('parameters', ())):
-            return
-        assert proc is None or proc.poll() is None
-        time.sleep(0.02)
-    raise AssertionError(f'recorder did not match {names} or record {sorted(wanted)}')
-
-
-def start_recorder(harness, bag_dir, namespace, **parameters):
-    ready = str(bag_dir) + '.ready'
-    proc = harness.start_node('rl_bag', 'recorder', name='recorder', namespace=namespace,
-                              parameters={'output': str(bag_dir), 'ready_file': ready,
-                                          **parameters})
-    deadline = time.monotonic() + 60
-    while not os.path.exists(ready):
-        assert proc.poll() is None, harness.log(proc)
-        assert time.monotonic() < deadline, 'recorder not ready within 60 s'
-        time.sleep(0.05)
-    return proc
 
 
 NS = '/rec'

@@ -7,10 +7,10 @@ import time
 from pathlib import Path
 
 import pytest
-from bag_helpers import start_recorder, wait_matched
 
+from rl_bag.launch import Recording
 from rl_bag.reader import Bag
-from rl_runtime.launching import resolve_executable
+from rl_runtime.launching import resolve_executable, wait_until
 
 SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
 # Generous: the tools stop in well under a second; this only bounds a hang.
@@ -55,10 +55,15 @@ def test_the_player_stops_on_a_signal(ros_domain, tmp_path, loop, stop, sigint_i
 
 
 def test_sigterm_closes_the_recording_with_its_metadata(run_harness, tmp_path):
-    bag = tmp_path / 'stopped'
-    recorder = start_recorder(run_harness, bag, '/stop')
+    recording = Recording(str(tmp_path), name='stopped', namespace='/stop',
+                          ready_dir=str(tmp_path))
+    bag = Path(recording.bag_dir)
+    recorder = run_harness.launch.start('recorder', recording.command())
+    assert wait_until(lambda: recording.matched() or recorder.poll() is not None, 60) \
+        and recording.matched(), run_harness.log(recorder)
     env = run_harness.start_env(namespace='/stop')
-    wait_matched(bag, '/stop', topics=('description',), proc=env)
+    assert wait_until(lambda: recording.matched(('description',)) or env.poll() is not None,
+                      60) and recording.matched(('description',)), run_harness.log(env)
     # Matched is not yet received: wait until the latched description is in the file (the
     # recorder flushes twice a second; the reader reads a file still being written).
     deadline = time.monotonic() + 30
