@@ -35,7 +35,9 @@ from rl_msgs_py import codec, contract
 # samples, each slot grown to the largest one seen: in a flood of 1.6 MB messages each process
 # grew to 1.6 GB.)
 OVERSIZED_ROWS = 5_000
-ACTION_KINDS = ('oversized', 'malformed', 'foreign', 'stale')
+# 'oversized' and 'longer' are longer than any valid message (after a few of them the env has
+# DDS ignore the rogue's participant); the others are not, and are refused one by one.
+ACTION_KINDS = ('oversized', 'longer', 'malformed', 'foreign', 'stale')
 INPUT_KINDS = ('oversized', 'malformed', 'foreign')
 
 
@@ -66,16 +68,17 @@ def action_payloads(kinds, run_id: int, rng, oversized_rows: int = OVERSIZED_ROW
     def action(rows, run=run_id, episode=0, step=0, value=0):
         return codec.encode_action_raw(make_action_batch(
             np.arange(rows) % 1, episode, step, value, run, 0, 7))
-    if 'oversized' in kinds:                            # more rows than num_envs
+    one = action(1)
+    if 'oversized' in kinds:                            # many more rows than num_envs
         out.append(action(oversized_rows))
+    if 'longer' in kinds:                               # (for an env of one or two envs)
+        out += [one + b'\x00' * 40,                     # data longer than announced
+                action(3)]                                 # 3 rows, more than num_envs
     if 'malformed' in kinds:
-        one = action(1)
         out += [one.replace(b'env_index', b'env_indey'),   # wrong field label, same size
                 one[:-8],                                  # data shorter than announced
-                one + b'\x00' * 8,                         # data longer than announced
                 b'\x00\x01\x00\x00' + rng.bytes(60),       # not a layout at all
-                b'\x07' * 24,                              # not CDR
-                action(3)]                                 # 3 rows, more than num_envs
+                b'\x07' * 24]                              # not CDR
     if 'foreign' in kinds:                              # another run's action
         out.append(action(1, run=(run_id + 1) % 2**52))
     if 'stale' in kinds:   # the real run, steps no episode reaches (the step limit is 100):

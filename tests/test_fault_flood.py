@@ -5,11 +5,12 @@ one's. The throughput beside an undisturbed run of the same seed is printed (not
 rogues, the nodes and the test share two cores with other work).
 
 * Every kind at a set rate: FLOOD_RATE messages a second from each of two rogue processes, one
-  cycling through every kind of action message the env must refuse (oversized, malformed,
+  cycling through every kind of action message the env must refuse one by one (malformed,
   another run's, stale steps), the other flooding the agent's `state` and `reward` with its
-  own kinds.
+  own kinds. None is longer than a valid message, so nobody is ignored: each is refused.
 * Maximal messages at the full rate of a publisher: 50,000-row messages (1.6 MB, the issue's),
-  as fast as one rclpy publisher sends them, on `action`, then on `state` and `reward`.
+  as fast as one rclpy publisher sends them, on `action`, then on `state` and `reward`. After
+  IGNORE_OVERSIZED_AFTER of them the refusing node has DDS ignore the rogue's participant.
 
 At the full rate of a publisher of *small* messages (``tests/rogue.py NS flood-actions`` without
 ``--rate``, tens of thousands a second) the run stays correct but stops: such a flood outruns
@@ -23,6 +24,7 @@ from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, exact_va
 from ros_harness import in_process_q_table
 
 from rl_msgs_py import contract
+from rl_runtime.writer_ids import IGNORE_OVERSIZED_AFTER
 
 SEED = 2
 # Messages a second from each rogue: twice the lock-step's own message rate at one env.
@@ -83,7 +85,9 @@ def flooded_run(run_harness, namespace: str, rogues: dict[str, list[str]], nice:
                    # what the middleware dropped unseen (a flood outruns a reader's history)
                    env_lost=monitor.counter(ENV_STATUS, 'lost'),
                    agent_lost=monitor.counter(AGENT_STATUS, 'lost'),
-                   agent_lost_foreign=monitor.counter(AGENT_STATUS, 'lost_foreign'))
+                   agent_lost_foreign=monitor.counter(AGENT_STATUS, 'lost_foreign'),
+                   env_ignored=monitor.counter(ENV_STATUS, 'ignored_participants'),
+                   agent_ignored=monitor.counter(AGENT_STATUS, 'ignored_participants'))
     assert all(count > 100 for count in sent.values()), sent
     assert all(gap < DIAGNOSTICS_GAP for gap in gaps.values()), gaps
     # Not disturbed at all: the Q-table of the same seeded run without any rogue.
@@ -96,8 +100,10 @@ def test_floods_of_every_kind_leave_the_run_serving_and_training_unchanged(run_h
     _, calm_seconds = train(run_harness, '/calm', SEED)
     stop_run(run_harness, '/calm')
     monitor, seconds, figures = flooded_run(run_harness, '/flood', {
-        'rogue_actions': ['flood-actions', '--rate', str(FLOOD_RATE)],
-        'rogue_inputs': ['flood-inputs', '--rate', str(FLOOD_RATE)]})
+        'rogue_actions': ['flood-actions', '--rate', str(FLOOD_RATE),
+                          '--kinds', 'malformed,foreign,stale'],
+        'rogue_inputs': ['flood-inputs', '--rate', str(FLOOD_RATE),
+                         '--kinds', 'malformed,foreign']})
     env = {k: monitor.counter(ENV_STATUS, f'rejected_{k}') for k in ('malformed', 'foreign',
                                                                       'stale')}
     agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
@@ -106,6 +112,7 @@ def test_floods_of_every_kind_leave_the_run_serving_and_training_unchanged(run_h
            agent_rejected_foreign=agent_foreign, throughput_vs_undisturbed=calm_seconds / seconds)
     assert all(v > 100 for v in env.values()), env
     assert agent_foreign > 1000
+    assert figures['env_ignored'] == figures['agent_ignored'] == 0
 
 
 def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harness):
@@ -121,4 +128,8 @@ def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harne
         refused = monitor.counter(status, counter.split('_', 1)[1])
         report(f'flood_maximal_{rogue}', **figures, **{counter: refused},
                throughput_vs_undisturbed=calm_seconds / seconds)
-        assert refused > 100
+        # Refused until the refusing node had DDS ignore the rogue (what was already queued
+        # is still refused); the other node never saw a message long enough to ignore anyone.
+        assert refused >= IGNORE_OVERSIZED_AFTER
+        ignored = {'actions': (1, 0), 'inputs': (0, 1)}[rogue]
+        assert (figures['env_ignored'], figures['agent_ignored']) == ignored, figures

@@ -1,7 +1,10 @@
 """The hot path's take with the writer's GID, through DDS between two participants (two ROS
 contexts in this process): what the agent binds a run to, and how it refuses everybody else's
 messages without copying them, and how it counts what the middleware dropped unseen
-(rl_runtime.writer_ids)."""
+(rl_runtime.writer_ids); and, with publisher processes of their own, how a participant that
+floods oversized messages is ignored by DDS."""
+import subprocess
+import sys
 import time
 
 import pytest
@@ -13,7 +16,7 @@ from std_msgs.msg import Float64MultiArray
 
 from rl_msgs_py import contract
 from rl_runtime import hot_path
-from rl_runtime.writer_ids import participant
+from rl_runtime.writer_ids import IGNORE_OVERSIZED_AFTER, dds_participant, participant
 
 
 @pytest.fixture
@@ -112,3 +115,76 @@ def test_messages_pushed_out_of_the_readers_history_are_counted_lost_by_writer(n
     assert burst('theirs', 50) == 22
     assert hot_path.lost_messages(subscription, participant(gids['mine'])) == (290, 40)
     assert hot_path.lost_messages(subscription, participant(gids['theirs'])) == (40, 290)
+
+
+# A publisher process of its own (its own participant): ``PUBLISHER N`` sends, every 5 ms, an
+# N-value message and then a one-value one, until killed.
+PUBLISHER = """
+import sys, time
+import rclpy
+from std_msgs.msg import Float64MultiArray
+from rl_msgs_py import contract
+rclpy.init()
+node = rclpy.create_node('publisher')
+pub = node.create_publisher(Float64MultiArray, 'flood', contract.STREAM_QOS)
+first, second = (Float64MultiArray(data=[1.0] * n) for n in (int(sys.argv[1]), 1))
+while True:
+    pub.publish(first)
+    pub.publish(second)
+    time.sleep(0.005)
+"""
+LIMIT = 1000         # bytes: a one-value message is within, a 10,000-value one is not
+
+
+def flooded(reader, spared=None, seconds: float = 3.0):
+    """Drains a ``max_bytes`` subscription while a flooder (10,000-value messages beside valid
+    ones) and an honest publisher (valid ones only) publish, each a process; returns
+    (arrivals as (time, participant, length), flooder's participant, honest one's)."""
+    arrivals = []
+    subscription = hot_path.create_hot_subscription(
+        reader, Float64MultiArray, 'flood',
+        lambda data, gid: arrivals.append((time.monotonic(), participant(gid), len(data))),
+        contract.STREAM_QOS, with_writer=True, max_bytes=LIMIT)
+    if spared is not None:
+        hot_path.spare_participants(reader, spared)
+    procs = [subprocess.Popen([sys.executable, '-c', PUBLISHER, str(n)]) for n in (10_000, 1)]
+    try:
+        deadline = time.monotonic() + 30
+        while subscription.get_publisher_count() < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            hot_path.drain(subscription)
+            time.sleep(0.002)
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+    flooder = next(p for _, p, length in arrivals if length == 0)
+    honest = next(p for _, p, _ in arrivals if p != flooder)
+    return arrivals, flooder, honest
+
+
+def test_a_participant_flooding_oversized_messages_is_ignored_by_dds(nodes):
+    """After IGNORE_OVERSIZED_AFTER messages longer than max_bytes, DDS drops everything the
+    flooder sends, its valid messages too; another participant's still come."""
+    reader, _, _ = nodes
+    arrivals, flooder, honest = flooded(reader)
+    assert hot_path.ignored_participants(reader) == 1
+    assert list(dds_participant(reader).ignored) == [flooder]
+    refused = [t for t, p, length in arrivals if p == flooder and length == 0]
+    assert len(refused) >= IGNORE_OVERSIZED_AFTER
+    # Once what was queued is taken (a grace of half a second), nothing more of the flooder's.
+    quiet = refused[IGNORE_OVERSIZED_AFTER - 1] + 0.5
+    assert quiet < arrivals[-1][0] - 1.0, 'the run ended too soon after the ignore'
+    assert not [t for t, p, _ in arrivals if p == flooder and t > quiet]
+    assert len([t for t, p, _ in arrivals if p == honest and t > quiet]) > 50
+
+
+def test_a_spared_participant_is_never_ignored(nodes):
+    """The node's rule for who takes part in its run wins: refused message by message."""
+    reader, _, _ = nodes
+    arrivals, flooder, _ = flooded(reader, spared=lambda prefix: True)
+    assert hot_path.ignored_participants(reader) == 0
+    assert len([1 for _, p, length in arrivals if p == flooder and length == 0]) \
+        > 5 * IGNORE_OVERSIZED_AFTER

@@ -31,8 +31,9 @@ from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import (create_hot_subscription, lost_messages, take_only_from,
-                                 takes_writers)
+from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
+                                 ignored_participants, lost_messages, spare_participants,
+                                 take_only_from, takes_writers)
 from rl_runtime.node_main import run_node
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
@@ -54,6 +55,9 @@ DESCRIPTION_GRACE = 2.0
 RESUBSCRIBE_PERIOD = 5.0
 # Models kept from participants not (yet) followed: a bound on what a crowd of rogues costs.
 MAX_MODELS = 64
+# Rows per env a message of the followed env holds at most: an ended episode's final state and
+# the next one's first share a state message; a reward message has one row per env.
+STATE_ROWS_PER_ENV, REWARD_ROWS_PER_ENV = 2, 1
 
 
 @dataclass(frozen=True)
@@ -260,13 +264,12 @@ class EnvStream:
         return batch
 
     def on_state(self, data: bytes, writer: bytes | None = None) -> None:
-        # An ended episode's final state and the next one's first state share a message.
-        batch = self._decode(codec.decode_state, data, writer, 2)
+        batch = self._decode(codec.decode_state, data, writer, STATE_ROWS_PER_ENV)
         if batch is not None:
             self.node.dispatch(self, self.server.on_state(batch))
 
     def on_reward(self, data: bytes, writer: bytes | None = None) -> None:
-        batch = self._decode(codec.decode_reward, data, writer, 1)
+        batch = self._decode(codec.decode_reward, data, writer, REWARD_ROWS_PER_ENV)
         if batch is not None:
             self.node.dispatch(self, self.server.on_reward(batch))
 
@@ -309,6 +312,11 @@ class AgentNode(Node):
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         namespaces = self.config.env_namespaces or ('',)
         self.streams = [EnvStream(self, self.resolve_namespace(ns)) for ns in namespaces]
+        # Any env (a description writer) may be followed next: never ignored, however it
+        # floods (it is refused message by message instead).
+        spare_participants(self, lambda prefix: any(
+            prefix in graph_participants(self.get_publishers_info_by_topic(s.description_topic))
+            for s in self.streams))
         # An A3C worker: its gradients to the learner, the learner's parameters to it.
         self.gradient_link = GradientLink(self, self.algo_config.learner_namespace) \
             if self.entry.sends_gradients else None
@@ -491,9 +499,14 @@ class AgentNode(Node):
         stream.description = description
         stream.participant = participant(writer)
         # Another participant's states and rewards are refused by their writer alone: not
-        # even copied out of the middleware (a flood of them costs a GID compare each).
-        for subscription in (stream.state_sub, stream.reward_sub):
-            take_only_from(subscription, stream.participant)
+        # even copied out of the middleware (a flood of them costs a GID compare each), and
+        # one that floods messages longer than this env's longest is ignored by DDS.
+        for subscription, topic, rows in (
+                (stream.state_sub, contract.TOPIC_STATE, STATE_ROWS_PER_ENV),
+                (stream.reward_sub, contract.TOPIC_REWARD, REWARD_ROWS_PER_ENV)):
+            empty, per_row = codec.stream_row_sizes(topic)
+            take_only_from(subscription, stream.participant,
+                           empty + rows * num_rows * per_row)
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
@@ -675,6 +688,7 @@ class AgentNode(Node):
                 for sub in (s.state_sub, s.reward_sub)]
         counters['lost'] = sum(own for own, _ in lost)
         counters['lost_foreign'] = sum(other for _, other in lost)
+        counters['ignored_participants'] = ignored_participants(self)
         rule = self.core.rule if self.core is not None else None
         if rule is not None:   # the stopping rule: values as text beside the counters
             counters.update(evaluations=rule.evaluations, stop_reason=rule.decision.reason,

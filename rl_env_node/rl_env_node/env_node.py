@@ -25,7 +25,8 @@ from rl_env_node.env_server import (TWO_LANES_FROM, EnvServer, RepublishPolicy, 
 from rl_env_node.envs.registry import ENVIRONMENTS
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
-from rl_runtime.hot_path import create_hot_subscription, lost_messages
+from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
+                                 ignored_participants, lost_messages, spare_participants)
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
@@ -73,11 +74,7 @@ class EnvNodeConfig(ValidatedConfig):
 def action_message_sizes(max_rows: int) -> tuple[int, int, int]:
     """(bytes of an action message without rows, bytes per row, bytes with ``max_rows``):
     the layout's labels are fixed, so its serialized size says how many rows it has."""
-    def size(rows: int) -> int:
-        return len(codec.encode_action_raw(codec.make_action_batch(
-            np.zeros(rows, dtype=np.int64), 0, 0, 0)))
-    empty, per_row = size(0), size(1) - size(0)
-    assert size(2) == empty + 2 * per_row
+    empty, per_row = codec.stream_row_sizes(contract.TOPIC_ACTION)
     return empty, per_row, empty + max_rows * per_row
 
 
@@ -123,10 +120,14 @@ class EnvNode(Node):
             Float64MultiArray, contract.TOPIC_ARM_VALUES, contract.LATCHED_QOS) \
             if self.entry.has_arm_values else None
         self.arm_values_steps = 0
-        # An action message longer than any of num_envs rows is refused before it is copied.
+        # An action message longer than any of num_envs rows is refused before it is copied;
+        # a participant flooding them is ignored by DDS, unless it reads this env's states
+        # (an agent still answering a larger env it followed before must not be cut off).
         self.action_sub = create_hot_subscription(
             self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action,
             contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2])
+        spare_participants(self, lambda prefix: prefix in graph_participants(
+            self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
         # One timer for everything periodic and slow (republishing, the live view's
         # positions): every timer wakes the executor, whose wait set costs milliseconds.
@@ -272,7 +273,9 @@ class EnvNode(Node):
                         matched_state=self.state_pub.get_subscription_count(),
                         matched_reward=self.reward_pub.get_subscription_count(),
                         # Dropped by the middleware unseen (a burst overflowed the history).
-                        lost=sum(lost_messages(self.action_sub, None)))
+                        lost=sum(lost_messages(self.action_sub, None)),
+                        # Flooding oversized actions: ignored by DDS from then on.
+                        ignored_participants=ignored_participants(self))
         warnings = []
         if publishers > 1 or len(agents) > 1:
             warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '

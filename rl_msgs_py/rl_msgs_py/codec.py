@@ -249,6 +249,29 @@ def _general_decode_action(msg, max_rows: int | None = None) -> ActionBatch:
     return ActionBatch(ids[0], ids[1], ids[2], cols[3], run_id, batch, agent_id)
 
 
+# --- sizes ----------------------------------------------------------------------------------
+
+@lru_cache(maxsize=None)
+def stream_row_sizes(topic: str) -> tuple[int, int]:
+    """(serialized bytes of a ``state`` (one observation value), ``reward`` or ``action``
+    message without rows, bytes per row): the layout's labels are fixed, so a message's size
+    says how many rows it has, and no valid message of R rows is longer than
+    ``empty + R * per_row``."""
+    def size(rows: int) -> int:
+        ids = np.zeros(rows, dtype=np.int64)
+        if topic == contract.TOPIC_STATE:
+            return len(encode_state_raw(make_state_batch(ids, 0, 0, np.zeros((rows, 1)))))
+        if topic == contract.TOPIC_REWARD:
+            return len(encode_reward_raw(make_reward_batch(ids, 0, 0, 0.0, False, False)))
+        if topic == contract.TOPIC_ACTION:
+            return len(encode_action_raw(make_action_batch(ids, 0, 0, 0)))
+        raise ValueError(f'{topic} is not a stream topic')
+    # Three rows and more: one and two rows have struct fast paths of the same bytes.
+    empty, per_row = size(0), size(4) - size(3)
+    assert size(3) == empty + 3 * per_row and size(1) == empty + per_row
+    return empty, per_row
+
+
 # --- per-step env info (a bandit's regret) ----------------------------------------------------
 
 def encode_step_info(fields: tuple[str, ...], rows, run_id: int = 0,

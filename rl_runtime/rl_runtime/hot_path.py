@@ -53,14 +53,16 @@ def create_hot_subscription(node, msg_type, topic: str, callback, qos, *,
     serialized as received (decode with the contract's ``*_raw``-aware codecs).
     ``with_writer``: ``callback(data, gid)`` with the publisher's GID (None where the
     middleware gives none; see :mod:`rl_runtime.writer_ids`). ``max_bytes``: a longer message
-    is handed over as ``b''`` without being copied into Python (where the middleware allows)."""
+    is handed over as ``b''`` without being copied into Python, and a participant that floods
+    them is ignored by DDS (where the middleware allows; :func:`ignored_participants`)."""
     group = getattr(node, '_rl_hot_group', None)
     if group is None:
         group = node._rl_hot_group = HotGroup()
     subscription = node.create_subscription(msg_type, topic, callback, qos, raw=True,
                                             callback_group=group)
     if with_writer or max_bytes is not None:
-        subscription._rl_writer_take = writer_ids.writer_take(subscription, max_bytes)
+        subscription._rl_writer_take = writer_ids.writer_take(
+            subscription, max_bytes, writer_ids.dds_participant(node))
         subscription._rl_with_writer = with_writer
     return subscription
 
@@ -83,13 +85,43 @@ def lost_messages(subscription, participant: bytes | None) -> tuple[int, int]:
     return own, sum(take.lost.values()) - own
 
 
-def take_only_from(subscription, participant: bytes | None) -> None:
+def take_only_from(subscription, participant: bytes | None,
+                   max_bytes: int | None = None) -> None:
     """Messages of ``subscription`` (created ``with_writer``) from any participant but
-    ``participant`` (a GUID prefix; None: any) reach its callback as ``b''``, with their GID,
-    and are not copied into Python."""
+    ``participant`` (a GUID prefix; None: any), and messages longer than ``max_bytes`` (None:
+    any length), reach its callback as ``b''``, with their GID, and are not copied into Python;
+    another participant that floods the longer ones is ignored by DDS."""
     take = getattr(subscription, '_rl_writer_take', None)
     if take is not None:
-        take.only_from = participant
+        take.only_from, take.max_bytes = participant, max_bytes
+
+
+def spare_participants(node, spared) -> None:
+    """``spared(prefix) -> bool``: the participants DDS must never be told to ignore for
+    ``node``, however they flood (see :class:`writer_ids.DdsParticipant`)."""
+    dds = writer_ids.dds_participant(node)
+    if dds is not None:
+        dds.spared = spared
+
+
+def graph_participants(endpoints) -> set[bytes]:
+    """The participants (GUID prefixes) of ``get_*_info_by_topic`` endpoints."""
+    return {writer_ids.participant(bytes(info.endpoint_gid)) for info in endpoints}
+
+
+def ignored_participants(node) -> int:
+    """How many participants DDS ignores for ``node`` (floods of oversized messages); each
+    newly ignored one is logged once, with why (call it from a timer, never per message)."""
+    dds = getattr(node, '_rl_dds_participant', None)
+    if not dds:
+        return 0
+    reported = node.__dict__.setdefault('_rl_ignored_reported', set())
+    for prefix, reason in dds.ignored.items():
+        if prefix not in reported:
+            reported.add(prefix)
+            node.get_logger().warn(f'ignoring DDS participant {prefix.hex()} from now on: '
+                                   f'{reason}')
+    return len(dds.ignored)
 
 
 class _Entities:
