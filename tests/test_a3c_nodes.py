@@ -135,6 +135,9 @@ def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current
         launch.processes.remove(killed)
         at_kill = read_learner(path).version
         late_env, late = start_worker(launch, '/a3c', 3, seed=13)
+        # Awaited on its own: the two left can reach the target before the late one has
+        # started and been discovered (seen in CI: 3 joins of 4).
+        wait_joined(learner_proc, 4, launch.processes)
         learner, value = wait_learned(path, launch.processes)
         joined = joined_lines(learner_proc)
     assert value >= TARGET and learner.version > at_kill
