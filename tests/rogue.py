@@ -72,7 +72,7 @@ def action_payloads(kinds, run_id: int, rng, oversized_rows: int = OVERSIZED_ROW
     if 'oversized' in kinds:                            # many more rows than num_envs
         out.append(action(oversized_rows))
     if 'longer' in kinds:                               # (for an env of one or two envs)
-        out += [one + b'\x00' * 40,                     # data longer than announced
+        out += [one + b'\x00' * 40,                       # data longer than announced
                 action(3)]                                 # 3 rows, more than num_envs
     if 'malformed' in kinds:
         out += [one.replace(b'env_index', b'env_indey'),   # wrong field label, same size
