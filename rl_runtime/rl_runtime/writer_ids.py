@@ -117,7 +117,7 @@ class DdsParticipant:
         rcl, get_participant, self._ignore, guid = functions
         with node.handle:
             rmw_node = rcl.rcl_node_get_rmw_handle(node.handle.pointer)
-        self.pointer = get_participant(rmw_node)
+        self.pointer = get_participant(rmw_node) if rmw_node else None
         if not self.pointer:
             raise OSError('no DDS participant')
         self.own_prefix = ctypes.string_at(guid(self.pointer), GUID_PREFIX_BYTES)
