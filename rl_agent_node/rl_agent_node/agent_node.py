@@ -504,9 +504,8 @@ class AgentNode(Node):
         for subscription, topic, rows in (
                 (stream.state_sub, contract.TOPIC_STATE, STATE_ROWS_PER_ENV),
                 (stream.reward_sub, contract.TOPIC_REWARD, REWARD_ROWS_PER_ENV)):
-            empty, per_row = codec.stream_row_sizes(topic)
             take_only_from(subscription, stream.participant,
-                           empty + rows * num_rows * per_row)
+                           codec.stream_message_sizes(topic, rows * num_rows)[2])
         stream.last_seen = time.monotonic()
         self.get_logger().info(
             f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '

@@ -71,13 +71,6 @@ class EnvNodeConfig(ValidatedConfig):
                                        f'one lane per env')
 
 
-def action_message_sizes(max_rows: int) -> tuple[int, int, int]:
-    """(bytes of an action message without rows, bytes per row, bytes with ``max_rows``):
-    the layout's labels are fixed, so its serialized size says how many rows it has."""
-    empty, per_row = codec.stream_row_sizes(contract.TOPIC_ACTION)
-    return empty, per_row, empty + max_rows * per_row
-
-
 class EnvNode(Node):
 
     def __init__(self):
@@ -100,7 +93,7 @@ class EnvNode(Node):
             lanes=cfg.lanes or default_lanes(cfg.num_envs))
         self.observation_size = 1
         self.reported = {}      # counters at the last diagnostics, for the summary line
-        self.action_sizes = action_message_sizes(cfg.num_envs)
+        self.action_sizes = codec.stream_message_sizes(contract.TOPIC_ACTION, cfg.num_envs)
 
         # --- interfaces ---
         self.state_pub = self.create_publisher(

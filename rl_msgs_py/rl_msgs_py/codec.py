@@ -251,12 +251,17 @@ def _general_decode_action(msg, max_rows: int | None = None) -> ActionBatch:
 
 # --- sizes ----------------------------------------------------------------------------------
 
-@lru_cache(maxsize=None)
-def stream_row_sizes(topic: str) -> tuple[int, int]:
+def stream_message_sizes(topic: str, max_rows: int) -> tuple[int, int, int]:
     """(serialized bytes of a ``state`` (one observation value), ``reward`` or ``action``
-    message without rows, bytes per row): the layout's labels are fixed, so a message's size
-    says how many rows it has, and no valid message of R rows is longer than
-    ``empty + R * per_row``."""
+    message without rows, bytes per row, bytes with ``max_rows`` rows): the layout's labels
+    are fixed, so a message's size says how many rows it has, and none of at most ``max_rows``
+    rows is longer than the last."""
+    empty, per_row = _row_sizes(topic)
+    return empty, per_row, empty + max_rows * per_row
+
+
+@lru_cache(maxsize=None)
+def _row_sizes(topic: str) -> tuple[int, int]:
     def size(rows: int) -> int:
         ids = np.zeros(rows, dtype=np.int64)
         if topic == contract.TOPIC_STATE:

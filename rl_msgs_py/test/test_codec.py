@@ -117,3 +117,21 @@ def test_malformed_states_and_rewards_are_rejected():
     reward.data[reward.layout.data_offset + 4] = 0.5
     with pytest.raises(codec.ContractError, match='terminated'):
         codec.decode_reward(reward)
+
+
+@pytest.mark.parametrize('topic', [contract.TOPIC_STATE, contract.TOPIC_REWARD,
+                                   contract.TOPIC_ACTION])
+def test_stream_message_sizes_bound_every_message_of_at_most_max_rows(topic):
+    """The size limits the nodes refuse by: exact for every row count, the struct-packed one-
+    and two-row messages included."""
+    def size(rows):
+        ids = np.arange(rows)
+        return len({contract.TOPIC_STATE: lambda: codec.encode_state_raw(
+                        codec.make_state_batch(ids, 0, 1, np.ones((rows, 1)), 7, 3)),
+                    contract.TOPIC_REWARD: lambda: codec.encode_reward_raw(
+                        codec.make_reward_batch(ids, 0, 1, 1.0, True, False, 7, 3)),
+                    contract.TOPIC_ACTION: lambda: codec.encode_action_raw(
+                        codec.make_action_batch(ids, 0, 1, 2, 7, 3, 5))}[topic]())
+    empty, per_row, largest = codec.stream_message_sizes(topic, 5)
+    assert [size(r) for r in range(7)] == [empty + r * per_row for r in range(7)]
+    assert largest == size(5) < size(6)

@@ -149,9 +149,10 @@ def _dds_functions():
     if _DDS_FUNCTIONS is None:
         try:
             from rclpy.utilities import get_rmw_implementation_identifier
-            if get_rmw_implementation_identifier() != 'rmw_fastrtps_cpp' or not _libraries():
+            libraries = _libraries()
+            if get_rmw_implementation_identifier() != 'rmw_fastrtps_cpp' or not libraries:
                 raise OSError('not rmw_fastrtps_cpp')
-            rcl = _libraries()[0]
+            rcl = libraries[0]
             rcl.rcl_node_get_rmw_handle.argtypes = [ctypes.c_void_p]
             rcl.rcl_node_get_rmw_handle.restype = ctypes.c_void_p
             rmw = ctypes.CDLL('librmw_fastrtps_cpp.so', mode=os.RTLD_NOLOAD)
