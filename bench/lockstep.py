@@ -12,7 +12,8 @@
    that is more than one, also with one lane, to show what the pipelining gives), two env
    nodes feeding one agent, and N = 256 with and without the recorder (messages lost counted
    against the publishers' sequence numbers).
-Figures are printed and written to results/bench.json; nothing is asserted.
+Figures are printed and written to results/bench.json: the best of the rounds, and the target
+ratios round by round. Nothing is asserted.
 """
 from __future__ import annotations
 
@@ -201,6 +202,17 @@ def best(values):
     return max(finite) if finite else float('nan')
 
 
+def steps_per_s(run) -> float:
+    return run['nodes_steps_per_s'] if isinstance(run, dict) else run
+
+
+def round_ratios(numerators: list, denominators: list) -> list[float]:
+    """Each round's figure over the same round's figure of the other kind. Both come from one
+    round, so a change in the host's load from one round to the next cancels out (best
+    against best pairs figures from different rounds)."""
+    return [steps_per_s(a) / steps_per_s(b) for a, b in zip(numerators, denominators)]
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -269,6 +281,14 @@ def main(argv=None) -> int:
                      'nodes_steps_per_s_not_recording':
                          best_run('recorder_off')['nodes_steps_per_s'],
                      'messages_lost': best_run('recorder_on').get('messages_lost')},
+        'round_by_round': {
+            'nodes_over_in_process_vector': {
+                str(n): round_ratios(rounds[f'nodes_{n}'], rounds[f'in_process_vector_{n}'])
+                for n in sizes},
+            'nodes_over_in_process_single': {
+                str(n): round_ratios(rounds[f'nodes_{n}'], rounds['in_process']) for n in sizes},
+            'recording_over_not_recording': round_ratios(rounds['recorder_on'],
+                                                         rounds['recorder_off'])},
         'load_average': {'before': load_before, 'after': os.getloadavg()},
         'settings': {'seconds': args.seconds, 'repeats': args.repeats, 'sizes': sizes},
         'all_rounds': rounds,
@@ -316,6 +336,16 @@ def print_table(out: dict) -> None:
     on, off = rec['nodes_steps_per_s_recording'], rec['nodes_steps_per_s_not_recording']
     print(f'N = 256 recording every topic: {on:.0f} steps/s vs {off:.0f} not recording '
           f'({100 * (1 - on / off):.1f} % cost), messages lost: {rec["messages_lost"]}')
+    by_round = out['round_by_round']
+
+    def listed(values, digits=2):
+        return ' '.join(f'{v:.{digits}f}' for v in values)
+    print('round by round (each figure over its own round\'s):')
+    for n, values in by_round['nodes_over_in_process_vector'].items():
+        print(f'  N = {n:>4}: nodes/vector {listed(values)}, nodes/single '
+              f'{listed(by_round["nodes_over_in_process_single"][n])}')
+    print(f'  recording cost at N = 256: '
+          f'{listed([100 * (1 - v) for v in by_round["recording_over_not_recording"]], 1)} %')
     print(f'load average before {out["load_average"]["before"]}, after '
           f'{out["load_average"]["after"]}')
 
