@@ -2,8 +2,8 @@
 
 Like ``ros2 topic``:
 
-* ``list [-t]`` waits until the graph has stopped changing (no topic or node appeared or left
-  for ``--settle`` seconds, after at least ``--min-wait`` and at most ``--max-wait`` in all),
+* ``list [-t]`` waits until the graph has stopped changing (no topic, endpoint or node appeared
+  or left for ``--settle`` seconds, after at least ``--min-wait`` and at most ``--max-wait`` in all),
   so a call right after start-up lists every topic, then prints the topics (``-t``: with
   their types).
 * ``echo TOPIC`` subscribes with rosbag2's QoS rule (reliable / transient local only if every
@@ -34,10 +34,12 @@ from rl_bag.ros_qos import from_rclpy, to_rclpy
 from rl_tools.echo_format import format_endpoint, format_message
 
 SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
-# A participant that existed before ours is sometimes found only at its next periodic
-# announcement (Fast DDS: every 3 s; measured here: up to 2.7 s), so the graph cannot count as
-# settled sooner.
-MIN_WAIT = 3.2
+# A participant that existed before ours answers our announcement at once, but that answer is
+# often lost (measured: for most tool starts, the participant that answers first). Then it is
+# found only at its next announcement, which it sends 3 s after it found us, and its endpoints
+# and node names follow 0.1-0.4 s later (measured: up to 3.44 s after our start on an idle
+# machine). The graph cannot count as settled before that, with a margin for a loaded host.
+MIN_WAIT = 4.0
 MAX_WAIT = 15.0    # seconds at most spent waiting for that
 POLL = 0.1
 
@@ -48,8 +50,11 @@ class TopicTool(Node):
         super().__init__('topic_tool')
 
     def graph(self) -> tuple:
-        """What the tool can see of the graph: every topic with its types, every node."""
-        return (tuple(sorted((name, tuple(types))
+        """What the tool can see of the graph: every topic with its types and its publisher
+        and subscription counts (a late participant's endpoints often join topics already
+        known), every node."""
+        return (tuple(sorted((name, tuple(types), self.count_publishers(name),
+                              self.count_subscribers(name))
                              for name, types in self.get_topic_names_and_types())),
                 tuple(sorted(self.get_node_names_and_namespaces())))
 
@@ -93,7 +98,8 @@ def add_settle_options(parser) -> None:
                              f'complete (default {SETTLE:g})')
     parser.add_argument('--min-wait', type=float, default=MIN_WAIT,
                         help='seconds at least to look at the graph: running nodes may be '
-                             'discovered only at their next announcement, every 3 s '
+                             'discovered only at their next announcement, 3 s after they '
+                             'found this tool '
                              f'(default {MIN_WAIT:g})')
     parser.add_argument('--max-wait', type=float, default=MAX_WAIT,
                         help=f'seconds at most to wait for a settled graph (default '
