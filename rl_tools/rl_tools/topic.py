@@ -3,8 +3,8 @@
 Like ``ros2 topic``:
 
 * ``list [-t]`` waits until the graph has stopped changing (no topic, endpoint or node appeared
-  or left for ``--settle`` seconds, after at least ``--min-wait`` and at most ``--max-wait`` in all),
-  so a call right after start-up lists every topic, then prints the topics (``-t``: with
+  or left for ``--settle`` seconds, after at least ``--min-wait`` and at most ``--max-wait`` in
+  all), so a call right after start-up lists every topic, then prints the topics (``-t``: with
   their types).
 * ``echo TOPIC`` subscribes with rosbag2's QoS rule (reliable / transient local only if every
   publisher is, so latched topics are received as latched) and prints each message: a batched
