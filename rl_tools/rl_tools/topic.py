@@ -34,8 +34,9 @@ from rl_bag.ros_qos import from_rclpy, to_rclpy
 from rl_tools.echo_format import format_endpoint, format_message
 
 SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
-# A participant that existed before ours answers our announcement at once, but that answer is
-# often lost (in 13 of 14 starts measured, for one of the two running participants). Then it is
+# A participant that existed before ours answers our announcement at once, and the answer
+# arrives (strace: within 10 ms, while ours is still starting), but often ours does not take it
+# in (13 of 14 starts measured, for one of the two running participants). Then the other is
 # found only at its next announcement, which it sends 3 s after it found us, and its endpoints
 # and node names follow 0.1-0.4 s later (measured: up to 3.44 s after our start on an idle
 # machine). The graph cannot count as settled before that, with a margin for a loaded host.
