@@ -256,8 +256,7 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
 
     def best_run(key):
-        runs = rounds[key]
-        return max(runs, key=lambda x: x['nodes_steps_per_s'])
+        return max(rounds[key], key=steps_per_s)
     one = best_run('nodes_1')
     rt_raw = best(rounds['ping_pong_2to1_raw'])
     breakdown = {'round_trip_raw_us': 1e6 / rt_raw if rt_raw == rt_raw else None,
