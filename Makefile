@@ -22,13 +22,20 @@ demo: setup
 bandits: setup
 	@$(ROS) python -m rl_experiments.bandit_experiments $(ARGS)
 
-## test: every test (pure, multi-process, ros2-run layout, several hosts)
-test: setup
-	@$(ROS) python -m pytest $(ARGS)
+# Test workers: graph tests mostly wait on discovery and on their node processes, so one more
+# worker than cores keeps both cores busy. Each test leases its own ROS domain.
+TEST_WORKERS ?= 3
+# --maxschedchunk 1: a worker takes one test at a time, so the long tests, collected first
+# (tests/conftest.py), spread over the workers instead of queueing on one.
+PARALLEL = $(if $(filter-out 0 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist load --maxschedchunk 1)
 
-## test-fast: the pure tier (the packages' own tests: no ROS graph, about a minute)
+## test: every test (pure, multi-process, ros2-run layout, several hosts), on parallel workers
+test: setup
+	@$(ROS) python -m pytest $(PARALLEL) $(ARGS)
+
+## test-fast: the pure tier (the packages' own tests: no ROS graph)
 test-fast: setup
-	@$(ROS) python -m pytest -m "not graph" $(ARGS)
+	@$(ROS) python -m pytest -m "not graph" $(PARALLEL) $(ARGS)
 
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium
 bench: setup

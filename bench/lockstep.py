@@ -12,12 +12,15 @@
    that is more than one, also with one lane, to show what the pipelining gives), two env
    nodes feeding one agent, and N = 256 with and without the recorder (messages lost counted
    against the publishers' sequence numbers).
-Figures are printed and written to results/bench.json: the best of the rounds, and the target
-ratios round by round. Nothing is asserted.
+Figures are printed and written to results/bench.json (the best of the rounds, and the target
+ratios round by round) and to docs/performance.md (the printed table with the command, commit
+and load that produced it). Nothing is asserted.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -223,6 +226,8 @@ def main(argv=None) -> int:
     p.add_argument('--quick', action='store_true',
                    help='one round of short measurements (about 3 minutes)')
     p.add_argument('--out', default=os.path.join('results', 'bench.json'))
+    p.add_argument('--doc', default=os.path.join('docs', 'performance.md'),
+                   help="the page that shows the current figures ('' to leave it)")
     args = p.parse_args(argv)
     if args.quick:
         args.seconds, args.repeats = 3.0, 1
@@ -295,8 +300,30 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, 'w') as f:
         json.dump(out, f, indent=1, default=float)
-    print_table(out)
+    table = io.StringIO()
+    with contextlib.redirect_stdout(table):
+        print_table(out)
+    print(table.getvalue(), end='')
+    if args.doc:
+        write_doc(args.doc, table.getvalue(), argv if argv is not None else sys.argv[1:])
     return 0
+
+
+def write_doc(path: str, table: str, argv: list[str]) -> None:
+    """docs/performance.md: this run's table, with what produced it; never edited by hand."""
+    commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                            text=True).stdout.strip() or 'unknown'
+    command = ' '.join(['make bench', *(['ARGS="' + ' '.join(argv) + '"'] if argv else [])])
+    text = (
+        '# Performance\n\n'
+        f'Written by `{command}` (`bench/lockstep.py`) at commit `{commit}` on '
+        f'{time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}, on a {os.cpu_count()}-core '
+        'machine; the load averages are in the last line. What each figure measures is in '
+        "`bench/lockstep.py`'s docstring; the raw rounds are in `results/bench.json`. Figures "
+        'on a shared machine swing with its load: compare figures of one run.\n\n'
+        f'```\n{table}```\n')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write(text)
 
 
 def print_table(out: dict) -> None:

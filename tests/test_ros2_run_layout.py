@@ -53,8 +53,11 @@ def test_nodes_start_with_ros_args_and_a_namespace_remap(run_harness):
                        ('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]:
         assert topics.get(f'/lab1/{name}') == [kind], name
     assert not any(t in topics for t in ('/state', '/action', '/reward'))
-    nodes = set(monitor.get_fully_qualified_node_names())
-    assert {'/lab1/env_node', '/lab1/agent_node'} <= nodes
+    # Node names are discovered after the endpoints (up to seconds later under load).
+    wanted = {'/lab1/env_node', '/lab1/agent_node'}
+    assert monitor.spin_until(
+        lambda: wanted <= set(monitor.get_fully_qualified_node_names()), 30), \
+        monitor.get_fully_qualified_node_names()
     assert monitor.training_episodes()[0]['epsilon'] <= 0.5
 
 
