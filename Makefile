@@ -25,9 +25,10 @@ bandits: setup
 # Test workers: graph tests mostly wait on discovery and on their node processes, so one more
 # worker than cores keeps both cores busy. Each test leases its own ROS domain.
 TEST_WORKERS ?= 3
-# --maxschedchunk 1: a worker takes one test at a time, so the long tests, collected first
-# (tests/conftest.py), spread over the workers instead of queueing on one.
-PARALLEL = $(if $(filter-out 0 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist load --maxschedchunk 1)
+# --dist loadgroup: a test at a time to the next free worker, in collection order (the long
+# tests first, tests/conftest.py), except the tests of a module sharing one run, which stay on
+# one worker.
+PARALLEL = $(if $(filter-out 0 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder)
 
 ## test: every test (pure, multi-process, ros2-run layout, several hosts), on parallel workers
 test: setup

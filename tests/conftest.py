@@ -9,12 +9,31 @@ import pytest
 TESTS = os.path.dirname(os.path.abspath(__file__))
 
 
+# The modules whose tests run longest, longest first. On parallel workers (make test) the suite
+# ends when its last long test does, so these start first and the short ones fill in around them.
+LONGEST_FIRST = ('test_fault_flood', 'test_fault_forgery', 'test_a3c_nodes', 'test_training',
+                 'test_checkpoint_resume', 'test_planning_nodes', 'test_learning_settles',
+                 'test_minimal_agent', 'test_two_hosts', 'test_bag_learn_rerun',
+                 'test_two_hosts_planning', 'test_demo', 'test_bandit_cli', 'test_topic_tool')
+
+
 def pytest_collection_modifyitems(config, items):
     """Every test of this folder starts nodes or talks DDS: marker ``graph`` (``make
-    test-fast`` runs ``-m 'not graph'``: the packages' pure tests)."""
+    test-fast`` runs ``-m 'not graph'``: the packages' pure tests). Graph tests run first, the
+    longest of them before the rest."""
+    def module(item):
+        return os.path.splitext(os.path.basename(str(item.fspath)))[0]
+
+    def graph(item):
+        return os.path.abspath(str(item.fspath)).startswith(TESTS + os.sep)
+
     for item in items:
-        if os.path.abspath(str(item.fspath)).startswith(TESTS + os.sep):
+        if graph(item):
             item.add_marker(pytest.mark.graph)
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    order = {id(item): i for i, item in enumerate(items)}
+    items.sort(key=lambda item: (not graph(item), rank.get(module(item), len(rank)),
+                                 order[id(item)]))
 
 sys.path.insert(0, os.path.dirname(__file__))
 

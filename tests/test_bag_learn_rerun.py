@@ -28,6 +28,8 @@ from rl_runtime.run_launch import start_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NS = '/learnbag'
+# The tests share module-scoped runs: on parallel workers they stay on one (make test).
+pytestmark = pytest.mark.xdist_group(__name__)
 TRAIN_EPISODES, EVAL_EPISODES = 300, 20
 
 

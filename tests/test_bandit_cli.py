@@ -22,6 +22,9 @@ from rl_experiments.bandit_plot import COLOURS, colours_for, regret_figure
 from rl_experiments.bandit_runs import PRESETS, STATED_INSTANCE, run_bandits
 from rl_experiments.bandit_specs import SpecError, parse_spec, parse_sweep
 
+# The tests share module-scoped runs: on parallel workers they stay on one (make test).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 def run(args, env=None, timeout=600):
     return subprocess.run([sys.executable, '-m'] + args, env=env, capture_output=True,

@@ -1,8 +1,8 @@
 """Floods of garbage while training. Every message is refused whole before any per-row work (the
 env by its serialized size, the agent by its writer), the refusals are counted and logged once
 per diagnostics period, diagnostics keep coming, and the training is exactly the undisturbed
-one's. The throughput beside an undisturbed run of the same seed is printed (not asserted: the
-rogues, the nodes and the test share two cores with other work).
+one's. The training's wall time is printed, not asserted (the rogues, the nodes and the test
+share two cores with other work).
 
 * Every kind at a set rate: FLOOD_RATE messages a second from each of two rogue processes, one
   cycling through every kind of action message the env must refuse one by one (malformed,
@@ -97,8 +97,6 @@ def flooded_run(run_harness, namespace: str, rogues: dict[str, list[str]], nice:
 
 
 def test_floods_of_every_kind_leave_the_run_serving_and_training_unchanged(run_harness):
-    _, calm_seconds = train(run_harness, '/calm', SEED)
-    stop_run(run_harness, '/calm')
     monitor, seconds, figures = flooded_run(run_harness, '/flood', {
         'rogue_actions': ['flood-actions', '--rate', str(FLOOD_RATE),
                           '--kinds', 'malformed,foreign,stale'],
@@ -109,15 +107,13 @@ def test_floods_of_every_kind_leave_the_run_serving_and_training_unchanged(run_h
     agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
     report('flood', **figures, env_rejected_malformed=env['malformed'],
            env_rejected_foreign=env['foreign'], env_rejected_stale=env['stale'],
-           agent_rejected_foreign=agent_foreign, throughput_vs_undisturbed=calm_seconds / seconds)
+           agent_rejected_foreign=agent_foreign, training_seconds=seconds)
     assert all(v > 100 for v in env.values()), env
     assert agent_foreign > 1000
     assert figures['env_ignored'] == figures['agent_ignored'] == 0
 
 
 def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harness):
-    _, calm_seconds = train(run_harness, '/calm', SEED)
-    stop_run(run_harness, '/calm')
     maximal = ['--kinds', 'oversized', '--oversized-rows', str(MAXIMAL_ROWS)]
     # (rogue, its flood, the status and counter of the node that refuses it)
     for rogue, behaviour, status, counter in [
@@ -127,7 +123,7 @@ def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harne
             f'rogue_{rogue}': [behaviour, *maximal]}, nice=19)
         refused = monitor.counter(status, counter.split('_', 1)[1])
         report(f'flood_maximal_{rogue}', **figures, **{counter: refused},
-               throughput_vs_undisturbed=calm_seconds / seconds)
+               training_seconds=seconds)
         # Refused until the refusing node had DDS ignore the rogue (what was already queued
         # is still refused); the other node never saw a message long enough to ignore anyone.
         assert refused >= IGNORE_OVERSIZED_AFTER

@@ -10,12 +10,14 @@ from rl_msgs_py import codec, contract
 from rl_runtime.hot_path import create_hot_subscription
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), '..', 'examples', 'minimal_agent.py')
-EPISODES, LAST = 2500, 500
+# 16 envs in every message: the batched layout, and the same learning in a sixteenth of the
+# round trips.
+EPISODES, LAST, NUM_ENVS = 2500, 500, 16
 
 
 def test_the_minimal_agent_learns_slippery_4x4(run_harness):
     ns = '/minimal'
-    run_harness.start_env(namespace=ns, parameters={'seed': 3})
+    run_harness.start_env(namespace=ns, parameters={'seed': 3, 'num_envs': NUM_ENVS})
     agent = run_harness.launch.start('minimal_agent', [sys.executable, EXAMPLE, '--ros-args',
                                                        '-r', f'__ns:={ns}'])
     monitor = run_harness.monitor(ns)
