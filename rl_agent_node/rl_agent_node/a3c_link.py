@@ -25,7 +25,7 @@ class GradientLink:
         namespace = node.resolve_namespace(learner_namespace)
 
         def topic(name):
-            return name if namespace is None else f'{namespace.rstrip("/")}/{name}'
+            return name if namespace is None else contract.qualified(namespace, name)
         self.worker_id = node.agent_id
         self.algorithm = None
         self.latest: a3c_codec.ParametersMessage | None = None   # newest received

@@ -90,10 +90,6 @@ class AgentNodeConfig(CheckpointConfig):
                                   low=0, high=10**9)
 
 
-def _join(namespace: str, name: str) -> str:
-    return f'{namespace.rstrip("/")}/{name}'
-
-
 class EnvStream:
     """One env node the agent follows: its topics, the run it is bound to, its server."""
 
@@ -113,7 +109,7 @@ class EnvStream:
         self.incompatible: set[int] = set()
 
         def topic(name):
-            return name if namespace is None else _join(namespace, name)
+            return name if namespace is None else contract.qualified(namespace, name)
         self.state_topic = topic(contract.TOPIC_STATE)
         self.description_topic = node.resolve_topic_name(topic(contract.TOPIC_DESCRIPTION))
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
@@ -220,7 +216,7 @@ class EnvStream:
             if bytes(info.endpoint_gid) == writer:
                 if info.node_name == UNKNOWN_NODE:   # its node not announced yet
                     return None
-                return _join(info.node_namespace, info.node_name) == description.get('node')
+                return contract.qualified(info.node_namespace, info.node_name) == description.get('node')
         return None
 
     def on_model_data(self, data: bytes, writer: bytes | None) -> None:
@@ -336,7 +332,7 @@ class AgentNode(Node):
             return None
         if namespace.startswith('/'):
             return namespace.rstrip('/') or '/'
-        return _join(self.get_namespace(), namespace)
+        return contract.qualified(self.get_namespace(), namespace)
 
     def check_stop_rule(self) -> None:
         c, rule = self.config, self.stop_config

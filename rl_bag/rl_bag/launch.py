@@ -21,6 +21,8 @@ import time
 
 from ament_index_python.packages import get_package_prefix
 
+from rl_msgs_py import contract
+
 
 def recorder_executable() -> str:
     """``<prefix>/lib/rl_bag/recorder``, as ``ros2 run rl_bag recorder`` resolves it."""
@@ -73,7 +75,7 @@ class Recording:
             and all(self._absolute(n) in harvested for n in nodes)
 
     def _absolute(self, name: str) -> str:
-        return name if name.startswith('/') else (self.namespace or '').rstrip('/') + '/' + name
+        return name if name.startswith('/') else contract.qualified(self.namespace or '', name)
 
 
 def _format(value) -> str:

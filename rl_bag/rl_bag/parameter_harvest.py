@@ -13,6 +13,8 @@ import time
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 
+from rl_msgs_py import contract
+
 QUERY_TIMEOUT = 30.0
 RESEND_AFTER = 1.0
 
@@ -67,7 +69,7 @@ class ParameterHarvester:
         me = self.node.get_fully_qualified_name()
         now = time.monotonic()
         for name, ns in self.node.get_node_names_and_namespaces():
-            fqn = ns.rstrip('/') + '/' + name
+            fqn = contract.qualified(ns, name)
             if fqn != me and fqn not in self.done and fqn not in self.queries \
                     and self.in_scope(fqn):
                 # AsyncParameterClient has no destroy: its few clients live as long as the

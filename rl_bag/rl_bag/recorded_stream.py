@@ -21,7 +21,7 @@ import numpy as np
 
 from rl_bag.decode import DecodeError, decode, decode_description
 from rl_bag.reader import Bag, BagError
-from rl_bag.run_data import EPISODE_STATS, find_namespace, join, leaf_of
+from rl_bag.run_data import EPISODE_STATS, find_namespace, leaf_of
 from rl_bag.topic_stats import TopicStats
 from rl_core.batches import Transitions
 from rl_msgs_py import codec, contract, model_codec
@@ -154,7 +154,7 @@ def read_stream(path: str, namespace: str | None = None,
     types = {t: (c.schema.name if c.schema else '') for t, c in bag.channels.items()}
 
     def messages(leaf):
-        topic = join(ns, leaf)
+        topic = contract.qualified(ns, leaf)
         return topic, types.get(topic, ''), kept.get(topic, [])
 
     topic, type_name, items = messages(contract.TOPIC_DESCRIPTION)

@@ -49,15 +49,11 @@ class Run:
     notes: list[str] = field(default_factory=list)
 
     def topic(self, leaf: str) -> TopicStats | None:
-        return self.topics.get(join(self.namespace, leaf))
+        return self.topics.get(contract.qualified(self.namespace, leaf))
 
     @property
     def steps(self) -> int:
         return sum(int(e['length']) for e in self.episodes)
-
-
-def join(namespace: str, leaf: str) -> str:
-    return namespace.rstrip('/') + '/' + leaf
 
 
 def leaf_of(topic: str) -> str:
@@ -119,7 +115,7 @@ class _Decoder:
 
     def each(self, leaf: str, decoder):
         """(message, decoded) of every message on the namespace's ``leaf`` topic."""
-        topic = join(self.namespace, leaf)
+        topic = contract.qualified(self.namespace, leaf)
         failed, first_error = 0, ''
         for message in self.kept.get(topic, ()):
             try:

@@ -181,7 +181,7 @@ class Demo:
         print(render_policy(self.env_config.rows, q.argmax(axis=1)), flush=True)
 
     def target(self) -> float:
-        """The speed criterion: the issue's 0.70 on slippery 4x4, else the best stationary
+        """The speed criterion: 0.70 on slippery 4x4, else the best stationary
         policy's exact value less 0.03."""
         if self.args.target is not None:
             return self.args.target

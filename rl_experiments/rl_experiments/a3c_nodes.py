@@ -28,7 +28,7 @@ LEARNER_STATUS = 'a3c_learner: gradients'
 
 
 def worker_namespace(namespace: str, w: int) -> str:
-    return f'{namespace.rstrip("/")}/w{w}'
+    return contract.qualified(namespace, f'w{w}')
 
 
 def start_learner(launch: Launch, namespace: str, parameters: dict | None = None,

@@ -68,7 +68,7 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
             # No snapshot may go out before this monitor listens (a latched topic would
             # replay only the last one), nor a step before everything is matched.
             if not monitor.spin_until(lambda: monitor.count_publishers(
-                    f'{namespace.rstrip("/")}/{contract.TOPIC_Q_TABLE}') > 0
+                    contract.qualified(namespace, contract.TOPIC_Q_TABLE)) > 0
                     or bool(launch.failed()), 60.0):
                 raise NodeRunError('the agent never appeared on the q_table topic')
             wait_matched(launch, monitor)

@@ -75,6 +75,12 @@ FOREIGN = 'foreign'            # another run's or another agent's message (whole
 REJECTION_REASONS = (MALFORMED, OUT_OF_RANGE, STALE, DUPLICATE, FOREIGN)
 
 
+def qualified(namespace: str, name: str) -> str:
+    """``name`` under ``namespace``: ``/lab1`` and ``state`` give ``/lab1/state``; the root
+    namespace (``/`` or empty) gives ``/state``."""
+    return f'{namespace.rstrip("/")}/{name}'
+
+
 def state_fields(observation_size: int) -> tuple[str, ...]:
     """Field names of a state row; a scalar observation is one column called ``observation``."""
     if observation_size == 1:

@@ -60,3 +60,11 @@ def test_the_documented_fields_and_headers_are_the_contracts():
     assert f'version {contract.CONTRACT_VERSION})' in text
     for reason in contract.REJECTION_REASONS:
         assert f'`{reason}`' in text, reason
+
+
+def test_qualified_names_join_a_namespace_and_a_name_once():
+    from rl_msgs_py.contract import qualified
+    assert qualified('/lab1', 'state') == '/lab1/state'
+    assert qualified('/lab1/', 'state') == '/lab1/state'
+    assert qualified('/', 'state') == qualified('', 'state') == '/state'
+    assert qualified('/a/b', 'env_node') == '/a/b/env_node'

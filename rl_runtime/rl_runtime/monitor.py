@@ -20,10 +20,6 @@ from rl_msgs_py import codec, contract
 from rl_runtime.hot_path import Spinner, create_hot_subscription
 
 
-def _join(namespace: str, name: str) -> str:
-    return f'{namespace.rstrip("/")}/{name}' if namespace not in ('', '/') else f'/{name}'
-
-
 class RunMonitor(Node):
 
     def __init__(self, namespace: str = '/', agent_node: str = 'agent_node',
@@ -52,8 +48,8 @@ class RunMonitor(Node):
         self.spinner = None                # made at the first spin (subscriptions may follow)
         self.subscription_count = 0
         self.agent_params = self.create_client(
-            SetParameters, _join(_join(ns, agent_node), 'set_parameters'))
-        self.env_reset = self.create_client(Trigger, _join(ns, contract.SERVICE_RESET))
+            SetParameters, contract.qualified(contract.qualified(ns, agent_node), 'set_parameters'))
+        self.env_reset = self.create_client(Trigger, contract.qualified(ns, contract.SERVICE_RESET))
 
     # Anybody on the domain can publish on these topics (a replayed bag, a rogue): a message
     # that does not decode is counted in ``rejected`` and ignored, never raised.

@@ -54,8 +54,7 @@ def start_run(launch: Launch, monitor: RunMonitor, namespace: str, *,
 
 
 def _absolute(monitor: RunMonitor, topic: str) -> str:
-    ns = monitor.get_namespace().rstrip('/')
-    return f'{ns}/{topic}'
+    return contract.qualified(monitor.get_namespace(), topic)
 
 
 def wait_matched(launch: Launch, monitor: RunMonitor, recorder_ready=None,

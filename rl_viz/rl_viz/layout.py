@@ -21,14 +21,10 @@ from rl_msgs_py import contract
 DEFAULT_NAMESPACE = '/demo'
 
 
-def topic(namespace: str, name: str) -> str:
-    return namespace.rstrip('/') + '/' + name
-
-
 def stats_field(namespace: str, field: str) -> str:
     """The FoxQL path of one episode_stats field (of the message's first row)."""
     index = contract.EPISODE_STATS_FIELDS.index(field)
-    return f'{topic(namespace, contract.TOPIC_EPISODE_STATS)}.data[{index}]'
+    return f'{contract.qualified(namespace, contract.TOPIC_EPISODE_STATS)}.data[{index}]'
 
 
 def build_layout(namespace: str = DEFAULT_NAMESPACE) -> fl.Layout:
@@ -39,11 +35,11 @@ def build_layout(namespace: str = DEFAULT_NAMESPACE) -> fl.Layout:
         camera_state=fl.ThreeDeeCameraState(perspective=False, distance=12.0,
                                             target_offset=(2.0, 2.0, 0.0)),
         topics={
-            topic(namespace, contract.TOPIC_MAP):
+            contract.qualified(namespace, contract.TOPIC_MAP):
                 fl.BaseRendererRosOccupancyGridTopicSettings(visible=True, color_mode='map'),
-            topic(namespace, contract.TOPIC_POLICY_MARKERS): markers,
-            topic(namespace, contract.TOPIC_ENV_MARKERS): markers,
-            topic(namespace, contract.TOPIC_BANDIT_MARKERS): markers,
+            contract.qualified(namespace, contract.TOPIC_POLICY_MARKERS): markers,
+            contract.qualified(namespace, contract.TOPIC_ENV_MARKERS): markers,
+            contract.qualified(namespace, contract.TOPIC_BANDIT_MARKERS): markers,
         }))
     curve = fl.PlotPanel(title='learning curve', config=fl.PlotConfig(
         paths=[fl.PlotSeries(value=stats_field(namespace, 'success_rate'),
@@ -51,9 +47,9 @@ def build_layout(namespace: str = DEFAULT_NAMESPACE) -> fl.Layout:
                fl.PlotSeries(value=stats_field(namespace, 'epsilon'), label='epsilon')],
         min_y_value=0.0, max_y_value=1.0, show_legend=True))
     diagnostics = fl.DiagnosticsSummaryPanel(title='diagnostics', config=fl.DiagnosticsSummaryConfig(
-        topic_to_render=topic(namespace, contract.TOPIC_DIAGNOSTICS)))
+        topic_to_render=contract.qualified(namespace, contract.TOPIC_DIAGNOSTICS)))
     description = fl.RawMessagesPanel(title='description', config=fl.RawMessagesConfig(
-        topic_path=topic(namespace, contract.TOPIC_DESCRIPTION) + '.data'))
+        topic_path=contract.qualified(namespace, contract.TOPIC_DESCRIPTION) + '.data'))
     side = fl.SplitContainer(direction='column', items=[
         fl.SplitItem(proportion=2, content=curve),
         fl.SplitItem(proportion=2, content=diagnostics),
