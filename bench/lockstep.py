@@ -5,7 +5,7 @@
 2. in-process vector loop: the nodes' own env and agent servers over N envs, no ROS;
 3. raw rclpy ping-pong between two processes with the lock-step's message pattern (a reward-
    and a state-sized message there, an action-sized one back): through rclpy's executor with
-   message objects (what the issue's target compares with), and as serialized bytes through
+   message objects (what the one-env target compares with), and as serialized bytes through
    the nodes' hot path (the floor under the nodes);
 4. env_node <-> agent_node: one env (the per-step breakdown from the nodes' own accounting of
    their hot-path work), N envs per batch for N in --sizes (the env's default lanes; where

@@ -30,7 +30,7 @@ from rl_core.batches import make_action_batch, make_reward_batch, make_state_bat
 from rl_msgs_py import codec, contract
 
 # Rows of an oversized message by default: 5,000 rows of 4 int64 values, 160 kB, far above any
-# num_envs. (The 50,000 rows, 1.6 MB, are refused the same way, by their size alone,
+# num_envs. (50,000 rows, 1.6 MB, are refused the same way, by their size alone,
 # ``--oversized-rows 50000``; but every reader and writer of the stream QoS keeps up to 1000
 # samples, each slot grown to the largest one seen: in a flood of 1.6 MB messages each process
 # grew to 1.6 GB.)

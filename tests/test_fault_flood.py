@@ -8,7 +8,7 @@ share two cores with other work).
   cycling through every kind of action message the env must refuse one by one (malformed,
   another run's, stale steps), the other flooding the agent's `state` and `reward` with its
   own kinds. None is longer than a valid message, so nobody is ignored: each is refused.
-* Maximal messages at the full rate of a publisher: 50,000-row messages (1.6 MB, the issue's),
+* Maximal messages at the full rate of a publisher: 50,000-row messages (1.6 MB),
   as fast as one rclpy publisher sends them, on `action`, then on `state` and `reward`. After
   IGNORE_OVERSIZED_AFTER of them the refusing node has DDS ignore the rogue's participant.
 
@@ -29,10 +29,10 @@ from rl_runtime.writer_ids import IGNORE_OVERSIZED_AFTER
 SEED = 2
 # Messages a second from each rogue: twice the lock-step's own message rate at one env.
 FLOOD_RATE = 2000
-# The issue's oversized action message: 50,000 rows, 1.6 MB.
+# An oversized action message: 50,000 rows, 1.6 MB.
 MAXIMAL_ROWS = 50_000
-# The longest silence of a node's diagnostics (published every second) that passes: what the
-# issue saw was 25-45 s per oversized message; this is far above any scheduling hiccup.
+# The longest silence of a node's diagnostics (published every second) that passes: far above
+# any scheduling hiccup, far below the stall that parsing oversized messages one by one causes.
 DIAGNOSTICS_GAP = 10.0
 
 
