@@ -42,7 +42,7 @@ from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
 MODES = ('train', 'eval')
 # Finished episodes' statistics go out coalesced, at most once per this many seconds (the rest
 # from the housekeeping timer): a fast run ends episodes in every batch, and each message
-# costs a delivery to every reader (50-100 us of the agent's time per reader on a VM).
+# costs the agent a delivery to every reader.
 STATS_PERIOD = 0.05
 # The publisher of a run two participants announced (a forgery): never followed.
 DISPUTED = b'disputed'

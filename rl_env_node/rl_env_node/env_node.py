@@ -209,8 +209,7 @@ class EnvNode(Node):
     def publish_one(self, out: StepOutput) -> None:
         """Reward first, then the state it leads to; the agent pairs them by ids either way.
         Both are encoded before either is sent, so they go out back to back: the first publish
-        wakes the readers, the second finds them awake (measured at 256 rows on a 2-core VM:
-        about 100 µs for the first, 30 µs for the second)."""
+        wakes the readers, the second finds them awake, and costs a fraction of the first."""
         reward = None if out.reward is None else codec.encode_reward_raw(out.reward)
         state = codec.encode_state_raw(out.state)
         if reward is not None:

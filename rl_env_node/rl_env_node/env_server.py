@@ -29,9 +29,9 @@ import numpy as np
 from rl_core.batches import ActionBatch, RewardBatch, StateBatch
 
 REJECTION_REASONS = ('malformed', 'out_of_range', 'stale', 'duplicate', 'foreign')
-# Two lanes from this many envs on (lanes=0, the default): measured on two cores, the overlap
-# pays once a lane has about a thousand rows; below that the cost of a message more each way
-# outweighs it (bench/lockstep.py measures both).
+# Two lanes from this many envs on (lanes=0, the default): on two cores the overlap pays once
+# a lane has about a thousand rows; below that the cost of a message more each way outweighs it
+# (bench/lockstep.py measures both).
 TWO_LANES_FROM = 2048
 
 
