@@ -3,9 +3,11 @@
 :func:`load_run` reads the bag once: the agent's ``episode_stats`` rows (one per finished
 episode), the last ``q_table``, the env's ``description``, a bandit env's ``regret`` rows and
 ``arm_values`` (its arms' true values), and for every topic its count, time span and publisher
-sequence numbers (:class:`rl_bag.topic_stats.TopicStats`). Messages are decoded by rclpy and the
-contract's codec (:mod:`rl_bag.decode`), as the live topics are. :func:`pulls_per_arm` reads the
-``action`` stream again, for bandit runs only.
+sequence numbers (:class:`rl_bag.topic_stats.TopicStats`), and the env steps each ``reward``
+stream carries (:class:`EnvSteps`). Messages are decoded by rclpy and the contract's codec
+(:mod:`rl_bag.decode`), as the live topics are; the reward stream, read row by row, goes to
+the codec's own decoder of the serialized bytes (the nodes' hot path), for speed.
+:func:`pulls_per_arm` reads the ``action`` stream again, for bandit runs only.
 """
 from __future__ import annotations
 
@@ -47,6 +49,8 @@ class Run:
     arm_values: list[tuple[int, np.ndarray]] = field(default_factory=list)
     # Messages that could not be decoded, one line per topic.
     notes: list[str] = field(default_factory=list)
+    # The env steps of the run's reward stream.
+    env_steps: EnvSteps = field(default_factory=lambda: EnvSteps())
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(join(self.namespace, leaf))
@@ -54,6 +58,55 @@ class Run:
     @property
     def steps(self) -> int:
         return sum(int(e['length']) for e in self.episodes)
+
+
+class EnvSteps:
+    """The env steps a reward stream carries: every row of a reward message is one env's step
+    (a message holds the rows of all envs of a batch), each (env, episode, step) counted once
+    (a republished row repeats a step already counted; a new run id starts anew)."""
+
+    def __init__(self):
+        self.steps = 0
+        self.messages = 0
+        self.first_time = self.last_time = 0
+        self.first_steps = 0             # the steps of the first message, at the span's start
+        self.failed, self.first_error = 0, ''
+        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # run id -> by env
+
+    def add(self, log_time: int, data: bytes) -> None:
+        try:
+            batch = codec.decode_reward(data)
+        except codec.ContractError as exc:
+            self.failed, self.first_error = self.failed + 1, self.first_error or str(exc)
+            return
+        env, episode, step = batch.env_index, batch.episode_id, batch.step_id
+        last_episode, last_step = self._last.get(batch.run_id, (np.zeros(0, np.int64),) * 2)
+        if len(env) and env.max() >= len(last_episode):
+            grow = int(env.max()) + 1 - len(last_episode)
+            last_episode = np.r_[last_episode, np.full(grow, -1, np.int64)]
+            last_step = np.r_[last_step, np.full(grow, -1, np.int64)]
+        new = (episode > last_episode[env]) | ((episode == last_episode[env])
+                                               & (step > last_step[env]))
+        last_episode[env[new]], last_step[env[new]] = episode[new], step[new]
+        self._last[batch.run_id] = (last_episode, last_step)
+        count = int(np.count_nonzero(new))
+        if not self.messages:
+            self.first_time, self.first_steps = log_time, count
+        self.messages += 1
+        self.steps += count
+        self.last_time = max(self.last_time, log_time)
+
+    @property
+    def seconds(self) -> float:
+        """From the first reward message to the last: the seconds of stepping."""
+        return (self.last_time - self.first_time) / 1e9 if self.messages else 0.0
+
+    @property
+    def per_second(self) -> float | None:
+        """Env steps per second of stepping: the steps logged after the first message over
+        the seconds from the first message to the last (None below two messages)."""
+        seconds = self.seconds
+        return (self.steps - self.first_steps) / seconds if seconds > 0 else None
 
 
 def join(namespace: str, leaf: str) -> str:
@@ -88,17 +141,22 @@ def find_namespace(topics, wanted: str | None = None,
     return found[0]
 
 
-def _scan(bag: Bag, path: str) -> tuple[dict[str, TopicStats], dict[str, list]]:
+def _scan(bag: Bag, path: str) -> tuple[dict[str, TopicStats], dict[str, list],
+                                      dict[str, EnvSteps]]:
     topics: dict[str, TopicStats] = {}
     kept: dict[str, list] = {}
+    steps: dict[str, EnvSteps] = {}
     try:
         for message in bag.messages():
             stats = topics.get(message.topic)
             if stats is None:
                 stats = topics[message.topic] = TopicStats(message.topic)
             stats.add(message.log_time, message.sequence)
-            if leaf_of(message.topic) in _KEPT:
+            leaf = leaf_of(message.topic)
+            if leaf in _KEPT:
                 kept.setdefault(message.topic, []).append(message)
+            elif leaf == REWARD:
+                steps.setdefault(message.topic, EnvSteps()).add(message.log_time, message.data)
     except OSError as exc:
         raise BagError(f'{path}: {exc.strerror or exc}') from None
     for topic, stats in topics.items():
@@ -107,7 +165,7 @@ def _scan(bag: Bag, path: str) -> tuple[dict[str, TopicStats], dict[str, list]]:
     if not bag.reports or not any(r.messages for r in bag.reports):
         note = bag.recovery_note()
         raise BagError(f'{path}: no messages could be read' + (f' ({note})' if note else ''))
-    return topics, kept
+    return topics, kept, steps
 
 
 class _Decoder:
@@ -136,7 +194,7 @@ def _codec(function):
 
 def load_run(path: str, namespace: str | None = None) -> Run:
     bag = Bag(path)
-    topics, kept = _scan(bag, path)
+    topics, kept, steps = _scan(bag, path)
     ns = find_namespace(topics, namespace)
     decoder = _Decoder(ns, topics, kept)
     episodes = []
@@ -146,6 +204,10 @@ def load_run(path: str, namespace: str | None = None) -> Run:
             episodes.append(row)
     if decoder.notes:
         raise BagError(f'{path}: unreadable episode statistics: {decoder.notes[0]}')
+    env_steps = steps.get(join(ns, REWARD), EnvSteps())
+    if env_steps.failed:
+        decoder.notes.append(f'{join(ns, REWARD)}: {env_steps.failed} message(s) not decoded '
+                             f'({env_steps.first_error})')
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
@@ -156,7 +218,7 @@ def load_run(path: str, namespace: str | None = None) -> Run:
                description=descriptions[-1] if descriptions else {},
                topics=topics, recovery=bag.recovery_note(), complete=bag.complete,
                metadata=bag.metadata_records(), regret=_regret_columns(batches),
-               arm_values=arm_values, notes=decoder.notes)
+               arm_values=arm_values, notes=decoder.notes, env_steps=env_steps)
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:

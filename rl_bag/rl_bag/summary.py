@@ -3,8 +3,9 @@
 FrozenLake (and any episodic run): the headline is the success rate over ALL evaluation
 episodes with its standard error (a planner acts greedily in every episode, so all of its
 episodes count); the agent's own running rate over its last episodes follows as a second line.
-Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput, silences,
-lost messages, git commit, seeds, messages per topic.
+Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput (env steps,
+the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
+seeds, messages per topic.
 """
 from __future__ import annotations
 
@@ -22,15 +23,14 @@ from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
 
 def _recording(run: Run) -> dict:
     reward = run.topic(REWARD)
-    span = reward.span if reward else 0.0
-    step_messages = reward.count if reward else 0
     info = next((d for n, d in run.metadata if n == RUN_RECORD), {})
     params = parameters(run)
     silences = {s.topic: s.silences() for s in run.topics.values()}
     return {
-        'step_messages': step_messages,
-        'throughput_steps_per_s': step_messages / span if span > 0 else None,
-        'stream_seconds': span,
+        'step_messages': run.env_steps.messages,
+        'env_steps': run.env_steps.steps,
+        'throughput_steps_per_s': run.env_steps.per_second,
+        'stream_seconds': run.env_steps.seconds,
         'gaps': sorted(((topic, t, g) for topic, (_, gaps) in silences.items()
                         for t, g in gaps), key=lambda x: x[1]),
         'largest_silence': max(((largest, topic) for topic, (largest, _) in silences.items()
@@ -97,8 +97,8 @@ def _success_text(s: dict) -> list[str]:
 
 def _recording_text(s: dict) -> list[str]:
     lines = [
-        f'Throughput:           {_fmt(s["throughput_steps_per_s"], ".1f")} steps/s over '
-        f'{s["stream_seconds"]:.1f} s of stepping',
+        f'Throughput:           {_fmt(s["throughput_steps_per_s"], ".1f")} env steps/s over '
+        f'{s["stream_seconds"]:.1f} s of stepping (first to last reward message)',
         f'Step stream silence:  longest {s["largest_silence"][0]:.3f} s between two messages '
         f'on {s["largest_silence"][1] or "-"}',
         'Recording gaps:       ' + (
@@ -135,8 +135,8 @@ def summary_text(s: dict) -> str:
     lines += [
         f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
         f'{s["eval_episodes"]} eval)',
-        f'Steps:                {s["steps"]} (from episode lengths; {s["step_messages"]} '
-        'reward messages)',
+        f'Steps:                {s["steps"]} in finished episodes (their lengths); '
+        f'{s["env_steps"]} env steps in {s["step_messages"]} reward messages',
         f'Mean return/length:   {_fmt(s["mean_return"])} / {_fmt(s["mean_length"], ".2f")}',
     ]
     return '\n'.join(lines + _recording_text(s)) + '\n'

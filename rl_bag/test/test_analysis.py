@@ -5,14 +5,16 @@ import sys
 
 import numpy as np
 import pytest
-from bag_fixtures import description, episode_stats, float64_multi_array
+from bag_fixtures import RunBag, description, episode_stats, float64_multi_array
+from rclpy.serialization import serialize_message
 
 from rl_bag.report import write_report
 from rl_bag.run_data import load_run
-from rl_bag.summary import summary
+from rl_bag.summary import summary, summary_text
 from rl_bag.metadata import TopicInfo
 from rl_bag.msgdefs import DefinitionSource
 from rl_bag.writer import BagWriter
+from rl_msgs_py import codec
 
 SOURCE = DefinitionSource()
 T0 = 1_700_000_000_000_000_000
@@ -36,9 +38,8 @@ def make_run_bag(path, episodes=300, close=True):
         for k in range(length):
             t += 1_000_000
             step += 1
-            writer.write('/lab/reward', float64_multi_array(
-                [[0, ep, k + 1, 0, 0, 0]], 'env',
-                'env_index,episode_id,step_id,reward,terminated,truncated'), t, t, step)
+            writer.write('/lab/reward', serialize_message(codec.encode_reward(
+                codec.make_reward_batch(0, ep, k + 1, 0.0, False, False))), t, t, step)
         ret = float(rng.random() < min(0.9, ep / episodes))
         evaluation = ep >= episodes - 50
         rows.append(dict(env_index=0, episode_id=ep, length=length, evaluation=evaluation,
@@ -65,7 +66,8 @@ def test_numbers_agree_with_the_agents_episode_statistics(tmp_path):
     stats = summary(run)
     assert run.namespace == '/lab'
     assert stats['episodes'] == 300 and stats['eval_episodes'] == 50
-    assert stats['steps'] == sum(r['length'] for r in rows) == stats['step_messages']
+    assert stats['steps'] == sum(r['length'] for r in rows) == stats['step_messages'] \
+        == stats['env_steps']
     assert stats['final_success_rate_train'] == rows[249]['success_rate']
     assert stats['final_success_rate_eval'] == rows[-1]['success_rate']
     assert stats['seeds'] == {'/lab/agent_node': 5}
@@ -85,6 +87,37 @@ def test_numbers_agree_with_the_agents_episode_statistics(tmp_path):
         pytest.approx([r['success_rate'] for r in rows])
     text = open(paths['summary']).read()
     assert 'Episodes:             300 (250 train, 50 eval)' in text
+
+
+def test_throughput_is_env_steps_per_second_of_stepping_counted_row_by_row(tmp_path):
+    """Each reward message carries one row per env of its batch; a republished message
+    repeats steps already counted. 8 envs, a batch every millisecond: 8000 env steps/s."""
+    bag = RunBag(tmp_path / 'batched')
+    envs, batches = 8, 300
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=0, episode_id=0, length=3, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': 0.0})]))
+    stepped = 0
+    for b in range(batches):
+        # Every env at its own step of its own episode: episodes of 10 steps, staggered.
+        step = (np.arange(envs) + b) % 10 + 1
+        episode = (np.arange(envs) + b) // 10
+        message = codec.encode_reward(codec.make_reward_batch(
+            np.arange(envs), episode, step, 0.0, False, step == 10))
+        bag.publish('reward', message)
+        stepped += envs
+        if b % 50 == 49:
+            bag.publish('reward', message)       # republished: the same rows again
+    bag.close()
+    run = load_run(str(tmp_path / 'batched'))
+    stats = summary(run)
+    assert stats['env_steps'] == stepped == envs * batches
+    assert stats['step_messages'] == batches + batches // 50
+    # One message a millisecond: from the first reward message to the last.
+    span = (batches + batches // 50 - 1) / 1000
+    assert stats['stream_seconds'] == pytest.approx(span)
+    assert stats['throughput_steps_per_s'] == pytest.approx((stepped - envs) / span)
+    assert f'{(stepped - envs) / span:.1f} env steps/s over' in summary_text(stats)
 
 
 def run_cli(*args):
