@@ -24,17 +24,33 @@ def node_pids(namespace):
 
 
 def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
+    """... and its bag, closed when the evaluation ended, sums up to what the demo printed."""
     ns = f'/demo_test_{os.getpid()}'
-    proc = demo(ros_domain, '--namespace', ns, '--min-train-episodes', '300',
+    bag = tmp_path / 'bag'
+    proc = demo(ros_domain, '--namespace', ns, '--num-envs', '4', '--min-train-episodes', '300',
                 '--tolerance', '1.0', '--patience', '1', '--eval-episodes', '100',
-                '--log-dir', str(tmp_path))
+                '--log-dir', str(tmp_path), '--bag', str(bag))
     out, _ = proc.communicate(timeout=600)
     assert proc.returncode == 0, out
     assert 'optimal success probability 0.744' in out
     assert 'training stopped (converged) after' in out and 'Q-table (states x actions):' in out
     assert 'greedy success rate' in out and 'optimum (dynamic programming, 100 steps)  0.744' in out
-    assert 'stopped: agent_node (exit 0), env_node (exit 0)' in out
+    # Every process (the recorder last) stopped before the results and the in-process timing.
+    stopped = out.index('stopped: agent_node (exit 0), env_node (exit 0), recorder (exit 0)')
+    assert stopped < out.index('greedy success rate') < out.index('in one process with one env')
     assert node_pids(ns) == []
+
+    rate, se, wins, episodes = re.search(
+        r'greedy success rate +(\S+) ± (\S+) +\((\d+)/(\d+) episodes', out).groups()
+    trained = re.search(r'^training episodes +(\d+)', out, re.M).group(1)
+    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
+                               str(tmp_path / 'out')], capture_output=True, text=True,
+                              timeout=120)
+    assert analysis.returncode == 0, analysis.stderr
+    assert (f'Success rate:         {rate} ± {se} over the first {episodes} evaluation '
+            f'episodes to end (the launcher\'s sample) ({wins} reached the goal') \
+        in analysis.stdout
+    assert f' over all {trained} training episodes\n' in analysis.stdout
 
 
 def run_of(out: str) -> str:

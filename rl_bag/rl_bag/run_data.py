@@ -18,7 +18,7 @@ import numpy as np
 
 from rl_bag.decode import DecodeError, decode, decode_description
 from rl_bag.reader import Bag, BagError
-from rl_bag.run_info import PARAMETERS_RECORD
+from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
 from rl_bag.topic_stats import TopicStats
 from rl_msgs_py import codec, contract
 
@@ -258,6 +258,16 @@ def pulls_per_arm(run: Run, arms: int) -> np.ndarray | None:
 def parameters(run: Run) -> dict[str, dict]:
     """Every node's parameters as the recorder harvested them, by node name."""
     return parameters_of(run.metadata)
+
+
+def recorder_parameters(run: Run) -> dict:
+    """The recorder's own parameters, as it stored them in the run record ({} if none)."""
+    info = next((d for n, d in run.metadata if n == RUN_RECORD), {})
+    try:
+        values = json.loads(info.get('recorder_parameters', '{}'))
+    except ValueError:
+        return {}
+    return values if isinstance(values, dict) else {}
 
 
 def parameters_of(metadata: list[tuple[str, dict]]) -> dict[str, dict]:

@@ -1,8 +1,10 @@
 """The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
 
-FrozenLake (and any episodic run): the headline is the success rate over ALL evaluation
+FrozenLake (and any episodic run): the headline is the success rate over the evaluation
 episodes with its standard error (a planner acts greedily in every episode, so all of its
-episodes count); the agent's own running rate over its last episodes follows as a second line.
+episodes count): the launcher's sample when its recorder kept one (``eval_episodes``: the first
+that many to end, as the demo takes them), else all of them. The agent's own running rate over
+its last episodes follows as a second line.
 Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput (env steps,
 the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
 seeds, messages per topic.
@@ -15,7 +17,7 @@ import numpy as np
 
 from rl_bag.bandit_summary import bandit_summary, bandit_text
 from rl_bag.episodes import SUCCESS_WINDOW, episode_table, success_rate
-from rl_bag.run_data import REWARD, Run, parameters
+from rl_bag.run_data import REWARD, Run, parameters, recorder_parameters
 from rl_bag.run_info import RUN_RECORD
 from rl_bag.run_kind import BANDIT, detect
 from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
@@ -49,14 +51,18 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
     kind = detect(run)
     train = [r for r in rows if r['mode'] == 'train']
     evaluation = [r for r in rows if r['mode'] == 'eval']
+    sampled = int(recorder_parameters(run).get('eval_episodes', 0) or 0)
+    greedy = rows if kind.planner else evaluation
     out = {
         'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
         'recovery': run.recovery, 'notes': list(run.notes),
         'kind': kind.label, 'kind_env': kind.env, 'planner': kind.planner,
         'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
         'steps': sum(r['length'] for r in rows),
-        # The headline: every evaluation episode (every episode for a planner).
-        'success': success_rate(rows if kind.planner else evaluation),
+        # The headline: the launcher's sample, else every evaluation episode (every episode
+        # for a planner).
+        'success': success_rate(greedy[:sampled] if sampled else greedy),
+        'sampled': sampled,
         'train_success': success_rate(train),
         'final_success_rate_train': train[-1]['success_rate'] if train else None,
         'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
@@ -78,8 +84,11 @@ def _fmt(value, spec='.3f') -> str:
 def _success_text(s: dict) -> list[str]:
     success, train = s['success'], s['train_success']
     if success is not None:
-        which = (f'all {success.episodes} episodes (a planner acts greedily in every one)'
-                 if s['planner'] else f'all {success.episodes} evaluation episodes')
+        which = 'episodes (a planner acts greedily in every one)' if s['planner'] else \
+            'evaluation episodes'
+        short = '' if success.episodes == s['sampled'] else f' of {s["sampled"]}: all the bag has'
+        which = (f'the first {success.episodes} {which} to end (the launcher\'s sample{short})'
+                 if s['sampled'] else f'all {success.episodes} {which}')
         head = (f'{success.rate:.3f} ± {success.standard_error:.3f} over {which} '
                 f'({success.successes} reached the goal; ± one standard error)')
     else:

@@ -9,9 +9,12 @@ itself: its stopping rule evaluates the greedy policy exactly every ``evaluate_e
 training episodes and stops once it has converged (or stopped improving, or at
 ``train_episodes``), then acts greedily with the best policy it saw. Where training stops
 depends on episodes only, never on this machine's speed, so a seeded run is the same run
-everywhere. The demo then takes the first ``--eval-episodes`` evaluation episodes, prints the
-results beside the optimum and beside the same training in one process with one env, and
-stops every process (also on Ctrl-C, SIGTERM or SIGHUP).
+everywhere. The demo then takes the first ``--eval-episodes`` evaluation episodes and stops
+every process, the recorder last: the bag is closed at the end of the evaluation, and it holds
+what the demo sampled (its recorder keeps ``eval_episodes`` in the run metadata, so ``analyze``
+prints the same success rate). Only then does it print the results beside the optimum and time
+the same training in one process with one env, with nothing else running. Ctrl-C, SIGTERM or
+SIGHUP stop every process too.
 """
 from __future__ import annotations
 
@@ -129,7 +132,7 @@ class Demo:
             self.target_value = self.target()
         recording = None if args.no_record else Recording(
             'bags', name=args.bag or default_bag_name('demo'), namespace=args.namespace,
-            ready_dir=args.log_dir)
+            ready_dir=args.log_dir, parameters={'eval_episodes': args.eval_episodes})
         with Launch(args.log_dir) as launch:
             monitor = RunMonitor(namespace=args.namespace)
             try:
@@ -142,19 +145,22 @@ class Demo:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
                       f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
-                return self.train_and_evaluate(launch, monitor)
+                self.train_and_evaluate(launch, monitor)
             except (NodeExited, RunStartError) as exc:
                 raise SystemExit(f'demo: {exc}') from None
             finally:
                 monitor.destroy_node()
+                # The agent, the env, then the recorder: the bag closes with the evaluation.
                 codes = launch.stop_all()
                 print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
                 if recording is not None:
                     print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
                           f'make analyze BAG={recording.bag_dir}; '
                           f'make play BAG={recording.bag_dir})')
+        self.report()
+        return 0
 
-    def train_and_evaluate(self, launch: Launch, monitor: RunMonitor) -> int:
+    def train_and_evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
         cfg = self.env_config
         print(f'FrozenLake-v1 {len(cfg.rows)}x{len(cfg.rows[0])} map, '
               f'{"slippery" if cfg.is_slippery else "deterministic"}, '
@@ -165,7 +171,7 @@ class Demo:
             self.show_plan(launch, monitor)
         else:
             self.train(launch, monitor)
-        return self.evaluate(launch, monitor)
+        self.evaluate(launch, monitor)
 
     def show_plan(self, launch: Launch, monitor: RunMonitor) -> None:
         """A planner needs no training: it planned from the model on the wire."""
@@ -251,43 +257,62 @@ class Demo:
         return (f'in one process with one env: {seconds:.1f} s ({run.checkpoints[-1][0]} '
                 f'episodes, {run.env_steps / seconds:.0f} steps/s)')
 
-    def evaluate(self, launch: Launch, monitor: RunMonitor) -> int:
-        """The first --eval-episodes evaluation episodes (the agent's own, in the order they
-        ended: the same ones on every run of the same seeds)."""
-        args = self.args
-        eval_start = time.monotonic()
-        print(f'evaluating the greedy policy over {args.eval_episodes} episodes ...', flush=True)
-        while len(monitor.evaluation_episodes()) < args.eval_episodes:
-            monitor.spin_until(lambda: False, 0.25)
-            launch.check_alive()
-        evals = monitor.evaluation_episodes()[:args.eval_episodes]
-        steps = sum(e['length'] for e in evals)
+    @staticmethod
+    def wait_for(launch: Launch, monitor: RunMonitor, predicate) -> None:
+        while not monitor.spin_until(lambda: predicate() or bool(launch.failed()), 1.0):
+            pass
+        launch.check_alive()
+
+    def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
+        """Waits for the first --eval-episodes evaluation episodes (the agent's own, in the
+        order they ended: the same ones on every run of the same seeds) and keeps what the
+        report needs. The evaluation's rate: the steps of the evaluation episodes that ended
+        after the first one arrived, over the seconds from its arrival to the last one's."""
+        wanted = self.args.eval_episodes
+        print(f'evaluating the greedy policy over {wanted} episodes ...', flush=True)
+        self.wait_for(launch, monitor, lambda: bool(monitor.evaluation_episodes()))
+        first, started = len(monitor.evaluation_episodes()), time.monotonic()
+        self.wait_for(launch, monitor, lambda: len(monitor.evaluation_episodes()) >= wanted)
+        seconds = time.monotonic() - started
+        evals = monitor.evaluation_episodes()
+        self.eval_rate = sum(e['length'] for e in evals[first:]) / seconds \
+            if len(evals) > first and seconds > 0 else None
+        self.evals = evals[:wanted]
+        self.q = monitor.q_table
+        self.train_episodes = len(monitor.training_episodes())
+        self.stop_episodes = monitor.status(AGENT_STATUS).get('stop_episodes')
+
+    def report(self) -> None:
+        """The results, printed with every process stopped."""
+        args, evals, q = self.args, self.evals, self.q
         successes = sum(e['return'] > 0 for e in evals)
         rate = successes / len(evals)
         stderr = math.sqrt(rate * (1 - rate) / len(evals))
-        q = monitor.q_table
-        rows = self.env_config.rows
+        speed = '' if self.eval_rate is None else f', {self.eval_rate:.0f} steps/s'
         print('\nQ-table (states x actions):')
         print(render_q_table(q, terminal=self.model.terminal))
         print('\ngreedy policy:')
-        print(render_policy(rows, q.argmax(axis=1)))
+        print(render_policy(self.env_config.rows, q.argmax(axis=1)))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  '
-              f'({successes}/{len(evals)} episodes, {steps / (time.monotonic() - eval_start):.0f}'
-              f' steps/s)')
+              f'({successes}/{len(evals)} episodes{speed})')
         print(f'exact value of this policy   '
               f'{policy_return(self.model, q.argmax(axis=1), self.horizon):.3f}')
         print(f'optimum (dynamic programming, {self.horizon} steps)  {self.optimum:.3f}')
-        if not self.planner:
-            print(f'best stationary policy ({self.horizon} steps)  {self.best:.3f}')
-            reached = 'not reached' if self.nodes_seconds is None else \
-                f'{self.nodes_seconds:.1f} s'
-            print(f'\ntime to a greedy policy worth >= {self.target_value:.3f} (exact):')
-            print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
-                  f'(training: {self.train_steps} steps in {self.train_seconds:.1f} s, '
-                  f'{self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)')
-            if not args.no_compare:
-                print('  ' + self.compare_in_process(), flush=True)
-        return 0
+        if self.planner:
+            return
+        print(f'best stationary policy ({self.horizon} steps)  {self.best:.3f}')
+        stop = '' if not self.stop_episodes else \
+            (f' ({self.stop_episodes} when the rule stopped training; those then under way '
+             'ended in training mode)')
+        print(f'training episodes    {self.train_episodes}{stop}')
+        reached = 'not reached' if self.nodes_seconds is None else \
+            f'{self.nodes_seconds:.1f} s'
+        print(f'\ntime to a greedy policy worth >= {self.target_value:.3f} (exact):')
+        print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
+              f'(training: {self.train_steps} steps in {self.train_seconds:.1f} s, '
+              f'{self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)')
+        if not args.no_compare:
+            print('  ' + self.compare_in_process(), flush=True)
 
 
 def main(argv=None) -> int:
