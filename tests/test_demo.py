@@ -40,16 +40,17 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
     assert stopped < out.index('greedy success rate') < out.index('in one process with one env')
     assert node_pids(ns) == []
 
-    rate, se, wins, episodes = re.search(
-        r'greedy success rate +(\S+) ± (\S+) +\((\d+)/(\d+) episodes', out).groups()
+    rate, se, wins, episodes, per_env = re.search(
+        r'greedy success rate +(\S+) ± (\S+) +\((\d+)/(\d+) episodes, the first (\d+) each',
+        out).groups()
     trained = re.search(r'^training episodes +(\d+)', out, re.M).group(1)
     analysis = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
                                str(tmp_path / 'out')], capture_output=True, text=True,
                               timeout=120)
     assert analysis.returncode == 0, analysis.stderr
-    assert (f'Success rate:         {rate} ± {se} over the first {episodes} evaluation '
-            f'episodes to end (the launcher\'s sample) ({wins} reached the goal') \
-        in analysis.stdout
+    assert (f'Success rate:         {rate} ± {se} over {episodes} evaluation episodes, the '
+            f'first {per_env} each of 4 env(s) started (the launcher\'s sample) ({wins} '
+            'reached the goal') in analysis.stdout
     assert f' over all {trained} training episodes\n' in analysis.stdout
 
 

@@ -1,8 +1,9 @@
-"""One row per episode of a run, with the success rate recomputed beside the agent's own."""
+"""One row per episode of a run, with the success rate recomputed beside the agent's own, and
+the evaluation sample every tool takes (:func:`first_started`)."""
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,3 +55,34 @@ class SuccessRate:
 def success_rate(rows: list[dict]) -> SuccessRate | None:
     """Over every row given (None when there is none)."""
     return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None
+
+
+def per_env(episodes: int, envs: int) -> int:
+    """Episodes each of ``envs`` envs runs for a sample of at least ``episodes``."""
+    return -(-int(episodes) // max(int(envs), 1))
+
+
+def fewest(rows: list[dict], envs) -> int:
+    """The fewest episodes any of ``envs`` has among ``rows``."""
+    counts = Counter(int(r['env_index']) for r in rows)
+    return min((counts.get(int(e), 0) for e in envs), default=0)
+
+
+def first_started(rows: list[dict], count: int, envs) -> list[dict] | None:
+    """The first ``count`` episodes each of ``envs`` started (its lowest episode ids), env by
+    env; None while an env has finished fewer. With a fixed policy these are independent
+    draws of its episodes: which ones are taken does not depend on how long any of them
+    lasts. (Taking the first to end across envs over-samples short episodes, the more so the
+    more envs run side by side.)"""
+    by_env: dict[int, list[dict]] = {int(e): [] for e in envs}
+    for r in rows:
+        taken = by_env.get(int(r['env_index']))
+        if taken is not None:
+            taken.append(r)
+    sample = []
+    for env in sorted(by_env):
+        started = sorted(by_env[env], key=lambda r: r['episode_id'])
+        if len(started) < count:
+            return None
+        sample += started[:count]
+    return sample

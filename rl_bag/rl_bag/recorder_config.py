@@ -40,10 +40,11 @@ class RecorderConfig(ValidatedConfig):
                        low=1, high=1_000_000)
     ready_file: str = param('', 'File written once the recorder is subscribed to the '
                                 "contract's topics: a start-up handshake for launchers.")
-    eval_episodes: int = param(0, 'The evaluation episodes the launcher samples, the first '
-                                  'to end (the demo\'s --eval-episodes), kept in the run '
-                                  'metadata: analyze\'s headline takes the same. 0: every '
-                                  'evaluation episode in the bag.', low=0, high=2**31)
+    eval_per_env: int = param(0, 'The evaluation episodes the launcher samples per env: the '
+                                 'first this many each env started (the demo: '
+                                 '--eval-episodes / num_envs, rounded up), kept in the run '
+                                 'metadata: analyze\'s headline takes the same. 0: as many '
+                                 'as every env has finished.', low=0, high=2**31)
     git_dir: str = param('', 'Directory whose git commit is stored in the run metadata; '
                              'empty: the working directory.')
 

@@ -2,9 +2,10 @@
 
 FrozenLake (and any episodic run): the headline is the success rate over the evaluation
 episodes with its standard error (a planner acts greedily in every episode, so all of its
-episodes count): the launcher's sample when its recorder kept one (``eval_episodes``: the first
-that many to end, as the demo takes them), else all of them. The agent's own running rate over
-its last episodes follows as a second line.
+episodes count), over the first K each env started (:func:`rl_bag.episodes.first_started`):
+K is the launcher's when its recorder kept it (``eval_per_env``, as the demo samples), else
+the most every env of the run has finished. The agent's own running rate over its last
+episodes follows as a second line.
 Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput (env steps,
 the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
 seeds, messages per topic.
@@ -16,7 +17,8 @@ import math
 import numpy as np
 
 from rl_bag.bandit_summary import bandit_summary, bandit_text
-from rl_bag.episodes import SUCCESS_WINDOW, episode_table, success_rate
+from rl_bag.episodes import (SUCCESS_WINDOW, episode_table, fewest, first_started,
+                             success_rate)
 from rl_bag.run_data import REWARD, Run, parameters, recorder_parameters
 from rl_bag.run_info import RUN_RECORD
 from rl_bag.run_kind import BANDIT, detect
@@ -51,18 +53,20 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
     kind = detect(run)
     train = [r for r in rows if r['mode'] == 'train']
     evaluation = [r for r in rows if r['mode'] == 'eval']
-    sampled = int(recorder_parameters(run).get('eval_episodes', 0) or 0)
     greedy = rows if kind.planner else evaluation
+    envs = sorted({r['env_index'] for r in rows})
+    asked = int(recorder_parameters(run).get('eval_per_env', 0) or 0)
+    per_env = min(asked, fewest(greedy, envs)) if asked else fewest(greedy, envs)
     out = {
         'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
         'recovery': run.recovery, 'notes': list(run.notes),
         'kind': kind.label, 'kind_env': kind.env, 'planner': kind.planner,
         'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
         'steps': sum(r['length'] for r in rows),
-        # The headline: the launcher's sample, else every evaluation episode (every episode
-        # for a planner).
-        'success': success_rate(greedy[:sampled] if sampled else greedy),
-        'sampled': sampled,
+        # The headline: the first per_env evaluation episodes (any, for a planner) of each env.
+        'success': success_rate(first_started(greedy, per_env, envs) if per_env else []),
+        'sample': {'per_env': per_env, 'envs': len(envs), 'asked': asked,
+                   'greedy': len(greedy)},
         'train_success': success_rate(train),
         'final_success_rate_train': train[-1]['success_rate'] if train else None,
         'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
@@ -82,15 +86,24 @@ def _fmt(value, spec='.3f') -> str:
 
 
 def _success_text(s: dict) -> list[str]:
-    success, train = s['success'], s['train_success']
+    success, train, sample = s['success'], s['train_success'], s['sample']
+    which = 'episodes (a planner acts greedily in every one)' if s['planner'] else \
+        'evaluation episodes'
     if success is not None:
-        which = 'episodes (a planner acts greedily in every one)' if s['planner'] else \
-            'evaluation episodes'
-        short = '' if success.episodes == s['sampled'] else f' of {s["sampled"]}: all the bag has'
-        which = (f'the first {success.episodes} {which} to end (the launcher\'s sample{short})'
-                 if s['sampled'] else f'all {success.episodes} {which}')
+        if success.episodes == sample['greedy'] and not sample['asked']:
+            which = f'all {success.episodes} {which}'
+        else:
+            which = (f'{success.episodes} {which}, the first {sample["per_env"]} each of '
+                     f'{sample["envs"]} env(s) started')
+            if sample['asked']:
+                which += (' (the launcher\'s sample)' if sample['per_env'] == sample['asked']
+                          else f' (the launcher sampled {sample["asked"]} per env; the bag '
+                               'has fewer)')
         head = (f'{success.rate:.3f} ± {success.standard_error:.3f} over {which} '
                 f'({success.successes} reached the goal; ± one standard error)')
+    elif sample['greedy']:
+        head = (f'n/a: an env of the {sample["envs"]} finished none of the {sample["greedy"]} '
+                f'{which} (the sample takes the first ones each env started)')
     else:
         head = 'no evaluation episodes in the bag'
     lines = [f'Run kind:             {s["kind"]}',

@@ -1,7 +1,10 @@
 """The analysis tells the kind of run from the bag and sums each up as it should be read."""
+import json
+import math
+
 import numpy as np
 import pytest
-from bag_fixtures import bandit_run, frozen_lake_run
+from bag_fixtures import RunBag, bandit_run, frozen_lake_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.bandit_stats import bandit_episodes, sorted_regret
@@ -11,6 +14,7 @@ from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure, r
 from rl_bag.report import write_report
 from rl_bag.run_data import load_run
 from rl_bag.summary import summary, summary_text
+from rl_msgs_py import codec
 
 PNG = b'\x89PNG\r\n\x1a\n'
 
@@ -46,6 +50,39 @@ def test_frozen_lake_headline_is_the_success_rate_over_all_evaluation_episodes(
     paths, _ = write_report(run, str(tmp_path / 'out'))
     assert sorted(paths) == ['csv', 'learning_curve', 'q_table', 'summary']
     assert open(paths['q_table'], 'rb').read(8) == PNG
+
+
+@pytest.mark.parametrize('recorded', [0, 2])
+def test_the_headline_takes_the_first_evaluation_episodes_each_env_started(tmp_path, recorded):
+    """3 envs; env 0 ends its evaluation episodes fast and fails them, env 1 ends 3. Without
+    the launcher's sample (eval_per_env) in the bag: the first 3 of every env; with it: the
+    first ``recorded`` of every env, whatever order they ended in."""
+    bag = RunBag(tmp_path / 'envs')
+    if recorded:
+        bag.writer.add_metadata('rl_bag.run', {'recorder_parameters': json.dumps(
+            {'eval_per_env': recorded})})
+    bag.publish('description', codec.encode_description({
+        'env_id': 'FrozenLake-v1', 'map': ['SF', 'FG'],
+        'action_names': ['LEFT', 'DOWN', 'RIGHT', 'UP']}))
+    ends = [(0, k, 0.0) for k in range(6)] + [(2, 0, 1.0), (1, 0, 1.0), (2, 1, 0.0),
+                                              (1, 1, 0.0), (2, 2, 1.0), (1, 2, 1.0),
+                                              (2, 3, 1.0)]
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=i, episode_id=0, length=5, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': 0.0}) for i in range(3)]))
+    for env, episode, result in ends:
+        bag.publish('episode_stats', codec.encode_episode_stats([dict(
+            env_index=env, episode_id=episode + 1, length=3, evaluation=True, epsilon=0.0,
+            success_rate=0.0, **{'return': result})]))
+    bag.close()
+    text = summary_text(summary(load_run(str(tmp_path / 'envs'))))
+    per_env = recorded or 3
+    wins = {2: 2, 3: 4}[per_env]          # env 1: 1, 0, 1; env 2: 1, 0, 1; env 0: none
+    p = wins / (3 * per_env)
+    launcher = " (the launcher's sample)" if recorded else ''
+    assert (f'Success rate:         {p:.3f} ± {math.sqrt(p * (1 - p) / (3 * per_env)):.3f} '
+            f'over {3 * per_env} evaluation episodes, the first {per_env} each of 3 env(s) '
+            f'started{launcher} ({wins} reached the goal') in text
 
 
 def test_a_planner_counts_every_episode(tmp_path):
@@ -127,3 +164,4 @@ def test_legends_never_cover_the_data(tmp_path):
     for i, fig in enumerate(figures):
         assert legends_clear_of_axes(fig), fig.axes[0].get_title()
         save(fig, str(tmp_path / f'{i}.png'))
+

@@ -3,8 +3,10 @@ workers, each an env node and an ``a3c_worker`` agent node in ``/a3c/w<w>`` (sep
 processes, started as ``ros2 run`` would), train slippery FrozenLake 4x4 asynchronously until
 the learner's greedy policy (argmax pi, exactly evaluated from its latched parameters) is
 worth the target for --patience checks in a row; then every worker evaluates that policy
-greedily through its env node, and the demo prints the success rate beside the optimum, the
-policy, V, steps/s, updates/s and the staleness of the gradients.
+greedily through its env node (the first --eval-episodes / W episodes, rounded up, each env
+starts: the first to end across workers would favour short episodes), and the demo prints the
+success rate beside the optimum, the policy, V, steps/s, updates/s and the staleness of the
+gradients.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import time
 
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
+from rl_bag.episodes import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
@@ -156,27 +159,36 @@ class A3CDemo:
               f'{self.train_steps} env steps in {self.train_seconds:.1f} s', flush=True)
 
     def evaluate(self) -> None:
+        """The sample: the first evaluation episodes each env starts once its worker is in
+        eval mode (the episodes under way end in training mode). The rate: the steps of the
+        evaluation episodes that ended after the first one arrived, over the seconds from its
+        arrival to the sample's completion."""
         args = self.args
         for monitor in self.workers():
             monitor.set_agent_parameters(mode='eval')
-        for monitor in self.workers():
-            monitor.reset_env()
-        counts = [len(m.evaluation_episodes()) for m in self.workers()]
-        start = time.monotonic()
-        print(f'evaluating the greedy policy over {args.eval_episodes} episodes on '
+        envs = [sorted({e['env_index'] for e in m.episodes}) for m in self.workers()]
+        count = per_env(args.eval_episodes, sum(len(e) for e in envs))
+        print(f'evaluating the greedy policy: the first {count} episodes each env starts on '
               f'{args.workers} env nodes ...', flush=True)
 
-        def evaluated():
-            return [e for m, n in zip(self.workers(), counts) for e in m.evaluation_episodes()[n:]]
-        while len(evaluated()) < args.eval_episodes:
-            spin(self.monitors, 0.25)
+        def sample():
+            parts = [first_started(m.evaluation_episodes(), count, e)
+                     for m, e in zip(self.workers(), envs)]
+            return None if None in parts else [e for part in parts for e in part]
+        while not any(m.evaluation_episodes() for m in self.workers()):
+            spin(self.monitors, 0.05)
+            self.check_alive()
+        steps, start = self.env_steps(evaluation=True), time.monotonic()
+        while sample() is None:
+            spin(self.monitors, 0.05)
             self.check_alive()
         seconds = time.monotonic() - start
-        episodes = evaluated()[:args.eval_episodes]
+        steps = self.env_steps(evaluation=True) - steps
+        episodes = sample()
         successes = sum(e['return'] > 0 for e in episodes)
         rate = successes / len(episodes)
         stderr = math.sqrt(rate * (1 - rate) / len(episodes))
-        steps = sum(e['length'] for e in evaluated())
+        speed = f', {steps / seconds:.0f} steps/s' if steps and seconds > 0 else ''
         policy = self.watch.greedy_policy()
         rows = self.lake.rows
         print('\ngreedy policy (argmax pi):')
@@ -184,7 +196,7 @@ class A3CDemo:
         print('\nV(s) (the critic):')
         print(render_values(rows, self.watch.values(), decimals=3))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  ({successes}/{len(episodes)} '
-              f'episodes, {steps / seconds:.0f} steps/s)')
+              f'episodes, the first {count} each env started{speed}; ± one standard error)')
         print(f'exact value of this policy   {self.score(policy):.3f}')
         print(f'optimum (dynamic programming, 100 steps)  {self.optimum:.3f}')
         print(f'\ntraining: {self.train_steps} env steps in {self.train_seconds:.1f} s '

@@ -9,10 +9,12 @@ itself: its stopping rule evaluates the greedy policy exactly every ``evaluate_e
 training episodes and stops once it has converged (or stopped improving, or at
 ``train_episodes``), then acts greedily with the best policy it saw. Where training stops
 depends on episodes only, never on this machine's speed, so a seeded run is the same run
-everywhere. The demo then takes the first ``--eval-episodes`` evaluation episodes and stops
-every process, the recorder last: the bag is closed at the end of the evaluation, and it holds
-what the demo sampled (its recorder keeps ``eval_episodes`` in the run metadata, so ``analyze``
-prints the same success rate). Only then does it print the results beside the optimum and time
+everywhere. The demo then samples the greedy policy: the first ``--eval-episodes`` / num_envs
+(rounded up) evaluation episodes each env started, so that short episodes are not favoured
+(the first to end across many envs would be mostly short ones), and stops every process, the
+recorder last: the bag is closed at the end of the evaluation, and it holds what the demo
+sampled (its recorder keeps ``eval_per_env`` in the run metadata, so ``analyze`` prints the
+same success rate). Only then does it print the results beside the optimum and time
 the same training in one process with one env, with nothing else running. Ctrl-C, SIGTERM or
 SIGHUP stop every process too.
 """
@@ -31,6 +33,7 @@ from rl_agent_node.algorithms import ALGORITHMS, needs_model
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.planning import best_stationary
 from rl_agent_node.render import render_policy, render_q_table, render_values
+from rl_bag.episodes import first_started, per_env
 from rl_bag.launch import Recording, default_bag_name
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
@@ -62,7 +65,9 @@ def parse_args(argv):
     p.add_argument('--map', choices=MAPS, default=None,
                    help='built-in map, with its step limit (4x4: 100, 8x8: 200)')
     p.add_argument('--namespace', default='/demo', help='namespace of the whole run')
-    p.add_argument('--eval-episodes', type=int, default=1000)
+    p.add_argument('--eval-episodes', type=int, default=1000,
+                   help='greedy episodes to sample: the first N / num_envs (rounded up) each '
+                        'env starts')
     rule = p.add_argument_group('the agent\'s stopping rule (default: the params file)')
     rule.add_argument('--min-train-episodes', type=int, default=None,
                       help='training episodes before the rule may stop training')
@@ -109,6 +114,7 @@ class Demo:
         self.env_config = FrozenLakeConfig(**{k: (tuple(v) if isinstance(v, list) else v)
                                               for k, v in env.items() if k in fields})
         self.num_envs = int(env.get('num_envs', 1))
+        self.per_env = per_env(args.eval_episodes, self.num_envs)
         self.model = tabular_model(make_frozen_lake(self.env_config))
         self.horizon = self.env_config.max_episode_steps
         self.planner = needs_model(self.algorithm)
@@ -132,7 +138,7 @@ class Demo:
             self.target_value = self.target()
         recording = None if args.no_record else Recording(
             'bags', name=args.bag or default_bag_name('demo'), namespace=args.namespace,
-            ready_dir=args.log_dir, parameters={'eval_episodes': args.eval_episodes})
+            ready_dir=args.log_dir, parameters={'eval_per_env': self.per_env})
         with Launch(args.log_dir) as launch:
             monitor = RunMonitor(namespace=args.namespace)
             try:
@@ -264,20 +270,22 @@ class Demo:
         launch.check_alive()
 
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
-        """Waits for the first --eval-episodes evaluation episodes (the agent's own, in the
-        order they ended: the same ones on every run of the same seeds) and keeps what the
-        report needs. The evaluation's rate: the steps of the evaluation episodes that ended
-        after the first one arrived, over the seconds from its arrival to the last one's."""
-        wanted = self.args.eval_episodes
-        print(f'evaluating the greedy policy over {wanted} episodes ...', flush=True)
+        """Waits for the sample (the first ``per_env`` evaluation episodes each env started:
+        the same ones on every run of the same seeds) and keeps what the report needs. The
+        evaluation's rate: the steps of the evaluation episodes that ended after the first one
+        arrived, over the seconds from its arrival to the sample's completion."""
+        envs = range(self.num_envs)
+        print(f'evaluating the greedy policy: the first {self.per_env} episodes each of the '
+              f'{self.num_envs} envs starts ({self.per_env * self.num_envs}) ...', flush=True)
         self.wait_for(launch, monitor, lambda: bool(monitor.evaluation_episodes()))
         first, started = len(monitor.evaluation_episodes()), time.monotonic()
-        self.wait_for(launch, monitor, lambda: len(monitor.evaluation_episodes()) >= wanted)
+        self.wait_for(launch, monitor, lambda: first_started(
+            monitor.evaluation_episodes(), self.per_env, envs) is not None)
         seconds = time.monotonic() - started
         evals = monitor.evaluation_episodes()
         self.eval_rate = sum(e['length'] for e in evals[first:]) / seconds \
             if len(evals) > first and seconds > 0 else None
-        self.evals = evals[:wanted]
+        self.evals = first_started(evals, self.per_env, envs)
         self.q = monitor.q_table
         self.train_episodes = len(monitor.training_episodes())
         self.stop_episodes = monitor.status(AGENT_STATUS).get('stop_episodes')
@@ -294,7 +302,8 @@ class Demo:
         print('\ngreedy policy:')
         print(render_policy(self.env_config.rows, q.argmax(axis=1)))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  '
-              f'({successes}/{len(evals)} episodes{speed})')
+              f'({successes}/{len(evals)} episodes, the first {self.per_env} each env '
+              f'started{speed}; ± one standard error)')
         print(f'exact value of this policy   '
               f'{policy_return(self.model, q.argmax(axis=1), self.horizon):.3f}')
         print(f'optimum (dynamic programming, {self.horizon} steps)  {self.optimum:.3f}')
