@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.patches import Patch
 
 from rl_agent_node.bandits.bounds import lai_robbins
@@ -87,35 +88,57 @@ def grid_shape(q: np.ndarray, description: dict) -> tuple[int, int] | None:
     return (width, width) if n_states > 1 and width * width == n_states else None
 
 
+TERMINAL_CELLS = ('H', 'G')   # holes and the goal: episodes end there, nothing is learned
+
+
 def q_table_figure(q: np.ndarray, description: dict, title: str):
-    """Heatmap of max_a Q(s, a) laid out on the map, greedy action drawn as arrows."""
+    """Heatmap of max_a Q(s, a) laid out on the map, the greedy action drawn as an arrow.
+    Terminal cells (holes, the goal) are grey, their letter only: their values are never
+    learned (they keep the initial value), so the colour scale spans the other cells."""
     plt = _pyplot()
     height, width = grid_shape(q, description)
     rows = list(description.get('map') or [])
     if len(rows) != height:
         rows = []
-    n_states = q.shape[0]
     names = list(description.get('action_names') or [])
-    value = q.max(axis=1).reshape(height, width)
-    fig, ax = plt.subplots(figsize=(1.2 * width + 2, 1.2 * height + 1), dpi=100)
-    image = ax.imshow(value, cmap='viridis')
-    fig.colorbar(image, ax=ax, label='max_a Q(s, a)')
-    for s in range(n_states):
-        r, c = divmod(s, width)
-        cell = rows[r][c] if rows else ''
-        ax.text(c - 0.42, r - 0.32, cell, color='white', fontsize=10, fontweight='bold')
-        if cell in ('H', 'G') or not np.any(q[s]):
-            continue
-        a = int(np.argmax(q[s]))
-        dx, dy = ARROWS.get(names[a] if a < len(names) else '', (0, 0))
-        if dx or dy:
-            ax.annotate('', xy=(c + 0.3 * dx, r + 0.3 * dy), xytext=(c - 0.3 * dx, r - 0.3 * dy),
-                        arrowprops=dict(arrowstyle='->', color='white', lw=2))
-        else:
-            ax.text(c, r, str(a), color='white', ha='center', va='center')
+    cells = [[rows[r][c] if rows else '' for c in range(width)] for r in range(height)]
+    terminal = np.array([[cell in TERMINAL_CELLS for cell in line] for line in cells],
+                        dtype=bool).reshape(height, width)
+    value = np.ma.masked_array(q.max(axis=1).reshape(height, width), mask=terminal)
+    cmap = colormaps['viridis'].with_extremes(bad='lightgrey')
+    fig, ax = plt.subplots(figsize=(1.0 * width + 2.5, 1.0 * height + 1.5), dpi=100,
+                           layout='constrained')
+    image = ax.imshow(value, cmap=cmap)
+    fig.colorbar(image, ax=ax, label='max_a Q(s, a) (learned cells)', shrink=0.9)
+    norm = image.norm
+    for r in range(height):
+        for c in range(width):
+            s, cell = r * width + c, cells[r][c]
+            if terminal[r, c]:
+                ax.text(c, r, cell, color='black', fontsize=12, fontweight='bold',
+                        ha='center', va='center')
+                continue
+            # Dark marks on the bright end of viridis, white ones on the dark end.
+            ink = 'black' if norm(value[r, c]) > 0.6 else 'white'
+            ax.text(c - 0.42, r - 0.3, cell, color=ink, fontsize=9, fontweight='bold')
+            ax.text(c + 0.42, r + 0.42, f'{value[r, c]:.2f}', color=ink, fontsize=7,
+                    ha='right', va='bottom')
+            if not np.any(q[s]):
+                continue
+            a = int(np.argmax(q[s]))
+            dx, dy = ARROWS.get(names[a] if a < len(names) else '', (0, 0))
+            if dx or dy:
+                ax.annotate('', xy=(c + 0.28 * dx, r + 0.28 * dy),
+                            xytext=(c - 0.28 * dx, r - 0.28 * dy),
+                            arrowprops=dict(arrowstyle='->', color=ink, lw=2))
+            else:
+                ax.text(c, r, str(a), color=ink, ha='center', va='center')
     ax.set_xticks(range(width))
     ax.set_yticks(range(height))
-    ax.set_title(title)
+    ax.set_xlabel('map column')
+    ax.set_ylabel('map row')
+    # Over the whole figure (axes and colour bar), on lines of its own.
+    fig.suptitle(title.replace(': ', ':\n', 1))
     return fig
 
 

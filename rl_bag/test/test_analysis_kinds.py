@@ -9,8 +9,8 @@ from bag_fixtures import RunBag, bandit_run, frozen_lake_run
 from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.bandit_stats import bandit_episodes, sorted_regret
 from rl_bag.episodes import episode_table
-from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure, regret_figure,
-                          save)
+from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure,
+                          q_table_figure, regret_figure, save)
 from rl_bag.report import write_report
 from rl_bag.run_data import load_run
 from rl_bag.summary import summary, summary_text
@@ -165,3 +165,26 @@ def test_legends_never_cover_the_data(tmp_path):
         assert legends_clear_of_axes(fig), fig.axes[0].get_title()
         save(fig, str(tmp_path / f'{i}.png'))
 
+
+def test_the_q_table_figure_greys_terminal_cells_and_scales_over_learned_values(tmp_path):
+    """Holes and the goal keep the initial (optimistic) value: greyed and out of the colour
+    scale; the axes are labelled; a long title stays clear of the colour bar."""
+    rows = ['SFFF', 'FHFH', 'FFFH', 'HFFG']
+    terminal = np.array([c in 'HG' for c in ''.join(rows)])
+    q = np.ones((16, 4))
+    q[~terminal] = np.random.default_rng(0).uniform(0.1, 0.6, ((~terminal).sum(), 4))
+    fig = q_table_figure(q, {'map': rows, 'action_names': ['LEFT', 'DOWN', 'RIGHT', 'UP']},
+                         'demo_2026_12_22-02_56_48_a_long_bag_name: Q-table and greedy policy')
+    heatmap, colour_bar = fig.axes
+    image = heatmap.images[0]
+    cells = image.get_array()
+    assert cells.mask.ravel().tolist() == terminal.tolist()
+    assert image.get_clim() == pytest.approx((q[~terminal].max(axis=1).min(),
+                                              q[~terminal].max(axis=1).max()))
+    assert heatmap.get_xlabel() == 'map column' and heatmap.get_ylabel() == 'map row'
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    title, = [t for t in fig.texts + [ax.title for ax in fig.axes] if 'Q-table' in t.get_text()]
+    extent = title.get_window_extent(renderer)
+    assert not any(extent.overlaps(ax.get_tightbbox(renderer)) for ax in fig.axes)
+    save(fig, str(tmp_path / 'q.png'))
