@@ -88,6 +88,17 @@ def bandit_episodes(run: Run) -> list[BanditEpisode]:
     return out
 
 
+def episode_rows(rows: dict[str, np.ndarray] | None,
+                 episodes: list[BanditEpisode]) -> dict[str, np.ndarray] | None:
+    """The rows (of :func:`sorted_regret`) of those episodes only, in the same order."""
+    if rows is None:
+        return None
+    wanted = {(e.env_index, e.episode_id) for e in episodes}
+    keep = np.array([(int(i), int(k)) in wanted for i, k in
+                     zip(rows['env_index'], rows['episode_id'])], dtype=bool)
+    return {name: column[keep] for name, column in rows.items()}
+
+
 def rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
     """Mean of each run of ``window`` values ending at each index (fewer at the start)."""
     values = np.asarray(values, dtype=np.float64)

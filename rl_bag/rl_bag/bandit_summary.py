@@ -1,10 +1,14 @@
 """The bandit part of a run's summary: final regret beside Lai-Robbins, optimal and per-arm
-pulls."""
+pulls, over the finished episodes. An episode still under way when the recording stopped (the
+next one a stopping demo had begun) is listed apart and counted nowhere, so a seeded run sums
+up the same however late it was stopped; only when no episode finished is the unfinished one
+what the summary is about (and it says so)."""
 from __future__ import annotations
 
 import numpy as np
 
-from rl_bag.bandit_stats import BanditEpisode, bandit_episodes, bandit_setting, sorted_regret
+from rl_bag.bandit_stats import (BanditEpisode, bandit_episodes, bandit_setting, episode_rows,
+                                 sorted_regret)
 from rl_bag.run_data import Run, pulls_per_arm
 
 # Pulls per arm listed per env in the text (the most pulled first).
@@ -14,13 +18,21 @@ EPISODES_LISTED = 6
 
 
 def bandit_summary(run: Run) -> dict:
+    """``episodes``: the counted ones (the finished, or if none finished the unfinished),
+    ``rows`` their regret rows; ``apart``: unfinished episodes beside finished ones."""
     setting = bandit_setting(run)
-    episodes = bandit_episodes(run)
-    rows = sorted_regret(run)
+    every = bandit_episodes(run)
+    finished = [e for e in every if e.finished]
+    episodes = finished or every
+    rows = episode_rows(sorted_regret(run), episodes)
     optimal = rows['optimal'] if rows is not None else np.zeros(0, dtype=bool)
     last = optimal[-max(1, len(optimal) // 10):] if len(optimal) else optimal
-    return {'setting': setting, 'episodes': episodes,
-            'pulls_per_arm': pulls_per_arm(run, setting['arms']) if setting['arms'] else None,
+    pairs = [(e.env_index, e.episode_id) for e in episodes]
+    return {'setting': setting, 'episodes': episodes, 'rows': rows,
+            'finished': bool(finished), 'apart': [e for e in every if not e.finished]
+            if finished else [],
+            'pulls_per_arm': pulls_per_arm(run, setting['arms'], pairs)
+            if setting['arms'] else None,
             'optimal_overall': float(optimal.mean()) if len(optimal) else None,
             'optimal_last': float(last.mean()) if len(last) else None, 'last_pulls': len(last)}
 
@@ -94,11 +106,16 @@ def bandit_text(s: dict) -> list[str]:
     arms = (f'{setting["arms"]} arms, {setting["distribution"]} rewards, horizon '
             f'{setting["horizon"]}, ' + (f'drift {setting["drift"]:g}' if setting['drift']
                                          else 'stationary arms'))
+    which = 'finished' if b['finished'] else 'unfinished'
     lines = [f'Run kind:             {s["kind"]} ({arms})',
-             f'Pulls:                {pulls} in {len(episodes)} episode(s) of {envs} env(s)']
+             f'Pulls:                {pulls} in {len(episodes)} {which} episode(s) of {envs} '
+             'env(s)' + ('' if b['finished'] or not episodes else ' (none finished)')]
+    lines += [_episode_line(e, 'Not counted:          regret ', setting['horizon'])
+              for e in b['apart']]
     lines += _regret_text(episodes, setting['drift'], setting['horizon'])
     lines.append(f'theta:                {_theta_text(episodes)}')
     if b['optimal_overall'] is not None:
-        lines.append(f'Optimal pulls:        {100 * b["optimal_overall"]:.1f}% of all pulls, '
-                     f'{100 * b["optimal_last"]:.1f}% of the last {b["last_pulls"]}')
+        lines.append(f'Optimal pulls:        {100 * b["optimal_overall"]:.1f}% of the pulls of '
+                     f'the {which} episodes, {100 * b["optimal_last"]:.1f}% of the last '
+                     f'{b["last_pulls"]}')
     return lines + _pulls_text(b['pulls_per_arm'], episodes)

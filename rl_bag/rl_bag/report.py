@@ -30,10 +30,10 @@ def write_csv(rows, path: str, columns=EPISODE_COLUMNS) -> str:
 
 def _bandit_outputs(run: Run, stats: dict, out_dir: str, name: str) -> dict[str, str]:
     b = stats['bandit']
-    rows = sorted_regret(run)
+    every, rows = sorted_regret(run), b['rows']     # rows: those of the counted episodes
     paths = {}
     if rows is not None and b['episodes']:
-        table = zip(*(rows[c].tolist() for c in PULL_COLUMNS))
+        table = zip(*(every[c].tolist() for c in PULL_COLUMNS))
         paths['pulls_csv'] = write_csv((dict(zip(PULL_COLUMNS, r)) for r in table),
                                        os.path.join(out_dir, 'pulls.csv'), PULL_COLUMNS)
         paths['regret'] = save(regret_figure(rows, b['episodes'], b['setting'],

@@ -231,19 +231,28 @@ def _regret_columns(batches) -> dict[str, np.ndarray] | None:
     return columns
 
 
-def pulls_per_arm(run: Run, arms: int) -> np.ndarray | None:
-    """How often each env pulled each arm (env x arm), counted from the ``action`` stream;
-    None when the bag has no action topic."""
+def pulls_per_arm(run: Run, arms: int, episodes=None) -> np.ndarray | None:
+    """How often each env pulled each arm (env x arm), counted from the ``action`` stream,
+    each (env, episode, step) once (a resent action is the same pull); only in ``episodes``
+    ((env, episode) pairs) when given. None when the bag has no action topic."""
     stats = run.topic(ACTION)
     if stats is None:
         return None
+    wanted = None if episodes is None else set(episodes)
     counts: dict[int, np.ndarray] = {}
+    seen = set()
     for message in Bag(run.path).messages([stats.topic]):
         try:
             batch = decode(message.data, stats.type, codec.decode_action)
         except DecodeError:
             continue
-        for env, action in zip(batch.env_index.tolist(), batch.action.tolist()):
+        for env, episode, step, action in zip(batch.env_index.tolist(),
+                                              batch.episode_id.tolist(),
+                                              batch.step_id.tolist(), batch.action.tolist()):
+            if (wanted is not None and (env, episode) not in wanted) \
+                    or (env, episode, step) in seen:
+                continue
+            seen.add((env, episode, step))
             row = counts.setdefault(env, np.zeros(arms, dtype=np.int64))
             if 0 <= action < arms:
                 row[action] += 1

@@ -147,9 +147,11 @@ def frozen_lake_run(path, algorithm='q_learning', train=100, evaluations=200, p_
 
 
 def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=True,
-               strategy='ucb1', seed=0, stop_after=None, drift=0.0):
+               strategy='ucb1', seed=0, stop_after=None, drift=0.0, begun=0):
     """A bandit run pulling the best arm ever more often (``stop_after`` pulls < horizon: the
-    recording ends in the middle of the one episode); returns what the env knew:
+    recording ends in the middle of the first episode; ``begun`` pulls: of one more episode
+    after the ``episodes`` finished ones, as a demo stopping in the next episode leaves it,
+    not in what is returned); returns what the env knew:
     {'pulls': env x arm counts, 'final_regret': per episode, 'optimal': all flags,
     'theta0': theta at each episode start}. With ``drift`` the arms take a random-walk step
     after every pull and arm_values is sent again every ``contract.ARM_VALUES_EVERY`` pulls."""
@@ -165,11 +167,15 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
                        'horizon': horizon, 'drift': drift}}))
     pulls, finals, flags, starts = np.zeros((1, arms), dtype=np.int64), [], [], []
     initial = theta.copy()
-    for episode in range(episodes):
+    for episode in range(episodes + bool(begun)):
+        partial = episode == episodes
+        if partial:                     # what is begun is not returned
+            truth = {'pulls': pulls.copy(), 'final_regret': list(finals),
+                     'optimal': np.array(flags), 'theta0': list(starts)}
         theta = initial.copy()          # a new episode restarts the same bandit
         starts.append(theta.copy())
         regret = 0.0
-        for step in range(horizon if stop_after is None else stop_after):
+        for step in range(begun if partial else horizon if stop_after is None else stop_after):
             if arm_values and step % (contract.ARM_VALUES_EVERY if drift else horizon) == 0:
                 bag.publish('arm_values', codec.encode_arm_values(theta[None, :]))
             best = int(np.argmax(theta))
@@ -188,12 +194,12 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
             if drift:
                 theta = np.clip(theta + drift * rng.standard_normal(arms), 0.0, 1.0)
         finals.append(regret)
-        if stop_after is not None:
+        if stop_after is not None or partial:
             break
         bag.publish('episode_stats', codec.encode_episode_stats([dict(
             env_index=0, episode_id=episode, length=horizon, evaluation=False, epsilon=0.0,
             success_rate=0.0, **{'return': 0.0})]))
         bag.publish('q_table', codec.encode_q_table(theta[None, :]))   # 1 x K estimates
     bag.close()
-    return {'pulls': pulls, 'final_regret': finals, 'optimal': np.array(flags),
-            'theta0': starts}
+    return truth if begun else {'pulls': pulls, 'final_regret': finals,
+                                'optimal': np.array(flags), 'theta0': starts}

@@ -124,6 +124,26 @@ def test_bandit_summary_regret_beside_lai_robbins_pulls_and_optimal_share(tmp_pa
     assert len(lines) == 401
 
 
+def test_a_bandit_episode_begun_at_the_stop_is_listed_apart_and_counted_nowhere(tmp_path):
+    """Two finished episodes of 300 pulls, then 37 pulls of a third when the recording
+    stopped: the pulls, regret, optimal share and pulls per arm are the two episodes'."""
+    truth = bandit_run(tmp_path / 'stopped', horizon=300, episodes=2, begun=37)
+    stats = summary(load_run(str(tmp_path / 'stopped')))
+    b = stats['bandit']
+    assert [(e.episode_id, e.pulls) for e in b['episodes']] == [(0, 300), (1, 300)]
+    assert [(e.episode_id, e.pulls, e.finished) for e in b['apart']] == [(2, 37, False)]
+    assert (b['pulls_per_arm'] == truth['pulls']).all() and b['pulls_per_arm'].sum() == 600
+    assert b['optimal_overall'] == pytest.approx(truth['optimal'].mean())
+    text = summary_text(stats)
+    assert 'Pulls:                600 in 2 finished episode(s) of 1 env(s)\n' in text
+    assert 'Not counted:          regret ' in text and \
+        'after 37 pulls (env 0, episode 2, unfinished: horizon 300)' in text
+    regrets = np.array(truth['final_regret'])
+    assert (f'mean {regrets.mean():.2f} ± {regrets.std(ddof=1) / np.sqrt(2):.2f} over 2 finished '
+            'episodes') in text
+    assert 'of the pulls of the finished episodes' in text
+
+
 def test_a_bandit_bag_without_arm_values_says_theta_is_unknown(tmp_path):
     bandit_run(tmp_path / 'old', horizon=100, episodes=3, arm_values=False)
     stats = summary(load_run(str(tmp_path / 'old')))
