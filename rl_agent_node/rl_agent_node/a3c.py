@@ -408,3 +408,13 @@ class ActorCriticLearner:
         self.transitions = transitions
         self.staleness_counts = staleness
         self.rejected = rejected
+
+
+def staleness_buckets(histogram: dict[int, int], top: int = 8) -> dict[str, int]:
+    """The histogram {staleness: count} as printed: each staleness below ``top`` that occurred
+    on its own, every larger one only in the ``>=top`` bucket (there when any occurred)."""
+    buckets = {str(lag): n for lag, n in sorted(histogram.items()) if lag < top}
+    more = sum(n for lag, n in histogram.items() if lag >= top)
+    if more:
+        buckets[f'>={top}'] = more
+    return buckets

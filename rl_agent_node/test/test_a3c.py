@@ -4,7 +4,8 @@ import os
 import numpy as np
 import pytest
 
-from rl_agent_node.a3c import ActorCriticLearner, ActorCriticWorker, Gradient, GradientRejected
+from rl_agent_node.a3c import (ActorCriticLearner, ActorCriticWorker, Gradient, GradientRejected,
+                               staleness_buckets)
 from rl_agent_node.actor_critic import ActorCriticConfig, flatten, unflatten
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
 from rl_core.batches import Transitions
@@ -145,6 +146,17 @@ def test_learner_counts_staleness_and_can_refuse_old_gradients():
     assert learner.staleness() == {'count': 4, 'mean': 0.75, 'max': 2,
                                    'histogram': {0: 2, 1: 1, 2: 1}}
     assert learner.rejected == {'stale': 1}
+
+
+def test_staleness_buckets_count_each_lag_once():
+    """Lags 5 and 7 never occurred: 9 and 12 must not take their places beside the >=8
+    bucket that holds them."""
+    histogram = {0: 10, 1: 4, 2: 3, 3: 2, 4: 1, 6: 1, 9: 2, 12: 5}
+    buckets = staleness_buckets(histogram)
+    assert buckets == {'0': 10, '1': 4, '2': 3, '3': 2, '4': 1, '6': 1, '>=8': 7}
+    assert sum(buckets.values()) == sum(histogram.values())
+    assert staleness_buckets({0: 3, 8: 1}) == {'0': 3, '>=8': 1}
+    assert staleness_buckets({}) == {}
 
 
 def test_a_gradient_survives_the_flat_wire_form():

@@ -17,6 +17,7 @@ import os
 import sys
 import time
 
+from rl_agent_node.a3c import staleness_buckets
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
 from rl_bag.episodes import first_started, per_env
@@ -211,11 +212,8 @@ class A3CDemo:
         s = learner.staleness()
         print(f'staleness of the {s["count"]} applied gradients (learner version minus the '
               f'version they were computed against): mean {s["mean"]:.2f}, max {s["max"]}')
-        histogram = s['histogram']
-        shown = ', '.join(f'{k}: {v}' for k, v in list(histogram.items())[:8])
-        more = sum(v for k, v in histogram.items() if k >= 8)
-        print(f'  histogram {{{shown}{", >=8: " + str(more) if more else ""}}}; rejected '
-              f'{dict(learner.rejected) or "none"}')
+        shown = ', '.join(f'{k}: {v}' for k, v in staleness_buckets(s['histogram']).items())
+        print(f'  histogram {{{shown}}}; rejected {dict(learner.rejected) or "none"}')
 
 
 def main(argv=None) -> int:
