@@ -14,12 +14,16 @@ lake's model). ``twin``: the synchronous A2C twin in one process
 that many later ones (artificial staleness); ``q_learning``: the agent node's Q-learning in
 one process (``run_in_process``, greedy value every 100 episodes); ``nodes``: the learner and
 W workers as node processes (``rl_experiments.a3c_nodes``), wall-clock from the learner's first
-update.
+update, with the speed-up over the first --workers value paired by seed (that seed's wall s at
+the base W over its wall s at this W; median [min, max] over the seeds both reached) and the
+machine's load average at the end of each run: a speed-up is shown only where its spread
+excludes 1.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -39,6 +43,12 @@ def spread(values, form: str = ',.0f') -> str:
         return '-'
     return (f'{statistics.median(values):{form}} '
             f'[{min(values):{form}}, {max(values):{form}}]')
+
+
+def speed_ups(base: dict[int, float], seconds: dict[int, float]) -> list[float]:
+    """Per seed that reached the target in both: the base's wall s over these wall s."""
+    return [base[seed] / seconds[seed] for seed in sorted(base.keys() & seconds.keys())
+            if seconds[seed] > 0]
 
 
 def table(header: list[str]) -> None:
@@ -155,21 +165,28 @@ def study_nodes(args) -> int:
     from rl_runtime.launching import launcher_main
 
     def body() -> int:
+        base_workers, base = args.workers[0], None
         table(['workers (node pairs)', f'reached {args.target}', 'env steps: median [min, max]',
-               'wall s from the first update', 'mean staleness'])
+               'wall s from the first update', f'speed-up over W = {base_workers}, by seed',
+               'mean staleness', 'load average (1 min)'])
         for workers in args.workers:
-            steps, seconds, staleness = [], [], []
+            steps, seconds, staleness, loads = [], {}, [], []
             for seed in range(args.first_seed, args.first_seed + args.seeds):
                 result = nodes_run(workers, seed, args.target, args.timeout,
                                    json.loads(args.learner))
+                loads.append(os.getloadavg()[0])
                 if args.verbose:
                     print(f'  W={workers} seed={seed}: {result and result[:3]}', flush=True)
                 if result is not None:
                     steps.append(result[0])
-                    seconds.append(result[1])
+                    seconds[seed] = result[1]
                     staleness.append(result[2])
-            row([workers, f'{len(steps)}/{args.seeds}', spread(steps), spread(seconds, '.1f'),
-                 spread(staleness, '.1f')])
+            if base is None:
+                base = seconds
+            row([workers, f'{len(steps)}/{args.seeds}', spread(steps),
+                 spread(list(seconds.values()), '.1f'),
+                 'base' if seconds is base else spread(speed_ups(base, seconds), '.2f'),
+                 spread(staleness, '.1f'), spread(loads, '.1f')])
         return 0
     return launcher_main('a3c_study', body)
 
