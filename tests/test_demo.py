@@ -49,7 +49,7 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
                               timeout=120)
     assert analysis.returncode == 0, analysis.stderr
     assert (f'Success rate:         {rate} ± {se} over {episodes} evaluation episodes, the '
-            f'first {per_env} each of 4 env(s) started (the launcher\'s sample) ({wins} '
+            f'first {per_env} each of 4 envs started (the launcher\'s sample) ({wins} '
             'reached the goal') in analysis.stdout
     assert f' over all {trained} training episodes\n' in analysis.stdout
 

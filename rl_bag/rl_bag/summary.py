@@ -93,8 +93,9 @@ def _success_text(s: dict) -> list[str]:
         if success.episodes == sample['greedy'] and not sample['asked']:
             which = f'all {success.episodes} {which}'
         else:
-            which = (f'{success.episodes} {which}, the first {sample["per_env"]} each of '
-                     f'{sample["envs"]} env(s) started')
+            which = f'{success.episodes} {which}, the first ' + (
+                f'{sample["per_env"]} each of {sample["envs"]} envs started'
+                if sample['envs'] > 1 else 'the env started')
             if sample['asked']:
                 which += (' (the launcher\'s sample)' if sample['per_env'] == sample['asked']
                           else f' (the launcher sampled {sample["asked"]} per env; the bag '
@@ -109,8 +110,9 @@ def _success_text(s: dict) -> list[str]:
     lines = [f'Run kind:             {s["kind"]}',
              f'Success rate:         {head}',
              f'Agent\'s running rate: train {_fmt(s["final_success_rate_train"])}, eval '
-             f'{_fmt(s["final_success_rate_eval"])} (its rate over its last '
-             f'{SUCCESS_WINDOW} episodes of each mode)']
+             f'{_fmt(s["final_success_rate_eval"])} (its own figure at its last episode of '
+             f'each mode: the rate over its last {SUCCESS_WINDOW} episodes since it last '
+             'changed mode, of either mode)']
     if train is not None and not s['planner']:
         lines.append(f'Training success:     {train.rate:.3f} over all {train.episodes} '
                      'training episodes')

@@ -42,11 +42,12 @@ def test_frozen_lake_headline_is_the_success_rate_over_all_evaluation_episodes(
     assert f'Run kind:             {label}\n' in text
     assert (f'Success rate:         {p:.3f} ± {se:.3f} over all 300 evaluation episodes '
             f'({sum(evals)} reached the goal') in text
-    # The agent's running rate (its last 100 episodes) stays, as a second line.
+    # The agent's running rate (its own figure) stays, as a second line.
     train_last, eval_last = (r['success_rate'] for r in (
         [r for r in rows if not r['evaluation']][-1], rows[-1]))
-    assert (f"Agent's running rate: train {train_last:.3f}, eval {eval_last:.3f} (its rate over "
-            'its last 100 episodes of each mode)') in text
+    assert (f"Agent's running rate: train {train_last:.3f}, eval {eval_last:.3f} (its own "
+            'figure at its last episode of each mode: the rate over its last 100 episodes '
+            'since it last changed mode, of either mode)') in text
     paths, _ = write_report(run, str(tmp_path / 'out'))
     assert sorted(paths) == ['csv', 'learning_curve', 'q_table', 'summary']
     assert open(paths['q_table'], 'rb').read(8) == PNG
@@ -81,7 +82,7 @@ def test_the_headline_takes_the_first_evaluation_episodes_each_env_started(tmp_p
     p = wins / (3 * per_env)
     launcher = " (the launcher's sample)" if recorded else ''
     assert (f'Success rate:         {p:.3f} ± {math.sqrt(p * (1 - p) / (3 * per_env)):.3f} '
-            f'over {3 * per_env} evaluation episodes, the first {per_env} each of 3 env(s) '
+            f'over {3 * per_env} evaluation episodes, the first {per_env} each of 3 envs '
             f'started{launcher} ({wins} reached the goal') in text
 
 
