@@ -1,16 +1,20 @@
 """The analysis tells the kind of run from the bag and sums each up as it should be read."""
+import json
+import math
+
 import numpy as np
 import pytest
-from bag_fixtures import bandit_run, frozen_lake_run
+from bag_fixtures import RunBag, bandit_run, frozen_lake_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.bandit_stats import bandit_episodes, sorted_regret
 from rl_bag.episodes import episode_table
-from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure, regret_figure,
-                          save)
+from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure,
+                          q_table_figure, regret_figure, save)
 from rl_bag.report import write_report
 from rl_bag.run_data import load_run
 from rl_bag.summary import summary, summary_text
+from rl_msgs_py import codec
 
 PNG = b'\x89PNG\r\n\x1a\n'
 
@@ -38,14 +42,48 @@ def test_frozen_lake_headline_is_the_success_rate_over_all_evaluation_episodes(
     assert f'Run kind:             {label}\n' in text
     assert (f'Success rate:         {p:.3f} ± {se:.3f} over all 300 evaluation episodes '
             f'({sum(evals)} reached the goal') in text
-    # The agent's running rate (its last 100 episodes) stays, as a second line.
+    # The agent's running rate (its own figure) stays, as a second line.
     train_last, eval_last = (r['success_rate'] for r in (
         [r for r in rows if not r['evaluation']][-1], rows[-1]))
-    assert (f"Agent's running rate: train {train_last:.3f}, eval {eval_last:.3f} (its rate over "
-            'its last 100 episodes of each mode)') in text
+    assert (f"Agent's running rate: train {train_last:.3f}, eval {eval_last:.3f} (its own "
+            'figure at its last episode of each mode: the rate over its last 100 episodes '
+            'since it last changed mode, of either mode)') in text
     paths, _ = write_report(run, str(tmp_path / 'out'))
     assert sorted(paths) == ['csv', 'learning_curve', 'q_table', 'summary']
     assert open(paths['q_table'], 'rb').read(8) == PNG
+
+
+@pytest.mark.parametrize('recorded', [0, 2])
+def test_the_headline_takes_the_first_evaluation_episodes_each_env_started(tmp_path, recorded):
+    """3 envs; env 0 ends its evaluation episodes fast and fails them, env 1 ends 3. Without
+    the launcher's sample (eval_per_env) in the bag: the first 3 of every env; with it: the
+    first ``recorded`` of every env, whatever order they ended in."""
+    bag = RunBag(tmp_path / 'envs')
+    if recorded:
+        bag.writer.add_metadata('rl_bag.run', {'recorder_parameters': json.dumps(
+            {'eval_per_env': recorded})})
+    bag.publish('description', codec.encode_description({
+        'env_id': 'FrozenLake-v1', 'map': ['SF', 'FG'],
+        'action_names': ['LEFT', 'DOWN', 'RIGHT', 'UP']}))
+    ends = [(0, k, 0.0) for k in range(6)] + [(2, 0, 1.0), (1, 0, 1.0), (2, 1, 0.0),
+                                              (1, 1, 0.0), (2, 2, 1.0), (1, 2, 1.0),
+                                              (2, 3, 1.0)]
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=i, episode_id=0, length=5, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': 0.0}) for i in range(3)]))
+    for env, episode, result in ends:
+        bag.publish('episode_stats', codec.encode_episode_stats([dict(
+            env_index=env, episode_id=episode + 1, length=3, evaluation=True, epsilon=0.0,
+            success_rate=0.0, **{'return': result})]))
+    bag.close()
+    text = summary_text(summary(load_run(str(tmp_path / 'envs'))))
+    per_env = recorded or 3
+    wins = {2: 2, 3: 4}[per_env]          # env 1: 1, 0, 1; env 2: 1, 0, 1; env 0: none
+    p = wins / (3 * per_env)
+    launcher = " (the launcher's sample)" if recorded else ''
+    assert (f'Success rate:         {p:.3f} ± {math.sqrt(p * (1 - p) / (3 * per_env)):.3f} '
+            f'over {3 * per_env} evaluation episodes, the first {per_env} each of 3 envs '
+            f'started{launcher} ({wins} reached the goal') in text
 
 
 def test_a_planner_counts_every_episode(tmp_path):
@@ -85,6 +123,26 @@ def test_bandit_summary_regret_beside_lai_robbins_pulls_and_optimal_share(tmp_pa
     lines = open(paths['pulls_csv']).read().splitlines()
     assert lines[0] == 'env_index,episode_id,step_id,expected_regret,cumulative_regret,optimal'
     assert len(lines) == 401
+
+
+def test_a_bandit_episode_begun_at_the_stop_is_listed_apart_and_counted_nowhere(tmp_path):
+    """Two finished episodes of 300 pulls, then 37 pulls of a third when the recording
+    stopped: the pulls, regret, optimal share and pulls per arm are the two episodes'."""
+    truth = bandit_run(tmp_path / 'stopped', horizon=300, episodes=2, begun=37)
+    stats = summary(load_run(str(tmp_path / 'stopped')))
+    b = stats['bandit']
+    assert [(e.episode_id, e.pulls) for e in b['episodes']] == [(0, 300), (1, 300)]
+    assert [(e.episode_id, e.pulls, e.finished) for e in b['apart']] == [(2, 37, False)]
+    assert (b['pulls_per_arm'] == truth['pulls']).all() and b['pulls_per_arm'].sum() == 600
+    assert b['optimal_overall'] == pytest.approx(truth['optimal'].mean())
+    text = summary_text(stats)
+    assert 'Pulls:                600 in 2 finished episode(s) of 1 env(s)\n' in text
+    assert 'Not counted:          regret ' in text and \
+        'after 37 pulls (env 0, episode 2, unfinished: horizon 300)' in text
+    regrets = np.array(truth['final_regret'])
+    assert (f'mean {regrets.mean():.2f} ± {regrets.std(ddof=1) / np.sqrt(2):.2f} over 2 finished '
+            'episodes') in text
+    assert 'of the pulls of the finished episodes' in text
 
 
 def test_a_bandit_bag_without_arm_values_says_theta_is_unknown(tmp_path):
@@ -127,3 +185,27 @@ def test_legends_never_cover_the_data(tmp_path):
     for i, fig in enumerate(figures):
         assert legends_clear_of_axes(fig), fig.axes[0].get_title()
         save(fig, str(tmp_path / f'{i}.png'))
+
+
+def test_the_q_table_figure_greys_terminal_cells_and_scales_over_learned_values(tmp_path):
+    """Holes and the goal keep the initial (optimistic) value: greyed and out of the colour
+    scale; the axes are labelled; a long title stays clear of the colour bar."""
+    rows = ['SFFF', 'FHFH', 'FFFH', 'HFFG']
+    terminal = np.array([c in 'HG' for c in ''.join(rows)])
+    q = np.ones((16, 4))
+    q[~terminal] = np.random.default_rng(0).uniform(0.1, 0.6, ((~terminal).sum(), 4))
+    fig = q_table_figure(q, {'map': rows, 'action_names': ['LEFT', 'DOWN', 'RIGHT', 'UP']},
+                         'demo_2026_12_22-02_56_48_a_long_bag_name: Q-table and greedy policy')
+    heatmap, colour_bar = fig.axes
+    image = heatmap.images[0]
+    cells = image.get_array()
+    assert cells.mask.ravel().tolist() == terminal.tolist()
+    assert image.get_clim() == pytest.approx((q[~terminal].max(axis=1).min(),
+                                              q[~terminal].max(axis=1).max()))
+    assert heatmap.get_xlabel() == 'map column' and heatmap.get_ylabel() == 'map row'
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    title, = [t for t in fig.texts + [ax.title for ax in fig.axes] if 'Q-table' in t.get_text()]
+    extent = title.get_window_extent(renderer)
+    assert not any(extent.overlaps(ax.get_tightbbox(renderer)) for ax in fig.axes)
+    save(fig, str(tmp_path / 'q.png'))
