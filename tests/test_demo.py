@@ -62,19 +62,33 @@ def run_of(out: str) -> str:
     return '\n'.join([stop, table, rate])
 
 
-def test_a_seeded_demo_is_the_same_run_every_time(ros_domain, tmp_path):
-    """Training stops on episodes, not on time: two runs stop at the same episode with the
-    same Q-table and evaluate the same episodes."""
-    runs = []
-    for i in range(2):
-        proc = demo(ros_domain, '--namespace', f'/demo_same_{os.getpid()}_{i}',
-                    '--num-envs', '16', '--eval-episodes', '200', '--no-record', '--no-compare',
-                    '--log-dir', str(tmp_path / str(i)))
+def readme_excerpt() -> list[str]:
+    """The lines of `make demo`'s output the README shows (after its ``demo excerpt`` mark)."""
+    text = open(os.path.join(ROOT, 'README.md'), encoding='utf-8').read()
+    block = text[text.index('<!-- demo excerpt -->'):].split('```')[1]
+    return [line for line in block.splitlines() if line.strip()]
+
+
+def without_timings(line: str) -> str:
+    return re.sub(r'\d+(\.\d+)? (steps/s|s\b)', r'T \2', line)
+
+
+def test_a_seeded_demo_is_the_same_run_every_time_and_the_readme_shows_it(ros_domain, tmp_path):
+    """Training stops on episodes, not on time: two runs of `make demo`'s settings stop at the
+    same episode with the same Q-table and evaluate the same episodes, and the README's excerpt
+    is what such a run prints (its timings aside)."""
+    runs, outputs = [], []
+    for i, recording in enumerate((['--bag', str(tmp_path / 'bag')], ['--no-record'])):
+        proc = demo(ros_domain, '--namespace', f'/demo_same_{os.getpid()}_{i}', *recording,
+                    '--no-compare', '--log-dir', str(tmp_path / str(i)))
         out, _ = proc.communicate(timeout=600)
         assert proc.returncode == 0, out
         runs.append(run_of(out))
+        outputs.append(out)
     assert runs[0] == runs[1]
-    print(runs[0])
+    printed = {without_timings(line) for line in outputs[0].splitlines()}
+    stale = [line for line in readme_excerpt() if without_timings(line) not in printed]
+    assert not stale, f'README lines the demo no longer prints: {stale}\n{outputs[0]}'
 
 
 @pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
