@@ -3,9 +3,9 @@ run's kind (learning curve and Q-table for FrozenLake; cumulative regret, optima
 pulls per arm, plus ``pulls.csv``, for a bandit)."""
 from __future__ import annotations
 
-import csv
 import os
 
+from rl_core.files import write_csv
 from rl_bag.bandit_stats import sorted_regret
 from rl_bag.episodes import episode_table
 from rl_bag.plots import (grid_shape, learning_curve_figure, optimal_figure, pulls_figure,
@@ -20,22 +20,14 @@ PULL_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret', 'cumula
                 'optimal')
 
 
-def write_csv(rows, path: str, columns=EPISODE_COLUMNS) -> str:
-    with open(path, 'w', newline='', encoding='utf-8') as f:
-        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction='ignore')
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
-
-
 def _bandit_outputs(run: Run, stats: dict, out_dir: str, name: str) -> dict[str, str]:
     b = stats['bandit']
     every, rows = sorted_regret(run), b['rows']     # rows: those of the counted episodes
     paths = {}
     if rows is not None and b['episodes']:
         table = zip(*(every[c].tolist() for c in PULL_COLUMNS))
-        paths['pulls_csv'] = write_csv((dict(zip(PULL_COLUMNS, r)) for r in table),
-                                       os.path.join(out_dir, 'pulls.csv'), PULL_COLUMNS)
+        paths['pulls_csv'] = write_csv(os.path.join(out_dir, 'pulls.csv'),
+                                       (dict(zip(PULL_COLUMNS, r)) for r in table), PULL_COLUMNS)
         paths['regret'] = save(regret_figure(rows, b['episodes'], b['setting'],
                                              f'{name}: cumulative regret'),
                                os.path.join(out_dir, 'regret.png'))
@@ -55,7 +47,7 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
     rows = episode_table(run)
     stats = summary(run, rows)
     name = os.path.basename(os.path.normpath(run.path))
-    paths = {'csv': write_csv(rows, os.path.join(out_dir, 'episodes.csv'))}
+    paths = {'csv': write_csv(os.path.join(out_dir, 'episodes.csv'), rows, EPISODE_COLUMNS)}
     if stats['kind_env'] == BANDIT:
         paths.update(_bandit_outputs(run, stats, out_dir, name))
     else:

@@ -4,6 +4,7 @@ the project writes for keeps (checkpoints, bag metadata, results, layouts) goes 
 from __future__ import annotations
 
 import contextlib
+import csv
 import os
 import tempfile
 
@@ -45,4 +46,14 @@ def write_text_atomic(path: str, text: str) -> str:
     """``text`` into ``path`` atomically (UTF-8); returns ``path``."""
     with atomic_file(path, 'w', encoding='utf-8') as f:
         f.write(text)
+    return path
+
+
+def write_csv(path: str, rows, columns) -> str:
+    """``rows`` (mappings; keys not in ``columns`` are left out) as a CSV file with a header of
+    ``columns``, written atomically. Returns ``path``."""
+    with atomic_file(path, 'w', newline='', encoding='utf-8') as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction='ignore')
+        writer.writeheader()
+        writer.writerows(rows)
     return path

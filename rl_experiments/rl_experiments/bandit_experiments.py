@@ -34,9 +34,9 @@ from tqdm import tqdm
 from rl_agent_node.bandits import RewardRangeError, range_text
 from rl_core.config import ConfigError
 from rl_env_node.envs.bandit import BanditConfig
+from rl_core.files import write_csv
 from rl_experiments.bandit_outputs import (bounds, markdown_table, summary_row, window_of,
-                                           write_csv, write_regret_csv, write_seeds_csv,
-                                           write_summary_csv)
+                                           write_regret_csv, write_seeds_csv, write_summary_csv)
 from rl_experiments.bandit_plot import regret_figure, save_figure
 from rl_experiments.bandit_runs import (PRESETS, STATED_INSTANCE, BanditRuns, agent_seeds_for,
                                         reward_range, run_bandits, strategy_config)
@@ -206,8 +206,7 @@ def run_nodes(args, config, specs: list[StrategySpec]) -> list[dict]:
                        f'{run.seconds:.1f} s ({len(seeds) * config.horizon / run.seconds:.0f} '
                        f'pulls/s): {int(same.sum())}/{len(seeds)} identical to in-process')
             sys.stdout.flush()
-            write_csv(os.path.join(args.out, 'nodes.csv'), list(rows[0]),
-                      (row.values() for row in rows))
+            write_csv(os.path.join(args.out, 'nodes.csv'), rows, list(rows[0]))
     finally:
         rclpy.try_shutdown()
     return rows

@@ -10,21 +10,12 @@ each file replaced atomically (a crash leaves the previous version whole, never 
 """
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
-from rl_core.files import atomic_file
+from rl_core.files import write_csv
 from rl_env_node.envs.bandit import BanditConfig
 from rl_experiments.bandit_runs import BanditRuns, agent_seeds_for
-
-
-def write_csv(path: str, fieldnames: list[str], rows) -> None:
-    with atomic_file(path, 'w', newline='') as f:
-        w = csv.writer(f)
-        w.writerow(fieldnames)
-        w.writerows(rows)
 
 
 def bounds(theta0: np.ndarray, t: np.ndarray, config: BanditConfig) -> tuple[np.ndarray, ...]:
@@ -59,6 +50,10 @@ def window_of(horizon: int) -> int:
     return max(1, horizon // 100)
 
 
+REGRET_COLUMNS = ('strategy', 't', 'mean_cumulative_regret', 'standard_error', 'ci95_low',
+                  'ci95_high', 'optimal_pull_pct', 'lai_robbins', 'ucb1_bound', 'runs')
+
+
 def write_regret_csv(path: str, config: BanditConfig, results: dict[str, BanditRuns],
                      points: int) -> None:
     horizon = config.horizon
@@ -70,12 +65,11 @@ def write_regret_csv(path: str, config: BanditConfig, results: dict[str, BanditR
     for label, r in results.items():
         mean, se, opt = r.mean_regret(), r.standard_error(), optimal_share(r, window)
         for j, i in enumerate(idx):
-            rows.append([label, i + 1, f'{mean[i]:.4f}', f'{se[i]:.4f}',
-                         f'{mean[i] - 1.96 * se[i]:.4f}', f'{mean[i] + 1.96 * se[i]:.4f}',
-                         f'{100 * opt[i]:.2f}', f'{lr[j]:.4f}', f'{auer[j]:.4f}', r.runs])
-    write_csv(path, ['strategy', 't', 'mean_cumulative_regret', 'standard_error', 'ci95_low',
-                     'ci95_high', 'optimal_pull_pct', 'lai_robbins', 'ucb1_bound', 'runs'],
-              rows)
+            rows.append(dict(zip(REGRET_COLUMNS, [
+                label, i + 1, f'{mean[i]:.4f}', f'{se[i]:.4f}', f'{mean[i] - 1.96 * se[i]:.4f}',
+                f'{mean[i] + 1.96 * se[i]:.4f}', f'{100 * opt[i]:.2f}', f'{lr[j]:.4f}',
+                f'{auer[j]:.4f}', r.runs])))
+    write_csv(path, rows, REGRET_COLUMNS)
 
 
 def summary_row(spec, result: BanditRuns, config: BanditConfig, seconds: float) -> dict:
@@ -93,23 +87,23 @@ def summary_row(spec, result: BanditRuns, config: BanditConfig, seconds: float) 
 
 
 def write_summary_csv(path: str, summary: list[dict]) -> None:
-    write_csv(path, list(summary[0]),
-              ([f'{v:.4f}' if isinstance(v, float) else v for v in row.values()]
-               for row in summary))
+    write_csv(path, ({k: f'{v:.4f}' if isinstance(v, float) else v for k, v in row.items()}
+                     for row in summary), list(summary[0]))
 
 
 def write_seeds_csv(path: str, config: BanditConfig, results: dict[str, BanditRuns]) -> None:
     """One row per strategy and seed: final regret, optimal-pull share, pulls per arm."""
     rows = []
+    columns = ['strategy', 'env_seed', 'agent_seed', 'final_regret', 'optimal_pull_share',
+               *(f'pulls_arm_{a}' for a in range(config.arms))]
     for label, r in results.items():
         share = r.optimal_counts / config.horizon
         for i, (env_seed, agent_seed) in enumerate(zip(r.env_seeds,
                                                        agent_seeds_for(r.env_seeds))):
-            rows.append([label, int(env_seed), int(agent_seed), f'{r.final_regret[i]:.4f}',
-                         f'{share[i]:.6f}', *map(int, r.counts[i])])
-    write_csv(path, ['strategy', 'env_seed', 'agent_seed', 'final_regret',
-                     'optimal_pull_share'] + [f'pulls_arm_{a}' for a in range(config.arms)],
-              rows)
+            rows.append(dict(zip(columns, [label, int(env_seed), int(agent_seed),
+                                           f'{r.final_regret[i]:.4f}', f'{share[i]:.6f}',
+                                           *map(int, r.counts[i])])))
+    write_csv(path, rows, columns)
 
 
 def _num(value: float, spec: str, suffix: str = '') -> str:

@@ -17,7 +17,6 @@ both paths produced the same episodes and the same Q-values (exit 1 otherwise). 
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import multiprocessing
 import os
@@ -29,6 +28,7 @@ import numpy as np
 from rl_agent_node.q_learning import QLearningConfig
 from rl_agent_node.q_network import QNetworkConfig
 from rl_agent_node.finite_horizon import greedy_value
+from rl_core.files import write_csv
 from rl_experiments.in_process import run_in_process
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 
@@ -230,13 +230,6 @@ def markdown(summary, args) -> str:
                      f"{s['final_q90']:.3f}] | {s['episodes_median'] or '—'} | "
                      f"{100 * s['never_converged']:.0f}% | {100 * s['final_below']:.0f}% |")
     return '\n'.join(lines)
-
-
-def write_csv(path, rows, fields) -> None:
-    with open(path, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def plot(path, rows, curves, summary, args) -> None:

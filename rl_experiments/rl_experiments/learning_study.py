@@ -30,6 +30,7 @@ from gymnasium.envs.toy_text.frozen_lake import generate_random_map
 from rl_agent_node.algorithms import ALGORITHMS
 from rl_agent_node.convergence import ConvergenceConfig, stop_point
 from rl_agent_node import planning
+from rl_core.files import write_csv
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_experiments.in_process import run_in_process
 
@@ -278,13 +279,6 @@ def plot(path: str, curves: list, args, best: dict, seeds: int) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def write_csv(path: str, rows: list[dict], fields) -> None:
-    with open(path, 'w', newline='') as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def progress(total: int):
