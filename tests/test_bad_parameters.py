@@ -62,7 +62,8 @@ def test_help_lists_every_parameter_with_its_description_for_the_chosen_algorith
                             env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
-    assert lines[0].startswith('agent_node parameters')
+    assert lines[0].startswith('usage: agent_node [-h] [--ros-args')
+    assert lines[2].startswith('agent_node parameters')
     assert "  algorithm (str) = 'ucb1'" in lines
     assert '  exploration (float) = 2.0' in lines             # ucb1's own parameter
     assert not any(line.startswith('  use_sim_time') for line in lines)

@@ -205,7 +205,8 @@ class A3CLearnerNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(A3CLearnerNode, 'a3c_learner', args)
+    return run_node(A3CLearnerNode, 'a3c_learner', args,
+                    lambda values: [A3CLearnerConfig, ActorCriticConfig])
 
 
 if __name__ == '__main__':

@@ -34,7 +34,7 @@ from rl_runtime import hot_path
 from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants,
                                  take_only_from, takes_writers)
-from rl_runtime.node_main import run_node
+from rl_runtime.node_main import chosen, run_node
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
@@ -717,8 +717,15 @@ class AgentNode(Node):
             self.save_checkpoint('shutdown')
 
 
+def parameter_configs(values: dict) -> list:
+    """The configs AgentNode declares for these parameter values: its own, its algorithm's and
+    the stopping rule's."""
+    return [AgentNodeConfig, ALGORITHMS[chosen(values, AgentNodeConfig, 'algorithm')].config_cls,
+            ConvergenceConfig]
+
+
 def main(args=None) -> int:
-    return run_node(AgentNode, 'agent_node', args)
+    return run_node(AgentNode, 'agent_node', args, parameter_configs)
 
 
 if __name__ == '__main__':

@@ -19,7 +19,7 @@ from rclpy.parameter import Parameter
 
 from rl_bag.discovery import use_fast_announcements
 from rl_core.config import ConfigError, check_field, type_name
-from rl_runtime.node_main import EXIT_BAD_PARAMETER, run_node
+from rl_runtime.node_main import EXIT_BAD_PARAMETER, describe_configs, run_node
 
 _TYPES = {'int': int, 'float': float, 'str': str}
 
@@ -39,9 +39,10 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def build_parser(config_cls, options, prog: str, description: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog=prog, description=description,
-        epilog='Every option is also a ROS parameter: --ros-args -p NAME:=VALUE sets it (and '
-               'the others), an option given here wins.')
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='Every option is also a ROS parameter: --ros-args -p NAME:=VALUE sets it (and\n'
+               'the others), an option given here wins.\n\n'
+               + describe_configs(prog, lambda values: [config_cls], {}))
     fields = {f.name: f for f in dataclasses.fields(config_cls)}
     for option in options:
         field = fields[option.field]

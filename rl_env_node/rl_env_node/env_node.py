@@ -27,7 +27,7 @@ from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants)
-from rl_runtime.node_main import run_node
+from rl_runtime.node_main import chosen, run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 START_MODES = ('auto', 'on_reset')
@@ -293,8 +293,13 @@ class EnvNode(Node):
         self.env.close()
 
 
+def parameter_configs(values: dict) -> list:
+    """The configs EnvNode declares for these parameter values: its own and its env's."""
+    return [EnvNodeConfig, ENVIRONMENTS[chosen(values, EnvNodeConfig, 'env_id')].config_cls]
+
+
 def main(args=None) -> int:
-    return run_node(EnvNode, 'env_node', args)
+    return run_node(EnvNode, 'env_node', args, parameter_configs)
 
 
 if __name__ == '__main__':

@@ -3,24 +3,25 @@ subscriptions drained as bytes, everything else through the executor), and alway
 cleanly, on Ctrl-C, SIGTERM or SIGHUP alike."""
 from __future__ import annotations
 
+import dataclasses
 import signal
 import sys
 import time
+
+import yaml
 
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from rl_core.config import ConfigError
+from rl_core.config import ConfigError, check_field, type_name
 from rl_runtime import hot_path
+from rl_runtime.launching import node_parameters
+from rl_runtime.ros_params import default_value, describe_field
 
 # Exit status of a node refused at start-up for a bad parameter.
 EXIT_BAD_PARAMETER = 2
-
-
-# Parameters every rclpy node declares itself (not ours to describe).
-ROS_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 # What `timeout`, CI, systemd and a closed terminal send, besides Ctrl-C.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -37,12 +38,23 @@ def install_stop_signals() -> None:
         signal.signal(sig, _interrupt)
 
 
-def run_node(node_factory, program: str, args=None) -> int:
+def run_node(node_factory, program: str, args=None, parameter_configs=None) -> int:
     """Builds the node with ``node_factory()`` and spins it until Ctrl-C or shutdown.
 
-    A :class:`ConfigError` at start-up prints one line naming the parameter and returns 2;
-    ``--help`` (before ``--ros-args``) prints the node's parameters and returns 0.
+    A :class:`ConfigError` at start-up prints one line naming the parameter and returns 2.
+    ``--help`` (before ``--ros-args``) prints the parameters of the configs
+    ``parameter_configs(values)`` names for the command line's parameter values and returns 0,
+    before ROS is initialised: no node, no socket, nothing joins a running graph.
     """
+    argv = sys.argv if args is None else args
+    if wants_help(argv):
+        try:
+            print(describe_configs(program, parameter_configs or (lambda values: []),
+                                   command_line_parameters(argv, program)))
+        except (ConfigError, OSError, yaml.YAMLError) as exc:
+            print(f'{program}: {exc}', file=sys.stderr, flush=True)
+            return EXIT_BAD_PARAMETER
+        return 0
     # rclpy's own SIGINT handler shuts the context down under a running callback, which then
     # fails mid-publish; a plain KeyboardInterrupt (SIGINT or SIGTERM) unwinds cleanly instead.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -50,9 +62,6 @@ def run_node(node_factory, program: str, args=None) -> int:
     node = None
     try:
         node = node_factory()
-        if wants_help(sys.argv if args is None else args):
-            print(describe_parameters(node, program))
-            return 0
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         hot_path.spin(node, executor)
@@ -80,21 +89,53 @@ def wants_help(argv) -> bool:
     return '-h' in argv or '--help' in argv
 
 
-def describe_parameters(node, program: str) -> str:
-    """Every declared parameter with its type, value and descriptor: what ``ros2 param
-    describe`` shows, for machines without ros2cli. The values are the ones this command line
-    sets (``--help --ros-args -p algorithm:=ucb1`` lists that algorithm's parameters)."""
-    lines = [f'{program} parameters (--ros-args -p NAME:=VALUE, or --params-file FILE):']
-    parameters = node._parameters  # noqa: SLF001 - rclpy offers no public listing
-    for name in sorted(parameters):
-        if name in ROS_OWN_PARAMETERS:
-            continue
-        value = parameters[name].value     # None: declared without a value (dynamic type)
-        descriptor = node.describe_parameter(name)   # its description names the range
-        kind = type(value).__name__ if value is not None else 'dynamic'
-        lines.append(f'  {name} ({kind}) = {value!r}')
-        if descriptor.description:
-            lines.append(f'      {descriptor.description}')
+def command_line_parameters(argv, node_name: str) -> dict:
+    """The parameter values ``--ros-args`` gives: ``--params-file FILE`` (its entries for
+    ``node_name``) and ``-p NAME:=VALUE`` (the value read as YAML, as rcl reads it), later ones
+    winning. Read without ROS, for ``--help``."""
+    values, in_ros_args = {}, False
+    words = iter(argv[1:])
+    for word in words:
+        if word == '--ros-args':
+            in_ros_args = True
+        elif word == '--':
+            in_ros_args = False
+        elif in_ros_args and word in ('-p', '--param'):
+            name, assigns, text = next(words, '').partition(':=')
+            if assigns:
+                values[name] = yaml.safe_load(text)
+        elif in_ros_args and word == '--params-file':
+            values.update(node_parameters(next(words, ''), node_name))
+    return values
+
+
+def chosen(values: dict, config_cls, name: str):
+    """The value of parameter ``name`` of ``config_cls`` the command line chose (checked: a bad
+    one raises :class:`ConfigError`), else its default; what picks a node's further configs."""
+    field = next(f for f in dataclasses.fields(config_cls) if f.name == name)
+    return check_field(field, values.get(name, default_value(field)))
+
+
+_KINDS = {'tuple[str, ...]': 'list[str]', 'tuple[float, ...]': 'list[float]'}
+
+
+def describe_configs(program: str, parameter_configs, values: dict) -> str:
+    """Every parameter of the node's configs with its type, value and description: what
+    ``ros2 param describe`` shows. The values are the ones the command line sets
+    (``--help --ros-args -p algorithm:=ucb1`` lists that algorithm's parameters), checked
+    one by one: a bad one raises :class:`ConfigError` naming it."""
+    lines = [f'usage: {program} [-h] [--ros-args [-p NAME:=VALUE]... [--params-file FILE] '
+             f'[-r __ns:=NAMESPACE]]', '',
+             f'{program} parameters (--ros-args -p NAME:=VALUE, or --params-file FILE):']
+    fields = [f for config_cls in parameter_configs(values)
+              for f in dataclasses.fields(config_cls)]
+    for field in sorted(fields, key=lambda f: f.name):
+        value = (check_field(field, values[field.name]) if field.name in values
+                 else default_value(field))
+        value = list(value) if isinstance(value, tuple) else value
+        kind = _KINDS.get(type_name(field), type_name(field))
+        lines.append(f'  {field.name} ({kind}) = {value!r}')
+        lines.append(f'      {describe_field(field)}')
     return '\n'.join(lines)
 
 

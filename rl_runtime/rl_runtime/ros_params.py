@@ -24,7 +24,8 @@ _TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_I
 _EMPTY_ARRAY_TYPES = {'tuple[str, ...]': Parameter.Type.STRING_ARRAY}
 
 
-def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
+def describe_field(field: dataclasses.Field) -> str:
+    """A parameter's description: the field's doc, its choices and its range."""
     meta = field.metadata
     doc = meta['doc']
     if meta.get('choices'):
@@ -32,7 +33,12 @@ def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
     is_array = type_name(field).startswith('tuple[')
     if meta.get('low') is not None or meta.get('high') is not None:
         doc += f' Range {describe_range(field)}{" for every element" if is_array else ""}.'
-    desc = ParameterDescriptor(description=doc, type=_TYPES[type_name(field)],
+    return doc
+
+
+def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
+    meta = field.metadata
+    desc = ParameterDescriptor(description=describe_field(field), type=_TYPES[type_name(field)],
                                read_only=not meta.get('runtime'))
     if type_name(field) in ('float', 'tuple[float, ...]'):
         # `-p epsilon:=1` (or `[1, 0]`) in YAML or on the command line is an integer (array),
@@ -49,7 +55,7 @@ def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
     return desc
 
 
-def _default(field: dataclasses.Field):
+def default_value(field: dataclasses.Field):
     if field.default_factory is not dataclasses.MISSING:
         return list(field.default_factory())
     return field.default
@@ -63,7 +69,7 @@ def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
     values = {}
     for field in dataclasses.fields(config_cls):
         name = prefix + field.name
-        default = _default(field)
+        default = default_value(field)
         descriptor = _descriptor(field)
         empty_array = default == []
         if empty_array:

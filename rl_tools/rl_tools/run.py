@@ -11,9 +11,12 @@ USAGE = 'usage: run PACKAGE EXECUTABLE [--ros-args ...]'
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) < 2 or argv[0] in ('-h', '--help'):
+    if argv[:1] in (['-h'], ['--help']):
+        print(USAGE)
+        return 0
+    if len(argv) < 2:
         print(USAGE, file=sys.stderr)
-        return 0 if argv[:1] in (['-h'], ['--help']) else 2
+        return 2
     try:
         path = resolve_executable(argv[0], argv[1])
     except ExecutableNotFound as exc:

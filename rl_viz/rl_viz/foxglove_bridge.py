@@ -274,7 +274,7 @@ class FoxgloveBridge(Node):
 
 
 def main(args=None) -> int:
-    return run_node(FoxgloveBridge, 'foxglove_bridge', args)
+    return run_node(FoxgloveBridge, 'foxglove_bridge', args, lambda values: [BridgeConfig])
 
 
 if __name__ == '__main__':

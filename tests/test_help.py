@@ -1,0 +1,53 @@
+"""``EXE --help`` for every executable the project installs: usage on standard output, exit 0,
+and no ROS context, node or socket (tests/help_probe/sitecustomize.py, loaded by each process,
+records any, and stops a process that initialises ROS before it can join a graph)."""
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import subprocess
+
+import pytest
+
+from rl_runtime.launching import resolve_executable
+
+HERE = os.path.dirname(__file__)
+PROBE_PATH = os.path.join(HERE, 'help_probe')
+# Packages whose executables are nodes: their --help lists the node's parameters.
+NODES = {'env_node', 'agent_node', 'a3c_learner', 'foxglove_bridge', 'recorder', 'player'}
+
+
+def installed_executables() -> list[tuple[str, str]]:
+    """(package, executable) for every console script of the workspace's packages."""
+    found = set()
+    for dist in importlib.metadata.distributions():
+        package = dist.metadata['Name'].replace('-', '_')
+        if package.startswith('rl_'):
+            found.update((package, ep.name) for ep in dist.entry_points
+                         if ep.group == 'console_scripts')
+    return sorted(found)
+
+
+EXECUTABLES = installed_executables()
+
+
+def test_every_node_package_is_found():
+    assert NODES <= {exe for _, exe in EXECUTABLES}
+
+
+@pytest.mark.parametrize('package,executable', EXECUTABLES,
+                         ids=[f'{p}/{e}' for p, e in EXECUTABLES])
+def test_help_prints_usage_and_starts_no_ros(package, executable, tmp_path):
+    probe = tmp_path / 'probe'
+    env = dict(os.environ, RL_HELP_PROBE=str(probe),
+               PYTHONPATH=os.pathsep.join([PROBE_PATH, os.environ.get('PYTHONPATH', '')]))
+    # ROS arguments that would make a node join a run, or bind a port, if --help started it.
+    command = [resolve_executable(package, executable), '--help', '--ros-args',
+               '-r', '__ns:=/help_probe', '-p', 'port:=8765']
+    result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
+    recorded = probe.read_text() if probe.exists() else ''
+    assert recorded == '', f'{executable} --help: {recorded}'
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith('usage: '), result.stdout[:200]
+    if executable in NODES:
+        assert f'{executable} parameters' in result.stdout
