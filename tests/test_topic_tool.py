@@ -1,11 +1,17 @@
 """The topic tool against live nodes: list waits for a graph still growing, info -v shows each
-endpoint with its node and QoS, echo prints batches as rows under their field names."""
+endpoint with its node and QoS, echo prints batches as rows under their field names (and as
+ros2cli's YAML), type and find, and pub feeding hz, bw and echo at once."""
 from __future__ import annotations
 
 import os
+import re
+import signal
 import subprocess
 import sys
 import time
+
+from rclpy.serialization import serialize_message
+from std_msgs.msg import String
 
 from rl_runtime.launching import NodeProcess, resolve_executable
 
@@ -47,9 +53,10 @@ def test_info_verbose_and_echo_on_a_running_env(run_harness):
 
     info = topic(env, 'info', '-v', '/tt/description')
     print(info)
-    assert info.startswith('Type: std_msgs/msg/String\nPublisher count: 1\n')
-    assert 'Subscription count: 1\n' in info
-    publisher, subscription = info.split('Subscription count: 1\n')
+    # ros2cli's shape: with -v, a blank line after each line and each endpoint.
+    assert info.startswith('Type: std_msgs/msg/String\n\nPublisher count: 1\n\n')
+    assert 'Subscription count: 1\n\n' in info
+    publisher, subscription = info.split('Subscription count: 1\n\n')
     assert 'Node name: env_node\nNode namespace: /tt\n' in publisher
     assert 'Endpoint type: PUBLISHER' in publisher
     assert '  Durability: TRANSIENT_LOCAL' in publisher and '  Reliability: RELIABLE' in publisher
@@ -69,5 +76,64 @@ def test_info_verbose_and_echo_on_a_running_env(run_harness):
                          'state  action  next_state  probability  reward  terminal']
     assert model[3].split() == ['0', '0', '0', '0.666667', '0', '0']
     assert model[-1] == '---'
-    raw = topic(env, 'echo', '--once', '--raw', '/tt/model')
-    assert 'data_offset: 3' in raw and raw.startswith('layout:')
+    # As ros2cli prints it: YAML, the array summarised.
+    yaml_text = topic(env, 'echo', '--once', '--no-arr', '/tt/model')
+    assert yaml_text.startswith("layout:\n  dim: '<sequence type: std_msgs/msg/"
+                                "MultiArrayDimension, length: 2>'\n  data_offset: 3\n")
+    assert yaml_text.endswith("data: '<sequence type: double, length: 891>'\n---\n")
+    assert topic(env, 'type', '/tt/action') == 'std_msgs/msg/Int64MultiArray\n'
+    found = topic(env, 'find', 'std_msgs/msg/String').splitlines()
+    assert '/tt/description' in found and '/tt/action' not in found
+
+
+PUBLISHED = 40
+
+
+def test_pub_feeds_hz_bw_and_echo_which_say_when_it_has_gone(ros_domain, tmp_path):
+    exe = resolve_executable('rl_tools', 'topic')
+    # pub waits for the three subscriptions, publishes PUBLISHED messages and exits.
+    pub = subprocess.Popen([exe, 'pub', '-r', '20', '-t', str(PUBLISHED), '-w', '3',
+                            '/pub_test', 'std_msgs/msg/String', 'data: hello'],
+                           env=ros_domain, stdout=subprocess.PIPE, text=True)
+    outputs = {verb: tmp_path / verb for verb in ('hz', 'bw')}
+    meters = [subprocess.Popen([exe, 'hz', '-w', '10', '/pub_test'], env=ros_domain,
+                               stdout=outputs['hz'].open('w')),
+              subprocess.Popen([exe, 'bw', '-w', '10', '/pub_test'], env=ros_domain,
+                               stdout=outputs['bw'].open('w'))]
+    try:
+        # The type given: echo needs no discovery of the topic before it subscribes.
+        echoed = topic(ros_domain, 'echo', '--field', 'data', '--max-count', '3', '/pub_test',
+                       'std_msgs/msg/String')
+        published, _ = pub.communicate(timeout=120)
+        deadline = time.monotonic() + 60
+        while not all('no new messages' in path.read_text() for path in outputs.values()):
+            assert time.monotonic() < deadline, {v: p.read_text() for v, p in outputs.items()}
+            time.sleep(0.2)
+    finally:
+        for process in [pub, *meters]:
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                process.wait(timeout=30)
+    assert echoed == 'hello\n---\n' * 3
+    assert pub.returncode == 0
+    assert f'publishing #{PUBLISHED}: std_msgs.msg.String(data=\'hello\')' in published
+    assert f'publishing #{PUBLISHED + 1}:' not in published
+
+    hz = outputs['hz'].read_text()
+    print(hz)
+    rates = re.findall(r'average rate: (\d+\.\d{3})\n\tmin: \d+\.\d{3}s max: \d+\.\d{3}s '
+                       r'std dev: \d+\.\d{5}s window: (\d+)\n', hz)
+    assert rates and all(1 <= int(window) <= 10 for _, window in rates)   # -w counts messages
+    assert hz.endswith('no new messages\n') and hz.count('no new messages') == 1
+
+    bw = outputs['bw'].read_text()
+    print(bw)
+    assert bw.startswith('Subscribed to [/pub_test]\n')
+    reports = re.findall(r'(\d+) B/s from (\d+) messages\n\tMessage size mean: (\d+) B '
+                         r'min: (\d+) B max: (\d+) B\n', bw)
+    assert reports and all(2 <= int(n) <= 10 for _, n, *_ in reports)
+    # Every message has the same size: its CDR bytes, which the middleware pads to 4.
+    size = len(serialize_message(String(data='hello')))
+    assert {(mean, low, high) for *_, mean, low, high in reports} == {
+        (str(-(-size // 4) * 4),) * 3}
+    assert bw.endswith('no new messages\n')

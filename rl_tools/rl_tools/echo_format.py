@@ -9,12 +9,23 @@ of their own, named where the contract names them, then the field names and one 
     state  action  next_state  probability  reward  terminal
         0       0           0     0.333333       0         0
 
-Any other message (and any message with ``raw=True``) prints field by field.
+Any other message (and any message when the table is turned off, or a format option of
+ros2cli's is given) prints as ``ros2 topic echo`` prints it: YAML, or one CSV line.
 """
 from __future__ import annotations
 
+import array
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+from rosidl_parser import definition
+
 from rl_bag.qos import INFINITE_NS
 from rl_msgs_py import contract
+
+DEFAULT_TRUNCATE_LENGTH = 128   # ros2cli's default for --truncate-length
 
 # The names of the header values in front of the rows, by the field label of the rows.
 HEADER_NAMES = {
@@ -33,29 +44,128 @@ def format_number(value) -> str:
     return f'{value:g}' if isinstance(value, float) else str(value)
 
 
-def format_fields(msg, indent: int = 0) -> str:
-    """Every field of a message, nested messages indented, as ``ros2 topic echo`` does."""
-    pad = '  ' * indent
-    if not hasattr(msg, 'get_fields_and_field_types'):
-        return f'{pad}{msg!r}'
-    lines = []
-    for field in msg.get_fields_and_field_types():
-        value = getattr(msg, field)
-        if hasattr(value, 'get_fields_and_field_types'):
-            lines.append(f'{pad}{field}:')
-            lines.append(format_fields(value, indent + 1))
-        elif isinstance(value, (list, tuple)) and value and hasattr(
-                value[0], 'get_fields_and_field_types'):
-            lines.append(f'{pad}{field}:')
-            for item in value:
-                lines.append(f'{pad}- ' + format_fields(item, indent + 1).lstrip())
-        else:
-            text = list(value) if hasattr(value, 'typecode') else value
-            if isinstance(text, bytes) and len(text) == 1:
-                text = text[0]  # a ROS byte/octet field, such as DiagnosticStatus.level
-            lines.append(f'{pad}{field}: {text!r}' if isinstance(text, str)
-                         else f'{pad}{field}: {text}')
-    return '\n'.join(lines)
+@dataclass(frozen=True)
+class EchoStyle:
+    """How ``topic echo`` prints a message, from ros2cli's options: ``truncate_length``
+    (None: ``--full-length``) cuts arrays, strings and bytes after that many elements with
+    ``'...'``; ``no_arr`` / ``no_str`` print a summary in place of an array or string field;
+    ``csv`` prints every field, recursively, on one comma-separated line; ``table`` (this
+    tool's own) prints a batch of the contract as a table (see the module doc)."""
+    truncate_length: int | None = DEFAULT_TRUNCATE_LENGTH
+    no_arr: bool = False
+    no_str: bool = False
+    flow_style: bool = False
+    csv: bool = False
+    table: bool = True
+
+
+def select_field(msg, path: str | None):
+    """The sub-field ``path`` (``'layout.dim'``) of ``msg``; the message itself for None.
+    Raises ValueError naming the path when a field does not exist."""
+    if path is None:
+        return msg
+    names = [name for name in path.split('.') if name]
+    if not names:
+        raise ValueError(f"invalid field value '{path}'")
+    value = msg
+    for name in names:
+        if name not in getattr(value, 'get_fields_and_field_types', dict)():
+            raise ValueError(f"invalid field '{path}': {type(value).__name__} has no "
+                             f"field '{name}'")
+        value = getattr(value, name)
+    return value
+
+
+def _is_message(value) -> bool:
+    return hasattr(value, 'get_fields_and_field_types')
+
+
+def _type_name(value_type) -> str:
+    """An element type as ros2cli names it in an array summary."""
+    if isinstance(value_type, definition.BasicType):
+        return value_type.typename
+    if isinstance(value_type, definition.AbstractString):
+        return 'string'
+    if isinstance(value_type, definition.AbstractWString):
+        return 'wstring'
+    if isinstance(value_type, definition.NamespacedType):
+        return '/'.join(value_type.namespaced_name())
+    return 'unknown'
+
+
+def _array_summary(value, field_type) -> str:
+    """``--no-arr``'s stand-in for an array field."""
+    element = _type_name(field_type.value_type)
+    if isinstance(field_type, definition.Array):
+        return f'<array type: {element}[{field_type.size}]>'
+    if isinstance(field_type, definition.BoundedSequence):
+        return f'<sequence type: {element}[{field_type.maximum_size}], length: {len(value)}>'
+    return f'<sequence type: {element}, length: {len(value)}>'
+
+
+def _is_sequence(value) -> bool:
+    return isinstance(value, (list, tuple, array.array, np.ndarray))
+
+
+def _plain(value, style: EchoStyle, field_type=None):
+    """A field value as YAML prints it (rosidl's conversion: bytes as characters, arrays as
+    lists, messages as mappings in field order), truncated and summarised as ``style`` says."""
+    limit = style.truncate_length
+    if isinstance(value, bytes):
+        text = ''.join(map(chr, value))
+        return text[:limit] + '...' if limit is not None and len(text) > limit else text
+    if isinstance(value, str):
+        if style.no_str:
+            return f'<string length: <{len(value)}>>'
+        return value[:limit] + '...' if limit is not None and len(value) > limit else value
+    if _is_sequence(value):
+        if style.no_arr and isinstance(field_type, definition.AbstractNestedType):
+            return _array_summary(value, field_type)
+        items = [_plain(v, style) for v in list(value)[:limit]]
+        if limit is not None and len(value) > limit:
+            items.append('...')
+        return items
+    if isinstance(value, np.generic):
+        return value.item()
+    if _is_message(value):
+        return message_to_dict(value, style)
+    return value
+
+
+def message_to_dict(msg, style: EchoStyle) -> dict:
+    """Every field of ``msg``, in the order of its definition."""
+    return {name: _plain(getattr(msg, name), style, field_type)
+            for name, field_type in zip(msg.get_fields_and_field_types(), msg.SLOT_TYPES)}
+
+
+def message_to_yaml(msg, style: EchoStyle) -> str:
+    """``msg`` as ``ros2 topic echo`` prints it: block-style YAML, fields in order."""
+    return yaml.dump(message_to_dict(msg, style), allow_unicode=True, width=sys.maxsize,
+                     sort_keys=False, default_flow_style=style.flow_style)
+
+
+def message_to_csv(msg, style: EchoStyle) -> str:
+    """``msg`` as ``ros2 topic echo --csv`` prints it: every value, recursively, in field
+    order, separated by commas."""
+    def text(value, field_type=None) -> str:
+        limit = style.truncate_length
+        if _is_sequence(value):
+            if style.no_arr and isinstance(field_type, definition.AbstractNestedType):
+                return _array_summary(value, field_type)
+            items = [text(v) for v in list(value)[:limit]]
+            if limit is not None and len(value) > limit:
+                items.append('...')
+            return ','.join(items)
+        if _is_message(value):
+            return message_to_csv(value, style)
+        if isinstance(value, str) and style.no_str:
+            return f'<string length: <{len(value)}>>'
+        if isinstance(value, (str, bytes)) and limit is not None and len(value) > limit:
+            value = value[:limit] + ('...' if isinstance(value, str) else b'...')
+        return str(value)
+
+    return ','.join(text(getattr(msg, name), field_type) for name, field_type in
+                    zip(msg.get_fields_and_field_types(), msg.SLOT_TYPES))
 
 
 def format_table(msg) -> str | None:
@@ -90,9 +200,15 @@ def format_table(msg) -> str | None:
     return '\n'.join(lines)
 
 
-def format_message(msg, raw: bool = False) -> str:
-    table = None if raw else format_table(msg)
-    return format_fields(msg) if table is None else table
+def format_message(msg, style: EchoStyle = EchoStyle()) -> str:
+    """One message (or a selected field of one) as ``topic echo`` prints it, without the
+    ``---`` that follows."""
+    if not _is_message(msg):
+        return str(msg)   # a selected field that is no message: as ros2cli prints it
+    if style.csv:
+        return message_to_csv(msg, style)
+    table = format_table(msg) if style.table else None
+    return message_to_yaml(msg, style).rstrip('\n') if table is None else table
 
 
 def _duration(nanoseconds: int) -> str:

@@ -1,22 +1,23 @@
-"""``topic list | echo TOPIC | hz TOPIC | info TOPIC``: live topic inspection without ros2cli.
+"""topic VERB ...: live topic inspection without ros2cli, with ``ros2 topic``'s flags and
+output shapes (docs/tools.md lists every verb and flag).
 
-Like ``ros2 topic``:
+  list [-t] [-c] [-v] [--include-hidden-topics]   the graph's topics
+  info [-v] TOPIC                                 type, publishers and subscriptions
+  type TOPIC                                      the topic's type
+  find [-c] TYPE                                  the topics of a type
+  echo TOPIC [TYPE] [--field F] [--csv] ...       its messages (contract batches as tables)
+  hz [-w N] TOPIC                                 message rate over the last N messages
+  bw [-w N] TOPIC                                 bytes per second over the last N messages
+  pub TOPIC TYPE [VALUES] [--once|-t N] [-r HZ]   publish a message given as YAML
 
-* ``list [-t]`` waits until the graph has stopped changing (no topic, endpoint or node appeared
-  or left for ``--settle`` seconds, after at least ``--min-wait`` and at most ``--max-wait`` in
-  all), so a call right after start-up lists every topic, then prints the topics (``-t``: with
-  their types).
-* ``echo TOPIC`` subscribes with rosbag2's QoS rule (reliable / transient local only if every
-  publisher is, so latched topics are received as latched) and prints each message: a batched
-  MultiArray of the contract as rows under their field names, after its header values;
-  ``--raw`` prints every field of the message as it is.
-* ``hz TOPIC`` prints the rate every ``--window`` seconds.
-* ``info TOPIC [-v]`` prints the type and the publisher and subscription counts; ``-v`` each
-  endpoint with its node and QoS.
+A flag this tool does not support is refused (exit 2) with the list of those it does. There is
+no daemon: each call discovers the graph anew, so the graph verbs wait until it has stopped
+changing (--settle, --min-wait or --spin-time, --max-wait).
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -25,30 +26,39 @@ from dataclasses import replace
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, QoSProfile,
+                       QoSReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from rl_bag.qos import adapt_request_to_offers
+from rl_bag.bag_cli import split_ros_args
 from rl_bag.decode import import_message_type
+from rl_bag.qos import adapt_request_to_offers
 from rl_bag.ros_qos import from_rclpy, to_rclpy
-from rl_tools.echo_format import format_endpoint, format_message
+from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
+                                  format_message, select_field)
+from rl_tools.message_values import fill_message, parse_values
+from rl_tools.topic_stats import BwStats, HzStats
 
 SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
 # A participant that existed before ours answers our announcement at once, and the answer
 # arrives (strace: within 10 ms, while ours is still starting), but often ours does not take it
-# in (13 of 14 starts measured, for one of the two running participants). Then the other is
-# found only at its next announcement, which it sends 3 s after it found us, and its endpoints
-# and node names follow 0.1-0.4 s later (measured: up to 3.44 s after our start on an idle
-# machine). The graph cannot count as settled before that, with a margin for a loaded host.
+# in. Then the other is found only at its next announcement, which it sends 3 s after it found
+# us, and its endpoints and node names follow a few tenths of a second later. The graph cannot
+# count as settled before that, with a margin for a loaded host.
 MIN_WAIT = 4.0
 MAX_WAIT = 15.0    # seconds at most spent waiting for that
+TYPE_WAIT = 5.0    # seconds at least a verb waits for its topic to appear
 POLL = 0.1
+REPORT_PERIOD = 1.0   # seconds between two hz / bw reports, as ros2cli
+HZ_WINDOW = 10000     # ros2cli's defaults, in messages
+BW_WINDOW = 100
 
 
 class TopicTool(Node):
 
-    def __init__(self):
-        super().__init__('topic_tool')
+    def __init__(self, name: str = 'topic_tool'):
+        super().__init__(name)
 
     def graph(self) -> tuple:
         """What the tool can see of the graph: every topic with its types and its publisher
@@ -75,14 +85,26 @@ class TopicTool(Node):
             if current != seen:
                 seen, last_change = current, time.monotonic()
 
-    def wait_for_type(self, topic: str, timeout: float = 5.0) -> str:
+    def topics(self, include_hidden: bool) -> list[tuple[str, list[str]]]:
+        return sorted((name, types) for name, types in self.get_topic_names_and_types()
+                      if include_hidden or not topic_or_service_is_hidden(name))
+
+    def wait_for_types(self, topic: str, timeout: float = TYPE_WAIT) -> list[str] | None:
+        """The topic's types once it appears in the graph; None after ``timeout`` seconds."""
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        while True:
             for name, types in self.get_topic_names_and_types():
                 if name == topic:
-                    return types[0]
+                    return types
+            if time.monotonic() >= deadline:
+                return None
             rclpy.spin_once(self, timeout_sec=POLL)
-        raise SystemExit(f'topic: {topic} is not published (waited {timeout:.0f} s)')
+
+    def wait_for_type(self, topic: str) -> str:
+        types = self.wait_for_types(topic)
+        if types is None:
+            raise SystemExit(f'topic: {topic} is not published (waited {TYPE_WAIT:.0f} s)')
+        return types[0]
 
     def request_qos(self, topic: str) -> QoSProfile:
         """rosbag2's subscription profile for the topic's publishers, with a history deep
@@ -93,105 +115,410 @@ class TopicTool(Node):
                                 depth=1000 if request.latched else 100))
 
 
-def add_settle_options(parser) -> None:
-    parser.add_argument('--settle', type=float, default=SETTLE,
+# --- arguments ---
+
+class StrictParser(argparse.ArgumentParser):
+    """Refuses what it does not know, naming the options it does."""
+
+    def error(self, message):
+        if message.startswith('unrecognized arguments'):
+            supported = sorted({s for a in self._actions for s in a.option_strings})
+            message += f'\n{self.prog} supports: {", ".join(supported)}'
+        self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
+
+
+def non_negative(kind):
+    def check(text):
+        value = kind(text)
+        if value < 0:
+            raise argparse.ArgumentTypeError(f'must not be negative, got {text}')
+        return value
+    check.__name__ = kind.__name__
+    return check
+
+
+def positive(kind):
+    def check(text):
+        value = kind(text)
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f'must be positive, got {text}')
+        return value
+    check.__name__ = kind.__name__
+    return check
+
+
+def add_discovery_options(parser) -> None:
+    parser.add_argument('--settle', type=non_negative(float), default=SETTLE,
                         help='seconds without a change in the graph before it is taken as '
                              f'complete (default {SETTLE:g})')
-    parser.add_argument('--min-wait', type=float, default=MIN_WAIT,
+    parser.add_argument('--min-wait', '--spin-time', dest='min_wait',
+                        type=non_negative(float), default=MIN_WAIT,
                         help='seconds at least to look at the graph: running nodes may be '
                              'discovered only at their next announcement, 3 s after they '
-                             'found this tool '
-                             f'(default {MIN_WAIT:g})')
-    parser.add_argument('--max-wait', type=float, default=MAX_WAIT,
+                             f'found this tool (default {MIN_WAIT:g})')
+    parser.add_argument('--max-wait', type=non_negative(float), default=MAX_WAIT,
                         help=f'seconds at most to wait for a settled graph (default '
                              f'{MAX_WAIT:g})')
+    parser.add_argument('--no-daemon', action='store_true',
+                        help='accepted for ros2cli compatibility: this tool has no daemon')
+
+
+def add_hidden_option(parser) -> None:
+    parser.add_argument('--include-hidden-topics', action='store_true',
+                        help='consider hidden topics (a name part starting with _) as well')
+
+
+def add_qos_options(parser, default_profile: str, what: str) -> None:
+    parser.add_argument('--qos-profile', choices=QoSPresetProfiles.short_keys(),
+                        help=f'preset profile to {what} with (default: {default_profile})')
+    parser.set_defaults(default_qos_profile=default_profile)
+    parser.add_argument('--qos-depth', metavar='N', type=non_negative(int),
+                        help='queue depth (overrides the profile\'s)')
+    parser.add_argument('--qos-history', choices=QoSHistoryPolicy.short_keys(),
+                        help='history (overrides the profile\'s)')
+    parser.add_argument('--qos-reliability', choices=QoSReliabilityPolicy.short_keys(),
+                        help='reliability (overrides the profile\'s)')
+    parser.add_argument('--qos-durability', choices=QoSDurabilityPolicy.short_keys(),
+                        help='durability (overrides the profile\'s)')
+
+
+def qos_from_options(args) -> QoSProfile:
+    """The ``--qos-profile`` preset with the ``--qos-*`` overrides given."""
+    profile = QoSPresetProfiles.get_from_short_key(args.qos_profile
+                                                   or args.default_qos_profile)
+    if args.qos_depth is not None:
+        profile.depth = args.qos_depth
+    if args.qos_history is not None:
+        profile.history = QoSHistoryPolicy.get_from_short_key(args.qos_history)
+    if args.qos_reliability is not None:
+        profile.reliability = QoSReliabilityPolicy.get_from_short_key(args.qos_reliability)
+    if args.qos_durability is not None:
+        profile.durability = QoSDurabilityPolicy.get_from_short_key(args.qos_durability)
+    return profile
+
+
+def qos_overridden(args) -> bool:
+    return any(getattr(args, name) is not None for name in (
+        'qos_depth', 'qos_history', 'qos_reliability', 'qos_durability'))
+
+
+def build_verb_parsers() -> dict[str, StrictParser]:
+    parsers = {}
+
+    def verb(name, help_text):
+        parsers[name] = StrictParser(prog=f'topic {name}', description=help_text)
+        return parsers[name]
+
+    ls = verb('list', 'Output a list of available topics.')
+    ls.add_argument('-t', '--show-types', action='store_true', help='also show the types')
+    ls.add_argument('-c', '--count-topics', action='store_true',
+                    help='only print the number of topics')
+    add_hidden_option(ls)
+    ls.add_argument('-v', '--verbose', action='store_true',
+                    help='published and subscribed topics, with their types and counts')
+    add_discovery_options(ls)
+
+    info = verb('info', 'Print information about a topic.')
+    info.add_argument('topic_name')
+    info.add_argument('-v', '--verbose', action='store_true',
+                      help='each endpoint with its node and QoS')
+    add_discovery_options(info)
+
+    kind = verb('type', "Print a topic's type.")
+    kind.add_argument('topic_name')
+    add_hidden_option(kind)
+
+    find = verb('find', 'Output the topics of a given type.')
+    find.add_argument('topic_type', help='e.g. std_msgs/msg/String')
+    find.add_argument('-c', '--count-topics', action='store_true',
+                      help='only print the number of topics')
+    add_hidden_option(find)
+    add_discovery_options(find)
+
+    echo = verb('echo', 'Output messages from a topic.')
+    echo.add_argument('topic_name')
+    echo.add_argument('message_type', nargs='?',
+                      help='the type (default: the one the graph announces)')
+    add_qos_options(echo, 'sensor_data', 'subscribe')
+    echo.add_argument('--csv', action='store_true',
+                      help='every field, recursively, on one comma-separated line')
+    echo.add_argument('--field', help="print only this field; '.' selects sub-fields "
+                                      "(e.g. layout.data_offset)")
+    echo.add_argument('-f', '--full-length', action='store_true',
+                      help='print arrays, bytes and strings in full')
+    echo.add_argument('-l', '--truncate-length', type=non_negative(int),
+                      default=DEFAULT_TRUNCATE_LENGTH,
+                      help=f'cut arrays, bytes and strings after this many elements '
+                           f'(default {DEFAULT_TRUNCATE_LENGTH})')
+    echo.add_argument('--no-arr', action='store_true', help='do not print array fields')
+    echo.add_argument('--no-str', action='store_true', help='do not print string fields')
+    echo.add_argument('--flow-style', action='store_true', help='YAML in flow style')
+    echo.add_argument('--raw', action='store_true', help='print the serialized bytes')
+    echo.add_argument('--no-table', action='store_true',
+                      help='print a batch of the contract as YAML, as any other message, '
+                           'not as a table')
+    echo.add_argument('--once', action='store_true', help='exit after the first message')
+    echo.add_argument('--max-count', type=positive(int), metavar='N',
+                      help='exit after N messages (not in ros2cli)')
+    echo.add_argument('--timeout', type=positive(float), metavar='SECONDS',
+                      help='exit after this many seconds')
+
+    hz = verb('hz', 'Print the average publishing rate.')
+    hz.add_argument('topic_name')
+    hz.add_argument('-w', '--window', dest='window_size', type=positive(int),
+                    default=HZ_WINDOW, metavar='WINDOW',
+                    help=f'messages to compute the rate over (default {HZ_WINDOW})')
+    hz.add_argument('--wall-time', action='store_true',
+                    help='accepted for ros2cli compatibility: this tool always measures '
+                         'wall time')
+
+    bw = verb('bw', 'Display the bandwidth a topic uses.')
+    bw.add_argument('topic')
+    bw.add_argument('-w', '--window', type=positive(int), default=BW_WINDOW, metavar='WINDOW',
+                    help=f'messages to compute the bandwidth over (default {BW_WINDOW})')
+
+    pub = verb('pub', 'Publish a message to a topic.')
+    pub.add_argument('topic_name')
+    pub.add_argument('message_type', help='e.g. std_msgs/msg/String')
+    values = pub.add_mutually_exclusive_group()
+    values.add_argument('values', nargs='?', default='{}',
+                        help="the message's fields as YAML (e.g. 'data: hello'); default: "
+                             "every field at its default")
+    values.add_argument('--stdin', action='store_true', help='read the values from stdin')
+    pub.add_argument('-r', '--rate', type=positive(float), default=1.0, metavar='N',
+                     help='messages per second (default 1)')
+    pub.add_argument('-p', '--print', type=int, default=1, metavar='N',
+                     help='print every N-th message published (0: none; default 1)')
+    times = pub.add_mutually_exclusive_group()
+    times.add_argument('-1', '--once', action='store_true', help='publish one message, exit')
+    times.add_argument('-t', '--times', type=non_negative(int), default=0,
+                       help='publish this many messages, then exit (default 0: forever)')
+    pub.add_argument('-w', '--wait-matching-subscriptions', type=non_negative(int),
+                     help='wait for this many matching subscriptions first (default 1 with '
+                          '--once or --times, else 0)')
+    pub.add_argument('--max-wait-time-secs', type=positive(float),
+                     help='give up waiting for subscriptions after this many seconds')
+    pub.add_argument('--keep-alive', type=positive(float), default=0.1, metavar='N',
+                     help='seconds to stay after the last message (default 0.1)')
+    pub.add_argument('-n', '--node-name', help='name of the publishing node')
+    add_qos_options(pub, 'default', 'publish')
+    return parsers
+
+
+def top_parser(verbs) -> StrictParser:
+    parser = StrictParser(prog='topic', description=__doc__,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('verb', choices=list(verbs))
+    parser.add_argument('arguments', nargs=argparse.REMAINDER,
+                        help='the verb\'s arguments (topic VERB --help lists them)')
+    return parser
 
 
 def parse_args(argv):
-    p = argparse.ArgumentParser(prog='topic', description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest='verb', required=True)
-    ls = sub.add_parser('list', help='topics of the graph')
-    ls.add_argument('-t', '--show-types', action='store_true')
-    add_settle_options(ls)
-    echo = sub.add_parser('echo', help='print messages of a topic')
-    echo.add_argument('topic')
-    echo.add_argument('--once', action='store_true')
-    echo.add_argument('-n', '--count', type=int, default=0, help='stop after N messages')
-    echo.add_argument('--raw', action='store_true',
-                      help='print every field as it is, not batches as tables')
-    hz = sub.add_parser('hz', help='message rate of a topic')
-    hz.add_argument('topic')
-    hz.add_argument('--window', type=float, default=1.0)
-    info = sub.add_parser('info', help='type, publishers and subscriptions of a topic')
-    info.add_argument('topic')
-    info.add_argument('-v', '--verbose', action='store_true',
-                      help='each endpoint with its node and QoS')
-    add_settle_options(info)
-    args, ros_args = p.parse_known_args(argv)
-    for name in ('settle', 'min_wait', 'max_wait'):
-        if getattr(args, name, 0.0) < 0:
-            p.error(f'--{name.replace("_", "-")} must not be negative')
+    """(the verb's arguments, the ``--ros-args ...`` for rclpy)."""
+    own, ros_args = split_ros_args(list(argv))
+    verbs = build_verb_parsers()
+    top = top_parser(verbs).parse_args(own[:1])
+    args = verbs[top.verb].parse_args(own[1:])
+    args.verb = top.verb
     return args, ros_args
 
 
-def list_topics(node: TopicTool, args) -> None:
+# --- verbs ---
+
+def list_topics(node: TopicTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    for name, types in sorted(node.get_topic_names_and_types()):
-        print(f'{name} [{", ".join(types)}]' if args.show_types else name)
-
-
-def topic_info(node: TopicTool, topic: str, args) -> None:
-    type_name = node.wait_for_type(topic, timeout=max(5.0, args.max_wait))
-    node.settle(args.settle, args.min_wait, args.max_wait)  # every endpoint, not the first
-    publishers = node.get_publishers_info_by_topic(topic)
-    subscriptions = node.get_subscriptions_info_by_topic(topic)
-    print(f'Type: {type_name}')
-    for title, endpoints in (('Publisher', publishers), ('Subscription', subscriptions)):
-        print(f'{title} count: {len(endpoints)}')
-        if args.verbose:
+    topics = node.topics(args.include_hidden_topics)
+    if args.count_topics:
+        print(len(topics))
+    elif args.verbose:
+        for title, count, word in (('Published', node.count_publishers, 'publisher'),
+                                   ('Subscribed', node.count_subscribers, 'subscriber')):
+            print(f'{title} topics:')
+            for name, types in topics:
+                if n := count(name):
+                    print(f' * {name} [{", ".join(types)}] {n} {word}{"s" if n > 1 else ""}')
             print()
+    else:
+        for name, types in topics:
+            print(f'{name} [{", ".join(types)}]' if args.show_types else name)
+    return 0
+
+
+def topic_info(node: TopicTool, args) -> int:
+    topic = node.resolve_topic_name(args.topic_name)
+    types = node.wait_for_types(topic, timeout=max(TYPE_WAIT, args.max_wait))
+    if types is None:
+        print(f"Unknown topic '{topic}'", file=sys.stderr)
+        return 1
+    node.settle(args.settle, args.min_wait, args.max_wait)  # every endpoint, not the first
+    types = node.wait_for_types(topic, timeout=0) or types
+    end = '\n\n' if args.verbose else '\n'
+    print(f'Type: {types[0] if len(types) == 1 else types}', end=end)
+    for title, endpoints in (('Publisher', node.get_publishers_info_by_topic(topic)),
+                             ('Subscription', node.get_subscriptions_info_by_topic(topic))):
+        print(f'{title} count: {len(endpoints)}', end=end)
+        if args.verbose:
             for info in sorted(endpoints, key=lambda i: (i.node_namespace, i.node_name)):
-                print(format_endpoint(info) + '\n')
+                print(format_endpoint(info), end=end)
+    return 0
 
 
-def stream(node: TopicTool, topic: str, args) -> None:
-    msg_type = import_message_type(node.wait_for_type(topic))
-    count, stamps = 0, []
-    limit = 1 if getattr(args, 'once', False) else getattr(args, 'count', 0)
+def topic_type(node: TopicTool, args) -> int:
+    topic = node.resolve_topic_name(args.topic_name)
+    types = node.wait_for_types(topic)
+    if types is None or (topic_or_service_is_hidden(topic) and not args.include_hidden_topics):
+        return 1   # as ros2cli: nothing printed
+    for name in types:
+        print(name)
+    return 0
+
+
+def find_topics(node: TopicTool, args) -> int:
+    node.settle(args.settle, args.min_wait, args.max_wait)
+    found = [name for name, types in node.topics(args.include_hidden_topics)
+             if args.topic_type in types]
+    if args.count_topics:
+        print(len(found))
+    else:
+        for name in found:
+            print(name)
+    return 0
+
+
+def subscription_qos(node: TopicTool, topic: str, args) -> QoSProfile:
+    """The options' profile when a ``--qos-*`` override is given; else the preset of
+    ``--qos-profile`` (this tool's deep rosbag2 request when none is given) with reliability
+    and durability those every publisher offers, so latched topics arrive latched."""
+    if qos_overridden(args):
+        return qos_from_options(args)
+    request = node.request_qos(topic)
+    if args.qos_profile is None:
+        return request
+    profile = qos_from_options(args)
+    profile.reliability, profile.durability = request.reliability, request.durability
+    return profile
+
+
+def echo(node: TopicTool, args) -> int:
+    topic = node.resolve_topic_name(args.topic_name)
+    msg_type = import_message_type(args.message_type or node.wait_for_type(topic))
+    style = EchoStyle(truncate_length=None if args.full_length else args.truncate_length,
+                      no_arr=args.no_arr, no_str=args.no_str, flow_style=args.flow_style,
+                      csv=args.csv,
+                      table=not (args.no_table or args.field or args.csv or args.no_arr
+                                 or args.no_str or args.flow_style))
+    limit = 1 if args.once else args.max_count or 0
+    count = 0
 
     def on_message(msg):
         nonlocal count
         count += 1
-        if args.verb == 'echo':
-            print(format_message(msg, raw=args.raw) + '\n---', flush=True)
-        else:
-            stamps.append(time.monotonic())
+        if args.raw:
+            print(msg, end='\n---\n', flush=True)
+            return
+        try:
+            text = format_message(select_field(msg, args.field), style)
+        except ValueError as exc:
+            raise SystemExit(f'topic echo: {exc}') from None
+        print(text if style.csv else text + '\n---', flush=True)
 
-    node.create_subscription(msg_type, topic, on_message, node.request_qos(topic))
-    last_report = time.monotonic()
+    node.create_subscription(msg_type, topic, on_message, subscription_qos(node, topic, args),
+                             raw=args.raw)
+    deadline = None if args.timeout is None else time.monotonic() + args.timeout
     while not (limit and count >= limit):
+        if deadline is not None and time.monotonic() >= deadline:
+            break
         rclpy.spin_once(node, timeout_sec=POLL)
-        now = time.monotonic()
-        if args.verb == 'hz' and now - last_report >= args.window:
-            recent = [t for t in stamps if t > now - args.window]
-            print(f'{topic}: {len(recent) / args.window:.1f} Hz ({count} messages)', flush=True)
-            stamps[:] = recent
-            last_report = now
+    return 0
+
+
+def measure(node: TopicTool, topic: str, stats, on_message) -> int:
+    """Waits for the topic, subscribes (serialized: a message costs no decoding, and its
+    size is what bw counts) and prints ``stats``' report every second until stopped."""
+    types = node.wait_for_types(topic, timeout=math.inf)   # as ros2cli: until it appears
+    node.create_subscription(import_message_type(types[0]), topic, on_message,
+                             node.request_qos(topic), raw=True)
+    next_report = time.monotonic() + REPORT_PERIOD
+    while True:
+        rclpy.spin_once(node, timeout_sec=POLL)
+        if time.monotonic() >= next_report:
+            next_report += REPORT_PERIOD
+            report = stats.report()
+            if report is not None:
+                print(report, flush=True)
+
+
+def hz(node: TopicTool, args) -> int:
+    stats = HzStats(args.window_size)
+    return measure(node, node.resolve_topic_name(args.topic_name), stats,
+                   lambda data: stats.on_message(time.monotonic()))
+
+
+def bw(node: TopicTool, args) -> int:
+    topic = node.resolve_topic_name(args.topic)
+    stats = BwStats(max(2, args.window))
+    print(f'Subscribed to [{topic}]', flush=True)
+    return measure(node, topic, stats,
+                   lambda data: stats.on_message(time.monotonic(), len(data)))
+
+
+def pub(node: TopicTool, args) -> int:
+    try:
+        msg_type = import_message_type(args.message_type)
+    except (ImportError, AttributeError, ValueError):
+        print(f'topic pub: the message type {args.message_type!r} is not installed',
+              file=sys.stderr)
+        return 1
+    try:
+        msg = fill_message(msg_type(), parse_values(
+            sys.stdin.read() if args.stdin else args.values))
+    except ValueError as exc:
+        print(f'topic pub: {exc}', file=sys.stderr)
+        return 1
+    times = 1 if args.once else args.times
+    wanted = args.wait_matching_subscriptions
+    wanted = int(times != 0) if wanted is None else wanted
+    publisher = node.create_publisher(msg_type, node.resolve_topic_name(args.topic_name),
+                                      qos_from_options(args))
+    start = time.monotonic()
+    if publisher.get_subscription_count() < wanted:
+        print(f'Waiting for at least {wanted} matching subscription(s)...', flush=True)
+    while publisher.get_subscription_count() < wanted:
+        if args.max_wait_time_secs is not None \
+                and time.monotonic() - start >= args.max_wait_time_secs:
+            print(f'topic pub: timed out waiting for subscriptions: expected {wanted}, '
+                  f'matched {publisher.get_subscription_count()}', file=sys.stderr)
+            return 1
+        rclpy.spin_once(node, timeout_sec=POLL)
+    print('publisher: beginning loop', flush=True)
+    count = 0
+    period = 1.0 / args.rate
+    next_time = time.monotonic()
+    while times == 0 or count < times:
+        delay = next_time - time.monotonic()
+        if delay > 0:
+            rclpy.spin_once(node, timeout_sec=delay)
+            continue
+        next_time += period
+        count += 1
+        publisher.publish(msg)
+        if args.print and count % args.print == 0:
+            print(f'publishing #{count}: {msg!r}\n', flush=True)
+    time.sleep(args.keep_alive)   # time for the last messages to reach the wire
+    return 0
+
+
+VERBS = {'list': list_topics, 'info': topic_info, 'type': topic_type, 'find': find_topics,
+         'echo': echo, 'hz': hz, 'bw': bw, 'pub': pub}
 
 
 def main(argv=None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
     rclpy.init(args=['topic'] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    node = TopicTool()
+    node = TopicTool(getattr(args, 'node_name', None) or 'topic_tool')
     try:
-        if args.verb == 'list':
-            list_topics(node, args)
-        elif args.verb == 'info':
-            topic_info(node, node.resolve_topic_name(args.topic), args)
-        else:
-            stream(node, node.resolve_topic_name(args.topic), args)
-        return 0
+        return VERBS[args.verb](node, args)
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     except BrokenPipeError:

@@ -1,15 +1,19 @@
-"""How topic echo prints the contract's batches, and topic info an endpoint."""
+"""How topic echo prints the contract's batches and, as ros2cli, any message (YAML, CSV,
+--field, --no-arr, --no-str, truncation); how topic info prints an endpoint."""
 import numpy as np
+import pytest
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from rclpy.topic_endpoint_info import TopicEndpointInfo, TopicEndpointTypeEnum
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from rl_bag.qos import INFINITE_NS
 from rl_core.tabular_model import TabularModel
 from rl_msgs_py import codec, contract
 from rl_msgs_py.model_codec import encode_model
-from rl_tools.echo_format import format_endpoint, format_message, format_number
+from rl_tools.echo_format import (EchoStyle, format_endpoint, format_message, format_number,
+                                  select_field)
 
 
 def test_a_state_batch_prints_as_rows_under_its_field_names():
@@ -51,19 +55,63 @@ def test_a_q_table_numbers_its_states_and_actions():
                      '    0      0.25       0.5', '    1         1         0']
 
 
-def test_raw_prints_every_field_as_it_is():
+def test_without_the_table_a_batch_prints_as_ros2cli_yaml():
     msg = codec.encode_state(codec.make_state_batch([0], 0, 1, [[2.0]]))
-    text = format_message(msg, raw=True)
-    assert 'data_offset: 2' in text and 'data: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0]' in text
-    assert "label: 'env_index,episode_id,step_id,observation'" in text
+    text = format_message(msg, EchoStyle(table=False))
+    assert text.startswith('layout:\n  dim:\n  - label: env\n    size: 1\n')
+    assert "  - label: env_index,episode_id,step_id,observation\n" in text
+    assert text.endswith('  data_offset: 2\ndata:\n- 0.0\n- 0.0\n- 0.0\n- 0.0\n- 1.0\n- 2.0')
 
 
-def test_a_malformed_batch_and_other_messages_print_field_by_field():
+def test_a_malformed_batch_and_other_messages_print_as_yaml():
     msg = Float64MultiArray(data=[1.0, 2.0, 3.0])
     msg.layout.dim = [MultiArrayDimension(label='env', size=2, stride=4),   # 4 values
-                      MultiArrayDimension(label='a,b', size=2, stride=2)]           # announced, 3 sent
+                      MultiArrayDimension(label='a,b', size=2, stride=2)]   # announced, 3 sent
     assert format_message(msg).startswith('layout:')
     assert format_message(String(data='{"a": 1}')) == "data: '{\"a\": 1}'"
+
+
+def test_no_arr_and_no_str_summarise_the_fields_as_ros2cli():
+    msg = Float64MultiArray(data=[1.0, 2.0, 3.0])
+    text = format_message(msg, EchoStyle(no_arr=True))
+    assert text.endswith("data: '<sequence type: double, length: 3>'")
+    assert "dim: '<sequence type: std_msgs/msg/MultiArrayDimension, length: 0>'" in text
+    assert format_message(String(data='hello'), EchoStyle(no_str=True)) == \
+        "data: '<string length: <5>>'"
+    status = DiagnosticStatus(values=[KeyValue(key='k', value='v')])
+    assert "values:\n- key: k\n  value: v" in format_message(status)
+
+
+def test_long_arrays_and_strings_are_truncated_unless_full_length():
+    msg = Float64MultiArray(data=[float(k) for k in range(5)])
+    assert format_message(msg, EchoStyle(truncate_length=2)).endswith(
+        "data:\n- 0.0\n- 1.0\n- '...'")
+    assert format_message(String(data='abcdef'), EchoStyle(truncate_length=3)) == 'data: abc...'
+    assert format_message(msg, EchoStyle(truncate_length=None, table=False)).endswith('- 4.0')
+
+
+def test_csv_prints_every_value_in_field_order():
+    msg = Float64MultiArray(data=[1.0, 2.5])
+    msg.layout.dim = [MultiArrayDimension(label='env', size=2, stride=2)]
+    msg.layout.data_offset = 0
+    assert format_message(msg, EchoStyle(csv=True)) == 'env,2,2,0,1.0,2.5'
+    # As ros2cli, the length cuts strings too.
+    assert format_message(msg, EchoStyle(csv=True, truncate_length=1)) == 'e...,2,2,0,1.0,...'
+    assert format_message(msg, EchoStyle(csv=True, no_arr=True)) == (
+        '<sequence type: std_msgs/msg/MultiArrayDimension, length: 1>,0,'
+        '<sequence type: double, length: 2>')
+
+
+def test_field_selects_a_sub_field_and_names_a_missing_one():
+    msg = codec.encode_state(codec.make_state_batch([0], 0, 1, [[2.0]], run_id=7, batch=3))
+    assert select_field(msg, 'layout.data_offset') == 2
+    assert format_message(select_field(msg, 'layout.data_offset')) == '2'
+    assert format_message(select_field(msg, 'layout.dim')[0]) == (
+        'label: env\nsize: 1\nstride: 4')
+    with pytest.raises(ValueError, match="invalid field 'layout.nope'"):
+        select_field(msg, 'layout.nope')
+    with pytest.raises(ValueError, match='invalid field value'):
+        select_field(msg, '..')
 
 
 def test_numbers_print_whole_without_a_fraction():
