@@ -14,12 +14,14 @@ setup(
     zip_safe=True,
     maintainer='rl_ros2 maintainers',
     maintainer_email='maintainers@rl-ros2.invalid',
-    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run and topic (list, echo, hz, info).',
+    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info) and param (list, get, set, dump).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'run = rl_tools.run:main',
             'topic = rl_tools.topic:main',
+            'node = rl_tools.node:main',
+            'param = rl_tools.param:main',
         ],
     },
 )

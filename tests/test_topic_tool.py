@@ -137,3 +137,27 @@ def test_pub_feeds_hz_bw_and_echo_which_say_when_it_has_gone(ros_domain, tmp_pat
     assert {(mean, low, high) for *_, mean, low, high in reports} == {
         (str(-(-size // 4) * 4),) * 3}
     assert bw.endswith('no new messages\n')
+
+
+def test_node_and_param_verbs_on_a_running_agent(run_harness):
+    """node list / info and param set / get / dump against a live agent, through its
+    parameter services."""
+    run_harness.start_agent(namespace='/np')
+    env = run_harness.env
+
+    def tool(name, *args):
+        result = subprocess.run([resolve_executable('rl_tools', name), *args], env=env,
+                                capture_output=True, text=True, timeout=120)
+        return result.returncode, result.stdout, result.stderr
+
+    code, listed, _ = tool('node', 'list')
+    assert code == 0 and listed == '/np/agent_node\n'     # the tool's own node is hidden
+    assert tool('param', 'set', '/np/agent_node', 'mode', 'eval')[:2] == (
+        0, 'Set parameter successful\n')
+    code, _, refused = tool('param', 'set', '/np/agent_node', 'seed', '3')
+    assert code == 1 and refused.startswith('Setting parameter failed: ')
+    assert tool('param', 'get', '/np/agent_node', 'mode')[:2] == (0, 'String value is: eval\n')
+    code, dumped, _ = tool('param', 'dump', '/np/agent_node')
+    assert code == 0
+    assert dumped.startswith('/np/agent_node:\n  ros__parameters:\n    algorithm: q_learning\n')
+    assert '    mode: eval\n' in dumped and '    seed: 0\n' in dumped

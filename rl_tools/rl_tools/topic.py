@@ -16,152 +16,29 @@ changing (--settle, --min-wait or --spin-time, --max-wait).
 """
 from __future__ import annotations
 
-import argparse
 import math
-import os
 import sys
 import time
-from dataclasses import replace
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, QoSProfile,
                        QoSReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from rl_bag.bag_cli import split_ros_args
 from rl_bag.decode import import_message_type
-from rl_bag.qos import adapt_request_to_offers
-from rl_bag.ros_qos import from_rclpy, to_rclpy
+from rl_tools.cli import (POLL, TYPE_WAIT, GraphTool, StrictParser, add_discovery_options,
+                          non_negative, parse_verb, positive, run_tool)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
                                   format_message, select_field)
 from rl_tools.message_values import fill_message, parse_values
 from rl_tools.topic_stats import BwStats, HzStats
 
-SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
-# A participant that existed before ours answers our announcement at once, and the answer
-# arrives (strace: within 10 ms, while ours is still starting), but often ours does not take it
-# in. Then the other is found only at its next announcement, which it sends 3 s after it found
-# us, and its endpoints and node names follow a few tenths of a second later. The graph cannot
-# count as settled before that, with a margin for a loaded host.
-MIN_WAIT = 4.0
-MAX_WAIT = 15.0    # seconds at most spent waiting for that
-TYPE_WAIT = 5.0    # seconds at least a verb waits for its topic to appear
-POLL = 0.1
-REPORT_PERIOD = 1.0   # seconds between two hz / bw reports, as ros2cli
 HZ_WINDOW = 10000     # ros2cli's defaults, in messages
 BW_WINDOW = 100
-
-
-class TopicTool(Node):
-
-    def __init__(self, name: str = 'topic_tool'):
-        super().__init__(name)
-
-    def graph(self) -> tuple:
-        """What the tool can see of the graph: every topic with its types and its publisher
-        and subscription counts (a late participant's endpoints often join topics already
-        known), every node."""
-        return (tuple(sorted((name, tuple(types), self.count_publishers(name),
-                              self.count_subscribers(name))
-                             for name, types in self.get_topic_names_and_types())),
-                tuple(sorted(self.get_node_names_and_namespaces())))
-
-    def settle(self, settle: float, min_wait: float, max_wait: float) -> None:
-        """Spins until the graph has not changed for ``settle`` seconds and at least
-        ``min_wait`` have passed, ``max_wait`` at most (a node still starting adds its topics
-        late; one that runs already may be discovered only at its next announcement)."""
-        start = last_change = time.monotonic()
-        seen = self.graph()
-        while True:
-            now = time.monotonic()
-            if now - start >= max_wait or (now - start >= min_wait
-                                           and now - last_change >= settle):
-                return
-            rclpy.spin_once(self, timeout_sec=POLL)
-            current = self.graph()
-            if current != seen:
-                seen, last_change = current, time.monotonic()
-
-    def topics(self, include_hidden: bool) -> list[tuple[str, list[str]]]:
-        return sorted((name, types) for name, types in self.get_topic_names_and_types()
-                      if include_hidden or not topic_or_service_is_hidden(name))
-
-    def wait_for_types(self, topic: str, timeout: float = TYPE_WAIT) -> list[str] | None:
-        """The topic's types once it appears in the graph; None after ``timeout`` seconds."""
-        deadline = time.monotonic() + timeout
-        while True:
-            for name, types in self.get_topic_names_and_types():
-                if name == topic:
-                    return types
-            if time.monotonic() >= deadline:
-                return None
-            rclpy.spin_once(self, timeout_sec=POLL)
-
-    def wait_for_type(self, topic: str) -> str:
-        types = self.wait_for_types(topic)
-        if types is None:
-            raise SystemExit(f'topic: {topic} is not published (waited {TYPE_WAIT:.0f} s)')
-        return types[0]
-
-    def request_qos(self, topic: str) -> QoSProfile:
-        """rosbag2's subscription profile for the topic's publishers, with a history deep
-        enough for a latched topic's last thousand messages."""
-        request = adapt_request_to_offers(
-            from_rclpy(i.qos_profile) for i in self.get_publishers_info_by_topic(topic))
-        return to_rclpy(replace(request, history='keep_last',
-                                depth=1000 if request.latched else 100))
+REPORT_PERIOD = 1.0   # seconds between two hz / bw reports, as ros2cli
 
 
 # --- arguments ---
-
-class StrictParser(argparse.ArgumentParser):
-    """Refuses what it does not know, naming the options it does."""
-
-    def error(self, message):
-        if message.startswith('unrecognized arguments'):
-            supported = sorted({s for a in self._actions for s in a.option_strings})
-            message += f'\n{self.prog} supports: {", ".join(supported)}'
-        self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
-
-
-def non_negative(kind):
-    def check(text):
-        value = kind(text)
-        if value < 0:
-            raise argparse.ArgumentTypeError(f'must not be negative, got {text}')
-        return value
-    check.__name__ = kind.__name__
-    return check
-
-
-def positive(kind):
-    def check(text):
-        value = kind(text)
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f'must be positive, got {text}')
-        return value
-    check.__name__ = kind.__name__
-    return check
-
-
-def add_discovery_options(parser) -> None:
-    parser.add_argument('--settle', type=non_negative(float), default=SETTLE,
-                        help='seconds without a change in the graph before it is taken as '
-                             f'complete (default {SETTLE:g})')
-    parser.add_argument('--min-wait', '--spin-time', dest='min_wait',
-                        type=non_negative(float), default=MIN_WAIT,
-                        help='seconds at least to look at the graph: running nodes may be '
-                             'discovered only at their next announcement, 3 s after they '
-                             f'found this tool (default {MIN_WAIT:g})')
-    parser.add_argument('--max-wait', type=non_negative(float), default=MAX_WAIT,
-                        help=f'seconds at most to wait for a settled graph (default '
-                             f'{MAX_WAIT:g})')
-    parser.add_argument('--no-daemon', action='store_true',
-                        help='accepted for ros2cli compatibility: this tool has no daemon')
-
 
 def add_hidden_option(parser) -> None:
     parser.add_argument('--include-hidden-topics', action='store_true',
@@ -305,28 +182,14 @@ def build_verb_parsers() -> dict[str, StrictParser]:
     return parsers
 
 
-def top_parser(verbs) -> StrictParser:
-    parser = StrictParser(prog='topic', description=__doc__,
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('verb', choices=list(verbs))
-    parser.add_argument('arguments', nargs=argparse.REMAINDER,
-                        help='the verb\'s arguments (topic VERB --help lists them)')
-    return parser
-
-
 def parse_args(argv):
     """(the verb's arguments, the ``--ros-args ...`` for rclpy)."""
-    own, ros_args = split_ros_args(list(argv))
-    verbs = build_verb_parsers()
-    top = top_parser(verbs).parse_args(own[:1])
-    args = verbs[top.verb].parse_args(own[1:])
-    args.verb = top.verb
-    return args, ros_args
+    return parse_verb('topic', __doc__, build_verb_parsers(), argv)
 
 
 # --- verbs ---
 
-def list_topics(node: TopicTool, args) -> int:
+def list_topics(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
     topics = node.topics(args.include_hidden_topics)
     if args.count_topics:
@@ -345,7 +208,7 @@ def list_topics(node: TopicTool, args) -> int:
     return 0
 
 
-def topic_info(node: TopicTool, args) -> int:
+def topic_info(node: GraphTool, args) -> int:
     topic = node.resolve_topic_name(args.topic_name)
     types = node.wait_for_types(topic, timeout=max(TYPE_WAIT, args.max_wait))
     if types is None:
@@ -364,7 +227,7 @@ def topic_info(node: TopicTool, args) -> int:
     return 0
 
 
-def topic_type(node: TopicTool, args) -> int:
+def topic_type(node: GraphTool, args) -> int:
     topic = node.resolve_topic_name(args.topic_name)
     types = node.wait_for_types(topic)
     if types is None or (topic_or_service_is_hidden(topic) and not args.include_hidden_topics):
@@ -374,7 +237,7 @@ def topic_type(node: TopicTool, args) -> int:
     return 0
 
 
-def find_topics(node: TopicTool, args) -> int:
+def find_topics(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
     found = [name for name, types in node.topics(args.include_hidden_topics)
              if args.topic_type in types]
@@ -386,7 +249,7 @@ def find_topics(node: TopicTool, args) -> int:
     return 0
 
 
-def subscription_qos(node: TopicTool, topic: str, args) -> QoSProfile:
+def subscription_qos(node: GraphTool, topic: str, args) -> QoSProfile:
     """The options' profile when a ``--qos-*`` override is given; else the preset of
     ``--qos-profile`` (this tool's deep rosbag2 request when none is given) with reliability
     and durability those every publisher offers, so latched topics arrive latched."""
@@ -400,7 +263,7 @@ def subscription_qos(node: TopicTool, topic: str, args) -> QoSProfile:
     return profile
 
 
-def echo(node: TopicTool, args) -> int:
+def echo(node: GraphTool, args) -> int:
     topic = node.resolve_topic_name(args.topic_name)
     msg_type = import_message_type(args.message_type or node.wait_for_type(topic))
     style = EchoStyle(truncate_length=None if args.full_length else args.truncate_length,
@@ -433,7 +296,7 @@ def echo(node: TopicTool, args) -> int:
     return 0
 
 
-def measure(node: TopicTool, topic: str, stats, on_message) -> int:
+def measure(node: GraphTool, topic: str, stats, on_message) -> int:
     """Waits for the topic, subscribes (serialized: a message costs no decoding, and its
     size is what bw counts) and prints ``stats``' report every second until stopped."""
     types = node.wait_for_types(topic, timeout=math.inf)   # as ros2cli: until it appears
@@ -449,13 +312,13 @@ def measure(node: TopicTool, topic: str, stats, on_message) -> int:
                 print(report, flush=True)
 
 
-def hz(node: TopicTool, args) -> int:
+def hz(node: GraphTool, args) -> int:
     stats = HzStats(args.window_size)
     return measure(node, node.resolve_topic_name(args.topic_name), stats,
                    lambda data: stats.on_message(time.monotonic()))
 
 
-def bw(node: TopicTool, args) -> int:
+def bw(node: GraphTool, args) -> int:
     topic = node.resolve_topic_name(args.topic)
     stats = BwStats(max(2, args.window))
     print(f'Subscribed to [{topic}]', flush=True)
@@ -463,7 +326,7 @@ def bw(node: TopicTool, args) -> int:
                    lambda data: stats.on_message(time.monotonic(), len(data)))
 
 
-def pub(node: TopicTool, args) -> int:
+def pub(node: GraphTool, args) -> int:
     try:
         msg_type = import_message_type(args.message_type)
     except (ImportError, AttributeError, ValueError):
@@ -515,19 +378,8 @@ VERBS = {'list': list_topics, 'info': topic_info, 'type': topic_type, 'find': fi
 
 def main(argv=None) -> int:
     args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
-    rclpy.init(args=['topic'] + ros_args, signal_handler_options=SignalHandlerOptions.NO)
-    node = TopicTool(getattr(args, 'node_name', None) or 'topic_tool')
-    try:
-        return VERBS[args.verb](node, args)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    except BrokenPipeError:
-        # The reader went away (`topic echo ... | head`): stop quietly, as ros2 does.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run_tool('topic', VERBS[args.verb], args, ros_args,
+                    getattr(args, 'node_name', None) or 'topic_tool')
 
 
 if __name__ == '__main__':

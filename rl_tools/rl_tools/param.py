@@ -1,0 +1,219 @@
+"""param VERB ...: ``ros2 param list/get/set/dump`` without ros2cli, through the nodes' own
+parameter services (rcl_interfaces ListParameters, GetParameters, SetParameters), with
+ros2cli's flags and output shapes (docs/tools.md).
+
+  list [NODE] [--param-type] [--filter REGEX] [--param-prefixes P...]   parameter names
+  get NODE NAME [--hide-type]                                          one value
+  set NODE NAME VALUE                                                  a change (VALUE as YAML)
+  dump NODE                                                            every value, as a params file
+
+A parameter declared without a value (unset) is left out of the dump: a params file cannot
+hold it.
+"""
+from __future__ import annotations
+
+import re
+import sys
+import time
+
+import rclpy
+import yaml
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+
+from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_verb, run_tool
+
+NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (there is no daemon)
+SERVICE_WAIT = 5.0  # seconds to wait for a node's parameter services, and for an answer
+
+# How ``ros2 param get`` labels a value, by its type.
+LABELS = {
+    ParameterType.PARAMETER_BOOL: 'Boolean value is:',
+    ParameterType.PARAMETER_INTEGER: 'Integer value is:',
+    ParameterType.PARAMETER_DOUBLE: 'Double value is:',
+    ParameterType.PARAMETER_STRING: 'String value is:',
+    ParameterType.PARAMETER_BYTE_ARRAY: 'Byte values are:',
+    ParameterType.PARAMETER_BOOL_ARRAY: 'Boolean values are:',
+    ParameterType.PARAMETER_INTEGER_ARRAY: 'Integer values are:',
+    ParameterType.PARAMETER_DOUBLE_ARRAY: 'Double values are:',
+    ParameterType.PARAMETER_STRING_ARRAY: 'String values are:',
+}
+TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'boolean', ParameterType.PARAMETER_INTEGER: 'integer',
+              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
+              ParameterType.PARAMETER_BYTE_ARRAY: 'byte array',
+              ParameterType.PARAMETER_BOOL_ARRAY: 'boolean array',
+              ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
+              ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
+              ParameterType.PARAMETER_STRING_ARRAY: 'string array'}
+
+
+def python_value(value):
+    """A ParameterValue as plain Python (arrays as lists)."""
+    value = parameter_value_to_python(value)
+    return value.tolist() if hasattr(value, 'tolist') else (
+        list(value) if isinstance(value, (tuple, list)) else value)
+
+
+def format_get(value, hide_type: bool = False) -> str:
+    """``ros2 param get``'s line for a ParameterValue."""
+    if value.type == ParameterType.PARAMETER_NOT_SET:
+        return 'None' if hide_type else 'Parameter not set.'
+    plain = python_value(value)
+    return str(plain) if hide_type else f'{LABELS[value.type]} {plain}'
+
+
+def format_dump(full_name: str, names, values) -> str:
+    """``ros2 param dump``'s YAML: the node's parameters under ``ros__parameters``, a name's
+    dotted parts nested."""
+    tree = {}
+    for name, value in zip(names, values):
+        *parents, leaf = name.split('.')
+        branch = tree
+        for part in parents:
+            branch = branch.setdefault(part, {})
+        branch[leaf] = python_value(value)
+    return yaml.dump({full_name: {'ros__parameters': tree}}, default_flow_style=False)
+
+
+def build_verb_parsers() -> dict[str, StrictParser]:
+    def node_verb(name, description, *, node_optional=False):
+        parser = StrictParser(prog=f'param {name}', description=description)
+        parser.add_argument('node_name', nargs='?' if node_optional else None,
+                            help='full name of the node, e.g. /lab1/agent_node')
+        parser.add_argument('--include-hidden-nodes', action='store_true',
+                            help='consider hidden nodes as well')
+        return parser
+
+    ls = node_verb('list', 'Output a list of available parameters.', node_optional=True)
+    ls.add_argument('--filter', help='only parameters whose name matches this regex')
+    ls.add_argument('--param-prefixes', nargs='+', default=[],
+                    help='only parameters with these prefixes')
+    ls.add_argument('--param-type', action='store_true', help='also print the types')
+    add_discovery_options(ls)
+    get = node_verb('get', 'Get a parameter.')
+    get.add_argument('parameter_name')
+    get.add_argument('--hide-type', action='store_true', help='print the value alone')
+    put = node_verb('set', 'Set a parameter.')
+    put.add_argument('parameter_name')
+    put.add_argument('value', help='the value, read as YAML (true, 3, 0.5, [1, 2], text)')
+    dump = node_verb('dump', 'Print the parameters of a node as a params file (YAML).')
+    for parser in (get, put, dump):
+        parser.add_argument('--timeout', type=float, default=NODE_WAIT, metavar='N',
+                            help=f'seconds to wait for the node to appear (default '
+                                 f'{NODE_WAIT:g})')
+    return {'list': ls, 'get': get, 'set': put, 'dump': dump}
+
+
+def call(node: GraphTool, future):
+    rclpy.spin_until_future_complete(node, future, timeout_sec=SERVICE_WAIT)
+    if not future.done():
+        raise SystemExit('param: the node did not answer within '
+                         f'{SERVICE_WAIT:g} s')
+    return future.result()
+
+
+def client_for(node: GraphTool, full_name: str, timeout: float) -> AsyncParameterClient:
+    if not node.wait_for_node(full_name, timeout):
+        raise SystemExit('Node not found')
+    client = AsyncParameterClient(node, full_name)
+    if not client.wait_for_services(timeout_sec=SERVICE_WAIT):
+        raise SystemExit(f'Wait for service timed out waiting for parameter services for node '
+                         f'{full_name}')
+    return client
+
+
+def absolute(name: str) -> str:
+    return '/' + name.lstrip('/')
+
+
+def list_parameters(node: GraphTool, args) -> int:
+    node.settle(args.settle, args.min_wait, args.max_wait)
+    names = node.node_names(include_hidden=args.include_hidden_nodes)
+    if args.node_name:
+        if absolute(args.node_name) not in names:
+            print('Node not found', file=sys.stderr)
+            return 1
+        names = [absolute(args.node_name)]
+    pattern = re.compile(args.filter) if args.filter else None
+    for full_name in names:
+        client = AsyncParameterClient(node, full_name)
+        if not client.wait_for_services(timeout_sec=SERVICE_WAIT):
+            print(f'Wait for service timed out waiting for parameter services for node '
+                  f'{full_name}')
+            continue
+        found = sorted(call(node, client.list_parameters(args.param_prefixes)).result.names)
+        found = [n for n in found if pattern is None or pattern.match(n)]
+        types = {}
+        if args.param_type and found:
+            descriptors = call(node, client.describe_parameters(found)).descriptors
+            types = {d.name: TYPE_NAMES.get(d.type, 'not set') for d in descriptors}
+        if not args.node_name and found:
+            print(f'{full_name}:')
+        for name in found:
+            print(f'  {name} (type: {types[name]})' if args.param_type else f'  {name}')
+    return 0
+
+
+def get_parameter(node: GraphTool, args) -> int:
+    client = client_for(node, absolute(args.node_name), args.timeout)
+    values = call(node, client.get_parameters([args.parameter_name])).values
+    if not values:
+        print('Parameter not set', file=sys.stderr)
+        return 1
+    print(format_get(values[0], args.hide_type))
+    return 0
+
+
+def set_parameter(node: GraphTool, args) -> int:
+    client = client_for(node, absolute(args.node_name), args.timeout)
+    parameter = ParameterMsg(name=args.parameter_name, value=get_parameter_value(args.value))
+    result = call(node, client.set_parameters([parameter])).results[0]
+    if result.successful:
+        print('Set parameter successful' + (f': {result.reason}' if result.reason else ''))
+        return 0
+    print('Setting parameter failed' + (f': {result.reason}' if result.reason else ''),
+          file=sys.stderr)
+    return 1
+
+
+def dump_parameters(node: GraphTool, args) -> int:
+    full_name = absolute(args.node_name)
+    client = client_for(node, full_name, args.timeout)
+    names = sorted(call(node, client.list_parameters()).result.names)
+    # One request per name, all at once: a node answers a batch holding a parameter declared
+    # without a value with no values at all (and agent_node does not answer for one).
+    futures = [client.get_parameters([name]) for name in names]
+    deadline = time.monotonic() + SERVICE_WAIT
+    while not all(f.done() for f in futures) and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    kept, unanswered = [], []
+    for name, future in zip(names, futures):
+        if not future.done():
+            unanswered.append(name)
+        elif future.result().values and \
+                future.result().values[0].type != ParameterType.PARAMETER_NOT_SET:
+            kept.append((name, future.result().values[0]))
+    if unanswered:
+        print(f'param dump: no value for {", ".join(unanswered)} (not set, or no answer)',
+              file=sys.stderr)
+    print(format_dump(full_name, [n for n, _ in kept], [v for _, v in kept]))
+    return 0
+
+
+VERBS = {'list': list_parameters, 'get': get_parameter, 'set': set_parameter,
+         'dump': dump_parameters}
+
+
+def parse_args(argv):
+    return parse_verb('param', __doc__, build_verb_parsers(), argv)
+
+
+def main(argv=None) -> int:
+    args, ros_args = parse_args(sys.argv[1:] if argv is None else argv)
+    return run_tool('param', VERBS[args.verb], args, ros_args, '_param_tool')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
