@@ -13,6 +13,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from rl_bag.bag_cli import split_ros_args
 from rl_bag.qos import adapt_request_to_offers
@@ -106,7 +107,6 @@ class GraphTool(Node):
             from_rclpy(i.qos_profile) for i in self.get_publishers_info_by_topic(topic))
         return to_rclpy(replace(request, history='keep_last',
                                 depth=1000 if request.latched else 100))
-
 
 
 class StrictParser(argparse.ArgumentParser):

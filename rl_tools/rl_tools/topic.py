@@ -16,6 +16,7 @@ changing (--settle, --min-wait or --spin-time, --max-wait).
 """
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -61,8 +62,8 @@ def add_qos_options(parser, default_profile: str, what: str) -> None:
 
 def qos_from_options(args) -> QoSProfile:
     """The ``--qos-profile`` preset with the ``--qos-*`` overrides given."""
-    profile = QoSPresetProfiles.get_from_short_key(args.qos_profile
-                                                   or args.default_qos_profile)
+    profile = copy.copy(QoSPresetProfiles.get_from_short_key(   # a copy: presets are shared
+        args.qos_profile or args.default_qos_profile))
     if args.qos_depth is not None:
         profile.depth = args.qos_depth
     if args.qos_history is not None:
@@ -281,10 +282,13 @@ def echo(node: GraphTool, args) -> int:
             print(msg, end='\n---\n', flush=True)
             return
         try:
-            text = format_message(select_field(msg, args.field), style)
+            selected = select_field(msg, args.field)
         except ValueError as exc:
             raise SystemExit(f'topic echo: {exc}') from None
-        print(text if style.csv else text + '\n---', flush=True)
+        text = format_message(selected, style)
+        # As ros2cli: a CSV line stands alone; YAML and a plain field value end with ---.
+        csv_line = style.csv and hasattr(selected, 'get_fields_and_field_types')
+        print(text if csv_line else text + '\n---', flush=True)
 
     node.create_subscription(msg_type, topic, on_message, subscription_qos(node, topic, args),
                              raw=args.raw)
