@@ -119,24 +119,25 @@ class StrictParser(argparse.ArgumentParser):
         self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
 
 
-def non_negative(kind):
+def at_least(kind, low, *, strict: bool = False):
+    """An argparse type: ``kind`` of the text, refused below ``low`` (at ``low`` too when
+    ``strict``)."""
     def check(text):
         value = kind(text)
-        if value < 0:
-            raise argparse.ArgumentTypeError(f'must not be negative, got {text}')
+        if value < low or (strict and value == low):
+            raise argparse.ArgumentTypeError(
+                f'must be {"above" if strict else "at least"} {low}, got {text}')
         return value
     check.__name__ = kind.__name__
     return check
+
+
+def non_negative(kind):
+    return at_least(kind, 0)
 
 
 def positive(kind):
-    def check(text):
-        value = kind(text)
-        if value <= 0:
-            raise argparse.ArgumentTypeError(f'must be positive, got {text}')
-        return value
-    check.__name__ = kind.__name__
-    return check
+    return at_least(kind, 0, strict=True)
 
 
 def add_discovery_options(parser) -> None:

@@ -42,7 +42,7 @@ def test_hz_window_counts_messages_and_a_number_is_no_topic(capsys):
     args, _ = parse_args(['hz', '-w', '10', '/lab1/action'])
     assert (args.window_size, args.topic_name) == (10, '/lab1/action')
     assert parse_args(['hz', '/a'])[0].window_size == 10000     # ros2cli's default
-    assert 'must be positive' in refused(capsys, 'hz', '-w', '0', '/a')
+    assert 'must be above 0' in refused(capsys, 'hz', '-w', '0', '/a')
 
 
 def test_echo_options_and_qos_overrides():
