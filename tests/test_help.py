@@ -13,7 +13,7 @@ from rl_runtime.launching import resolve_executable
 
 HERE = os.path.dirname(__file__)
 PROBE_PATH = os.path.join(HERE, 'help_probe')
-# Packages whose executables are nodes: their --help lists the node's parameters.
+# The executables that are nodes: their --help lists the node's parameters.
 NODES = {'env_node', 'agent_node', 'a3c_learner', 'foxglove_bridge', 'recorder', 'player'}
 
 
@@ -31,7 +31,7 @@ def installed_executables() -> list[tuple[str, str]]:
 EXECUTABLES = installed_executables()
 
 
-def test_every_node_package_is_found():
+def test_every_node_executable_is_found():
     assert NODES <= {exe for _, exe in EXECUTABLES}
 
 
