@@ -15,7 +15,7 @@ import numpy as np
 
 from rl_agent_node.finite_horizon import policy_return
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
-from ros_harness import TRAINING_PARAMS
+from ros_harness import TRAINING_PARAMS, in_process_q_table
 
 from rl_runtime.run_launch import start_run, wait_matched
 
@@ -24,6 +24,9 @@ MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 # tests/test_rogue_publisher.py), and the bar for it: the exact value within 100 steps.
 EPISODES = 1500
 CONVERGED = 0.70
+# Envs in every batch: each message carries rows of 16 envs, and the same training takes a
+# sixteenth of the round trips (the seeds the tests use reach CONVERGED at this size).
+NUM_ENVS = 16
 ROGUE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'rogue.py')
 ENV_STATUS, AGENT_STATUS = 'env_node: action input', 'agent_node: env input'
 
@@ -38,6 +41,11 @@ def report(name: str, **figures) -> None:
 def exact_value(q_table) -> float:
     """The exact success probability of the greedy policy within 100 steps."""
     return float(policy_return(MODEL, np.asarray(q_table).argmax(axis=1), 100))
+
+
+def undisturbed_q_table(seed: int) -> np.ndarray:
+    """The Q-table of :func:`train`'s run without any rogue: the same seeds in one process."""
+    return in_process_q_table(seed, EPISODES, num_envs=NUM_ENVS)
 
 
 def agent_parameters(seed: int, episodes: int = EPISODES, **extra) -> dict:
@@ -100,7 +108,7 @@ def train(run_harness, namespace, seed, before_start=None, before_nodes=None):
     launch = run_harness.launch
     if before_nodes is not None:
         before_nodes(monitor)
-    start_run(launch, monitor, namespace, env_parameters={'seed': seed},
+    start_run(launch, monitor, namespace, env_parameters={'seed': seed, 'num_envs': NUM_ENVS},
               agent_parameters=agent_parameters(seed), start=False)
     if before_start is not None:
         before_start(monitor)

@@ -221,7 +221,7 @@ class Rogue:
                 np.zeros(n, bool), run_id, 0)))
             state_pub.publish(codec.encode_state_raw(make_state_batch(
                 batch.env_index, batch.episode_id, step, np.zeros((n, 1)), run_id, 0)))
-            self.answered += n
+            self.answered += 1          # messages answered, as the agent counts refusals
         self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
                                       contract.STREAM_QOS, raw=True)
         print('rogue: forging terminals', flush=True)

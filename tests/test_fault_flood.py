@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, exact_value, report,
-                         rogue_figure, start_rogue, stop_rogue, stop_run, train, wait_log)
-from ros_harness import in_process_q_table
+from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, exact_value, report,
+                         rogue_figure, start_rogue, stop_rogue, stop_run, train,
+                         undisturbed_q_table, wait_log)
 
 from rl_msgs_py import contract
 from rl_runtime.writer_ids import IGNORE_OVERSIZED_AFTER
@@ -91,7 +91,7 @@ def flooded_run(run_harness, namespace: str, rogues: dict[str, list[str]], nice:
     assert all(count > 100 for count in sent.values()), sent
     assert all(gap < DIAGNOSTICS_GAP for gap in gaps.values()), gaps
     # Not disturbed at all: the Q-table of the same seeded run without any rogue.
-    assert np.array_equal(monitor.q_table, in_process_q_table(SEED, EPISODES))
+    assert np.array_equal(monitor.q_table, undisturbed_q_table(SEED))
     assert figures['exact_greedy'] >= CONVERGED
     return monitor, seconds, figures
 

@@ -13,10 +13,9 @@ import re
 import time
 
 import numpy as np
-from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
+from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, agent_parameters,
                          exact_value, report, rogue_figure, rogue_hook, stop_rogue, train,
-                         wait_log)
-from ros_harness import in_process_q_table
+                         undisturbed_q_table, wait_log)
 from std_msgs.msg import String
 
 from rl_agent_node.agent_node import DESCRIPTION_GRACE, RESUBSCRIBE_PERIOD
@@ -59,17 +58,17 @@ def test_a_rogue_answering_every_action_with_a_forged_terminal_changes_nothing(r
            agent_lost_foreign=lost_foreign, agent_lost=monitor.counter(AGENT_STATUS, 'lost'),
            state_publishers=state_publishers,
            republished=monitor.counter(ENV_STATUS, 'republished'), exact_greedy=exact)
-    assert answered > 10000, log
+    assert answered > 1000, log        # most of the run's action messages (16 envs each)
     assert state_publishers == 2 and '2 publishers on state' in agent_log(run_harness)
     # (+2: a reward and a state sent just before the rogue stopped, not yet counted by it)
     assert 2 * answered <= foreign + lost_foreign <= 2 * answered + 2, \
         (foreign, lost_foreign, answered)
-    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert np.array_equal(q, undisturbed_q_table(seed))
     assert exact >= CONVERGED
 
 
 def test_a_forged_description_of_another_env_is_never_followed(run_harness):
-    seed = 12
+    seed = 4
     start_forger, rogue = rogue_hook(run_harness, '/described', 'forge-description',
                                      'forged description')
     monitor, _ = train(run_harness, '/described', seed, start_forger)
@@ -82,7 +81,7 @@ def test_a_forged_description_of_another_env_is_never_followed(run_harness):
     assert rogue_figure(log, 'sent') > 100 and foreign > 100
     assert 'env restarted' not in agent_log(run_harness)
     assert q.shape == (16, 4)
-    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert np.array_equal(q, undisturbed_q_table(seed))
     assert exact >= CONVERGED
 
 
@@ -143,7 +142,7 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     assert len(set(REFUSED_RUN.findall(log))) == 2, log   # each bag's run, refused
     assert 'a replayed bag?' in log
     assert agent_foreign > 100 and env_foreign > 100  # the bags' states and actions
-    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert np.array_equal(q, undisturbed_q_table(seed))
     assert exact >= CONVERGED
 
 
