@@ -18,6 +18,7 @@ import array
 import json
 import math
 import struct
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -408,18 +409,136 @@ def encode_description(description: dict) -> String:
     return String(data=json.dumps(body, sort_keys=True))
 
 
-def decode_description(msg: String) -> dict:
+@dataclass(frozen=True)
+class DescriptionLimits:
+    """The most a description or a model may declare (contract.MAX_* by default): what a
+    reader builds from one (rows, Q-tables, a model's dense cube) is bounded by these, and
+    checked before anything is allocated."""
+    num_envs: int = contract.MAX_NUM_ENVS
+    states: int = contract.MAX_STATES
+    actions: int = contract.MAX_ACTIONS
+    table_entries: int = contract.MAX_TABLE_ENTRIES
+
+
+DEFAULT_LIMITS = DescriptionLimits()
+# What an agent follows a run by: a description without one of these is refused.
+RUN_KEYS = ('run_id', 'node', 'num_envs', 'observation_space', 'action_space')
+MAP_CELLS = frozenset('SFHG')
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _count(body: dict, key: str, low: int, high: int) -> int | None:
+    """body[key] (None when absent): a whole number in [low, high]."""
+    value = body.get(key)
+    if value is None:
+        return None
+    if not _is_int(value):
+        raise ContractError(MALFORMED, f'description {key} {value!r:.40} is not a whole number')
+    if not low <= value <= high:
+        raise ContractError(OUT_OF_RANGE, f'description {key} {value} outside [{low}, {high}]')
+    return value
+
+
+def _text(value, what: str) -> str:
+    if not isinstance(value, str) or len(value) > contract.MAX_NAME:
+        raise ContractError(MALFORMED, f'description {what} must be a string of at most '
+                                       f'{contract.MAX_NAME} characters')
+    return value
+
+
+def _space(body: dict, key: str, high: int) -> int | None:
+    """The size ``n`` of a Discrete space (None: another type, or absent)."""
+    space = body.get(key)
+    if space is None:
+        return None
+    if not isinstance(space, dict):
+        raise ContractError(MALFORMED, f'description {key} must be an object')
+    kind = _text(space.get('type'), f'{key} type')
+    n = _count(space, 'n', 1, high)
+    if kind == 'Discrete' and n is None:
+        raise ContractError(MALFORMED, f'description {key} is Discrete without n')
+    return n if kind == 'Discrete' else None
+
+
+def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
+                      run: bool = False) -> dict:
+    """``body`` if every field the contract gives a meaning has its type and lies within
+    ``limits`` (ContractError otherwise); ``run``: the keys of RUN_KEYS must be there too."""
+    missing = [k for k in RUN_KEYS if run and body.get(k) is None]
+    if missing:
+        raise ContractError(MALFORMED, f'description without {", ".join(missing)}')
+    _count(body, 'run_id', 0, 2 ** contract.RUN_ID_BITS - 1)
+    _count(body, 'seed', -HEADER_LIMIT, HEADER_LIMIT)
+    for key in ('node', 'env_id', 'autoreset'):
+        if body.get(key) is not None:
+            _text(body[key], key)
+    num_envs = _count(body, 'num_envs', 1, limits.num_envs)
+    _count(body, 'max_rows', 1, limits.num_envs)
+    _count(body, 'lanes', 1, num_envs or limits.num_envs)
+    _count(body, 'observation_size', 1, limits.states)
+    n_states = _space(body, 'observation_space', limits.states)
+    n_actions = _space(body, 'action_space', limits.actions)
+    if n_actions is not None and max(n_states or 1, num_envs or 1) * n_actions \
+            > limits.table_entries:
+        raise ContractError(OUT_OF_RANGE, f'a table of {max(n_states or 1, num_envs or 1)} '
+                                          f'rows x {n_actions} actions exceeds '
+                                          f'{limits.table_entries} entries')
+    for key in ('parameters', 'node_parameters', 'fields', 'header'):
+        if body.get(key) is not None and not isinstance(body[key], dict):
+            raise ContractError(MALFORMED, f'description {key} must be an object')
+    _count(body.get('parameters') or {}, 'max_episode_steps', 1, HEADER_LIMIT)
+    if body.get('model') is not None and not isinstance(body['model'], bool):
+        raise ContractError(MALFORMED, 'description model must be true or false')
+    grid = body.get('map')
+    if grid is not None:
+        if not isinstance(grid, list) or not grid or not all(
+                isinstance(row, str) and row and len(row) == len(grid[0]) for row in grid) \
+                or len(grid) * len(grid[0]) > limits.states \
+                or not MAP_CELLS.issuperset(''.join(grid)):
+            raise ContractError(MALFORMED, 'description map must be equal, non-empty rows of '
+                                           'S, F, H, G')
+        if n_states is not None and len(grid) * len(grid[0]) != n_states:
+            raise ContractError(MALFORMED, f'description map of {len(grid)}x{len(grid[0])} '
+                                           f'cells for {n_states} states')
+    names = body.get('action_names')
+    if names is not None:
+        if not isinstance(names, list) or len(names) > limits.actions \
+                or (n_actions is not None and names and len(names) != n_actions):
+            raise ContractError(MALFORMED, 'description action_names must name each action')
+        for name in names:
+            _text(name, 'action name')
+    bounds = body.get('reward_range')
+    if bounds is not None and not (
+            isinstance(bounds, list) and len(bounds) == 2 and all(
+                b is None or (isinstance(b, (int, float)) and not isinstance(b, bool)
+                              and math.isfinite(b)) for b in bounds)
+            and (None in bounds or bounds[0] <= bounds[1])):
+        raise ContractError(MALFORMED, 'description reward_range must be [low, high] '
+                                       '(each a finite number or null)')
+    return body
+
+
+def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
+                       run: bool = False) -> dict:
+    """The description in ``msg``, checked (:func:`check_description`); raises ContractError
+    on anything else, whatever the bytes are."""
+    if len(msg.data) > contract.MAX_DESCRIPTION_BYTES:
+        raise ContractError(MALFORMED, f'description longer than '
+                                       f'{contract.MAX_DESCRIPTION_BYTES} characters')
     try:
         body = json.loads(msg.data)
-    except json.JSONDecodeError as exc:
+    except (ValueError, RecursionError) as exc:   # not JSON, too deep, a too long number
         raise ContractError(MALFORMED, f'description is not JSON: {exc}') from None
     if not isinstance(body, dict):
         raise ContractError(MALFORMED, 'description must be a JSON object')
     if body.get('contract_version') != contract.CONTRACT_VERSION:
         raise ContractError(
-            MALFORMED, f'contract_version {body.get("contract_version")!r}, '
+            MALFORMED, f'contract_version {body.get("contract_version")!r:.40}, '
                        f'this side speaks {contract.CONTRACT_VERSION}')
-    return body
+    return check_description(body, limits, run)
 
 
 # --- diagnostics ------------------------------------------------------------------------------

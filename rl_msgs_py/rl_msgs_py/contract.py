@@ -66,6 +66,20 @@ STREAM_HEADER_FIELDS = ('run_id', 'batch')
 ACTION_HEADER_FIELDS = ('run_id', 'batch', 'agent_id')
 RUN_ID_BITS = 52
 
+# The most a description (and an env's model) may declare, by default: a reader checks every
+# field against these before it allocates anything for it (codec.DescriptionLimits; the agent
+# node's max_num_envs, max_states, max_actions and max_table_entries parameters override them).
+# MAX_NUM_ENVS and MAX_ACTIONS are the env node's and the bandit's own bounds; a table (a
+# Q-table, per-row arm estimates, a model's dense states x actions x states cube) holds at most
+# MAX_TABLE_ENTRIES values.
+MAX_NUM_ENVS = 65536
+MAX_STATES = 2 ** 20
+MAX_ACTIONS = 100_000
+MAX_TABLE_ENTRIES = 2 ** 24
+# A description longer than this is not parsed; names in it are at most MAX_NAME characters.
+MAX_DESCRIPTION_BYTES = 1 << 20
+MAX_NAME = 256
+
 # Rejection reasons counted on diagnostics as rejected_<reason>.
 MALFORMED = 'malformed'        # off the layout (whole message)
 OUT_OF_RANGE = 'out_of_range'  # a value outside its range (row)

@@ -18,7 +18,8 @@ import numpy as np
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from rl_msgs_py import contract
-from rl_msgs_py.codec import MALFORMED, OUT_OF_RANGE, ContractError
+from rl_msgs_py.codec import (DEFAULT_LIMITS, MALFORMED, OUT_OF_RANGE, ContractError,
+                              DescriptionLimits)
 from rl_core.tabular_model import TabularModel
 
 # A state-action's outgoing probabilities must sum to 1 within this.
@@ -50,8 +51,11 @@ def _whole(values: np.ndarray, name: str, high: int) -> np.ndarray:
     return values.astype(np.int64)
 
 
-def decode_model(msg: Float64MultiArray) -> TabularModel:
-    """The model in ``msg``; raises :class:`ContractError` on anything off the contract."""
+def decode_model(msg: Float64MultiArray, limits: DescriptionLimits = DEFAULT_LIMITS
+                 ) -> TabularModel:
+    """The model in ``msg``; raises :class:`ContractError` on anything off the contract,
+    and before allocating its dense arrays on sizes beyond ``limits`` or rows too few to give
+    every state-action its outgoing probability (at least one row each)."""
     dims = msg.layout.dim
     want = (contract.MODEL_AXIS, ','.join(contract.MODEL_FIELDS))
     if len(dims) != 2 or (dims[0].label, dims[1].label) != want:
@@ -70,6 +74,13 @@ def decode_model(msg: Float64MultiArray) -> TabularModel:
             or np.any(header[:2] < 1):
         raise ContractError(MALFORMED, f'bad header {header.tolist()}')
     n_states, n_actions = int(header[0]), int(header[1])
+    if n_states > limits.states or n_actions > limits.actions \
+            or n_states * n_actions * n_states > limits.table_entries:
+        raise ContractError(OUT_OF_RANGE, f'a model of {n_states} states x {n_actions} actions '
+                                          f'exceeds the limits ({limits})')
+    if not n_states * n_actions <= n <= n_states * n_actions * n_states:
+        raise ContractError(MALFORMED, f'{n} transitions for {n_states} states x {n_actions} '
+                                       f'actions (each state-action needs at least one)')
     start = int(_whole(header[2:3], 'start', n_states)[0])
     m = data[_HEADER:].reshape(n, cols)
     s = _whole(m[:, 0], 'state', n_states)
