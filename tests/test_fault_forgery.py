@@ -28,7 +28,8 @@ from rl_runtime.run_launch import start_run
 SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
                       'sample')
 STREAM_TOPICS = ('state', 'reward', 'action', 'description')
-REFUSED_RUN = re.compile(r'run ([0-9a-f]+) is described by a node other than the one it names')
+REFUSED_RUN = re.compile(r'run ([0-9a-f]+) comes from a participant the graph does not show as '
+                         r'/live/env_node')
 
 
 def agent_log(run_harness):
@@ -141,7 +142,7 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     log = agent_log(run_harness)
     assert 'env restarted' not in log
     assert len(set(REFUSED_RUN.findall(log))) == 2, log   # each bag's run, refused
-    assert 'a replayed bag?' in log
+    assert 'a replayed bag' in log
     assert agent_foreign > 100 and env_foreign > 100  # the bags' states and actions
     assert np.array_equal(q, in_process_q_table(seed, EPISODES))
     assert exact >= CONVERGED

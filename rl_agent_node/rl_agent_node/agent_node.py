@@ -4,8 +4,8 @@ A thin adapter: the algorithms are pure (``rl_agent_node.algorithms``) and the l
 is :class:`rl_agent_node.agent_server.StreamServer` (one per env followed) over a shared
 :class:`AgentCore`. This node decodes states and rewards (hot path: serialized bytes), hands
 them over, publishes the answers, the episode statistics, Q-table snapshots and diagnostics,
-follows each env's run (binding by run id; a restarted env is followed, a second env or a
-replayed bag is not), and checkpoints.
+follows each env's run (the rules are :class:`rl_agent_node.run_binding.RunBinding`'s: this
+node tells it what the graph shows and what arrives), and checkpoints.
 """
 from __future__ import annotations
 
@@ -24,8 +24,9 @@ from visualization_msgs.msg import MarkerArray
 from rl_agent_node import checkpoints
 from rl_agent_node.a3c_link import GradientLink
 from rl_agent_node.agent_server import AgentCore, StreamServer
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, EnvSpec, build_algorithm
 from rl_agent_node.convergence import ConvergenceConfig, make_rule
+from rl_agent_node.run_binding import Follow, Graph, Refusal, RunBinding
 from rl_core.checkpoint import CheckpointError
 from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
@@ -44,8 +45,6 @@ MODES = ('train', 'eval')
 # from the housekeeping timer): a fast run ends episodes in every batch, and each message
 # costs a delivery to every reader (50-100 us of the agent's time per reader on a VM).
 STATS_PERIOD = 0.05
-# The publisher of a run two participants announced (a forgery): never followed.
-DISPUTED = b'disputed'
 # The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
 # endpoints from DDS discovery before it learns which node owns them).
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
@@ -53,6 +52,9 @@ UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 # lost (pushed out of the reader), and the agent subscribes again, at most once a period.
 DESCRIPTION_GRACE = 2.0
 RESUBSCRIBE_PERIOD = 5.0
+# A description from a participant the graph snapshot does not know makes the agent look at
+# the graph again, at most once a period (the housekeeping timer looks every 0.2 s anyway).
+GRAPH_LOOK_PERIOD = 0.05
 # Models kept from participants not (yet) followed: a bound on what a crowd of rogues costs.
 MAX_MODELS = 64
 # Rows per env a message of the followed env holds at most: an ended episode's final state and
@@ -83,9 +85,26 @@ class AgentNodeConfig(CheckpointConfig):
         0.0, 'Seconds between Q-table (and action count) snapshots while learning, for long '
              'episodes such as a bandit\'s T pulls (0: only per q_table_every episodes).',
         low=0.0, high=3600.0)
-    rebind_after: float = param(
-        1.0, 'Seconds the env run being followed must have been silent before a new run '
-             '(a restarted env\'s description) is followed instead.', low=0.01, high=3600.0)
+    env_node: str = param(
+        'env_node', 'Name of the env node to follow in each env namespace: only the '
+                    'description writer the graph shows as that node is followed.')
+    # What a description (or model) may declare at most (docs/security.md): checked before
+    # anything is built from it.
+    max_num_envs: int = param(contract.MAX_NUM_ENVS, 'Most envs a followed env may serve.',
+                              low=1, high=2**31 - 1)
+    max_states: int = param(contract.MAX_STATES, 'Most states of a followed env.',
+                            low=1, high=2**31 - 1)
+    max_actions: int = param(contract.MAX_ACTIONS, 'Most actions of a followed env.',
+                             low=1, high=2**31 - 1)
+    max_table_entries: int = param(
+        contract.MAX_TABLE_ENTRIES, 'Most entries of a table built for a followed env (a '
+        'Q-table, per-env arm estimates, a model\'s states x actions x states).',
+        low=1, high=2**40)
+
+    @property
+    def limits(self) -> codec.DescriptionLimits:
+        return codec.DescriptionLimits(self.max_num_envs, self.max_states, self.max_actions,
+                                       self.max_table_entries)
     checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
                                   low=0, high=10**9)
 
@@ -102,18 +121,17 @@ class EnvStream:
         self.namespace = namespace            # None: the agent's own namespace
         self.server: StreamServer | None = None
         self.description: dict | None = None
-        # run id -> (description, GID of the writer that published it), not followed yet
-        self.candidates: dict[int, tuple[dict, bytes | None]] = {}
-        self.refused: set[int] = set()         # runs whose description its node did not write
         # The DDS participant (writer_ids.participant) of the followed run's description:
         # state and reward messages of any other writer are foreign, whatever they claim.
         self.participant: bytes | None = None
-        self.last_seen = 0.0                   # monotonic time of the bound run's last message
         self.model = None                      # the followed run's env's model
-        self.incompatible: set[int] = set()
 
         def topic(name):
             return name if namespace is None else _join(namespace, name)
+        self.binding = RunBinding(_join(namespace or node.get_namespace(),
+                                        node.config.env_node))
+        self.graph = Graph()                   # the description writers, as last looked at
+        self.graph_looked_at = float('-inf')
         self.state_topic = topic(contract.TOPIC_STATE)
         self.description_topic = node.resolve_topic_name(topic(contract.TOPIC_DESCRIPTION))
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
@@ -172,68 +190,62 @@ class EnvStream:
         self.resubscribed_at = now
         self.node.counters['description_resubscriptions'] += 1
 
+    def look_at_graph(self) -> None:
+        """The description writers' participants the graph shows for the env node followed,
+        and for other nodes (a writer whose node is not announced yet is in neither)."""
+        named, others = set(), set()
+        for info in self.node.get_publishers_info_by_topic(self.description_topic):
+            if info.node_name != UNKNOWN_NODE:
+                node = _join(info.node_namespace, info.node_name)
+                (named if node == self.binding.node else others).add(
+                    participant(bytes(info.endpoint_gid)))
+        self.graph = Graph(frozenset(named), frozenset(others))
+        self.graph_looked_at = time.monotonic()
+
+    def report(self, refusal: Refusal | None) -> None:
+        """A refusal's WARN line, the first time for its writer (each one is counted)."""
+        if refusal is not None and refusal.first:
+            writer = refusal.participant.hex() if refusal.participant else 'unknown'
+            self.node.get_logger().warn(f'{self.state_topic}: {refusal.text} (writer '
+                                        f'{writer}; its further refusals are only counted)')
+
     def on_description_data(self, data: bytes, writer: bytes | None) -> None:
         if writer is not None:
             self.heard.add(writer)
-        try:
-            msg = deserialize_message(data, String)
-        except Exception as exc:  # noqa: BLE001 - whatever the bytes are, they are not ours
-            self.node.counters['rejected_malformed'] += 1
-            self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
-            return
-        self.on_description(msg, writer)
-
-    def on_description(self, msg: String, writer: bytes | None = None) -> None:
-        try:
-            description = codec.decode_description(msg)
-            run_id = int(description['run_id'])
-            int(description['num_envs'])
-        except (codec.ContractError, KeyError, TypeError, ValueError) as exc:
-            self.node.counters['rejected_malformed'] += 1
-            self.node.get_logger().warn(f'{self.state_topic}: unusable description ({exc})')
-            return
         publisher = participant(writer)
-        if self.server is not None and run_id == self.server.run_id:
-            if publisher != self.participant:   # another participant claims our run
-                self.node.counters['rejected_foreign'] += 1
+        try:   # whatever the bytes are: every error is the contract's refusal of them
+            description = codec.decode_description(deserialize_message(data, String),
+                                                   self.node.config.limits, run=True)
+        except codec.ContractError as exc:
+            self.report(self.binding.refuse_undecodable(publisher, exc.reason, exc.detail))
             return
-        if run_id in self.refused:
-            self.node.counters['rejected_foreign'] += 1
+        except Exception as exc:  # noqa: BLE001 - not a String at all
+            self.report(self.binding.refuse_undecodable(publisher, contract.MALFORMED,
+                                                        str(exc)))
             return
-        known = self.candidates.get(run_id)
-        if known is not None and participant(known[1]) != publisher:
-            # Two participants claim one run: one of them forged it; follow neither.
-            self.candidates[run_id] = (known[0], DISPUTED)
-            self.node.get_logger().warn(f'{self.state_topic}: run {run_id:x} is announced by '
-                                        f'two participants; not following it')
-            return
-        self.candidates[run_id] = (description, writer)
-        self.node.try_bind(self)
+        self.on_description(description, publisher)
 
-    def written_by_its_node(self, description: dict, writer: bytes | None) -> bool | None:
-        """Whether the description's writer belongs to the node the description names (a
-        replayed bag's player, or a rogue that does not pose as the env node, does not); None
-        while the graph does not know that writer yet. Without GIDs: True."""
-        if writer is None:
-            return True
-        for info in self.node.get_publishers_info_by_topic(self.description_topic):
-            if bytes(info.endpoint_gid) == writer:
-                if info.node_name == UNKNOWN_NODE:   # its node not announced yet
-                    return None
-                return _join(info.node_namespace, info.node_name) == description.get('node')
-        return None
+    def on_description(self, description: dict, publisher: bytes | None) -> None:
+        if publisher is not None and not self.graph.knows(publisher) and \
+                time.monotonic() - self.graph_looked_at >= GRAPH_LOOK_PERIOD:
+            self.look_at_graph()
+        self.report(self.binding.on_description(description, publisher, self.graph))
+        self.node.try_bind(self)
 
     def on_model_data(self, data: bytes, writer: bytes | None) -> None:
         publisher = participant(writer)
         if publisher in self.models:
             return
-        try:
-            model = model_codec.decode_model(deserialize_message(data, Float64MultiArray))
+        try:   # bounded before anything is allocated for it
+            model = model_codec.decode_model(deserialize_message(data, Float64MultiArray),
+                                             self.node.config.limits)
         except codec.ContractError as exc:
-            self.node.counters[f'rejected_{exc.reason}'] += 1
+            self.report(self.binding.refuse_undecodable(publisher, exc.reason,
+                                                        f'model: {exc.detail}'))
             return
-        except Exception:  # noqa: BLE001 - whatever the bytes are, they are not a model
-            self.node.counters['rejected_malformed'] += 1
+        except Exception as exc:  # noqa: BLE001 - whatever the bytes are, they are not a model
+            self.report(self.binding.refuse_undecodable(publisher, contract.MALFORMED,
+                                                        f'model: {exc}'))
             return
         if len(self.models) >= MAX_MODELS:   # the oldest not bound goes
             oldest = next((p for p in self.models if p != self.participant), None)
@@ -259,8 +271,6 @@ class EnvStream:
         except codec.ContractError as exc:
             server.counters[f'rejected_{exc.reason}'] += 1
             return None
-        if batch.run_id == server.run_id:
-            self.last_seen = time.monotonic()
         return batch
 
     def on_state(self, data: bytes, writer: bytes | None = None) -> None:
@@ -430,74 +440,54 @@ class AgentNode(Node):
     # --- following env runs --------------------------------------------------------------------
 
     def try_bind(self, stream: EnvStream) -> None:
-        """Follows a new run on ``stream`` when it is free to: nothing followed yet, or the
-        followed run silent for rebind_after (a restarted env). A second live env, a forged
-        description or a replayed bag never takes over a run that is still talking."""
-        if not stream.candidates:
-            return
-        # Refused whether or not a run is followed: a replayed bag's description is refused
-        # (and said so) as soon as the graph knows its writer, not only if it came first.
-        verdicts = {}
-        for candidate in [r for r, (_, w) in stream.candidates.items() if w is not DISPUTED]:
-            verdict = stream.written_by_its_node(*stream.candidates[candidate])
-            if verdict is False:
-                stream.candidates.pop(candidate)
-                stream.refused.add(candidate)
-                self.counters['rejected_foreign'] += 1
-                self.get_logger().warn(
-                    f'{stream.state_topic}: run {candidate:x} is described by a node other '
-                    f'than the one it names (a replayed bag?); not following it')
-            else:
-                verdicts[candidate] = verdict
-        if not stream.candidates:
-            return
-        if stream.server is not None and \
-                time.monotonic() - stream.last_seen < self.config.rebind_after:
+        """Follows the run the binding says to (stream.binding: nothing followed yet, or the
+        followed env's participant has left the graph), once the agent can serve it."""
+        follow, refusals = stream.binding.next(stream.graph)
+        for refusal in refusals:
+            stream.report(refusal)
+        if follow is None:
             return
         if self.gradient_link is not None and not self.gradient_link.ready:
             return   # nothing to act with before the learner's first parameters
-        if not verdicts:
+        description = follow.description
+        try:
+            EnvSpec.from_description(description)   # every algorithm's needs, model or not
+        except DescriptionError as exc:
+            stream.report(stream.binding.cannot_follow(follow, str(exc)))
             return
-        run_id = list(verdicts)[-1]              # the newest
-        if verdicts[run_id] is None:
-            return          # the graph does not know its writer yet: at the next try
-        description, writer = stream.candidates[run_id]
-        model = stream.models.get(participant(writer))
+        model = stream.models.get(follow.participant)
         if self.needs_model and model is None:   # its own env's model, once it is in
-            if description.get('model') is False and self.core is None:
-                raise ConfigError('algorithm' if self.entry.needs_model else 'stop_rule',
-                                  f'needs the env\'s model, and {description.get("env_id")} '
-                                  f'publishes none')
+            if description.get('model') is False:
+                who = self.config.algorithm if self.entry.needs_model else 'the stopping rule'
+                stream.report(stream.binding.cannot_follow(
+                    follow, f'{who} needs the env\'s model, and {description.get("env_id")} '
+                            f'publishes none'))
             return
-        stream.candidates.pop(run_id)
-        stream.model = model
-        stream.candidates = {r: c for r, c in stream.candidates.items() if c[1] is DISPUTED}
-        if run_id in stream.incompatible:
-            return
-        num_rows = int(description['num_envs'])
+        num_rows = description['num_envs']
         grows = stream.server is None or stream.server.num_rows != num_rows
         try:
-            self.ensure_core(description, num_rows, stream)
             if grows and self.entry.per_row and self.rows:
                 raise DescriptionError('each env row is a run of its own: a per-row algorithm '
                                        'follows one env node with a fixed number of envs')
-        except DescriptionError as exc:
-            if self.core is None:   # this agent cannot serve this env at all: stop, say why
-                raise ConfigError('algorithm', f'{self.config.algorithm} cannot serve '
-                                               f'{description.get("env_id")}: {exc}') from None
-            stream.incompatible.add(run_id)
-            self.get_logger().error(f'{stream.state_topic}: run {run_id:x} cannot be '
-                                    f'followed ({exc}); still waiting for a compatible env')
+            self.ensure_core(description, num_rows, model)
+        except DescriptionError as exc:   # this run is not one this agent can serve
+            stream.report(stream.binding.cannot_follow(follow, f'{exc}; still waiting for '
+                                                               f'a compatible env'))
             return
-        restarted = stream.server is not None
+        self.follow(stream, follow, model, num_rows, grows)
+
+    def follow(self, stream: EnvStream, follow: Follow, model, num_rows: int,
+               grows: bool) -> None:
+        stream.binding.followed(follow)
+        description, run_id = follow.description, follow.run_id
         if grows:   # new rows, numbered after those of the streams already followed
             stream.server = StreamServer(self.core, num_rows, self.rows, run_id, self.agent_id,
                                          description['observation_space'].get('n'))
             self.rows += num_rows
         else:
             stream.server.bind(run_id, num_rows)
-        stream.description = description
-        stream.participant = participant(writer)
+        stream.description, stream.model = description, model
+        stream.participant = follow.participant
         # Another participant's states and rewards are refused by their writer alone: not
         # even copied out of the middleware (a flood of them costs a GID compare each), and
         # one that floods messages longer than this env's longest is ignored by DDS.
@@ -506,44 +496,49 @@ class AgentNode(Node):
                 (stream.reward_sub, contract.TOPIC_REWARD, REWARD_ROWS_PER_ENV)):
             take_only_from(subscription, stream.participant,
                            codec.stream_message_sizes(topic, rows * num_rows)[2])
-        stream.last_seen = time.monotonic()
         self.get_logger().info(
-            f'{"env restarted" if restarted else "env found"}: {description.get("env_id")} '
-            f'x{num_rows} on {stream.state_topic} (run {run_id:x}, rows '
-            f'{stream.server.row_offset}..{stream.server.row_offset + num_rows - 1})')
+            f'{"env restarted" if follow.restarted else "env found"}: '
+            f'{description.get("env_id")} x{num_rows} on {stream.state_topic} (run {run_id:x}, '
+            f'rows {stream.server.row_offset}..{stream.server.row_offset + num_rows - 1})')
 
-    def ensure_core(self, description: dict, num_rows: int, stream: EnvStream) -> None:
+    def ensure_core(self, description: dict, num_rows: int, model) -> None:
+        """The learner, built for the first run followed (raises DescriptionError, leaving
+        nothing built, when this agent cannot serve it); a later run must have its spaces."""
+        spaces = (description['observation_space'], description['action_space'])
         if self.core is not None:
-            spec = (description.get('observation_space'), description.get('action_space'))
-            if spec != self.spaces:
-                raise DescriptionError(f'spaces {spec}, learned for {self.spaces}')
+            if spaces != self.spaces:
+                raise DescriptionError(f'spaces {spaces}, learned for {self.spaces}')
             return
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
-                                    self.config.seed, num_rows, stream.model)
-        if self.gradient_link is not None:
-            self.gradient_link.attach(algorithm)
-        self.spaces = (description.get('observation_space'), description.get('action_space'))
-        rule, evaluate = self.make_stop_rule(description, stream.model)
-        self.core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
-                              self.config.q_table_every, self.config.mode, rule=rule,
-                              evaluate=evaluate)
+                                    self.config.seed, num_rows, model)
+        rule, evaluate = self.make_stop_rule(description, model)
+        core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
+                         self.config.q_table_every, self.config.mode, rule=rule,
+                         evaluate=evaluate)
         if self.start_state is not None:
             path, state, algo_state = self.start_state
             try:
                 algorithm.load_state_dict(algo_state)
-            except (ValueError, KeyError) as exc:
-                raise ConfigError('load_path', f'{path}: {exc}') from None
-            self.core.train_episodes_done = state.train_episodes_done
-            self.core.episodes_done = state.episodes_done
-            self.last_checkpoint_episodes = state.train_episodes_done
-            if rule is not None and state.convergence:
-                try:
+                if rule is not None and state.convergence:
                     rule.load_state_dict(state.convergence)
-                except ValueError as exc:
-                    raise ConfigError('load_path', f'{path}: {exc}') from None
+            except (ValueError, KeyError) as exc:
+                raise DescriptionError(f'the checkpoint {path} does not fit it: {exc}') \
+                    from None
+            core.train_episodes_done = state.train_episodes_done
+            core.episodes_done = state.episodes_done
+            self.last_checkpoint_episodes = state.train_episodes_done
+        if self.gradient_link is not None:
+            try:
+                self.gradient_link.attach(algorithm)
+            except DescriptionError as exc:   # the learner this worker was given: its own
+                raise ConfigError('algorithm', f'{self.config.algorithm} cannot serve '
+                                               f'{description.get("env_id")}: {exc}') from None
+        self.core, self.spaces = core, spaces
+        if self.start_state is not None:
             self.resume_mode()
-            self.get_logger().info(f'started from {path} ({state.train_episodes_done} training '
-                                   f'episodes done, epsilon {algorithm.epsilon})')
+            self.get_logger().info(f'started from {self.start_state[0]} '
+                                   f'({core.train_episodes_done} training episodes done, '
+                                   f'epsilon {algorithm.epsilon})')
         if algorithm.counts() is not None:
             self.counts_pub = self.create_publisher(
                 Int64MultiArray, contract.TOPIC_ACTION_COUNTS, contract.SNAPSHOT_QOS)
@@ -651,7 +646,8 @@ class AgentNode(Node):
         self.publish_stats()
         for stream in self.streams:
             stream.recover_lost_descriptions()
-            if stream.candidates:
+            if stream.binding.candidates or stream.binding.bound:
+                stream.look_at_graph()   # who is there: waiting writers' nodes, who left
                 self.try_bind(stream)
         if self.checkpoint_due:
             self.checkpoint_due = False
@@ -666,6 +662,8 @@ class AgentNode(Node):
     def stream_counters(self) -> dict:
         total = dict(self.counters)
         for stream in self.streams:
+            for key, value in stream.binding.counters.items():
+                total[key] = total.get(key, 0) + value
             if stream.server is not None:
                 for key, value in stream.server.counters.items():
                     total[key] = total.get(key, 0) + value

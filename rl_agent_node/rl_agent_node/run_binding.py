@@ -1,0 +1,174 @@
+"""Which env run an agent follows on one env stream: the binding rules, pure (no ROS).
+
+The agent node (a thin adapter) hands over what it observes: each decoded description with its
+writer's participant (the GUID prefix of the writer's GID, ``writer_ids.participant``), and
+what the graph shows of the description topic's writers (:class:`Graph`). The rules:
+
+* Only the env node the user named (namespace and node) is followed: a description whose
+  writer's participant the graph shows as another node (a replayed bag's player, a rogue that
+  names itself in the description) is refused; one whose node the graph does not know yet
+  waits until it does.
+* A run belongs to the first of the named node's participants that published it: a copy of
+  it from any other participant is refused.
+* A run followed is left only when its participant has left the graph (or on the user's
+  word, :meth:`release`), never after silence: a stalled env or agent is no reason to switch.
+  Then the named node's earliest waiting description is followed: a restarted env.
+* Waiting descriptions are kept one per participant (its latest), at most MAX_CANDIDATES; each
+  description costs a few dictionary and set look-ups. Refusals are by participant, never by
+  run id, so a refused writer's run id costs a later legitimate writer nothing.
+* Every refusal is counted (``counters``); its text is to be logged only the first time for
+  its writer and kind (undecodable, foreign, unfit: :attr:`Refusal.first`).
+
+Without writer ids (``participant`` None: a middleware without RTPS GIDs) the graph says
+nothing, and a description naming the node in its ``node`` field is followed when it is the
+newest: nothing is bound then (docs/security.md).
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+# Participants whose latest description is kept while they wait to be followed.
+MAX_CANDIDATES = 8
+# Writers whose first refusal was logged; beyond this, refusals are counted only.
+MAX_WARNED = 1024
+
+
+@dataclass(frozen=True)
+class Graph:
+    """What the graph shows of the description topic's writers, by participant."""
+    named: frozenset = frozenset()    # participants with a description writer of the named node
+    others: frozenset = frozenset()   # ... of another node only (its name announced)
+
+    def knows(self, participant) -> bool:
+        return participant in self.named or participant in self.others
+
+
+@dataclass(frozen=True)
+class Follow:
+    """Follow this run now (``restarted``: another run was followed before)."""
+    description: dict
+    participant: bytes | None
+    restarted: bool
+
+    @property
+    def run_id(self) -> int:
+        return self.description['run_id']
+
+
+@dataclass(frozen=True)
+class Refusal:
+    participant: bytes | None
+    run_id: int
+    text: str
+    first: bool          # the first refusal of this writer: log it (WARN)
+
+
+@dataclass
+class RunBinding:
+    node: str                                     # the full name of the env node followed
+    participant: bytes | None = None              # the followed run's publisher
+    run_id: int | None = None                     # the followed run
+    followed_before: bool = False
+    counters: dict = field(default_factory=lambda: {'rejected_foreign': 0})
+    # participant -> its latest description not followed (oldest first)
+    candidates: OrderedDict = field(default_factory=OrderedDict)
+    unfit: dict = field(default_factory=dict)     # participant -> its run the agent cannot serve
+    warned: set = field(default_factory=set)
+
+    @property
+    def bound(self) -> bool:
+        return self.run_id is not None
+
+    def on_description(self, description: dict, participant: bytes | None,
+                       graph: Graph) -> Refusal | None:
+        """Takes a decoded description (``run_id`` and ``node`` checked by the contract)."""
+        run_id = description['run_id']
+        if self.bound and participant == self.participant:
+            if run_id == self.run_id:
+                return None          # its own again (a new reader gets it anew)
+            if participant is not None:
+                return self._refuse(participant, run_id, f'the participant followed '
+                                                         f'announces another run ({run_id:x})')
+        if participant is None:
+            if description.get('node') != self.node:
+                return self._refuse(None, run_id, f'run {run_id:x} names node '
+                                                  f'{description.get("node")}, not {self.node}')
+        elif participant in graph.others and participant not in graph.named:
+            return self._refuse(participant, run_id, self._not_named(run_id))
+        if self.unfit.get(participant) == run_id:
+            return self._refuse(participant, run_id, None)   # said so when it was found unfit
+        owner = self.participant if self.run_id == run_id else next(
+            (p for p, d in self.candidates.items() if d['run_id'] == run_id), participant)
+        if owner != participant:
+            return self._refuse(participant, run_id, f'run {run_id:x} is a copy: another '
+                                                     f'participant published it first')
+        self.candidates.pop(participant, None)
+        self.candidates[participant] = description
+        while len(self.candidates) > MAX_CANDIDATES:
+            self.candidates.popitem(last=False)
+        return None
+
+    def next(self, graph: Graph) -> tuple[Follow | None, list[Refusal]]:
+        """What to do now (after a description, and whenever the graph was looked at): the run
+        to follow, if the one followed has left the graph (or none is) and a named participant
+        waits; and the refusals of waiting descriptions whose writer the graph now shows to be
+        another node."""
+        refusals = []
+        for participant in [p for p in self.candidates if p is not None
+                            and p in graph.others and p not in graph.named]:
+            run_id = self.candidates.pop(participant)['run_id']
+            refusals.append(self._refuse(participant, run_id, self._not_named(run_id)))
+        if self.participant is not None and self.participant in graph.named:
+            return None, refusals               # the env followed is still there
+        for participant, description in self.candidates.items():
+            if participant is None or participant in graph.named:
+                return Follow(description, participant, self.followed_before), refusals
+        return None, refusals
+
+    def followed(self, follow: Follow) -> None:
+        """The adapter follows ``follow``'s run now."""
+        self.participant, self.run_id = follow.participant, follow.run_id
+        self.followed_before = True
+        self.candidates.pop(follow.participant, None)
+
+    def cannot_follow(self, follow: Follow, why: str) -> Refusal:
+        """The agent cannot serve that run (other spaces than it learned, a Box space, no
+        model for a planner): refused until its participant announces another run."""
+        self.candidates.pop(follow.participant, None)
+        self.unfit[follow.participant] = follow.run_id
+        if len(self.unfit) > MAX_CANDIDATES:
+            self.unfit.pop(next(iter(self.unfit)))
+        return self._refuse(follow.participant, follow.run_id,
+                            f'run {follow.run_id:x} cannot be followed: {why}', 'unfit')
+
+    def release(self) -> None:
+        """The user's word: the run followed is left (its participant too, until it
+        announces another run); the next named one waiting is followed."""
+        if self.bound:
+            self.unfit[self.participant] = self.run_id
+        self.participant = self.run_id = None
+
+    def refuse_undecodable(self, participant: bytes | None, reason: str,
+                           why: str) -> Refusal:
+        """A description that the contract refuses (counted ``rejected_<reason>``)."""
+        self.counters[f'rejected_{reason}'] = self.counters.get(f'rejected_{reason}', 0) + 1
+        return Refusal(participant, -1, f'unusable description ({why})',
+                       self._first(participant, reason))
+
+    def _not_named(self, run_id: int) -> str:
+        return (f'run {run_id:x} comes from a participant the graph does not show as '
+                f'{self.node} (a replayed bag, another node); not following it')
+
+    def _refuse(self, participant, run_id: int, text: str | None,
+                kind: str = 'foreign') -> Refusal:
+        self.counters['rejected_foreign'] += 1
+        return Refusal(participant, run_id, text or '', text is not None
+                       and self._first(participant, kind))
+
+    def _first(self, participant, kind: str) -> bool:
+        """Whether this is the writer's first refusal of this kind (the one to log)."""
+        if (participant, kind) in self.warned or len(self.warned) >= MAX_WARNED:
+            return False
+        self.warned.add((participant, kind))
+        return True
