@@ -100,13 +100,13 @@ class AgentNodeConfig(CheckpointConfig):
         contract.MAX_TABLE_ENTRIES, 'Most entries of a table built for a followed env (a '
         'Q-table, per-env arm estimates, a model\'s states x actions x states).',
         low=1, high=2**40)
+    checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
+                                  low=0, high=10**9)
 
     @property
     def limits(self) -> codec.DescriptionLimits:
         return codec.DescriptionLimits(self.max_num_envs, self.max_states, self.max_actions,
                                        self.max_table_entries)
-    checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
-                                  low=0, high=10**9)
 
 
 def _join(namespace: str, name: str) -> str:
