@@ -29,6 +29,7 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants)
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.writer_ids import participant
 
 START_MODES = ('auto', 'on_reset')
 
@@ -59,7 +60,8 @@ class EnvNodeConfig(ValidatedConfig):
     diagnostics_period: float = param(1.0, 'Seconds between diagnostics messages.',
                                       low=0.05, high=3600.0)
     exclusive_agent: bool = param(
-        False, 'Serve only the first agent whose actions were accepted; actions of any other '
+        False, 'Serve only the first agent whose actions were accepted (its writer\'s DDS '
+               'participant, whatever agent id its messages carry); actions of any other '
                'agent are refused (rejected_foreign) until it has been silent for '
                'agent_timeout.')
     agent_timeout: float = param(5.0, 'Seconds of silence after which an exclusive env serves '
@@ -118,7 +120,7 @@ class EnvNode(Node):
         # (an agent still answering a larger env it followed before must not be cut off).
         self.action_sub = create_hot_subscription(
             self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action,
-            contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2])
+            contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2], with_writer=True)
         spare_participants(self, lambda prefix: prefix in graph_participants(
             self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
@@ -188,7 +190,7 @@ class EnvNode(Node):
 
     # --- the lock-step loop (hot path) --------------------------------------------------------
 
-    def on_action(self, data: bytes) -> None:
+    def on_action(self, data: bytes, writer: bytes | None = None) -> None:
         empty, per_row, largest = self.action_sizes
         if not empty <= len(data) <= largest or (len(data) - empty) % per_row:
             # No action message of at most num_envs rows has this size: refused before it is
@@ -200,7 +202,9 @@ class EnvNode(Node):
         except codec.ContractError as exc:
             self.server.counters[f'rejected_{exc.reason}'] += 1
             return
-        self.publish(self.server.on_action(batch))
+        # The agent is its writer: with exclusive_agent, a rogue copying the agent's id from
+        # its messages is another agent.
+        self.publish(self.server.on_action(batch, participant(writer)))
 
     def publish(self, outputs: list[StepOutput]) -> None:
         for out in outputs:

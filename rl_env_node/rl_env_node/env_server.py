@@ -108,9 +108,11 @@ class EnvServer:
         self.published_at = np.zeros(n)
         self.attempts = np.zeros(n, dtype=np.int64)
         self.rtt = 0.0                      # smoothed publish -> valid action, seconds
+        # An agent is its writer's participant with the id its actions carry (the id alone
+        # where the writer is not known): a rogue copying the id is another agent.
         self.bound_agent = None             # with exclusive_agent: the agent served
         self.bound_agent_seen = 0.0
-        self.agents_recent: set[int] = set()  # agent ids with valid actions since last asked
+        self.agents_recent: set = set()     # agents with valid actions since last asked
         self.counters = {'accepted': 0, 'steps': 0, 'episodes': 0, 'republished': 0,
                          'action_messages': 0, 'stepped_batches': 0,
                          **{f'rejected_{r}': 0 for r in REJECTION_REASONS}}
@@ -155,15 +157,17 @@ class EnvServer:
 
     # --- the lock-step ------------------------------------------------------------------
 
-    def on_action(self, batch: ActionBatch) -> list[StepOutput]:
+    def on_action(self, batch: ActionBatch, sender: bytes | None = None) -> list[StepOutput]:
         """Steps every env whose row is valid (ids of the step it awaits, an action in range);
-        counts the others by reason. Empty when nothing stepped."""
+        counts the others by reason. Empty when nothing stepped. ``sender``: the participant
+        that wrote the message (writer_ids.participant), None where it is not known."""
         c = self.counters
         if batch.run_id != self.run_id:
             c['rejected_foreign'] += 1
             return []
         now = self.clock()
-        if self.exclusive_agent and not self._agent_allowed(batch.agent_id, now):
+        agent = (sender, batch.agent_id)
+        if self.exclusive_agent and not self._agent_allowed(agent, now):
             c['rejected_foreign'] += 1
             return []
         c['action_messages'] += 1
@@ -172,7 +176,7 @@ class EnvServer:
             c['rejected_stale'] += n
             return []
         if n == 1 and self._step_one is not None:
-            out = self._on_one_action(batch, now)
+            out = self._on_one_action(batch, agent, now)
             return [] if out is None else [out]
         rows, episode, step, action = batch.env_index, batch.episode_id, batch.step_id, \
             batch.action
@@ -200,13 +204,13 @@ class EnvServer:
         if rows.shape[0] == 0:
             return []
         if self.exclusive_agent:
-            self.bound_agent, self.bound_agent_seen = batch.agent_id, now
-        self.agents_recent.add(batch.agent_id)
+            self.bound_agent, self.bound_agent_seen = agent, now
+        self.agents_recent.add(agent)
         self.rtt = 0.9 * self.rtt + 0.1 * float(now - self.published_at[rows].min()) \
             if self.rtt else float(now - self.published_at[rows].min())
         return [self._step(rows[m], action[m]) for m in self._lanes_of(rows)]
 
-    def _on_one_action(self, batch: ActionBatch, now: float) -> StepOutput | None:
+    def _on_one_action(self, batch: ActionBatch, agent, now: float) -> StepOutput | None:
         """:meth:`on_action` for a one-row message, in plain Python: one env stepped one step
         at a time is a robot-in-the-loop user's speed, and numpy's per-call cost would be
         most of it. The same checks, counters and outputs as the batch path."""
@@ -224,8 +228,8 @@ class EnvServer:
             c['rejected_out_of_range'] += 1
             return None
         if self.exclusive_agent:
-            self.bound_agent, self.bound_agent_seen = batch.agent_id, now
-        self.agents_recent.add(batch.agent_id)
+            self.bound_agent, self.bound_agent_seen = agent, now
+        self.agents_recent.add(agent)
         trip = now - float(self.published_at[i])
         self.rtt = 0.9 * self.rtt + 0.1 * trip if self.rtt else trip
         obs, reward, terminated, truncated, final, ended = self._step_one(i, action)
@@ -262,8 +266,8 @@ class EnvServer:
         self.attempts[i] = 0
         return StepOutput(state, reward_batch, None, started)
 
-    def _agent_allowed(self, agent_id: int, now: float) -> bool:
-        if self.bound_agent is None or agent_id == self.bound_agent:
+    def _agent_allowed(self, agent, now: float) -> bool:
+        if self.bound_agent is None or agent == self.bound_agent:
             return True
         if now - self.bound_agent_seen > self.agent_timeout:
             self.bound_agent = None     # the agent served went silent: serve the next one
@@ -373,7 +377,8 @@ class EnvServer:
         self.counters['republished'] += int(rows.shape[0])
         return [self._publish_states(rows[m], republish=True) for m in self._lanes_of(rows)]
 
-    def take_agents_recent(self) -> set[int]:
-        """Agent ids that had actions accepted since the last call (then forgotten)."""
+    def take_agents_recent(self) -> set:
+        """Agents (participant, id) that had actions accepted since the last call (then
+        forgotten)."""
         agents, self.agents_recent = self.agents_recent, set()
         return agents

@@ -171,7 +171,19 @@ def test_an_exclusive_env_serves_its_first_agent_until_it_falls_silent():
     assert s.counters['rejected_foreign'] == 1 and s.step_id[0] == 1
     clock.now += 6.0
     act(s, 0, 0, 1, 1, agent=11)
-    assert s.step_id[0] == 2 and s.bound_agent == 11
+    assert s.step_id[0] == 2 and s.bound_agent == (None, 11)
+
+
+def test_an_exclusive_env_binds_its_agent_by_writer_not_by_the_id_it_carries():
+    """A rogue copying the agent's id from its messages writes from another participant."""
+    s = server(n=1, exclusive_agent=True, agent_timeout=5.0, clock=Clock())
+    s.start()
+    agent, rogue = b'agent-000000', b'rogue-000000'
+    s.on_action(make_action_batch(0, 0, 0, 1, RUN, 0, 10), sender=agent)
+    assert s.on_action(make_action_batch(0, 0, 1, 0, RUN, 0, 10), sender=rogue) == []
+    assert s.counters['rejected_foreign'] == 1 and s.step_id[0] == 1
+    assert s.on_action(make_action_batch(0, 0, 1, 1, RUN, 0, 10), sender=agent)
+    assert s.step_id[0] == 2 and s.take_agents_recent() == {(agent, 10)}
 
 
 def test_reset_abandons_the_episodes_in_flight():
