@@ -5,6 +5,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE flood-inputs [--kinds ...] [--oversized-rows 50000]
     python tests/rogue.py NAMESPACE forge-terminal
     python tests/rogue.py NAMESPACE forge-description
+    python tests/rogue.py NAMESPACE flood-descriptions
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
@@ -250,11 +251,22 @@ class Rogue:
             self.spin(0.01)
 
 
+    def flood_descriptions(self):
+        """The issue's rogue_flood: descriptions of the real env that name this node itself,
+        each with a new run id, as fast as one publisher goes."""
+        self.wait_description()
+        pub = self.node.create_publisher(String, contract.TOPIC_DESCRIPTION,
+                                         contract.LATCHED_QOS)
+        me = self.node.get_fully_qualified_name()
+        self.publish_forever([(pub, [codec.encode_description(
+            dict(self.description, run_id=run_id, node=me)) for run_id in range(1, 1001)])])
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
-                                         'forge-description'))
+                                         'forge-description', 'flood-descriptions'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -278,6 +290,8 @@ def main(argv=None) -> int:
                                args.oversized_rows)
         elif args.behaviour == 'forge-terminal':
             rogue.forge_terminal()
+        elif args.behaviour == 'flood-descriptions':
+            rogue.flood_descriptions()
         else:
             rogue.forge_description()
     except Stop:

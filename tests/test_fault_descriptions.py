@@ -2,13 +2,16 @@
 live one by a second node that calls itself ``env_node`` in the run's namespace: each is
 refused and counted, logged once per writer and kind, and the agent trains on. The same node
 then latches a valid description of a run of its own while the real env is frozen for 3 s:
-a stall is no reason to switch, and the agent stays with the env it follows."""
+a stall is no reason to switch, and the agent stays with the env it follows. Last, a rogue
+node floods descriptions that name itself, each with a new run id (the issue's rogue_flood):
+each is refused, one line logged, and training goes on."""
 import json
 import os
 import signal
 
 import rclpy
-from fault_suite import AGENT_STATUS, agent_parameters
+from rclpy.duration import Duration
+from fault_suite import AGENT_STATUS, agent_parameters, start_rogue, stop_rogue, wait_log
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from rl_msgs_py import contract
@@ -41,6 +44,13 @@ def text(change) -> String:
     return String(data=json.dumps({**VALID, **change}))
 
 
+def send(publisher, msg) -> None:
+    """Published and acknowledged by every reader before the next: a latched writer keeps one
+    message, and one not yet acknowledged would be replaced by the next unseen."""
+    publisher.publish(msg)
+    assert publisher.wait_for_all_acked(Duration(seconds=10))
+
+
 def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_harness):
     monitor = run_harness.monitor(NS)
     fake = rclpy.create_node('env_node', namespace=NS)     # the test's participant
@@ -54,11 +64,11 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
         # (the monitor's own description reader is one of them)
         assert monitor.spin_until(lambda: descriptions.get_subscription_count() >= 2
                                   and models.get_subscription_count() >= 1, 60), agent.log()
-        models.publish(model_bomb())
+        send(models, model_bomb())
         for change in UNDECODABLE:
-            descriptions.publish(text(change))
-        descriptions.publish(String(data='{oops'))
-        descriptions.publish(text(BOX))       # valid, from "env_node", but not servable
+            send(descriptions, text(change))
+        send(descriptions, String(data='{oops'))
+        send(descriptions, text(BOX))       # valid, from "env_node", but not servable
         assert monitor.spin_until(lambda: 'cannot be followed' in agent.log()
                                   or agent.poll() is not None, 30), agent.log()
         env = run_harness.start_env(namespace=NS, parameters={'seed': 3})
@@ -66,10 +76,10 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
             agent.log()
         # Trained: the same again, then the real env frozen while "env_node" offers a run.
         for change in UNDECODABLE:
-            descriptions.publish(text(change))
+            send(descriptions, text(change))
         os.kill(env.pid, signal.SIGSTOP)   # (the node's own process)
         try:
-            descriptions.publish(text({}))
+            send(descriptions, text({}))
             monitor.spin_until(lambda: False, 3.0)
         finally:
             os.kill(env.pid, signal.SIGCONT)
@@ -79,7 +89,17 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
         assert monitor.spin_until(
             lambda: monitor.counter(AGENT_STATUS, 'rejected_malformed')
             + monitor.counter(AGENT_STATUS, 'rejected_out_of_range') >= 10, 10), \
-            monitor.status(AGENT_STATUS)
+            {k: v for k, v in monitor.status(AGENT_STATUS).items() if 'rejected' in k}
+        rogue = start_rogue(run_harness, NS, 'flood-descriptions')
+        assert wait_log(rogue, 'rogue: flooding', monitor), rogue.log()
+        foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
+        monitor.spin_until(lambda: False, 3.0)
+        done = len(monitor.episodes)
+        assert monitor.spin_until(lambda: len(monitor.episodes) >= done + 50, 60), \
+            agent.log()
+        stop_rogue(rogue)
+        assert monitor.spin_until(
+            lambda: monitor.counter(AGENT_STATUS, 'rejected_foreign') > foreign + 100, 10)
     finally:
         fake.destroy_node()
     log = agent.log()
@@ -90,4 +110,5 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
     assert log.count('unusable description') == 2, log
     assert log.count('cannot be followed') == 1 and 'Box' in log, log
     assert monitor.counter(AGENT_STATUS, 'rejected_foreign') >= 1   # the Box run
+    assert log.count(f'does not show as {NS}/env_node') == 1, log   # the flood, once
     assert 'Traceback' not in log

@@ -213,6 +213,8 @@ class EnvStream:
         if writer is not None:
             self.heard.add(writer)
         publisher = participant(writer)
+        if self.binding.refused_unread(publisher, self.graph):
+            return
         try:   # whatever the bytes are: every error is the contract's refusal of them
             description = codec.decode_description(deserialize_message(data, String),
                                                    self.node.config.limits, run=True)

@@ -14,7 +14,9 @@ what the graph shows of the description topic's writers (:class:`Graph`). The ru
   word, :meth:`release`), never after silence: a stalled env or agent is no reason to switch.
   Then the named node's earliest waiting description is followed: a restarted env.
 * Waiting descriptions are kept one per participant (its latest), at most MAX_CANDIDATES; each
-  description costs a few dictionary and set look-ups. Refusals are by participant, never by
+  description costs a few dictionary and set look-ups, and once a writer the graph shows as
+  another node has been refused, its descriptions are refused unread
+  (:meth:`refused_unread`). Refusals are by participant, never by
   run id, so a refused writer's run id costs a later legitimate writer nothing.
 * Every refusal is counted (``counters``); its text is to be logged only the first time for
   its writer and kind (undecodable, foreign, unfit: :attr:`Refusal.first`).
@@ -108,6 +110,16 @@ class RunBinding:
         while len(self.candidates) > MAX_CANDIDATES:
             self.candidates.popitem(last=False)
         return None
+
+    def refused_unread(self, participant: bytes | None, graph: Graph) -> bool:
+        """Whether a description of ``participant`` is refused before it is even decoded: the
+        graph shows the writer as another node, and its first refusal was logged already (so
+        a flood costs a look-up per message). Counted when so."""
+        if participant is None or participant not in graph.others \
+                or participant in graph.named or (participant, 'foreign') not in self.warned:
+            return False
+        self.counters['rejected_foreign'] += 1
+        return True
 
     def next(self, graph: Graph) -> tuple[Follow | None, list[Refusal]]:
         """What to do now (after a description, and whenever the graph was looked at): the run

@@ -49,6 +49,10 @@ def test_a_description_flood_from_a_self_named_node_with_new_run_ids_is_refused(
     _, refusals = offer(binding, 7, PLAYER, graph([ENV], [PLAYER]))
     assert 'does not show as /lab/env_node' in refusals[0].text
     assert binding.counters['rejected_foreign'] == 10_001
+    # once refused and logged, the adapter need not even decode the writer's descriptions
+    assert binding.refused_unread(ROGUE, g) and not binding.refused_unread(ENV, g)
+    assert not binding.refused_unread(b'new-00000000', graph([ENV], [b'new-00000000']))
+    assert binding.counters['rejected_foreign'] == 10_002
     assert (binding.participant, binding.run_id) == (ENV, 1)
     assert len(binding.candidates) == 0                     # nothing kept of them
 
