@@ -4,7 +4,7 @@ refused and counted, logged once per writer and kind, and the agent trains on. T
 then latches a valid description of a run of its own while the real env is frozen for 3 s:
 a stall is no reason to switch, and the agent stays with the env it follows. Last, a rogue
 node floods descriptions that name itself, each with a new run id (the issue's rogue_flood):
-each is refused, one line logged, and training goes on."""
+each is refused, one line logged, and training goes on. And the user's release_env is obeyed."""
 import json
 import os
 import signal
@@ -13,6 +13,7 @@ import rclpy
 from rclpy.duration import Duration
 from fault_suite import AGENT_STATUS, agent_parameters, start_rogue, stop_rogue, wait_log
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_srvs.srv import Trigger
 
 from rl_msgs_py import contract
 
@@ -100,6 +101,16 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
         stop_rogue(rogue)
         assert monitor.spin_until(
             lambda: monitor.counter(AGENT_STATUS, 'rejected_foreign') > foreign + 100, 10)
+        # The user's word: leave the run followed. The only other run of "env_node" waits for
+        # a model it never sends, so the env followed is still answered.
+        release = monitor.create_client(Trigger, f'{NS}/agent_node/release_env')
+        assert release.wait_for_service(timeout_sec=10)
+        reply = release.call_async(Trigger.Request())
+        assert monitor.spin_until(reply.done, 10)
+        assert reply.result().success and 'will be followed' in reply.result().message
+        done = len(monitor.episodes)
+        assert monitor.spin_until(lambda: len(monitor.episodes) >= done + 20, 60)
+        assert monitor.spin_until(lambda: monitor.counter(AGENT_STATUS, 'env_releases') == 1, 5)
     finally:
         fake.destroy_node()
     log = agent.log()
@@ -111,4 +122,4 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
     assert log.count('cannot be followed') == 1 and 'Box' in log, log
     assert monitor.counter(AGENT_STATUS, 'rejected_foreign') >= 1   # the Box run
     assert log.count(f'does not show as {NS}/env_node') == 1, log   # the flood, once
-    assert 'Traceback' not in log
+    assert 'release_env called' in log and 'Traceback' not in log

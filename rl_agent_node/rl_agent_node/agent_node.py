@@ -19,6 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from rl_agent_node import checkpoints
@@ -307,7 +308,7 @@ class AgentNode(Node):
         self.rows = 0                      # env rows numbered so far (all streams)
         self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
                          'rejected_out_of_range': 0, 'rejected_foreign': 0,
-                         'description_resubscriptions': 0}
+                         'description_resubscriptions': 0, 'env_releases': 0}
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
         self.snapshot_transitions = -1
@@ -332,6 +333,7 @@ class AgentNode(Node):
         # An A3C worker: its gradients to the learner, the learner's parameters to it.
         self.gradient_link = GradientLink(self, self.algo_config.learner_namespace) \
             if self.entry.sends_gradients else None
+        self.create_service(Trigger, contract.SERVICE_RELEASE_ENV, self.on_release_env)
         self.create_timer(1.0, self.publish_diagnostics)
         self.create_timer(0.2, self.on_housekeeping)
         if self.config.snapshot_period > 0.0:
@@ -502,6 +504,22 @@ class AgentNode(Node):
             f'{"env restarted" if follow.restarted else "env found"}: '
             f'{description.get("env_id")} x{num_rows} on {stream.state_topic} (run {run_id:x}, '
             f'rows {stream.server.row_offset}..{stream.server.row_offset + num_rows - 1})')
+
+    def on_release_env(self, request, response):
+        """The user's word: leave the runs followed (their env processes too, until they
+        announce another run) and follow the next run of each env node, now or once one
+        comes; until then the env followed is still answered."""
+        self.counters['env_releases'] += 1
+        for stream in self.streams:
+            stream.binding.release()
+            self.try_bind(stream)
+        response.success = True
+        response.message = '; '.join(
+            f'{s.state_topic}: following run {s.binding.run_id:x}' if s.binding.bound else
+            f'{s.state_topic}: the next run of {s.binding.node} will be followed'
+            for s in self.streams)
+        self.get_logger().warn(f'release_env called: {response.message}')
+        return response
 
     def ensure_core(self, description: dict, num_rows: int, model) -> None:
         """The learner, built for the first run followed (raises DescriptionError, leaving

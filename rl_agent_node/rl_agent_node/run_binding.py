@@ -63,7 +63,7 @@ class Refusal:
     participant: bytes | None
     run_id: int
     text: str
-    first: bool          # the first refusal of this writer: log it (WARN)
+    first: bool          # the first refusal of this writer and kind: log it (WARN)
 
 
 @dataclass
@@ -107,8 +107,9 @@ class RunBinding:
                                                      f'participant published it first')
         self.candidates.pop(participant, None)
         self.candidates[participant] = description
-        while len(self.candidates) > MAX_CANDIDATES:
-            self.candidates.popitem(last=False)
+        while len(self.candidates) > MAX_CANDIDATES:   # the oldest the graph does not name
+            self.candidates.pop(next((p for p in self.candidates if p not in graph.named),
+                                     next(iter(self.candidates))))
         return None
 
     def refused_unread(self, participant: bytes | None, graph: Graph) -> bool:

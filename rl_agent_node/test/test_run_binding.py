@@ -127,12 +127,13 @@ def test_a_replayed_bag_is_refused_even_when_it_comes_first_and_its_node_is_not_
     assert binding.counters['rejected_foreign'] == 2
 
 
-def test_candidates_are_bounded():
+def test_candidates_are_bounded_and_a_crowd_of_unknown_writers_cannot_push_out_the_env():
     binding = RunBinding(NODE)
-    g = graph()                                 # nobody's node known yet
+    g = graph([ENV2])          # a second env node waits; the rest's nodes are not known yet
+    binding.on_description(described(1), ENV2, g)
     for k in range(100):
-        binding.on_description(described(k), bytes([k]) * 12, g)
-    assert len(binding.candidates) == MAX_CANDIDATES
+        binding.on_description(described(k + 2), bytes([k]) * 12, g)
+    assert len(binding.candidates) == MAX_CANDIDATES and ENV2 in binding.candidates
 
 
 def test_a_run_the_agent_cannot_serve_is_refused_once_and_a_later_one_is_followed():

@@ -19,6 +19,9 @@ TOPIC_DIAGNOSTICS = 'diagnostics'
 # Latched, once: the exact transition model of a discrete env, for planners (model_codec.py).
 TOPIC_MODEL = 'model'
 SERVICE_RESET = 'reset'
+# Of the agent node (std_srvs/Trigger): the user's word to leave the env runs it follows and
+# follow the next run of the same env node (docs/security.md).
+SERVICE_RELEASE_ENV = '~/release_env'
 # Agent -> env node.
 TOPIC_ACTION = 'action'
 # Agent -> observers.
