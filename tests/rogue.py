@@ -6,6 +6,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE forge-terminal
     python tests/rogue.py NAMESPACE forge-description
     python tests/rogue.py NAMESPACE flood-descriptions
+    python tests/rogue.py NAMESPACE copy-descriptions
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
@@ -262,11 +263,28 @@ class Rogue:
             dict(self.description, run_id=run_id, node=me)) for run_id in range(1, 1001)])])
 
 
+    def copy_descriptions(self):
+        """The issue's copier: re-latches a copy (the same run id) of every new description
+        of the real env, a restarted env's included."""
+        pub = self.node.create_publisher(String, contract.TOPIC_DESCRIPTION,
+                                         contract.LATCHED_QOS)
+        copied = None
+        print('rogue: copying descriptions', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.05)
+            # (its own copies come back to it too: each run is copied once)
+            if self.description is not None and self.description['run_id'] != copied:
+                copied = self.description['run_id']
+                pub.publish(codec.encode_description(self.description))
+                self.sent += 1
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
-                                         'forge-description', 'flood-descriptions'))
+                                         'forge-description', 'flood-descriptions',
+                                         'copy-descriptions'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -292,6 +310,8 @@ def main(argv=None) -> int:
             rogue.forge_terminal()
         elif args.behaviour == 'flood-descriptions':
             rogue.flood_descriptions()
+        elif args.behaviour == 'copy-descriptions':
+            rogue.copy_descriptions()
         else:
             rogue.forge_description()
     except Stop:

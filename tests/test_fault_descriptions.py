@@ -11,7 +11,8 @@ import signal
 
 import rclpy
 from rclpy.duration import Duration
-from fault_suite import AGENT_STATUS, agent_parameters, start_rogue, stop_rogue, wait_log
+from fault_suite import (AGENT_STATUS, agent_parameters, rogue_figure, start_rogue, stop_rogue,
+                         wait_log)
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
@@ -123,3 +124,26 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
     assert monitor.counter(AGENT_STATUS, 'rejected_foreign') >= 1   # the Box run
     assert log.count(f'does not show as {NS}/env_node') == 1, log   # the flood, once
     assert 'release_env called' in log and 'Traceback' not in log
+
+
+def test_a_description_copier_does_not_lock_out_a_restarted_env(run_harness):
+    """The issue's copier re-latches a copy of each new description (the same run id), the
+    restarted env's too: refused by its writer, it costs the restarted env nothing."""
+    ns = '/copied'
+    env = run_harness.start_env(namespace=ns, parameters={'republish_period': 0.3})
+    agent = run_harness.start_agent(namespace=ns)
+    monitor = run_harness.monitor(ns)
+    rogue = start_rogue(run_harness, ns, 'copy-descriptions')
+    assert wait_log(rogue, 'rogue: copying', monitor), rogue.log()
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 30, 60)
+    assert monitor.spin_until(lambda: f'does not show as {ns}/env_node' in agent.log(), 10), \
+        agent.log()
+    env.popen.send_signal(signal.SIGKILL)
+    env.wait(10)
+    run_harness.start_env(namespace=ns)
+    assert monitor.spin_until(lambda: 'env restarted' in agent.log(), 60), agent.log()
+    done = len(monitor.training_episodes())
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= done + 20, 60)
+    log = stop_rogue(rogue)
+    assert rogue_figure(log, 'sent') >= 2, log          # both runs copied
+    assert agent.poll() is None and 'Traceback' not in agent.log()
