@@ -32,7 +32,8 @@ BOX = {'observation_space': {'type': 'Box', 'shape': [3]}, 'observation_size': 3
 
 
 def model_bomb() -> Float64MultiArray:
-    """A header of 10,000 states and no rows (a dense decode allocated 1.6 GB for it)."""
+    """A header of 10,000 states and no rows (a dense decode allocated two 10,000 x 1 x 10,000
+    arrays for it before any check)."""
     msg = Float64MultiArray()
     msg.layout.dim = [MultiArrayDimension(label=contract.MODEL_AXIS, size=0, stride=0),
                       MultiArrayDimension(label=','.join(contract.MODEL_FIELDS), size=6,

@@ -96,8 +96,8 @@ def model_message(n_states: int, n_actions: int, rows: np.ndarray) -> Float64Mul
 
 
 def test_a_model_bomb_is_refused_before_any_allocation():
-    """56 bytes of model that declare 10,000 states and no rows: a dense decode would have
-    allocated two 10,000 x 1 x 10,000 cubes (1.6 GB) before finding out."""
+    """A model message that declares 10,000 states and no rows: a dense decode would have
+    allocated two 10,000 x 1 x 10,000 arrays before finding out."""
     with pytest.raises(ContractError, match='exceeds the limits'):
         decode_model(model_message(10_000, 1, np.zeros((0, 6))))
     # within the limits, still too few rows for the states it declares
