@@ -91,7 +91,8 @@ def stop_run(harness, namespace: str) -> None:
             proc.stop()
 
 
-def train(run_harness, namespace, seed, before_start=None, before_nodes=None):
+def train(run_harness, namespace, seed, before_start=None, before_nodes=None,
+          env_parameters=None):
     """Env and agent in ``namespace``; ``before_nodes(monitor)`` runs before they are started,
     ``before_start(monitor)`` once both are up and before the episodes start. Returns the
     monitor once training has ended and the seconds from the first reset to the last training
@@ -100,7 +101,8 @@ def train(run_harness, namespace, seed, before_start=None, before_nodes=None):
     launch = run_harness.launch
     if before_nodes is not None:
         before_nodes(monitor)
-    start_run(launch, monitor, namespace, env_parameters={'seed': seed},
+    start_run(launch, monitor, namespace,
+              env_parameters={'seed': seed, **(env_parameters or {})},
               agent_parameters=agent_parameters(seed), start=False)
     if before_start is not None:
         before_start(monitor)

@@ -7,6 +7,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE forge-description
     python tests/rogue.py NAMESPACE flood-descriptions
     python tests/rogue.py NAMESPACE copy-descriptions
+    python tests/rogue.py NAMESPACE inject-actions
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
@@ -279,12 +280,49 @@ class Rogue:
                 self.sent += 1
 
 
+    def inject_actions(self):
+        """The issue's action injector: answers every state of the real run at once with
+        action 0, carrying the agent id it copied from the real agent's actions."""
+        run_id = self.wait_description()
+        agent_id = []
+        pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                         contract.STREAM_QOS)
+
+        def on_action(msg):
+            try:
+                batch = codec.decode_action(msg)
+            except codec.ContractError:
+                return
+            if batch.run_id == run_id and not agent_id:   # (its own come back too)
+                agent_id.append(batch.agent_id)
+
+        def on_state(msg):
+            try:
+                batch = codec.decode_state(msg)
+            except codec.ContractError:
+                return
+            if batch.run_id != run_id or not agent_id:
+                return
+            n = len(batch)
+            pub.publish(codec.encode_action_raw(make_action_batch(
+                batch.env_index, batch.episode_id, batch.step_id, np.zeros(n, int), run_id,
+                0, agent_id[0])))
+            self.sent += 1
+        self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
+                                      contract.STREAM_QOS, raw=True)
+        self.node.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
+                                      contract.STREAM_QOS, raw=True)
+        print('rogue: injecting actions', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.1)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description', 'flood-descriptions',
-                                         'copy-descriptions'))
+                                         'copy-descriptions', 'inject-actions'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -312,6 +350,8 @@ def main(argv=None) -> int:
             rogue.flood_descriptions()
         elif args.behaviour == 'copy-descriptions':
             rogue.copy_descriptions()
+        elif args.behaviour == 'inject-actions':
+            rogue.inject_actions()
         else:
             rogue.forge_description()
     except Stop:

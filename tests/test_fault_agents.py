@@ -1,8 +1,12 @@
 """Two agents on one env: the env sees both (diagnostics `action_publishers`,
 `agents_answering`, a WARN status and a log line), and with `exclusive_agent` it serves only
-the first agent whose action it accepted, refusing the other's as foreign."""
+the first agent whose action it accepted, refusing the other's as foreign, even a rogue that
+copies the agent's id into its actions."""
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from fault_suite import ENV_STATUS, report
+from fault_suite import (EPISODES, ENV_STATUS, exact_value, report, rogue_figure, rogue_hook,
+                         stop_rogue, train)
+from ros_harness import in_process_q_table
 
 from rl_msgs_py import contract
 
@@ -48,3 +52,21 @@ def test_an_exclusive_env_serves_one_agent(run_harness):
            agents_answering=1, env_rejected_foreign=foreign)
     assert foreign > 100          # the second agent's actions, each refused
     assert 'agents publish actions to this env' in env_log(run_harness)
+
+
+def test_an_exclusive_env_refuses_a_rogue_copying_the_agents_id(run_harness):
+    """The issue's action injector answers every state at once with action 0 and the real
+    agent's id: the env binds its agent by writer participant, so every injected action is
+    another agent's, and the run is the undisturbed one."""
+    seed = 17
+    start_injector, rogue = rogue_hook(run_harness, '/injected', 'inject-actions',
+                                       'injecting actions')
+    monitor, _ = train(run_harness, '/injected', seed, start_injector,
+                       env_parameters={'exclusive_agent': True})
+    injected = rogue_figure(stop_rogue(rogue[0]), 'sent')
+    foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
+    q = monitor.q_table
+    report('injected_actions', injected=injected, env_rejected_foreign=foreign,
+           env_lost=monitor.counter(ENV_STATUS, 'lost'), exact_greedy=exact_value(q))
+    assert injected > 1000 and foreign > injected // 2
+    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
