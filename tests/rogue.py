@@ -278,6 +278,7 @@ class Rogue:
                 copied = self.description['run_id']
                 pub.publish(codec.encode_description(self.description))
                 self.sent += 1
+                print(f'rogue: copied run {copied:x}', flush=True)
 
 
     def inject_actions(self):

@@ -11,8 +11,7 @@ import signal
 
 import rclpy
 from rclpy.duration import Duration
-from fault_suite import (AGENT_STATUS, agent_parameters, rogue_figure, start_rogue, stop_rogue,
-                         wait_log)
+from fault_suite import AGENT_STATUS, agent_parameters, start_rogue, stop_rogue, wait_log
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
@@ -144,9 +143,10 @@ def test_a_description_copier_does_not_lock_out_a_restarted_env(run_harness):
     env.popen.send_signal(signal.SIGTERM)    # (SIGKILL: the same once its lease runs out)
     env.wait(10)
     run_harness.start_env(namespace=ns)
+    assert monitor.spin_until(lambda: rogue.log().count('rogue: copied run') >= 2, 60), \
+        rogue.log()                                     # the restarted env's run copied too
     assert monitor.spin_until(lambda: 'env restarted' in agent.log(), 60), agent.log()
     done = len(monitor.training_episodes())
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= done + 20, 60)
-    log = stop_rogue(rogue)
-    assert rogue_figure(log, 'sent') >= 2, log          # both runs copied
+    stop_rogue(rogue)
     assert agent.poll() is None and 'Traceback' not in agent.log()
