@@ -5,6 +5,9 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE flood-inputs [--kinds ...] [--oversized-rows 50000]
     python tests/rogue.py NAMESPACE forge-terminal
     python tests/rogue.py NAMESPACE forge-description
+    python tests/rogue.py NAMESPACE flood-descriptions
+    python tests/rogue.py NAMESPACE copy-descriptions
+    python tests/rogue.py NAMESPACE inject-actions
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
@@ -250,11 +253,77 @@ class Rogue:
             self.spin(0.01)
 
 
+    def flood_descriptions(self):
+        """The issue's rogue_flood: descriptions of the real env that name this node itself,
+        each with a new run id, as fast as one publisher goes."""
+        self.wait_description()
+        pub = self.node.create_publisher(String, contract.TOPIC_DESCRIPTION,
+                                         contract.LATCHED_QOS)
+        me = self.node.get_fully_qualified_name()
+        self.publish_forever([(pub, [codec.encode_description(
+            dict(self.description, run_id=run_id, node=me)) for run_id in range(1, 1001)])])
+
+
+    def copy_descriptions(self):
+        """The issue's copier: re-latches a copy (the same run id) of every new description
+        of the real env, a restarted env's included."""
+        pub = self.node.create_publisher(String, contract.TOPIC_DESCRIPTION,
+                                         contract.LATCHED_QOS)
+        copied = None
+        print('rogue: copying descriptions', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.05)
+            # (its own copies come back to it too: each run is copied once)
+            if self.description is not None and self.description['run_id'] != copied:
+                copied = self.description['run_id']
+                pub.publish(codec.encode_description(self.description))
+                self.sent += 1
+                print(f'rogue: copied run {copied:x}', flush=True)
+
+
+    def inject_actions(self):
+        """The issue's action injector: answers every state of the real run at once with
+        action 0, carrying the agent id it copied from the real agent's actions."""
+        run_id = self.wait_description()
+        agent_id = []
+        pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                         contract.STREAM_QOS)
+
+        def on_action(msg):
+            try:
+                batch = codec.decode_action(msg)
+            except codec.ContractError:
+                return
+            if batch.run_id == run_id and not agent_id:   # (its own come back too)
+                agent_id.append(batch.agent_id)
+
+        def on_state(msg):
+            try:
+                batch = codec.decode_state(msg)
+            except codec.ContractError:
+                return
+            if batch.run_id != run_id or not agent_id:
+                return
+            n = len(batch)
+            pub.publish(codec.encode_action_raw(make_action_batch(
+                batch.env_index, batch.episode_id, batch.step_id, np.zeros(n, int), run_id,
+                0, agent_id[0])))
+            self.sent += 1
+        self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
+                                      contract.STREAM_QOS, raw=True)
+        self.node.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
+                                      contract.STREAM_QOS, raw=True)
+        print('rogue: injecting actions', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.1)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
-                                         'forge-description'))
+                                         'forge-description', 'flood-descriptions',
+                                         'copy-descriptions', 'inject-actions'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -278,6 +347,12 @@ def main(argv=None) -> int:
                                args.oversized_rows)
         elif args.behaviour == 'forge-terminal':
             rogue.forge_terminal()
+        elif args.behaviour == 'flood-descriptions':
+            rogue.flood_descriptions()
+        elif args.behaviour == 'copy-descriptions':
+            rogue.copy_descriptions()
+        elif args.behaviour == 'inject-actions':
+            rogue.inject_actions()
         else:
             rogue.forge_description()
     except Stop:

@@ -19,6 +19,9 @@ TOPIC_DIAGNOSTICS = 'diagnostics'
 # Latched, once: the exact transition model of a discrete env, for planners (model_codec.py).
 TOPIC_MODEL = 'model'
 SERVICE_RESET = 'reset'
+# Of the agent node (std_srvs/Trigger): the user's word to leave the env runs it follows and
+# follow the next run of the same env node (docs/security.md).
+SERVICE_RELEASE_ENV = '~/release_env'
 # Agent -> env node.
 TOPIC_ACTION = 'action'
 # Agent -> observers.
@@ -65,6 +68,20 @@ MODEL_HEADER_FIELDS = ('n_states', 'n_actions', 'start')
 STREAM_HEADER_FIELDS = ('run_id', 'batch')
 ACTION_HEADER_FIELDS = ('run_id', 'batch', 'agent_id')
 RUN_ID_BITS = 52
+
+# The most a description (and an env's model) may declare, by default: a reader checks every
+# field against these before it allocates anything for it (codec.DescriptionLimits; the agent
+# node's max_num_envs, max_states, max_actions and max_table_entries parameters override them).
+# MAX_NUM_ENVS and MAX_ACTIONS are the env node's and the bandit's own bounds; a table (a
+# Q-table, per-row arm estimates, a model's dense states x actions x states cube) holds at most
+# MAX_TABLE_ENTRIES values.
+MAX_NUM_ENVS = 65536
+MAX_STATES = 2 ** 20
+MAX_ACTIONS = 100_000
+MAX_TABLE_ENTRIES = 2 ** 24
+# A description longer than this is not parsed; names in it are at most MAX_NAME characters.
+MAX_DESCRIPTION_BYTES = 1 << 20
+MAX_NAME = 256
 
 # Rejection reasons counted on diagnostics as rejected_<reason>.
 MALFORMED = 'malformed'        # off the layout (whole message)
