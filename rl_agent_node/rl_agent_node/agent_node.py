@@ -37,7 +37,8 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants,
                                  take_only_from, takes_writers)
 from rl_runtime.node_main import chosen, run_node
-from rl_runtime.writer_ids import GUID_PREFIX_BYTES, participant
+from rl_runtime import writer_ids
+from rl_runtime.writer_ids import GUID_PREFIX_BYTES, REQUIRE_DOC, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
 
@@ -86,6 +87,7 @@ class AgentNodeConfig(CheckpointConfig):
         0.0, 'Seconds between Q-table (and action count) snapshots while learning, for long '
              'episodes such as a bandit\'s T pulls (0: only per q_table_every episodes).',
         low=0.0, high=3600.0)
+    require_writer_ids: bool = param(False, REQUIRE_DOC)
     env_node: str = param(
         'env_node', 'Name of the env node to follow in each env namespace: only the '
                     'description writer the graph shows as that node is followed.')
@@ -319,6 +321,8 @@ class AgentNode(Node):
         self.view_pub = None     # the live view's markers, created with the first table
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
+        self.writers_bound = writer_ids.require(self.get_logger(),
+                                                self.config.require_writer_ids)
         namespaces = self.config.env_namespaces or ('',)
         self.streams = [EnvStream(self, self.resolve_namespace(ns)) for ns in namespaces]
         # Any env (a description writer) may be followed next: never ignored, however it
@@ -720,6 +724,8 @@ class AgentNode(Node):
         for warning in warnings:
             self.get_logger().warn(warning, throttle_duration_sec=10.0)
         # WARN with a warning; otherwise the codec's rule (anything rejected or lost).
+        # (the missing writer binding was logged at start-up: here in every message only)
+        warnings += [] if self.writers_bound else [writer_ids.UNBOUND]
         level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
             f'{self.get_fully_qualified_name()}: env input', self.config.algorithm, counters,

@@ -29,7 +29,8 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants)
 from rl_runtime.node_main import chosen, run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
-from rl_runtime.writer_ids import participant
+from rl_runtime import writer_ids
+from rl_runtime.writer_ids import REQUIRE_DOC, participant
 
 START_MODES = ('auto', 'on_reset')
 
@@ -66,6 +67,7 @@ class EnvNodeConfig(ValidatedConfig):
                'agent_timeout.')
     agent_timeout: float = param(5.0, 'Seconds of silence after which an exclusive env serves '
                                       'another agent.', low=0.01, high=86400.0)
+    require_writer_ids: bool = param(False, REQUIRE_DOC)
 
     def validate(self) -> None:
         if self.lanes > self.num_envs:
@@ -83,6 +85,7 @@ class EnvNode(Node):
         self.env_config = declare_config(self, self.entry.config_cls)
         reject_unknown_parameters(self)
         cfg = self.config
+        self.writers_bound = writer_ids.require(self.get_logger(), cfg.require_writer_ids)
 
         self.env = self.entry.make_vector(self.env_config, cfg.num_envs)
         self.run_id = secrets.randbits(contract.RUN_ID_BITS)   # tells a restarted env apart
@@ -287,6 +290,8 @@ class EnvNode(Node):
             self.get_logger().warn(warning)
         self.reported = counters
         # WARN with a warning; otherwise the codec's rule (anything rejected or lost).
+        # (the missing writer binding was logged at start-up: here in every message only)
+        warnings += [] if self.writers_bound else [writer_ids.UNBOUND]
         level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
             f'{self.get_fully_qualified_name()}: action input', self.config.env_id, counters,

@@ -17,8 +17,10 @@ of megabyte messages costs its first few only. A valid node never sends one.
 This identifies writers as DDS assigns them; it does not authenticate them (a crafted RTPS
 packet can claim any GUID prefix: only DDS Security does that, see docs/security.md). Where
 the ctypes binding is not available, :func:`writer_take` returns None and callers accept
-every writer, as before; where ignoring is not (another middleware), floods are refused and
-counted, message by message.
+every writer: :func:`require` makes a node say so at start-up (or refuse to start, where the
+user asked for the binding), and :data:`UNBOUND` is the warning its diagnostics carry. Where
+ignoring is not available (another middleware), floods are refused and counted, message by
+message.
 """
 from __future__ import annotations
 
@@ -91,6 +93,31 @@ def _libraries():
         except (OSError, AttributeError, ImportError):
             _LIBS = False
     return _LIBS or None
+
+
+REQUIRE_PARAMETER = 'require_writer_ids'
+REQUIRE_DOC = ('Refuse to start when the middleware gives no writer ids, so that the binding '
+               'to the peer\'s DDS participant (docs/security.md) cannot hold; false: start, '
+               'say so at ERROR level and warn in every diagnostics message.')
+UNBOUND = ('no writer ids from this middleware: messages of every DDS participant are '
+           'accepted (docs/security.md)')
+
+
+def available() -> bool:
+    """Whether subscriptions can take each message's writer (the ctypes binding to rcl)."""
+    return _libraries() is not None
+
+
+def require(logger, required: bool) -> bool:
+    """At a node's start: whether writers can be told apart. When they cannot, raises a
+    ConfigError naming REQUIRE_PARAMETER if ``required``, else logs it at ERROR level."""
+    if available():
+        return True
+    if required:
+        from rl_core.config import ConfigError
+        raise ConfigError(REQUIRE_PARAMETER, UNBOUND)
+    logger.error(UNBOUND)
+    return False
 
 
 class _InstanceHandle(ctypes.Structure):               # Fast DDS 2.x InstanceHandle_t
