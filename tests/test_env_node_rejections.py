@@ -82,7 +82,8 @@ def test_an_oversized_message_off_the_wire_is_refused_before_it_is_copied(env_no
             time.sleep(0.05)
         handed = []
         on_action = env_node.action_sub.callback
-        env_node.action_sub.callback = lambda data: (handed.append(len(data)), on_action(data))
+        env_node.action_sub.callback = lambda data, writer: (handed.append(len(data)),
+                                                               on_action(data, writer))
         oversized = codec.encode_action_raw(codec.make_action_batch(
             list(range(50_000)), 0, 0, 1, env_node.run_id))
         valid = codec.encode_action_raw(codec.make_action_batch([0], 0, 0, [2], env_node.run_id))

@@ -61,8 +61,10 @@ def test_an_exclusive_env_refuses_a_rogue_copying_the_agents_id(run_harness):
     seed = 17
     start_injector, rogue = rogue_hook(run_harness, '/injected', 'inject-actions',
                                        'injecting actions')
+    # One env: every state message is one step, answered once by the agent and once by the
+    # injector, so about half of the env's action messages are the injector's.
     monitor, _ = train(run_harness, '/injected', seed, start_injector,
-                       env_parameters={'exclusive_agent': True})
+                       env_parameters={'exclusive_agent': True, 'num_envs': 1})
     injected = rogue_figure(stop_rogue(rogue[0]), 'sent')
     foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
     q = monitor.q_table
