@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -38,6 +39,7 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  take_only_from, takes_writers)
 from rl_runtime.node_main import chosen, run_node
 from rl_runtime import writer_ids
+from rl_runtime.control import ControlCalls
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, REQUIRE_DOC, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
@@ -105,6 +107,11 @@ class AgentNodeConfig(CheckpointConfig):
         low=1, high=2**40)
     checkpoint_every: int = param(0, 'Training episodes between checkpoints (0: none).',
                                   low=0, high=10**9)
+    lock_control: bool = param(
+        False, 'Refuse every runtime parameter change (set_parameters: mode, the algorithm\'s '
+               'runtime parameters) and every release_env call, each counted and logged '
+               '(this node\'s own switch to eval still happens). Either way every change and '
+               'call is logged at WARN and counted.')
 
     @property
     def limits(self) -> codec.DescriptionLimits:
@@ -306,7 +313,14 @@ class AgentNode(Node):
         self.rows = 0                      # env rows numbered so far (all streams)
         self.counters = {'rejected_malformed': 0, 'ignored_before_description': 0,
                          'rejected_out_of_range': 0, 'rejected_foreign': 0,
-                         'description_resubscriptions': 0, 'env_releases': 0}
+                         'description_resubscriptions': 0}
+        # Steering from outside: parameter changes and release_env, counted and logged; the
+        # node's own mode switch (own_change) is neither.
+        self.parameter_changes = ControlCalls('parameter_changes', 'parameter change',
+                                              self.config.lock_control)
+        self.env_releases = ControlCalls('env_releases', 'release_env called',
+                                         self.config.lock_control)
+        self.own_change = False
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
         self.snapshot_transitions = -1
@@ -424,6 +438,30 @@ class AgentNode(Node):
     # --- parameters at runtime ------------------------------------------------------------
 
     def on_set_parameters(self, parameters):
+        if self.own_change:
+            return self.apply_parameters(parameters)
+        changes = ', '.join(f'{p.name} := {p.value!r}' for p in parameters)
+        refusal = self.parameter_changes.refusal()
+        result = SetParametersResult(successful=False, reason=refusal) if refusal else \
+            self.apply_parameters(parameters)
+        self.warn_control(self.parameter_changes, result.successful, changes if
+                          result.successful else f'{changes} refused: {result.reason}')
+        return result
+
+    def set_own_mode(self, mode: str) -> None:
+        """Through the parameter service's own path, so `mode` reads it (lock or not)."""
+        self.own_change = True
+        try:
+            self.set_parameters([Parameter('mode', value=mode)])
+        finally:
+            self.own_change = False
+
+    def warn_control(self, calls: ControlCalls, accepted: bool, what: str) -> None:
+        line = calls.called(accepted, what)
+        if line is not None:
+            self.get_logger().warn(line)
+
+    def apply_parameters(self, parameters) -> SetParametersResult:
         result, node_cfg = apply_runtime_changes(self.config, parameters)
         if not result.successful:
             return result
@@ -509,16 +547,17 @@ class AgentNode(Node):
         """The user's word: leave the runs followed (their env processes too, until they
         announce another run) and follow the next run of each env node, now or once one
         comes; until then the env followed is still answered."""
-        self.counters['env_releases'] += 1
-        for stream in self.streams:
-            stream.binding.release()
-            self.try_bind(stream)
-        response.success = True
-        response.message = '; '.join(
+        refusal = self.env_releases.refusal()
+        if refusal is None:
+            for stream in self.streams:
+                stream.binding.release()
+                self.try_bind(stream)
+        response.success = refusal is None
+        response.message = f'refused: {refusal}' if refusal else '; '.join(
             f'{s.state_topic}: following run {s.binding.run_id:x}' if s.binding.bound else
             f'{s.state_topic}: the next run of {s.binding.node} will be followed'
             for s in self.streams)
-        self.get_logger().warn(f'release_env called: {response.message}')
+        self.warn_control(self.env_releases, response.success, response.message)
         return response
 
     def ensure_core(self, description: dict, num_rows: int, model) -> None:
@@ -576,7 +615,7 @@ class AgentNode(Node):
         if stopped or (budget and core.train_episodes_done >= budget):
             core.set_mode('eval')
             if self.config.mode != 'eval':
-                self.set_parameters([Parameter('mode', value='eval')])
+                self.set_own_mode('eval')
             self.get_logger().info('training had ended in the checkpoint: evaluating')
 
     # --- the hot path's outputs ----------------------------------------------------------------
@@ -612,9 +651,7 @@ class AgentNode(Node):
             else:
                 self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
                                        f'switching to eval')
-            # Through the parameter service's own path, so `mode` reads eval; it publishes
-            # the Q-table of the switch.
-            self.set_parameters([Parameter('mode', value='eval')])
+            self.set_own_mode('eval')   # which publishes the Q-table of the switch
             self.save_checkpoint('training ended')
 
     def publish_stats(self, now: float | None = None) -> None:
@@ -692,6 +729,11 @@ class AgentNode(Node):
     def publish_diagnostics(self) -> None:
         self.publish_stats()    # every episode the counters count is out before them
         counters = self.stream_counters()
+        for calls in (self.parameter_changes, self.env_releases):
+            counters.update(calls.counters)
+            line = calls.flush()
+            if line is not None:
+                self.get_logger().warn(line)
         counters['following'] = sum(s.server is not None for s in self.streams)
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
         if self.gradient_link is not None:

@@ -30,6 +30,7 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
 from rl_runtime.node_main import chosen, run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 from rl_runtime import writer_ids
+from rl_runtime.control import ControlCalls
 from rl_runtime.writer_ids import REQUIRE_DOC, participant
 
 START_MODES = ('auto', 'on_reset')
@@ -68,6 +69,10 @@ class EnvNodeConfig(ValidatedConfig):
     agent_timeout: float = param(5.0, 'Seconds of silence after which an exclusive env serves '
                                       'another agent.', low=0.01, high=86400.0)
     require_writer_ids: bool = param(False, REQUIRE_DOC)
+    lock_control: bool = param(
+        False, 'Refuse every reset call that would restart running episodes (with start '
+               'on_reset, the call that starts them is still accepted). Either way every '
+               'reset call is logged at WARN and counted.')
 
     def validate(self) -> None:
         if self.lanes > self.num_envs:
@@ -127,6 +132,7 @@ class EnvNode(Node):
         spare_participants(self, lambda prefix: prefix in graph_participants(
             self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
+        self.resets = ControlCalls('resets', 'reset called', cfg.lock_control)
         # One timer for everything periodic and slow (republishing, the live view's
         # positions): every timer wakes the executor, whose wait set costs milliseconds.
         self.watchdog = self.create_timer(min(0.1, cfg.republish_period / 2),
@@ -253,14 +259,24 @@ class EnvNode(Node):
 
     def on_reset(self, request, response):
         first = not self.server.started
-        self.publish(self.server.reset())
-        response.success = True
-        response.message = ('episodes started' if first else 'episodes restarted') + \
+        starts = first and self.config.start == 'on_reset'   # what on_reset waits for
+        refusal = None if starts else self.resets.refusal()
+        if refusal is None:
+            self.publish(self.server.reset())
+        response.success = refusal is None
+        response.message = f'refused: {refusal}' if refusal else \
+            ('episodes started' if first else 'episodes restarted') + \
             f' on {self.config.num_envs} envs (run {self.run_id:x})'
+        line = self.resets.called(response.success, response.message)
+        if line is not None:
+            self.get_logger().warn(line)
         return response
 
     def publish_diagnostics(self) -> None:
-        counters = dict(self.server.counters)
+        counters = dict(self.server.counters, **self.resets.counters)
+        line = self.resets.flush()
+        if line is not None:
+            self.get_logger().warn(line)
         publishers = self.action_sub.get_publisher_count()
         agents = self.server.take_agents_recent()
         hot = hot_path.stats(self)
