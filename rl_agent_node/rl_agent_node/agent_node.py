@@ -109,9 +109,8 @@ class AgentNodeConfig(CheckpointConfig):
                                   low=0, high=10**9)
     lock_control: bool = param(
         False, 'Refuse every runtime parameter change (set_parameters: mode, the algorithm\'s '
-               'runtime parameters) and every release_env call, each counted and logged '
-               '(this node\'s own switch to eval still happens). Either way every change and '
-               'call is logged at WARN and counted.')
+               'runtime parameters) and every release_env call (this node\'s own switch to '
+               'eval still happens). Either way each one is logged at WARN and counted.')
 
     @property
     def limits(self) -> codec.DescriptionLimits:
@@ -316,10 +315,10 @@ class AgentNode(Node):
                          'description_resubscriptions': 0}
         # Steering from outside: parameter changes and release_env, counted and logged; the
         # node's own mode switch (own_change) is neither.
-        self.parameter_changes = ControlCalls('parameter_changes', 'parameter change',
-                                              self.config.lock_control)
-        self.env_releases = ControlCalls('env_releases', 'release_env called',
-                                         self.config.lock_control)
+        warn, locked = self.get_logger().warn, self.config.lock_control
+        self.parameter_changes = ControlCalls('parameter_changes', 'parameter change', locked,
+                                              warn)
+        self.env_releases = ControlCalls('env_releases', 'release_env called', locked, warn)
         self.own_change = False
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
@@ -444,8 +443,8 @@ class AgentNode(Node):
         refusal = self.parameter_changes.refusal()
         result = SetParametersResult(successful=False, reason=refusal) if refusal else \
             self.apply_parameters(parameters)
-        self.warn_control(self.parameter_changes, result.successful, changes if
-                          result.successful else f'{changes} refused: {result.reason}')
+        self.parameter_changes.called(result.successful, changes if result.successful else
+                                      f'{changes} refused: {result.reason}')
         return result
 
     def set_own_mode(self, mode: str) -> None:
@@ -455,11 +454,6 @@ class AgentNode(Node):
             self.set_parameters([Parameter('mode', value=mode)])
         finally:
             self.own_change = False
-
-    def warn_control(self, calls: ControlCalls, accepted: bool, what: str) -> None:
-        line = calls.called(accepted, what)
-        if line is not None:
-            self.get_logger().warn(line)
 
     def apply_parameters(self, parameters) -> SetParametersResult:
         result, node_cfg = apply_runtime_changes(self.config, parameters)
@@ -557,7 +551,7 @@ class AgentNode(Node):
             f'{s.state_topic}: following run {s.binding.run_id:x}' if s.binding.bound else
             f'{s.state_topic}: the next run of {s.binding.node} will be followed'
             for s in self.streams)
-        self.warn_control(self.env_releases, response.success, response.message)
+        self.env_releases.called(response.success, response.message)
         return response
 
     def ensure_core(self, description: dict, num_rows: int, model) -> None:
@@ -731,9 +725,7 @@ class AgentNode(Node):
         counters = self.stream_counters()
         for calls in (self.parameter_changes, self.env_releases):
             counters.update(calls.counters)
-            line = calls.flush()
-            if line is not None:
-                self.get_logger().warn(line)
+            calls.flush()
         counters['following'] = sum(s.server is not None for s in self.streams)
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
         if self.gradient_link is not None:

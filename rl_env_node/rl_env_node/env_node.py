@@ -70,9 +70,8 @@ class EnvNodeConfig(ValidatedConfig):
                                       'another agent.', low=0.01, high=86400.0)
     require_writer_ids: bool = param(False, REQUIRE_DOC)
     lock_control: bool = param(
-        False, 'Refuse every reset call that would restart running episodes (with start '
-               'on_reset, the call that starts them is still accepted). Either way every '
-               'reset call is logged at WARN and counted.')
+        False, 'Refuse every reset call, but the one that starts the episodes with start '
+               'on_reset. Either way each call is logged at WARN and counted.')
 
     def validate(self) -> None:
         if self.lanes > self.num_envs:
@@ -132,7 +131,8 @@ class EnvNode(Node):
         spare_participants(self, lambda prefix: prefix in graph_participants(
             self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
-        self.resets = ControlCalls('resets', 'reset called', cfg.lock_control)
+        self.resets = ControlCalls('resets', 'reset called', cfg.lock_control,
+                                   self.get_logger().warn)
         # One timer for everything periodic and slow (republishing, the live view's
         # positions): every timer wakes the executor, whose wait set costs milliseconds.
         self.watchdog = self.create_timer(min(0.1, cfg.republish_period / 2),
@@ -267,16 +267,12 @@ class EnvNode(Node):
         response.message = f'refused: {refusal}' if refusal else \
             ('episodes started' if first else 'episodes restarted') + \
             f' on {self.config.num_envs} envs (run {self.run_id:x})'
-        line = self.resets.called(response.success, response.message)
-        if line is not None:
-            self.get_logger().warn(line)
+        self.resets.called(response.success, response.message)
         return response
 
     def publish_diagnostics(self) -> None:
         counters = dict(self.server.counters, **self.resets.counters)
-        line = self.resets.flush()
-        if line is not None:
-            self.get_logger().warn(line)
+        self.resets.flush()
         publishers = self.action_sub.get_publisher_count()
         agents = self.server.take_agents_recent()
         hot = hot_path.stats(self)

@@ -14,64 +14,67 @@ class Clock:
 
 
 def calls(locked=False):
-    clock = Clock()
-    return ControlCalls('resets', 'reset called', locked, period=5.0, clock=clock), clock
+    """(the resets' ControlCalls, the lines it logged, its clock)"""
+    clock, lines = Clock(), []
+    return ControlCalls('resets', 'reset called', locked, lines.append, period=5.0,
+                        clock=clock), lines, clock
 
 
 def accounted(lines) -> int:
     """The calls the lines account for: the one each names, plus the ones it says it skipped."""
-    skipped = re.compile(r'(\d+) more call')
-    return sum((0 if re.match(r'reset called: \d+ more', line) else 1) +
-               sum(int(n) for n in skipped.findall(line)) for line in lines)
+    return sum((0 if re.match(r'reset called: \d+ more call', line) else 1) +
+               sum(int(n) for n in re.findall(r'(\d+) more call', line)) for line in lines)
 
 
 def test_an_unlocked_call_is_accepted_counted_and_logged():
-    control, _ = calls()
+    control, lines, _ = calls()
     assert control.refusal() is None
-    assert control.called(True, 'episodes restarted') == 'reset called: episodes restarted'
+    control.called(True, 'episodes restarted')
+    assert lines == ['reset called: episodes restarted']
     assert control.counters == {'resets': 1, 'resets_refused': 0}
 
 
 def test_a_locked_call_is_refused_naming_the_lock():
-    control, _ = calls(locked=True)
+    control, lines, _ = calls(locked=True)
     reason = control.refusal()
     assert LOCK_PARAMETER in reason
-    assert control.called(False, f'refused: {reason}') == f'reset called: refused: {reason}'
+    control.called(False, f'refused: {reason}')
+    assert lines == [f'reset called: refused: {reason}']
     assert control.counters == {'resets': 0, 'resets_refused': 1}
 
 
 def test_a_flood_is_counted_whole_and_logged_once_per_period():
-    control, clock = calls()
-    lines = []
+    control, lines, clock = calls()
     for i in range(1165):              # the issue's flood: 20 a second for about a minute
         clock.now += 0.05
-        line = control.called(True, f'restart {i}')
-        lines += [line] if line else []
+        control.called(True, f'restart {i}')
         if i % 20 == 0:                # the node's periodic flush (its diagnostics timer)
-            line = control.flush()
-            lines += [line] if line else []
-    line = None
-    while line is None and clock.now < 200:
+            control.flush()
+    flood_lines = len(lines)
+    while len(lines) == flood_lines and clock.now < 200:
         clock.now += 1.0
-        line = control.flush()
-    lines.append(line)
+        control.flush()
     assert control.counters['resets'] == 1165
-    assert len(lines) <= 1165 * 0.05 / 5.0 + 2      # one a period, plus the first and the last
+    assert len(lines) <= 1 + 1165 * 0.05 / 5.0 + 1   # one a period, plus the last
     assert accounted(lines) == 1165                  # every call is in a line
     assert lines[-1].endswith('the last: restart 1164)')
-    assert control.flush() is None                   # nothing left to say
+    clock.now += 10.0
+    control.flush()
+    assert len(lines) == flood_lines + 1             # nothing left to say
 
 
 def test_the_lines_split_accepted_and_refused_calls():
-    control, clock = calls()
+    control, lines, clock = calls()
     control.called(True, 'first')
-    control.locked = True
     control.called(False, 'refused')
     control.called(False, 'refused')
-    assert control.flush() is None                   # the period is not over
+    control.flush()
+    assert lines == ['reset called: first']          # the period is not over
     clock.now += 5.0
-    assert control.flush() == (f'reset called: 2 more call(s) since the last line (0 accepted, '
-                               f'2 refused; the last: refused)')
+    control.flush()
+    assert lines[-1] == ('reset called: 2 more call(s) since the last line (0 accepted, '
+                         '2 refused; the last: refused)')
     assert control.counters == {'resets': 1, 'resets_refused': 2}
     clock.now += 5.0
-    assert control.called(True, 'later') == 'reset called: later'
+    control.called(True, 'later')
+    assert lines[-1] == 'reset called: later'
