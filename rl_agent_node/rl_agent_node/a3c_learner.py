@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 
 from rl_agent_node.a3c import ActorCriticLearner, GradientRejected
 from rl_agent_node.actor_critic import ActorCriticConfig, flatten
-from rl_core.checkpoint import CheckpointError
+from rl_core.checkpoint import CheckpointError, SaveFailures
 from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import a3c_codec, codec, contract
@@ -86,6 +86,7 @@ class A3CLearnerNode(Node):
         self.published_version = -1
         self.checkpoint_version = self.learner.version
         self.checkpoint_due = False
+        self.checkpoint_failures = SaveFailures(self.get_logger())
         self.started = time.monotonic()
 
         self.parameters_pub = self.create_publisher(
@@ -121,8 +122,10 @@ class A3CLearnerNode(Node):
     def save_checkpoint(self, why: str) -> None:
         if not self.config.save_path:
             return
-        self.learner.save(self.config.save_path)
-        self.checkpoint_version = self.learner.version
+        self.checkpoint_version = self.learner.version   # due again after checkpoint_every
+        if not self.checkpoint_failures.attempt(
+                self.config.save_path, lambda: self.learner.save(self.config.save_path)):
+            return
         self.get_logger().info(f'checkpoint ({why}): {self.config.save_path} at version '
                                f'{self.learner.version}')
 
@@ -177,6 +180,7 @@ class A3CLearnerNode(Node):
         staleness = learner.staleness()
         now = time.monotonic()
         counters = dict(self.counters)
+        counters['checkpoint_failures'] = self.checkpoint_failures.count
         counters.update(
             version=learner.version, transitions_applied=learner.transitions,
             workers_seen=len(self.workers),

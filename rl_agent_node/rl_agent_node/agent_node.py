@@ -28,7 +28,7 @@ from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, EnvSpec, build_algorithm
 from rl_agent_node.convergence import ConvergenceConfig, make_rule
 from rl_agent_node.run_binding import Follow, Graph, Refusal, RunBinding
-from rl_core.checkpoint import CheckpointError
+from rl_core.checkpoint import CheckpointError, SaveFailures
 from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
 from rl_msgs_py import codec, contract, model_codec, view_codec
@@ -309,6 +309,7 @@ class AgentNode(Node):
                          'description_resubscriptions': 0, 'env_releases': 0}
         self.last_checkpoint_episodes = 0
         self.checkpoint_due = False
+        self.checkpoint_failures = SaveFailures(self.get_logger())
         self.snapshot_transitions = -1
 
         self.stats_pub = self.create_publisher(
@@ -411,10 +412,15 @@ class AgentNode(Node):
         if not self.config.save_path or self.core is None:
             return
         core = self.core
-        checkpoints.save(self.config.save_path, checkpoints.AgentState(
+        path = self.config.save_path
+        state = checkpoints.AgentState(
             self.config.algorithm, core.train_episodes_done, core.episodes_done, core.mode,
-            convergence={} if core.rule is None else core.rule.state_dict()), core.algorithm)
+            convergence={} if core.rule is None else core.rule.state_dict())
+        # Due again only after checkpoint_every more episodes, written or not.
         self.last_checkpoint_episodes = core.train_episodes_done
+        if not self.checkpoint_failures.attempt(
+                path, lambda: checkpoints.save(path, state, core.algorithm)):
+            return
         self.get_logger().info(f'checkpoint ({why}): {self.config.save_path} after '
                                f'{core.train_episodes_done} training episodes')
 
@@ -694,6 +700,7 @@ class AgentNode(Node):
         counters = self.stream_counters()
         counters['following'] = sum(s.server is not None for s in self.streams)
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
+        counters['checkpoint_failures'] = self.checkpoint_failures.count
         if self.gradient_link is not None:
             counters.update(self.gradient_link.counters)
         hot = hot_path.stats(self)
@@ -726,6 +733,8 @@ class AgentNode(Node):
         # WARN with a warning; otherwise the codec's rule (anything rejected or lost).
         # (the missing writer binding was logged at start-up: here in every message only)
         warnings += [] if self.writers_bound else [writer_ids.UNBOUND]
+        # (and a failing checkpoint was logged at ERROR when the failures began)
+        warnings += ['checkpoints cannot be written'] if self.checkpoint_failures.streak else []
         level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
             f'{self.get_fully_qualified_name()}: env input', self.config.algorithm, counters,

@@ -7,7 +7,9 @@ document beside them. ``kind`` says what saved it (``q_learning``, ``a3c_learner
 file that is not ours is refused with a clear message, never with numpy's "pickled data" one.
 
 Writing goes to a temporary file in the same directory, is flushed and fsynced, then renamed
-over the target: a crash at any moment leaves either the old checkpoint or the new one.
+over the target: a crash at any moment leaves either the old checkpoint or the new one. A save
+that fails (a full disk) leaves the old one and no temporary file; :class:`SaveFailures` is how
+a node carries on past it.
 """
 from __future__ import annotations
 
@@ -52,6 +54,36 @@ def save(path: str, kind: str, values: dict) -> None:
              json=np.array(json.dumps(plain, sort_keys=True)), **arrays)
     with atomic_file(path, 'wb') as f:
         f.write(buffer.getvalue())
+
+
+class SaveFailures:
+    """Checkpoints of a running node that cannot be written (a full disk, a directory gone):
+    the previous file stays as it was (the write is atomic) and nothing else stops. Each
+    failure is counted (:attr:`count`, for diagnostics); the first of a streak is logged at
+    ERROR, the next ones not, and the save that ends the streak at INFO."""
+
+    def __init__(self, logger):
+        self.logger = logger          # anything with .error() and .info(): rclpy's logger
+        self.count = 0
+        self.streak = 0               # failures since the last checkpoint written
+
+    def attempt(self, path: str, save) -> bool:
+        """Runs ``save()``; False when it raised an OSError (counted, logged once a streak)."""
+        try:
+            save()
+        except OSError as exc:
+            self.count += 1
+            self.streak += 1
+            if self.streak == 1:
+                self.logger.error(f'checkpoint {path} not written ({exc.strerror or exc}): '
+                                  f'the previous one is kept and the run goes on; the next '
+                                  f'failures are counted (checkpoint_failures), not logged')
+            return False
+        if self.streak:
+            self.logger.info(f'checkpoint {path} written again after {self.streak} that '
+                             f'could not be')
+        self.streak = 0
+        return True
 
 
 def load(path: str, kind: str | tuple[str, ...] | None = None) -> dict:

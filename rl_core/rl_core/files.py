@@ -19,12 +19,14 @@ def _umask() -> int:
 def atomic_file(path: str, mode: str = 'w', **kwargs):
     """A file object (``open(path, mode, **kwargs)``-like) whose content replaces ``path``
     when the block ends without an exception: a temporary file in the same directory, fsync,
-    rename, then fsync of the directory (so that the rename survives a crash too)."""
+    rename, then fsync of the directory (so that the rename survives a crash too). Any
+    exception (an OSError of a full disk while writing, flushing or syncing) removes the
+    temporary file and leaves ``path`` as it was."""
     directory = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', dir=directory)
-    os.chmod(tmp, 0o666 & ~_umask())   # mkstemp's 0600 would hide results from other users
     try:
         with os.fdopen(fd, mode, **kwargs) as f:
+            os.fchmod(fd, 0o666 & ~_umask())   # mkstemp's 0600 would hide results from others
             yield f
             f.flush()
             os.fsync(f.fileno())
