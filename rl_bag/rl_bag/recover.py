@@ -1,25 +1,31 @@
 """``ros2 run rl_bag recover BAG``: repairs, in place, the files of a bag cut off by a crash.
 
 Each ``.mcap`` of the bag that was not closed properly (no summary, no footer: a recorder killed
-with SIGKILL, a full disk) is rewritten as a complete MCAP: every message of its readable chunks with its schemas, channels (QoS and type hash as recorded) and metadata
-records, a ``rosbag2`` record that tells what the bag now holds, the summary and the footer, so
-every reader (rosbags, mcap's seeking reader, ros2 bag) reads it. The damaged original stays
-beside it as ``NAME.mcap.damaged``, a name no reader picks up; files closed properly are left
-as they are. ``reindex BAG`` then rebuilds metadata.yaml.
+with SIGKILL, or one that could not even seal its file on a full disk) is rewritten as a
+complete MCAP: every message of its readable chunks with its schemas, channels (QoS and type
+hash as recorded) and metadata records, a ``rosbag2`` record that tells what the bag now holds,
+the summary and the footer, so every reader (rosbags, mcap's seeking reader, ros2 bag) reads
+it. The damaged original stays beside it as ``NAME.mcap.damaged``, a name no reader picks up;
+files closed properly are left as they are. ``reindex BAG`` then rebuilds metadata.yaml.
+
+A copy that cannot be written (a full disk) is removed again: that file is left exactly as it
+was, and one line says so (exit status 1). A killed recorder's reserve file (``.reserve``, its
+room to close the bag) is deleted first: that room is what the copy needs.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 
 from mcap.writer import Writer
 
 from rl_bag.bag_index import MetadataBuilder
 from rl_bag.cli_common import guarded
-from rl_bag.mcap_file import FileReport, McapFile
+from rl_bag.mcap_file import BagError, FileReport, McapFile
 from rl_bag.metadata import ROSBAG2_RECORD
 from rl_bag.reindex import mcap_files
-from rl_bag.writer import COMPRESSIONS, LIBRARY, PROFILE, WriterOptions
+from rl_bag.writer import COMPRESSIONS, LIBRARY, PROFILE, RESERVE_NAME, WriterOptions
 
 DAMAGED_SUFFIX = '.damaged'
 
@@ -70,6 +76,26 @@ def rewrite(path: str, builder: MetadataBuilder, relative_path: str) -> tuple[Fi
     tmp = path + '.recovering'
     if os.path.exists(tmp):
         os.remove(tmp)      # left by a recover that was itself interrupted
+    try:
+        report = _write_copy(tmp, source, builder, relative_path)
+        damaged = damaged_name(path)
+        os.link(path, damaged)      # the original is never absent, nor is NAME.mcap
+    except OSError as exc:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)          # no partial copy: the damaged file stays as it was
+        raise BagError(f'{path}: cannot write its repaired copy ({exc.strerror or exc}); '
+                       f'nothing was changed: free some space, or copy the bag to a disk '
+                       f'with room and recover it there') from None
+    os.replace(tmp, path)
+    directory = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
+    try:
+        os.fsync(directory)
+    finally:
+        os.close(directory)
+    return report, damaged
+
+
+def _write_copy(tmp: str, source: McapFile, builder: MetadataBuilder, relative_path: str):
     with open(tmp, 'xb') as stream:
         copy = _Copy(stream, source)
         report = builder.add_file(source, relative_path, copy.write)
@@ -83,15 +109,7 @@ def rewrite(path: str, builder: MetadataBuilder, relative_path: str) -> tuple[Fi
         copy.writer.finish()
         stream.flush()
         os.fsync(stream.fileno())
-    damaged = damaged_name(path)
-    os.link(path, damaged)          # the original is never absent, nor is NAME.mcap
-    os.replace(tmp, path)
-    directory = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-    try:
-        os.fsync(directory)
-    finally:
-        os.close(directory)
-    return report, damaged
+    return report
 
 
 def recover(path: str) -> list[str]:
@@ -102,6 +120,8 @@ def recover(path: str) -> list[str]:
     else:
         bag_dir, names = path, mcap_files(path)
     builder, lines = MetadataBuilder(), []
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(os.path.join(bag_dir, RESERVE_NAME))   # a killed recorder's: room to work
     for name in names:
         file_path = os.path.join(bag_dir, name)
         if McapFile(file_path).closed():

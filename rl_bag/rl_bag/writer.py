@@ -8,25 +8,43 @@ a ``rosbag2`` metadata record with ``serialized_metadata``, and the summary sect
 
 Crash tolerance: :meth:`BagWriter.flush` closes the chunk in progress and fsyncs, so a file
 killed at any moment is a valid MCAP data section up to the last flush (no footer). The
-reader in :mod:`rl_bag.reader` recovers such files. Pure: no rclpy.
+reader in :mod:`rl_bag.reader` recovers such files.
+
+A full disk (any OSError writing the bag): :class:`BagWriter` raises :class:`BagCutShort` once,
+after closing the bag at what is on disk: the file is cut after its last whole record and sealed
+with summary and footer in place (:mod:`rl_bag.seal`), ``metadata.yaml`` rebuilt from the files;
+the room for that is kept from the start in a reserve file beside the bag's files
+(``WriterOptions.reserve_size``), freed first. What the writer held in memory (the chunk in
+progress: what arrived since the last flush) is lost. Pure: no rclpy.
 """
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 from dataclasses import dataclass, field
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from rl_bag import __name__ as _package
+from rl_bag.mcap_file import BagError
 from rl_bag.metadata import ROSBAG2_RECORD, BagMetadata, FileInfo, TopicInfo
 from rl_bag.msgdefs import MessageDefinition
 from rl_bag.qos import serialize_profiles
+from rl_bag.seal import seal
 
 PROFILE = 'ros2'
 LIBRARY = f'{_package} 0.1.0; {LIBRARY_IDENTIFIER}'
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'none': CompressionType.NONE}
 # rosbag2 refuses split sizes below what one chunk may reach; so do we.
 MIN_SPLIT_SIZE = 64 * 1024
+# The bag's room to close on a full disk (summary, metadata.yaml), freed when it closes.
+RESERVE_NAME = '.reserve'
+
+
+class BagCutShort(Exception):
+    """The bag could not be extended (a full disk) and was closed at what was on disk; the
+    message says, in one sentence, what was kept and what still needs doing."""
 
 
 class BagExistsError(FileExistsError):
@@ -39,6 +57,7 @@ class WriterOptions:
     max_file_duration: int = 0     # ns of log time per file; 0: never split by duration
     compression: str = 'zstd'      # zstd (rosbag2's zstd_fast/zstd_small presets) or none
     chunk_size: int = 768 * 1024   # libmcap's default, which rosbag2 keeps
+    reserve_size: int = 1024 * 1024   # bytes kept to close the bag on a full disk; 0: none
     custom_data: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -46,7 +65,8 @@ class WriterOptions:
             raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}')
         if self.max_file_size and self.max_file_size < MIN_SPLIT_SIZE:
             raise ValueError(f'max_file_size must be 0 or at least {MIN_SPLIT_SIZE} bytes')
-        if self.max_file_size < 0 or self.max_file_duration < 0 or self.chunk_size <= 0:
+        if self.max_file_size < 0 or self.max_file_duration < 0 or self.chunk_size <= 0 \
+                or self.reserve_size < 0:
             raise ValueError('sizes and durations must be positive')
 
 
@@ -91,6 +111,19 @@ class _McapFile:
         os.fsync(self.stream.fileno())
         self.stream.close()
 
+    def abandon(self) -> None:
+        """Closes the file without writing what the writer still buffers: its descriptor
+        is pointed at /dev/null first, so the buffered bytes cannot land after a seal."""
+        if self.stream.closed:
+            return
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, self.stream.fileno())
+        finally:
+            os.close(null)
+        with contextlib.suppress(OSError, ValueError):
+            self.stream.close()
+
 
 class BagWriter:
     """A rosbag2 bag directory being written. Not thread-safe: call from one thread."""
@@ -108,8 +141,15 @@ class BagWriter:
         self.definitions: dict[str, MessageDefinition] = {}
         self.run_metadata: list[tuple[str, dict]] = []  # repeated into every split file
         self.closed = False
+        self.messages_given = 0     # write() calls, kept or not
         self._file: _McapFile | None = None
-        self._open_file()
+        self._reserve = os.path.join(self.bag_dir, RESERVE_NAME)
+        _allocate(self._reserve, self.options.reserve_size)
+        try:
+            self._open_file()
+        except OSError:
+            _remove(self._reserve)
+            raise
 
     # --- files ---------------------------------------------------------------------------
 
@@ -157,7 +197,8 @@ class BagWriter:
             return
         self.topics[topic.name] = topic
         self.definitions.setdefault(topic.type, definition)
-        self._file.add_topic(topic, self.definitions[topic.type])
+        with self._writing():
+            self._file.add_topic(topic, self.definitions[topic.type])
 
     def has_topic(self, name: str) -> bool:
         return name in self.topics
@@ -165,12 +206,14 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time: int, publish_time: int = 0,
               sequence: int = 0) -> None:
         info = self.topics[topic]
-        if self._should_split(log_time):
-            self._close_file()
-            self._open_file()
-        self._file.writer.add_message(
-            channel_id=self._file.channel_ids[topic], log_time=log_time, data=data,
-            publish_time=publish_time, sequence=sequence & 0xFFFF_FFFF)
+        self.messages_given += 1
+        with self._writing():
+            if self._should_split(log_time):
+                self._close_file()
+                self._open_file()
+            self._file.writer.add_message(
+                channel_id=self._file.channel_ids[topic], log_time=log_time, data=data,
+                publish_time=publish_time, sequence=sequence & 0xFFFF_FFFF)
         info.message_count += 1
         self.metadata.files[-1].add_message(log_time)
         self.metadata.add_message(log_time)
@@ -179,12 +222,14 @@ class BagWriter:
         """A run metadata record (MCAP Metadata), repeated into each later split file."""
         data = {str(k): str(v) for k, v in data.items()}
         self.run_metadata.append((name, data))
-        self._file.writer.add_metadata(name, data)
+        with self._writing():
+            self._file.writer.add_metadata(name, data)
 
     def flush(self, fsync: bool = True) -> None:
         """Closes the chunk in progress and puts everything on disk."""
         if not self.closed:
-            self._file.flush(fsync)
+            with self._writing():
+                self._file.flush(fsync)
 
     @property
     def current_file(self) -> str:
@@ -193,7 +238,75 @@ class BagWriter:
     def close(self) -> BagMetadata:
         if self.closed:
             return self.metadata
-        self._close_file()
-        self.metadata.write(self.bag_dir)
+        with self._writing():
+            self._close_file()
+            _remove(self._reserve)
+            self.metadata.write(self.bag_dir)
         self.closed = True
         return self.metadata
+
+    # --- a full disk ----------------------------------------------------------------------
+
+    @contextlib.contextmanager
+    def _writing(self):
+        """Any OSError inside closes the bag at what is on disk and raises BagCutShort."""
+        if self.closed:
+            raise BagCutShort(f'{self.bag_dir}: the bag is closed')
+        try:
+            yield
+        except OSError as exc:
+            raise BagCutShort(self._cut_short(exc)) from None
+
+    def _cut_short(self, exc: OSError) -> str:
+        """Seals the file being written, rebuilds metadata.yaml; the sentence for a person."""
+        from rl_bag.reindex import reindex    # reindex reads bags: not needed to write them
+        self.closed = True
+        path = self._file.path if self._file else ''
+        if self._file is not None:
+            self._file.abandon()
+            self._file = None
+        _remove(self._reserve)
+        what = f'{self.bag_dir}: cannot write {os.path.basename(path) or "the bag"} ' \
+               f'({exc.strerror or exc})'
+        if not path or not os.path.exists(path):
+            return f'{what}; nothing was recorded'
+        try:
+            sealed = seal(path)
+        except (OSError, ValueError, BagError) as seal_exc:
+            return f'{what}; could not write its summary either ({seal_exc}): run ' \
+                   f'recover {self.bag_dir} on a disk with room, then reindex'
+        try:
+            metadata, _ = reindex(self.bag_dir)
+        except (OSError, ValueError, BagError) as meta_exc:
+            return f'{what}; closed it after its last whole chunk ({sealed.messages} ' \
+                   f'messages), but metadata.yaml could not be written ({meta_exc}): run ' \
+                   f'reindex {self.bag_dir}'
+        self.metadata = metadata
+        lost = self.messages_given - metadata.message_count
+        return f'{what}; closed the bag after its last whole chunk: {metadata.message_count} ' \
+               f'messages kept in {len(metadata.files)} file(s), the {lost} received since ' \
+               f'the last flush lost'
+
+
+def _allocate(path: str, size: int) -> None:
+    """A file of ``size`` bytes whose blocks are really taken (not a sparse hole)."""
+    if not size:
+        return
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    try:
+        try:
+            os.posix_fallocate(fd, 0, size)
+        except OSError as exc:
+            if exc.errno not in (errno.EOPNOTSUPP, errno.EINVAL):
+                raise
+            os.write(fd, bytes(size))
+    except OSError:
+        os.close(fd)
+        os.remove(path)
+        raise
+    os.close(fd)
+
+
+def _remove(path: str) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        os.remove(path)
