@@ -9,6 +9,10 @@
     call the env's reset service; run; stop the nodes
     stop the recorder last (SIGINT): it takes what is still queued, then closes the bag.
 
+A recorder whose bag was cut short (a full disk) closes it, says so in one line and exits with
+``EXIT_BAG_CUT_SHORT``: :attr:`Recording.may_end`, for a launcher that carries on without it
+(``start_run(..., recorder_options={'may_end': recording.may_end, ...})``).
+
 Why: the recorder's subscriptions are volatile, so a message published before the recorder has
 matched its writer is not in the bag. Only the reset starts the episodes, and it is called when
 every writer of the run is matched (``rl_runtime.run_launch.start_run`` does all of this).
@@ -21,6 +25,7 @@ import time
 
 from ament_index_python.packages import get_package_prefix
 
+from rl_bag.writer import EXIT_BAG_CUT_SHORT
 from rl_msgs_py import contract
 
 
@@ -35,6 +40,8 @@ def default_bag_name(prefix: str = 'run') -> str:
 
 class Recording:
     """One bag to be recorded: where it goes and how to start and await its recorder."""
+
+    may_end = (EXIT_BAG_CUT_SHORT,)     # the recorder's exit when its bag was cut short
 
     def __init__(self, bags_dir: str = 'bags', name: str | None = None,
                  namespace: str | None = None, ready_dir: str | None = None,
@@ -73,6 +80,12 @@ class Recording:
         harvested = set(state.get('parameters', ()))
         return all(state.get('matched', {}).get(self._absolute(t), 0) > 0 for t in topics) \
             and all(self._absolute(n) in harvested for n in nodes)
+
+    @staticmethod
+    def why_ended(log: str) -> str:
+        """What the recorder said when it ended (its last ``recorder:`` line), from its log."""
+        said = [line for line in log.splitlines() if line.startswith('recorder: ')]
+        return said[-1][len('recorder: '):] if said else 'the recorder ended'
 
     def _absolute(self, name: str) -> str:
         return name if name.startswith('/') else contract.qualified(self.namespace or '', name)

@@ -13,9 +13,13 @@ time, publish time = the publisher's source timestamp, as ``ros2 bag record`` do
   loses at most that much. SIGINT, SIGTERM and SIGHUP close the bag properly.
 * The run's metadata (git commit, host, package versions, every node's parameters through
   :mod:`rl_bag.parameter_harvest`, the env description) goes into MCAP metadata records.
+* A bag that cannot be extended (a full disk, any OSError on its files) ends the recording: the
+  writer closes it at what is on disk (:class:`rl_bag.writer.BagCutShort`), one line on stderr
+  says what was kept, and the recorder exits with :data:`EXIT_BAG_CUT_SHORT`.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -36,9 +40,10 @@ from rl_bag.run_info import (DESCRIPTION_RECORD, PACKAGES_RECORD, PARAMETERS_REC
 from rl_bag.run_topics import RUN_TOPICS
 from rl_bag.take_loop import PolledGroup, RecordedTopic, never_called, take_batch
 from rl_bag.topic_selection import TopicSelection
-from rl_bag.writer import BagWriter, WriterOptions
+from rl_bag.writer import EXIT_BAG_CUT_SHORT, BagCutShort, BagWriter, WriterOptions
 from rl_msgs_py import contract
 from rl_core.config import ConfigError
+from rl_core.files import write_text_atomic
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 
@@ -183,23 +188,31 @@ class RecorderNode(Node):
         harvested = sorted(self.harvester.done)
         if (matched, harvested) != self.matched:
             self.matched = (matched, harvested)
-            write_ready_file(self.config.ready_file, self.bag_dir, matched, harvested)
+            try:
+                write_ready_file(self.config.ready_file, self.bag_dir, matched, harvested)
+            except OSError as exc:   # its disk is full: the launcher waiting for it says so
+                self.get_logger().warn(f'cannot write the ready file {self.config.ready_file}'
+                                       f' ({exc.strerror or exc})', once=True)
 
     # --- shutdown -------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Takes what is still queued, then closes the bag (summary, footer, metadata.yaml)."""
+        """Takes what is still queued, then closes the bag (summary, footer, metadata.yaml).
+        A bag cut short now (a full disk) is closed by the writer; main() says so."""
         if self.writer.closed:
             return
         try:
             for topic, data, info in take_batch(self.topics.values(), limit=None):
                 self.record(topic, data, info)
-        except Exception:  # noqa: BLE001 - the context may already be gone
+        except Exception:  # noqa: BLE001 - the context may already be gone (or the disk full)
             pass
         stats = {t.name: t.stats() for t in self.topics.values()}
-        self.writer.add_metadata(RECORDER_STATS_RECORD,
-                                 {'topics': json.dumps(stats, sort_keys=True)})
-        metadata = self.writer.close()
+        try:
+            self.writer.add_metadata(RECORDER_STATS_RECORD,
+                                     {'topics': json.dumps(stats, sort_keys=True)})
+            metadata = self.writer.close()
+        except BagCutShort:
+            return
         gaps = sum(s['sequence_gaps'] for s in stats.values())
         self.get_logger().info(
             f'closed {self.bag_dir}/: {metadata.message_count} messages on '
@@ -208,12 +221,9 @@ class RecorderNode(Node):
 
 
 def write_ready_file(path: str, bag_dir: str, matched: dict, parameters=()) -> None:
-    tmp = path + '.tmp'
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(tmp, 'w', encoding='utf-8') as f:
-        json.dump({'bag': os.path.abspath(bag_dir), 'pid': os.getpid(), 'matched': matched,
-                   'parameters': list(parameters)}, f)
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps({'bag': os.path.abspath(bag_dir), 'pid': os.getpid(),
+                                        'matched': matched, 'parameters': list(parameters)}))
 
 
 # ros2 bag record's options, each onto its parameter.
@@ -230,8 +240,22 @@ OPTIONS = (
 
 
 def main(args=None) -> int:
-    return run_bag_node(RecorderNode, 'recorder', RecorderConfig, OPTIONS,
-                        'Record topics to a rosbag2-compatible MCAP bag.', args)
+    recorders = []
+
+    def recorder(overrides) -> RecorderNode:
+        recorders.append(RecorderNode(overrides))
+        return recorders[-1]
+    try:
+        code = run_bag_node(recorder, 'recorder', RecorderConfig, OPTIONS,
+                            'Record topics to a rosbag2-compatible MCAP bag.', args)
+        cut_short = recorders[0].writer.cut_short if recorders else ''
+    except BagCutShort as exc:      # raised while recording (the bag is closed already)
+        cut_short = str(exc)
+    if not cut_short:
+        return code
+    with contextlib.suppress(OSError):      # stderr may be a log file on the full disk
+        print(f'recorder: {cut_short}', file=sys.stderr, flush=True)
+    return EXIT_BAG_CUT_SHORT
 
 
 if __name__ == '__main__':

@@ -42,6 +42,10 @@ MIN_SPLIT_SIZE = 64 * 1024
 RESERVE_NAME = '.reserve'
 
 
+# The exit status of a program whose bag was cut short (sysexits' EX_IOERR).
+EXIT_BAG_CUT_SHORT = 74
+
+
 class BagCutShort(Exception):
     """The bag could not be extended (a full disk) and was closed at what was on disk; the
     message says, in one sentence, what was kept and what still needs doing."""
@@ -141,6 +145,7 @@ class BagWriter:
         self.definitions: dict[str, MessageDefinition] = {}
         self.run_metadata: list[tuple[str, dict]] = []  # repeated into every split file
         self.closed = False
+        self.cut_short = ''            # why the bag was cut short ('' : it was not)
         self.messages_given = 0     # write() calls, kept or not
         self._file: _McapFile | None = None
         self._reserve = os.path.join(self.bag_dir, RESERVE_NAME)
@@ -251,11 +256,12 @@ class BagWriter:
     def _writing(self):
         """Any OSError inside closes the bag at what is on disk and raises BagCutShort."""
         if self.closed:
-            raise BagCutShort(f'{self.bag_dir}: the bag is closed')
+            raise BagCutShort(self.cut_short or f'{self.bag_dir}: the bag is closed')
         try:
             yield
         except OSError as exc:
-            raise BagCutShort(self._cut_short(exc)) from None
+            self.cut_short = self._cut_short(exc)
+            raise BagCutShort(self.cut_short) from None
 
     def _cut_short(self, exc: OSError) -> str:
         """Seals the file being written, rebuilds metadata.yaml; the sentence for a person."""

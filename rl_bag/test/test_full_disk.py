@@ -11,11 +11,13 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from rl_bag import recover as recover_module
+from rl_bag.launch import Recording
 from rl_bag.metadata import BagMetadata
 from rl_bag.reader import Bag
 from rl_bag.recover import recover
 from rl_bag.seal import seal
-from rl_bag.writer import RESERVE_NAME, BagCutShort, BagWriter, WriterOptions
+from rl_bag.writer import (EXIT_BAG_CUT_SHORT, RESERVE_NAME, BagCutShort, BagWriter,
+                           WriterOptions)
 
 
 @pytest.fixture
@@ -191,3 +193,23 @@ def test_recover_on_a_real_full_disk_leaves_no_partial_file(small_disk, capsys):
     assert sorted(os.listdir(bag_dir)) == before
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'No space left on device' in err
+
+
+def test_the_demo_says_why_the_recorder_ended_from_its_log():
+    log = ('[INFO] [recorder]: recording to bags/x/\n'
+           'recorder: bags/x: cannot write x_0.mcap (No space left on device); closed ...\n')
+    assert Recording.why_ended(log) == \
+        'bags/x: cannot write x_0.mcap (No space left on device); closed ...'
+    assert Recording.why_ended('') == 'the recorder ended'
+
+
+def test_the_recorder_says_in_one_line_that_its_bag_was_cut_short_and_exits_74(
+        monkeypatch, capsys):
+    from rl_bag import recorder
+
+    def cut_short(*args, **kwargs):
+        raise BagCutShort('bags/x: cannot write x_0.mcap (No space left on device); closed')
+    monkeypatch.setattr(recorder, 'run_bag_node', cut_short)
+    assert recorder.main([]) == EXIT_BAG_CUT_SHORT == 74
+    assert capsys.readouterr().err == \
+        'recorder: bags/x: cannot write x_0.mcap (No space left on device); closed\n'

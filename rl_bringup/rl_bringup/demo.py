@@ -16,7 +16,9 @@ recorder last: the bag is closed at the end of the evaluation, and it holds what
 sampled (its recorder keeps ``eval_per_env`` in the run metadata, so ``analyze`` prints the
 same success rate). Only then does it print the results beside the optimum and time
 the same training in one process with one env, with nothing else running. Ctrl-C, SIGTERM or
-SIGHUP stop every process too.
+SIGHUP stop every process too. A recorder that ends because its disk is full (its bag closed
+at what was on disk) stops nothing: the demo says in one line that the bag ended early and
+trains and evaluates on without it.
 """
 from __future__ import annotations
 
@@ -145,7 +147,9 @@ class Demo:
                           env_parameters=self.env_overrides,
                           agent_parameters=self.agent_overrides,
                           recorder_command=recording.command() if recording else None,
-                          recorder_ready=recording.matched if recording else None)
+                          recorder_ready=recording.matched if recording else None,
+                          recorder_options=dict(may_end=Recording.may_end,
+                                                on_end=self.bag_ended))
                 if recording:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
@@ -157,6 +161,7 @@ class Demo:
                 monitor.destroy_node()
                 # The agent, the env, then the recorder: the bag closes with the evaluation.
                 codes = launch.stop_all()
+                launch.report_ended()   # a bag that could not be closed at the end either
                 print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
                 if recording is not None:
                     print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
@@ -164,6 +169,12 @@ class Demo:
                           f'make play BAG={recording.bag_dir})')
         self.report()
         return 0
+
+    @staticmethod
+    def bag_ended(recorder) -> None:
+        """A recorder whose bag was cut short (a full disk): the run goes on without it."""
+        print(f'demo: the bag ended early, the run goes on without it: '
+              f'{Recording.why_ended(recorder.log())}', flush=True)
 
     def train_and_evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
         cfg = self.env_config
@@ -265,7 +276,7 @@ class Demo:
     @staticmethod
     def wait_for(launch: Launch, monitor: RunMonitor, predicate) -> None:
         while not monitor.spin_until(lambda: predicate() or bool(launch.failed()), 1.0):
-            pass
+            launch.report_ended()
         launch.check_alive()
 
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:

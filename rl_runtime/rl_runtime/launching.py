@@ -112,10 +112,16 @@ class NodeProcess:
     """One child process in its own process group, its output in ``log_path``."""
 
     def __init__(self, name: str, cmd: list[str], env: dict | None = None,
-                 log_path: str | None = None, stdout=None, stderr=None, preexec_fn=None):
+                 log_path: str | None = None, stdout=None, stderr=None, preexec_fn=None,
+                 may_end: tuple[int, ...] = (), on_end=None):
         self.name = name
         self.cmd = cmd
         self.log_path = log_path
+        # Exit codes with which this member may end on its own without failing the launch
+        # (a recorder whose bag was cut short), and what to call, once, when it does.
+        self.may_end = tuple(may_end)
+        self.on_end = on_end
+        self.end_reported = False
         log = open(log_path, 'w') if log_path else None
         self.popen = subprocess.Popen(cmd, env=env, stdout=log or stdout,
                                       stderr=log or stderr, stdin=subprocess.DEVNULL,
@@ -201,12 +207,23 @@ class Launch:
         return self.start(name or executable, [*prefix, *cmd], **kwargs)
 
     def failed(self) -> list[NodeProcess]:
-        return [p for p in self.processes if p.poll() not in (None, 0)]
+        return [p for p in self.processes if p.poll() not in (None, 0, *p.may_end)]
 
     def check_alive(self, chars: int = 3000) -> None:
-        """Raises :class:`NodeExited` for the first member that ended with an error."""
+        """Raises :class:`NodeExited` for the first member that ended with an error (a code
+        not in its ``may_end``); reports the others' ends first (:meth:`report_ended`)."""
+        self.report_ended()
         for proc in self.failed():
             raise NodeExited(proc.name, proc.poll(), proc.log(chars))
+
+    def report_ended(self) -> None:
+        """Calls ``on_end(process)``, once, for each member that ended with a ``may_end``
+        code."""
+        for proc in self.processes:
+            if proc.may_end and not proc.end_reported and proc.poll() in proc.may_end:
+                proc.end_reported = True
+                if proc.on_end is not None:
+                    proc.on_end(proc)
 
     def stop_all(self, timeout: float = 5.0) -> dict[str, int]:
         codes = {}

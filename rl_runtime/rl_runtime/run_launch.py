@@ -31,18 +31,23 @@ class RunStartError(RuntimeError):
 def start_run(launch: Launch, monitor: RunMonitor, namespace: str, *,
               params_file: str | None = None, env_parameters: dict | None = None,
               agent_parameters: dict | None = None, recorder_ready=None,
-              recorder_command: list[str] | None = None, timeout: float = 60.0,
-              start: bool = True) -> tuple[NodeProcess, NodeProcess]:
+              recorder_command: list[str] | None = None, recorder_options: dict | None = None,
+              timeout: float = 60.0, start: bool = True) -> tuple[NodeProcess, NodeProcess]:
     """Starts (the recorder,) the env node and the agent node in ``namespace`` and, with
     ``start``, the episodes once everything is matched. ``recorder_ready(topics, nodes=())``
     says whether the recorder has matched those topics and recorded those nodes' parameters
-    (``rl_bag.launch.Recording.matched``)."""
+    (``rl_bag.launch.Recording.matched``). ``recorder_options`` go to :meth:`Launch.start`:
+    with ``may_end`` the run goes on without a recorder that ended with such a code."""
     if recorder_command is not None:
-        recorder = launch.start('recorder', recorder_command)
+        recorder = launch.start('recorder', recorder_command, **(recorder_options or {}))
         if not monitor.spin_until(lambda: recorder_ready(()) or recorder.poll() is not None,
                                   timeout):
             raise RunStartError(f'the recorder did not get ready within {timeout:.0f} s')
         launch.check_alive()
+        waited = recorder_ready
+
+        def recorder_ready(topics, nodes=()) -> bool:   # a recorder gone waits for nothing
+            return recorder.poll() is not None or waited(topics, nodes=nodes)
     env = launch.node(*ENV_NODE, namespace=namespace, params_file=params_file,
                       parameters={**(env_parameters or {}), 'start': 'on_reset'})
     agent = launch.node(*AGENT_NODE, namespace=namespace, params_file=params_file,
