@@ -28,7 +28,8 @@ def test_sigkill_then_recover_and_reindex(run_harness, tmp_path):
     recorder.wait(10)
     for proc in (agent, env):
         proc.stop()
-    assert sorted(os.listdir(bag)) == ['killed_0.mcap']
+    # (and the room it kept to close the bag on a full disk, which recover deletes)
+    assert sorted(os.listdir(bag)) == ['.reserve', 'killed_0.mcap']
 
     tolerant = Bag(str(bag))
     expected = Counter(m.topic for m in tolerant.messages())

@@ -27,10 +27,11 @@ from dataclasses import dataclass, field
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from rl_bag import __name__ as _package
-from rl_bag.mcap_file import BagError
+from rl_bag.mcap_file import BagError, McapFile
 from rl_bag.metadata import ROSBAG2_RECORD, BagMetadata, FileInfo, TopicInfo
 from rl_bag.msgdefs import MessageDefinition
 from rl_bag.qos import serialize_profiles
+from rl_bag.reindex import reindex
 from rl_bag.seal import seal
 
 PROFILE = 'ros2'
@@ -40,8 +41,6 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'none': CompressionType.NONE}
 MIN_SPLIT_SIZE = 64 * 1024
 # The bag's room to close on a full disk (summary, metadata.yaml), freed when it closes.
 RESERVE_NAME = '.reserve'
-
-
 # The exit status of a program whose bag was cut short (sysexits' EX_IOERR).
 EXIT_BAG_CUT_SHORT = 74
 
@@ -211,14 +210,18 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time: int, publish_time: int = 0,
               sequence: int = 0) -> None:
         info = self.topics[topic]
+        if self.closed:
+            raise self._refusal()
         self.messages_given += 1
-        with self._writing():
+        try:   # (what _writing does, without a generator per message)
             if self._should_split(log_time):
                 self._close_file()
                 self._open_file()
             self._file.writer.add_message(
                 channel_id=self._file.channel_ids[topic], log_time=log_time, data=data,
                 publish_time=publish_time, sequence=sequence & 0xFFFF_FFFF)
+        except OSError as exc:
+            raise self._failed(exc) from None
         info.message_count += 1
         self.metadata.files[-1].add_message(log_time)
         self.metadata.add_message(log_time)
@@ -256,37 +259,44 @@ class BagWriter:
     def _writing(self):
         """Any OSError inside closes the bag at what is on disk and raises BagCutShort."""
         if self.closed:
-            raise BagCutShort(self.cut_short or f'{self.bag_dir}: the bag is closed')
+            raise self._refusal()
         try:
             yield
         except OSError as exc:
-            self.cut_short = self._cut_short(exc)
-            raise BagCutShort(self.cut_short) from None
+            raise self._failed(exc) from None
+
+    def _refusal(self) -> BagCutShort:
+        return BagCutShort(self.cut_short or f'{self.bag_dir}: the bag is closed')
+
+    def _failed(self, exc: OSError) -> BagCutShort:
+        self.cut_short = self._cut_short(exc)
+        return BagCutShort(self.cut_short)
 
     def _cut_short(self, exc: OSError) -> str:
-        """Seals the file being written, rebuilds metadata.yaml; the sentence for a person."""
-        from rl_bag.reindex import reindex    # reindex reads bags: not needed to write them
+        """Seals the last file, rebuilds metadata.yaml; the sentence for a person."""
         self.closed = True
-        path = self._file.path if self._file else ''
+        names = self.metadata.relative_file_paths
+        path = self._file.path if self._file else \
+            os.path.join(self.bag_dir, names[-1]) if names else ''
         if self._file is not None:
             self._file.abandon()
             self._file = None
         _remove(self._reserve)
         what = f'{self.bag_dir}: cannot write {os.path.basename(path) or "the bag"} ' \
                f'({exc.strerror or exc})'
-        if not path or not os.path.exists(path):
-            return f'{what}; nothing was recorded'
         try:
-            sealed = seal(path)
-        except (OSError, ValueError, BagError) as seal_exc:
+            if os.path.exists(path) and not McapFile(path).closed():
+                seal(path)
+        except BagError:      # not even a whole header: a file that holds nothing
+            os.remove(path)
+        except (OSError, ValueError) as seal_exc:
             return f'{what}; could not write its summary either ({seal_exc}): run ' \
                    f'recover {self.bag_dir} on a disk with room, then reindex'
         try:
             metadata, _ = reindex(self.bag_dir)
         except (OSError, ValueError, BagError) as meta_exc:
-            return f'{what}; closed it after its last whole chunk ({sealed.messages} ' \
-                   f'messages), but metadata.yaml could not be written ({meta_exc}): run ' \
-                   f'reindex {self.bag_dir}'
+            return f'{what}; closed it after its last whole chunk, but metadata.yaml could ' \
+                   f'not be written ({meta_exc}): run reindex {self.bag_dir}'
         self.metadata = metadata
         lost = self.messages_given - metadata.message_count
         return f'{what}; closed the bag after its last whole chunk: {metadata.message_count} ' \

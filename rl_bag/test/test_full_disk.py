@@ -106,14 +106,14 @@ def test_a_split_bag_cut_by_a_full_disk_keeps_its_closed_files(small_disk):
     given, flushed, cut = fill(bag_dir, WriterOptions(max_file_size=512 * 1024))
     files = BagMetadata.read(str(bag_dir)).relative_file_paths
     assert len(files) > 2
-    kept = []
     with AnyReader([bag_dir]) as reader:
         kept = [bytes(raw) for _, _, raw in reader.messages()]
+    seeking = []
     for name in files:
-        read_everywhere_file = bag_dir / name
-        with open(read_everywhere_file, 'rb') as f:
-            assert make_reader(f).get_summary() is not None
-    assert len(kept) >= flushed and kept == given[:len(kept)]
+        with open(bag_dir / name, 'rb') as f:
+            seeking += [m.data for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert seeking == kept and len(kept) >= flushed and kept == given[:len(kept)]
+    assert f'{len(kept)} messages kept in {len(files)} file(s)' in str(cut)
 
 
 def test_a_bag_whose_summary_cannot_be_written_either_says_to_recover_it(tmp_path,
@@ -213,3 +213,18 @@ def test_the_recorder_says_in_one_line_that_its_bag_was_cut_short_and_exits_74(
     assert recorder.main([]) == EXIT_BAG_CUT_SHORT == 74
     assert capsys.readouterr().err == \
         'recorder: bags/x: cannot write x_0.mcap (No space left on device); closed\n'
+
+
+def test_a_metadata_yaml_a_full_disk_refuses_at_close_leaves_the_files_closed(tmp_path,
+                                                                             monkeypatch):
+    writer, sent = write_bag(tmp_path / 'run', n=30, close=False)
+
+    def no_room(self, bag_dir):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(BagMetadata, 'write', no_room)
+    with pytest.raises(BagCutShort, match='metadata.yaml could not be written.*run reindex'):
+        writer.close()
+    monkeypatch.undo()
+    from rl_bag.reindex import reindex
+    reindex(str(tmp_path / 'run'))
+    assert read_everywhere(tmp_path / 'run', tmp_path / 'run' / 'run_0.mcap')[1:] == sent
