@@ -76,7 +76,7 @@ class SaveFailures:
             self.streak += 1
             if self.streak == 1:
                 self.logger.error(f'checkpoint {path} not written ({exc.strerror or exc}): '
-                                  f'the previous one is kept and the run goes on; the next '
+                                  f'any previous one is kept and the run goes on; the next '
                                   f'failures are counted (checkpoint_failures), not logged')
             return False
         if self.streak:
