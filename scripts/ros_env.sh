@@ -7,11 +7,11 @@ VENV="${RL_VENV:-$ROOT/.venv}"
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 export VIRTUAL_ENV="$VENV"
-# Safe by default: DDS discovery stays on this machine unless the user chose a range (with a
-# subnet-wide range any host of the LAN can see, and inject into, a run; see the README).
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # install/setup.bash reads unset variables; it is not written for `set -u`.
 # shellcheck disable=SC1091
 source "$ROOT/install/setup.bash"
 
-exec "$@"
+# Safe by default: unless the user chose SUBNET or a Fast DDS profile of their own, DDS stays on
+# this machine (LOCALHOST discovery and the loopback-only profile; docs/security.md). The rule
+# lives in rl_runtime.isolation, which our launchers apply too; it runs CMD.
+exec python -m rl_runtime.isolation "$@"

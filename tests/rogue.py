@@ -8,10 +8,12 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE flood-descriptions
     python tests/rogue.py NAMESPACE copy-descriptions
     python tests/rogue.py NAMESPACE inject-actions
+    python tests/rogue.py NAMESPACE eavesdrop
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
-line ``rogue: sent N ...`` (the figures a test reports) and exits 0.
+line ``rogue: received D descriptions S states`` and one ``rogue: sent N ...`` (the figures a
+test reports) and exits 0.
 """
 from __future__ import annotations
 
@@ -131,6 +133,7 @@ class Rogue:
         self.sent = 0
         self.answered = 0
         self.rate = 0.0           # flood messages a second (0: full speed)
+        self.received = {'descriptions': 0, 'states': 0}   # of the real env's
         self.figures = {}
 
     def wait_delivered(self, timeout_s: float = 2.0) -> None:
@@ -147,6 +150,7 @@ class Rogue:
             return
         if description.get('node') != 'rogue':     # not its own forgery
             self.description = description
+            self.received['descriptions'] += 1
 
     def spin(self, seconds: float):
         end = time.monotonic() + seconds
@@ -318,12 +322,48 @@ class Rogue:
             spin_once(self.node, timeout_sec=0.1)
 
 
+    def eavesdrop(self):
+        """The issue's attacker from another host: counts the descriptions and states of the
+        run it receives and answers every state at once with action 0, in the state's run and
+        with the agent id of the real agent's actions (as inject-actions does)."""
+        agent_id = []
+        pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
+                                         contract.STREAM_QOS)
+
+        def on_action(msg):
+            try:
+                batch = codec.decode_action(msg)
+            except codec.ContractError:
+                return
+            if not agent_id and batch.agent_id != 0:     # (its own, id 0, come back too)
+                agent_id.append(batch.agent_id)
+
+        def on_state(msg):
+            try:
+                batch = codec.decode_state(msg)
+            except codec.ContractError:
+                return
+            self.received['states'] += 1
+            n = len(batch)
+            pub.publish(codec.encode_action_raw(make_action_batch(
+                batch.env_index, batch.episode_id, batch.step_id, np.zeros(n, int),
+                batch.run_id, 0, agent_id[0] if agent_id else 0)))
+            self.sent += 1
+        self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
+                                      contract.STREAM_QOS, raw=True)
+        self.node.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
+                                      contract.STREAM_QOS, raw=True)
+        print('rogue: eavesdropping', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.1)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description', 'flood-descriptions',
-                                         'copy-descriptions', 'inject-actions'))
+                                         'copy-descriptions', 'inject-actions', 'eavesdrop'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -353,12 +393,16 @@ def main(argv=None) -> int:
             rogue.copy_descriptions()
         elif args.behaviour == 'inject-actions':
             rogue.inject_actions()
+        elif args.behaviour == 'eavesdrop':
+            rogue.eavesdrop()
         else:
             rogue.forge_description()
     except Stop:
         pass
     seconds = time.monotonic() - start
     rogue.wait_delivered()
+    print(f'rogue: received {rogue.received["descriptions"]} descriptions '
+          f'{rogue.received["states"]} states', flush=True)
     print(f'rogue: sent {rogue.sent} answered {rogue.answered} in {seconds:.1f} s', flush=True)
     rogue.node.destroy_node()
     rclpy.try_shutdown()

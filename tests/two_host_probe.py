@@ -3,7 +3,8 @@
     python two_host_probe.py NAMESPACE EPISODES OUT.json [TIMEOUT]
 
 Waits for the agent's latched Q-table and EPISODES evaluation episodes, then writes
-{"q_table": [[...]], "returns": [...], "lengths": [...]}; exit 1 on timeout.
+{"q_table": [[...]], "returns": [...], "lengths": [...], "env_status": {...}} (the env's last
+action-input diagnostics); exit 1 on timeout.
 """
 import json
 import sys
@@ -25,7 +26,8 @@ def main() -> int:
         with open(out, 'w') as f:
             json.dump({'q_table': None if monitor.q_table is None else monitor.q_table.tolist(),
                        'returns': [e['return'] for e in evals],
-                       'lengths': [e['length'] for e in evals]}, f)
+                       'lengths': [e['length'] for e in evals],
+                       'env_status': monitor.status('env_node: action input')}, f)
         return 0 if ok else 1
     finally:
         monitor.destroy_node()

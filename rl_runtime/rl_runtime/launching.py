@@ -25,9 +25,7 @@ import time
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-# The discovery range our launchers use when the user has set none: this machine only (an
-# open range lets any host of the subnet see, and inject into, a run).
-DEFAULT_DISCOVERY_RANGE = 'LOCALHOST'
+from rl_runtime.isolation import isolated_environment
 
 
 class ExecutableNotFound(RuntimeError):
@@ -101,11 +99,9 @@ def node_parameters(params_file: str, node: str) -> dict:
 
 
 def launch_environment(base: dict | None = None) -> dict:
-    """The environment children get: ``base`` (default: ours) with the discovery range
-    defaulted to this machine unless the user chose one."""
-    env = dict(os.environ if base is None else base)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', DEFAULT_DISCOVERY_RANGE)
-    return env
+    """The environment children get: ``base`` (default: ours) kept on this machine unless
+    the user chose otherwise (:func:`rl_runtime.isolation.isolated_environment`)."""
+    return isolated_environment(base)
 
 
 class NodeProcess:

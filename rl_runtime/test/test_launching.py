@@ -1,11 +1,65 @@
-"""The children of our launchers discover only this machine unless the user chose otherwise."""
+"""The children of our launchers stay on this machine unless the user chose otherwise: LOCALHOST
+discovery and the loopback-only Fast DDS profile (rl_runtime.isolation)."""
+import os
+import subprocess
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from rl_runtime.isolation import PROFILE_VARIABLES, isolated_environment, loopback_profile
 from rl_runtime.launching import launch_environment
+
+NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def test_discovery_stays_on_this_machine_by_default():
-    assert launch_environment({})['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    env = launch_environment({})
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == loopback_profile()
 
 
-def test_a_discovery_range_the_user_set_is_kept():
-    env = launch_environment({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET', 'ROS_DOMAIN_ID': '42'})
-    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET' and env['ROS_DOMAIN_ID'] == '42'
+@pytest.mark.parametrize('chosen', [{'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'},
+                                    {'FASTRTPS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+                                    {'FASTDDS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+                                    {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}])
+def test_what_the_user_chose_is_kept_and_opts_out_of_the_profile(chosen):
+    env = launch_environment({**chosen, 'ROS_DOMAIN_ID': '42'})
+    assert {k: env[k] for k in chosen} == chosen and env['ROS_DOMAIN_ID'] == '42'
+    assert all(env.get(v) in (None, chosen.get(v)) for v in PROFILE_VARIABLES)
+
+
+def test_the_profile_uses_only_loopback_udp_and_shared_memory():
+    profile = ET.parse(loopback_profile()).getroot()
+    kinds = {d.findtext('f:transport_id', namespaces=NS): d
+             for d in profile.iterfind('f:transport_descriptors/f:transport_descriptor', NS)}
+    participant, = profile.iterfind('f:participant', NS)
+    assert participant.get('is_default_profile') == 'true'
+    rtps = participant.find('f:rtps', NS)
+    assert rtps.findtext('f:useBuiltinTransports', namespaces=NS) == 'false'
+    used = [t.text for t in rtps.iterfind('f:userTransports/f:transport_id', NS)]
+    assert sorted(kinds[t].findtext('f:type', namespaces=NS) for t in used) == ['SHM', 'UDPv4']
+    udp, = (kinds[t] for t in used if kinds[t].findtext('f:type', namespaces=NS) == 'UDPv4')
+    assert [a.text for a in udp.iterfind('f:interfaceWhiteList/f:address', NS)] == ['127.0.0.1']
+    # Discovery: unicast to this host's loopback only (no multicast locator, no other peer).
+    builtin = rtps.find('f:builtin', NS)
+    assert builtin.find('f:metatrafficMulticastLocatorList', NS) is None
+    for locators in ('metatrafficUnicastLocatorList', 'initialPeersList'):
+        assert [a.text for a in builtin.iterfind(f'f:{locators}/f:locator/f:udpv4/f:address',
+                                                 NS)] == ['127.0.0.1']
+
+
+@pytest.mark.parametrize('chosen,expected', [({}, 'fastdds_loopback.xml'),
+                                             ({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}, ''),
+                                             ({'FASTRTPS_DEFAULT_PROFILES_FILE': '/mine.xml'},
+                                              '/mine.xml')])
+def test_ros_env_applies_the_same_rule(chosen, expected):
+    env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARIABLES
+           and k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
+    result = subprocess.run([os.path.join(ROOT, 'scripts', 'ros_env.sh'), 'sh', '-c',
+                             'echo "$FASTRTPS_DEFAULT_PROFILES_FILE"'], env={**env, **chosen},
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().endswith(expected) and (expected or not result.stdout.strip())
+    assert isolated_environment({**env, **chosen}).get(
+        'FASTRTPS_DEFAULT_PROFILES_FILE', '').endswith(expected)
