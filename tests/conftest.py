@@ -37,21 +37,19 @@ def pytest_collection_modifyitems(config, items):
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from ros_harness import DomainLease, RunHarness  # noqa: E402
+from ros_harness import DomainLease, RunHarness, keep_on_this_machine  # noqa: E402
 
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    """A ROS_DOMAIN_ID no other test run on this machine holds, localhost-only discovery.
+    """A ROS_DOMAIN_ID no other test run on this machine holds, and this machine only: the
+    environment a user gets from scripts/ros_env.sh without a range (the loopback profile).
 
     Sets both in this process's environment (for in-process rclpy) and yields the
     environment for child processes.
     """
     with DomainLease() as domain_id:
-        monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
-        monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
-        yield dict(os.environ)
+        yield keep_on_this_machine(monkeypatch, domain_id)
 
 
 @pytest.fixture

@@ -12,11 +12,25 @@ from rl_agent_node.q_learning import QLearningConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import run_in_process
 from rl_runtime.monitor import RunMonitor
+from rl_runtime.isolation import PROFILE_VARIABLES, isolated_environment
 from rl_runtime.launching import Launch, NodeProcess
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
 DOMAIN_IDS = range(1, 233)
 LOCK_DIR = os.path.join(tempfile.gettempdir(), 'rl_ros2_domains')
+
+
+def keep_on_this_machine(patch, domain_id: int) -> dict:
+    """Sets ``domain_id`` and what a user gets from scripts/ros_env.sh without a range (the
+    loopback profile) in this process's environment with ``patch`` (a pytest MonkeyPatch);
+    returns the environment for child processes."""
+    patch.setenv('ROS_DOMAIN_ID', str(domain_id))
+    for variable in ('ROS_STATIC_PEERS', 'ROS_AUTOMATIC_DISCOVERY_RANGE', *PROFILE_VARIABLES):
+        patch.delenv(variable, raising=False)
+    for variable, value in isolated_environment().items():
+        if os.environ.get(variable) != value:
+            patch.setenv(variable, value)
+    return dict(os.environ)
 
 
 class DomainLease:

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import rclpy
 from bag_helpers import copy_with_metadata
-from ros_harness import DomainLease
+from ros_harness import DomainLease, keep_on_this_machine
 
 from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning
@@ -37,10 +37,7 @@ TRAIN_EPISODES, EVAL_EPISODES = 300, 20
 def domain():
     """One leased ROS domain for the module's runs (the recording and the reruns)."""
     with DomainLease() as domain_id, pytest.MonkeyPatch.context() as patch:
-        patch.setenv('ROS_DOMAIN_ID', str(domain_id))
-        patch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        patch.delenv('ROS_STATIC_PEERS', raising=False)
-        yield dict(os.environ)
+        yield keep_on_this_machine(patch, domain_id)
 
 
 @pytest.fixture(scope='module')

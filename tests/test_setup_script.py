@@ -33,7 +33,8 @@ def test_rerun_with_nothing_changed_is_quick():
     print(f'no-op setup took {time.monotonic() - start:.1f} s')
 
 
-@pytest.mark.parametrize('chosen,expected', [(None, 'LOCALHOST'), ('SUBNET', 'SUBNET')])
+# (without a range, the loopback profile and SYSTEM_DEFAULT: rl_runtime/test/test_launching.py)
+@pytest.mark.parametrize('chosen,expected', [(None, 'SYSTEM_DEFAULT'), ('SUBNET', 'SUBNET')])
 def test_ros_env_keeps_discovery_on_this_machine_unless_the_user_chose(chosen, expected):
     env = {k: v for k, v in os.environ.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
     if chosen:

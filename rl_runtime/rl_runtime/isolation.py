@@ -3,12 +3,15 @@ every process our scripts and launchers start (``scripts/ros_env.sh`` runs its c
 ``python -m rl_runtime.isolation CMD...``; ``rl_runtime.launching`` calls
 :func:`isolated_environment`).
 
-Unless the user chose otherwise, discovery is limited to this machine
-(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) *and* Fast DDS gets the shipped loopback profile
-(``config/fastdds_loopback.xml``: shared memory and UDP bound to 127.0.0.1 only). LOCALHOST on
+Unless the user chose ``SUBNET``, a profile file of their own or another RMW (which the profile
+does not configure), Fast DDS gets the shipped loopback profile (``config/fastdds_loopback.xml``:
+shared memory and UDP bound to 127.0.0.1 only, discovery by unicast to this host's loopback
+ports) and the range ``SYSTEM_DEFAULT``, which leaves the profile as it is. ``LOCALHOST`` on
 its own limits automatic discovery only: a host that names this one in ``ROS_STATIC_PEERS``
-still reaches the run. The user opts out by choosing ``SUBNET`` or a profile file of their own
-(or another RMW, which the profile does not configure).
+still reaches the run; and beside a profile it makes rmw_fastrtps add a UDP transport of its
+own on every interface (rmw_fastrtps_shared_cpp ``create_participant``), so with the profile
+the range is never left at ``LOCALHOST``. With ``SUBNET`` or a profile of their own the
+range defaults to ``LOCALHOST``.
 """
 from __future__ import annotations
 
@@ -18,8 +21,10 @@ import sys
 RANGE_VARIABLE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
 # Fast DDS 2 reads the first; Fast DDS 3 the second. Either set means the user chose a profile.
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
-# The discovery range when the user has set none: this machine only.
+# The discovery range when the user has set none and the loopback profile does not apply.
 DEFAULT_DISCOVERY_RANGE = 'LOCALHOST'
+# The range that lets rmw_fastrtps take the loopback profile unchanged.
+PROFILE_DISCOVERY_RANGE = 'SYSTEM_DEFAULT'
 FAST_DDS_RMW = 'rmw_fastrtps_cpp'
 
 
@@ -36,22 +41,26 @@ def loopback_profile() -> str | None:
 
 def uses_loopback_profile(env) -> bool:
     """Whether ``env`` gives Fast DDS the shipped loopback profile."""
-    return bool(env.get(PROFILE_VARIABLES[0])) and env[PROFILE_VARIABLES[0]] == loopback_profile()
+    profile = env.get(PROFILE_VARIABLES[0])
+    return bool(profile) and profile == loopback_profile()
 
 
 def isolated_environment(base=None) -> dict:
-    """``base`` (default: ours) with the discovery range defaulted to this machine and, unless
-    the user chose ``SUBNET``, a profile of their own or another RMW, the loopback profile."""
+    """``base`` (default: ours) with the loopback profile (and ``SYSTEM_DEFAULT``) unless the
+    user chose ``SUBNET``, a profile of their own or another RMW; then with the discovery
+    range defaulted to ``LOCALHOST``."""
     env = dict(os.environ if base is None else base)
-    env.setdefault(RANGE_VARIABLE, DEFAULT_DISCOVERY_RANGE)
-    if env[RANGE_VARIABLE] == 'SUBNET' or any(env.get(v) for v in PROFILE_VARIABLES) \
-            or env.get('RMW_IMPLEMENTATION', FAST_DDS_RMW) != FAST_DDS_RMW:
-        return env
-    profile = loopback_profile()
-    if profile is None:
-        raise RuntimeError('rl_runtime is not installed (no share/rl_runtime/config/'
-                           'fastdds_loopback.xml in AMENT_PREFIX_PATH): run `make setup`')
-    env[PROFILE_VARIABLES[0]] = profile
+    if not uses_loopback_profile(env):
+        if env.get(RANGE_VARIABLE) == 'SUBNET' or any(env.get(v) for v in PROFILE_VARIABLES) \
+                or env.get('RMW_IMPLEMENTATION', FAST_DDS_RMW) != FAST_DDS_RMW:
+            env.setdefault(RANGE_VARIABLE, DEFAULT_DISCOVERY_RANGE)
+            return env
+        profile = loopback_profile()
+        if profile is None:
+            raise RuntimeError('rl_runtime is not installed (no share/rl_runtime/config/'
+                               'fastdds_loopback.xml in AMENT_PREFIX_PATH): run `make setup`')
+        env[PROFILE_VARIABLES[0]] = profile
+    env[RANGE_VARIABLE] = PROFILE_DISCOVERY_RANGE
     return env
 
 

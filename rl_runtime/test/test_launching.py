@@ -13,10 +13,13 @@ NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def test_discovery_stays_on_this_machine_by_default():
-    env = launch_environment({})
-    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+@pytest.mark.parametrize('chosen', [{}, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}])
+def test_discovery_stays_on_this_machine_by_default(chosen):
+    env = launch_environment(chosen)
     assert env['FASTRTPS_DEFAULT_PROFILES_FILE'] == loopback_profile()
+    # (LOCALHOST would make rmw_fastrtps add a UDP transport on every interface)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+    assert launch_environment(env) == env
 
 
 @pytest.mark.parametrize('chosen', [{'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'},
@@ -27,6 +30,8 @@ def test_what_the_user_chose_is_kept_and_opts_out_of_the_profile(chosen):
     env = launch_environment({**chosen, 'ROS_DOMAIN_ID': '42'})
     assert {k: env[k] for k in chosen} == chosen and env['ROS_DOMAIN_ID'] == '42'
     assert all(env.get(v) in (None, chosen.get(v)) for v in PROFILE_VARIABLES)
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == chosen.get('ROS_AUTOMATIC_DISCOVERY_RANGE',
+                                                              'LOCALHOST')
 
 
 def test_the_profile_uses_only_loopback_udp_and_shared_memory():
