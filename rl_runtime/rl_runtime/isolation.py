@@ -50,16 +50,20 @@ def isolated_environment(base=None) -> dict:
     user chose ``SUBNET``, a profile of their own or another RMW; then with the discovery
     range defaulted to ``LOCALHOST``."""
     env = dict(os.environ if base is None else base)
-    if not uses_loopback_profile(env):
-        if env.get(RANGE_VARIABLE) == 'SUBNET' or any(env.get(v) for v in PROFILE_VARIABLES) \
-                or env.get('RMW_IMPLEMENTATION', FAST_DDS_RMW) != FAST_DDS_RMW:
-            env.setdefault(RANGE_VARIABLE, DEFAULT_DISCOVERY_RANGE)
+    if uses_loopback_profile(env):
+        if env.get(RANGE_VARIABLE) != 'SUBNET':
+            env[RANGE_VARIABLE] = PROFILE_DISCOVERY_RANGE
             return env
-        profile = loopback_profile()
-        if profile is None:
-            raise RuntimeError('rl_runtime is not installed (no share/rl_runtime/config/'
-                               'fastdds_loopback.xml in AMENT_PREFIX_PATH): run `make setup`')
-        env[PROFILE_VARIABLES[0]] = profile
+        del env[PROFILE_VARIABLES[0]]   # ours, inherited: the user now opens the run
+    if env.get(RANGE_VARIABLE) == 'SUBNET' or any(env.get(v) for v in PROFILE_VARIABLES) \
+            or env.get('RMW_IMPLEMENTATION', FAST_DDS_RMW) != FAST_DDS_RMW:
+        env.setdefault(RANGE_VARIABLE, DEFAULT_DISCOVERY_RANGE)
+        return env
+    profile = loopback_profile()
+    if profile is None:
+        raise RuntimeError('rl_runtime is not installed (no share/rl_runtime/config/'
+                           'fastdds_loopback.xml in AMENT_PREFIX_PATH): run `make setup`')
+    env[PROFILE_VARIABLES[0]] = profile
     env[RANGE_VARIABLE] = PROFILE_DISCOVERY_RANGE
     return env
 

@@ -34,6 +34,14 @@ def test_what_the_user_chose_is_kept_and_opts_out_of_the_profile(chosen):
                                                               'LOCALHOST')
 
 
+def test_subnet_opens_a_run_that_inherited_the_profile():
+    """A shell started through scripts/ros_env.sh has the profile; SUBNET chosen there wins."""
+    inherited = launch_environment({})
+    env = launch_environment({**inherited, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
+    assert not any(env.get(v) for v in PROFILE_VARIABLES)
+
+
 def test_the_profile_uses_only_loopback_udp_and_shared_memory():
     profile = ET.parse(loopback_profile()).getroot()
     kinds = {d.findtext('f:transport_id', namespaces=NS): d
