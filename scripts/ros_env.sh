@@ -12,6 +12,6 @@ export VIRTUAL_ENV="$VENV"
 source "$ROOT/install/setup.bash"
 
 # Safe by default: unless the user chose SUBNET or a Fast DDS profile of their own, DDS stays on
-# this machine (LOCALHOST discovery and the loopback-only profile; docs/security.md). The rule
-# lives in rl_runtime.isolation, which our launchers apply too; it runs CMD.
+# this machine (the loopback-only profile; docs/security.md). The rule lives in
+# rl_runtime.isolation, which our launchers apply too (one interpreter start); it runs CMD.
 exec python -m rl_runtime.isolation "$@"

@@ -6,7 +6,8 @@
   transport still listens on every interface, so a host naming this one as a static peer
   reaches the run. Here the only transports are shared memory and UDP bound to 127.0.0.1:
   nothing is sent to, or received from, another host. Discovery is unicast to the loopback
-  ports of this domain (no multicast), as LOCALHOST does.
+  ports of this domain (no multicast), as LOCALHOST does; the range is set to SYSTEM_DEFAULT
+  with it, since LOCALHOST would make rmw_fastrtps add a UDP transport on every interface.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
