@@ -3,8 +3,8 @@
     python two_host_probe.py NAMESPACE EPISODES OUT.json [TIMEOUT]
 
 Waits for the agent's latched Q-table and EPISODES evaluation episodes, then writes
-{"q_table": [[...]], "returns": [...], "lengths": [...], "env_status": {...}} (the env's last
-action-input diagnostics); exit 1 on timeout.
+{"q_table": [[...]], "returns": [...], "lengths": [...], "env_status": {...}} (the env's
+action-input diagnostics, the first sent after all that arrived); exit 1 on timeout.
 """
 import json
 import sys
@@ -12,6 +12,8 @@ import sys
 import rclpy
 
 from rl_runtime.monitor import RunMonitor
+
+ENV_STATUS = 'env_node: action input'
 
 
 def main() -> int:
@@ -22,12 +24,15 @@ def main() -> int:
     try:
         ok = monitor.spin_until(lambda: monitor.q_table is not None
                                 and len(monitor.evaluation_episodes()) >= episodes, timeout)
+        before = monitor.status(ENV_STATUS)
+        ok = ok and monitor.spin_until(lambda: monitor.status(ENV_STATUS)
+                                       and monitor.status(ENV_STATUS) is not before, 10)
         evals = sorted(monitor.evaluation_episodes(), key=lambda e: e['episode_id'])[:episodes]
         with open(out, 'w') as f:
             json.dump({'q_table': None if monitor.q_table is None else monitor.q_table.tolist(),
                        'returns': [e['return'] for e in evals],
                        'lengths': [e['length'] for e in evals],
-                       'env_status': monitor.status('env_node: action input')}, f)
+                       'env_status': monitor.status(ENV_STATUS)}, f)
         return 0 if ok else 1
     finally:
         monitor.destroy_node()
