@@ -284,48 +284,21 @@ class Rogue:
                 self.sent += 1
                 print(f'rogue: copied run {copied:x}', flush=True)
 
-
     def inject_actions(self):
         """The issue's action injector: answers every state of the real run at once with
         action 0, carrying the agent id it copied from the real agent's actions."""
-        run_id = self.wait_description()
-        agent_id = []
-        pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
-                                         contract.STREAM_QOS)
-
-        def on_action(msg):
-            try:
-                batch = codec.decode_action(msg)
-            except codec.ContractError:
-                return
-            if batch.run_id == run_id and not agent_id:   # (its own come back too)
-                agent_id.append(batch.agent_id)
-
-        def on_state(msg):
-            try:
-                batch = codec.decode_state(msg)
-            except codec.ContractError:
-                return
-            if batch.run_id != run_id or not agent_id:
-                return
-            n = len(batch)
-            pub.publish(codec.encode_action_raw(make_action_batch(
-                batch.env_index, batch.episode_id, batch.step_id, np.zeros(n, int), run_id,
-                0, agent_id[0])))
-            self.sent += 1
-        self.node.create_subscription(Int64MultiArray, contract.TOPIC_ACTION, on_action,
-                                      contract.STREAM_QOS, raw=True)
-        self.node.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
-                                      contract.STREAM_QOS, raw=True)
-        print('rogue: injecting actions', flush=True)
-        while True:
-            spin_once(self.node, timeout_sec=0.1)
-
+        self.answer_states(self.wait_description(), 'injecting actions')
 
     def eavesdrop(self):
         """The issue's attacker from another host: counts the descriptions and states of the
         run it receives and answers every state at once with action 0, in the state's run and
         with the agent id of the real agent's actions (as inject-actions does)."""
+        self.answer_states(None, 'eavesdropping')
+
+    def answer_states(self, run_id: int | None, doing: str):
+        """Answers every state at once with action 0 and the agent id copied from the real
+        agent's actions: of run ``run_id`` once that id is known, or (None) of any run, with id
+        0 until it is known. Counts the states answered in ``received``."""
         agent_id = []
         pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
                                          contract.STREAM_QOS)
@@ -335,13 +308,16 @@ class Rogue:
                 batch = codec.decode_action(msg)
             except codec.ContractError:
                 return
-            if not agent_id and batch.agent_id != 0:     # (its own, id 0, come back too)
+            # (its own come back too: with id 0, or with the id already copied)
+            if not agent_id and batch.agent_id != 0 and run_id in (None, batch.run_id):
                 agent_id.append(batch.agent_id)
 
         def on_state(msg):
             try:
                 batch = codec.decode_state(msg)
             except codec.ContractError:
+                return
+            if run_id is not None and (batch.run_id != run_id or not agent_id):
                 return
             self.received['states'] += 1
             n = len(batch)
@@ -353,7 +329,7 @@ class Rogue:
                                       contract.STREAM_QOS, raw=True)
         self.node.create_subscription(Float64MultiArray, contract.TOPIC_STATE, on_state,
                                       contract.STREAM_QOS, raw=True)
-        print('rogue: eavesdropping', flush=True)
+        print(f'rogue: {doing}', flush=True)
         while True:
             spin_once(self.node, timeout_sec=0.1)
 

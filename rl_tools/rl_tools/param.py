@@ -27,6 +27,8 @@ from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_v
 
 NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (there is no daemon)
 SERVICE_WAIT = 5.0  # seconds to wait for a node's parameter services, and for an answer
+# dump: seconds to wait for every parameter's answer, and between two sends of one unanswered
+DUMP_WAIT, RESEND_AFTER = 15.0, 2.0
 
 # How ``ros2 param get`` labels a value, by its type.
 LABELS = {
@@ -182,19 +184,27 @@ def dump_parameters(node: GraphTool, args) -> int:
     full_name = absolute(args.node_name)
     client = client_for(node, full_name, args.timeout)
     names = sorted(call(node, client.list_parameters()).result.names)
-    # One request per name, all at once: a node answers a batch holding a parameter declared
-    # without a value with no values at all (and agent_node does not answer for one).
-    futures = [client.get_parameters([name]) for name in names]
-    deadline = time.monotonic() + SERVICE_WAIT
-    while not all(f.done() for f in futures) and time.monotonic() < deadline:
+    # One request per name: a node answers a batch holding a parameter declared without a
+    # value with no values at all. A request sent before the server has matched this client's
+    # response reader goes unanswered (service discovery is asymmetric), so an unanswered one
+    # is sent again every RESEND_AFTER seconds until DUMP_WAIT.
+    answers: dict[str, object] = {}
+    pending = {name: client.get_parameters([name]) for name in names}
+    deadline = time.monotonic() + DUMP_WAIT
+    resend_at = time.monotonic() + RESEND_AFTER
+    while pending and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
-    kept, unanswered = [], []
-    for name, future in zip(names, futures):
-        if not future.done():
-            unanswered.append(name)
-        elif future.result().values and \
-                future.result().values[0].type != ParameterType.PARAMETER_NOT_SET:
-            kept.append((name, future.result().values[0]))
+        for name in [n for n, f in pending.items() if f.done()]:
+            answers[name] = pending.pop(name).result()
+        if pending and time.monotonic() >= resend_at:
+            pending = {name: client.get_parameters([name]) for name in pending}
+            resend_at = time.monotonic() + RESEND_AFTER
+    kept, unanswered = [], sorted(pending)
+    for name in names:
+        answer = answers.get(name)
+        if answer is not None and answer.values and \
+                answer.values[0].type != ParameterType.PARAMETER_NOT_SET:
+            kept.append((name, answer.values[0]))
     if unanswered:
         print(f'param dump: no value for {", ".join(unanswered)} (not set, or no answer)',
               file=sys.stderr)
