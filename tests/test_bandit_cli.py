@@ -323,7 +323,10 @@ def test_demo_runs_a_strategy_ends_with_the_table_and_records_the_run(ros_domain
     assert 'Run kind:             Bandit-v0, thompson' in text
     assert 'theta:                unknown' not in text
     episode_0 = next(line for line in text.splitlines() if '(env 0, episode 0, train)' in line)
-    assert episode_0.strip().startswith(f'{final:.2f} after 600 pulls')
+    # A line per finished episode, or the "Final regret:" line itself when only one finished
+    # (whether the env began another before the demo stopped is a matter of timing).
+    assert episode_0.strip().removeprefix('Final regret:').strip().startswith(
+        f'{final:.2f} after 600 pulls')
     assert 'Lai-Robbins figure' in episode_0
     assert (tmp_path / 'out' / 'regret.png').exists()
 
