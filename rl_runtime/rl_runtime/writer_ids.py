@@ -27,6 +27,8 @@ from __future__ import annotations
 import ctypes
 import os
 
+from rl_core.config import ConfigError
+
 # RTPS middlewares: GIDs are GUIDs, whose 12-byte prefix is the participant.
 RTPS_MIDDLEWARES = ('rmw_fastrtps_cpp', 'rmw_fastrtps_dynamic_cpp', 'rmw_cyclonedds_cpp',
                     'rmw_connextdds')
@@ -114,7 +116,6 @@ def require(logger, required: bool) -> bool:
     if available():
         return True
     if required:
-        from rl_core.config import ConfigError
         raise ConfigError(REQUIRE_PARAMETER, UNBOUND)
     logger.error(UNBOUND)
     return False
