@@ -9,7 +9,9 @@ what the graph shows of the description topic's writers (:class:`Graph`). The ru
   names itself in the description) is refused; one whose node the graph does not know yet
   waits until it does.
 * A run belongs to the first of the named node's participants that published it: a copy of
-  it from any other participant is refused.
+  it from any other participant is refused. Arrival order alone decides nothing: a copy
+  that arrives before its writer's node is known waits beside the original, and only the
+  graph's word makes either the owner.
 * A run followed is left only when its participant has left the graph (or on the user's
   word, :meth:`release`), never after silence: a stalled env or agent is no reason to switch.
   Then the named node's earliest waiting description is followed: a restarted env.
@@ -100,9 +102,7 @@ class RunBinding:
             return self._refuse(participant, run_id, self._not_named(run_id))
         if self.unfit.get(participant) == run_id:
             return self._refuse(participant, run_id, None)   # said so when it was found unfit
-        owner = self.participant if self.run_id == run_id else next(
-            (p for p, d in self.candidates.items() if d['run_id'] == run_id), participant)
-        if owner != participant:
+        if self._owner(run_id, graph) not in (None, participant):
             return self._refuse(participant, run_id, f'run {run_id:x} is a copy: another '
                                                      f'participant published it first')
         self.candidates.pop(participant, None)
@@ -139,11 +139,22 @@ class RunBinding:
                 return Follow(description, participant, self.followed_before), refusals
         return None, refusals
 
+    def _owner(self, run_id: int, graph: Graph) -> bytes | None:
+        """The participant a run belongs to: the one followed, or the first waiting one the
+        graph shows as the named node. A copy that arrived first from a writer the graph does
+        not know yet owns nothing, so it cannot lock out the original behind it."""
+        if self.run_id == run_id:
+            return self.participant
+        return next((p for p, d in self.candidates.items() if d['run_id'] == run_id
+                     and p is not None and p in graph.named), None)
+
     def followed(self, follow: Follow) -> None:
         """The adapter follows ``follow``'s run now."""
         self.participant, self.run_id = follow.participant, follow.run_id
         self.followed_before = True
         self.candidates.pop(follow.participant, None)
+        for copier in [p for p, d in self.candidates.items() if d['run_id'] == follow.run_id]:
+            del self.candidates[copier]      # a copy of it waiting: refused with its next one
 
     def cannot_follow(self, follow: Follow, why: str) -> Refusal:
         """The agent cannot serve that run (other spaces than it learned, a Box space, no

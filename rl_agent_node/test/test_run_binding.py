@@ -80,6 +80,27 @@ def test_a_description_copier_re_latching_the_real_run_id_is_refused_and_poisons
     assert (binding.participant, binding.run_id) == (b'env-restarte', 5)
 
 
+def test_a_copy_that_arrives_before_the_original_locks_nothing_out():
+    """The copier's participant found first (discovery order is not publication order): its
+    copy waits, the env's original is not refused as a copy of it, and once the graph names
+    the copier's node the env's run is followed."""
+    binding = RunBinding(NODE)
+    assert offer(binding, 1, ROGUE, graph()) == (None, [])          # nobody known yet
+    follow, refusals = offer(binding, 1, ENV, graph([ENV]))
+    assert follow.run_id == 1 and follow.participant == ENV and not refusals
+    assert not binding.candidates                   # the copy waiting is dropped
+    follow, refusals = offer(binding, 1, ROGUE, graph([ENV], [ROGUE]))
+    assert follow is None and 'does not show as' in refusals[0].text
+    # Posing as the env node as well, and found first: the graph cannot tell them apart,
+    # and the first one it names is followed (the env's own, a moment later, waits).
+    binding = RunBinding(NODE)
+    assert offer(binding, 1, ENV2, graph()) == (None, [])
+    follow, _ = offer(binding, 1, ENV, graph([ENV, ENV2]))
+    assert follow.participant == ENV2
+    follow, refusals = offer(binding, 1, ENV, graph([ENV, ENV2]))
+    assert follow is None and 'a copy' in refusals[0].text
+
+
 def test_a_refused_writers_run_id_does_not_poison_the_named_writer_that_publishes_it():
     binding = RunBinding(NODE)
     g = graph([ENV], [ROGUE])
