@@ -282,7 +282,7 @@ class Rogue:
                 copied = self.description['run_id']
                 pub.publish(codec.encode_description(self.description))
                 self.sent += 1
-                print(f'rogue: copied run {copied:x}', flush=True)
+                print(f'rogue: copied run {copied}', flush=True)
 
     def inject_actions(self):
         """The issue's action injector: answers every state of the real run at once with

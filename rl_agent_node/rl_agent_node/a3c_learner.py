@@ -147,7 +147,7 @@ class A3CLearnerNode(Node):
         except GradientRejected:
             return                          # counted by kind in learner.rejected
         if message.worker_id not in self.workers:
-            self.get_logger().info(f'worker {message.worker_id:x} joined at version '
+            self.get_logger().info(f'worker {message.worker_id} joined at version '
                                    f'{learner.version}')
         self.workers[message.worker_id] = time.monotonic()
         self.counters['gradients_applied'] += 1

@@ -540,7 +540,7 @@ class AgentNode(Node):
                            codec.stream_message_sizes(topic, rows * num_rows)[2])
         self.get_logger().info(
             f'{"env restarted" if follow.restarted else "env found"}: '
-            f'{description.get("env_id")} x{num_rows} on {stream.state_topic} (run {run_id:x}, '
+            f'{description.get("env_id")} x{num_rows} on {stream.state_topic} (run {run_id}, '
             f'rows {stream.server.row_offset}..{stream.server.row_offset + num_rows - 1})')
 
     def on_release_env(self, request, response):
@@ -554,7 +554,7 @@ class AgentNode(Node):
                 self.try_bind(stream)
         response.success = refusal is None
         response.message = f'refused: {refusal}' if refusal else '; '.join(
-            f'{s.state_topic}: following run {s.binding.run_id:x}' if s.binding.bound else
+            f'{s.state_topic}: following run {s.binding.run_id}' if s.binding.bound else
             f'{s.state_topic}: the next run of {s.binding.node} will be followed'
             for s in self.streams)
         self.env_releases.called(response.success, response.message)
@@ -733,6 +733,7 @@ class AgentNode(Node):
             counters.update(calls.counters)
             calls.flush()
         counters['following'] = sum(s.server is not None for s in self.streams)
+        counters['run_id'] = self.streams[0].binding.run_id or 0   # the first env's run
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
         counters['checkpoint_failures'] = self.checkpoint_failures.count
         if self.gradient_link is not None:
@@ -760,7 +761,7 @@ class AgentNode(Node):
             counters['state_publishers'] = counters.get('state_publishers', 0) + publishers
             if publishers > 1:
                 warnings.append(f'{publishers} publishers on {stream.state_topic}: following '
-                                f'run {stream.server.run_id:x}' if stream.server else
+                                f'run {stream.server.run_id}' if stream.server else
                                 f'{publishers} publishers on {stream.state_topic}')
         for warning in warnings:
             self.get_logger().warn(warning, throttle_duration_sec=10.0)

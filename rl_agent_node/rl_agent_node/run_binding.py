@@ -93,17 +93,17 @@ class RunBinding:
                 return None          # its own again (a new reader gets it anew)
             if participant is not None:
                 return self._refuse(participant, run_id, f'the participant followed '
-                                                         f'announces another run ({run_id:x})')
+                                                         f'announces another run ({run_id})')
         if participant is None:
             if description.get('node') != self.node:
-                return self._refuse(None, run_id, f'run {run_id:x} names node '
+                return self._refuse(None, run_id, f'run {run_id} names node '
                                                   f'{description.get("node")}, not {self.node}')
         elif participant in graph.others and participant not in graph.named:
             return self._refuse(participant, run_id, self._not_named(run_id))
         if self.unfit.get(participant) == run_id:
             return self._refuse(participant, run_id, None)   # said so when it was found unfit
         if self._owner(run_id, graph) not in (None, participant):
-            return self._refuse(participant, run_id, f'run {run_id:x} is a copy: another '
+            return self._refuse(participant, run_id, f'run {run_id} is a copy: another '
                                                      f'participant published it first')
         self.candidates.pop(participant, None)
         self.candidates[participant] = description
@@ -164,7 +164,7 @@ class RunBinding:
         if len(self.unfit) > MAX_CANDIDATES:
             self.unfit.pop(next(iter(self.unfit)))
         return self._refuse(follow.participant, follow.run_id,
-                            f'run {follow.run_id:x} cannot be followed: {why}', 'unfit')
+                            f'run {follow.run_id} cannot be followed: {why}', 'unfit')
 
     def release(self) -> None:
         """The user's word: the run followed is left (its participant too, until it
@@ -181,7 +181,7 @@ class RunBinding:
                        self._first(participant, reason))
 
     def _not_named(self, run_id: int) -> str:
-        return (f'run {run_id:x} comes from a participant the graph does not show as '
+        return (f'run {run_id} comes from a participant the graph does not show as '
                 f'{self.node} (a replayed bag, another node); not following it')
 
     def _refuse(self, participant, run_id: int, text: str | None,

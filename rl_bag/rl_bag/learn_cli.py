@@ -135,7 +135,7 @@ def _episodes(data) -> str:
 
 
 def report(stream: RecordedStream, learner, data, how: str, label: str, out: str) -> str:
-    runs = ', '.join(f'{r:x}' for r in stream.run_ids)
+    runs = ', '.join(f'{r}' for r in stream.run_ids)
     rows = [('Bag', f'{stream.path} (namespace {stream.namespace}, '
                     f'{stream.description.get("env_id", "?")}, env run {runs})'),
             ('Transitions', _episodes(data) + (

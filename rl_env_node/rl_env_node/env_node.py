@@ -160,7 +160,7 @@ class EnvNode(Node):
             'start on the reset service; actions on'
         self.get_logger().info(
             f'serving {cfg.env_id} x{cfg.num_envs}{lanes} (seed {cfg.seed}, run '
-            f'{self.run_id:x}); {waiting} {self.action_sub.topic_name}')
+            f'{self.run_id}); {waiting} {self.action_sub.topic_name}')
 
     def publish_model(self) -> None:
         """Latches the exact MDP once, if the env has one: a planner on any host needs nothing
@@ -266,7 +266,7 @@ class EnvNode(Node):
         response.success = refusal is None
         response.message = f'refused: {refusal}' if refusal else \
             ('episodes started' if first else 'episodes restarted') + \
-            f' on {self.config.num_envs} envs (run {self.run_id:x})'
+            f' on {self.config.num_envs} envs (run {self.run_id})'
         self.resets.called(response.success, response.message)
         return response
 
@@ -276,7 +276,8 @@ class EnvNode(Node):
         publishers = self.action_sub.get_publisher_count()
         agents = self.server.take_agents_recent()
         hot = hot_path.stats(self)
-        counters.update(action_publishers=publishers, agents_answering=len(agents),
+        counters.update(run_id=self.run_id, action_publishers=publishers,
+                        agents_answering=len(agents),
                         rtt_us=int(self.server.rtt * 1e6),
                         hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000,
                         # Readers this node's stream writers have matched: a launcher starts

@@ -88,7 +88,9 @@ def describe(config: FrozenLakeConfig, env) -> dict:
         'action_space': {'type': 'Discrete', 'n': int(act.n)},
         'action_names': list(ACTION_NAMES),
         'map': list(config.rows),
-        'parameters': config.as_dict(),
+        # (map_name says nothing when desc gives the map)
+        'parameters': {k: v for k, v in config.as_dict().items()
+                       if not (k == 'map_name' and config.desc)},
     }
 
 
