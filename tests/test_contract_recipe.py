@@ -2,8 +2,8 @@
 agent"), run as written: the README's own text is executed, wired to rclpy with the
 subscriptions the doc names, against the env node at 16 envs. Every transition and every
 episode end the env made is learned once, and every answer is one message of 16 rows, so the
-env steps all its envs in every batch. And every diagnostics key the nodes publish is
-defined in the contract's tables."""
+env steps all its envs in every batch. And every diagnostics and description key the nodes
+publish is defined in the contract's tables."""
 import json
 import os
 import re
@@ -99,7 +99,7 @@ def documented_keys() -> set[str]:
     return keys
 
 
-def test_every_diagnostics_key_the_nodes_publish_is_defined(run_harness):
+def test_every_diagnostics_and_description_key_the_nodes_publish_is_defined(run_harness):
     ns = '/keys'
     run_harness.start_env(namespace=ns, parameters={'num_envs': 4})
     run_harness.start_agent(namespace=ns)
@@ -114,3 +114,8 @@ def test_every_diagnostics_key_the_nodes_publish_is_defined(run_harness):
         assert not undefined, (status, undefined)
     assert monitor.counter(ENV_STATUS, 'run_id') == monitor.counter(AGENT_STATUS, 'run_id') \
         == monitor.description['run_id']
+    text = open(README, encoding='utf-8').read()
+    table = text[text.index('## The description'):text.index('## The model')]
+    described = {k for line in table.splitlines() if line.startswith('| `')
+                 for k in re.findall(r'`([a-z_]+)`', line.split('|')[1])}
+    assert set(monitor.description) <= described, set(monitor.description) - described
