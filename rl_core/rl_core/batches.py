@@ -58,7 +58,7 @@ class ActionBatch:
     env_index: np.ndarray
     episode_id: np.ndarray
     step_id: np.ndarray
-    action: np.ndarray        # (n,) int64
+    action: np.ndarray        # (n,) int64 (or float64), (n, k) for k values per row
     run_id: int = 0
     batch: int = 0
     agent_id: int = 0
@@ -102,8 +102,14 @@ def make_action_batch(env_index, episode_id, step_id, action, run_id: int = 0, b
                       agent_id: int = 0) -> ActionBatch:
     env_index = _rows(env_index)
     n = env_index.shape[0]
+    # Integers stay int64 (`action`), floats float64 (`continuous_action`); a 2-D action is
+    # one row of several values per env (contract v3).
+    values = np.asarray(action)
+    dtype = np.float64 if values.dtype.kind == 'f' else np.int64
+    action = np.array(values, dtype=dtype).reshape(n, -1) if values.ndim == 2 \
+        else _column(values, n, dtype)
     return ActionBatch(env_index, _column(episode_id, n, np.int64),
-                       _column(step_id, n, np.int64), _column(action, n, np.int64),
+                       _column(step_id, n, np.int64), action,
                        int(run_id), int(batch), int(agent_id))
 
 

@@ -22,7 +22,7 @@ from visualization_msgs.msg import MarkerArray
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_env_node.env_server import (TWO_LANES_FROM, EnvServer, RepublishPolicy, StepOutput,
                                     default_lanes)
-from rl_env_node.envs.registry import ENVIRONMENTS
+from rl_env_node.envs.registry import ENVIRONMENTS, entry_for
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
@@ -38,7 +38,12 @@ START_MODES = ('auto', 'on_reset')
 
 @dataclass(frozen=True)
 class EnvNodeConfig(ValidatedConfig):
-    env_id: str = param('FrozenLake-v1', 'Environment to serve.', choices=tuple(ENVIRONMENTS))
+    env_id: str = param(
+        'FrozenLake-v1', f'Environment to serve: any id of Gymnasium\'s registry, or '
+                         f'module:EnvName-v0 to import module first (where your env registers '
+                         f'itself). {", ".join(ENVIRONMENTS)} are served by our vector envs; '
+                         f'a module: id always takes the generic path (e.g. '
+                         f'gymnasium.envs.toy_text:FrozenLake-v1).')
     seed: int = param(0, 'Seed of the first reset; environment i is seeded with seed + i.',
                       low=0, high=2**31 - 1)
     num_envs: int = param(1, 'Environments served side by side, one row each per message.',
@@ -85,7 +90,7 @@ class EnvNode(Node):
         super().__init__('env_node')
         # --- parameters (one block; validated once here) ---
         self.config = declare_config(self, EnvNodeConfig)
-        self.entry = ENVIRONMENTS[self.config.env_id]
+        self.entry = entry_for(self.config.env_id)
         self.env_config = declare_config(self, self.entry.config_cls)
         reject_unknown_parameters(self)
         cfg = self.config
@@ -100,9 +105,17 @@ class EnvNode(Node):
                                                       cfg.republish_period)),
             cfg.exclusive_agent, cfg.agent_timeout,
             lanes=cfg.lanes or default_lanes(cfg.num_envs))
-        self.observation_size = 1
+        self.observation_size = self.server.observation_size
+        # Contract v3: an action of several values is several columns; one of non-integers
+        # travels on continuous_action.
+        self.action_size = int(getattr(self.env, 'action_size', 1))
+        self.continuous = bool(getattr(self.env, 'continuous', False))
+        self.action_topic = contract.TOPIC_CONTINUOUS_ACTION if self.continuous \
+            else contract.TOPIC_ACTION
         self.reported = {}      # counters at the last diagnostics, for the summary line
-        self.action_sizes = codec.stream_message_sizes(contract.TOPIC_ACTION, cfg.num_envs)
+        self.action_sizes = codec.stream_message_sizes(self.action_topic, cfg.num_envs,
+                                                       self.action_size)
+        self.model = self.entry.model(self.env) if self.entry.model else None
 
         # --- interfaces ---
         self.state_pub = self.create_publisher(
@@ -126,8 +139,16 @@ class EnvNode(Node):
         # a participant flooding them is ignored by DDS, unless it reads this env's states
         # (an agent still answering a larger env it followed before must not be cut off).
         self.action_sub = create_hot_subscription(
-            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action,
-            contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2], with_writer=True)
+            self, Float64MultiArray if self.continuous else Int64MultiArray, self.action_topic,
+            self.on_action, contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2],
+            with_writer=True)
+        # A v2 agent facing continuous actions sends Int64 ones on `action`: refused, counted
+        # and named in the diagnostics (once a period), never silently ignored.
+        self.integer_actions_refused = 0
+        if self.continuous:
+            self.integer_action_sub = self.create_subscription(
+                Int64MultiArray, contract.TOPIC_ACTION, self.on_integer_action,
+                contract.STREAM_READER_QOS)
         spare_participants(self, lambda prefix: prefix in graph_participants(
             self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
@@ -145,10 +166,11 @@ class EnvNode(Node):
             node=self.get_fully_qualified_name(), run_id=self.run_id, seed=cfg.seed,
             num_envs=cfg.num_envs, lanes=self.server.lanes,
             observation_size=self.observation_size,
-            autoreset='same_step', max_rows=cfg.num_envs, model=self.entry.model is not None,
+            autoreset='same_step', max_rows=cfg.num_envs, model=self.model is not None,
+            action_topic=self.action_topic,
             fields={'state': list(contract.state_fields(self.observation_size)),
                     'reward': list(contract.REWARD_FIELDS),
-                    'action': list(contract.ACTION_FIELDS)},
+                    'action': list(contract.action_fields(self.action_size))},
             header={'stream': list(contract.STREAM_HEADER_FIELDS),
                     'action': list(contract.ACTION_HEADER_FIELDS)},
             node_parameters=cfg.as_dict())
@@ -165,11 +187,11 @@ class EnvNode(Node):
     def publish_model(self) -> None:
         """Latches the exact MDP once, if the env has one: a planner on any host needs nothing
         but ROS to plan."""
-        if self.entry.model is None:
+        if self.model is None:
             return
         self.model_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
-        self.model_pub.publish(model_codec.encode_model(self.entry.model(self.env)))
+        self.model_pub.publish(model_codec.encode_model(self.model))
 
     def start_view(self) -> None:
         """The live view (RViz, Foxglove): a grid env latches its map once and shows where
@@ -194,7 +216,7 @@ class EnvNode(Node):
             return
         self.positions_seen = steps
         self.positions_pub.publish(view_codec.encode_env_markers(
-            self.map_rows, self.server.observation.astype(np.int64),
+            self.map_rows, self.server.observation[:, 0].astype(np.int64),
             self.get_clock().now().to_msg()))
 
     # --- the lock-step loop (hot path) --------------------------------------------------------
@@ -207,13 +229,19 @@ class EnvNode(Node):
             self.server.counters['rejected_malformed'] += 1
             return
         try:
-            batch = codec.decode_action(data, max_rows=self.config.num_envs)
+            batch = codec.decode_continuous_action(data, self.config.num_envs,
+                                                   self.action_size) if self.continuous \
+                else codec.decode_action(data, self.config.num_envs, self.action_size)
         except codec.ContractError as exc:
             self.server.counters[f'rejected_{exc.reason}'] += 1
             return
         # The agent is its writer: with exclusive_agent, a rogue copying the agent's id from
         # its messages is another agent.
         self.publish(self.server.on_action(batch, participant(writer)))
+
+    def on_integer_action(self, msg) -> None:
+        self.server.counters['rejected_malformed'] += 1
+        self.integer_actions_refused += 1
 
     def publish(self, outputs: list[StepOutput]) -> None:
         for out in outputs:
@@ -288,6 +316,11 @@ class EnvNode(Node):
                         # Flooding oversized actions: ignored by DDS from then on.
                         ignored_participants=ignored_participants(self))
         warnings = []
+        if self.integer_actions_refused:
+            warnings.append(f'{self.integer_actions_refused} integer action messages on '
+                            f'{contract.TOPIC_ACTION} refused: {self.config.env_id} takes '
+                            f'continuous actions on {contract.TOPIC_CONTINUOUS_ACTION} '
+                            f'(contract v3)')
         if publishers > 1 or len(agents) > 1:
             warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '
                             f'(one agent per env: the first valid action wins each step)')
@@ -315,7 +348,7 @@ class EnvNode(Node):
 
 def parameter_configs(values: dict) -> list:
     """The configs EnvNode declares for these parameter values: its own and its env's."""
-    return [EnvNodeConfig, ENVIRONMENTS[chosen(values, EnvNodeConfig, 'env_id')].config_cls]
+    return [EnvNodeConfig, entry_for(chosen(values, EnvNodeConfig, 'env_id')).config_cls]
 
 
 def main(args=None) -> int:

@@ -77,7 +77,13 @@ class EnvServer:
         self.seed = int(seed)
         self.run_id = int(run_id)
         self.num_envs = n = int(env.num_envs)
-        self.n_actions = int(env.single_action_space.n)
+        # Which action rows are in the action space: the env's own check where it has one
+        # (any space: rl_msgs_py.spaces.contains on the rows), else a Discrete's range.
+        self.n_actions = getattr(env.single_action_space, 'n', None)
+        self.action_ok = getattr(env, 'action_ok', None) or (
+            lambda action: (action >= 0) & (action < self.n_actions))
+        # Columns of an observation row (1: a Discrete observation, as in contract v2).
+        self.observation_size = k = int(getattr(env, 'observation_size', 1))
         if not 1 <= lanes <= n:
             raise ValueError(f'lanes must be in [1, num_envs={n}], got {lanes}')
         self.lanes = int(lanes)
@@ -91,7 +97,7 @@ class EnvServer:
         self.batch = 0
         self.episode_id = np.full(n, -1, dtype=np.int64)
         self.step_id = np.zeros(n, dtype=np.int64)
-        self.observation = np.zeros(n, dtype=np.float64)
+        self.observation = np.zeros((n, k), dtype=np.float64)
         # The reward that led to each env's current step (republished with its state).
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=bool)
@@ -103,7 +109,7 @@ class EnvServer:
         # answered yet: a republished step-0 state comes with that final row and its reward
         # again, or a lost final reward would lose the episode's last transition for good.
         self.final_pending = np.zeros(n, dtype=bool)
-        self.final_observation = np.zeros(n, dtype=np.float64)
+        self.final_observation = np.zeros((n, k), dtype=np.float64)
         self.awaiting = np.zeros(n, dtype=bool)
         self.published_at = np.zeros(n)
         self.attempts = np.zeros(n, dtype=np.int64)
@@ -142,7 +148,7 @@ class EnvServer:
         self.episode_id[rows] += 1
         self.step_id[rows] = 0
         self.final_pending[rows] = False
-        self.observation[rows] = obs
+        self.observation[rows] = np.asarray(obs, dtype=np.float64).reshape(len(rows), -1)
         return [self._publish_states(rows[m], started=rows[m]) for m in self._lanes_of(rows)]
 
     def _lanes_of(self, rows: np.ndarray) -> list:
@@ -187,7 +193,7 @@ class EnvServer:
                 action[in_range]
         current = (episode == self.episode_id[rows]) & (step == self.step_id[rows]) \
             & self.awaiting[rows]
-        valid_action = (action >= 0) & (action < self.n_actions)
+        valid_action = self.action_ok(action)
         valid = current & valid_action
         if not valid.all():
             duplicate = ~current & (episode == self.applied_episode[rows]) \
@@ -278,6 +284,7 @@ class EnvServer:
         c = self.counters
         obs, reward, terminated, truncated, info = self.env.step_rows(rows, action)
         n = rows.shape[0]
+        obs = np.asarray(obs, dtype=np.float64).reshape(n, -1)
         c['accepted'] += n
         c['steps'] += n
         c['stepped_batches'] += 1
@@ -287,7 +294,8 @@ class EnvServer:
         step = step + 1
         self.step_id[rows] = step
         ended = info['_final_obs']
-        final = np.where(ended, info['final_obs'], obs).astype(np.float64)
+        final = np.where(ended[:, None], np.asarray(info['final_obs'], dtype=np.float64)
+                         .reshape(n, -1), obs)
         self.observation[rows] = final
         self.reward[rows], self.terminated[rows], self.truncated[rows] = reward, terminated, \
             truncated
@@ -309,7 +317,7 @@ class EnvServer:
             next_episode = episode[ended] + 1
             self.episode_id[restarted] = next_episode
             self.step_id[restarted] = 0
-            first = obs[ended].astype(np.float64)
+            first = obs[ended]
             self.observation[restarted] = first
             state_rows = np.concatenate((rows, restarted))
             observations = np.concatenate((final, first))
@@ -321,8 +329,8 @@ class EnvServer:
         self.awaiting[rows] = True
         self.published_at[rows] = self.clock()
         self.attempts[rows] = 0
-        state = StateBatch(state_rows, state_episode, state_step, observations[:, None],
-                           self.run_id, self.batch)
+        state = StateBatch(state_rows, state_episode, state_step, observations, self.run_id,
+                           self.batch)
         return StepOutput(state, reward_batch, info_rows, restarted)
 
     def _publish_states(self, rows: np.ndarray, started: np.ndarray | None = None,
@@ -359,8 +367,7 @@ class EnvServer:
             reward = RewardBatch(stepped, episode[:stepped.shape[0]], step[:stepped.shape[0]],
                                  self.reward[stepped], self.terminated[stepped],
                                  self.truncated[stepped], self.run_id, self.batch)
-        state = StateBatch(ordered, episode, step, observation[:, None], self.run_id,
-                           self.batch)
+        state = StateBatch(ordered, episode, step, observation, self.run_id, self.batch)
         return StepOutput(state, reward, None, started)
 
     # --- recovery -----------------------------------------------------------------------

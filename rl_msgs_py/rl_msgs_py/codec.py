@@ -29,20 +29,12 @@ from rl_core.batches import (ActionBatch, RegretBatch, RewardBatch, StateBatch, 
                              make_action_batch, make_regret_batch, make_reward_batch,
                              make_state_batch)
 from rl_msgs_py import contract, multiarray_cdr
+from rl_msgs_py.errors import ContractError  # noqa: F401  (the contract's one error type)
 
 MALFORMED = contract.MALFORMED
 OUT_OF_RANGE = contract.OUT_OF_RANGE
 # Header values are whole numbers below this (exact in a float64).
 HEADER_LIMIT = 2 ** 53
-
-
-class ContractError(ValueError):
-    """A message that does not follow the contract; ``reason`` is a counter name."""
-
-    def __init__(self, reason: str, detail: str):
-        super().__init__(f'{reason}: {detail}')
-        self.reason = reason
-        self.detail = detail
 
 
 # --- the 2-D layout, shared by every batched message -----------------------------------------
@@ -223,11 +215,14 @@ def _general_decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
 
 # --- action ---------------------------------------------------------------------------------
 
-def _action_matrix(batch: ActionBatch) -> np.ndarray:
+def _action_matrix(batch: ActionBatch, dtype=np.int64) -> np.ndarray:
+    """The rows of ``batch``: its action a (n,) array (one column) or (n, k) (k columns)."""
     n = batch.env_index.shape[0]
-    m = np.empty((n, len(contract.ACTION_FIELDS)), dtype=np.int64)
-    m[:, 0], m[:, 1], m[:, 2], m[:, 3] = (batch.env_index, batch.episode_id, batch.step_id,
-                                          batch.action)
+    action = np.asarray(batch.action)
+    action = action.reshape(n, action.shape[1] if action.ndim == 2 else 1)
+    m = np.empty((n, 3 + action.shape[1]), dtype=dtype)
+    m[:, 0], m[:, 1], m[:, 2], m[:, 3:] = (batch.env_index, batch.episode_id, batch.step_id,
+                                           action)
     return m
 
 
@@ -238,39 +233,68 @@ def _action_header(batch: ActionBatch) -> tuple[int, int, int]:
 def encode_action(batch: ActionBatch) -> Int64MultiArray:
     m = _action_matrix(batch)
     return _message(Int64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
-                    _label(contract.ACTION_FIELDS), m, _action_header(batch))
+                    _label(contract.action_fields(m.shape[1] - 3)), m, _action_header(batch))
 
 
-def _general_decode_action(msg, max_rows: int | None = None) -> ActionBatch:
+def _general_decode_action(msg, max_rows: int | None = None, action_size: int = 1,
+                           dtype=np.int64) -> ActionBatch:
+    fields = contract.action_fields(action_size)
     (run_id, batch, agent_id), m = _matrix(
-        msg, np.int64, contract.ROW_AXIS_ENV, _label(contract.ACTION_FIELDS),
-        len(contract.ACTION_FIELDS), contract.ACTION_HEADER_FIELDS, max_rows)
+        msg, dtype, contract.ROW_AXIS_ENV, _label(fields), len(fields),
+        contract.ACTION_HEADER_FIELDS, max_rows)
     cols = _columns(m)
     ids = _ids(cols)
-    return ActionBatch(ids[0], ids[1], ids[2], cols[3], run_id, batch, agent_id)
+    if dtype is np.float64 and not np.isfinite(cols[3:]).all():
+        raise ContractError(MALFORMED, 'action must be finite')
+    action = cols[3] if action_size == 1 else np.ascontiguousarray(cols[3:].T)
+    return ActionBatch(ids[0], ids[1], ids[2], action, run_id, batch, agent_id)
+
+
+# --- continuous action (contract v3): the rows of `action` as float64 -----------------------
+
+def encode_continuous_action(batch: ActionBatch) -> Float64MultiArray:
+    m = _action_matrix(batch, np.float64)
+    return _message(Float64MultiArray, m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                    _label(contract.action_fields(m.shape[1] - 3)), m, _action_header(batch))
+
+
+def encode_continuous_action_raw(batch: ActionBatch) -> bytes:
+    m = _action_matrix(batch, np.float64)
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                _label(contract.action_fields(m.shape[1] - 3)), m, np.float64,
+                _action_header(batch))
+
+
+def decode_continuous_action(msg, max_rows: int | None = None,
+                             action_size: int = 1) -> ActionBatch:
+    """Rows of `continuous_action`: the action (n,) float64 for one column, else (n, k)."""
+    return _general_decode_action(msg, max_rows, action_size, np.float64)
 
 
 # --- sizes ----------------------------------------------------------------------------------
 
-def stream_message_sizes(topic: str, max_rows: int) -> tuple[int, int, int]:
-    """(serialized bytes of a ``state`` (one observation value), ``reward`` or ``action``
-    message without rows, bytes per row, bytes with ``max_rows`` rows): the layout's labels
-    are fixed, so a message's size says how many rows it has, and none of at most ``max_rows``
-    rows is longer than the last."""
-    empty, per_row = _row_sizes(topic)
+def stream_message_sizes(topic: str, max_rows: int, size: int = 1) -> tuple[int, int, int]:
+    """(serialized bytes of a ``state`` (``size`` observation values), ``reward``, ``action``
+    or ``continuous_action`` (``size`` action values) message without rows, bytes per row,
+    bytes with ``max_rows`` rows): the layout's labels are fixed, so a message's size says how
+    many rows it has, and none of at most ``max_rows`` rows is longer than the last."""
+    empty, per_row = _row_sizes(topic, size)
     return empty, per_row, empty + max_rows * per_row
 
 
 @lru_cache(maxsize=None)
-def _row_sizes(topic: str) -> tuple[int, int]:
+def _row_sizes(topic: str, width: int = 1) -> tuple[int, int]:
     def size(rows: int) -> int:
         ids = np.zeros(rows, dtype=np.int64)
+        values = np.zeros((rows, width)) if width > 1 else 0
         if topic == contract.TOPIC_STATE:
-            return len(encode_state_raw(make_state_batch(ids, 0, 0, np.zeros((rows, 1)))))
+            return len(encode_state_raw(make_state_batch(ids, 0, 0, np.zeros((rows, width)))))
         if topic == contract.TOPIC_REWARD:
             return len(encode_reward_raw(make_reward_batch(ids, 0, 0, 0.0, False, False)))
         if topic == contract.TOPIC_ACTION:
-            return len(encode_action_raw(make_action_batch(ids, 0, 0, 0)))
+            return len(encode_action_raw(make_action_batch(ids, 0, 0, values)))
+        if topic == contract.TOPIC_CONTINUOUS_ACTION:
+            return len(encode_continuous_action_raw(make_action_batch(ids, 0, 0, values)))
         raise ValueError(f'{topic} is not a stream topic')
     # Three rows and more: one and two rows have struct fast paths of the same bytes.
     empty, per_row = size(0), size(4) - size(3)
@@ -405,7 +429,7 @@ def decode_episode_stats(msg) -> list[dict]:
 # --- description ------------------------------------------------------------------------------
 
 def encode_description(description: dict) -> String:
-    body = dict(description, contract_version=contract.CONTRACT_VERSION)
+    body = dict(description, contract_version=run_version(description))
     return String(data=json.dumps(body, sort_keys=True))
 
 
@@ -521,6 +545,13 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
     return body
 
 
+def run_version(description: dict) -> int:
+    """The contract version that describes a run: 2 when both spaces are Discrete (its rows
+    are v2 rows, and a v2 agent may follow it), else 3."""
+    spaces = (description.get('observation_space') or {}, description.get('action_space') or {})
+    return 2 if all(s.get('type') == 'Discrete' for s in spaces) else contract.CONTRACT_VERSION
+
+
 def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
                        run: bool = False) -> dict:
     """The description in ``msg``, checked (:func:`check_description`); raises ContractError
@@ -534,10 +565,10 @@ def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
         raise ContractError(MALFORMED, f'description is not JSON: {exc}') from None
     if not isinstance(body, dict):
         raise ContractError(MALFORMED, 'description must be a JSON object')
-    if body.get('contract_version') != contract.CONTRACT_VERSION:
+    if body.get('contract_version') not in contract.READABLE_VERSIONS:
         raise ContractError(
-            MALFORMED, f'contract_version {body.get("contract_version")!r:.40}, '
-                       f'this side speaks {contract.CONTRACT_VERSION}')
+            MALFORMED, f'contract_version {body.get("contract_version")!r:.40}, this side '
+                       f'reads {", ".join(map(str, contract.READABLE_VERSIONS))}')
     return check_description(body, limits, run)
 
 
@@ -694,7 +725,7 @@ def _general_encode_action_raw(batch: ActionBatch) -> bytes:
 
 
 def encode_action_raw(batch: ActionBatch) -> bytes:
-    if batch.env_index.shape[0] == 1:
+    if batch.env_index.shape[0] == 1 and batch.action.ndim == 1:
         return _ACTION_1.pack(batch.run_id, batch.batch, batch.agent_id,
                               int(batch.env_index[0]), int(batch.episode_id[0]),
                               int(batch.step_id[0]), int(batch.action[0]))
@@ -702,7 +733,10 @@ def encode_action_raw(batch: ActionBatch) -> bytes:
 
 
 
-def decode_action(msg, max_rows: int | None = None) -> ActionBatch:
+def decode_action(msg, max_rows: int | None = None, action_size: int = 1) -> ActionBatch:
+    """Rows of `action`: the action (n,) int64 for one column, else (n, action_size)."""
+    if action_size != 1:
+        return _general_decode_action(msg, max_rows, action_size)
     values = _ACTION_1.unpack(msg) if isinstance(msg, bytes) else None
     if values is not None and min(values[:6]) >= 0 and max(values[:3]) < HEADER_LIMIT:
         return ActionBatch(np.array([values[3]]), np.array([values[4]]),

@@ -9,7 +9,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 # Bumped whenever a field, topic or meaning changes incompatibly; carried in the description.
 # 2: one batch step is one message each way (same-step autoreset), every stream message carries
 #    a header (run id, batch number; actions also the agent's id) in front of its rows.
-CONTRACT_VERSION = 2
+# 3: any Gymnasium space (spaces.py): observation rows of any width, MultiDiscrete actions as
+#    several integer columns on `action`, Box actions on `continuous_action`; the description
+#    carries the env spec and both spaces in their JSON form. A run that needs none of it (a
+#    Discrete observation and a Discrete action) is described as version 2, which it is, so a
+#    v2 agent still follows it; readers read both.
+CONTRACT_VERSION = 3
+READABLE_VERSIONS = (2, 3)
 
 # Env node -> agent.
 TOPIC_STATE = 'state'
@@ -24,6 +30,11 @@ SERVICE_RESET = 'reset'
 SERVICE_RELEASE_ENV = '~/release_env'
 # Agent -> env node.
 TOPIC_ACTION = 'action'
+# Agent -> env node, for an env whose action space holds non-integers (a Box, or a Tuple/Dict
+# with one): the same rows and header as `action`, in a Float64MultiArray. Such an env does
+# not read `action`, and an Int64 action sent there is refused (counted, a WARN naming this
+# topic), so a v2 agent facing it is told, not ignored.
+TOPIC_CONTINUOUS_ACTION = 'continuous_action'
 # Agent -> observers.
 TOPIC_EPISODE_STATS = 'episode_stats'
 TOPIC_Q_TABLE = 'q_table'
@@ -84,8 +95,7 @@ MAX_DESCRIPTION_BYTES = 1 << 20
 MAX_NAME = 256
 
 # Rejection reasons counted on diagnostics as rejected_<reason>.
-MALFORMED = 'malformed'        # off the layout (whole message)
-OUT_OF_RANGE = 'out_of_range'  # a value outside its range (row)
+from rl_msgs_py.errors import MALFORMED, OUT_OF_RANGE  # noqa: E402  (whole message, row)
 STALE = 'stale'                # ids of no step the receiver awaits (row)
 DUPLICATE = 'duplicate'        # the ids of the step the env has just applied (row)
 FOREIGN = 'foreign'            # another run's or another agent's message (whole message)
@@ -96,6 +106,13 @@ def qualified(namespace: str, name: str) -> str:
     """``name`` under ``namespace``: ``/lab1`` and ``state`` give ``/lab1/state``; the root
     namespace (``/`` or empty) gives ``/state``."""
     return f'{namespace.rstrip("/")}/{name}'
+
+
+def action_fields(action_size: int) -> tuple[str, ...]:
+    """Field names of an action row; a one-value action is one column called ``action``."""
+    if action_size == 1:
+        return ACTION_FIELDS
+    return HEADER_FIELDS + tuple(f'action_{i}' for i in range(action_size))
 
 
 def state_fields(observation_size: int) -> tuple[str, ...]:
@@ -233,6 +250,7 @@ TOPICS = {
     TOPIC_STATE: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
     TOPIC_REWARD: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
     TOPIC_ACTION: ('std_msgs/msg/Int64MultiArray', STREAM_QOS),
+    TOPIC_CONTINUOUS_ACTION: ('std_msgs/msg/Float64MultiArray', STREAM_QOS),
     TOPIC_DESCRIPTION: ('std_msgs/msg/String', LATCHED_QOS),
     TOPIC_MODEL: ('std_msgs/msg/Float64MultiArray', LATCHED_QOS),
     TOPIC_DIAGNOSTICS: ('diagnostic_msgs/msg/DiagnosticArray', MONITOR_QOS),

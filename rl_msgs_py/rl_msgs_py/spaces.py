@@ -33,7 +33,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from rl_msgs_py.codec import MALFORMED, OUT_OF_RANGE, ContractError
+from rl_msgs_py.errors import MALFORMED, OUT_OF_RANGE, ContractError
 
 TYPES = ('Discrete', 'Box', 'MultiDiscrete', 'MultiBinary', 'Tuple', 'Dict')
 DISCRETE_TYPES = ('Discrete', 'MultiDiscrete', 'MultiBinary')

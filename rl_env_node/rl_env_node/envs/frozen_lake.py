@@ -9,6 +9,7 @@ from gymnasium.envs.toy_text.frozen_lake import MAPS
 
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_core.tabular_model import TabularModel
+from rl_env_node.envs import gym_env
 
 ENV_ID = 'FrozenLake-v1'
 # Gymnasium's FrozenLake with our vector entry point: gym.make_vec(VECTOR_ID, num_envs=N, ...)
@@ -62,20 +63,7 @@ def make_frozen_lake_vector(config: FrozenLakeConfig, num_envs: int):
 
 def tabular_model(env) -> TabularModel:
     """The exact MDP of a FrozenLake env (single or vector)."""
-    base = getattr(env, 'base', None) or env.unwrapped
-    n_s, n_a = base.observation_space.n, base.action_space.n
-    transition = np.zeros((n_s, n_a, n_s))
-    reward = np.zeros((n_s, n_a, n_s))
-    terminal = np.zeros(n_s, dtype=bool)
-    for s in range(n_s):
-        for a in range(n_a):
-            for prob, nxt, r, done in base.P[s][a]:
-                transition[s, a, nxt] += prob
-                reward[s, a, nxt] = r
-                if done:
-                    terminal[nxt] = True
-    start = int(np.flatnonzero(np.asarray(base.initial_state_distrib) > 0)[0])
-    return TabularModel(transition, reward, terminal, start)
+    return gym_env.tabular_model(getattr(env, 'base', None) or env.unwrapped)
 
 
 def describe(config: FrozenLakeConfig, env) -> dict:

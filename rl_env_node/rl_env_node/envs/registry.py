@@ -1,10 +1,10 @@
 """The environments the env node can serve, by name, and what each offers."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
-from rl_env_node.envs import bandit, frozen_lake
+from rl_env_node.envs import bandit, frozen_lake, gym_env
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,20 @@ ENVIRONMENTS = {
     bandit.ENV_ID: EnvEntry(bandit.BanditConfig, bandit.make_bandit_vector, bandit.describe,
                             info_topic='regret', has_arm_values=True),
 }
+
+# Any other id of Gymnasium's registry (and every ``module:`` id): the generic path.
+GENERIC = EnvEntry(gym_env.GymConfig, None, gym_env.describe, model=gym_env.model)
+
+
+def entry_for(env_id: str) -> EnvEntry:
+    """How the env node serves ``env_id``: our vector env where we have one, else the generic
+    path (ConfigError naming env_id when Gymnasium has no such env)."""
+    if env_id in ENVIRONMENTS:
+        return ENVIRONMENTS[env_id]
+    gym_env.resolve(env_id)
+    return replace(GENERIC, make_vector=lambda config, num_envs: gym_env.GymRows(
+        env_id, num_envs, config.kwargs, config.max_episode_steps, config.vectorization))
+
 
 # Kept for the tests of the single envs: name -> the info topic, name -> the model builder.
 STEP_INFO_TOPICS = {name: e.info_topic for name, e in ENVIRONMENTS.items() if e.info_topic}
