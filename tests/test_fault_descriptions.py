@@ -26,7 +26,8 @@ VALID = {
     'parameters': {'max_episode_steps': 100}}
 UNDECODABLE = [{'num_envs': -1}, {'num_envs': 10 ** 12}, {'observation_space': 'x'},
                {'run_id': None}]
-BOX = {'observation_space': {'type': 'Box', 'shape': [3]}, 'observation_size': 3,
+BOX = {'observation_space': {'type': 'Box', 'shape': [3], 'dtype': 'float32', 'low': '-inf',
+                             'high': 'inf'}, 'observation_size': 3,
        'run_id': 4343}
 
 

@@ -19,10 +19,18 @@ from typing import ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from rl_core.batches import Transitions
+from rl_msgs_py import spaces
 
 
 class DescriptionError(ValueError):
     """The env's description does not fit the algorithm (say a continuous observation)."""
+
+
+def _space_name(space: dict) -> str:
+    try:
+        return spaces.describe(space)
+    except (KeyError, TypeError):
+        return str(space.get('type'))
 
 
 @dataclass(frozen=True)
@@ -39,9 +47,13 @@ class EnvSpec:
     def from_description(cls, description: dict) -> 'EnvSpec':
         obs = description.get('observation_space', {})
         act = description.get('action_space', {})
-        if obs.get('type') != 'Discrete' or act.get('type') != 'Discrete':
-            raise DescriptionError('tabular algorithms need Discrete observation and action '
-                                   f'spaces, env offers {obs.get("type")} / {act.get("type")}')
+        if obs.get('type') != 'Discrete' or act.get('type') != 'Discrete' \
+                or obs.get('start', 0) != 0 or act.get('start', 0) != 0:
+            raise DescriptionError(
+                f'tabular algorithms need Discrete observation and action spaces (from 0); '
+                f'{description.get("env_id")} has {_space_name(obs)} observations and '
+                f'{_space_name(act)} actions (learning from continuous observations needs '
+                f'another learner)')
         low, high = description.get('reward_range') or [None, None]
         return cls(str(description.get('env_id', '')), int(obs['n']), int(act['n']),
                    (low, high), tuple(description.get('map') or ()),

@@ -130,10 +130,10 @@ class RecordedStream:
 
 def _check_contract(description: dict, path: str) -> None:
     version = description.get('contract_version')
-    if version != contract.CONTRACT_VERSION:
+    if version not in contract.READABLE_VERSIONS:
         raise BagError(
             f'{path}: recorded under contract version {version} (its stream messages are laid '
-            f'out differently); this build reads version {contract.CONTRACT_VERSION}: record '
+            f'out differently); this build reads versions {contract.READABLE_VERSIONS_TEXT}: record '
             f'the run again')
 
 

@@ -151,9 +151,9 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
         plan.notes.append('this work tree has uncommitted changes: the sources run now are '
                           'not exactly its commit')
     version = stream.description.get('contract_version')
-    if version != contract.CONTRACT_VERSION:
+    if version not in contract.READABLE_VERSIONS:
         plan.refusals.append(f'the run was recorded under contract version {version}, these '
-                             f'nodes speak version {contract.CONTRACT_VERSION}')
+                             f'nodes read versions {contract.READABLE_VERSIONS_TEXT}')
     else:
         plan.checks.append(f'contract version {version}: the same')
     load_path = agent_parameters.get('load_path')

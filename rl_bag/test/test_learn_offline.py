@@ -197,7 +197,7 @@ def test_a_bag_of_contract_version_1_is_refused_in_one_sentence(tmp_path):
     bag.writer.write('/lab/state', float64_multi_array(   # a v1 state: no header
         [[0, 0, 0, 0]], 'env', 'env_index,episode_id,step_id,observation'), 2, 2, 1)
     bag.close()
-    with pytest.raises(BagError, match='contract version 1.*this build reads version 2'):
+    with pytest.raises(BagError, match='contract version 1.*this build reads versions 2 and 3'):
         read_stream(str(tmp_path / 'v1'))
     proc = subprocess.run([sys.executable, '-m', 'rl_bag.learn_cli', str(tmp_path / 'v1')],
                           capture_output=True, text=True, timeout=120)

@@ -28,7 +28,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 from rl_core.batches import (ActionBatch, RegretBatch, RewardBatch, StateBatch,  # noqa: F401
                              make_action_batch, make_regret_batch, make_reward_batch,
                              make_state_batch)
-from rl_msgs_py import contract, multiarray_cdr
+from rl_msgs_py import contract, multiarray_cdr, spaces
 from rl_msgs_py.errors import ContractError  # noqa: F401  (the contract's one error type)
 
 MALFORMED = contract.MALFORMED
@@ -473,18 +473,23 @@ def _text(value, what: str) -> str:
     return value
 
 
-def _space(body: dict, key: str, high: int) -> int | None:
-    """The size ``n`` of a Discrete space (None: another type, or absent)."""
+def _space(body: dict, key: str, high: int, max_size: int) -> int | None:
+    """The size ``n`` of a Discrete space (None: another type, or absent); any space is
+    checked whole (spaces.check: types, bounds, at most ``max_size`` columns)."""
     space = body.get(key)
     if space is None:
         return None
     if not isinstance(space, dict):
         raise ContractError(MALFORMED, f'description {key} must be an object')
-    kind = _text(space.get('type'), f'{key} type')
-    n = _count(space, 'n', 1, high)
-    if kind == 'Discrete' and n is None:
-        raise ContractError(MALFORMED, f'description {key} is Discrete without n')
-    return n if kind == 'Discrete' else None
+    try:
+        size = spaces.check(space, max_size, high)
+    except ContractError as exc:
+        raise ContractError(exc.reason, f'description {key}: {exc.detail}') from None
+    if key == 'observation_space' and body.get('observation_size', size) != size:
+        raise ContractError(MALFORMED, f'description observation_size '
+                                       f'{body.get("observation_size")} for a space of {size} '
+                                       f'columns')
+    return space['n'] if space['type'] == 'Discrete' else None
 
 
 def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
@@ -503,8 +508,8 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
     _count(body, 'max_rows', 1, limits.num_envs)
     _count(body, 'lanes', 1, num_envs or limits.num_envs)
     _count(body, 'observation_size', 1, limits.states)
-    n_states = _space(body, 'observation_space', limits.states)
-    n_actions = _space(body, 'action_space', limits.actions)
+    n_states = _space(body, 'observation_space', limits.states, limits.states)
+    n_actions = _space(body, 'action_space', limits.actions, limits.actions)
     if n_actions is not None and max(n_states or 1, num_envs or 1) * n_actions \
             > limits.table_entries:
         raise ContractError(OUT_OF_RANGE, f'a table of {max(n_states or 1, num_envs or 1)} '
@@ -568,7 +573,7 @@ def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
     if body.get('contract_version') not in contract.READABLE_VERSIONS:
         raise ContractError(
             MALFORMED, f'contract_version {body.get("contract_version")!r:.40}, this side '
-                       f'reads {", ".join(map(str, contract.READABLE_VERSIONS))}')
+                       f'reads {contract.READABLE_VERSIONS_TEXT}')
     return check_description(body, limits, run)
 
 

@@ -16,6 +16,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #    v2 agent still follows it; readers read both.
 CONTRACT_VERSION = 3
 READABLE_VERSIONS = (2, 3)
+READABLE_VERSIONS_TEXT = ' and '.join(map(str, READABLE_VERSIONS))
 
 # Env node -> agent.
 TOPIC_STATE = 'state'

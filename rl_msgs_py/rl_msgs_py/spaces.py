@@ -200,7 +200,9 @@ def _check(body, depth: int, budget: list, max_n: int) -> int:
     if kind not in TYPES:
         raise ContractError(MALFORMED, f'space type {kind!r:.40} is none of {", ".join(TYPES)}')
     if kind == 'Discrete':
-        _whole(body.get('n'), 'Discrete n', 1, max_n)
+        if 'n' not in body:
+            raise ContractError(MALFORMED, 'space is Discrete without n')
+        _whole(body['n'], 'Discrete n', 1, max_n)
         start = body.get('start', 0)
         _whole(start, 'Discrete start', -MAX_DISCRETE, MAX_DISCRETE)
         return 1

@@ -72,7 +72,8 @@ def test_limits_are_the_readers_to_set():
 def test_another_space_type_is_the_readers_to_refuse():
     """A Box space is a description of its own kind of env, not a broken one: it passes, and
     an agent that needs Discrete refuses the run (rl_agent_node's algorithm spec)."""
-    body = dict(FROZEN_LAKE, observation_space={'type': 'Box', 'shape': [3]},
+    body = dict(FROZEN_LAKE, observation_space={'type': 'Box', 'shape': [3],
+                                                'dtype': 'float32', 'low': -1, 'high': 1},
                 observation_size=3, map=None)
     assert codec.decode_description(message(body), run=True)['observation_space']['type'] == 'Box'
 

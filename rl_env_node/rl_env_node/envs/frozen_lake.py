@@ -4,7 +4,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import gymnasium as gym
-import numpy as np
 from gymnasium.envs.toy_text.frozen_lake import MAPS
 
 from rl_core.config import ConfigError, ValidatedConfig, param

@@ -128,7 +128,11 @@ class GymRows:
         self.observation_size = spaces.check(self.observation_json)
         self.action_size = spaces.check(self.action_json)
         self.continuous = not spaces.is_discrete(self.action_json)
-        self._seeded = False
+        # A Discrete space (most toy envs) skips the general row conversions: one value.
+        act, obs = self.action_json, self.observation_json
+        self._discrete_action = (act['start'], act['start'] + act['n']) \
+            if act['type'] == 'Discrete' else None
+        self._discrete_observation = obs['type'] == 'Discrete'
 
     @property
     def unwrapped(self):
@@ -137,10 +141,20 @@ class GymRows:
 
     def action_ok(self, action: np.ndarray) -> np.ndarray:
         """Per action row: inside the action space."""
+        if self._discrete_action is not None and action.ndim == 1:
+            low, high = self._discrete_action
+            return (action >= low) & (action < high)
         return spaces.contains(self.action_json, np.asarray(action).reshape(len(action), -1))
 
-    def _obs_row(self, obs) -> np.ndarray:
+    def _obs_row(self, obs):
+        if self._discrete_observation:
+            return float(obs)
         return spaces.flatten(self.observation_json, obs)
+
+    def _action(self, row: np.ndarray):
+        if self._discrete_action is not None:
+            return int(row[0])
+        return spaces.unflatten(self.action_json, row)
 
     def reset(self, *, seed=None, options=None):
         if self.vector is not None:
@@ -164,7 +178,7 @@ class GymRows:
         truncated = np.zeros(n, dtype=bool)
         for j, (i, action) in enumerate(zip(rows.tolist(), actions)):
             env = self.envs[i]
-            obs, r, term, trunc, _ = env.step(spaces.unflatten(self.action_json, action))
+            obs, r, term, trunc, _ = env.step(self._action(action))
             final_rows[j] = self._obs_row(obs)
             reward[j], terminated[j], truncated[j] = r, term, trunc
             if term or trunc:   # SyncVectorEnv's SAME_STEP: reset within the step, no seed
