@@ -42,7 +42,10 @@ class MinimalAgent(Node):
 
     def on_description(self, msg):
         d = json.loads(msg.data)
-        if d.get('contract_version') == 2 and d['run_id'] != self.run_id:
+        if d.get('contract_version') != 2:      # v3: spaces this agent cannot learn
+            self.get_logger().error(f'{d.get("env_id")}: contract_version '
+                                    f'{d.get("contract_version")}, this agent speaks 2')
+        elif d['run_id'] != self.run_id:
             self.run_id = d['run_id']           # a new env run: forget the old one
             self.rewards.clear(), self.answered.clear(), self.learned.clear()
             if self.q is None:
