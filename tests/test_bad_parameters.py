@@ -16,7 +16,9 @@ def run_node(env, package, exe, params, extra=()):
     ({'map_name': '5x5'}, 'map_name'),
     ({'max_episode_steps': 0}, 'max_episode_steps'),
     ({'desc': ['SFX', 'FFG']}, 'desc'),
-    ({'env_id': 'CartPole-v1'}, 'env_id'),
+    ({'env_id': 'NoSuchEnv-v0'}, 'env_id'),
+    ({'env_id': 'no_such_module:Env-v0'}, 'env_id'),
+    ({'env_id': 'CliffWalking-v1', 'env_kwargs': 'no_such_kwarg: 1'}, 'env_kwargs'),
     ({'num_envs': 0}, 'num_envs'),
     ({'num_envs': 2, 'lanes': 3}, 'lanes'),    # more lanes than envs
     ({'map_nam': '4x4'}, 'map_nam'),          # a typo is refused, not ignored

@@ -3,9 +3,13 @@ Q-learning on CliffWalking and Taxi learns a policy within 1% of the optimum (ex
 the env's latched model), and a tabular agent refuses a Box observation naming it."""
 import numpy as np
 import pytest
+import rclpy
+from std_msgs.msg import Int64MultiArray
 
 from rl_agent_node.planning import evaluate_policy, greedy, planning_problem
+from rl_env_node.env_node import EnvNode
 from rl_env_node.envs import gym_env
+from rl_msgs_py import codec, contract
 
 DISCOUNT = 0.99
 
@@ -58,3 +62,28 @@ def test_a_tabular_agent_refuses_a_box_observation_naming_it(run_harness):
     assert monitor.spin_until(lambda: 'Box(float32, [4]) observations' in agent.log(), 60), \
         agent.log()
     assert 'tabular algorithms need Discrete' in agent.log()
+
+
+@pytest.fixture
+def pendulum_node(ros_domain):
+    rclpy.init(args=['--ros-args', '-p', 'env_id:=Pendulum-v1', '-p', 'num_envs:=2'])
+    node = EnvNode()
+    node.publish(node.server.start())
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def test_a_box_action_env_steps_continuous_actions_and_refuses_integer_ones(pendulum_node):
+    node, server = pendulum_node, pendulum_node.server
+    assert node.description['action_topic'] == contract.TOPIC_CONTINUOUS_ACTION
+    assert codec.run_version(node.description) == 3
+    node.on_action(codec.encode_continuous_action_raw(codec.make_action_batch(
+        [0, 1], 0, 0, [[1.5], [-0.25]], node.run_id)))
+    assert server.counters['accepted'] == 2 and server.step_id.tolist() == [1, 1]
+    node.on_action(codec.encode_continuous_action_raw(codec.make_action_batch(
+        [0], 0, 1, [[3.0]], node.run_id)))                 # beyond the Box's high of 2
+    assert server.counters['rejected_out_of_range'] == 1
+    node.on_integer_action(Int64MultiArray())              # what a v2 agent sends
+    assert server.counters['rejected_malformed'] == 1
+    node.publish_diagnostics()                             # names the topic to use
