@@ -557,6 +557,17 @@ def run_version(description: dict) -> int:
     return 2 if all(s.get('type') == 'Discrete' for s in spaces) else contract.CONTRACT_VERSION
 
 
+def named_columns(description: dict) -> dict[str, tuple[str, ...]]:
+    """Column label of the run's `state` and action rows -> the same columns named after the
+    spaces (the description's observation_fields / action_fields): what a reader prints."""
+    out = {}
+    for fields, names in ((contract.state_fields, description.get('observation_fields')),
+                          (contract.action_fields, description.get('action_fields'))):
+        if isinstance(names, list) and names and all(isinstance(n, str) for n in names):
+            out[_label(fields(len(names)))] = contract.HEADER_FIELDS + tuple(names)
+    return out
+
+
 def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
                        run: bool = False) -> dict:
     """The description in ``msg``, checked (:func:`check_description`); raises ContractError

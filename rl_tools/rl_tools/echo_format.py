@@ -57,6 +57,9 @@ class EchoStyle:
     flow_style: bool = False
     csv: bool = False
     table: bool = True
+    # Column label -> names to print instead (a run's rows named after its spaces, from its
+    # description: codec.named_columns); filled in while echoing.
+    column_names: dict | None = None
 
 
 def select_field(msg, path: str | None):
@@ -168,7 +171,19 @@ def message_to_csv(msg, style: EchoStyle) -> str:
                     zip(msg.get_fields_and_field_types(), msg.SLOT_TYPES))
 
 
-def format_table(msg) -> str | None:
+def _header_names(label: str):
+    """The names of the header values in front of rows with these field names."""
+    known = HEADER_NAMES.get(label)
+    fields = label.split(',')
+    if known is None and tuple(fields[:3]) == contract.HEADER_FIELDS and len(fields) > 3:
+        if fields[3].startswith('action_'):
+            return contract.ACTION_HEADER_FIELDS
+        if fields[3].startswith('observation_'):
+            return contract.STREAM_HEADER_FIELDS
+    return known
+
+
+def format_table(msg, column_names: dict | None = None) -> str | None:
     """A 2-D dense MultiArray as a table (see the module doc); None for anything else."""
     dims = getattr(getattr(msg, 'layout', None), 'dim', None)
     if dims is None or len(dims) != 2:
@@ -180,13 +195,16 @@ def format_table(msg) -> str | None:
             or dims[0].stride != rows * cols:
         return None
     names = dims[1].label.split(',')
+    renamed = (column_names or {}).get(dims[1].label)
+    if renamed is not None and len(renamed) == len(names):
+        names = list(renamed)
     numbered = len(names) != cols   # one axis label (q_table's 'action'): number the columns
     if numbered:
         names = [f'{dims[1].label}_{k}' for k in range(cols)]
     lines = [f'{dims[0].label}: {rows} row{"s" if rows != 1 else ""}']
     if offset:
         header = [format_number(v) for v in data[:offset]]
-        known = HEADER_NAMES.get(dims[1].label)
+        known = _header_names(dims[1].label)
         lines.append('header: ' + (' '.join(f'{n}={v}' for n, v in zip(known, header))
                                    if known and len(known) == offset else ' '.join(header)))
     body = [[format_number(v) for v in data[offset + r * cols:offset + (r + 1) * cols]]
@@ -207,7 +225,7 @@ def format_message(msg, style: EchoStyle = EchoStyle()) -> str:
         return str(msg)   # a selected field that is no message: as ros2cli prints it
     if style.csv:
         return message_to_csv(msg, style)
-    table = format_table(msg) if style.table else None
+    table = format_table(msg, style.column_names) if style.table else None
     return message_to_yaml(msg, style).rstrip('\n') if table is None else table
 
 

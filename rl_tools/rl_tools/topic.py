@@ -25,8 +25,10 @@ import rclpy
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, QoSProfile,
                        QoSReliabilityPolicy)
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from std_msgs.msg import String
 
 from rl_bag.decode import import_message_type
+from rl_msgs_py import codec, contract
 from rl_tools.cli import (POLL, TYPE_WAIT, GraphTool, StrictParser, add_discovery_options,
                           non_negative, parse_verb, positive, run_tool)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
@@ -271,9 +273,11 @@ def echo(node: GraphTool, args) -> int:
                       no_arr=args.no_arr, no_str=args.no_str, flow_style=args.flow_style,
                       csv=args.csv,
                       table=not (args.no_table or args.field or args.csv or args.no_arr
-                                 or args.no_str or args.flow_style))
+                                 or args.no_str or args.flow_style), column_names={})
     limit = 1 if args.once else args.max_count or 0
     count = 0
+    if style.table:
+        name_columns_after_spaces(node, topic, style.column_names)
 
     def on_message(msg):
         nonlocal count
@@ -298,6 +302,23 @@ def echo(node: GraphTool, args) -> int:
             break
         rclpy.spin_once(node, timeout_sec=POLL)
     return 0
+
+
+def name_columns_after_spaces(node: GraphTool, topic: str, column_names: dict) -> None:
+    """Rows of a run's `state` and action topics print under its spaces' field names: from
+    the description latched beside them, once it is in (until then, the wire's names)."""
+    namespace, _, name = topic.rpartition('/')
+    if name not in (contract.TOPIC_STATE, contract.TOPIC_ACTION,
+                    contract.TOPIC_CONTINUOUS_ACTION):
+        return
+
+    def on_description(msg):
+        try:
+            column_names.update(codec.named_columns(codec.decode_description(msg)))
+        except codec.ContractError:
+            pass   # not a description we read: the wire's names stay
+    node.create_subscription(String, contract.qualified(namespace, contract.TOPIC_DESCRIPTION),
+                             on_description, contract.LATCHED_READER_QOS)
 
 
 def measure(node: GraphTool, topic: str, stats, on_message) -> int:

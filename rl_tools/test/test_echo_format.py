@@ -27,6 +27,25 @@ def test_a_state_batch_prints_as_rows_under_its_field_names():
         '        1           4        0           15'])
 
 
+def test_rows_of_any_space_print_under_the_spaces_field_names():
+    """A Dict observation (ToyCounter's count and noise) and a two-value action: the wire's
+    columns are numbered, the description names them (codec.named_columns)."""
+    description = {'observation_fields': ['observation_count', 'observation_noise_0',
+                                          'observation_noise_1'],
+                   'action_fields': ['action_0', 'action_1']}
+    names = codec.named_columns(description)
+    state = codec.encode_state(codec.make_state_batch([0], 0, 1, [[2.0, 0.5, 0.25]], 7, 3))
+    lines = format_message(state, EchoStyle(column_names=names)).splitlines()
+    assert lines[1] == 'header: run_id=7 batch=3'
+    assert lines[2].split() == ['env_index', 'episode_id', 'step_id', 'observation_count',
+                                'observation_noise_0', 'observation_noise_1']
+    action = codec.encode_continuous_action(codec.make_action_batch([0], 0, 1, [[0.5, 1.0]],
+                                                                    7, 3, 9))
+    lines = format_message(action, EchoStyle(column_names=names)).splitlines()
+    assert lines[1] == 'header: run_id=7 batch=3 agent_id=9'
+    assert lines[2].split()[3:] == ['action_0', 'action_1']
+
+
 def test_header_values_print_on_a_line_of_their_own():
     transition = np.zeros((2, 1, 2))
     transition[0, 0, 1] = transition[1, 0, 1] = 1.0
