@@ -66,16 +66,17 @@ def type_hash(type_name: str) -> str:
 NS = '/rec'
 
 
-def run_training(harness, bag, episodes, **recorder_params):
+def run_training(harness, bag, episodes, env_parameters=None, **recorder_params):
     """A seeded training run in NS recorded into ``bag``, started as the launchers start one
     (``rl_runtime.run_launch.start_run``: the episodes start once the recorder has matched
     every writer of the run and recorded both nodes' parameters, so the bag holds the run from
-    its first step). Returns (recorder, env, agent, monitor)."""
+    its first step; ``env_parameters`` change the env's). Returns (recorder, env, agent,
+    monitor)."""
     recording = Recording(str(bag.parent), name=bag.name, namespace=NS,
                           ready_dir=str(bag.parent), parameters=recorder_params)
     monitor = harness.monitor(NS)
     env, agent = run_launch.start_run(
-        harness.launch, monitor, NS, env_parameters={'seed': 3},
+        harness.launch, monitor, NS, env_parameters={'seed': 3, **(env_parameters or {})},
         agent_parameters={'seed': 3, 'train_episodes': episodes, 'q_table_every': 50,
                           'epsilon_decay': 0.99},
         recorder_command=recording.command(), recorder_ready=recording.matched)

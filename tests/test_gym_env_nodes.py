@@ -1,11 +1,15 @@
 """Gymnasium envs through the generic path of the env node, with our own agent node: tabular
 Q-learning on CliffWalking and Taxi learns a policy within 1% of the optimum (exact values on
 the env's latched model), and a tabular agent refuses a Box observation naming it."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import rclpy
 from std_msgs.msg import Int64MultiArray
 
+from bag_helpers import run_training
 from rl_agent_node.planning import evaluate_policy, greedy, planning_problem
 from rl_env_node.env_node import EnvNode
 from rl_env_node.envs import gym_env
@@ -87,3 +91,25 @@ def test_a_box_action_env_steps_continuous_actions_and_refuses_integer_ones(pend
     node.on_integer_action(Int64MultiArray())              # what a v2 agent sends
     assert server.counters['rejected_malformed'] == 1
     node.publish_diagnostics()                             # names the topic to use
+
+
+def test_a_cliff_walking_run_is_recorded_and_analysed_without_a_success_rate(run_harness,
+                                                                             tmp_path):
+    bag = tmp_path / 'cliff'
+    recorder, env, agent, monitor = run_training(
+        run_harness, bag, episodes=40,
+        env_parameters={'env_id': 'CliffWalking-v1', 'max_episode_steps': 100})
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 5, 120), \
+        agent.log()
+    for proc in (agent, env):
+        assert proc.stop() == 0
+    assert recorder.stop() == 0, run_harness.log(recorder)
+    out = tmp_path / 'analysis'
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    summary = (out / 'summary.txt').read_text()
+    assert 'CliffWalking-v1' in summary and 'Success rate:         n/a' in summary
+    assert (out / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
+    rows = (out / 'episodes.csv').read_text().splitlines()
+    assert len(rows) - 1 >= 45

@@ -40,36 +40,46 @@ def save(fig, path: str) -> str:
     return path
 
 
-def learning_curve_figure(rows: list[dict], title: str):
+def learning_curve_figure(rows: list[dict], title: str, success: bool = True):
+    """Episode returns (and, where the env has a goal, the agent's running success rate)
+    above episode lengths, by episode."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
+    fig, (ax, length_axis) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True,
+                                          gridspec_kw={'height_ratios': (2, 1)})
     x = np.array([r['index'] for r in rows])
     returns = np.array([r['return'] for r in rows])
+    lengths = np.array([r['length'] for r in rows])
     evaluation = np.array([r['mode'] == 'eval' for r in rows], dtype=bool)
     if len(rows):
-        ax.scatter(x[~evaluation], returns[~evaluation], s=4, alpha=0.25, color='tab:blue',
-                   label='episode return (train)')
-        if evaluation.any():
-            ax.scatter(x[evaluation], returns[evaluation], s=4, alpha=0.25, color='tab:green',
-                       label='episode return (eval)')
         window = max(1, min(50, len(rows) // 10))
-        smooth = np.convolve(returns, np.ones(window) / window, mode='valid')
-        ax.plot(x[window - 1:], smooth, color='tab:blue', lw=1.5,
-                label=f'return, mean of {window}')
-    ax.set_xlabel('episode')
+        for axis, values, what in ((ax, returns, 'return'), (length_axis, lengths, 'length')):
+            axis.scatter(x[~evaluation], values[~evaluation], s=4, alpha=0.25,
+                         color='tab:blue', label=f'episode {what} (train)')
+            if evaluation.any():
+                axis.scatter(x[evaluation], values[evaluation], s=4, alpha=0.25,
+                             color='tab:green', label=f'episode {what} (eval)')
+            smooth = np.convolve(values, np.ones(window) / window, mode='valid')
+            axis.plot(x[window - 1:], smooth, color='tab:blue', lw=1.5,
+                      label=f'{what}, mean of {window}')
+    length_axis.set_xlabel('episode')
     ax.set_ylabel('return')
-    ax.set_ylim(-0.05, max(1.05, float(returns.max()) * 1.05 if len(rows) else 1.05))
-    rate_axis = ax.twinx()
-    rate_axis.plot(x, [r['success_rate'] for r in rows], color='tab:red', lw=1.5,
-                   label='running success rate (agent)')
-    rate_axis.set_ylabel('success rate')
-    rate_axis.set_ylim(-0.02, 1.02)
+    length_axis.set_ylabel('length (steps)')
+    low = min(-0.05, float(returns.min()) * 1.05) if len(rows) else -0.05
+    ax.set_ylim(low, max(1.05, float(returns.max()) * 1.05 if len(rows) else 1.05))
+    more = ([], [])
+    if success:
+        rate_axis = ax.twinx()
+        rate_axis.plot(x, [r['success_rate'] for r in rows], color='tab:red', lw=1.5,
+                       label='running success rate (agent)')
+        rate_axis.set_ylabel('success rate')
+        rate_axis.set_ylim(-0.02, 1.02)
+        more = rate_axis.get_legend_handles_labels()
     if evaluation.any():
         first_eval = int(x[evaluation][0])
-        ax.axvline(first_eval, color='gray', ls='--', lw=1, label='evaluation starts')
+        for axis in (ax, length_axis):
+            axis.axvline(first_eval, color='gray', ls='--', lw=1, label='evaluation starts')
     handles, labels = ax.get_legend_handles_labels()
-    more = rate_axis.get_legend_handles_labels()
-    legend_below(ax, handles + more[0], labels + more[1])
+    legend_below(length_axis, handles + more[0], labels + more[1])
     ax.set_title(title)
     return fig
 

@@ -11,7 +11,7 @@ from rl_bag.episodes import episode_table
 from rl_bag.plots import (grid_shape, learning_curve_figure, optimal_figure, pulls_figure,
                           q_table_figure, regret_figure, save)
 from rl_bag.run_data import Run
-from rl_bag.run_kind import BANDIT
+from rl_bag.run_kind import BANDIT, FROZEN_LAKE
 from rl_bag.summary import summary, summary_text
 
 EPISODE_COLUMNS = ('index', 'env_index', 'episode_id', 'mode', 'return', 'length', 'success',
@@ -52,7 +52,8 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
         paths.update(_bandit_outputs(run, stats, out_dir, name))
     else:
         paths['learning_curve'] = save(
-            learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve'),
+            learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve',
+                                  success=stats['kind_env'] == FROZEN_LAKE),
             os.path.join(out_dir, 'learning_curve.png'))
         if run.q_table is not None and grid_shape(run.q_table, run.description):
             paths['q_table'] = save(

@@ -21,7 +21,7 @@ from rl_bag.episodes import (SUCCESS_WINDOW, episode_table, fewest, first_starte
                              success_rate)
 from rl_bag.run_data import REWARD, Run, parameters, recorder_parameters
 from rl_bag.run_info import RUN_RECORD
-from rl_bag.run_kind import BANDIT, detect
+from rl_bag.run_kind import BANDIT, FROZEN_LAKE, detect
 from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
 
 
@@ -155,7 +155,14 @@ def summary_text(s: dict) -> str:
     if s['recovery']:
         lines += ['Recovery:             ' + line for line in s['recovery'].splitlines()]
     lines += ['Not decoded:          ' + note for note in s['notes']]
-    lines += bandit_text(s) if s['kind_env'] == BANDIT else _success_text(s)
+    if s['kind_env'] == BANDIT:
+        lines += bandit_text(s)
+    elif s['kind_env'] == FROZEN_LAKE:
+        lines += _success_text(s)
+    else:   # an env without a goal state: its returns and lengths say how it went
+        lines += [f'Run kind:             {s["kind"]}',
+                  'Success rate:         n/a: the env has no goal state we know (see the '
+                  'returns and lengths)']
     lines += [
         f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
         f'{s["eval_episodes"]} eval)',
