@@ -3,6 +3,7 @@ Q-learning on CliffWalking and Taxi learns a policy within 1% of the optimum (ex
 the env's latched model), and a tabular agent refuses a Box observation naming it."""
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -69,13 +70,40 @@ def test_a_tabular_agent_refuses_a_box_observation_naming_it(run_harness):
 
 
 @pytest.fixture
-def pendulum_node(ros_domain):
-    rclpy.init(args=['--ros-args', '-p', 'env_id:=Pendulum-v1', '-p', 'num_envs:=2'])
-    node = EnvNode()
-    node.publish(node.server.start())
-    yield node
-    node.destroy_node()
+def env_node_of(ros_domain):
+    """``env_node_of(env_id)``: an env node in this process serving two envs, started."""
+    nodes = []
+
+    def make(env_id: str) -> EnvNode:
+        rclpy.init(args=['--ros-args', '-p', f'env_id:={env_id}', '-p', 'num_envs:=2'])
+        nodes.append(EnvNode())
+        nodes[-1].publish(nodes[-1].server.start())
+        return nodes[-1]
+    yield make
+    for node in nodes:
+        node.destroy_node()
     rclpy.try_shutdown()
+
+
+@pytest.fixture
+def pendulum_node(env_node_of):
+    return env_node_of('Pendulum-v1')
+
+
+def test_a_users_env_is_served_by_its_module_id(env_node_of, monkeypatch):
+    """toy_registered_env registers ToyCounter-v0 (a Dict observation) on import."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / 'rl_env_node'
+                                    / 'test'))
+    node = env_node_of('toy_registered_env:ToyCounter-v0')
+    d = node.description
+    assert d['env_spec']['id'] == 'ToyCounter-v0' and d['observation_space']['type'] == 'Dict'
+    assert d['observation_fields'] == ['observation_count', 'observation_noise_0',
+                                       'observation_noise_1']
+    assert d['fields']['state'][3:] == ['observation_0', 'observation_1', 'observation_2']
+    node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        [0, 1], 0, 0, [2, 1], node.run_id)))
+    assert node.server.counters['accepted'] == 2
+    assert node.server.observation[:, 0].tolist() == [2.0, 1.0]   # the counts
 
 
 def test_a_box_action_env_steps_continuous_actions_and_refuses_integer_ones(pendulum_node):
