@@ -316,11 +316,12 @@ class EnvNode(Node):
                         # Flooding oversized actions: ignored by DDS from then on.
                         ignored_participants=ignored_participants(self))
         warnings = []
-        if self.integer_actions_refused:
-            warnings.append(f'{self.integer_actions_refused} integer action messages on '
-                            f'{contract.TOPIC_ACTION} refused: {self.config.env_id} takes '
-                            f'continuous actions on {contract.TOPIC_CONTINUOUS_ACTION} '
-                            f'(contract v3)')
+        refused = self.integer_actions_refused - self.reported.get('integer_actions', 0)
+        counters['integer_actions'] = self.integer_actions_refused
+        if refused:
+            warnings.append(f'{refused} integer action messages on {contract.TOPIC_ACTION} '
+                            f'refused: {self.config.env_id} takes continuous actions on '
+                            f'{contract.TOPIC_CONTINUOUS_ACTION} (contract v3)')
         if publishers > 1 or len(agents) > 1:
             warnings.append(f'{max(publishers, len(agents))} agents publish actions to this env '
                             f'(one agent per env: the first valid action wins each step)')

@@ -80,10 +80,6 @@ def resolve(env_id: str) -> str:
     return name
 
 
-def _flat_bounds(space) -> tuple[np.ndarray, np.ndarray]:
-    return space.low.ravel(), space.high.ravel()
-
-
 class GymRows:
     """N envs of one Gymnasium id stepped by rows with same-step autoreset: the vector env
     the env node serves on the generic path. ``observation_size`` columns per observation
@@ -98,17 +94,16 @@ class GymRows:
         self.spec = gym.spec(self.env_id)
         self.kwargs = dict(kwargs or {})
         self.num_envs = n = int(num_envs)
-        if max_episode_steps:
-            self.kwargs_make = dict(self.kwargs, max_episode_steps=int(max_episode_steps))
-        else:
-            self.kwargs_make = dict(self.kwargs)
+        self.kwargs_make = dict(self.kwargs, **(
+            {'max_episode_steps': int(max_episode_steps)} if max_episode_steps else {}))
         self.vector = None
         if vectorization == 'auto' and CartPoleRows.serves(self.spec):
             self.vector = CartPoleRows(self.spec, n, self.kwargs_make)
-            single = self.vector.env
-            self.max_episode_steps = self.vector.env.max_episode_steps
+            vector_env = self.vector.env
+            self.max_episode_steps = vector_env.max_episode_steps
             self.envs = []
-            obs_space, act_space = single.single_observation_space, single.single_action_space
+            obs_space = vector_env.single_observation_space
+            act_space = vector_env.single_action_space
         else:
             try:
                 sync = gym.make_vec(self.env_id, num_envs=n, vectorization_mode='sync',
@@ -193,6 +188,8 @@ class GymRows:
     def close(self) -> None:
         for env in self.envs:
             env.close()
+        if self.vector is not None:
+            self.vector.env.close()
 
 
 class CartPoleRows:
