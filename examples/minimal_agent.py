@@ -129,7 +129,11 @@ class MinimalAgent(Node):
 
     def on_description(self, msg):
         description = json.loads(msg.data)
-        if self.recipe is None and description.get('contract_version') == 2:
+        if description.get('contract_version') != 2:     # v3: spaces this agent cannot learn
+            self.get_logger().error(f'{description.get("env_id")}: contract_version '
+                                    f'{description.get("contract_version")}, this agent '
+                                    f'speaks 2', once=True)
+        elif self.recipe is None:
             learner = QLearner(description['observation_space']['n'],
                                description['action_space']['n'], self.rng)
             self.recipe = Recipe(learner.choose, learner.learn)
