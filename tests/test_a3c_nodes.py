@@ -163,18 +163,14 @@ def test_workers_on_two_hosts_feed_a_learner_on_a_third(ros_domain, tmp_path):
     assert min(sent) > 100_000      # gradients from a and b, parameters from c, all on the link
 
 
-@pytest.mark.parametrize('params,name', [
-    ({'resume': True}, 'resume'),
-    ({'max_gradient_norm_accepted': 0.5}, 'max_gradient_norm_accepted'),
-    ({'n_states': 0}, 'n_states'),
-    ({'load_path': '/nonexistent/learner.npz'}, 'load_path'),
-    ({'publish_evry': 2}, 'publish_evry'),          # a typo is refused, not ignored
-])
-def test_the_learner_refuses_bad_parameters_by_name(ros_domain, params, name):
-    cmd = node_command('rl_agent_node', 'a3c_learner', parameters=params)
+def test_the_learner_refuses_a_missing_checkpoint_by_name(ros_domain):
+    # The learner's other checks are the config layer's (rl_agent_node/test/
+    # test_agent_node_parameters.py); the node loads the checkpoint: this is its one start.
+    cmd = node_command('rl_agent_node', 'a3c_learner',
+                       parameters={'load_path': '/nonexistent/learner.npz'})
     result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
-    assert f"invalid parameter '{name}'" in result.stderr and 'Traceback' not in result.stderr
+    assert "invalid parameter 'load_path'" in result.stderr and 'Traceback' not in result.stderr
 
 
 def test_a_worker_whose_learner_has_another_network_stops_naming_it(ros_domain, tmp_path):

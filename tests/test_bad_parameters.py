@@ -1,8 +1,6 @@
 """Invalid parameters stop a node at start-up with a message naming the parameter."""
 import subprocess
 
-import pytest
-
 from rl_runtime.launching import node_command
 
 
@@ -11,38 +9,16 @@ def run_node(env, package, exe, params, extra=()):
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
 
 
-@pytest.mark.parametrize('params,name', [
-    ({'is_slippery': 'maybe'}, 'is_slippery'),
-    ({'map_name': '5x5'}, 'map_name'),
-    ({'max_episode_steps': 0}, 'max_episode_steps'),
-    ({'desc': ['SFX', 'FFG']}, 'desc'),
-    ({'env_id': 'CartPole-v1'}, 'env_id'),
-    ({'num_envs': 0}, 'num_envs'),
-    ({'num_envs': 2, 'lanes': 3}, 'lanes'),    # more lanes than envs
-    ({'map_nam': '4x4'}, 'map_nam'),          # a typo is refused, not ignored
-])
-def test_env_node_refuses(ros_domain, params, name):
-    result = run_node(ros_domain, 'rl_env_node', 'env_node', params)
-    assert result.returncode == 2, result.stderr
-    assert f"invalid parameter '{name}'" in result.stderr
-    assert 'Traceback' not in result.stderr
+# The checks themselves are the config layer's, tested without a process in
+# rl_env_node/test/test_env_node_parameters.py and
+# rl_agent_node/test/test_agent_node_parameters.py; here each executable is started once, for
+# the exit status and the one line naming the parameter.
 
-
-@pytest.mark.parametrize('params,name', [
-    ({'learning_rate': -0.1}, 'learning_rate'),
-    ({'discount': 1.5}, 'discount'),
-    ({'epsilon': 2.0}, 'epsilon'),
-    ({'mode': 'explore'}, 'mode'),
-    ({'algorithm': 'sarsa_lambda'}, 'algorithm'),
-    ({'load_path': '/nonexistent/q.npz'}, 'load_path'),
-    ({'resume': True}, 'resume'),                                  # the shared checkpoint block
-    ({'algorithm': 'value_iteration', 'stop_rule': 'converged'}, 'stop_rule'),
-    ({'algorithm': 'a3c_worker', 'stop_rule': 'converged'}, 'stop_rule'),
-])
-def test_agent_node_refuses(ros_domain, params, name):
-    result = run_node(ros_domain, 'rl_agent_node', 'agent_node', params)
+def test_the_agent_node_exits_2_naming_an_unknown_parameter(ros_domain):
+    result = run_node(ros_domain, 'rl_agent_node', 'agent_node', {'lerning_rate': 0.1})
     assert result.returncode == 2, result.stderr
-    assert f"invalid parameter '{name}'" in result.stderr
+    assert "invalid parameter 'lerning_rate': unknown parameter for node 'agent_node'" \
+        in result.stderr
     assert 'Traceback' not in result.stderr
 
 
@@ -53,6 +29,7 @@ def test_params_file_errors_name_the_parameter(ros_domain, tmp_path):
     result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "invalid parameter 'is_slippery'" in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def test_help_lists_every_parameter_with_its_description_for_the_chosen_algorithm(ros_domain):

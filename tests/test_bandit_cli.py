@@ -340,13 +340,10 @@ def test_demo_records_nothing_with_no_record(ros_domain, tmp_path):
     assert 'stopped: agent_node (exit 0), env_node (exit 0)\n' in proc.stdout
 
 
-@pytest.mark.parametrize('args,name', [
-    (['--env', 'probs=[0.2,1.5]', '--env', 'arms=2'], 'probs'),
-    (['--env', 'arms=0'], 'arms'),
-    (['--strategy', 'epsilon_greedy', '--agent', 'epsilon=-0.1'], 'epsilon'),
-    (['--strategy', 'ucb_hoeffding', '--agent', 'p=0'], 'p'),
-])
-def test_demo_refuses_bad_parameters_naming_them(ros_domain, tmp_path, args, name):
-    proc = run(['rl_bringup.bandit_demo', '--log-dir', str(tmp_path)] + args, env=ros_domain)
+def test_demo_refuses_bad_parameters_naming_them(ros_domain, tmp_path):
+    # The checks are the demo's config layer (rl_bringup/test/test_bandit_demo_parameters.py);
+    # this is the exit status and the one line, before any node starts.
+    proc = run(['rl_bringup.bandit_demo', '--log-dir', str(tmp_path), '--env', 'arms=0'],
+               env=ros_domain)
     assert proc.returncode == 2
-    assert f"invalid parameter '{name}'" in proc.stderr
+    assert "invalid parameter 'arms'" in proc.stderr and 'Traceback' not in proc.stderr

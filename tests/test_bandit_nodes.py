@@ -68,37 +68,6 @@ def test_a_node_run_is_the_in_process_run_with_the_same_seeds(ros, tmp_path, alg
     assert np.allclose(node.q, local.q[0])
 
 
-def start_and_wait(ros_env, package, exe, parameters, timeout=30.0):
-    proc = subprocess.run(node_command(package, exe, parameters=parameters), env=ros_env,
-                          capture_output=True, text=True, timeout=timeout)
-    return proc.returncode, proc.stderr + proc.stdout
-
-
-@pytest.mark.parametrize('parameters,name', [
-    ({'probs': [0.2, 1.5], 'arms': 2}, 'probs'),
-    ({'probs': [-0.5], 'arms': 1}, 'probs'),
-    ({'arms': 0}, 'arms'),
-    ({'probs': [0.2, 0.5]}, 'probs'),              # two values for the default ten arms
-])
-def test_bad_env_parameters_stop_the_env_node_naming_them(ros_domain, parameters, name):
-    code, output = start_and_wait(ros_domain, 'rl_env_node', 'env_node',
-                                  dict(env_id='Bandit-v0', **parameters))
-    assert code == 2, output
-    assert f"invalid parameter '{name}'" in output
-
-
-@pytest.mark.parametrize('parameters,name', [
-    ({'algorithm': 'epsilon_greedy', 'epsilon': -0.1}, 'epsilon'),
-    ({'algorithm': 'ucb_hoeffding', 'p': 1.0}, 'p'),
-    ({'algorithm': 'ucb_hoeffding', 'p': 0.0}, 'p'),
-    ({'algorithm': 'ucb1', 'epsilon': 0.1}, 'epsilon'),   # not a parameter of UCB1
-])
-def test_bad_agent_parameters_stop_the_agent_node_naming_them(ros_domain, parameters, name):
-    code, output = start_and_wait(ros_domain, 'rl_agent_node', 'agent_node', parameters)
-    assert code == 2, output
-    assert f"'{name}'" in output
-
-
 def test_integer_probabilities_are_accepted_as_a_double_array(ros_domain, tmp_path):
     # [0, 1] is an integer array to ROS; the config takes it as probabilities 0.0 and 1.0.
     cmd = node_command('rl_env_node', 'env_node', parameters=dict(

@@ -18,7 +18,6 @@ from rl_experiments.node_run import (agent_parameters, env_parameters, matches_s
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import contract
 from rl_msgs_py.model_codec import decode_model, encode_model
-from rl_runtime.node_main import EXIT_BAD_PARAMETER
 
 DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
 SLIPPERY = FrozenLakeConfig()
@@ -64,21 +63,6 @@ def test_planner_walks_the_surveys_path_through_the_nodes(run_harness, algorithm
     log = run_harness.log(agent)
     assert 'model received: 16 states x 4 actions' in log
     assert '-1.000000' in log and '↓ → ↓ ←' in log      # utilities grid and arrows
-
-
-@pytest.mark.parametrize('parameters, name', [
-    ({'algorithm': 'value_iteration', 'tolerance': 0.0}, 'tolerance'),
-    ({'algorithm': 'value_iteration', 'tolerance': -1e-6}, 'tolerance'),
-    ({'algorithm': 'policy_iteration', 'discount': 1.5}, 'discount'),
-    ({'algorithm': 'value_iteration', 'discount': -0.1}, 'discount'),
-    ({'algorithm': 'q_network', 'discount': 2.0}, 'discount'),
-    ({'algorithm': 'value_iter'}, 'algorithm'),
-    ({'algorithm': 'value_iteration', 'reward_convention': 'mine'}, 'reward_convention'),
-])
-def test_bad_parameters_exit_non_zero_naming_the_parameter(run_harness, parameters, name):
-    agent = run_harness.start_agent(namespace='/bad', parameters=parameters)
-    assert agent.wait(timeout=60) == EXIT_BAD_PARAMETER
-    assert f"invalid parameter '{name}'" in run_harness.log(agent)
 
 
 @pytest.mark.parametrize('algorithm, config', [

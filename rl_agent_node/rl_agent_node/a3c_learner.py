@@ -31,7 +31,7 @@ from rl_msgs_py import a3c_codec, codec, contract
 from rl_msgs_py.codec import ContractError
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
-from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.ros_params import declare_configs
 
 # Every refusal the learner counts (diagnostics rejected_<reason>, all present from the start).
 REJECTION_KINDS = ('malformed', 'shape', 'non_finite', 'norm', 'version', 'stale',
@@ -73,9 +73,7 @@ class A3CLearnerNode(Node):
     def __init__(self):
         super().__init__('a3c_learner')
         # --- parameters (one block; validated once here) ---
-        self.config = declare_config(self, A3CLearnerConfig)
-        self.algo_config = declare_config(self, ActorCriticConfig)
-        reject_unknown_parameters(self)
+        self.config, self.algo_config = declare_configs(self, parameter_configs)
         c = self.config
         self.learner = ActorCriticLearner(self.algo_config, c.n_states, c.n_actions, c.seed)
         self.start_from_checkpoint()
@@ -208,9 +206,13 @@ class A3CLearnerNode(Node):
         self.save_checkpoint('shutdown')
 
 
+def parameter_configs(values: dict) -> list:
+    """The configs A3CLearnerNode declares: its own and the actor-critic's."""
+    return [A3CLearnerConfig, ActorCriticConfig]
+
+
 def main(args=None) -> int:
-    return run_node(A3CLearnerNode, 'a3c_learner', args,
-                    lambda values: [A3CLearnerConfig, ActorCriticConfig])
+    return run_node(A3CLearnerNode, 'a3c_learner', args, parameter_configs)
 
 
 if __name__ == '__main__':

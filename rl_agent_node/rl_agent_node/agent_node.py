@@ -41,8 +41,7 @@ from rl_runtime.node_main import chosen, run_node
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, REQUIRE_DOC, participant
-from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
-                                   reject_unknown_parameters)
+from rl_runtime.ros_params import apply_runtime_changes, declare_configs
 
 MODES = ('train', 'eval')
 # Finished episodes' statistics go out coalesced, at most once per this many seconds (the rest
@@ -296,15 +295,11 @@ class AgentNode(Node):
     def __init__(self):
         super().__init__('agent_node')
         # --- parameters (one block; validated once here) ---
-        self.config = declare_config(self, AgentNodeConfig)
+        self.config, self.algo_config, self.stop_config = declare_configs(self, parameter_configs)
         self.entry = ALGORITHMS[self.config.algorithm]
-        self.algo_config = declare_config(self, self.entry.config_cls)
-        self.stop_config = declare_config(self, ConvergenceConfig)
-        reject_unknown_parameters(self)
-        self.check_stop_rule()
+        self.start_state = check_configs(self.config, self.stop_config)
         # Planners plan from the env's exact model; the stopping rule evaluates with it.
         self.needs_model = self.entry.needs_model or self.stop_config.stop_rule != 'none'
-        self.start_state = self.check_checkpoint_paths()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.agent_id = secrets.randbits(contract.RUN_ID_BITS)
@@ -366,21 +361,6 @@ class AgentNode(Node):
             return namespace.rstrip('/') or '/'
         return contract.qualified(self.get_namespace(), namespace)
 
-    def check_stop_rule(self) -> None:
-        c, rule = self.config, self.stop_config
-        if rule.stop_rule == 'none':
-            return
-        if self.entry.needs_model or self.entry.per_row:
-            raise ConfigError('stop_rule', f'{c.algorithm} does not train a Q-table on a '
-                                           f'tabular env: it has nothing to stop')
-        if self.entry.sends_gradients:
-            raise ConfigError('stop_rule', f'{c.algorithm} acts with the learner\'s parameters '
-                                           f'and does not own them: one worker stopping '
-                                           f'would stop neither the learner nor the others')
-        if c.train_episodes and c.train_episodes < rule.min_train_episodes:
-            raise ConfigError('train_episodes', f'{c.train_episodes} is below '
-                                                f'min_train_episodes {rule.min_train_episodes}')
-
     def make_stop_rule(self, description: dict, model):
         """(rule, evaluate) for the core, or (None, None) without a stopping rule."""
         if self.stop_config.stop_rule == 'none':
@@ -404,22 +384,6 @@ class AgentNode(Node):
         return rule, evaluate
 
     # --- checkpoints: checked at start-up, written atomically ------------------------------
-
-    def check_checkpoint_paths(self):
-        """The checkpoint to start from (None: fresh), refused at start-up when unusable."""
-        c = self.config
-        start = c.start_path()
-        if start is None:
-            return None
-        path, name = start
-        try:
-            state, algo_state = checkpoints.load(path)
-        except CheckpointError as exc:
-            raise ConfigError(name, str(exc)) from None
-        if state.algorithm != c.algorithm:
-            raise ConfigError(name, f'{path} is a {state.algorithm} checkpoint, this agent '
-                                    f'runs {c.algorithm}')
-        return path, state, algo_state
 
     def save_checkpoint(self, why: str) -> None:
         if not self.config.save_path or self.core is None:
@@ -778,6 +742,37 @@ class AgentNode(Node):
         self.publish_stats()
         if self.config.save_path and self.core is not None:
             self.save_checkpoint('shutdown')
+
+
+def check_configs(config: AgentNodeConfig, stop_config: ConvergenceConfig):
+    """The start-up checks across the agent's configs; returns the checkpoint to start from,
+    ``(path, state, algo_state)``, or None to start fresh. Raises :class:`ConfigError`."""
+    entry = ALGORITHMS[config.algorithm]
+    if stop_config.stop_rule != 'none':
+        if entry.needs_model or entry.per_row:
+            raise ConfigError('stop_rule', f'{config.algorithm} does not train a Q-table on a '
+                                           f'tabular env: it has nothing to stop')
+        if entry.sends_gradients:
+            raise ConfigError('stop_rule', f'{config.algorithm} acts with the learner\'s '
+                                           f'parameters and does not own them: one worker '
+                                           f'stopping would stop neither the learner nor the '
+                                           f'others')
+        if config.train_episodes and config.train_episodes < stop_config.min_train_episodes:
+            raise ConfigError('train_episodes', f'{config.train_episodes} is below '
+                                                f'min_train_episodes '
+                                                f'{stop_config.min_train_episodes}')
+    start = config.start_path()
+    if start is None:
+        return None
+    path, name = start
+    try:
+        state, algo_state = checkpoints.load(path)
+    except CheckpointError as exc:
+        raise ConfigError(name, str(exc)) from None
+    if state.algorithm != config.algorithm:
+        raise ConfigError(name, f'{path} is a {state.algorithm} checkpoint, this agent '
+                                f'runs {config.algorithm}')
+    return path, state, algo_state
 
 
 def parameter_configs(values: dict) -> list:

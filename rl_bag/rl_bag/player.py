@@ -27,7 +27,7 @@ from rl_bag.qos import adapt_offer_to_recorded_offers, parse_profiles
 from rl_bag.reader import Bag, BagError
 from rl_bag.ros_qos import to_rclpy
 from rl_core.config import ConfigError
-from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.ros_params import declare_configs
 
 
 # Seconds between wake-ups of the main thread, so that a stop signal is acted on.
@@ -40,8 +40,7 @@ class PlayerNode(Node):
 
     def __init__(self, overrides: dict | None = None):
         super().__init__('player', parameter_overrides=parameter_overrides(overrides or {}))
-        self.config = declare_config(self, PlayerConfig)
-        reject_unknown_parameters(self)
+        self.config, = declare_configs(self, lambda values: [PlayerConfig])
         cfg = self.config
         try:
             self.bag = Bag(cfg.bag)

@@ -44,15 +44,15 @@ from rl_bag.writer import EXIT_BAG_CUT_SHORT, BagCutShort, BagWriter, WriterOpti
 from rl_msgs_py import contract
 from rl_core.config import ConfigError
 from rl_core.files import write_text_atomic
-from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.ros_params import declare_configs
 
 
 class RecorderNode(Node):
 
     def __init__(self, overrides: dict | None = None):
         super().__init__('recorder', parameter_overrides=parameter_overrides(overrides or {}))
-        self.config = cfg = declare_config(self, RecorderConfig)
-        reject_unknown_parameters(self)
+        self.config, = declare_configs(self, lambda values: [RecorderConfig])
+        cfg = self.config
         self.bag_dir = cfg.output or default_bag_name()
         try:
             self.writer = BagWriter(self.bag_dir, WriterOptions(

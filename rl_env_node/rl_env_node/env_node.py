@@ -28,7 +28,7 @@ from rl_runtime import hot_path
 from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
                                  ignored_participants, lost_messages, spare_participants)
 from rl_runtime.node_main import chosen, run_node
-from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.ros_params import declare_configs
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
 from rl_runtime.writer_ids import REQUIRE_DOC, participant
@@ -84,10 +84,8 @@ class EnvNode(Node):
     def __init__(self):
         super().__init__('env_node')
         # --- parameters (one block; validated once here) ---
-        self.config = declare_config(self, EnvNodeConfig)
+        self.config, self.env_config = declare_configs(self, parameter_configs)
         self.entry = ENVIRONMENTS[self.config.env_id]
-        self.env_config = declare_config(self, self.entry.config_cls)
-        reject_unknown_parameters(self)
         cfg = self.config
         self.writers_bound = writer_ids.require(self.get_logger(), cfg.require_writer_ids)
 

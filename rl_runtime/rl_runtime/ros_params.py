@@ -14,7 +14,8 @@ from rclpy.parameter import Parameter
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 
-from rl_core.config import ConfigError, ValidatedConfig, describe_range, type_name
+from rl_core.config import (ConfigError, ValidatedConfig, build_configs, describe_range,
+                            type_name)
 
 _TYPES = {'bool': ParameterType.PARAMETER_BOOL, 'int': ParameterType.PARAMETER_INTEGER,
           'float': ParameterType.PARAMETER_DOUBLE, 'str': ParameterType.PARAMETER_STRING,
@@ -61,14 +62,25 @@ def default_value(field: dataclasses.Field):
     return field.default
 
 
-def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
-    """Declares every field of ``config_cls`` on ``node`` and returns the validated config.
+def declare_configs(node, parameter_configs) -> list:
+    """Declares every field of the configs ``parameter_configs(values)`` names for the node's
+    overrides (``-p``, ``--params-file``) on ``node``, in one block, and returns the configs
+    :func:`rl_core.config.build_configs` makes of the values: the one start-up check of every
+    node. Raises :class:`ConfigError` naming the parameter on any bad value, type or name."""
+    overrides = {name: p.value for name, p in
+                 node._parameter_overrides.items()}  # noqa: SLF001 - rclpy offers no listing
+    config_classes = parameter_configs(overrides)
+    values = dict(overrides)
+    for config_cls in config_classes:
+        values.update(_declare(node, config_cls))
+    return build_configs(config_classes, values, node.get_name())
 
-    Raises :class:`ConfigError` naming the parameter on any bad value or type.
-    """
+
+def _declare(node, config_cls: type[ValidatedConfig]) -> dict:
+    """The values of ``config_cls``'s fields, declared as parameters with their descriptors."""
     values = {}
     for field in dataclasses.fields(config_cls):
-        name = prefix + field.name
+        name = field.name
         default = default_value(field)
         descriptor = _descriptor(field)
         empty_array = default == []
@@ -82,18 +94,8 @@ def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
             detail = str(exc)
             detail = detail[:-len(name) - 2] if detail.endswith(': ' + name) else detail
             raise ConfigError(name, detail) from None
-        values[field.name] = () if value is None and empty_array else value
-    return config_cls(**values)
-
-
-def reject_unknown_parameters(node, known_prefixes=('qos_overrides.',)) -> None:
-    """Refuses overrides (from ``--params-file`` or ``-p``) that name no declared parameter,
-    so a typo stops the node instead of being silently ignored."""
-    declared = set(node._parameters)  # noqa: SLF001 - rclpy offers no public listing of overrides
-    for name in node._parameter_overrides:  # noqa: SLF001
-        if name not in declared and not name.startswith(known_prefixes):
-            raise ConfigError(name, f'unknown parameter for node {node.get_name()!r}; '
-                                    f'known: {", ".join(sorted(declared))}')
+        values[name] = () if value is None and empty_array else value
+    return values
 
 
 def apply_runtime_changes(config: ValidatedConfig, parameters, prefix: str = ''):

@@ -38,7 +38,7 @@ from rl_bag.topic_selection import TopicSelection, namespace_pattern
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py import contract
 from rl_runtime.node_main import run_node
-from rl_runtime.ros_params import declare_config, reject_unknown_parameters
+from rl_runtime.ros_params import declare_configs
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
 
 MESSAGE_ENCODING = 'cdr'
@@ -121,8 +121,7 @@ class FoxgloveBridge(Node):
 
     def __init__(self):
         super().__init__('foxglove_bridge')
-        self.config = declare_config(self, BridgeConfig)
-        reject_unknown_parameters(self)
+        self.config, = declare_configs(self, lambda values: [BridgeConfig])
         cfg = self.config
         namespace = self.get_namespace()
         self.selection = TopicSelection(
