@@ -10,10 +10,15 @@ import os
 import re
 from typing import Iterator
 
+from dataclasses import dataclass
+
 from rl_bag.mcap_file import BagError, Channel, FileReport, McapFile, Message
 from rl_bag.metadata import METADATA_FILENAME, ROSBAG2_RECORD, BagMetadata
+from rl_bag.topic_stats import TopicStats
+from rl_msgs_py import contract
 
-__all__ = ['Bag', 'BagError', 'Channel', 'FileReport', 'Message', 'bag_files']
+__all__ = ['Bag', 'BagError', 'BagScan', 'Channel', 'FileReport', 'Message', 'bag_files',
+           'scan']
 
 # --- bags: a directory or one file ---------------------------------------------------------------
 
@@ -100,3 +105,63 @@ class Bag:
                    if r.bad_chunks else '')
                 + (f' ({r.stop_reason})' if r.stop_reason else ''))
         return '\n'.join(lines)
+
+
+# --- one pass over a bag, for every reader of a run ---------------------------------------------
+
+def leaf_of(topic: str) -> str:
+    return topic.rsplit('/', 1)[-1]
+
+
+@dataclass
+class BagScan:
+    """What one pass over a bag gives the readers of a run (analysis, the bandit summaries,
+    ``learn``, ``rerun``): every topic's count, span and sequence numbers, the messages of the
+    topics they keep, and what each fold gathered while the messages went by."""
+    path: str
+    topics: dict[str, TopicStats]          # every topic of the bag, with its type
+    kept: dict[str, list[Message]]         # by topic: the messages of the kept leaves
+    folds: dict[str, object]               # by topic: the fold of its leaf, fed every message
+    recovery: str                          # Bag.recovery_note()
+    complete: bool
+    metadata: list[tuple[str, dict]]
+
+    def of(self, namespace: str, leaf: str) -> tuple[str, str, list[Message]]:
+        """(topic, type name, kept messages) of the namespace's ``leaf`` topic."""
+        topic = contract.qualified(namespace, leaf)
+        stats = self.topics.get(topic)
+        return topic, stats.type if stats else '', self.kept.get(topic, [])
+
+
+def scan(path: str, keep=(), folds=None) -> BagScan:
+    """Reads the bag at ``path`` once: keeps the messages of the topics whose leaf name is in
+    ``keep``, and feeds each message of a topic whose leaf is in ``folds`` (leaf -> factory
+    of an object with ``add(log_time, data)``) to that topic's fold."""
+    bag, keep, folds = Bag(path), frozenset(keep), folds or {}
+    topics: dict[str, TopicStats] = {}
+    kept: dict[str, list[Message]] = {}
+    folded: dict[str, object] = {}
+    try:
+        for message in bag.messages():
+            stats = topics.get(message.topic)
+            if stats is None:
+                stats = topics[message.topic] = TopicStats(message.topic)
+            stats.add(message.log_time, message.sequence)
+            leaf = leaf_of(message.topic)
+            if leaf in keep:
+                kept.setdefault(message.topic, []).append(message)
+            if leaf in folds:
+                fold = folded.get(message.topic)
+                if fold is None:
+                    fold = folded[message.topic] = folds[leaf]()
+                fold.add(message.log_time, message.data)
+    except OSError as exc:
+        raise BagError(f'{path}: {exc.strerror or exc}') from None
+    if not bag.reports or not any(r.messages for r in bag.reports):
+        note = bag.recovery_note()
+        raise BagError(f'{path}: no messages could be read' + (f' ({note})' if note else ''))
+    for topic, stats in topics.items():
+        channel = bag.channels.get(topic)
+        stats.type = channel.schema.name if channel and channel.schema else ''
+    return BagScan(path, topics, kept, folded, bag.recovery_note(), bag.complete,
+                   bag.metadata_records())

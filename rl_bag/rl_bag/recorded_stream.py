@@ -1,6 +1,6 @@
 """The lock-step stream of a recorded run, by ids, and the transitions it is made of.
 
-:func:`read_stream` reads a bag's ``state``, ``reward`` and ``action`` messages of one run
+:func:`read_stream` reads, in one pass (:func:`rl_bag.reader.scan`), a bag's ``state``, ``reward`` and ``action`` messages of one run
 namespace (decoded by the contract's own ``rl_msgs_py.codec.decode_*`` from the recorded
 bytes), keeps every row once under its key ``(run_id, env_index, episode_id, step_id)`` (the
 first time it was recorded: the env republishes a state and its reward when an answer is late,
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rl_bag.decode import DecodeError, decode, decode_description
-from rl_bag.reader import Bag, BagError
-from rl_bag.run_data import EPISODE_STATS, find_namespace, leaf_of
+from rl_bag.reader import BagError, scan
+from rl_bag.run_data import EPISODE_STATS, find_namespace
 from rl_bag.topic_stats import TopicStats
 from rl_core.batches import Transitions
 from rl_msgs_py import codec, contract, model_codec
@@ -142,20 +142,11 @@ def read_stream(path: str, namespace: str | None = None,
     """The stream of the run in ``namespace`` (or the bag's only run with a ``state`` topic).
     A bag of another contract version is refused, or with ``any_contract`` read as far as its
     messages fit this contract (what does not is counted in ``notes``)."""
-    bag = Bag(path)
-    kept: dict[str, list] = {}
-    try:
-        for message in bag.messages():
-            if leaf_of(message.topic) in STREAM_TOPICS + _OTHER:
-                kept.setdefault(message.topic, []).append(message)
-    except OSError as exc:
-        raise BagError(f'{path}: {exc.strerror or exc}') from None
-    ns = find_namespace(kept, namespace, leaves=(STATE,))
-    types = {t: (c.schema.name if c.schema else '') for t, c in bag.channels.items()}
+    bag = scan(path, keep=STREAM_TOPICS + _OTHER)
+    ns = find_namespace(bag.kept, namespace, leaves=(STATE,))
 
     def messages(leaf):
-        topic = contract.qualified(ns, leaf)
-        return topic, types.get(topic, ''), kept.get(topic, [])
+        return bag.of(ns, leaf)
 
     topic, type_name, items = messages(contract.TOPIC_DESCRIPTION)
     descriptions = []
@@ -216,8 +207,7 @@ def read_stream(path: str, namespace: str | None = None,
     q_table = last_decoded(contract.TOPIC_Q_TABLE, codec.decode_q_table)
     model = last_decoded(contract.TOPIC_MODEL, model_codec.decode_model)
     return RecordedStream(path, ns, descriptions[-1], run_ids, rows[STATE], rows[REWARD],
-                          rows[ACTION], modes, q_table, model, bag.metadata_records(), notes,
-                          lost)
+                          rows[ACTION], modes, q_table, model, bag.metadata, notes, lost)
 
 
 @dataclass(frozen=True)

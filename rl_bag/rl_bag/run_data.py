@@ -1,13 +1,14 @@
 """A recorded run, loaded from the bag file alone (no ROS graph).
 
-:func:`load_run` reads the bag once: the agent's ``episode_stats`` rows (one per finished
+:func:`load_run` reads the bag once (:func:`rl_bag.reader.scan`, the one pass every reader of a
+run shares): the agent's ``episode_stats`` rows (one per finished
 episode), the last ``q_table``, the env's ``description``, a bandit env's ``regret`` rows and
 ``arm_values`` (its arms' true values), and for every topic its count, time span and publisher
 sequence numbers (:class:`rl_bag.topic_stats.TopicStats`), and the env steps each ``reward``
 stream carries (:class:`EnvSteps`). Messages are decoded by rclpy and the contract's codec
 (:mod:`rl_bag.decode`), as the live topics are; the reward stream, read row by row, goes to
 the codec's own decoder of the serialized bytes (the nodes' hot path), for speed.
-:func:`pulls_per_arm` reads the ``action`` stream again, for bandit runs only.
+:func:`pulls_per_arm` counts a bandit run's pulls from the ``action`` messages kept.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rl_bag.decode import DecodeError, decode, decode_description
-from rl_bag.reader import Bag, BagError
+from rl_bag.reader import BagError, BagScan, Message, leaf_of, scan
 from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
 from rl_bag.topic_stats import TopicStats
 from rl_msgs_py import codec, contract
@@ -26,8 +27,9 @@ EPISODE_STATS = contract.TOPIC_EPISODE_STATS
 Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
 REWARD, ACTION = contract.TOPIC_REWARD, contract.TOPIC_ACTION
 REGRET, ARM_VALUES = contract.TOPIC_REGRET, contract.TOPIC_ARM_VALUES
-# Topics whose every message is kept for decoding once the run's namespace is known.
-_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES)
+# Topics whose every message is kept for decoding once the run's namespace is known (the
+# actions for a bandit run's pulls per arm).
+_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION)
 _REGRET_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret',
                    'cumulative_regret', 'optimal')
 
@@ -51,6 +53,8 @@ class Run:
     notes: list[str] = field(default_factory=list)
     # The env steps of the run's reward stream.
     env_steps: EnvSteps = field(default_factory=lambda: EnvSteps())
+    # The action messages, as recorded.
+    actions: list[Message] = field(default_factory=list)
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(contract.qualified(self.namespace, leaf))
@@ -109,10 +113,6 @@ class EnvSteps:
         return (self.steps - self.first_steps) / seconds if seconds > 0 else None
 
 
-def leaf_of(topic: str) -> str:
-    return topic.rsplit('/', 1)[-1]
-
-
 def find_namespace(topics, wanted: str | None = None,
                    leaves: tuple[str, ...] = (EPISODE_STATS, REGRET)) -> str:
     """The namespace of the run in the bag (the one asked for, or the only one): where one of
@@ -137,47 +137,20 @@ def find_namespace(topics, wanted: str | None = None,
     return found[0]
 
 
-def _scan(bag: Bag, path: str) -> tuple[dict[str, TopicStats], dict[str, list],
-                                      dict[str, EnvSteps]]:
-    topics: dict[str, TopicStats] = {}
-    kept: dict[str, list] = {}
-    steps: dict[str, EnvSteps] = {}
-    try:
-        for message in bag.messages():
-            stats = topics.get(message.topic)
-            if stats is None:
-                stats = topics[message.topic] = TopicStats(message.topic)
-            stats.add(message.log_time, message.sequence)
-            leaf = leaf_of(message.topic)
-            if leaf in _KEPT:
-                kept.setdefault(message.topic, []).append(message)
-            elif leaf == REWARD:
-                steps.setdefault(message.topic, EnvSteps()).add(message.log_time, message.data)
-    except OSError as exc:
-        raise BagError(f'{path}: {exc.strerror or exc}') from None
-    for topic, stats in topics.items():
-        channel = bag.channels.get(topic)
-        stats.type = channel.schema.name if channel and channel.schema else ''
-    if not bag.reports or not any(r.messages for r in bag.reports):
-        note = bag.recovery_note()
-        raise BagError(f'{path}: no messages could be read' + (f' ({note})' if note else ''))
-    return topics, kept, steps
-
-
 class _Decoder:
     """Decodes the kept messages of one namespace; what fails is noted, not fatal."""
 
-    def __init__(self, namespace: str, topics: dict[str, TopicStats], kept: dict[str, list]):
-        self.namespace, self.topics, self.kept = namespace, topics, kept
+    def __init__(self, namespace: str, bag: BagScan):
+        self.namespace, self.bag = namespace, bag
         self.notes: list[str] = []
 
     def each(self, leaf: str, decoder):
         """(message, decoded) of every message on the namespace's ``leaf`` topic."""
-        topic = contract.qualified(self.namespace, leaf)
+        topic, type_name, messages = self.bag.of(self.namespace, leaf)
         failed, first_error = 0, ''
-        for message in self.kept.get(topic, ()):
+        for message in messages:
             try:
-                yield message, decoder(message.data, self.topics[topic].type)
+                yield message, decoder(message.data, type_name)
             except DecodeError as exc:
                 failed, first_error = failed + 1, first_error or str(exc)
         if failed:
@@ -189,10 +162,10 @@ def _codec(function):
 
 
 def load_run(path: str, namespace: str | None = None) -> Run:
-    bag = Bag(path)
-    topics, kept, steps = _scan(bag, path)
-    ns = find_namespace(topics, namespace)
-    decoder = _Decoder(ns, topics, kept)
+    """The run in ``namespace`` (or the bag's only run), from one pass over the bag."""
+    bag = scan(path, keep=_KEPT, folds={REWARD: EnvSteps})
+    ns = find_namespace(bag.topics, namespace)
+    decoder = _Decoder(ns, bag)
     episodes = []
     for message, rows in decoder.each(EPISODE_STATS, _codec(codec.decode_episode_stats)):
         for row in rows:
@@ -200,10 +173,10 @@ def load_run(path: str, namespace: str | None = None) -> Run:
             episodes.append(row)
     if decoder.notes:
         raise BagError(f'{path}: unreadable episode statistics: {decoder.notes[0]}')
-    env_steps = steps.get(contract.qualified(ns, REWARD), EnvSteps())
+    env_steps = bag.folds.get(contract.qualified(ns, REWARD)) or EnvSteps()
     if env_steps.failed:
-        decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) not decoded '
-                             f'({env_steps.first_error})')
+        decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) '
+                             f'not decoded ({env_steps.first_error})')
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
@@ -212,9 +185,10 @@ def load_run(path: str, namespace: str | None = None) -> Run:
     return Run(path=path, namespace=ns, episodes=episodes,
                q_table=q_tables[-1] if q_tables else None,
                description=descriptions[-1] if descriptions else {},
-               topics=topics, recovery=bag.recovery_note(), complete=bag.complete,
-               metadata=bag.metadata_records(), regret=_regret_columns(batches),
-               arm_values=arm_values, notes=decoder.notes, env_steps=env_steps)
+               topics=bag.topics, recovery=bag.recovery, complete=bag.complete,
+               metadata=bag.metadata, regret=_regret_columns(batches),
+               arm_values=arm_values, notes=decoder.notes, env_steps=env_steps,
+               actions=bag.of(ns, ACTION)[2])
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:
@@ -237,7 +211,7 @@ def pulls_per_arm(run: Run, arms: int, episodes=None) -> np.ndarray | None:
     wanted = None if episodes is None else set(episodes)
     counts: dict[int, np.ndarray] = {}
     seen = set()
-    for message in Bag(run.path).messages([stats.topic]):
+    for message in run.actions:
         try:
             batch = decode(message.data, stats.type, codec.decode_action)
         except DecodeError:

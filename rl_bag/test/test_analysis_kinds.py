@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 from bag_fixtures import RunBag, bandit_run, frozen_lake_run
+from stream_fixtures import recorded_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
+from rl_bag import analyze_cli, learn_cli, reader
 from rl_bag.bandit_stats import bandit_episodes, sorted_regret
 from rl_bag.episodes import episode_table
 from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure,
@@ -209,3 +211,22 @@ def test_the_q_table_figure_greys_terminal_cells_and_scales_over_learned_values(
     extent = title.get_window_extent(renderer)
     assert not any(extent.overlaps(ax.get_tightbbox(renderer)) for ax in fig.axes)
     save(fig, str(tmp_path / 'q.png'))
+
+
+def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
+    """One pass over the bag per command: the bandit summaries take the pulls per arm from the
+    same pass as the analysis, ``learn`` its transitions from its own one pass."""
+    passes = []
+    messages = reader.Bag.messages
+
+    def counted(bag, topics=None):
+        passes.append(bag.path)
+        return messages(bag, topics)
+    monkeypatch.setattr(reader.Bag, 'messages', counted)
+    bandit_run(tmp_path / 'bandit', horizon=100)
+    assert analyze_cli.main([str(tmp_path / 'bandit'), '-o', str(tmp_path / 'out')]) == 0
+    assert passes == [str(tmp_path / 'bandit')]
+    recorded_run(tmp_path / 'lake', train=20, evaluations=5)
+    passes.clear()
+    assert learn_cli.main([str(tmp_path / 'lake'), '--out', str(tmp_path / 'q.npz')]) == 0
+    assert passes == [str(tmp_path / 'lake')]
