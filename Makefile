@@ -47,15 +47,15 @@ BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)
 
 ## info: topics, types, counts, duration of a bag, like ros2 bag info (any bag, even a crashed one)
 info: setup
-	@scripts/ros2 run rl_bag info $(BAG) $(ARGS)
+	@scripts/ros2 bag info $(BAG) $(ARGS)
 
 ## analyze: learning curve + Q-table PNGs, per-episode CSV and summary into results/<bag name>/
 analyze: setup
-	@scripts/ros2 run rl_bag analyze $(BAG) $(ARGS)
+	@scripts/ros2 bag analyze $(BAG) $(ARGS)
 
 ## play: replay a bag with its original timing and QoS (ARGS='-r 2.0 --loop ...')
 play: setup
-	@scripts/ros2 run rl_bag player $(BAG) $(ARGS)
+	@scripts/ros2 bag play $(BAG) $(ARGS)
 
 clean:
 	rm -rf build install log

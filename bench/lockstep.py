@@ -40,7 +40,7 @@ from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import make_servers
 from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import ENV_STATUS, AGENT_STATUS, start_run, wait_matched
+from rl_runtime.run_launch import AGENT_STATUS, ENV_STATUS, start_run, wait_matched
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 AGENT = {'epsilon_decay': 0.999, 'q_table_every': 0}
@@ -180,7 +180,7 @@ def messages_lost(bag_dir: str) -> int | None:
     """Stream messages missing from the bag, by the recorder's count of the publishers'
     sequence numbers (gaps, and a first number other than 1)."""
     from rl_bag.reader import Bag
-    from rl_bag.run_info import RECORDER_STATS_RECORD
+    from rl_bag.metadata import RECORDER_STATS_RECORD
     try:
         bag = Bag(bag_dir)
         for _ in bag.messages(topics=()):   # the metadata records are read with the files

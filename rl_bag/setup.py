@@ -21,14 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder = rl_bag.recorder:main',
-            'player = rl_bag.player:main',
-            'analyze = rl_bag.analyze_cli:main',
-            'info = rl_bag.info_cli:main',
-            'recover = rl_bag.recover:main',
-            'reindex = rl_bag.reindex:main',
-            'learn = rl_bag.learn_cli:main',
-            'rerun = rl_bag.rerun:main',
+            'bag = rl_bag.bag_cli:main',
         ],
     },
 )

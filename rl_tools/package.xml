@@ -10,7 +10,6 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
-  <exec_depend>rl_bag</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

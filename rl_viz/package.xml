@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rl_bag</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 

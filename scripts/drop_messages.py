@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 
 from rl_bag.mcap_file import McapFile
-from rl_bag.recover import _Copy
+from rl_bag.writer import _Copy
 
 
 def main() -> int:

@@ -11,7 +11,7 @@ from rl_msgs_py import contract
 from rl_runtime import run_launch
 
 # Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
-# from the .msg files, independently of rl_bag.msgdefs).
+# from the .msg files, independently of rl_runtime.msgdefs).
 DEPENDENCIES = {
     'std_msgs/msg/String': (),
     'std_msgs/msg/Float64MultiArray': ('std_msgs/MultiArrayLayout',
@@ -89,7 +89,7 @@ def copy_with_metadata(bag_dir, out_dir, change):
     import shutil
 
     from rl_bag.mcap_file import McapFile
-    from rl_bag.recover import _Copy
+    from rl_bag.writer import _Copy
 
     (source_path,) = Path(bag_dir).glob('*.mcap')
     out_dir = Path(out_dir)

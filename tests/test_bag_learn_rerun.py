@@ -17,11 +17,9 @@ from ros_harness import DomainLease, keep_on_this_machine
 from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning
 from rl_bag.launch import Recording
-from rl_bag.learn_cli import agent_config
-from rl_bag.offline import METHODS, learning_batches, replay
-from rl_bag.recorded_stream import TRAIN, read_stream
-from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
-from rl_bag.stream_compare import compare_streams
+from rl_bag.metadata import PARAMETERS_RECORD, RUN_RECORD
+from rl_bag.offline import METHODS, TRAIN, agent_config, learning_batches, read_stream, replay
+from rl_bag.rerun import compare_streams
 from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import start_run
@@ -69,7 +67,7 @@ def recorded(domain, tmp_path_factory):
 
 
 def learn(bag, out, method):
-    proc = subprocess.run([sys.executable, '-m', 'rl_bag.learn_cli', str(bag), '--out',
+    proc = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'learn', str(bag), '--out',
                            str(out), '--method', method, '--passes', '10'],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -132,7 +130,7 @@ def test_an_agent_node_starts_from_the_offline_checkpoint(run_harness, offline):
 
 
 def rerun(bag, domain, tmp_path, *args):
-    return subprocess.run([sys.executable, '-m', 'rl_bag.rerun', str(bag), '--output',
+    return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'rerun', str(bag), '--output',
                            str(tmp_path / 'rerun'), '--log-dir', str(tmp_path / 'log'), *args],
                           env=domain, cwd=ROOT, capture_output=True, text=True, timeout=900)
 

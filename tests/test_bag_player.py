@@ -11,6 +11,9 @@ from rosbags.highlevel import AnyReader
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
+from rl_bag.launch import bag_command
+from rl_runtime.launching import ros_arguments
+
 SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
 NS = '/sample'
 STREAM = {f'{NS}/state': Float64MultiArray, f'{NS}/reward': Float64MultiArray,
@@ -83,8 +86,8 @@ class Listener(Node):
 
 
 def start_player(harness, **parameters):
-    return harness.start_node('rl_bag', 'player', name='player', parameters={
-        'bag': str(SAMPLE), 'start_paused': True, **parameters})
+    return harness.launch.start('player', [*bag_command('play'), *ros_arguments(parameters={
+        'bag': str(SAMPLE), 'start_paused': True, **parameters})])
 
 
 @pytest.fixture

@@ -12,9 +12,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from rl_bag.qos import parse_profiles
 from rl_bag.reader import Bag
 from rl_msgs_py import codec, contract
+from rl_runtime.qos_profiles import parse_profiles
 
 
 def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_harness,
@@ -164,10 +164,9 @@ def test_sigkill_loses_at_most_the_last_second_and_the_analysis_recovers(run_har
     print(f'last recovered message {lag:.3f} s before SIGKILL')
     assert lag < 1.5
 
-    for tool in ('analyze_cli', 'info_cli'):
-        args = [str(bag)] + (['-o', str(tmp_path / 'analysis')] if tool == 'analyze_cli'
-                             else [])
-        result = subprocess.run([sys.executable, '-m', f'rl_bag.{tool}', *args],
+    for verb in ('analyze', 'info'):
+        args = [str(bag)] + (['-o', str(tmp_path / 'analysis')] if verb == 'analyze' else [])
+        result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', verb, *args],
                                 capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, result.stderr
         assert 'recovered' in result.stdout, result.stdout

@@ -9,11 +9,11 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from rl_bag.reader import Bag
-from rl_runtime.launching import resolve_executable
+from rl_bag.launch import bag_command
 
 
 def run_tool(name, *args):
-    result = subprocess.run([resolve_executable('rl_bag', name), *map(str, args)],
+    result = subprocess.run([*bag_command(name), *map(str, args)],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     return result.stdout

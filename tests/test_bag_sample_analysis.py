@@ -24,7 +24,7 @@ def agent_statistics():
 
 
 def test_sample_analysis_writes_every_output_and_matches_the_agent(tmp_path):
-    result = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(SAMPLE),
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', str(SAMPLE),
                              '-o', str(tmp_path)], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stderr

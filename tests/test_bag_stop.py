@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from rl_bag.launch import Recording
+from rl_bag.launch import Recording, bag_command
 from rl_bag.reader import Bag
-from rl_runtime.launching import resolve_executable, wait_until
+from rl_runtime.launching import wait_until
 
 SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
 # Generous: the tools stop in well under a second; this only bounds a hang.
@@ -35,7 +35,7 @@ def wait_for_line(log: Path, text: str, proc, timeout: float = 60) -> None:
 def test_the_player_stops_on_a_signal(ros_domain, tmp_path, loop, stop, sigint_ignored):
     log = tmp_path / 'player.log'
     # At rate 0.5 the sample plays for 12 s (forever with --loop): it is stopped mid-way.
-    cmd = [resolve_executable('rl_bag', 'player'), str(SAMPLE), '-r', '0.5'] + \
+    cmd = [*bag_command('play'), str(SAMPLE), '-r', '0.5'] + \
         (['--loop'] if loop else [])
     with open(log, 'w') as out:
         proc = subprocess.Popen(cmd, env=ros_domain, stdout=out, stderr=subprocess.STDOUT,
@@ -83,7 +83,7 @@ def test_the_recorder_started_with_options_stops_on_sigterm_with_sigint_ignored(
     bag, ready = tmp_path / 'cli', tmp_path / 'cli.ready'
     log = tmp_path / 'recorder.log'
     with open(log, 'w') as out:
-        proc = subprocess.Popen([resolve_executable('rl_bag', 'recorder'), '-o', str(bag),
+        proc = subprocess.Popen([*bag_command('record'), '-o', str(bag),
                                  '--ready-file', str(ready), '--compression', 'none'],
                                 env=ros_domain, stdout=out, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, preexec_fn=ignore_sigint)

@@ -44,7 +44,7 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
         r'greedy success rate +(\S+) ± (\S+) +\((\d+)/(\d+) episodes, the first (\d+) each',
         out).groups()
     trained = re.search(r'^training episodes +(\d+)', out, re.M).group(1)
-    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
+    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', str(bag), '-o',
                                str(tmp_path / 'out')], capture_output=True, text=True,
                               timeout=120)
     assert analysis.returncode == 0, analysis.stderr

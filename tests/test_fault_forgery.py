@@ -20,9 +20,8 @@ from ros_harness import in_process_q_table
 from std_msgs.msg import String
 
 from rl_agent_node.agent_node import DESCRIPTION_GRACE, RESUBSCRIBE_PERIOD
-from rl_bag.launch import Recording
+from rl_bag.launch import Recording, bag_command
 from rl_msgs_py import contract
-from rl_runtime.launching import resolve_executable
 from rl_runtime.run_launch import start_run
 
 SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
@@ -106,7 +105,7 @@ def record_short_run(run_harness, tmp_path) -> str:
 
 def player(run_harness, bag, source, target, name):
     topics = [f'{source}/{t}' for t in STREAM_TOPICS]
-    cmd = [resolve_executable('rl_bag', 'player'), bag, '--loop', '-r', '2.0',
+    cmd = [*bag_command('play'), bag, '--loop', '-r', '2.0',
            '--topics', *topics,
            '--remap', *[f'{source}/{t}:={target}/{t}' for t in STREAM_TOPICS]]
     return run_harness.launch.start(name, cmd)

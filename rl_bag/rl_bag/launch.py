@@ -29,9 +29,9 @@ from rl_bag.writer import EXIT_BAG_CUT_SHORT
 from rl_msgs_py import contract
 
 
-def recorder_executable() -> str:
-    """``<prefix>/lib/rl_bag/recorder``, as ``ros2 run rl_bag recorder`` resolves it."""
-    return os.path.join(get_package_prefix('rl_bag'), 'lib', 'rl_bag', 'recorder')
+def bag_command(verb: str) -> list[str]:
+    """``[<prefix>/lib/rl_bag/bag, VERB]``: ``ros2 bag VERB`` (``scripts/ros2 bag VERB``)."""
+    return [os.path.join(get_package_prefix('rl_bag'), 'lib', 'rl_bag', 'bag'), verb]
 
 
 def default_bag_name(prefix: str = 'run') -> str:
@@ -55,7 +55,7 @@ class Recording:
     def command(self) -> list[str]:
         if os.path.exists(self.ready_file):
             os.remove(self.ready_file)
-        cmd = [recorder_executable(), '--ros-args']
+        cmd = [*bag_command('record'), '--ros-args']
         if self.namespace:
             cmd += ['-r', f'__ns:={self.namespace}']
         params = {'output': self.bag_dir, 'ready_file': self.ready_file, **self.parameters}

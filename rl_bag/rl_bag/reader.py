@@ -8,14 +8,16 @@ from __future__ import annotations
 
 import os
 import re
+from array import array
+from dataclasses import dataclass, field
 from typing import Iterator
 
-from dataclasses import dataclass
+import numpy as np
 
 from rl_bag.mcap_file import BagError, Channel, FileReport, McapFile, Message
-from rl_bag.metadata import METADATA_FILENAME, ROSBAG2_RECORD, BagMetadata
-from rl_bag.topic_stats import TopicStats
+from rl_bag.metadata import BagMetadata, METADATA_FILENAME, MetadataBuilder, ROSBAG2_RECORD
 from rl_msgs_py import contract
+
 
 __all__ = ['Bag', 'BagError', 'BagScan', 'Channel', 'FileReport', 'Message', 'bag_files',
            'scan']
@@ -165,3 +167,78 @@ def scan(path: str, keep=(), folds=None) -> BagScan:
         stats.type = channel.schema.name if channel and channel.schema else ''
     return BagScan(path, topics, kept, folded, bag.recovery_note(), bag.complete,
                    bag.metadata_records())
+
+
+# ------------------------------------------------------------------------------------------------
+# Per-topic facts of a recording: counts, time spans, silences, publisher sequence gaps.
+
+# A silence on a topic is a recording gap when longer than both of these.
+GAP_SECONDS = 1.0
+GAP_FACTOR = 20.0
+
+
+@dataclass
+class TopicStats:
+    topic: str
+    type: str = ''
+    times: array = field(default_factory=lambda: array('q'))
+    sequence_missing: int = 0
+    sequence_ok: bool = True                     # False once sequences interleave
+    _last_sequence: int = 0
+
+    def add(self, log_time: int, sequence: int) -> None:
+        self.times.append(log_time)
+        if sequence and self.sequence_ok:
+            if self._last_sequence and sequence <= self._last_sequence:
+                self.sequence_ok = False     # several publishers: their numbers interleave
+                self.sequence_missing = 0
+            elif self._last_sequence:
+                self.sequence_missing += sequence - self._last_sequence - 1
+            self._last_sequence = sequence
+
+    @property
+    def count(self) -> int:
+        return len(self.times)
+
+    @property
+    def span(self) -> float:
+        return (max(self.times) - min(self.times)) / 1e9 if self.times else 0.0
+
+    def silences(self) -> tuple[float, list[tuple[int, float]]]:
+        """The largest silence (s) and the gaps: silences longer than GAP_SECONDS and than
+        GAP_FACTOR times the topic's usual (median) spacing, as (log time, seconds)."""
+        if len(self.times) < 3:
+            return 0.0, []
+        t = np.sort(np.frombuffer(self.times, dtype=np.int64))
+        d = np.diff(t)
+        limit = max(GAP_SECONDS * 1e9, GAP_FACTOR * float(np.median(d)))
+        where = np.flatnonzero(d > limit)
+        return float(d.max()) / 1e9, [(int(t[i]), float(d[i]) / 1e9) for i in where]
+
+
+# ------------------------------------------------------------------------------------------------
+# ``ros2 run rl_bag reindex BAG``: rebuilds ``BAG/metadata.yaml`` from the bag's ``.mcap``
+# files, like ``ros2 bag reindex`` (after a crash, or after ``recover``).
+
+def mcap_files(bag_dir: str) -> list[str]:
+    """The directory's ``.mcap`` files in split order; any metadata.yaml is ignored: it is
+    what gets rebuilt."""
+    if not os.path.isdir(bag_dir):
+        raise BagError(f'{bag_dir}: not a bag directory')
+    names = mcap_names(bag_dir)
+    if not names:
+        raise BagError(f'{bag_dir}: no .mcap files in this directory')
+    return names
+
+
+def reindex(bag_dir: str) -> tuple[BagMetadata, list[str]]:
+    """Writes metadata.yaml (atomically); returns it and a note per damaged file."""
+    builder, notes = MetadataBuilder(), []
+    for name in mcap_files(bag_dir):
+        report = builder.add_file(McapFile(os.path.join(bag_dir, name)), name)
+        if not report.complete or report.bad_chunks:
+            notes.append(f'{name} is damaged ({report.stop_reason or "corrupt chunks"}): '
+                         f'indexed the {report.messages} messages that can be read; '
+                         f'run recover {bag_dir} to repair it')
+    builder.metadata.write(bag_dir)
+    return builder.metadata, notes

@@ -4,24 +4,26 @@
 run shares): the agent's ``episode_stats`` rows (one per finished
 episode), the last ``q_table``, the env's ``description``, a bandit env's ``regret`` rows and
 ``arm_values`` (its arms' true values), and for every topic its count, time span and publisher
-sequence numbers (:class:`rl_bag.topic_stats.TopicStats`), and the env steps each ``reward``
+sequence numbers (:class:`rl_bag.reader.TopicStats`), and the env steps each ``reward``
 stream carries (:class:`EnvSteps`). Messages are decoded by rclpy and the contract's codec
-(:mod:`rl_bag.decode`), as the live topics are; the reward stream, read row by row, goes to
+(:mod:`rl_runtime.serialized`), as the live topics are; the reward stream, read row by row, goes to
 the codec's own decoder of the serialized bytes (the nodes' hot path), for speed.
 :func:`pulls_per_arm` counts a bandit run's pulls from the ``action`` messages kept.
 """
 from __future__ import annotations
 
 import json
+import math
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rl_bag.decode import DecodeError, decode, decode_description
-from rl_bag.reader import BagError, BagScan, Message, leaf_of, scan
-from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
-from rl_bag.topic_stats import TopicStats
+from rl_bag.metadata import PARAMETERS_RECORD, RUN_RECORD
+from rl_bag.reader import BagError, BagScan, Message, TopicStats, leaf_of, scan
 from rl_msgs_py import codec, contract
+from rl_runtime.serialized import DecodeError, decode, decode_description
+
 
 EPISODE_STATS = contract.TOPIC_EPISODE_STATS
 Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
@@ -270,3 +272,135 @@ def node_with(params: dict[str, dict], namespace: str, key: str,
     named = [c for c in candidates if c[0].rsplit('/', 1)[-1] == leaf]
     chosen = named or candidates
     return chosen[0] if chosen else None
+
+
+# ------------------------------------------------------------------------------------------------
+# One row per episode of a run, with the success rate recomputed beside the agent's own, and
+# the evaluation sample every tool takes (:func:`first_started`).
+
+SUCCESS_WINDOW = 100
+
+
+def episode_table(run: Run) -> list[dict]:
+    """One row per episode, with our own running success rate beside the agent's."""
+    window: dict[bool, deque] = {False: deque(maxlen=SUCCESS_WINDOW),
+                                 True: deque(maxlen=SUCCESS_WINDOW)}
+    start = min((e['log_time'] for e in run.episodes), default=0)
+    rows = []
+    for index, e in enumerate(run.episodes):
+        evaluation = bool(e.get('evaluation', 0.0))
+        success = float(e.get('return', 0.0)) > 0.0
+        window[evaluation].append(success)
+        rows.append({
+            'index': index, 'env_index': int(e.get('env_index', 0)),
+            'episode_id': int(e.get('episode_id', index)),
+            'mode': 'eval' if evaluation else 'train',
+            'return': float(e.get('return', 0.0)), 'length': int(e.get('length', 0)),
+            'success': int(success),
+            'success_rate': float(e.get('success_rate', float('nan'))),
+            'running_success_rate': float(np.mean(window[evaluation])),
+            'epsilon': float(e.get('epsilon', float('nan'))),
+            'time_s': round((e['log_time'] - start) / 1e9, 6),
+        })
+    return rows
+
+
+@dataclass(frozen=True)
+class SuccessRate:
+    """The fraction of episodes that reached the goal, with its binomial standard error."""
+    successes: int
+    episodes: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def standard_error(self) -> float:
+        return math.sqrt(self.rate * (1.0 - self.rate) / self.episodes)
+
+
+def success_rate(rows: list[dict]) -> SuccessRate | None:
+    """Over every row given (None when there is none)."""
+    return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None
+
+
+def per_env(episodes: int, envs: int) -> int:
+    """Episodes each of ``envs`` envs runs for a sample of at least ``episodes``."""
+    return -(-int(episodes) // max(int(envs), 1))
+
+
+def fewest(rows: list[dict], envs) -> int:
+    """The fewest episodes any of ``envs`` has among ``rows``."""
+    counts = Counter(int(r['env_index']) for r in rows)
+    return min((counts.get(int(e), 0) for e in envs), default=0)
+
+
+def first_started(rows: list[dict], count: int, envs) -> list[dict] | None:
+    """The first ``count`` episodes each of ``envs`` started (its lowest episode ids), env by
+    env; None while an env has finished fewer. With a fixed policy these are independent
+    draws of its episodes: which ones are taken does not depend on how long any of them
+    lasts. (Taking the first to end across envs over-samples short episodes, the more so the
+    more envs run side by side.)"""
+    by_env: dict[int, list[dict]] = {int(e): [] for e in envs}
+    for r in rows:
+        taken = by_env.get(int(r['env_index']))
+        if taken is not None:
+            taken.append(r)
+    sample = []
+    for env in sorted(by_env):
+        started = sorted(by_env[env], key=lambda r: r['episode_id'])
+        if len(started) < count:
+            return None
+        sample += started[:count]
+    return sample
+
+
+# ------------------------------------------------------------------------------------------------
+# What kind of run a bag holds: which env (FrozenLake, a bandit, ...) and which agent.
+#
+# Told from the bag alone: the env's latched description (``env_id``), the agent node's
+# ``algorithm`` parameter in the run metadata, and which topics were recorded (only a bandit env
+# publishes ``regret`` and ``arm_values``).
+
+FROZEN_LAKE, BANDIT, OTHER = 'frozenlake', 'bandit', 'other'
+PLANNERS = ('value_iteration', 'policy_iteration')
+ALGORITHM_NAMES = {'q_learning': 'Q-learning', 'q_network': 'Q-network',
+                   'value_iteration': 'value iteration (planner)',
+                   'policy_iteration': 'policy iteration (planner)'}
+
+
+@dataclass(frozen=True)
+class RunKind:
+    env: str            # FROZEN_LAKE, BANDIT or OTHER
+    env_id: str         # as the description names it ('' when the bag has none)
+    algorithm: str      # the agent's algorithm parameter ('' when not recorded)
+
+    @property
+    def planner(self) -> bool:
+        return self.algorithm in PLANNERS
+
+    @property
+    def label(self) -> str:
+        env = self.env_id or {FROZEN_LAKE: 'FrozenLake', BANDIT: 'bandit'}.get(self.env,
+                                                                               'unknown env')
+        agent = ALGORITHM_NAMES.get(self.algorithm, self.algorithm) or \
+            'agent algorithm not recorded'
+        return f'{env}, {agent}'
+
+
+def agent_algorithm(run: Run) -> str:
+    """The ``algorithm`` parameter of the run's agent node ('' when not recorded)."""
+    agent = node_with(parameters(run), run.namespace, 'algorithm', 'agent_node')
+    return str(agent[1]['algorithm']) if agent else ''
+
+
+def detect(run: Run) -> RunKind:
+    env_id = str(run.description.get('env_id', '') or '')
+    if env_id.startswith('Bandit') or run.topic(REGRET) or run.topic(ARM_VALUES):
+        env = BANDIT
+    elif env_id.startswith('FrozenLake'):
+        env = FROZEN_LAKE
+    else:
+        env = OTHER
+    return RunKind(env, env_id, agent_algorithm(run))

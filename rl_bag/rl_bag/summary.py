@@ -1,29 +1,252 @@
-"""The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
+"""What a bandit run shows: regret per episode beside the Lai-Robbins figure, optimal pulls.
 
-FrozenLake (and any episodic run): the headline is the success rate over the evaluation
-episodes with its standard error (a planner acts greedily in every episode, so all of its
-episodes count), over the first K each env started (:func:`rl_bag.episodes.first_started`):
-K is the launcher's when its recorder kept it (``eval_per_env``, as the demo samples), else
-the most every env of the run has finished. The agent's own running rate over its last
-episodes follows as a second line.
-Bandits: see :mod:`rl_bag.bandit_summary`. Then what every recording has: throughput (env steps,
-the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
-seeds, messages per topic.
+The env's ``regret`` topic carries, per pull, the truthful expected regret theta* - theta_a, its
+running sum over the episode and whether the pulled arm was optimal. theta itself comes from the
+latched ``arm_values`` topic (env x arm), sent at each episode start and, when the arms drift,
+every ``contract.ARM_VALUES_EVERY`` pulls; a bag without it (older recordings) leaves theta
+unknown, and then there is no Lai-Robbins figure.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from rl_bag.bandit_summary import bandit_summary, bandit_text
-from rl_bag.episodes import (SUCCESS_WINDOW, episode_table, fewest, first_started,
+from rl_agent_node.bandits.bounds import lai_robbins
+from rl_bag.metadata import RUN_RECORD
+from rl_bag.reader import GAP_FACTOR, GAP_SECONDS
+from rl_bag.run_data import (BANDIT, REWARD, Run, SUCCESS_WINDOW, detect, episode_table, fewest,
+                             first_started, parameters, pulls_per_arm, recorder_parameters,
                              success_rate)
-from rl_bag.run_data import REWARD, Run, parameters, recorder_parameters
-from rl_bag.run_info import RUN_RECORD
-from rl_bag.run_kind import BANDIT, detect
-from rl_bag.topic_stats import GAP_FACTOR, GAP_SECONDS
 
+
+@dataclass(frozen=True)
+class BanditEpisode:
+    env_index: int
+    episode_id: int
+    pulls: int
+    regret: float                 # the cumulative regret after its last pull
+    optimal: float                # fraction of its pulls that took an optimal arm
+    theta: np.ndarray | None      # the arms' values at its start (None: unknown)
+    bound: float | None           # Lai-Robbins at `pulls` for that theta
+    finished: bool                # all its horizon pulls are in the bag
+    mode: str                     # 'train' or 'eval' as the agent's statistics say ('' unknown)
+
+
+def bandit_setting(run: Run) -> dict:
+    """arms, distribution, reward_std, horizon and drift from the env's description."""
+    params = dict(run.description.get('parameters') or {})
+    arms = params.get('arms') or (run.description.get('action_space') or {}).get('n')
+    if not arms and run.arm_values:
+        arms = run.arm_values[-1][1].shape[1]
+    return {'arms': int(arms or 0), 'distribution': str(params.get('distribution', 'bernoulli')),
+            'reward_std': float(params.get('reward_std', 1.0)),
+            'horizon': params.get('horizon'), 'drift': float(params.get('drift', 0.0) or 0.0)}
+
+
+def sorted_regret(run: Run) -> dict[str, np.ndarray] | None:
+    """The regret rows ordered by env, episode and step, one row per step."""
+    if run.regret is None:
+        return None
+    r = run.regret
+    order = np.lexsort((r['step_id'], r['episode_id'], r['env_index']))
+    keys = np.stack([r['env_index'][order], r['episode_id'][order], r['step_id'][order]])
+    unique = np.ones(len(order), dtype=bool)
+    unique[1:] = (np.diff(keys, axis=1) != 0).any(axis=0)   # a republished row counts once
+    return {name: column[order][unique] for name, column in r.items()}
+
+
+def theta_at(run: Run, env_index: int, log_time: int) -> np.ndarray | None:
+    """The arms' values of one env as last sent at or before ``log_time`` (else the first
+    sent after it: an episode's values may be logged just after its first pull)."""
+    rows = [(t, theta[env_index]) for t, theta in run.arm_values if env_index < len(theta)]
+    if not rows:
+        return None
+    before = [theta for t, theta in rows if t <= log_time]
+    return before[-1] if before else rows[0][1]
+
+
+def bandit_episodes(run: Run) -> list[BanditEpisode]:
+    rows = sorted_regret(run)
+    if rows is None or not len(rows['step_id']):
+        return []
+    setting = bandit_setting(run)
+    modes = {(int(e['env_index']), int(e['episode_id'])): 'eval' if e['evaluation'] else 'train'
+             for e in run.episodes}
+    out = []
+    keys = np.stack([rows['env_index'], rows['episode_id']], axis=1)
+    starts = np.flatnonzero(np.r_[True, (np.diff(keys, axis=0) != 0).any(axis=1)])
+    stops = np.r_[starts[1:], len(keys)]
+    for start, stop in zip(starts, stops):
+        env, episode = (int(v) for v in keys[start])
+        theta = theta_at(run, env, int(rows['log_time'][start:stop].min()))
+        pulls = int(stop - start)
+        bound = None if theta is None else float(lai_robbins(
+            theta, pulls, setting['distribution'], setting['reward_std']))
+        last_of_env = stop == len(keys) or keys[stop][0] != env
+        finished = (pulls >= setting['horizon'] if setting['horizon'] else not last_of_env) \
+            or (env, episode) in modes
+        out.append(BanditEpisode(env, episode, pulls, float(rows['cumulative_regret'][stop - 1]),
+                                 float(rows['optimal'][start:stop].mean()), theta, bound,
+                                 finished, modes.get((env, episode), '')))
+    return out
+
+
+def episode_rows(rows: dict[str, np.ndarray] | None,
+                 episodes: list[BanditEpisode]) -> dict[str, np.ndarray] | None:
+    """The rows (of :func:`sorted_regret`) of those episodes only, in the same order."""
+    if rows is None:
+        return None
+    wanted = {(e.env_index, e.episode_id) for e in episodes}
+    keep = np.array([(int(i), int(k)) in wanted for i, k in
+                     zip(rows['env_index'], rows['episode_id'])], dtype=bool)
+    return {name: column[keep] for name, column in rows.items()}
+
+
+def rolling_mean(values: np.ndarray, window: int) -> np.ndarray:
+    """Mean of each run of ``window`` values ending at each index (fewer at the start)."""
+    values = np.asarray(values, dtype=np.float64)
+    sums = np.cumsum(np.r_[0.0, values])
+    index = np.arange(1, len(values) + 1)
+    low = np.maximum(index - window, 0)
+    return (sums[index] - sums[low]) / (index - low)
+
+
+def optimal_window(pulls: int) -> int:
+    """The window of the optimal-pull rate over time: a fiftieth of the pulls, at least 10."""
+    return max(10, pulls // 50)
+
+
+# ------------------------------------------------------------------------------------------------
+# The bandit part of a run's summary: final regret beside Lai-Robbins, optimal and per-arm
+# pulls, over the finished episodes. An episode still under way when the recording stopped (the
+# next one a stopping demo had begun) is listed apart and counted nowhere, so a seeded run sums
+# up the same however late it was stopped; only when no episode finished is the unfinished one
+# what the summary is about (and it says so).
+
+# Pulls per arm listed per env in the text (the most pulled first).
+ARMS_LISTED = 5
+# Episodes listed one by one (beyond: the first few and the last two).
+EPISODES_LISTED = 6
+
+
+def bandit_summary(run: Run) -> dict:
+    """``episodes``: the counted ones (the finished, or if none finished the unfinished),
+    ``rows`` their regret rows; ``apart``: unfinished episodes beside finished ones."""
+    setting = bandit_setting(run)
+    every = bandit_episodes(run)
+    finished = [e for e in every if e.finished]
+    episodes = finished or every
+    rows = episode_rows(sorted_regret(run), episodes)
+    optimal = rows['optimal'] if rows is not None else np.zeros(0, dtype=bool)
+    last = optimal[-max(1, len(optimal) // 10):] if len(optimal) else optimal
+    pairs = [(e.env_index, e.episode_id) for e in episodes]
+    return {'setting': setting, 'episodes': episodes, 'rows': rows,
+            'finished': bool(finished), 'apart': [e for e in every if not e.finished]
+            if finished else [],
+            'pulls_per_arm': pulls_per_arm(run, setting['arms'], pairs)
+            if setting['arms'] else None,
+            'optimal_overall': float(optimal.mean()) if len(optimal) else None,
+            'optimal_last': float(last.mean()) if len(last) else None, 'last_pulls': len(last)}
+
+
+def _theta_text(episodes: list[BanditEpisode]) -> str:
+    known = [e for e in episodes if e.theta is not None]
+    if not known:
+        return ('unknown: the bag has no arm_values topic (recorded before the env node sent '
+                'it), so no Lai-Robbins figure')
+    theta = known[-1].theta
+    return (f'{" ".join(f"{v:.3g}" for v in theta)} (from arm_values; best arm '
+            f'{int(np.argmax(theta))})')
+
+
+def _episode_line(e: BanditEpisode, lead: str, horizon) -> str:
+    mode = f', {e.mode}' if e.mode else ''
+    running = '' if e.finished else f', unfinished: horizon {horizon}'
+    bound = '' if e.bound is None else f'; Lai-Robbins figure {e.bound:.2f}'
+    return (f'{lead}{e.regret:.2f} after {e.pulls} pulls (env {e.env_index}, episode '
+            f'{e.episode_id}{mode}{running}){bound}')
+
+
+def _regret_text(episodes: list[BanditEpisode], drift: float, horizon) -> list[str]:
+    if not episodes:
+        return ['Final regret:         n/a (the bag has no regret rows)']
+    note = ['Lai-Robbins:          the asymptotic lower bound for theta at the episode\'s pulls '
+            '(at finite T a strategy may sit below it)'] \
+        if any(e.bound is not None for e in episodes) else []
+    if drift > 0 and note:
+        note[0] += '; the arms drift: theta at the episode start, indicative only'
+    if len(episodes) == 1:
+        return [_episode_line(episodes[0], 'Final regret:         ', horizon)] + note
+    finished = np.array([e.regret for e in episodes if e.finished])
+    if len(finished) > 1:
+        se = finished.std(ddof=1) / np.sqrt(len(finished))
+        head = (f'mean {finished.mean():.2f} ± {se:.2f} over {len(finished)} finished '
+                'episodes (± one standard error); per episode:')
+    else:
+        head = 'per episode:'
+    lines = [f'Final regret:         {head}']
+    shown = episodes if len(episodes) <= EPISODES_LISTED else \
+        episodes[:EPISODES_LISTED - 2] + [None] + episodes[-2:]
+    for e in shown:
+        lines.append(f'  ... {len(episodes) - EPISODES_LISTED + 2} more' if e is None
+                     else _episode_line(e, '  ', horizon))
+    return lines + note
+
+
+def _pulls_text(table, episodes) -> list[str]:
+    if table is None:
+        return ['Pulls per arm:        n/a (the bag has no action topic)']
+    best = {e.env_index: int(np.argmax(e.theta)) for e in episodes if e.theta is not None}
+    lines = []
+    for env, row in enumerate(table):
+        if not row.sum():
+            continue
+        order = np.argsort(-row, kind='stable')[:ARMS_LISTED]
+        listed = ', '.join(f'arm {a}: {row[a]}' + (' (best)' if best.get(env) == a else '')
+                           for a in order)
+        rest = row.sum() - row[order].sum()
+        lines.append(f'env {env}: {listed}' + (f', others {rest}' if rest else ''))
+    return ['Pulls per arm:        ' + (lines[0] if lines else 'none')] + \
+        ['                      ' + line for line in lines[1:]]
+
+
+def bandit_text(s: dict) -> list[str]:
+    b = s['bandit']
+    setting, episodes = b['setting'], b['episodes']
+    envs = len({e.env_index for e in episodes})
+    pulls = sum(e.pulls for e in episodes)
+    arms = (f'{setting["arms"]} arms, {setting["distribution"]} rewards, horizon '
+            f'{setting["horizon"]}, ' + (f'drift {setting["drift"]:g}' if setting['drift']
+                                         else 'stationary arms'))
+    which = 'finished' if b['finished'] else 'unfinished'
+    lines = [f'Run kind:             {s["kind"]} ({arms})',
+             f'Pulls:                {pulls} in {len(episodes)} {which} episode(s) of {envs} '
+             'env(s)' + ('' if b['finished'] or not episodes else ' (none finished)')]
+    lines += [_episode_line(e, 'Not counted:          regret ', setting['horizon'])
+              for e in b['apart']]
+    lines += _regret_text(episodes, setting['drift'], setting['horizon'])
+    lines.append(f'theta:                {_theta_text(episodes)}')
+    if b['optimal_overall'] is not None:
+        lines.append(f'Optimal pulls:        {100 * b["optimal_overall"]:.1f}% of the pulls of '
+                     f'the {which} episodes, {100 * b["optimal_last"]:.1f}% of the last '
+                     f'{b["last_pulls"]}')
+    return lines + _pulls_text(b['pulls_per_arm'], episodes)
+
+
+# ------------------------------------------------------------------------------------------------
+# The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
+#
+# FrozenLake (and any episodic run): the headline is the success rate over the evaluation
+# episodes with its standard error (a planner acts greedily in every episode, so all of its
+# episodes count), over the first K each env started (:func:`rl_bag.run_data.first_started`):
+# K is the launcher's when its recorder kept it (``eval_per_env``, as the demo samples), else
+# the most every env of the run has finished. The agent's own running rate over its last
+# episodes follows as a second line.
+# Bandits: see :mod:`rl_bag.summary`. Then what every recording has: throughput (env steps,
+# the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
+# seeds, messages per topic.
 
 def _recording(run: Run) -> dict:
     reward = run.topic(REWARD)

@@ -9,10 +9,10 @@ from rclpy.serialization import serialize_message
 from rosbags.typesys import Stores, get_typestore
 
 from rl_bag.metadata import TopicInfo
-from rl_bag.msgdefs import DefinitionSource
-from rl_bag.qos import Qos
 from rl_bag.writer import BagWriter
 from rl_msgs_py import codec, contract
+from rl_runtime.msgdefs import DefinitionSource
+from rl_runtime.qos_profiles import Qos
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 

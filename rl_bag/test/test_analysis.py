@@ -8,13 +8,14 @@ import pytest
 from bag_fixtures import RunBag, description, episode_stats, float64_multi_array
 from rclpy.serialization import serialize_message
 
-from rl_bag.report import write_report
+from rl_bag.metadata import TopicInfo
+from rl_bag.plots import write_report
+from rl_bag import bag_cli
 from rl_bag.run_data import load_run
 from rl_bag.summary import summary, summary_text
-from rl_bag.metadata import TopicInfo
-from rl_bag.msgdefs import DefinitionSource
 from rl_bag.writer import BagWriter
 from rl_msgs_py import codec
+from rl_runtime.msgdefs import DefinitionSource
 
 SOURCE = DefinitionSource()
 T0 = 1_700_000_000_000_000_000
@@ -121,7 +122,7 @@ def test_throughput_is_env_steps_per_second_of_stepping_counted_row_by_row(tmp_p
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', *args],
+    return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', *args],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -138,16 +139,17 @@ def test_a_bag_cut_off_by_a_crash_is_analysed_with_a_recovery_note(tmp_path):
 
 @pytest.mark.parametrize('content', [b'', b'not an mcap file\n' * 20, b'\x89MCAP0\r\n\x01',
                                      b'\x89MCAP'])
-def test_bad_files_end_with_a_message_and_no_traceback(tmp_path, content):
+def test_bad_files_end_with_a_message_and_no_traceback(tmp_path, content, capsys,
+                                                       monkeypatch):
     path = tmp_path / 'bad.mcap'
     path.write_bytes(content)
-    for module in ('rl_bag.analyze_cli', 'rl_bag.info_cli'):
-        result = subprocess.run([sys.executable, '-m', module, str(path)],
-                                capture_output=True, text=True, timeout=60, cwd=tmp_path)
-        assert result.returncode != 0
-        assert 'Traceback' not in result.stderr and str(path) in result.stderr
+    monkeypatch.chdir(tmp_path)
+    for verb in ('analyze', 'info'):
+        assert bag_cli.main([verb, str(path)]) == 1      # a sentence, not an exception
+        err = capsys.readouterr().err
+        assert err.count('\n') == 1 and str(path) in err
         if len(content) == 5:
-            assert 'too short to be an MCAP file (truncated?)' in result.stderr
+            assert 'too short to be an MCAP file (truncated?)' in err
 
 
 def test_truncated_and_garbled_real_bags_never_crash(tmp_path):
@@ -167,7 +169,7 @@ def test_truncated_and_garbled_real_bags_never_crash(tmp_path):
 
 def test_info_lists_topics_counts_and_duration(tmp_path):
     make_run_bag(tmp_path / 'run', episodes=100)
-    result = subprocess.run([sys.executable, '-m', 'rl_bag.info_cli', str(tmp_path / 'run')],
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'info', str(tmp_path / 'run')],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith('Files:             run_0.mcap\n')      # no blank line

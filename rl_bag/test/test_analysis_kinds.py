@@ -8,14 +8,11 @@ from bag_fixtures import RunBag, bandit_run, frozen_lake_run
 from stream_fixtures import recorded_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
-from rl_bag import analyze_cli, learn_cli, reader
-from rl_bag.bandit_stats import bandit_episodes, sorted_regret
-from rl_bag.episodes import episode_table
-from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure,
-                          q_table_figure, regret_figure, save)
-from rl_bag.report import write_report
-from rl_bag.run_data import load_run
-from rl_bag.summary import summary, summary_text
+from rl_bag import bag_cli, reader
+from rl_bag.plots import (learning_curve_figure, optimal_figure, pulls_figure, q_table_figure,
+                          regret_figure, save, write_report)
+from rl_bag.run_data import episode_table, load_run
+from rl_bag.summary import bandit_episodes, sorted_regret, summary, summary_text
 from rl_msgs_py import codec
 
 PNG = b'\x89PNG\r\n\x1a\n'
@@ -224,9 +221,9 @@ def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
         return messages(bag, topics)
     monkeypatch.setattr(reader.Bag, 'messages', counted)
     bandit_run(tmp_path / 'bandit', horizon=100)
-    assert analyze_cli.main([str(tmp_path / 'bandit'), '-o', str(tmp_path / 'out')]) == 0
+    assert bag_cli.main(['analyze', str(tmp_path / 'bandit'), '-o', str(tmp_path / 'out')]) == 0
     assert passes == [str(tmp_path / 'bandit')]
     recorded_run(tmp_path / 'lake', train=20, evaluations=5)
     passes.clear()
-    assert learn_cli.main([str(tmp_path / 'lake'), '--out', str(tmp_path / 'q.npz')]) == 0
+    assert bag_cli.main(['learn', str(tmp_path / 'lake'), '--out', str(tmp_path / 'q.npz')]) == 0
     assert passes == [str(tmp_path / 'lake')]

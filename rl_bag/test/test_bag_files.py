@@ -10,9 +10,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from rl_bag.qos import serialize_profiles
 from rl_bag.reader import Bag, BagError
 from rl_bag.writer import BagExistsError, BagWriter, WriterOptions
+from rl_runtime.qos_profiles import serialize_profiles
 
 def test_layout_metadata_and_third_party_readers(tmp_path):
     bag = tmp_path / 'demo'

@@ -3,7 +3,7 @@ transports and locators of rl_runtime's loopback profile."""
 import os
 import xml.etree.ElementTree as ET
 
-from rl_bag.discovery import use_fast_announcements
+from rl_bag.recorder import use_fast_announcements
 from rl_runtime.isolation import loopback_profile
 
 NS = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}

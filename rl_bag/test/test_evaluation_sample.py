@@ -6,7 +6,7 @@ import numpy as np
 
 from rl_agent_node.finite_horizon import policy_return
 from rl_agent_node.planning import ValueIteration, ValueIterationConfig
-from rl_bag.episodes import first_started, per_env
+from rl_bag.run_data import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_env_node.envs.frozen_lake_vector import FrozenLakeVectorEnv
 

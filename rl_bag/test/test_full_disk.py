@@ -10,14 +10,13 @@ from bag_fixtures import SOURCE, T0, topics, write_bag
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
-from rl_bag import recover as recover_module
+from rl_bag import bag_cli, writer as recover_module
 from rl_bag.launch import Recording
+from rl_bag.mcap_file import seal
 from rl_bag.metadata import BagMetadata
 from rl_bag.reader import Bag
-from rl_bag.recover import recover
-from rl_bag.seal import seal
-from rl_bag.writer import (EXIT_BAG_CUT_SHORT, RESERVE_NAME, BagCutShort, BagWriter,
-                           WriterOptions)
+from rl_bag.writer import (BagCutShort, BagWriter, EXIT_BAG_CUT_SHORT, RESERVE_NAME, WriterOptions,
+                           recover)
 
 
 @pytest.fixture
@@ -143,7 +142,7 @@ def test_seal_closes_a_file_cut_in_the_middle_of_a_chunk(tmp_path):
     sealed = seal(path)
     assert (sealed.messages, sealed.kept_bytes, sealed.cut_bytes) == \
         (201, whole, half - whole)
-    from rl_bag.reindex import reindex
+    from rl_bag.reader import reindex
     reindex(str(tmp_path / 'cut'))
     assert read_everywhere(tmp_path / 'cut', path)[1:] == sent[:200]
     assert seal(path).messages == 201      # sealing a sealed file changes nothing read
@@ -174,7 +173,7 @@ def test_recover_on_a_full_disk_leaves_no_partial_file_and_the_bag_as_it_was(tmp
     copy = recover_module._Copy
     monkeypatch.setattr(recover_module, '_Copy',
                         lambda stream, source: copy(FullDisk(stream), source))
-    assert recover_module.main([str(bag_dir)]) == 1
+    assert bag_cli.main(['recover', str(bag_dir)]) == 1
     after = {name: (bag_dir / name).read_bytes() for name in os.listdir(bag_dir)}
     assert after == before          # no .recovering, no .damaged, the file untouched
 
@@ -189,7 +188,7 @@ def test_recover_on_a_real_full_disk_leaves_no_partial_file(small_disk, capsys):
                 f.write(os.urandom(64 * 1024))
                 f.flush()
     before = sorted(os.listdir(bag_dir))
-    assert recover_module.main([str(bag_dir)]) == 1
+    assert bag_cli.main(['recover', str(bag_dir)]) == 1
     assert sorted(os.listdir(bag_dir)) == before
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'No space left on device' in err
@@ -205,12 +204,10 @@ def test_the_demo_says_why_the_recorder_ended_from_its_log():
 
 def test_the_recorder_says_in_one_line_that_its_bag_was_cut_short_and_exits_74(
         monkeypatch, capsys):
-    from rl_bag import recorder
-
     def cut_short(*args, **kwargs):
         raise BagCutShort('bags/x: cannot write x_0.mcap (No space left on device); closed')
-    monkeypatch.setattr(recorder, 'run_bag_node', cut_short)
-    assert recorder.main([]) == EXIT_BAG_CUT_SHORT == 74
+    monkeypatch.setattr(bag_cli, 'run_with_overrides', cut_short)
+    assert bag_cli.main(['record']) == EXIT_BAG_CUT_SHORT == 74
     assert capsys.readouterr().err == \
         'recorder: bags/x: cannot write x_0.mcap (No space left on device); closed\n'
 
@@ -225,6 +222,6 @@ def test_a_metadata_yaml_a_full_disk_refuses_at_close_leaves_the_files_closed(tm
     with pytest.raises(BagCutShort, match='metadata.yaml could not be written.*run reindex'):
         writer.close()
     monkeypatch.undo()
-    from rl_bag.reindex import reindex
+    from rl_bag.reader import reindex
     reindex(str(tmp_path / 'run'))
     assert read_everywhere(tmp_path / 'run', tmp_path / 'run' / 'run_0.mcap')[1:] == sent

@@ -10,17 +10,16 @@ import sys
 
 import numpy as np
 import pytest
-
-from bag_fixtures import LATCHED, SOURCE, STREAM, RunBag, description, float64_multi_array
+from bag_fixtures import LATCHED, RunBag, SOURCE, STREAM, description, float64_multi_array
 from stream_fixtures import AGENT, online_q, recorded_run
+
 from rl_agent_node import checkpoints
 from rl_agent_node.algorithms import build_algorithm
 from rl_agent_node.q_learning import QLearning, QLearningConfig
-from rl_bag.learn_cli import agent_config, learn
 from rl_bag.metadata import TopicInfo
-from rl_bag.offline import empirical_model, fitted_q, learning_batches, replay
+from rl_bag.offline import (EVAL, TRAIN, UNKNOWN, agent_config, empirical_model, fitted_q, learn,
+                            learning_batches, read_stream, replay)
 from rl_bag.reader import BagError
-from rl_bag.recorded_stream import EVAL, TRAIN, UNKNOWN, read_stream
 from rl_core.batches import Transitions
 
 
@@ -164,7 +163,7 @@ def test_the_command_line_writes_an_agent_checkpoint_and_compares_the_values(run
                                                                              tmp_path):
     path, agent = run_bag
     out = tmp_path / 'agent.npz'
-    proc = subprocess.run([sys.executable, '-m', 'rl_bag.learn_cli', str(path), '--out',
+    proc = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'learn', str(path), '--out',
                            str(out), '--method', 'fitted_q'], capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -199,7 +198,7 @@ def test_a_bag_of_contract_version_1_is_refused_in_one_sentence(tmp_path):
     bag.close()
     with pytest.raises(BagError, match='contract version 1.*this build reads version 2'):
         read_stream(str(tmp_path / 'v1'))
-    proc = subprocess.run([sys.executable, '-m', 'rl_bag.learn_cli', str(tmp_path / 'v1')],
+    proc = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'learn', str(tmp_path / 'v1')],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1 and 'contract version 1' in proc.stderr
     assert 'Traceback' not in proc.stderr

@@ -4,9 +4,9 @@ import json
 import pytest
 from bag_fixtures import description, episode_stats, float64_multi_array, string
 
-from rl_bag.decode import DecodeError, decode, decode_description, deserialize
-from rl_bag.playback import PlaybackClock, in_log_time_order, parse_remaps
+from rl_bag.player import PlaybackClock, in_log_time_order, parse_remaps
 from rl_msgs_py import codec
+from rl_runtime.serialized import DecodeError, decode, decode_description, deserialize
 
 
 def test_decodes_what_rosbags_serialises_through_rclpy_and_the_codec():

@@ -2,8 +2,8 @@
 import yaml
 
 from rl_bag.metadata import BagMetadata, FileInfo, TopicInfo
-from rl_bag.qos import (INFINITE, Qos, adapt_offer_to_recorded_offers, adapt_request_to_offers,
-                        parse_profiles, serialize_profiles)
+from rl_runtime.qos_profiles import (INFINITE, Qos, adapt_offer_to_recorded_offers,
+                                     adapt_request_to_offers, parse_profiles, serialize_profiles)
 
 ENDPOINT = Qos(history='unknown', depth=0, reliability='reliable', durability='volatile',
                liveliness='automatic')

@@ -8,10 +8,8 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from rl_bag.metadata import BagMetadata
-from rl_bag.reader import Bag, BagError
-from rl_bag.recover import recover
-from rl_bag.reindex import reindex
-from rl_bag.writer import WriterOptions
+from rl_bag.reader import Bag, BagError, reindex
+from rl_bag.writer import WriterOptions, recover
 
 
 def crash(tmp_path, n, flush_every=50, options=None):

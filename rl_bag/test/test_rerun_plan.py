@@ -7,12 +7,11 @@ import subprocess
 import sys
 
 import pytest
-
 from stream_fixtures import recorded_run
-from rl_bag.recorded_stream import read_stream
-from rl_bag.rerun_plan import CannotRerun, plan_rerun
-from rl_bag.run_info import git_state
-from rl_bag.stream_compare import compare_streams
+
+from rl_bag.metadata import git_state
+from rl_bag.offline import read_stream
+from rl_bag.rerun import CannotRerun, compare_streams, plan_rerun
 from rl_msgs_py import contract
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -119,7 +118,7 @@ def test_a_bag_without_node_parameters_cannot_be_rerun(tmp_path):
 
 def test_the_command_refuses_before_starting_anything(tmp_path):
     recorded_run(tmp_path / 'old', train=5, evaluations=1, run=here_run(git_commit='0' * 40))
-    proc = subprocess.run([sys.executable, '-m', 'rl_bag.rerun', str(tmp_path / 'old'),
+    proc = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'rerun', str(tmp_path / 'old'),
                            '--log-dir', str(tmp_path / 'log')], capture_output=True,
                           text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 2, proc.stdout + proc.stderr

@@ -20,11 +20,11 @@ import time
 from rl_agent_node.a3c import staleness_buckets
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
-from rl_bag.episodes import first_started, per_env
+from rl_bag.run_data import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
-from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
-                                      worker_namespace, worker_parameters)
+from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner, worker_namespace,
+                                      worker_parameters)
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunStartError, start_run

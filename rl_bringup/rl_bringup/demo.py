@@ -34,8 +34,8 @@ from rl_agent_node.algorithms import ALGORITHMS, needs_model
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.planning import best_stationary
 from rl_agent_node.render import render_policy, render_q_table, render_values
-from rl_bag.episodes import first_started, per_env
 from rl_bag.launch import Recording, default_bag_name
+from rl_bag.run_data import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor

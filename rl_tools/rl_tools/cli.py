@@ -15,10 +15,9 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from rl_bag.bag_cli import split_ros_args
-from rl_bag.qos import adapt_request_to_offers
-from rl_bag.ros_qos import from_rclpy, to_rclpy
+from rl_runtime.command_line import StrictParser, split_ros_args
 from rl_runtime.node_main import install_stop_signals
+from rl_runtime.qos_profiles import adapt_request_to_offers, from_rclpy, to_rclpy
 
 SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
 # A participant that existed before ours answers our announcement at once, and the answer
@@ -107,16 +106,6 @@ class GraphTool(Node):
             from_rclpy(i.qos_profile) for i in self.get_publishers_info_by_topic(topic))
         return to_rclpy(replace(request, history='keep_last',
                                 depth=1000 if request.latched else 100))
-
-
-class StrictParser(argparse.ArgumentParser):
-    """Refuses what it does not know, naming the options it does."""
-
-    def error(self, message):
-        if message.startswith('unrecognized arguments'):
-            supported = sorted({s for a in self._actions for s in a.option_strings})
-            message += f'\n{self.prog} supports: {", ".join(supported)}'
-        self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
 
 
 def at_least(kind, low, *, strict: bool = False):

@@ -22,8 +22,8 @@ import numpy as np
 import yaml
 from rosidl_parser import definition
 
-from rl_bag.qos import INFINITE_NS
 from rl_msgs_py import contract
+from rl_runtime.qos_profiles import INFINITE_NS
 
 DEFAULT_TRUNCATE_LENGTH = 128   # ros2cli's default for --truncate-length
 

@@ -26,8 +26,8 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
                        QoSReliabilityPolicy)
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from rl_bag.decode import import_message_type
-from rl_tools.cli import (POLL, TYPE_WAIT, GraphTool, StrictParser, add_discovery_options,
+from rl_runtime.serialized import import_message_type
+from rl_tools.cli import (GraphTool, POLL, StrictParser, TYPE_WAIT, add_discovery_options,
                           non_negative, parse_verb, positive, run_tool)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
                                   format_message, select_field)

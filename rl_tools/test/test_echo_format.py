@@ -2,16 +2,16 @@
 --field, --no-arr, --no-str, truncation); how topic info prints an endpoint."""
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.qos import QoSProfile
 from rclpy.topic_endpoint_info import TopicEndpointInfo, TopicEndpointTypeEnum
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from rl_bag.qos import INFINITE_NS
 from rl_core.tabular_model import TabularModel
 from rl_msgs_py import codec, contract
 from rl_msgs_py.model_codec import encode_model
+from rl_runtime.qos_profiles import INFINITE_NS
 from rl_tools.echo_format import (EchoStyle, format_endpoint, format_message, format_number,
                                   select_field)
 

@@ -5,7 +5,7 @@
 
 * Every topic of the node's namespace that has a publisher (and every topic named in
   ``topics``) becomes a Foxglove channel: encoding ``cdr``, schema the type's full ``ros2msg``
-  definition as rosbag2 stores it (:mod:`rl_bag.msgdefs`), so Foxglove decodes every message
+  definition as rosbag2 stores it (:mod:`rl_runtime.msgdefs`), so Foxglove decodes every message
   from the schema alone. A topic that leaves the graph is unadvertised.
 * A topic is subscribed only while a Foxglove client is subscribed to its channel, with
   ``raw=True`` (the CDR bytes are forwarded as received, never decoded) and rosbag2's QoS rule
@@ -28,24 +28,22 @@ import foxglove
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 
-from rl_bag.msgdefs import ENCODING_UNKNOWN, DefinitionSource
-from rl_bag.qos import adapt_request_to_offers
-from rl_bag.run_topics import RUN_TOPICS
-from rl_bag.decode import import_message_type
-from rl_bag.ros_qos import from_rclpy, to_rclpy
-from rl_bag.take_loop import PolledGroup, never_called, take_serialized
-from rl_bag.topic_selection import TopicSelection, namespace_pattern
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_msgs_py import contract
+from rl_runtime.hot_path import HotGroup
+from rl_runtime.msgdefs import DefinitionSource, ENCODING_UNKNOWN
 from rl_runtime.node_main import run_node
+from rl_runtime.qos_profiles import adapt_request_to_offers, from_rclpy, to_rclpy
 from rl_runtime.ros_params import declare_configs
+from rl_runtime.serialized import import_message_type, never_called, take_serialized
+from rl_runtime.topic_selection import TopicSelection, namespace_pattern
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
 
 MESSAGE_ENCODING = 'cdr'
 # The history depth of the contract's latched topics, by relative name: DDS does not announce a
 # remote publisher's depth, and a late client should get what a late ROS subscriber gets.
 LATCHED_DEPTHS = {
-    **{name: qos.depth for name, (_, qos) in RUN_TOPICS.items()
+    **{name: qos.depth for name, (_, qos) in contract.TOPICS.items()
        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL},
     **{name: contract.TOPICS[name][1].depth for name in (
         contract.TOPIC_MAP, contract.TOPIC_POLICY_MARKERS, contract.TOPIC_BANDIT_MARKERS,
@@ -134,7 +132,7 @@ class FoxgloveBridge(Node):
         self.topics: dict[str, _Forwarded] = {}
         self.by_channel: dict[int, _Forwarded] = {}
         self.unforwardable: set[str] = set()
-        self.polled = PolledGroup()
+        self.polled = HotGroup()
         self.requests = _Requests()
         # A context of our own: nothing else in this process logs to the server's clients.
         # This process opens no other sink, which keeps each client's id equal to its sink id

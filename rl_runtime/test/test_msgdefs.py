@@ -3,8 +3,8 @@ from pathlib import Path
 
 import pytest
 
-from rl_bag.msgdefs import (SEPARATOR, DefinitionSource, msg_dependencies, share_directory,
-                            split_type_name)
+from rl_runtime.msgdefs import (DefinitionSource, SEPARATOR, msg_dependencies, share_directory,
+                                split_type_name)
 
 SOURCE = DefinitionSource()
 

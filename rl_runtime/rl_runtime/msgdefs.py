@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_path
 
+
 SEPARATOR = '=' * 80 + '\n'
 MAX_DEPTH = 50
 

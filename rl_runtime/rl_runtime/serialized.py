@@ -58,3 +58,27 @@ def decode_description(data: bytes, type_name: str = 'std_msgs/msg/String') -> d
         if isinstance(body, dict) and 'contract_version' in body:
             return body
         raise DecodeError(str(exc)) from None
+
+
+# ------------------------------------------------------------------------------------------------
+# Subscriptions their owner polls (the recorder, the live-view bridge) instead of a callback per
+# message: the executor never runs them (:class:`rl_runtime.hot_path.HotGroup`), the owner takes
+# what waits on them as bytes.
+
+def never_called(message, info=None) -> None:  # pragma: no cover - never run
+    """The callback of a subscription in a :class:`rl_runtime.hot_path.HotGroup`."""
+
+
+def take_serialized(subscription, limit: int | None = None) -> list[tuple[bytes, dict]]:
+    """Up to ``limit`` (None: all) messages waiting on a ``raw=True`` subscription, oldest
+    first, each as ``(cdr bytes, message info)``; the info holds the middleware's
+    ``received_timestamp``, the publisher's ``source_timestamp`` and its
+    ``publication_sequence_number``. The recorder and the live-view bridge take this way."""
+    out = []
+    with subscription.handle:
+        while limit is None or len(out) < limit:
+            message = subscription.handle.take_message(subscription.msg_type, True)
+            if message is None:
+                break
+            out.append(message)
+    return out

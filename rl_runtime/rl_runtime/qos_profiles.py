@@ -8,8 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import yaml
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
 
-from rl_bag import rosbag2_yaml
+
 
 # rmw enum values, in the order rmw defines them (the index is the integer value).
 HISTORY = ('system_default', 'keep_last', 'keep_all', 'unknown')
@@ -100,7 +103,7 @@ class Qos:
 
 def serialize_profiles(profiles) -> str:
     """The ``offered_qos_profiles`` string of an MCAP channel (``YAML::Dump`` of the list)."""
-    return rosbag2_yaml.dump([p.to_node() for p in profiles])
+    return yaml_dump([p.to_node() for p in profiles])
 
 
 def parse_profiles(text: str) -> list[Qos]:
@@ -136,3 +139,72 @@ def adapt_offer_to_recorded_offers(profiles, depth: int = 10) -> Qos:
     if not profiles or len({_compatibility_key(p) for p in profiles}) != 1:
         return Qos(depth=depth)
     return replace(profiles[0], history='keep_last', depth=depth)
+
+
+# ------------------------------------------------------------------------------------------------
+# Conversions between rclpy's QoSProfile and :class:`rl_runtime.qos_profiles.Qos` (the node side).
+
+def _name(names, value) -> str:
+    index = int(value)
+    return names[index] if 0 <= index < len(names) else 'unknown'
+
+
+def from_rclpy(profile: QoSProfile) -> Qos:
+    return Qos(history=_name(HISTORY, profile.history), depth=int(profile.depth),
+               reliability=_name(RELIABILITY, profile.reliability),
+               durability=_name(DURABILITY, profile.durability),
+               deadline=duration_from_ns(profile.deadline.nanoseconds),
+               lifespan=duration_from_ns(profile.lifespan.nanoseconds),
+               liveliness=_name(LIVELINESS, profile.liveliness),
+               liveliness_lease_duration=duration_from_ns(
+                   profile.liveliness_lease_duration.nanoseconds),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+def _known(names, value: str) -> int:
+    # An endpoint may report 'unknown'; ask for the system default instead.
+    return 0 if value in ('unknown', 'manual_by_node') else names.index(value)
+
+
+def to_rclpy(qos: Qos) -> QoSProfile:
+    history = _known(HISTORY, qos.history) or HistoryPolicy.KEEP_LAST.value
+    return QoSProfile(
+        history=HistoryPolicy(history), depth=max(1, int(qos.depth)),
+        reliability=ReliabilityPolicy(_known(RELIABILITY, qos.reliability)),
+        durability=DurabilityPolicy(_known(DURABILITY, qos.durability)),
+        deadline=Duration(nanoseconds=duration_to_ns(qos.deadline)),
+        lifespan=Duration(nanoseconds=duration_to_ns(qos.lifespan)),
+        liveliness=LivelinessPolicy(_known(LIVELINESS, qos.liveliness)),
+        liveliness_lease_duration=Duration(
+            nanoseconds=duration_to_ns(qos.liveliness_lease_duration)),
+        avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
+
+
+# YAML laid out the way rosbag2's yaml-cpp emitter lays it out, through a PyYAML Dumper.
+#
+# rosbag2 serialises its metadata (metadata.yaml, the ``rosbag2`` MCAP metadata record, the
+# ``offered_qos_profiles`` channel metadata) with yaml-cpp; matching its layout keeps our bags
+# indistinguishable from ``ros2 bag record`` output. What differs from PyYAML's defaults: block
+# sequences are indented under their key, null is ``~``, strings that cannot stay plain are
+# double-quoted, lines are never folded, and there is no trailing newline (``YAML::Dump``).
+
+class Rosbag2Dumper(yaml.SafeDumper):
+
+    def increase_indent(self, flow=False, indentless=False):
+        # yaml-cpp indents a block sequence under its mapping key; PyYAML would not.
+        return super().increase_indent(flow, False)
+
+    def choose_scalar_style(self):
+        style = super().choose_scalar_style()
+        return '"' if style == "'" else style
+
+
+Rosbag2Dumper.add_representer(
+    type(None), lambda dumper, _: dumper.represent_scalar('tag:yaml.org,2002:null', '~'))
+
+
+def yaml_dump(node) -> str:
+    """Like ``YAML::Dump``: block style, insertion order, no trailing newline."""
+    text = yaml.dump(node, Dumper=Rosbag2Dumper, default_flow_style=False, sort_keys=False,
+                     indent=2, width=1 << 30, allow_unicode=True)
+    return text[:-1] if text.endswith('\n') else text
