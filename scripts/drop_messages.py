@@ -1,10 +1,10 @@
 """A copy of a one-file bag without some of a topic's messages, as a lossy link would leave it
-(to try how `rl_bag learn`, `rerun` and `analyze` report lost messages, see docs/recording.md).
+(to try how `bag learn`, `rerun` and `analyze` report lost messages, see docs/recording.md).
 
     scripts/ros_env.sh python scripts/drop_messages.py BAG OUT --topic /ns/reward --numbers 500-502
 
 Every other message, schema, channel and metadata record is copied as recorded (the MCAP
-`sequence` of each kept message included); then `rl_bag reindex OUT` writes its metadata.yaml.
+`sequence` of each kept message included); then `bag reindex OUT` writes its metadata.yaml.
 """
 from __future__ import annotations
 

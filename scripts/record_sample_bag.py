@@ -6,7 +6,7 @@ The same nodes, recorder and start as `make demo` (``rl_runtime.run_launch.start
 episodes begin once the recorder and both nodes are matched), just fewer episodes, so the bag
 stays small enough to keep in git and the analysis can be tried without training first. The
 agent ends its training by itself (``train_episodes``) and both nodes are seeded, so
-``rl_bag rerun bags/sample`` repeats the run exactly. Record it from a clean work tree: the bag
+``bag rerun bags/sample`` repeats the run exactly. Record it from a clean work tree: the bag
 names the git commit it was recorded at.
 """
 from __future__ import annotations

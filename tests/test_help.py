@@ -13,8 +13,8 @@ from rl_runtime.launching import resolve_executable
 
 HERE = os.path.dirname(__file__)
 PROBE_PATH = os.path.join(HERE, 'help_probe')
-# The executables that are nodes: their --help lists the node's parameters.
-NODES = {'env_node', 'agent_node', 'a3c_learner', 'foxglove_bridge', 'recorder', 'player'}
+# The commands that are nodes: their --help lists the node's parameters.
+NODES = {'env_node', 'agent_node', 'a3c_learner', 'foxglove_bridge', 'bag record', 'bag play'}
 
 
 def installed_executables() -> list[tuple[str, str]]:
@@ -29,25 +29,30 @@ def installed_executables() -> list[tuple[str, str]]:
 
 
 EXECUTABLES = installed_executables()
+# Every executable, and each verb of the bag command (ros2 bag's).
+COMMANDS = [(p, e, ()) for p, e in EXECUTABLES] + [
+    ('rl_bag', 'bag', (verb,)) for verb in ('record', 'play', 'info', 'analyze', 'learn',
+                                            'rerun', 'recover', 'reindex')]
 
 
 def test_every_node_executable_is_found():
-    assert NODES <= {exe for _, exe in EXECUTABLES}
+    assert NODES <= {' '.join((exe, *verb)) for _, exe, verb in COMMANDS}
 
 
-@pytest.mark.parametrize('package,executable', EXECUTABLES,
-                         ids=[f'{p}/{e}' for p, e in EXECUTABLES])
-def test_help_prints_usage_and_starts_no_ros(package, executable, tmp_path):
+@pytest.mark.parametrize('package,executable,verb', COMMANDS,
+                         ids=[' '.join((f'{p}/{e}', *v)) for p, e, v in COMMANDS])
+def test_help_prints_usage_and_starts_no_ros(package, executable, verb, tmp_path):
     probe = tmp_path / 'probe'
     env = dict(os.environ, RL_HELP_PROBE=str(probe),
                PYTHONPATH=os.pathsep.join([PROBE_PATH, os.environ.get('PYTHONPATH', '')]))
     # ROS arguments that would make a node join a run, or bind a port, if --help started it.
-    command = [resolve_executable(package, executable), '--help', '--ros-args',
+    command = [resolve_executable(package, executable), *verb, '--help', '--ros-args',
                '-r', '__ns:=/help_probe', '-p', 'port:=8765']
     result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
     recorded = probe.read_text() if probe.exists() else ''
-    assert recorded == '', f'{executable} --help: {recorded}'
+    name = ' '.join((executable, *verb))
+    assert recorded == '', f'{name} --help: {recorded}'
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith('usage: '), result.stdout[:200]
-    if executable in NODES:
-        assert f'{executable} parameters' in result.stdout
+    if name in NODES:
+        assert f'{name} parameters' in result.stdout

@@ -2,7 +2,7 @@
 
 Written atomically by :mod:`rl_core.checkpoint` (format version, kind ``agent``, no pickle).
 ``agent_node`` writes it (``save_path``: periodically, when training ends and at shutdown) and
-starts from one (``load_path``, or ``save_path`` with ``resume``); ``rl_bag learn`` writes one
+starts from one (``load_path``, or ``save_path`` with ``resume``); ``bag learn`` writes one
 from a recorded run, so an agent can start from what was learned offline.
 """
 from __future__ import annotations

@@ -61,7 +61,7 @@ def guarded(program: str, body) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag info BAG``: what ``ros2 bag info`` prints, for any bag or .mcap file,
+# ``ros2 bag info BAG``: what ``ros2 bag info`` prints, for any bag or .mcap file,
 # including one cut off by a crash (then it says how much was recovered).
 
 def _size(n: int) -> str:
@@ -135,7 +135,7 @@ def info_verb(args) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag analyze BAG``: a summary, CSV tables and figures for the kind of run the bag
+# ``ros2 bag analyze BAG``: a summary, CSV tables and figures for the kind of run the bag
 # holds (FrozenLake: learning curve and Q-table; bandit: regret, optimal pulls, pulls per arm),
 # straight from the bag (no ROS graph needed; works on a bag cut off by a crash).
 

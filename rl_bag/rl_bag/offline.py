@@ -1,4 +1,5 @@
-"""The lock-step stream of a recorded run, by ids, and the transitions it is made of.
+"""Offline RL from a bag (``ros2 bag learn``): the lock-step stream of a recorded run, by ids,
+the transitions it is made of, and the methods that learn a Q-table from them.
 
 :func:`read_stream` reads, in one pass (:func:`rl_bag.reader.scan`), a bag's ``state``, ``reward`` and ``action`` messages of one run
 namespace (decoded by the contract's own ``rl_msgs_py.codec.decode_*`` from the recorded
@@ -370,7 +371,7 @@ def fitted_q(transitions: Transitions, n_states: int, n_actions: int, discount: 
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag learn BAG``: a Q-table learned offline from a bag's transitions alone,
+# ``ros2 bag learn BAG``: a Q-table learned offline from a bag's transitions alone,
 # saved as an agent checkpoint (``agent_node -p load_path:=FILE`` starts from it), and its greedy
 # policy's exact success probability beside the online agent's (the bag's last ``q_table``).
 #

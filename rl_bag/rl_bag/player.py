@@ -1,4 +1,6 @@
-"""The timing of a replay, without ROS: which message is due when, with rate, pause and step.
+"""Replaying a bag (``ros2 bag play``): the replay's timing, the player's parameters, the node.
+
+The timing, without ROS: which message is due when, with rate, pause and step.
 
 :class:`PlaybackClock` maps bag time (recorded log time, ns) onto wall time (s): message ``t``
 is due at ``anchor_wall + (t - anchor_bag) / rate``. Pausing freezes bag time; resuming shifts
@@ -118,7 +120,7 @@ def parse_remaps(remaps: Iterable[str]) -> dict[str, str]:
 
 
 # ------------------------------------------------------------------------------------------------
-# The player's parameters, declared in one block (``ros2 run rl_bag player``).
+# The player's parameters, declared in one block (``ros2 bag play``).
 
 @dataclass(frozen=True)
 class PlayerConfig(ValidatedConfig):
@@ -153,7 +155,7 @@ class PlayerConfig(ValidatedConfig):
 
 
 # ------------------------------------------------------------------------------------------------
-# ROS 2 node replaying a bag (``ros2 run rl_bag player``), like ``ros2 bag play``.
+# The ROS 2 node replaying a bag, like ``ros2 bag play``.
 #
 # The recorded bytes are published as they are (no decode), in log-time order, with the recorded
 # spacing divided by ``rate``, on publishers with the recorded QoS (rosbag2's rule: the offered

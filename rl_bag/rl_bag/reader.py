@@ -217,7 +217,7 @@ class TopicStats:
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag reindex BAG``: rebuilds ``BAG/metadata.yaml`` from the bag's ``.mcap``
+# ``ros2 bag reindex BAG``: rebuilds ``BAG/metadata.yaml`` from the bag's ``.mcap``
 # files, like ``ros2 bag reindex`` (after a crash, or after ``recover``).
 
 def mcap_files(bag_dir: str) -> list[str]:

@@ -1,4 +1,5 @@
-"""The recorder's parameters, declared in one block (``ros2 run rl_bag recorder``)."""
+"""Recording a run (``ros2 bag record``): the recorder's parameters, its Fast DDS announcements,
+the parameters it harvests from the run's nodes, and the recorder node."""
 from __future__ import annotations
 
 import json
@@ -222,7 +223,7 @@ class ParameterHarvester:
 
 
 # ------------------------------------------------------------------------------------------------
-# ROS 2 node recording a run into a rosbag2-compatible MCAP bag (``ros2 run rl_bag recorder``).
+# ROS 2 node recording a run into a rosbag2-compatible MCAP bag (``ros2 bag record``).
 #
 # A thin adapter around :class:`rl_bag.writer.BagWriter`: serialized subscriptions (``raw=True``:
 # the bytes go to the file as received, never decoded), log time = the middleware's receive

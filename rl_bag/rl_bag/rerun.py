@@ -1,4 +1,5 @@
-"""Two recordings of a run compared row by row: is the rerun's transition stream the recorded one?
+"""Running a recorded run again (``ros2 bag rerun``): the plan from the bag, the run, and the
+two recordings compared row by row (is the rerun's transition stream the recorded one?).
 
 Rows are compared by their ids ``(env_index, episode_id, step_id)`` on each of ``state``,
 ``reward`` and ``action``, each row once (a republished state and its reward, and the answer
@@ -295,7 +296,7 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag rerun BAG``: runs a recorded run again and says whether it came out the same.
+# ``ros2 bag rerun BAG``: runs a recorded run again and says whether it came out the same.
 #
 # Starts an env node and an agent node with the parameters (seeds included) recorded in the bag
 # (:mod:`rl_bag.rerun`), in a namespace of their own, recorded like any run; the episodes

@@ -1,4 +1,5 @@
-"""What a bandit run shows: regret per episode beside the Lai-Robbins figure, optimal pulls.
+"""A recorded run summed up: what ``ros2 bag analyze`` prints, and for a bandit run its regret
+per episode beside the Lai-Robbins figure and its optimal pulls.
 
 The env's ``regret`` topic carries, per pull, the truthful expected regret theta* - theta_a, its
 running sum over the episode and whether the pulled arm was optimal. theta itself comes from the

@@ -329,7 +329,7 @@ def _remove(path: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------------
-# ``ros2 run rl_bag recover BAG``: repairs, in place, the files of a bag cut off by a crash.
+# ``ros2 bag recover BAG``: repairs, in place, the files of a bag cut off by a crash.
 #
 # Each ``.mcap`` of the bag that was not closed properly (no summary, no footer: a recorder killed
 # with SIGKILL, or one that could not even seal its file on a full disk) is rewritten as a

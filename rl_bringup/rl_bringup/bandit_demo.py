@@ -6,7 +6,7 @@ started first; ``--no-record`` skips it), starts ``env_node`` serving ``Bandit-v
 ``--params-file``), shows the env's truthful cumulative regret while the episode of T pulls
 runs, and ends with a table: pulls per arm, the agent's estimate beside the true value of every
 arm, the final regret beside the Lai-Robbins and UCB1 bounds, and the same seeds run in-process
-(the same classes, no ROS) for comparison. ``rl_bag analyze`` sums the bag up as a bandit run
+(the same classes, no ROS) for comparison. ``bag analyze`` sums the bag up as a bandit run
 (regret beside the Lai-Robbins figure, from the env's ``arm_values``).
 
 The demo is an observer that knows the instance it asked for: it takes the true theta from the

@@ -1,4 +1,4 @@
-"""QoS profiles as rosbag2 (Jazzy, metadata version 9) stores and adapts them. Pure: no rclpy.
+"""QoS profiles as rosbag2 (Jazzy, metadata version 9) stores and adapts them, and rclpy's.
 
 A profile is kept with rmw's policy *names* (``keep_last``, ``reliable``, ...), the form the
 version-9 YAML uses; the nodes convert to and from rclpy's ``QoSProfile`` at the edge.
