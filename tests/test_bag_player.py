@@ -8,6 +8,7 @@ import pytest
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
@@ -133,17 +134,23 @@ def test_pause_resume_play_next_and_latched_description_for_a_late_subscriber(
         run_harness, listener_for):
     state = f'{NS}/state'
     listener = listener_for({state: Float64MultiArray})
-    player = start_player(run_harness, topics=[state, f'{NS}/description'], linger=60.0)
+    clocks = []      # --clock: the replay's bag time, for nodes and viewers on use_sim_time
+    listener.create_subscription(
+        Clock, '/clock', lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    player = start_player(run_harness, topics=[state, f'{NS}/description'], linger=60.0,
+                          clock=20.0)
     listener.wait_player_matched([state])
     listener.spin_for(1.0)
     assert listener.got == []                              # started paused
     assert listener.call('play_next').success
     listener.spin_for(1.0)
-    first_state = [d for t, _, d in recorded({state})][0]
+    first_state, first_time = [(d, t) for _, t, d in recorded({state})][0]
     # The first message in log time is the description; the next step brings the first state.
     assert listener.call('play_next').success
     listener.spin_for(1.0)
     assert [d for _, _, d in listener.got] == [first_state]
+    assert clocks and clocks[-1] == first_time             # paused where the step went
 
     assert listener.call('resume').success
     listener.spin_for(1.5)
@@ -160,6 +167,7 @@ def test_pause_resume_play_next_and_latched_description_for_a_late_subscriber(
     while len(listener.got) < total and time.monotonic() < deadline:
         listener.spin_for(0.2)
     assert [d for _, _, d in listener.got] == [d for _, _, d in recorded({state})]
+    assert clocks == sorted(clocks) and clocks[-1] > first_time   # it ran with the replay
 
     # Playback is over; a subscriber that only now appears still gets the description.
     late = listener_for({})

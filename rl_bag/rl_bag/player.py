@@ -80,7 +80,8 @@ class PlaybackClock:
         stopped, where the last step went; None before the first message."""
         if self.anchor_bag is None:
             return None
-        at = self.paused_at if self.paused_at is not None else wall
+        # Paused before the first message was due: the replay stands at its start.
+        at = wall if self.paused_at is None else max(self.paused_at, self.anchor_wall)
         return self.anchor_bag + round((at - self.anchor_wall) * 1e9 * self.rate)
 
     def set_rate(self, rate: float, wall: float) -> None:

@@ -109,6 +109,10 @@ def test_a_qos_overrides_file_as_ros2_bag_reads_it(tmp_path):
 def test_the_clock_stands_where_the_replay_is():
     clock = PlaybackClock(rate=2.0)
     assert clock.position(5.0) is None                      # nothing played yet
+    paused_first = PlaybackClock()
+    paused_first.pause(1.0)
+    paused_first.start(10**9, wall=2.0)
+    assert paused_first.position(9.0) == 10**9             # at the first message, waiting
     clock.start(10**9, wall=100.0)
     assert clock.position(100.5) == 2 * 10**9               # 0.5 s at rate 2: 1 s of bag
     clock.pause(101.0)

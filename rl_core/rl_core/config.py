@@ -115,23 +115,20 @@ def describe_range(field: dataclasses.Field) -> str:
     return f'{left}{low}, {high}{right}'
 
 
-# Parameters rclpy gives every node besides its configs' (``qos_overrides.`` names a prefix).
-ROS_NODE_PARAMETERS = ('use_sim_time', 'qos_overrides.')
-
-
-def build_configs(config_classes, values: dict, node: str) -> list:
+def build_configs(config_classes, values: dict, node: str, also=()) -> list:
     """A node's configs from its parameter values, checked as the node checks them at start-up:
     each class takes the values of its own fields (the others keep their defaults), and a name
-    no class has (a typo) is refused rather than ignored. Raises :class:`ConfigError` naming
-    the parameter."""
+    that no class has nor ``also`` lists (a typo) is refused rather than ignored; a name in
+    ``also`` ending with ``.`` is a prefix (the middleware's ``qos_overrides.``). Raises
+    :class:`ConfigError` naming the parameter."""
     configs = [cls(**{f.name: values[f.name] for f in dataclasses.fields(cls)
                       if f.name in values}) for cls in config_classes]
-    known = {f.name for cls in config_classes for f in dataclasses.fields(cls)}
+    known = {f.name for cls in config_classes for f in dataclasses.fields(cls)} | set(also)
+    prefixes = tuple(name for name in also if name.endswith('.'))
     for name in values:
-        if name not in known and not any(name == ros or ros.endswith('.') and
-                                         name.startswith(ros) for ros in ROS_NODE_PARAMETERS):
+        if name not in known and not name.startswith(prefixes):
             raise ConfigError(name, f'unknown parameter for node {node!r}; known: '
-                                    f'{", ".join(sorted(known))}')
+                                    f'{", ".join(sorted(known - set(prefixes)))}')
     return configs
 
 

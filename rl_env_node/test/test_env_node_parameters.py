@@ -35,7 +35,11 @@ def test_the_env_node_refuses(values, name):
     assert f"invalid parameter '{name}'" in str(err.value)
 
 
-def test_ros_parameters_and_good_values_are_accepted():
-    config, env_config = start_up({'num_envs': 4, 'lanes': 2, 'map_name': '8x8',
-                                   'use_sim_time': True, 'qos_overrides./state.depth': 5})
+def test_good_values_and_the_middlewares_own_parameters_are_accepted():
+    values = {'num_envs': 4, 'lanes': 2, 'map_name': '8x8', 'use_sim_time': True,
+              'qos_overrides./state.depth': 5}
+    config, env_config = build_configs(parameter_configs(values), values, 'env_node',
+                                       also=('use_sim_time', 'qos_overrides.'))
     assert (config.num_envs, config.lanes, env_config.map_name) == (4, 2, '8x8')
+    with pytest.raises(ConfigError, match="'use_sim_time'"):
+        start_up({'use_sim_time': True})          # unknown unless the node says it has it

@@ -67,13 +67,15 @@ def declare_configs(node, parameter_configs) -> list:
     overrides (``-p``, ``--params-file``) on ``node``, in one block, and returns the configs
     :func:`rl_core.config.build_configs` makes of the values: the one start-up check of every
     node. Raises :class:`ConfigError` naming the parameter on any bad value, type or name."""
-    overrides = {name: p.value for name, p in
-                 node._parameter_overrides.items()}  # noqa: SLF001 - rclpy offers no listing
+    # rclpy offers no public listing of the overrides, nor of what it declared itself
+    # (use_sim_time, start_type_description_service).
+    overrides = {name: p.value for name, p in node._parameter_overrides.items()}  # noqa: SLF001
+    rclpy_own = (*node._parameters, 'qos_overrides.')  # noqa: SLF001
     config_classes = parameter_configs(overrides)
     values = dict(overrides)
     for config_cls in config_classes:
         values.update(_declare(node, config_cls))
-    return build_configs(config_classes, values, node.get_name())
+    return build_configs(config_classes, values, node.get_name(), also=rclpy_own)
 
 
 def _declare(node, config_cls: type[ValidatedConfig]) -> dict:
