@@ -32,7 +32,7 @@ from rl_bag.launch import Recording, default_bag_name
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
 from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
-from rl_core.config import ConfigError
+from rl_core.config import ConfigError, build_configs
 from rl_runtime.launching import launcher_main, node_parameters
 
 
@@ -99,13 +99,7 @@ class BanditDemo:
         node_fields = {f.name for f in dataclasses.fields(AgentNodeConfig)}
         self.agent_parameters = {k: v for k, v in agent.items() if k not in node_fields}
         # Checked here as the agent node would (it checks again): the in-process twin needs it.
-        config_cls = STRATEGIES[self.algorithm][0]
-        known = {f.name for f in dataclasses.fields(config_cls)}
-        for name in self.agent_parameters:
-            if name not in known:
-                raise ConfigError(name, f'not a parameter of {self.algorithm}; known: '
-                                        f'{", ".join(sorted(known)) or "none"}')
-        config_cls(**self.agent_parameters)
+        build_configs([STRATEGIES[self.algorithm][0]], self.agent_parameters, 'agent_node')
 
     def run(self) -> int:
         cfg, args = self.env_config, self.args
