@@ -133,7 +133,7 @@ def test_a_cliff_walking_run_is_recorded_and_analysed_without_a_success_rate(run
         assert proc.stop() == 0
     assert recorder.stop() == 0, run_harness.log(recorder)
     out = tmp_path / 'analysis'
-    result = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', str(bag), '-o',
                              str(out)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     summary = (out / 'summary.txt').read_text()

@@ -1,33 +1,37 @@
 """A recorded run, loaded from the bag file alone (no ROS graph).
 
-:func:`load_run` reads the bag once: the agent's ``episode_stats`` rows (one per finished
+:func:`load_run` reads the bag once (:func:`rl_bag.reader.scan`, the one pass every reader of a
+run shares): the agent's ``episode_stats`` rows (one per finished
 episode), the last ``q_table``, the env's ``description``, a bandit env's ``regret`` rows and
 ``arm_values`` (its arms' true values), and for every topic its count, time span and publisher
-sequence numbers (:class:`rl_bag.topic_stats.TopicStats`), and the env steps each ``reward``
+sequence numbers (:class:`rl_bag.reader.TopicStats`), and the env steps each ``reward``
 stream carries (:class:`EnvSteps`). Messages are decoded by rclpy and the contract's codec
-(:mod:`rl_bag.decode`), as the live topics are; the reward stream, read row by row, goes to
+(:mod:`rl_runtime.serialized`), as the live topics are; the reward stream, read row by row, goes to
 the codec's own decoder of the serialized bytes (the nodes' hot path), for speed.
-:func:`pulls_per_arm` reads the ``action`` stream again, for bandit runs only.
+:func:`pulls_per_arm` counts a bandit run's pulls from the ``action`` messages kept.
 """
 from __future__ import annotations
 
 import json
+import math
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rl_bag.decode import DecodeError, decode, decode_description
-from rl_bag.reader import Bag, BagError
-from rl_bag.run_info import PARAMETERS_RECORD, RUN_RECORD
-from rl_bag.topic_stats import TopicStats
+from rl_bag.metadata import PARAMETERS_RECORD, RUN_RECORD
+from rl_bag.reader import BagError, BagScan, Message, TopicStats, leaf_of, scan
 from rl_msgs_py import codec, contract
+from rl_runtime.serialized import DecodeError, decode, decode_description
+
 
 EPISODE_STATS = contract.TOPIC_EPISODE_STATS
 Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
 REWARD, ACTION = contract.TOPIC_REWARD, contract.TOPIC_ACTION
 REGRET, ARM_VALUES = contract.TOPIC_REGRET, contract.TOPIC_ARM_VALUES
-# Topics whose every message is kept for decoding once the run's namespace is known.
-_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES)
+# Topics whose every message is kept for decoding once the run's namespace is known (the
+# actions for a bandit run's pulls per arm).
+_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION)
 _REGRET_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret',
                    'cumulative_regret', 'optimal')
 
@@ -51,6 +55,8 @@ class Run:
     notes: list[str] = field(default_factory=list)
     # The env steps of the run's reward stream.
     env_steps: EnvSteps = field(default_factory=lambda: EnvSteps())
+    # The action messages, as recorded.
+    actions: list[Message] = field(default_factory=list)
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(contract.qualified(self.namespace, leaf))
@@ -109,10 +115,6 @@ class EnvSteps:
         return (self.steps - self.first_steps) / seconds if seconds > 0 else None
 
 
-def leaf_of(topic: str) -> str:
-    return topic.rsplit('/', 1)[-1]
-
-
 def find_namespace(topics, wanted: str | None = None,
                    leaves: tuple[str, ...] = (EPISODE_STATS, REGRET)) -> str:
     """The namespace of the run in the bag (the one asked for, or the only one): where one of
@@ -137,47 +139,20 @@ def find_namespace(topics, wanted: str | None = None,
     return found[0]
 
 
-def _scan(bag: Bag, path: str) -> tuple[dict[str, TopicStats], dict[str, list],
-                                      dict[str, EnvSteps]]:
-    topics: dict[str, TopicStats] = {}
-    kept: dict[str, list] = {}
-    steps: dict[str, EnvSteps] = {}
-    try:
-        for message in bag.messages():
-            stats = topics.get(message.topic)
-            if stats is None:
-                stats = topics[message.topic] = TopicStats(message.topic)
-            stats.add(message.log_time, message.sequence)
-            leaf = leaf_of(message.topic)
-            if leaf in _KEPT:
-                kept.setdefault(message.topic, []).append(message)
-            elif leaf == REWARD:
-                steps.setdefault(message.topic, EnvSteps()).add(message.log_time, message.data)
-    except OSError as exc:
-        raise BagError(f'{path}: {exc.strerror or exc}') from None
-    for topic, stats in topics.items():
-        channel = bag.channels.get(topic)
-        stats.type = channel.schema.name if channel and channel.schema else ''
-    if not bag.reports or not any(r.messages for r in bag.reports):
-        note = bag.recovery_note()
-        raise BagError(f'{path}: no messages could be read' + (f' ({note})' if note else ''))
-    return topics, kept, steps
-
-
 class _Decoder:
     """Decodes the kept messages of one namespace; what fails is noted, not fatal."""
 
-    def __init__(self, namespace: str, topics: dict[str, TopicStats], kept: dict[str, list]):
-        self.namespace, self.topics, self.kept = namespace, topics, kept
+    def __init__(self, namespace: str, bag: BagScan):
+        self.namespace, self.bag = namespace, bag
         self.notes: list[str] = []
 
     def each(self, leaf: str, decoder):
         """(message, decoded) of every message on the namespace's ``leaf`` topic."""
-        topic = contract.qualified(self.namespace, leaf)
+        topic, type_name, messages = self.bag.of(self.namespace, leaf)
         failed, first_error = 0, ''
-        for message in self.kept.get(topic, ()):
+        for message in messages:
             try:
-                yield message, decoder(message.data, self.topics[topic].type)
+                yield message, decoder(message.data, type_name)
             except DecodeError as exc:
                 failed, first_error = failed + 1, first_error or str(exc)
         if failed:
@@ -189,10 +164,10 @@ def _codec(function):
 
 
 def load_run(path: str, namespace: str | None = None) -> Run:
-    bag = Bag(path)
-    topics, kept, steps = _scan(bag, path)
-    ns = find_namespace(topics, namespace)
-    decoder = _Decoder(ns, topics, kept)
+    """The run in ``namespace`` (or the bag's only run), from one pass over the bag."""
+    bag = scan(path, keep=_KEPT, folds={REWARD: EnvSteps})
+    ns = find_namespace(bag.topics, namespace)
+    decoder = _Decoder(ns, bag)
     episodes = []
     for message, rows in decoder.each(EPISODE_STATS, _codec(codec.decode_episode_stats)):
         for row in rows:
@@ -200,10 +175,10 @@ def load_run(path: str, namespace: str | None = None) -> Run:
             episodes.append(row)
     if decoder.notes:
         raise BagError(f'{path}: unreadable episode statistics: {decoder.notes[0]}')
-    env_steps = steps.get(contract.qualified(ns, REWARD), EnvSteps())
+    env_steps = bag.folds.get(contract.qualified(ns, REWARD)) or EnvSteps()
     if env_steps.failed:
-        decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) not decoded '
-                             f'({env_steps.first_error})')
+        decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) '
+                             f'not decoded ({env_steps.first_error})')
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
@@ -212,9 +187,10 @@ def load_run(path: str, namespace: str | None = None) -> Run:
     return Run(path=path, namespace=ns, episodes=episodes,
                q_table=q_tables[-1] if q_tables else None,
                description=descriptions[-1] if descriptions else {},
-               topics=topics, recovery=bag.recovery_note(), complete=bag.complete,
-               metadata=bag.metadata_records(), regret=_regret_columns(batches),
-               arm_values=arm_values, notes=decoder.notes, env_steps=env_steps)
+               topics=bag.topics, recovery=bag.recovery, complete=bag.complete,
+               metadata=bag.metadata, regret=_regret_columns(batches),
+               arm_values=arm_values, notes=decoder.notes, env_steps=env_steps,
+               actions=bag.of(ns, ACTION)[2])
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:
@@ -237,7 +213,7 @@ def pulls_per_arm(run: Run, arms: int, episodes=None) -> np.ndarray | None:
     wanted = None if episodes is None else set(episodes)
     counts: dict[int, np.ndarray] = {}
     seen = set()
-    for message in Bag(run.path).messages([stats.topic]):
+    for message in run.actions:
         try:
             batch = decode(message.data, stats.type, codec.decode_action)
         except DecodeError:
@@ -296,3 +272,135 @@ def node_with(params: dict[str, dict], namespace: str, key: str,
     named = [c for c in candidates if c[0].rsplit('/', 1)[-1] == leaf]
     chosen = named or candidates
     return chosen[0] if chosen else None
+
+
+# ------------------------------------------------------------------------------------------------
+# One row per episode of a run, with the success rate recomputed beside the agent's own, and
+# the evaluation sample every tool takes (:func:`first_started`).
+
+SUCCESS_WINDOW = 100
+
+
+def episode_table(run: Run) -> list[dict]:
+    """One row per episode, with our own running success rate beside the agent's."""
+    window: dict[bool, deque] = {False: deque(maxlen=SUCCESS_WINDOW),
+                                 True: deque(maxlen=SUCCESS_WINDOW)}
+    start = min((e['log_time'] for e in run.episodes), default=0)
+    rows = []
+    for index, e in enumerate(run.episodes):
+        evaluation = bool(e.get('evaluation', 0.0))
+        success = float(e.get('return', 0.0)) > 0.0
+        window[evaluation].append(success)
+        rows.append({
+            'index': index, 'env_index': int(e.get('env_index', 0)),
+            'episode_id': int(e.get('episode_id', index)),
+            'mode': 'eval' if evaluation else 'train',
+            'return': float(e.get('return', 0.0)), 'length': int(e.get('length', 0)),
+            'success': int(success),
+            'success_rate': float(e.get('success_rate', float('nan'))),
+            'running_success_rate': float(np.mean(window[evaluation])),
+            'epsilon': float(e.get('epsilon', float('nan'))),
+            'time_s': round((e['log_time'] - start) / 1e9, 6),
+        })
+    return rows
+
+
+@dataclass(frozen=True)
+class SuccessRate:
+    """The fraction of episodes that reached the goal, with its binomial standard error."""
+    successes: int
+    episodes: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.episodes
+
+    @property
+    def standard_error(self) -> float:
+        return math.sqrt(self.rate * (1.0 - self.rate) / self.episodes)
+
+
+def success_rate(rows: list[dict]) -> SuccessRate | None:
+    """Over every row given (None when there is none)."""
+    return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None
+
+
+def per_env(episodes: int, envs: int) -> int:
+    """Episodes each of ``envs`` envs runs for a sample of at least ``episodes``."""
+    return -(-int(episodes) // max(int(envs), 1))
+
+
+def fewest(rows: list[dict], envs) -> int:
+    """The fewest episodes any of ``envs`` has among ``rows``."""
+    counts = Counter(int(r['env_index']) for r in rows)
+    return min((counts.get(int(e), 0) for e in envs), default=0)
+
+
+def first_started(rows: list[dict], count: int, envs) -> list[dict] | None:
+    """The first ``count`` episodes each of ``envs`` started (its lowest episode ids), env by
+    env; None while an env has finished fewer. With a fixed policy these are independent
+    draws of its episodes: which ones are taken does not depend on how long any of them
+    lasts. (Taking the first to end across envs over-samples short episodes, the more so the
+    more envs run side by side.)"""
+    by_env: dict[int, list[dict]] = {int(e): [] for e in envs}
+    for r in rows:
+        taken = by_env.get(int(r['env_index']))
+        if taken is not None:
+            taken.append(r)
+    sample = []
+    for env in sorted(by_env):
+        started = sorted(by_env[env], key=lambda r: r['episode_id'])
+        if len(started) < count:
+            return None
+        sample += started[:count]
+    return sample
+
+
+# ------------------------------------------------------------------------------------------------
+# What kind of run a bag holds: which env (FrozenLake, a bandit, ...) and which agent.
+#
+# Told from the bag alone: the env's latched description (``env_id``), the agent node's
+# ``algorithm`` parameter in the run metadata, and which topics were recorded (only a bandit env
+# publishes ``regret`` and ``arm_values``).
+
+FROZEN_LAKE, BANDIT, OTHER = 'frozenlake', 'bandit', 'other'
+PLANNERS = ('value_iteration', 'policy_iteration')
+ALGORITHM_NAMES = {'q_learning': 'Q-learning', 'q_network': 'Q-network',
+                   'value_iteration': 'value iteration (planner)',
+                   'policy_iteration': 'policy iteration (planner)'}
+
+
+@dataclass(frozen=True)
+class RunKind:
+    env: str            # FROZEN_LAKE, BANDIT or OTHER
+    env_id: str         # as the description names it ('' when the bag has none)
+    algorithm: str      # the agent's algorithm parameter ('' when not recorded)
+
+    @property
+    def planner(self) -> bool:
+        return self.algorithm in PLANNERS
+
+    @property
+    def label(self) -> str:
+        env = self.env_id or {FROZEN_LAKE: 'FrozenLake', BANDIT: 'bandit'}.get(self.env,
+                                                                               'unknown env')
+        agent = ALGORITHM_NAMES.get(self.algorithm, self.algorithm) or \
+            'agent algorithm not recorded'
+        return f'{env}, {agent}'
+
+
+def agent_algorithm(run: Run) -> str:
+    """The ``algorithm`` parameter of the run's agent node ('' when not recorded)."""
+    agent = node_with(parameters(run), run.namespace, 'algorithm', 'agent_node')
+    return str(agent[1]['algorithm']) if agent else ''
+
+
+def detect(run: Run) -> RunKind:
+    env_id = str(run.description.get('env_id', '') or '')
+    if env_id.startswith('Bandit') or run.topic(REGRET) or run.topic(ARM_VALUES):
+        env = BANDIT
+    elif env_id.startswith('FrozenLake'):
+        env = FROZEN_LAKE
+    else:
+        env = OTHER
+    return RunKind(env, env_id, agent_algorithm(run))

@@ -6,7 +6,7 @@ started first; ``--no-record`` skips it), starts ``env_node`` serving ``Bandit-v
 ``--params-file``), shows the env's truthful cumulative regret while the episode of T pulls
 runs, and ends with a table: pulls per arm, the agent's estimate beside the true value of every
 arm, the final regret beside the Lai-Robbins and UCB1 bounds, and the same seeds run in-process
-(the same classes, no ROS) for comparison. ``rl_bag analyze`` sums the bag up as a bandit run
+(the same classes, no ROS) for comparison. ``bag analyze`` sums the bag up as a bandit run
 (regret beside the Lai-Robbins figure, from the env's ``arm_values``).
 
 The demo is an observer that knows the instance it asked for: it takes the true theta from the
@@ -32,7 +32,7 @@ from rl_bag.launch import Recording, default_bag_name
 from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
 from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
-from rl_core.config import ConfigError
+from rl_core.config import ConfigError, build_configs
 from rl_runtime.launching import launcher_main, node_parameters
 
 
@@ -99,13 +99,7 @@ class BanditDemo:
         node_fields = {f.name for f in dataclasses.fields(AgentNodeConfig)}
         self.agent_parameters = {k: v for k, v in agent.items() if k not in node_fields}
         # Checked here as the agent node would (it checks again): the in-process twin needs it.
-        config_cls = STRATEGIES[self.algorithm][0]
-        known = {f.name for f in dataclasses.fields(config_cls)}
-        for name in self.agent_parameters:
-            if name not in known:
-                raise ConfigError(name, f'not a parameter of {self.algorithm}; known: '
-                                        f'{", ".join(sorted(known)) or "none"}')
-        config_cls(**self.agent_parameters)
+        build_configs([STRATEGIES[self.algorithm][0]], self.agent_parameters, 'agent_node')
 
     def run(self) -> int:
         cfg, args = self.env_config, self.args

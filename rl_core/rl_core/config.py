@@ -115,6 +115,23 @@ def describe_range(field: dataclasses.Field) -> str:
     return f'{left}{low}, {high}{right}'
 
 
+def build_configs(config_classes, values: dict, node: str, also=()) -> list:
+    """A node's configs from its parameter values, checked as the node checks them at start-up:
+    each class takes the values of its own fields (the others keep their defaults), and a name
+    that no class has nor ``also`` lists (a typo) is refused rather than ignored; a name in
+    ``also`` ending with ``.`` is a prefix (the middleware's ``qos_overrides.``). Raises
+    :class:`ConfigError` naming the parameter."""
+    configs = [cls(**{f.name: values[f.name] for f in dataclasses.fields(cls)
+                      if f.name in values}) for cls in config_classes]
+    known = {f.name for cls in config_classes for f in dataclasses.fields(cls)} | set(also)
+    prefixes = tuple(name for name in also if name.endswith('.'))
+    for name in values:
+        if name not in known and not name.startswith(prefixes):
+            raise ConfigError(name, f'unknown parameter for node {node!r}; known: '
+                                    f'{", ".join(sorted(known - set(prefixes)))}')
+    return configs
+
+
 class ValidatedConfig:
     """Mixin for frozen dataclasses: checks every field on construction, then ``validate()``."""
 
