@@ -106,7 +106,7 @@ def make_action_batch(env_index, episode_id, step_id, action, run_id: int = 0, b
     # one row of several values per env (contract v3).
     values = np.asarray(action)
     dtype = np.float64 if values.dtype.kind == 'f' else np.int64
-    action = np.array(values, dtype=dtype).reshape(n, -1) if values.ndim == 2 \
+    action = np.array(values, dtype=dtype).reshape(n, values.shape[1]) if values.ndim == 2 \
         else _column(values, n, dtype)
     return ActionBatch(env_index, _column(episode_id, n, np.int64),
                        _column(step_id, n, np.int64), action,

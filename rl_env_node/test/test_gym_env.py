@@ -56,7 +56,8 @@ def test_frozen_lake_through_the_generic_path_gives_the_fast_paths_rows():
     assert np.array_equal(model.transition, frozen_lake.tabular_model(fast.env).transition)
 
 
-SYNC_IDS = ['CliffWalking-v1', 'Taxi-v4', 'Blackjack-v1', 'Pendulum-v1', 'MountainCar-v0', TOY]
+SYNC_IDS = ['CliffWalking-v1', 'Taxi-v4', 'Blackjack-v1', 'Pendulum-v1', 'MountainCar-v0', TOY,
+            'toy_registered_env:ToyMover-v0']
 
 
 @pytest.mark.parametrize('env_id', SYNC_IDS)
@@ -192,3 +193,20 @@ def test_env_kwargs_reach_gym_make():
     assert env.observation_json['n'] == 64
     assert gym_env.describe(config, env)['env_spec']['kwargs'] == {'map_name': '8x8',
                                                                    'is_slippery': False}
+
+
+def test_multidiscrete_actions_travel_as_integer_columns():
+    """ToyMover's action is MultiDiscrete([3, 3], start=-1): two integer columns on `action`,
+    each checked against its range."""
+    from rl_msgs_py import codec
+    env = gym_env.GymRows('toy_registered_env:ToyMover-v0', 2)
+    assert env.action_size == 2 and not env.continuous
+    server = EnvServer(env, 0, 9)
+    (out,) = server.start()
+    wire = codec.encode_action_raw(make_action_batch([0, 1], 0, 0, [[1, 1], [2, 0]], 9))
+    batch = codec.decode_action(wire, 2, action_size=2)
+    assert batch.action.tolist() == [[1, 1], [2, 0]]
+    (stepped,) = server.on_action(batch)
+    assert stepped.state.env_index.tolist() == [0]            # (2, 0): 2 is beyond 1
+    assert server.counters['rejected_out_of_range'] == 1
+    assert (stepped.state.observation[0] == out.state.observation[0] + 1).all()

@@ -28,3 +28,25 @@ class ToyCounter(gym.Env):
 
 if 'ToyCounter-v0' not in gym.registry:
     gym.register('ToyCounter-v0', entry_point=ToyCounter, max_episode_steps=8)
+
+
+class ToyMover(gym.Env):
+    """A point on a 5x5 grid moved by a MultiDiscrete action (dx, dy in -1..1); terminates at
+    the far corner."""
+
+    def __init__(self):
+        self.observation_space = spaces.MultiDiscrete([5, 5])
+        self.action_space = spaces.MultiDiscrete([3, 3], start=[-1, -1])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.position = self.np_random.integers(0, 3, size=2)
+        return self.position.copy(), {}
+
+    def step(self, action):
+        self.position = np.clip(self.position + np.asarray(action), 0, 4)
+        return self.position.copy(), -1.0, bool((self.position == 4).all()), False, {}
+
+
+if 'ToyMover-v0' not in gym.registry:
+    gym.register('ToyMover-v0', entry_point=ToyMover, max_episode_steps=30)

@@ -736,8 +736,9 @@ def decode_reward(msg, max_rows: int | None = None) -> RewardBatch:
 
 def _general_encode_action_raw(batch: ActionBatch) -> bytes:
     m = _action_matrix(batch)
-    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1], _label(contract.ACTION_FIELDS),
-                m, np.int64, _action_header(batch))
+    return _raw(m.shape[0], contract.ROW_AXIS_ENV, m.shape[1],
+                _label(contract.action_fields(m.shape[1] - 3)), m, np.int64,
+                _action_header(batch))
 
 
 def encode_action_raw(batch: ActionBatch) -> bytes:

@@ -135,3 +135,29 @@ def test_stream_message_sizes_bound_every_message_of_at_most_max_rows(topic):
     empty, per_row, largest = codec.stream_message_sizes(topic, 5)
     assert [size(r) for r in range(7)] == [empty + r * per_row for r in range(7)]
     assert largest == size(5) < size(6)
+
+
+def test_action_rows_of_several_values_and_continuous_ones_round_trip():
+    """Contract v3: k action columns (action_0..k-1) on `action`, float64 rows on
+    `continuous_action`; the message and its raw bytes decode to the same rows."""
+    from rclpy.serialization import serialize_message
+    several = codec.make_action_batch([0, 1], [2, 3], [4, 5], [[1, -1], [0, 2]], 7, 8, 9)
+    raw = codec.encode_action_raw(several)
+    assert codec.decode_action(serialize_message(codec.encode_action(several)), 2,
+                               action_size=2).action.tolist() == [[1, -1], [0, 2]]
+    back = codec.decode_action(raw, 2, action_size=2)
+    assert back.action.tolist() == [[1, -1], [0, 2]] and back.agent_id == 9
+    with pytest.raises(codec.ContractError):
+        codec.decode_action(raw, 2)                   # one column expected: refused
+    continuous = codec.make_action_batch([0], 1, 2, [0.25], 7, 8, 9)
+    raw = codec.encode_continuous_action_raw(continuous)
+    assert codec.decode_continuous_action(serialize_message(
+        codec.encode_continuous_action(continuous)), 1).action.tolist() == [0.25]
+    back = codec.decode_continuous_action(raw, 1)
+    assert back.action.tolist() == [0.25] and back.action.dtype == np.float64
+    nan = codec.make_action_batch([0], 1, 2, [float('nan')], 7, 8, 9)
+    with pytest.raises(codec.ContractError, match='finite'):
+        codec.decode_continuous_action(codec.encode_continuous_action_raw(nan), 1)
+    assert codec.stream_message_sizes(contract.TOPIC_CONTINUOUS_ACTION, 3, 2)[2] == \
+        len(codec.encode_continuous_action_raw(codec.make_action_batch(
+            [0, 1, 2], 0, 0, np.zeros((3, 2)))))
