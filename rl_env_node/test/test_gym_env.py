@@ -210,3 +210,24 @@ def test_multidiscrete_actions_travel_as_integer_columns():
     assert stepped.state.env_index.tolist() == [0]            # (2, 0): 2 is beyond 1
     assert server.counters['rejected_out_of_range'] == 1
     assert (stepped.state.observation[0] == out.state.observation[0] + 1).all()
+
+
+def test_async_workers_give_the_sync_rows():
+    """vectorization async (AsyncVectorEnv's worker processes) serves the same rows as the
+    default, subsets of rows included."""
+    env_id = 'Blackjack-v1'
+    sync = EnvServer(gym_env.GymRows(env_id, 2), 4, 1)
+    workers = gym_env.GymRows(env_id, 2, vectorization='async')
+    assert gym_env.describe(gym_env.GymConfig(), workers)['env_spec']['vectorization'] == \
+        'async'
+    parallel = EnvServer(workers, 4, 1)
+    a, b = np.random.default_rng(1), np.random.default_rng(1)
+    n_actions = workers.action_json['n']
+    try:
+        assert rows_of(drive(sync, lambda n: a.integers(n_actions, size=n), 150)) == \
+            rows_of(drive(parallel, lambda n: b.integers(n_actions, size=n), 150))
+        (out,) = parallel.on_action(make_action_batch(   # one row of two
+            [1], parallel.episode_id[1], parallel.step_id[1], [0], 1))
+        assert out.state.env_index[0] == 1
+    finally:
+        workers.close()

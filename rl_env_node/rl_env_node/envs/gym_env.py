@@ -29,7 +29,7 @@ from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_core.tabular_model import TabularModel
 from rl_msgs_py import spaces
 
-VECTORIZATION = ('auto', 'sync')
+VECTORIZATION = ('auto', 'sync', 'async')
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,8 @@ class GymConfig(ValidatedConfig):
            'spec\'s limit (none when the spec has none).', low=0, high=10**9)
     vectorization: str = param(
         'auto', 'auto: the env\'s own vector entry point where it has one (CartPole), else '
-                'Gymnasium\'s SyncVectorEnv stepped row by row; sync: always the latter.',
+                'Gymnasium\'s SyncVectorEnv stepped row by row; sync: always the latter; '
+                'async: Gymnasium\'s AsyncVectorEnv (one process per env: for slow envs).',
         choices=VECTORIZATION)
 
     def validate(self) -> None:
@@ -96,24 +97,31 @@ class GymRows:
         self.num_envs = n = int(num_envs)
         self.kwargs_make = dict(self.kwargs, **(
             {'max_episode_steps': int(max_episode_steps)} if max_episode_steps else {}))
-        self.vector = None
-        if vectorization == 'auto' and CartPoleRows.serves(self.spec):
+        self.vector = self.workers = None
+        if vectorization == 'async':
+            # Spawned, not forked: the env node's process runs the middleware's threads.
+            self.workers = make_vec(self.env_id, n, 'async', self.kwargs_make,
+                                    shared_memory=False, context='spawn')
+            self.envs = []
+            obs_space = self.workers.single_observation_space
+            act_space = self.workers.single_action_space
+            self.max_episode_steps = gym.spec(self.env_id).max_episode_steps \
+                if not max_episode_steps else int(max_episode_steps)
+            self.vectorization = 'async'
+        elif vectorization == 'auto' and CartPoleRows.serves(self.spec):
             self.vector = CartPoleRows(self.spec, n, self.kwargs_make)
             vector_env = self.vector.env
             self.max_episode_steps = vector_env.max_episode_steps
             self.envs = []
             obs_space = vector_env.single_observation_space
             act_space = vector_env.single_action_space
+            self.vectorization = 'vector_entry_point'
         else:
-            try:
-                sync = gym.make_vec(self.env_id, num_envs=n, vectorization_mode='sync',
-                                    vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP},
-                                    **self.kwargs_make)
-            except TypeError as exc:   # an unknown keyword argument of the env
-                raise ConfigError('env_kwargs', f'{self.env_id}: {exc}') from None
+            sync = make_vec(self.env_id, n, 'sync', self.kwargs_make)
             self.envs = list(sync.envs)
             obs_space, act_space = sync.single_observation_space, sync.single_action_space
             self.max_episode_steps = self.envs[0].spec.max_episode_steps
+            self.vectorization = 'sync'
         self.single_observation_space, self.single_action_space = obs_space, act_space
         try:
             self.observation_json = spaces.to_json(obs_space)
@@ -131,7 +139,10 @@ class GymRows:
 
     @property
     def unwrapped(self):
-        """The first env without wrappers (its ``P`` is the model of a toy-text env)."""
+        """The first env without wrappers (its ``P`` is the model of a toy-text env); with
+        async workers, one made here alike."""
+        if self.workers is not None:
+            return gym.make(self.env_id, **self.kwargs).unwrapped
         return self.envs[0].unwrapped if self.envs else self.vector.env
 
     def action_ok(self, action: np.ndarray) -> np.ndarray:
@@ -154,6 +165,9 @@ class GymRows:
     def reset(self, *, seed=None, options=None):
         if self.vector is not None:
             return self.vector.reset(seed), {}
+        if self.workers is not None:
+            obs, _ = self.workers.reset(seed=seed)
+            return spaces.flatten(self.observation_json, obs, self.num_envs), {}
         rows = np.empty((self.num_envs, self.observation_size))
         for i, env in enumerate(self.envs):
             obs, _ = env.reset(seed=None if seed is None else int(seed) + i)
@@ -171,16 +185,31 @@ class GymRows:
         reward = np.empty(n)
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
-        for j, (i, action) in enumerate(zip(rows.tolist(), actions)):
-            env = self.envs[i]
-            obs, r, term, trunc, _ = env.step(self._action(action))
-            final_rows[j] = self._obs_row(obs)
-            reward[j], terminated[j], truncated[j] = r, term, trunc
-            if term or trunc:   # SyncVectorEnv's SAME_STEP: reset within the step, no seed
-                obs, _ = env.reset()
+        if self.workers is not None:
+            # AsyncVectorEnv's own workers, each told to step its env (SAME_STEP: it resets
+            # an ended one itself), all at once, then each answer read.
+            pipes = [self.workers.parent_pipes[i] for i in rows.tolist()]
+            for pipe, action in zip(pipes, actions):
+                pipe.send(('step', self._action(action)))
+            for j, pipe in enumerate(pipes):
+                (obs, r, term, trunc, info), ok = pipe.recv()
+                if not ok:
+                    self.workers._raise_if_errors([ok])
                 obs_rows[j] = self._obs_row(obs)
-            else:
-                obs_rows[j] = final_rows[j]
+                final_rows[j] = self._obs_row(info['final_obs']) if term or trunc \
+                    else obs_rows[j]
+                reward[j], terminated[j], truncated[j] = r, term, trunc
+        else:
+            for j, (i, action) in enumerate(zip(rows.tolist(), actions)):
+                env = self.envs[i]
+                obs, r, term, trunc, _ = env.step(self._action(action))
+                final_rows[j] = self._obs_row(obs)
+                reward[j], terminated[j], truncated[j] = r, term, trunc
+                if term or trunc:   # SyncVectorEnv's SAME_STEP: reset within the step
+                    obs, _ = env.reset()
+                    obs_rows[j] = self._obs_row(obs)
+                else:
+                    obs_rows[j] = final_rows[j]
         ended = terminated | truncated
         return obs_rows, reward, terminated, truncated, {'final_obs': final_rows,
                                                          '_final_obs': ended}
@@ -190,6 +219,19 @@ class GymRows:
             env.close()
         if self.vector is not None:
             self.vector.env.close()
+        if self.workers is not None:
+            self.workers.close()
+
+
+def make_vec(env_id: str, num_envs: int, mode: str, kwargs: dict, **vector_kwargs):
+    """Gymnasium's Sync/AsyncVectorEnv of ``env_id`` in SAME_STEP autoreset mode (an unknown
+    keyword argument of the env is a ConfigError naming env_kwargs)."""
+    try:
+        return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode,
+                            vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP,
+                                           **vector_kwargs}, **kwargs)
+    except TypeError as exc:
+        raise ConfigError('env_kwargs', f'{env_id}: {exc}') from None
 
 
 class CartPoleRows:
@@ -293,8 +335,7 @@ def describe(config: GymConfig, env: GymRows) -> dict:
         'env_spec': {'id': spec.id, 'kwargs': {k: _jsonable(v) for k, v in env.kwargs.items()},
                      'max_episode_steps': env.max_episode_steps,
                      'reward_threshold': spec.reward_threshold,
-                     'vectorization': 'vector_entry_point' if env.vector is not None
-                     else 'sync'},
+                     'vectorization': env.vectorization},
         'parameters': dict(config.as_dict(), max_episode_steps=env.max_episode_steps),
     }
     if not env.max_episode_steps:   # no step limit: none is described
