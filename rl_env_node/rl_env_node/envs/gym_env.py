@@ -105,8 +105,8 @@ class GymRows:
             self.envs = []
             obs_space = self.workers.single_observation_space
             act_space = self.workers.single_action_space
-            self.max_episode_steps = gym.spec(self.env_id).max_episode_steps \
-                if not max_episode_steps else int(max_episode_steps)
+            self.max_episode_steps = int(max_episode_steps or 0) or \
+                self.spec.max_episode_steps
             self.vectorization = 'async'
         elif vectorization == 'auto' and CartPoleRows.serves(self.spec):
             self.vector = CartPoleRows(self.spec, n, self.kwargs_make)
