@@ -93,7 +93,7 @@ def test_refused_for_another_commit_or_contract_and_a_missing_checkpoint(tmp_pat
     assert len(plan.refusals) == 3
     assert 'recorded at git commit 000000000000, which this repository does not have' in \
         plan.refusals[0]
-    assert f'contract version 1, these nodes speak version {contract.CONTRACT_VERSION}' in \
+    assert f'contract version 1, these nodes read versions {contract.READABLE_VERSIONS_TEXT}' in \
         plan.refusals[1]
     assert 'gone.npz' in plan.refusals[2]
     agent = plan.agent_parameters
