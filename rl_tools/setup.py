@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='rl_ros2 maintainers',
     maintainer_email='maintainers@rl-ros2.invalid',
-    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info) and param (list, get, set, dump).',
+    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info), param (list, get, set, dump, describe, load) and service (list, type, find, call).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -22,6 +22,7 @@ setup(
             'topic = rl_tools.topic:main',
             'node = rl_tools.node:main',
             'param = rl_tools.param:main',
+            'service = rl_tools.service:main',
         ],
     },
 )

@@ -1,6 +1,7 @@
 """The topic tool against live nodes: list waits for a graph still growing, info -v shows each
 endpoint with its node and QoS, echo prints batches as rows under their field names (and as
-ros2cli's YAML), type and find, and pub feeding hz, bw and echo at once."""
+ros2cli's YAML), type and find, and pub feeding hz, bw and echo at once; the service, node and
+param verbs in ros2cli's shapes."""
 from __future__ import annotations
 
 import os
@@ -20,11 +21,16 @@ TOPICS = 21
 GAP = 0.3   # seconds between two new topics: well under the default --settle of 1.5
 
 
-def topic(env, *args, timeout=120) -> str:
-    result = subprocess.run([resolve_executable('rl_tools', 'topic'), *args], env=env,
+def tool(env, name, *args, timeout=120) -> str:
+    """What ``scripts/ros2 NAME ARGS`` prints; the call must succeed."""
+    result = subprocess.run([resolve_executable('rl_tools', name), *args], env=env,
                             capture_output=True, text=True, timeout=timeout)
     assert result.returncode == 0, result.stderr
     return result.stdout
+
+
+def topic(env, *args, timeout=120) -> str:
+    return tool(env, 'topic', *args, timeout=timeout)
 
 
 def test_list_right_after_start_up_waits_for_the_graph_to_settle(ros_domain, tmp_path):
@@ -84,6 +90,19 @@ def test_info_verbose_and_echo_on_a_running_env(run_harness):
     assert topic(env, 'type', '/tt/action') == 'std_msgs/msg/Int64MultiArray\n'
     found = topic(env, 'find', 'std_msgs/msg/String').splitlines()
     assert '/tt/description' in found and '/tt/action' not in found
+
+    # The service verbs, in ros2cli's shapes; the node's parameter services are listed too.
+    services = tool(env, 'service', 'list', '-t').splitlines()
+    assert '/tt/reset [std_srvs/srv/Trigger]' in services
+    assert '/tt/env_node/get_parameters [rcl_interfaces/srv/GetParameters]' in services
+    assert tool(env, 'service', 'type', '/tt/reset') == 'std_srvs/srv/Trigger\n'
+    assert tool(env, 'service', 'find', 'std_srvs/srv/Trigger') == '/tt/reset\n'
+    called = tool(env, 'service', 'call', '/tt/reset', 'std_srvs/srv/Trigger')
+    print(called)
+    request, response = called.split('\n\nresponse:\n')
+    assert request.endswith('requester: making request: std_srvs.srv.Trigger_Request()')
+    assert re.fullmatch(r"std_srvs\.srv\.Trigger_Response\(success=True, message='episodes "
+                        r"started on 1 envs \(run [0-9a-f]+\)'\)\n\n", response), response
 
 
 PUBLISHED = 40
@@ -161,3 +180,19 @@ def test_node_and_param_verbs_on_a_running_agent(run_harness):
     assert code == 0
     assert dumped.startswith('/np/agent_node:\n  ros__parameters:\n    algorithm: q_learning\n')
     assert '    mode: eval\n' in dumped and '    seed: 0\n' in dumped
+
+    code, described, _ = tool('param', 'describe', '/np/agent_node', 'mode', 'seed')
+    assert code == 0
+    mode, seed = described.split('Parameter name: seed\n')
+    assert mode.startswith('Parameter name: mode\n  Type: string\n  Description: ')
+    assert mode.endswith('  Constraints:\n')
+    assert seed.startswith('  Type: integer\n  Description: ')
+    assert '  Constraints:\n    Read only: true\n    Min value: 0\n' in seed
+    # The dump loads back; a read-only parameter is refused by the node, the rest is set.
+    params_file = os.path.join(run_harness.log_dir, 'agent.yaml')
+    with open(params_file, 'w') as stream:
+        stream.write('/np/agent_node:\n  ros__parameters:\n    mode: train\n    seed: 4\n')
+    code, loaded, refused = tool('param', 'load', '/np/agent_node', params_file)
+    assert (code, loaded) == (1, 'Set parameter mode successful\n')
+    assert refused.startswith('Set parameter seed failed: ')
+    assert tool('param', 'get', '/np/agent_node', 'mode')[:2] == (0, 'String value is: train\n')

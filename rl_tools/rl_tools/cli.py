@@ -67,6 +67,10 @@ class GraphTool(Node):
         return sorted((name, types) for name, types in self.get_topic_names_and_types()
                       if include_hidden or not topic_or_service_is_hidden(name))
 
+    def service_names_and_types(self, include_hidden: bool) -> list[tuple[str, list[str]]]:
+        return sorted((name, types) for name, types in self.get_service_names_and_types()
+                      if include_hidden or not topic_or_service_is_hidden(name))
+
     def node_names(self, include_hidden: bool = False) -> list[str]:
         """The full names (``/ns/name``) of the graph's nodes, sorted; a hidden node's name
         starts with ``_``."""

@@ -6,6 +6,8 @@ ros2cli's flags and output shapes (docs/tools.md).
   get NODE NAME [--hide-type]                                          one value
   set NODE NAME VALUE                                                  a change (VALUE as YAML)
   dump NODE                                                            every value, as a params file
+  describe NODE NAME...                                                types, descriptions, ranges
+  load NODE FILE [--use-wildcard]                                      set the values of a params file
 
 A parameter declared without a value (unset) is left out of the dump: a params file cannot
 hold it.
@@ -20,7 +22,8 @@ import rclpy
 import yaml
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
-from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter import (get_parameter_value, parameter_dict_from_yaml_file,
+                             parameter_value_to_python)
 from rclpy.parameter_client import AsyncParameterClient
 
 from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_verb, run_tool
@@ -79,6 +82,31 @@ def format_dump(full_name: str, names, values) -> str:
     return yaml.dump({full_name: {'ros__parameters': tree}}, default_flow_style=False)
 
 
+def format_descriptor(descriptor) -> str:
+    """``ros2 param describe``'s lines for a ParameterDescriptor."""
+    lines = [f'Parameter name: {descriptor.name}',
+             f'  Type: {TYPE_NAMES.get(descriptor.type, "not set")}']
+    if descriptor.description:
+        lines.append(f'  Description: {descriptor.description}')
+    lines.append('  Constraints:')
+    if descriptor.read_only:
+        lines.append('    Read only: true')
+    ranges = list(descriptor.floating_point_range) + list(descriptor.integer_range)
+    if ranges:
+        lines += [f'    Min value: {ranges[0].from_value}', f'    Max value: {ranges[0].to_value}']
+        if ranges[0].step:
+            lines.append(f'    Step: {ranges[0].step}')
+    if descriptor.additional_constraints:
+        lines.append(f'    Additional constraints: {descriptor.additional_constraints}')
+    return '\n'.join(lines)
+
+
+def format_set_result(name: str, result) -> tuple[str, bool]:
+    """``ros2 param load``'s line for one parameter, and whether it was set."""
+    line = f'Set parameter {name} {"successful" if result.successful else "failed"}'
+    return line + (f': {result.reason}' if result.reason else ''), result.successful
+
+
 def build_verb_parsers() -> dict[str, StrictParser]:
     def node_verb(name, description, *, node_optional=False):
         parser = StrictParser(prog=f'param {name}', description=description)
@@ -101,11 +129,18 @@ def build_verb_parsers() -> dict[str, StrictParser]:
     put.add_argument('parameter_name')
     put.add_argument('value', help='the value, read as YAML (true, 3, 0.5, [1, 2], text)')
     dump = node_verb('dump', 'Print the parameters of a node as a params file (YAML).')
-    for parser in (get, put, dump):
+    describe = node_verb('describe', 'Show descriptive information about declared parameters.')
+    describe.add_argument('parameter_names', nargs='+', help='names of the parameters')
+    load = node_verb('load', 'Load a params file into a node.')
+    load.add_argument('parameter_file', help='a params file (/ns/node: ros__parameters: ...)')
+    load.add_argument('--use-wildcard', action='store_true',
+                      help="also load the parameters of the '/**' entry")
+    for parser in (get, put, dump, describe, load):
         parser.add_argument('--timeout', type=float, default=NODE_WAIT, metavar='N',
                             help=f'seconds to wait for the node to appear (default '
                                  f'{NODE_WAIT:g})')
-    return {'list': ls, 'get': get, 'set': put, 'dump': dump}
+    return {'list': ls, 'get': get, 'set': put, 'dump': dump, 'describe': describe,
+            'load': load}
 
 
 def call(node: GraphTool, future):
@@ -212,8 +247,44 @@ def dump_parameters(node: GraphTool, args) -> int:
     return 0
 
 
+def describe_parameters(node: GraphTool, args) -> int:
+    client = client_for(node, absolute(args.node_name), args.timeout)
+    descriptors = call(node, client.describe_parameters(args.parameter_names)).descriptors
+    if not descriptors:   # a name the node does not have: it answers with none
+        print('Parameter not set', file=sys.stderr)
+        return 1
+    for descriptor in descriptors:
+        print(format_descriptor(descriptor))
+    return 0
+
+
+def load_parameters(node: GraphTool, args) -> int:
+    full_name = absolute(args.node_name)
+    try:
+        with open(args.parameter_file) as stream:
+            entries = yaml.safe_load(stream)
+        # The node's entry (after the '/**' one with --use-wildcard); a file with only the
+        # '/**' entry, with --use-wildcard; anything else is refused naming the file's nodes.
+        wildcard_only = args.use_wildcard and isinstance(entries, dict) and \
+            '/**' in entries and full_name not in entries
+        parameters = list(parameter_dict_from_yaml_file(
+            args.parameter_file, args.use_wildcard,
+            target_nodes=['/**' if wildcard_only else full_name]).values())
+    except (OSError, RuntimeError, yaml.YAMLError, AttributeError) as exc:
+        print(f'param load: {exc}', file=sys.stderr)
+        return 1
+    client = client_for(node, full_name, args.timeout)
+    results = call(node, client.set_parameters(parameters)).results
+    failed = 0
+    for parameter, result in zip(parameters, results):
+        line, successful = format_set_result(parameter.name, result)
+        print(line, file=sys.stdout if successful else sys.stderr)
+        failed += not successful
+    return int(failed > 0)
+
+
 VERBS = {'list': list_parameters, 'get': get_parameter, 'set': set_parameter,
-         'dump': dump_parameters}
+         'dump': dump_parameters, 'describe': describe_parameters, 'load': load_parameters}
 
 
 def parse_args(argv):

@@ -61,3 +61,55 @@ def test_verbs_take_ros2clis_flags():
         '/lab1/agent_node', True, 'st.*', ['stop'])
     args, _ = param.parse_args(['set', '/lab1/agent_node', 'mode', 'eval', '--timeout', '3'])
     assert (args.parameter_name, args.value, args.timeout) == ('mode', 'eval', 3.0)
+
+
+def test_param_describe_prints_ros2clis_lines():
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+    descriptor = ParameterDescriptor(
+        name='seed', type=ParameterType.PARAMETER_INTEGER, description='Seed of the run.',
+        read_only=True, integer_range=[IntegerRange(from_value=0, to_value=9, step=1)])
+    assert param.format_descriptor(descriptor).split('\n') == [
+        'Parameter name: seed', '  Type: integer', '  Description: Seed of the run.',
+        '  Constraints:', '    Read only: true', '    Min value: 0', '    Max value: 9',
+        '    Step: 1']
+    bare = ParameterDescriptor(name='mode', type=ParameterType.PARAMETER_STRING)
+    assert param.format_descriptor(bare) == 'Parameter name: mode\n  Type: string\n  Constraints:'
+
+
+def test_param_load_reports_each_parameter_as_ros2cli():
+    from rcl_interfaces.msg import SetParametersResult
+    assert param.format_set_result('mode', SetParametersResult(successful=True)) == (
+        'Set parameter mode successful', True)
+    assert param.format_set_result('seed', SetParametersResult(
+        successful=False, reason='read-only')) == ('Set parameter seed failed: read-only', False)
+
+
+@pytest.mark.parametrize('argv', [
+    ['list', '--bogus'], ['call', '/a', 'std_srvs/srv/Trigger', '--timeout', '1'],
+    ['type', '/a', '-v'], ['find', 'std_srvs/srv/Trigger', '--bogus']])
+def test_service_refuses_unsupported_flags_naming_the_supported_ones(capsys, argv):
+    from rl_tools import service
+    with pytest.raises(SystemExit) as stop:
+        service.parse_args(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert 'unrecognized arguments' in err and f'service {argv[0]} supports: ' in err
+
+
+def test_service_verbs_take_ros2clis_flags_and_types():
+    from rl_tools import service
+    args, _ = service.parse_args(['list', '-t', '-c', '--include-hidden-services'])
+    assert (args.show_types, args.count_services, args.include_hidden_services) == (
+        True, True, True)
+    args, _ = service.parse_args(['call', '/lab1/reset', 'std_srvs/srv/Trigger', '-r', '2'])
+    assert (args.service_name, args.service_type, args.values, args.rate) == (
+        '/lab1/reset', 'std_srvs/srv/Trigger', '{}', 2.0)
+    assert service.import_service_type('std_srvs/Trigger').__name__ == 'Trigger'
+    with pytest.raises(ValueError, match='not installed'):
+        service.import_service_type('std_srvs/srv/Nope')
+    with pytest.raises(ValueError, match='not a service'):
+        service.import_service_type('std_msgs/msg/String')
+    args, _ = param.parse_args(['describe', '/lab1/agent_node', 'mode', 'seed'])
+    assert args.parameter_names == ['mode', 'seed']
+    args, _ = param.parse_args(['load', '/lab1/agent_node', 'a.yaml', '--use-wildcard'])
+    assert (args.parameter_file, args.use_wildcard) == ('a.yaml', True)
