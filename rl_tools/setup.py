@@ -19,10 +19,11 @@ setup(
     entry_points={
         'console_scripts': [
             'run = rl_tools.run:main',
-            'topic = rl_tools.topic:main',
-            'node = rl_tools.node:main',
-            'param = rl_tools.param:main',
-            'service = rl_tools.service:main',
+            'topic = rl_tools.front:topic',
+            'node = rl_tools.front:node',
+            'param = rl_tools.front:param',
+            'service = rl_tools.front:service',
+            'daemon = rl_tools.daemon:main',
         ],
     },
 )

@@ -14,6 +14,7 @@ from rl_experiments.in_process import run_in_process
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.isolation import PROFILE_VARIABLES, isolated_environment
 from rl_runtime.launching import Launch, NodeProcess
+from rl_tools import daemon
 
 # Fast DDS accepts domain ids 0..232; 0 is everybody's default, so leases start at 1.
 DOMAIN_IDS = range(1, 233)
@@ -53,6 +54,7 @@ class DomainLease:
         raise RuntimeError('every ROS domain id is leased by another test run')
 
     def __exit__(self, *exc):
+        daemon.stop(self.domain_id)   # a tool may have started the domain's graph daemon
         fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
         return False

@@ -1,5 +1,6 @@
-"""What the ros2cli stand-ins share: strict parsers, the graph node that waits for a settled
-graph, and the run of a verb with ROS started and always shut down."""
+"""What the ros2cli stand-ins share: the graph node that waits for a settled graph, and the run
+of a verb with ROS started and always shut down (the light half, rclpy-free, is
+rl_tools.graph)."""
 from __future__ import annotations
 
 import argparse
@@ -13,21 +14,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from rl_bag.bag_cli import split_ros_args
 from rl_bag.qos import adapt_request_to_offers
 from rl_bag.ros_qos import from_rclpy, to_rclpy
 from rl_runtime.node_main import install_stop_signals
+from rl_tools.graph import GraphSnapshot, StrictParser
 
-SETTLE = 1.5       # seconds without a change in the graph before it counts as settled
-# A participant that existed before ours answers our announcement at once, and the answer
-# arrives (strace: within 10 ms, while ours is still starting), but often ours does not take it
-# in. Then the other is found only at its next announcement, which it sends 3 s after it found
-# us, and its endpoints and node names follow a few tenths of a second later. The graph cannot
-# count as settled before that, with a margin for a loaded host.
-MIN_WAIT = 4.0
-MAX_WAIT = 15.0    # seconds at most spent waiting for that
 TYPE_WAIT = 5.0    # seconds at least a verb waits for its topic to appear
 POLL = 0.1
 
@@ -38,45 +31,33 @@ class GraphTool(Node):
         # No parameter services: the tool is not one of the nodes it lists.
         super().__init__(name, start_parameter_services=False)
 
-    def graph(self) -> tuple:
-        """What the tool can see of the graph: every topic with its types and its publisher
-        and subscription counts (a late participant's endpoints often join topics already
-        known), every node."""
-        return (tuple(sorted((name, tuple(types), self.count_publishers(name),
-                              self.count_subscribers(name))
-                             for name, types in self.get_topic_names_and_types())),
-                tuple(sorted(self.get_node_names_and_namespaces())))
+    def snapshot(self) -> GraphSnapshot:
+        """What the tool can see of the graph now (a late participant's endpoints often join
+        topics already known: the counts tell)."""
+        return GraphSnapshot.from_lists(
+            [(name, types, self.count_publishers(name), self.count_subscribers(name))
+             for name, types in self.get_topic_names_and_types()],
+            self.get_node_names_and_namespaces(), self.get_service_names_and_types())
 
     def settle(self, settle: float, min_wait: float, max_wait: float) -> None:
         """Spins until the graph has not changed for ``settle`` seconds and at least
         ``min_wait`` have passed, ``max_wait`` at most (a node still starting adds its topics
         late; one that runs already may be discovered only at its next announcement)."""
         start = last_change = time.monotonic()
-        seen = self.graph()
+        seen = self.snapshot()
         while True:
             now = time.monotonic()
             if now - start >= max_wait or (now - start >= min_wait
                                            and now - last_change >= settle):
                 return
             rclpy.spin_once(self, timeout_sec=POLL)
-            current = self.graph()
+            current = self.snapshot()
             if current != seen:
                 seen, last_change = current, time.monotonic()
 
-    def topics(self, include_hidden: bool) -> list[tuple[str, list[str]]]:
-        return sorted((name, types) for name, types in self.get_topic_names_and_types()
-                      if include_hidden or not topic_or_service_is_hidden(name))
-
-    def service_names_and_types(self, include_hidden: bool) -> list[tuple[str, list[str]]]:
-        return sorted((name, types) for name, types in self.get_service_names_and_types()
-                      if include_hidden or not topic_or_service_is_hidden(name))
-
     def node_names(self, include_hidden: bool = False) -> list[str]:
-        """The full names (``/ns/name``) of the graph's nodes, sorted; a hidden node's name
-        starts with ``_``."""
-        return sorted(f'{namespace.rstrip("/")}/{name}'
-                      for name, namespace in self.get_node_names_and_namespaces()
-                      if include_hidden or not name.startswith('_'))
+        return GraphSnapshot.from_lists([], self.get_node_names_and_namespaces(), []) \
+            .node_names(include_hidden)
 
     def wait_for_node(self, full_name: str, timeout: float) -> bool:
         """Whether node ``full_name`` appeared in the graph within ``timeout`` seconds."""
@@ -111,53 +92,6 @@ class GraphTool(Node):
             from_rclpy(i.qos_profile) for i in self.get_publishers_info_by_topic(topic))
         return to_rclpy(replace(request, history='keep_last',
                                 depth=1000 if request.latched else 100))
-
-
-class StrictParser(argparse.ArgumentParser):
-    """Refuses what it does not know, naming the options it does."""
-
-    def error(self, message):
-        if message.startswith('unrecognized arguments'):
-            supported = sorted({s for a in self._actions for s in a.option_strings})
-            message += f'\n{self.prog} supports: {", ".join(supported)}'
-        self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
-
-
-def at_least(kind, low, *, strict: bool = False):
-    """An argparse type: ``kind`` of the text, refused below ``low`` (at ``low`` too when
-    ``strict``)."""
-    def check(text):
-        value = kind(text)
-        if value < low or (strict and value == low):
-            raise argparse.ArgumentTypeError(
-                f'must be {"above" if strict else "at least"} {low}, got {text}')
-        return value
-    check.__name__ = kind.__name__
-    return check
-
-
-def non_negative(kind):
-    return at_least(kind, 0)
-
-
-def positive(kind):
-    return at_least(kind, 0, strict=True)
-
-
-def add_discovery_options(parser) -> None:
-    parser.add_argument('--settle', type=non_negative(float), default=SETTLE,
-                        help='seconds without a change in the graph before it is taken as '
-                             f'complete (default {SETTLE:g})')
-    parser.add_argument('--min-wait', '--spin-time', dest='min_wait',
-                        type=non_negative(float), default=MIN_WAIT,
-                        help='seconds at least to look at the graph: running nodes may be '
-                             'discovered only at their next announcement, 3 s after they '
-                             f'found this tool (default {MIN_WAIT:g})')
-    parser.add_argument('--max-wait', type=non_negative(float), default=MAX_WAIT,
-                        help=f'seconds at most to wait for a settled graph (default '
-                             f'{MAX_WAIT:g})')
-    parser.add_argument('--no-daemon', action='store_true',
-                        help='accepted for ros2cli compatibility: this tool has no daemon')
 
 
 def run_tool(program: str, verb, args, ros_args: list[str], node_name: str) -> int:

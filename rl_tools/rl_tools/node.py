@@ -13,9 +13,10 @@ import sys
 
 from rclpy.action.graph import (get_action_client_names_and_types_by_node,
                                 get_action_server_names_and_types_by_node)
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
-from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_verb, run_tool
+from rl_tools.cli import GraphTool, parse_verb, run_tool
+from rl_tools.graph import (StrictParser, add_discovery_options, is_hidden, node_list_parser,
+                            print_node_list)
 
 SECTIONS = ('Subscribers', 'Publishers', 'Service Servers', 'Service Clients',
             'Action Servers', 'Action Clients')
@@ -40,11 +41,7 @@ def format_node_info(full_name: str, sections: dict) -> str:
 
 
 def build_verb_parsers() -> dict[str, StrictParser]:
-    ls = StrictParser(prog='node list', description='Output a list of available nodes.')
-    ls.add_argument('-a', '--all', action='store_true', help='also hidden nodes (_name)')
-    ls.add_argument('-c', '--count-nodes', action='store_true',
-                    help='only print the number of nodes')
-    add_discovery_options(ls)
+    ls = node_list_parser()
     info = StrictParser(prog='node info', description='Output information about a node.')
     info.add_argument('node_name', help='full name, e.g. /lab1/env_node')
     info.add_argument('--include-hidden', action='store_true',
@@ -55,16 +52,7 @@ def build_verb_parsers() -> dict[str, StrictParser]:
 
 def list_nodes(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    names = node.node_names(include_hidden=args.all)
-    if args.count_nodes:
-        print(len(names))
-        return 0
-    if len(set(names)) < len(names):
-        print('WARNING: Be aware that there are nodes in the graph that share an exact name, '
-              'which can have unintended side effects.', file=sys.stderr)
-    for name in names:
-        print(name)
-    return 0
+    return print_node_list(node.snapshot(), args)
 
 
 def node_info(node: GraphTool, args) -> int:
@@ -81,7 +69,7 @@ def node_info(node: GraphTool, args) -> int:
                lambda n, ns: get_action_server_names_and_types_by_node(node, n, ns),
                lambda n, ns: get_action_client_names_and_types_by_node(node, n, ns))
     sections = {title: [(topic, types) for topic, types in query(name, namespace)
-                        if args.include_hidden or not topic_or_service_is_hidden(topic)]
+                        if args.include_hidden or not is_hidden(topic)]
                 for title, query in zip(SECTIONS, queries)}
     print(format_node_info(full_name, sections))
     return 0

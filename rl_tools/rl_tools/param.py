@@ -14,7 +14,6 @@ hold it.
 """
 from __future__ import annotations
 
-import re
 import sys
 import time
 
@@ -26,7 +25,9 @@ from rclpy.parameter import (get_parameter_value, parameter_dict_from_yaml_file,
                              parameter_value_to_python)
 from rclpy.parameter_client import AsyncParameterClient
 
-from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_verb, run_tool
+from rl_tools.cli import GraphTool, parse_verb, run_tool
+from rl_tools.graph import (PARAMETER_TYPE_NAMES, StrictParser, absolute, param_list_parser,
+                            print_param_list)
 
 NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (there is no daemon)
 SERVICE_WAIT = 5.0  # seconds to wait for a node's parameter services, and for an answer
@@ -45,15 +46,6 @@ LABELS = {
     ParameterType.PARAMETER_DOUBLE_ARRAY: 'Double values are:',
     ParameterType.PARAMETER_STRING_ARRAY: 'String values are:',
 }
-TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'boolean', ParameterType.PARAMETER_INTEGER: 'integer',
-              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
-              ParameterType.PARAMETER_BYTE_ARRAY: 'byte array',
-              ParameterType.PARAMETER_BOOL_ARRAY: 'boolean array',
-              ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
-              ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
-              ParameterType.PARAMETER_STRING_ARRAY: 'string array'}
-
-
 def python_value(value):
     """A ParameterValue as plain Python (arrays as lists)."""
     value = parameter_value_to_python(value)
@@ -85,7 +77,7 @@ def format_dump(full_name: str, names, values) -> str:
 def format_descriptor(descriptor) -> str:
     """``ros2 param describe``'s lines for a ParameterDescriptor."""
     lines = [f'Parameter name: {descriptor.name}',
-             f'  Type: {TYPE_NAMES.get(descriptor.type, "not set")}']
+             f'  Type: {PARAMETER_TYPE_NAMES.get(descriptor.type, "not set")}']
     if descriptor.description:
         lines.append(f'  Description: {descriptor.description}')
     lines.append('  Constraints:')
@@ -108,20 +100,14 @@ def format_set_result(name: str, result) -> tuple[str, bool]:
 
 
 def build_verb_parsers() -> dict[str, StrictParser]:
-    def node_verb(name, description, *, node_optional=False):
+    def node_verb(name, description):
         parser = StrictParser(prog=f'param {name}', description=description)
-        parser.add_argument('node_name', nargs='?' if node_optional else None,
-                            help='full name of the node, e.g. /lab1/agent_node')
+        parser.add_argument('node_name', help='full name of the node, e.g. /lab1/agent_node')
         parser.add_argument('--include-hidden-nodes', action='store_true',
                             help='consider hidden nodes as well')
         return parser
 
-    ls = node_verb('list', 'Output a list of available parameters.', node_optional=True)
-    ls.add_argument('--filter', help='only parameters whose name matches this regex')
-    ls.add_argument('--param-prefixes', nargs='+', default=[],
-                    help='only parameters with these prefixes')
-    ls.add_argument('--param-type', action='store_true', help='also print the types')
-    add_discovery_options(ls)
+    ls = param_list_parser()
     get = node_verb('get', 'Get a parameter.')
     get.add_argument('parameter_name')
     get.add_argument('--hide-type', action='store_true', help='print the value alone')
@@ -161,36 +147,18 @@ def client_for(node: GraphTool, full_name: str, timeout: float) -> AsyncParamete
     return client
 
 
-def absolute(name: str) -> str:
-    return '/' + name.lstrip('/')
-
-
 def list_parameters(node: GraphTool, args) -> int:
-    node.settle(args.settle, args.min_wait, args.max_wait)
-    names = node.node_names(include_hidden=args.include_hidden_nodes)
-    if args.node_name:
-        if absolute(args.node_name) not in names:
-            print('Node not found', file=sys.stderr)
-            return 1
-        names = [absolute(args.node_name)]
-    pattern = re.compile(args.filter) if args.filter else None
-    for full_name in names:
+    def parameters(full_name, prefixes, with_types):
         client = AsyncParameterClient(node, full_name)
         if not client.wait_for_services(timeout_sec=SERVICE_WAIT):
-            print(f'Wait for service timed out waiting for parameter services for node '
-                  f'{full_name}')
-            continue
-        found = sorted(call(node, client.list_parameters(args.param_prefixes)).result.names)
-        found = [n for n in found if pattern is None or pattern.match(n)]
-        types = {}
-        if args.param_type and found:
-            descriptors = call(node, client.describe_parameters(found)).descriptors
-            types = {d.name: TYPE_NAMES.get(d.type, 'not set') for d in descriptors}
-        if not args.node_name and found:
-            print(f'{full_name}:')
-        for name in found:
-            print(f'  {name} (type: {types[name]})' if args.param_type else f'  {name}')
-    return 0
+            return None
+        names = list(call(node, client.list_parameters(prefixes)).result.names)
+        types = {d.name: d.type for d in call(node, client.describe_parameters(names))
+                 .descriptors} if with_types and names else {}
+        return names, types
+
+    node.settle(args.settle, args.min_wait, args.max_wait)
+    return print_param_list(node.snapshot(), args, parameters)
 
 
 def get_parameter(node: GraphTool, args) -> int:

@@ -16,8 +16,9 @@ import time
 
 import rclpy
 
-from rl_tools.cli import (POLL, TYPE_WAIT, GraphTool, StrictParser, add_discovery_options,
-                          parse_verb, positive, run_tool)
+from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
+from rl_tools.graph import (StrictParser, add_discovery_options, is_hidden, positive,
+                            print_service_list, service_list_parser)
 from rl_tools.message_values import fill_message, parse_values
 
 
@@ -27,12 +28,7 @@ def add_hidden_option(parser) -> None:
 
 
 def build_verb_parsers() -> dict[str, StrictParser]:
-    ls = StrictParser(prog='service list', description='Output a list of available services.')
-    ls.add_argument('-t', '--show-types', action='store_true', help='also show the types')
-    ls.add_argument('-c', '--count-services', action='store_true',
-                    help='only print the number of services')
-    add_hidden_option(ls)
-    add_discovery_options(ls)
+    ls = service_list_parser()
     kind = StrictParser(prog='service type', description="Print a service's type.")
     kind.add_argument('service_name')
     add_hidden_option(kind)
@@ -72,21 +68,15 @@ def import_service_type(name: str):
 
 def list_services(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    services = node.service_names_and_types(args.include_hidden_services)
-    if args.count_services:
-        print(len(services))
-        return 0
-    for name, types in services:
-        print(f'{name} [{", ".join(types)}]' if args.show_types else name)
-    return 0
+    return print_service_list(node.snapshot(), args)
 
 
 def service_type(node: GraphTool, args) -> int:
     name = node.resolve_service_name(args.service_name)
     deadline = time.monotonic() + TYPE_WAIT
     while True:
-        for found, types in node.service_names_and_types(args.include_hidden_services):
-            if found == name:
+        for found, types in node.get_service_names_and_types():
+            if found == name and (args.include_hidden_services or not is_hidden(name)):
                 print('\n'.join(types))
                 return 0
         if time.monotonic() >= deadline:
@@ -96,7 +86,7 @@ def service_type(node: GraphTool, args) -> int:
 
 def find_services(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    found = [name for name, types in node.service_names_and_types(args.include_hidden_services)
+    found = [name for name, types in node.snapshot().service_names_and_types(args.include_hidden_services)
              if args.service_type in types]
     if args.count_services:
         print(len(found))

@@ -24,11 +24,11 @@ import time
 import rclpy
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles, QoSProfile,
                        QoSReliabilityPolicy)
-from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from rl_bag.decode import import_message_type
-from rl_tools.cli import (POLL, TYPE_WAIT, GraphTool, StrictParser, add_discovery_options,
-                          non_negative, parse_verb, positive, run_tool)
+from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
+from rl_tools.graph import (StrictParser, add_discovery_options, is_hidden, non_negative,
+                            positive, print_topic_list, topic_list_parser)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
                                   format_message, select_field)
 from rl_tools.message_values import fill_message, parse_values
@@ -87,14 +87,7 @@ def build_verb_parsers() -> dict[str, StrictParser]:
         parsers[name] = StrictParser(prog=f'topic {name}', description=help_text)
         return parsers[name]
 
-    ls = verb('list', 'Output a list of available topics.')
-    ls.add_argument('-t', '--show-types', action='store_true', help='also show the types')
-    ls.add_argument('-c', '--count-topics', action='store_true',
-                    help='only print the number of topics')
-    add_hidden_option(ls)
-    ls.add_argument('-v', '--verbose', action='store_true',
-                    help='published and subscribed topics, with their types and counts')
-    add_discovery_options(ls)
+    parsers['list'] = topic_list_parser()
 
     info = verb('info', 'Print information about a topic.')
     info.add_argument('topic_name')
@@ -192,21 +185,7 @@ def parse_args(argv):
 
 def list_topics(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    topics = node.topics(args.include_hidden_topics)
-    if args.count_topics:
-        print(len(topics))
-    elif args.verbose:
-        for title, count, word in (('Published', node.count_publishers, 'publisher'),
-                                   ('Subscribed', node.count_subscribers, 'subscriber')):
-            print(f'{title} topics:')
-            for name, types in topics:
-                if n := count(name):
-                    print(f' * {name} [{", ".join(types)}] {n} {word}{"s" if n > 1 else ""}')
-            print()
-    else:
-        for name, types in topics:
-            print(f'{name} [{", ".join(types)}]' if args.show_types else name)
-    return 0
+    return print_topic_list(node.snapshot(), args)
 
 
 def topic_info(node: GraphTool, args) -> int:
@@ -231,7 +210,7 @@ def topic_info(node: GraphTool, args) -> int:
 def topic_type(node: GraphTool, args) -> int:
     topic = node.resolve_topic_name(args.topic_name)
     types = node.wait_for_types(topic)
-    if types is None or (topic_or_service_is_hidden(topic) and not args.include_hidden_topics):
+    if types is None or (is_hidden(topic) and not args.include_hidden_topics):
         return 1   # as ros2cli: nothing printed
     for name in types:
         print(name)
@@ -240,7 +219,8 @@ def topic_type(node: GraphTool, args) -> int:
 
 def find_topics(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    found = [name for name, types in node.topics(args.include_hidden_topics)
+    found = [name for name, types in node.snapshot().topic_names_and_types(
+             args.include_hidden_topics)
              if args.topic_type in types]
     if args.count_topics:
         print(len(found))

@@ -113,3 +113,23 @@ def test_service_verbs_take_ros2clis_flags_and_types():
     assert args.parameter_names == ['mode', 'seed']
     args, _ = param.parse_args(['load', '/lab1/agent_node', 'a.yaml', '--use-wildcard'])
     assert (args.parameter_file, args.use_wildcard) == ('a.yaml', True)
+
+
+def test_a_graph_snapshot_survives_the_daemons_json_and_lists_as_ros2cli(capsys):
+    import json
+    from types import SimpleNamespace
+
+    from rl_tools.graph import GraphSnapshot, is_hidden, print_topic_list
+    snapshot = GraphSnapshot.from_lists(
+        [('/b', ['std_msgs/msg/String'], 2, 0), ('/a/_hidden', ['x/msg/Y'], 1, 1)],
+        [('env_node', '/lab1'), ('_tool', '/')], [('/lab1/reset', ['std_srvs/srv/Trigger'])])
+    sent = json.loads(json.dumps({'t': snapshot.topics, 'n': snapshot.nodes,
+                                  's': snapshot.services}))
+    assert GraphSnapshot.from_lists(sent['t'], sent['n'], sent['s']) == snapshot
+    assert is_hidden('/a/_hidden') and not is_hidden('/lab1/reset')
+    assert snapshot.node_names() == ['/lab1/env_node']
+    print_topic_list(snapshot, SimpleNamespace(include_hidden_topics=False, count_topics=False,
+                                               verbose=True, show_types=False))
+    assert capsys.readouterr().out == (
+        'Published topics:\n * /b [std_msgs/msg/String] 2 publishers\n\n'
+        'Subscribed topics:\n\n')

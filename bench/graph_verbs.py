@@ -1,0 +1,98 @@
+"""``make bench`` (after bench/lockstep.py): seconds each list verb of ``scripts/ros2`` takes,
+with the graph daemon warm and cold, against a running env node and agent node.
+
+cold: no daemon runs; the call discovers the graph itself (and starts the daemon for the
+      next call, as ros2cli does; it is stopped again before the next cold call).
+warm: the daemon has watched the graph for longer than the verbs' --min-wait.
+Each figure is the median of --repeats calls, timed from the command's start to its exit
+(scripts/ros2 with its environment script, as a user runs it). The table is printed and
+merged into results/bench.json under "graph_verbs". Nothing is asserted.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from rl_runtime.isolation import isolated_environment
+from rl_runtime.launching import Launch
+from rl_tools import daemon
+from rl_tools.graph import MIN_WAIT
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROS2 = os.path.join(ROOT, 'scripts', 'ros2')
+VERBS = (('topic', 'list'), ('node', 'list'), ('service', 'list'), ('param', 'list'))
+
+
+def timed(env, *command) -> float:
+    start = time.monotonic()
+    result = subprocess.run([ROS2, *command], env=env, capture_output=True, text=True,
+                            timeout=120)
+    if result.returncode != 0:
+        raise RuntimeError(f'{" ".join(command)}: {result.stderr}')
+    return time.monotonic() - start
+
+
+def wait_for_nodes(env, wanted: set[str]) -> None:
+    deadline = time.monotonic() + 120
+    while not wanted <= set(subprocess.run(
+            [ROS2, 'node', 'list', '--no-daemon'], env=env, capture_output=True,
+            text=True).stdout.split()):
+        if time.monotonic() >= deadline:
+            raise RuntimeError(f'{wanted} did not appear')
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--repeats', type=int, default=3, help='calls per figure (the median)')
+    p.add_argument('--out', default=os.path.join(ROOT, 'results', 'bench.json'))
+    args = p.parse_args(argv)
+    env = isolated_environment(dict(os.environ, ROS_DOMAIN_ID=str(
+        os.environ.get('ROS_DOMAIN_ID') or 170 + os.getpid() % 30)))
+    domain = int(env['ROS_DOMAIN_ID'])
+    load_before = os.getloadavg()
+    table = {}
+    with tempfile.TemporaryDirectory() as logs, Launch(logs, env) as launch:
+        launch.node('rl_env_node', 'env_node', namespace='/bench')
+        launch.node('rl_agent_node', 'agent_node', namespace='/bench')
+        try:
+            wait_for_nodes(env, {'/bench/env_node', '/bench/agent_node'})
+            for tool, verb in VERBS:
+                cold = []
+                for _ in range(args.repeats):
+                    daemon.stop(domain)
+                    cold.append(timed(env, tool, verb))
+                daemon.stop(domain)
+                subprocess.run([ROS2, 'daemon', 'start'], env=env, check=True,
+                               capture_output=True)
+                time.sleep(MIN_WAIT + 1)   # older than --min-wait: warm
+                warm = [timed(env, tool, verb) for _ in range(args.repeats)]
+                table[f'{tool} {verb}'] = {'cold_s': statistics.median(cold),
+                                           'warm_s': statistics.median(warm)}
+                print(f'{tool} {verb:5} cold {table[f"{tool} {verb}"]["cold_s"]:6.2f} s   '
+                      f'warm {table[f"{tool} {verb}"]["warm_s"]:6.2f} s', flush=True)
+        finally:
+            daemon.stop(domain)
+    out = {}
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            out = json.load(f)
+    out['graph_verbs'] = {'seconds': table, 'repeats': args.repeats,
+                          'load_average': {'before': load_before, 'after': os.getloadavg()},
+                          'nodes': ['/bench/env_node', '/bench/agent_node']}
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out + '.tmp', 'w') as f:
+        json.dump(out, f, indent=1)
+    os.replace(args.out + '.tmp', args.out)
+    print(f'load average before {load_before[0]:.1f}, after {os.getloadavg()[0]:.1f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""The graph daemon: started on first use of a list verb, it answers topic, node, service and
+param list as the tools do without it, and stops on `daemon stop` (and at the end of every
+test: tests/ros_harness.DomainLease)."""
+from __future__ import annotations
+
+import subprocess
+import time
+
+from rl_runtime.launching import resolve_executable
+from rl_tools import daemon
+
+
+def tool(env, name, *args) -> str:
+    result = subprocess.run([resolve_executable('rl_tools', name), *args], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def test_list_verbs_answer_from_the_daemon_as_without_it(run_harness):
+    env = run_harness.env
+    run_harness.start_agent(namespace='/gd')
+    domain = int(env['ROS_DOMAIN_ID'])
+    assert tool(env, 'daemon', 'status') == 'The daemon is not running\n'
+    # The first list call discovers the graph itself and starts the daemon for the next.
+    direct = tool(env, 'node', 'list')
+    assert direct == '/gd/agent_node\n'
+    deadline = time.monotonic() + 60
+    while (running := daemon.status(domain)) is None:   # it is still starting
+        assert time.monotonic() < deadline, 'the daemon did not start'
+        time.sleep(0.1)
+    assert running is not None and running['discovery'] == daemon.discovery_setting(env)
+    assert tool(env, 'daemon', 'start') == 'The daemon is already running\n'
+    # Its own node is hidden, as the tools' are; -a shows it.
+    assert tool(env, 'node', 'list') == direct
+    assert '/_ros2cli_daemon_rl_tools' in tool(env, 'node', 'list', '-a').splitlines()
+    for verb in (['topic', 'list', '-t'], ['service', 'list'], ['param', 'list', '--param-type']):
+        from_daemon = tool(env, *verb)
+        assert from_daemon == tool(env, *verb, '--no-daemon'), verb
+    assert '/gd/action [std_msgs/msg/Int64MultiArray]' in tool(env, 'topic', 'list', '-t')
+    assert '  mode (type: string)' in tool(env, 'param', 'list', '--param-type')
+    assert tool(env, 'daemon', 'stop') == 'The daemon has been stopped\n'
+    assert daemon.process_gone(running['pid'])
+    assert tool(env, 'daemon', 'status') == 'The daemon is not running\n'
