@@ -11,6 +11,7 @@
   <exec_depend>rl_runtime</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>rl_bag</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

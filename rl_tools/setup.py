@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='rl_ros2 maintainers',
     maintainer_email='maintainers@rl-ros2.invalid',
-    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info), param (list, get, set, dump, describe, load) and service (list, type, find, call).',
+    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info), param (list, get, set, dump, describe, load), service (list, type, find, call), lifecycle (nodes, get, set, list) and the graph daemon.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -24,6 +24,7 @@ setup(
             'param = rl_tools.front:param',
             'service = rl_tools.front:service',
             'daemon = rl_tools.daemon:main',
+            'lifecycle = rl_tools.lifecycle:main',
         ],
     },
 )

@@ -187,8 +187,8 @@ def test_node_and_param_verbs_on_a_running_agent(run_harness):
     assert mode.startswith('Parameter name: mode\n  Type: string\n  Description: ')
     assert mode.endswith('  Constraints:\n')
     assert seed.startswith('  Type: integer\n  Description: ')
-    assert '  Constraints:\n    Read only: true\n    Min value: 0\n' in seed
-    # The dump loads back; a read-only parameter is refused by the node, the rest is set.
+    assert '  Constraints:\n    Min value: 0\n    Max value: 2147483647\n' in seed
+    # A params file loads; a parameter the node is built from is refused, the rest is set.
     params_file = os.path.join(run_harness.log_dir, 'agent.yaml')
     with open(params_file, 'w') as stream:
         stream.write('/np/agent_node:\n  ros__parameters:\n    mode: train\n    seed: 4\n')

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
@@ -40,6 +39,7 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
 from rl_runtime.node_main import chosen, run_node
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
+from rl_runtime.managed import AUTOSTART_DOC, ManagedNode, built_parameters
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, REQUIRE_DOC, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
@@ -111,6 +111,7 @@ class AgentNodeConfig(CheckpointConfig):
         False, 'Refuse every runtime parameter change (set_parameters: mode, the algorithm\'s '
                'runtime parameters) and every release_env call (this node\'s own switch to '
                'eval still happens). Either way each one is logged at WARN and counted.')
+    autostart: bool = param(True, AUTOSTART_DOC)
 
     @property
     def limits(self) -> codec.DescriptionLimits:
@@ -156,11 +157,13 @@ class EnvStream:
                                     with_writer=True)
         # Rewards first: when both are waiting, the hot path drains them in this order, so a
         # state finds its reward in and is answered at once instead of being held.
+        # Deactivated, the agent holds them: no answer until activate.
         self.reward_sub = create_hot_subscription(
-            node, Float64MultiArray, topic(contract.TOPIC_REWARD), self.on_reward,
-            contract.STREAM_READER_QOS, with_writer=True)
+            node, Float64MultiArray, topic(contract.TOPIC_REWARD),
+            node.held_while_inactive(self.on_reward), contract.STREAM_READER_QOS,
+            with_writer=True)
         self.state_sub = create_hot_subscription(
-            node, Float64MultiArray, self.state_topic, self.on_state,
+            node, Float64MultiArray, self.state_topic, node.held_while_inactive(self.on_state),
             contract.STREAM_READER_QOS, with_writer=True)
 
     # --- slow path: descriptions and models --------------------------------------------------
@@ -291,21 +294,32 @@ class EnvStream:
             self.node.dispatch(self, self.server.on_reward(batch))
 
 
-class AgentNode(Node):
+class AgentNode(ManagedNode):
+    """A managed node (rl_runtime.managed): configure builds the algorithm and the streams
+    from the parameters; deactivated, it holds the envs' states and rewards until activate."""
 
     def __init__(self):
         super().__init__('agent_node')
-        # --- parameters (one block; validated once here) ---
-        self.config = declare_config(self, AgentNodeConfig)
-        self.entry = ALGORITHMS[self.config.algorithm]
-        self.algo_config = declare_config(self, self.entry.config_cls)
-        self.stop_config = declare_config(self, ConvergenceConfig)
+        self.read_parameters()
         reject_unknown_parameters(self)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.start_lifecycle(self.config.autostart)
+
+    def read_parameters(self) -> None:
+        # --- parameters (one block; validated here, and again at each configure) ---
+        self.config = declare_config(self, AgentNodeConfig, managed=True)
+        self.entry = ALGORITHMS[self.config.algorithm]
+        self.algo_config = declare_config(self, self.entry.config_cls, managed=True)
+        self.stop_config = declare_config(self, ConvergenceConfig, managed=True)
+        self.rebuild_parameters = built_parameters(AgentNodeConfig, self.entry.config_cls,
+                                                   ConvergenceConfig)
+
+    def build(self) -> None:
+        self.read_parameters()
         self.check_stop_rule()
         # Planners plan from the env's exact model; the stopping rule evaluates with it.
         self.needs_model = self.entry.needs_model or self.stop_config.stop_rule != 'none'
         self.start_state = self.check_checkpoint_paths()
-        self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.agent_id = secrets.randbits(contract.RUN_ID_BITS)
         self.core: AgentCore | None = None
@@ -443,6 +457,8 @@ class AgentNode(Node):
     # --- parameters at runtime ------------------------------------------------------------
 
     def on_set_parameters(self, parameters):
+        if self.unconfigured():
+            return SetParametersResult(successful=True)   # the next configure reads them
         if self.own_change:
             return self.apply_parameters(parameters)
         changes = ', '.join(f'{p.name} := {p.value!r}' for p in parameters)
@@ -775,6 +791,8 @@ class AgentNode(Node):
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
+        if not self.configured():
+            return
         self.publish_stats()
         if self.config.save_path and self.core is not None:
             self.save_checkpoint('shutdown')

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -31,6 +30,7 @@ from rl_runtime.node_main import chosen, run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
+from rl_runtime.managed import AUTOSTART_DOC, ManagedNode, built_parameters
 from rl_runtime.writer_ids import REQUIRE_DOC, participant
 
 START_MODES = ('auto', 'on_reset')
@@ -72,6 +72,7 @@ class EnvNodeConfig(ValidatedConfig):
     lock_control: bool = param(
         False, 'Refuse every reset call, but the one that starts the episodes with start '
                'on_reset. Either way each call is logged at WARN and counted.')
+    autostart: bool = param(True, AUTOSTART_DOC)
 
     def validate(self) -> None:
         if self.lanes > self.num_envs:
@@ -79,15 +80,25 @@ class EnvNodeConfig(ValidatedConfig):
                                        f'one lane per env')
 
 
-class EnvNode(Node):
+class EnvNode(ManagedNode):
+    """A managed node (rl_runtime.managed): configure builds the envs from the parameters;
+    deactivated, it holds the agent's actions (no step, no republish) until activate."""
 
     def __init__(self):
         super().__init__('env_node')
-        # --- parameters (one block; validated once here) ---
-        self.config = declare_config(self, EnvNodeConfig)
-        self.entry = ENVIRONMENTS[self.config.env_id]
-        self.env_config = declare_config(self, self.entry.config_cls)
+        self.read_parameters()
         reject_unknown_parameters(self)
+        self.start_lifecycle(self.config.autostart)
+
+    def read_parameters(self) -> None:
+        # --- parameters (one block; validated here, and again at each configure) ---
+        self.config = declare_config(self, EnvNodeConfig, managed=True)
+        self.entry = ENVIRONMENTS[self.config.env_id]
+        self.env_config = declare_config(self, self.entry.config_cls, managed=True)
+        self.rebuild_parameters = built_parameters(EnvNodeConfig, self.entry.config_cls)
+
+    def build(self) -> None:
+        self.read_parameters()
         cfg = self.config
         self.writers_bound = writer_ids.require(self.get_logger(), cfg.require_writer_ids)
 
@@ -126,8 +137,9 @@ class EnvNode(Node):
         # a participant flooding them is ignored by DDS, unless it reads this env's states
         # (an agent still answering a larger env it followed before must not be cut off).
         self.action_sub = create_hot_subscription(
-            self, Int64MultiArray, contract.TOPIC_ACTION, self.on_action,
-            contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2], with_writer=True)
+            self, Int64MultiArray, contract.TOPIC_ACTION,
+            self.held_while_inactive(self.on_action), contract.STREAM_READER_QOS,
+            max_bytes=self.action_sizes[2], with_writer=True)
         spare_participants(self, lambda prefix: prefix in graph_participants(
             self.get_subscriptions_info_by_topic(self.state_pub.topic_name)))
         self.reset_srv = self.create_service(Trigger, contract.SERVICE_RESET, self.on_reset)
@@ -245,6 +257,8 @@ class EnvNode(Node):
                 and self.action_sub.get_publisher_count() > 0)
 
     def on_watchdog(self) -> None:
+        if not self.active:
+            return   # no start, no republish: the episodes wait where they are
         if self.positions_pub is not None:
             self.publish_positions()
         if not self.server.started:
@@ -310,7 +324,8 @@ class EnvNode(Node):
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
-        self.env.close()
+        if self.configured():   # its envs exist
+            self.env.close()
 
 
 def parameter_configs(values: dict) -> list:

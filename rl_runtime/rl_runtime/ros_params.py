@@ -12,7 +12,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 from rclpy.parameter import Parameter
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+                              ParameterException, ParameterUninitializedException)
 
 from rl_core.config import ConfigError, ValidatedConfig, describe_range, type_name
 
@@ -36,10 +36,12 @@ def describe_field(field: dataclasses.Field) -> str:
     return doc
 
 
-def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
+def _descriptor(field: dataclasses.Field, managed: bool = False) -> ParameterDescriptor:
     meta = field.metadata
+    # A managed node's parameters change in its unconfigured state (rl_runtime.managed guards
+    # them), so none is read-only to rclpy.
     desc = ParameterDescriptor(description=describe_field(field), type=_TYPES[type_name(field)],
-                               read_only=not meta.get('runtime'))
+                               read_only=not (managed or meta.get('runtime')))
     if type_name(field) in ('float', 'tuple[float, ...]'):
         # `-p epsilon:=1` (or `[1, 0]`) in YAML or on the command line is an integer (array),
         # which rclpy refuses for a double; let it through and let the config check the value
@@ -61,16 +63,26 @@ def default_value(field: dataclasses.Field):
     return field.default
 
 
-def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = ''):
+def declare_config(node, config_cls: type[ValidatedConfig], prefix: str = '', *,
+                   managed: bool = False):
     """Declares every field of ``config_cls`` on ``node`` and returns the validated config.
+    ``managed`` (rl_runtime.managed): none is read-only, and a field declared already is read
+    as it stands (the node configured again).
 
     Raises :class:`ConfigError` naming the parameter on any bad value or type.
     """
     values = {}
     for field in dataclasses.fields(config_cls):
         name = prefix + field.name
+        if managed and node.has_parameter(name):
+            try:
+                value = node.get_parameter(name).value
+            except ParameterUninitializedException:   # declared without a value
+                value = None
+            values[field.name] = () if value is None and default_value(field) == [] else value
+            continue
         default = default_value(field)
-        descriptor = _descriptor(field)
+        descriptor = _descriptor(field, managed)
         empty_array = default == []
         if empty_array:
             # Dynamically typed parameters take a value (None: not set), the others a type.

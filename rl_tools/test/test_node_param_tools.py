@@ -133,3 +133,28 @@ def test_a_graph_snapshot_survives_the_daemons_json_and_lists_as_ros2cli(capsys)
     assert capsys.readouterr().out == (
         'Published topics:\n * /b [std_msgs/msg/String] 2 publishers\n\n'
         'Subscribed topics:\n\n')
+
+
+def test_lifecycle_list_and_set_read_transitions_as_ros2cli(capsys):
+    from lifecycle_msgs.msg import State, Transition, TransitionDescription
+
+    from rl_tools import lifecycle
+    configure = TransitionDescription(
+        transition=Transition(id=1, label='configure'),
+        start_state=State(id=1, label='unconfigured'), goal_state=State(id=10,
+                                                                        label='configuring'))
+    shutdown = TransitionDescription(
+        transition=Transition(id=5, label='shutdown'),
+        start_state=State(id=1, label='unconfigured'), goal_state=State(id=14,
+                                                                        label='shuttingdown'))
+    assert lifecycle.format_transitions([configure, shutdown]).split('\n') == [
+        '- configure [1]', '\tStart: unconfigured', '\tGoal: configuring',
+        '- shutdown [5]', '\tStart: unconfigured', '\tGoal: shuttingdown']
+    assert lifecycle.find_transition([configure, shutdown], 'shutdown').id == 5
+    assert lifecycle.find_transition([configure, shutdown], '1').label == 'configure'
+    assert lifecycle.find_transition([configure, shutdown], 'activate') is None
+    args, _ = lifecycle.parse_args(['set', '/lab1/env_node', 'deactivate'])
+    assert (args.node_name, args.transition) == ('/lab1/env_node', 'deactivate')
+    with pytest.raises(SystemExit):
+        lifecycle.parse_args(['get', '/lab1/env_node', '--bogus'])
+    assert 'lifecycle get supports: ' in capsys.readouterr().err

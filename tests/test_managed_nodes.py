@@ -1,0 +1,102 @@
+"""The env and agent nodes as managed nodes, driven through their lifecycle services with
+`scripts/ros2 lifecycle`: a seeded run whose env, then agent, is deactivated mid-training and
+activated again learns exactly the Q-table of a run never paused; each transition is published
+on ~/transition_event; cleanup and configure rebuild the env with a parameter that a plain node
+could only take at start."""
+from __future__ import annotations
+
+import subprocess
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from lifecycle_msgs.msg import TransitionEvent
+from rclpy.time import Time
+from ros_harness import TRAINING_PARAMS, in_process_q_table
+
+from rl_msgs_py import codec, contract
+from rl_runtime.launching import resolve_executable
+
+SEED, EPISODES = 5, 300
+ENV, AGENT = '/lc/env_node', '/lc/agent_node'
+
+
+def tool(env, name, *args) -> tuple[int, str, str]:
+    result = subprocess.run([resolve_executable('rl_tools', name), *args], env=env,
+                            capture_output=True, text=True, timeout=120)
+    return result.returncode, result.stdout, result.stderr
+
+
+def steps_while_paused(monitor, env_steps) -> bool:
+    """Whether the env's step count stood still over its next two diagnostics, both sent
+    after this call (the env steps only when both nodes are active)."""
+    since = time.time()
+    assert monitor.spin_until(lambda: sum(t > since for t, _ in env_steps) >= 2, 60)
+    counts = {steps for t, steps in env_steps if t > since}
+    return len(counts) == 1
+
+
+def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
+    env = run_harness.env
+    run_harness.start_env(namespace='/lc', parameters={'seed': SEED})
+    run_harness.start_agent(namespace='/lc', parameters={
+        'seed': SEED, 'train_episodes': EPISODES, 'q_table_every': 0, **TRAINING_PARAMS})
+    monitor = run_harness.monitor('/lc')
+    events = []
+    env_steps = []   # (when the env sent its diagnostics, its step count then)
+    monitor.create_subscription(DiagnosticArray, '/lc/diagnostics', lambda msg: env_steps.extend(
+        (Time.from_msg(msg.header.stamp).nanoseconds * 1e-9, values['steps'])
+        for name, values in codec.decode_diagnostics(msg).items()
+        if name == f'{ENV}: action input'), contract.MONITOR_QOS)
+    transitions = monitor.create_subscription(
+        TransitionEvent, f'{ENV}/transition_event',
+        lambda e: events.append((e.start_state.label, e.goal_state.label)), 10)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 20
+                              and transitions.get_publisher_count() == 1, 120)
+
+    assert tool(env, 'lifecycle', 'set', ENV, 'deactivate')[:2] == (
+        0, 'Transitioning successful\n')
+    assert tool(env, 'lifecycle', 'get', ENV)[:2] == (0, 'inactive [2]\n')
+    assert steps_while_paused(monitor, env_steps) and len(monitor.episodes) < EPISODES
+    # A parameter built into the node is refused while it is configured.
+    code, _, refused = tool(env, 'param', 'set', ENV, 'map_name', '8x8')
+    assert code == 1 and 'changes only while the node is unconfigured' in refused
+
+    assert tool(env, 'lifecycle', 'set', ENV, 'activate')[0] == 0
+    # The agent paused in turn (the env republishes what it waits for meanwhile).
+    resumed = len(monitor.episodes)
+    assert monitor.spin_until(lambda: len(monitor.episodes) >= resumed + 20, 120)
+    assert tool(env, 'lifecycle', 'set', AGENT, 'deactivate')[0] == 0
+    assert tool(env, 'lifecycle', 'get', AGENT)[:2] == (0, 'inactive [2]\n')
+    assert steps_while_paused(monitor, env_steps) and len(monitor.episodes) < EPISODES
+    assert tool(env, 'lifecycle', 'set', AGENT, 'activate')[0] == 0
+
+    assert monitor.spin_until(lambda: monitor.q_tables_received >= 1
+                              and len(monitor.training_episodes()) >= EPISODES, 300)
+    ids = [e['episode_id'] for e in monitor.training_episodes()[:EPISODES]]
+    assert ids == list(range(EPISODES))     # every episode kept, none doubled
+    assert np.array_equal(monitor.q_table, in_process_q_table(SEED, EPISODES))
+
+    # Cleanup and configure: rebuilt with the 8x8 map, in the same process.
+    for transition in ('deactivate', 'cleanup'):
+        assert tool(env, 'lifecycle', 'set', ENV, transition)[0] == 0
+    assert tool(env, 'lifecycle', 'get', ENV)[1] == 'unconfigured [1]\n'
+    assert tool(env, 'param', 'set', ENV, 'map_name', '8x8')[:2] == (
+        0, 'Set parameter successful\n')
+    assert tool(env, 'lifecycle', 'list', ENV)[1].startswith(
+        '- configure [1]\n\tStart: unconfigured\n\tGoal: configuring\n')
+    assert tool(env, 'lifecycle', 'set', ENV, 'configure')[0] == 0
+    assert monitor.spin_until(lambda: len(monitor.description['map']) == 8, 60)
+    assert tool(env, 'lifecycle', 'nodes')[1] == f'{AGENT}\n{ENV}\n'
+
+    autostart = [('unconfigured', 'configuring'), ('configuring', 'inactive'),
+                 ('inactive', 'activating'), ('activating', 'active')]
+    expected = autostart + [('active', 'deactivating'), ('deactivating', 'inactive'),
+                            ('inactive', 'activating'), ('activating', 'active'),
+                            ('active', 'deactivating'), ('deactivating', 'inactive'),
+                            ('inactive', 'cleaningup'), ('cleaningup', 'unconfigured'),
+                            ('unconfigured', 'configuring'), ('configuring', 'inactive')]
+    assert monitor.spin_until(lambda: events[-1:] == expected[-1:], 30), events
+    # Volatile, as rcl publishes them: the first (autostart's, at the node's start) may go out
+    # before the publisher has matched this reader; the later ones, long after, all arrive.
+    assert len(events) >= 6 and events == expected[-len(events):], events
