@@ -4,9 +4,11 @@ with the graph daemon warm and cold, against a running env node and agent node.
 cold: no daemon runs; the call discovers the graph itself (and starts the daemon for the
       next call, as ros2cli does; it is stopped again before the next cold call).
 warm: the daemon has watched the graph for longer than the verbs' --min-wait.
-Each figure is the median of --repeats calls, timed from the command's start to its exit
-(scripts/ros2 with its environment script, as a user runs it). The table is printed and
-merged into results/bench.json under "graph_verbs". Nothing is asserted.
+Each figure is the median of --repeats calls, timed from the command's start to its exit:
+scripts/ros2 with its environment script, as a user runs it, and (warm_installed_s) the
+installed executable in an environment already set up (what `ros2 run rl_tools topic list`
+runs, and the daemon's share of a call). The table is printed and merged into
+results/bench.json under "graph_verbs". Nothing is asserted.
 """
 from __future__ import annotations
 
@@ -20,7 +22,7 @@ import tempfile
 import time
 
 from rl_runtime.isolation import isolated_environment
-from rl_runtime.launching import Launch
+from rl_runtime.launching import Launch, resolve_executable
 from rl_tools import daemon
 from rl_tools.graph import MIN_WAIT
 
@@ -29,10 +31,11 @@ ROS2 = os.path.join(ROOT, 'scripts', 'ros2')
 VERBS = (('topic', 'list'), ('node', 'list'), ('service', 'list'), ('param', 'list'))
 
 
-def timed(env, *command) -> float:
+def timed(env, *command, installed: bool = False) -> float:
+    program = [resolve_executable('rl_tools', command[0]), *command[1:]] if installed else \
+        [ROS2, *command]
     start = time.monotonic()
-    result = subprocess.run([ROS2, *command], env=env, capture_output=True, text=True,
-                            timeout=120)
+    result = subprocess.run(program, env=env, capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
         raise RuntimeError(f'{" ".join(command)}: {result.stderr}')
     return time.monotonic() - start
@@ -73,10 +76,14 @@ def main(argv=None) -> int:
                                capture_output=True)
                 time.sleep(MIN_WAIT + 1)   # older than --min-wait: warm
                 warm = [timed(env, tool, verb) for _ in range(args.repeats)]
-                table[f'{tool} {verb}'] = {'cold_s': statistics.median(cold),
-                                           'warm_s': statistics.median(warm)}
-                print(f'{tool} {verb:5} cold {table[f"{tool} {verb}"]["cold_s"]:6.2f} s   '
-                      f'warm {table[f"{tool} {verb}"]["warm_s"]:6.2f} s', flush=True)
+                installed = [timed(env, tool, verb, installed=True)
+                             for _ in range(args.repeats)]
+                row = table[f'{tool} {verb}'] = {
+                    'cold_s': statistics.median(cold), 'warm_s': statistics.median(warm),
+                    'warm_installed_s': statistics.median(installed)}
+                print(f'{tool + " " + verb:13} cold {row["cold_s"]:6.2f} s   warm '
+                      f'{row["warm_s"]:6.2f} s   warm, installed executable '
+                      f'{row["warm_installed_s"]:6.2f} s', flush=True)
         finally:
             daemon.stop(domain)
     out = {}

@@ -60,6 +60,12 @@ def positive(kind):
     return at_least(kind, 0, strict=True)
 
 
+def add_hidden_option(parser, kind: str) -> None:
+    """``--include-hidden-topics`` (``kind`` 'topics') or ``--include-hidden-services``."""
+    parser.add_argument(f'--include-hidden-{kind}', action='store_true',
+                        help=f'consider hidden {kind} (a name part starting with _) as well')
+
+
 def add_discovery_options(parser) -> None:
     parser.add_argument('--settle', type=non_negative(float), default=SETTLE,
                         help='seconds without a change in the graph before it is taken as '
@@ -120,8 +126,7 @@ def topic_list_parser() -> StrictParser:
     ls.add_argument('-t', '--show-types', action='store_true', help='also show the types')
     ls.add_argument('-c', '--count-topics', action='store_true',
                     help='only print the number of topics')
-    ls.add_argument('--include-hidden-topics', action='store_true',
-                    help='consider hidden topics (a name part starting with _) as well')
+    add_hidden_option(ls, 'topics')
     ls.add_argument('-v', '--verbose', action='store_true',
                     help='published and subscribed topics, with their types and counts')
     add_discovery_options(ls)
@@ -173,8 +178,7 @@ def service_list_parser() -> StrictParser:
     ls.add_argument('-t', '--show-types', action='store_true', help='also show the types')
     ls.add_argument('-c', '--count-services', action='store_true',
                     help='only print the number of services')
-    ls.add_argument('--include-hidden-services', action='store_true',
-                    help='consider hidden services (a name part starting with _) as well')
+    add_hidden_option(ls, 'services')
     add_discovery_options(ls)
     return ls
 

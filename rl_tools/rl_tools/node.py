@@ -4,8 +4,8 @@ and output shapes (docs/tools.md).
   list [-a] [-c]               the graph's nodes, by full name
   info NODE [--include-hidden] the node's subscriptions, publications, services and actions
 
-As the topic tool, it has no daemon: it waits for the graph to settle (--settle, --min-wait or
---spin-time, --max-wait).
+As the topic tool: ``list`` asks the graph daemon first; otherwise a verb waits for the graph
+to settle (--settle, --min-wait or --spin-time, --max-wait).
 """
 from __future__ import annotations
 

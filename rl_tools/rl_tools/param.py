@@ -2,12 +2,12 @@
 parameter services (rcl_interfaces ListParameters, GetParameters, SetParameters), with
 ros2cli's flags and output shapes (docs/tools.md).
 
-  list [NODE] [--param-type] [--filter REGEX] [--param-prefixes P...]   parameter names
-  get NODE NAME [--hide-type]                                          one value
-  set NODE NAME VALUE                                                  a change (VALUE as YAML)
-  dump NODE                                                            every value, as a params file
-  describe NODE NAME...                                                types, descriptions, ranges
-  load NODE FILE [--use-wildcard]                                      set the values of a params file
+  list [NODE] [--param-type] [--filter REGEX] [--param-prefixes P...]  parameter names
+  get NODE NAME [--hide-type]                                         one value
+  set NODE NAME VALUE                                                 a change (VALUE as YAML)
+  dump NODE                                                           every value (params file)
+  describe NODE NAME...                                               types, descriptions, ranges
+  load NODE FILE [--use-wildcard]                                     a params file's values
 
 A parameter declared without a value (unset) is left out of the dump: a params file cannot
 hold it.
@@ -29,7 +29,7 @@ from rl_tools.cli import GraphTool, parse_verb, run_tool
 from rl_tools.graph import (PARAMETER_TYPE_NAMES, StrictParser, absolute, param_list_parser,
                             print_param_list)
 
-NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (there is no daemon)
+NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (discovered by the call)
 SERVICE_WAIT = 5.0  # seconds to wait for a node's parameter services, and for an answer
 # dump: seconds to wait for every parameter's answer, and between two sends of one unanswered
 DUMP_WAIT, RESEND_AFTER = 15.0, 2.0

@@ -17,26 +17,21 @@ import time
 import rclpy
 
 from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
-from rl_tools.graph import (StrictParser, add_discovery_options, is_hidden, positive,
-                            print_service_list, service_list_parser)
+from rl_tools.graph import (StrictParser, add_discovery_options, add_hidden_option, is_hidden,
+                            positive, print_service_list, service_list_parser)
 from rl_tools.message_values import fill_message, parse_values
-
-
-def add_hidden_option(parser) -> None:
-    parser.add_argument('--include-hidden-services', action='store_true',
-                        help='consider hidden services (a name part starting with _) as well')
 
 
 def build_verb_parsers() -> dict[str, StrictParser]:
     ls = service_list_parser()
     kind = StrictParser(prog='service type', description="Print a service's type.")
     kind.add_argument('service_name')
-    add_hidden_option(kind)
+    add_hidden_option(kind, 'services')
     find = StrictParser(prog='service find', description='Output the services of a type.')
     find.add_argument('service_type', help='e.g. std_srvs/srv/Trigger')
     find.add_argument('-c', '--count-services', action='store_true',
                       help='only print the number of services')
-    add_hidden_option(find)
+    add_hidden_option(find, 'services')
     add_discovery_options(find)
     call = StrictParser(prog='service call', description='Call a service.')
     call.add_argument('service_name', help="e.g. '/lab1/reset'")
@@ -86,7 +81,8 @@ def service_type(node: GraphTool, args) -> int:
 
 def find_services(node: GraphTool, args) -> int:
     node.settle(args.settle, args.min_wait, args.max_wait)
-    found = [name for name, types in node.snapshot().service_names_and_types(args.include_hidden_services)
+    found = [name for name, types in
+             node.snapshot().service_names_and_types(args.include_hidden_services)
              if args.service_type in types]
     if args.count_services:
         print(len(found))

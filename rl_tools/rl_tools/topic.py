@@ -10,9 +10,10 @@ output shapes (docs/tools.md lists every verb and flag).
   bw [-w N] TOPIC                                 bytes per second over the last N messages
   pub TOPIC TYPE [VALUES] [--once|-t N] [-r HZ]   publish a message given as YAML
 
-A flag this tool does not support is refused (exit 2) with the list of those it does. There is
-no daemon: each call discovers the graph anew, so the graph verbs wait until it has stopped
-changing (--settle, --min-wait or --spin-time, --max-wait).
+A flag this tool does not support is refused (exit 2) with the list of those it does. ``list``
+asks the graph daemon first (rl_tools.front); otherwise each call discovers the graph anew, so
+the graph verbs wait until it has stopped changing (--settle, --min-wait or --spin-time,
+--max-wait).
 """
 from __future__ import annotations
 
@@ -27,8 +28,8 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
 
 from rl_bag.decode import import_message_type
 from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
-from rl_tools.graph import (StrictParser, add_discovery_options, is_hidden, non_negative,
-                            positive, print_topic_list, topic_list_parser)
+from rl_tools.graph import (StrictParser, add_discovery_options, add_hidden_option, is_hidden,
+                            non_negative, positive, print_topic_list, topic_list_parser)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
                                   format_message, select_field)
 from rl_tools.message_values import fill_message, parse_values
@@ -40,11 +41,6 @@ REPORT_PERIOD = 1.0   # seconds between two hz / bw reports, as ros2cli
 
 
 # --- arguments ---
-
-def add_hidden_option(parser) -> None:
-    parser.add_argument('--include-hidden-topics', action='store_true',
-                        help='consider hidden topics (a name part starting with _) as well')
-
 
 def add_qos_options(parser, default_profile: str, what: str) -> None:
     parser.add_argument('--qos-profile', choices=QoSPresetProfiles.short_keys(),
@@ -97,13 +93,13 @@ def build_verb_parsers() -> dict[str, StrictParser]:
 
     kind = verb('type', "Print a topic's type.")
     kind.add_argument('topic_name')
-    add_hidden_option(kind)
+    add_hidden_option(kind, 'topics')
 
     find = verb('find', 'Output the topics of a given type.')
     find.add_argument('topic_type', help='e.g. std_msgs/msg/String')
     find.add_argument('-c', '--count-topics', action='store_true',
                       help='only print the number of topics')
-    add_hidden_option(find)
+    add_hidden_option(find, 'topics')
     add_discovery_options(find)
 
     echo = verb('echo', 'Output messages from a topic.')
