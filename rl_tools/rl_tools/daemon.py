@@ -151,8 +151,11 @@ def ask_graph(args, env=None) -> GraphSnapshot | None:
 def daemon_parameters(domain: int):
     """A ``parameters`` callable for graph.print_param_list, through the daemon."""
     def parameters(full_name, prefixes, with_types):
-        answer = request(domain, 'parameters', node=full_name, prefixes=list(prefixes),
-                         with_types=with_types)
+        try:
+            answer = request(domain, 'parameters', node_name=full_name,
+                             prefixes=list(prefixes), with_types=with_types)
+        except (DaemonUnavailable, RuntimeError) as exc:   # as the direct path stops
+            raise SystemExit(f'param: {exc}') from None
         return None if answer is None else (answer['names'], answer['types'])
     return parameters
 
@@ -220,9 +223,10 @@ def serve(idle_timeout: float) -> int:
         return future.result()
 
     def parameters(node_name, prefixes, with_types):
-        with clients_lock:
-            client = clients.get(node_name) or clients.setdefault(
-                node_name, AsyncParameterClient(node, node_name))
+        with clients_lock:   # one client per node: its services matched once, for good
+            if node_name not in clients:
+                clients[node_name] = AsyncParameterClient(node, node_name)
+            client = clients[node_name]
         if not client.wait_for_services(timeout_sec=PARAMETER_WAIT):
             return None
         names = list(wait(client.list_parameters(prefixes)).result.names)
@@ -235,7 +239,7 @@ def serve(idle_timeout: float) -> int:
                            'discovery': discovery_setting(),
                            'age': time.monotonic() - started},
         'graph': settled_graph,
-        'parameters': lambda node, prefixes, with_types: parameters(node, prefixes, with_types),
+        'parameters': parameters,
         'shutdown': lambda: stopping.set(),
     }
 
