@@ -100,3 +100,37 @@ def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     # Volatile, as rcl publishes them: the first (autostart's, at the node's start) may go out
     # before the publisher has matched this reader; the later ones, long after, all arrive.
     assert len(events) >= 6 and events == expected[-len(events):], events
+
+
+def test_held_messages_are_bounded_counted_and_cleanup_destroys_the_build(ros_domain):
+    """In process: while inactive the newest HELD_CALLS messages are kept (the rest counted,
+    one WARN line), activate takes them in order, cleanup destroys what configure built."""
+    import rclpy
+
+    from rl_runtime import managed
+
+    class Probe(managed.ManagedNode):
+        def build(self):
+            self.taken = []
+            self.create_timer(60.0, lambda: None)
+
+    rclpy.init()
+    try:
+        probe = Probe('held_probe')
+        probe.start_lifecycle(autostart=True)
+        take = probe.held_while_inactive(probe.taken.append)
+        take(0)
+        probe.trigger_deactivate()
+        for i in range(1, managed.HELD_CALLS + 6):
+            take(i)
+        assert probe.taken == [0] and probe.held_dropped == 5
+        probe.trigger_activate()
+        assert probe.taken == [0, *range(6, managed.HELD_CALLS + 6)]
+        assert len(list(probe.timers)) == 1
+        probe.trigger_deactivate()
+        probe.trigger_cleanup()
+        assert probe.unconfigured() and not probe.configured()
+        assert list(probe.timers) == []
+        probe.destroy_node()
+    finally:
+        rclpy.try_shutdown()

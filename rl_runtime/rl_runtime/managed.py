@@ -60,6 +60,7 @@ class ManagedNode(LifecycleNodeMixin, Node):
         self._built: dict[str, list] = {}
         self._configure_error: Exception | None = None
         self._held_calls: deque = deque(maxlen=HELD_CALLS)
+        self.held_dropped = 0    # messages dropped from the held ones during this pause
         self.add_on_set_parameters_callback(self._guard_rebuild_parameters)
 
     def build(self) -> None:
@@ -72,6 +73,11 @@ class ManagedNode(LifecycleNodeMixin, Node):
         def call(*args):
             if self.active:
                 return callback(*args)
+            if len(self._held_calls) == HELD_CALLS:
+                self.held_dropped += 1
+                if self.held_dropped == 1:   # one line per pause, not one per message
+                    self.get_logger().warn(f'inactive: more than {HELD_CALLS} messages '
+                                           f'held; the oldest are dropped (counted)')
             self._held_calls.append((callback, args))
         return call
 
@@ -123,6 +129,7 @@ class ManagedNode(LifecycleNodeMixin, Node):
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = False
+        self.held_dropped = 0
         return SUCCESS
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
