@@ -8,8 +8,10 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rl_core</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

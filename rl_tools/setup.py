@@ -14,14 +14,17 @@ setup(
     zip_safe=True,
     maintainer='rl_ros2 maintainers',
     maintainer_email='maintainers@rl-ros2.invalid',
-    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info) and param (list, get, set, dump).',
+    description='Stand-ins for the ros2cli verbs this project needs on machines without ros2cli: run, topic (list, info, type, find, echo, hz, bw, pub), node (list, info), param (list, get, set, dump, describe, load), service (list, type, find, call), lifecycle (nodes, get, set, list) and the graph daemon.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'run = rl_tools.run:main',
-            'topic = rl_tools.topic:main',
-            'node = rl_tools.node:main',
-            'param = rl_tools.param:main',
+            'topic = rl_tools.front:topic',
+            'node = rl_tools.front:node',
+            'param = rl_tools.front:param',
+            'service = rl_tools.front:service',
+            'daemon = rl_tools.daemon:main',
+            'lifecycle = rl_tools.lifecycle:main',
         ],
     },
 )

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid
-from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -31,6 +30,7 @@ from rl_runtime.node_main import chosen, run_node
 from rl_runtime.ros_params import declare_configs
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
+from rl_runtime.managed import AUTOSTART_DOC, ManagedNode, built_parameters
 from rl_runtime.writer_ids import REQUIRE_DOC, participant
 
 START_MODES = ('auto', 'on_reset')
@@ -77,6 +77,7 @@ class EnvNodeConfig(ValidatedConfig):
     lock_control: bool = param(
         False, 'Refuse every reset call, but the one that starts the episodes with start '
                'on_reset. Either way each call is logged at WARN and counted.')
+    autostart: bool = param(True, AUTOSTART_DOC)
 
     def validate(self) -> None:
         if self.lanes > self.num_envs:
@@ -84,13 +85,23 @@ class EnvNodeConfig(ValidatedConfig):
                                        f'one lane per env')
 
 
-class EnvNode(Node):
+class EnvNode(ManagedNode):
+    """A managed node (rl_runtime.managed): configure builds the envs from the parameters;
+    deactivated, it holds the agent's actions (no step, no republish) until activate."""
 
     def __init__(self):
         super().__init__('env_node')
-        # --- parameters (one block; validated once here) ---
-        self.config, self.env_config = declare_configs(self, parameter_configs)
+        self.read_parameters()
+        self.start_lifecycle(self.config.autostart)
+
+    def read_parameters(self) -> None:
+        # --- parameters (one block; validated here, and again at each configure) ---
+        self.config, self.env_config = declare_configs(self, parameter_configs, managed=True)
         self.entry = entry_for(self.config.env_id)
+        self.rebuild_parameters = built_parameters(EnvNodeConfig, self.entry.config_cls)
+
+    def build(self) -> None:
+        self.read_parameters()
         cfg = self.config
         self.writers_bound = writer_ids.require(self.get_logger(), cfg.require_writer_ids)
 
@@ -138,8 +149,8 @@ class EnvNode(Node):
         # (an agent still answering a larger env it followed before must not be cut off).
         self.action_sub = create_hot_subscription(
             self, Float64MultiArray if self.continuous else Int64MultiArray, self.action_topic,
-            self.on_action, contract.STREAM_READER_QOS, max_bytes=self.action_sizes[2],
-            with_writer=True)
+            self.held_while_inactive(self.on_action), contract.STREAM_READER_QOS,
+            max_bytes=self.action_sizes[2], with_writer=True)
         # A v2 agent facing continuous actions sends Int64 ones on `action`: refused, counted
         # and named in the diagnostics (once a period), never silently ignored.
         self.integer_actions_refused = 0
@@ -271,6 +282,8 @@ class EnvNode(Node):
                 and self.action_sub.get_publisher_count() > 0)
 
     def on_watchdog(self) -> None:
+        if not self.active:
+            return   # no start, no republish: the episodes wait where they are
         if self.positions_pub is not None:
             self.publish_positions()
         if not self.server.started:
@@ -343,7 +356,8 @@ class EnvNode(Node):
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:
-        self.env.close()
+        if self.configured():   # its envs exist
+            self.env.close()
 
 
 def parameter_configs(values: dict) -> list:

@@ -20,17 +20,8 @@ from dataclasses import dataclass
 from rclpy.parameter import Parameter
 
 from rl_core.config import ConfigError, check_field, type_name
+from rl_core.strict_parser import StrictParser
 from rl_runtime.node_main import EXIT_BAD_PARAMETER, describe_configs, run_node
-
-
-class StrictParser(argparse.ArgumentParser):
-    """Refuses what it does not know, naming the options it does."""
-
-    def error(self, message):
-        if message.startswith('unrecognized arguments'):
-            supported = sorted({s for a in self._actions for s in a.option_strings})
-            message += f'\n{self.prog} supports: {", ".join(supported)}'
-        self.exit(2, f'{self.format_usage()}{self.prog}: error: {message}\n')
 
 
 def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:

@@ -12,7 +12,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 from rclpy.parameter import Parameter
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterException)
+                              ParameterException, ParameterUninitializedException)
 
 from rl_core.config import (ConfigError, ValidatedConfig, build_configs, describe_range,
                             type_name)
@@ -37,10 +37,12 @@ def describe_field(field: dataclasses.Field) -> str:
     return doc
 
 
-def _descriptor(field: dataclasses.Field) -> ParameterDescriptor:
+def _descriptor(field: dataclasses.Field, managed: bool = False) -> ParameterDescriptor:
     meta = field.metadata
+    # A managed node's parameters change in its unconfigured state (rl_runtime.managed guards
+    # them), so none is read-only to rclpy.
     desc = ParameterDescriptor(description=describe_field(field), type=_TYPES[type_name(field)],
-                               read_only=not meta.get('runtime'))
+                               read_only=not (managed or meta.get('runtime')))
     if type_name(field) in ('float', 'tuple[float, ...]'):
         # `-p epsilon:=1` (or `[1, 0]`) in YAML or on the command line is an integer (array),
         # which rclpy refuses for a double; let it through and let the config check the value
@@ -62,29 +64,52 @@ def default_value(field: dataclasses.Field):
     return field.default
 
 
-def declare_configs(node, parameter_configs) -> list:
+def declare_configs(node, parameter_configs, *, managed: bool = False) -> list:
     """Declares every field of the configs ``parameter_configs(values)`` names for the node's
     overrides (``-p``, ``--params-file``) on ``node``, in one block, and returns the configs
     :func:`rl_core.config.build_configs` makes of the values: the one start-up check of every
-    node. Raises :class:`ConfigError` naming the parameter on any bad value, type or name."""
+    node. Raises :class:`ConfigError` naming the parameter on any bad value, type or name.
+
+    ``managed`` (rl_runtime.managed): none is read-only, and a parameter declared already is
+    read as it stands now (the node configured again, perhaps after a ``param set``)."""
     # rclpy offers no public listing of the overrides, nor of what it declared itself
     # (use_sim_time, start_type_description_service).
     overrides = {name: p.value for name, p in node._parameter_overrides.items()}  # noqa: SLF001
     rclpy_own = (*node._parameters, 'qos_overrides.')  # noqa: SLF001
-    config_classes = parameter_configs(overrides)
     values = dict(overrides)
+    if managed:
+        values.update(_current_values(node))
+    config_classes = parameter_configs(values)
     for config_cls in config_classes:
-        values.update(_declare(node, config_cls))
+        values.update(_declare(node, config_cls, managed))
     return build_configs(config_classes, values, node.get_name(), also=rclpy_own)
 
 
-def _declare(node, config_cls: type[ValidatedConfig]) -> dict:
-    """The values of ``config_cls``'s fields, declared as parameters with their descriptors."""
+def _current_values(node) -> dict:
+    values = {}
+    for name in node._parameters:  # noqa: SLF001
+        try:
+            values[name] = node.get_parameter(name).value
+        except ParameterUninitializedException:   # declared without a value
+            continue
+    return values
+
+
+def _declare(node, config_cls: type[ValidatedConfig], managed: bool = False) -> dict:
+    """The values of ``config_cls``'s fields, declared as parameters with their descriptors
+    (``managed``: one declared already is read as it stands)."""
     values = {}
     for field in dataclasses.fields(config_cls):
         name = field.name
+        if managed and node.has_parameter(name):
+            try:
+                value = node.get_parameter(name).value
+            except ParameterUninitializedException:   # declared without a value
+                value = None
+            values[name] = () if value is None and default_value(field) == [] else value
+            continue
         default = default_value(field)
-        descriptor = _descriptor(field)
+        descriptor = _descriptor(field, managed)
         empty_array = default == []
         if empty_array:
             # Dynamically typed parameters take a value (None: not set), the others a type.

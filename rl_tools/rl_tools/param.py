@@ -2,17 +2,18 @@
 parameter services (rcl_interfaces ListParameters, GetParameters, SetParameters), with
 ros2cli's flags and output shapes (docs/tools.md).
 
-  list [NODE] [--param-type] [--filter REGEX] [--param-prefixes P...]   parameter names
-  get NODE NAME [--hide-type]                                          one value
-  set NODE NAME VALUE                                                  a change (VALUE as YAML)
-  dump NODE                                                            every value, as a params file
+  list [NODE] [--param-type] [--filter REGEX] [--param-prefixes P...]  parameter names
+  get NODE NAME [--hide-type]                                         one value
+  set NODE NAME VALUE                                                 a change (VALUE as YAML)
+  dump NODE                                                           every value (params file)
+  describe NODE NAME...                                               types, descriptions, ranges
+  load NODE FILE [--use-wildcard]                                     a params file's values
 
 A parameter declared without a value (unset) is left out of the dump: a params file cannot
 hold it.
 """
 from __future__ import annotations
 
-import re
 import sys
 import time
 
@@ -20,12 +21,15 @@ import rclpy
 import yaml
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
-from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter import (get_parameter_value, parameter_dict_from_yaml_file,
+                             parameter_value_to_python)
 from rclpy.parameter_client import AsyncParameterClient
 
-from rl_tools.cli import GraphTool, StrictParser, add_discovery_options, parse_verb, run_tool
+from rl_tools.cli import GraphTool, parse_verb, run_tool
+from rl_tools.graph import (PARAMETER_TYPE_NAMES, StrictParser, absolute, param_list_parser,
+                            print_param_list)
 
-NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (there is no daemon)
+NODE_WAIT = 10.0    # seconds a verb waits for its node to appear (discovered by the call)
 SERVICE_WAIT = 5.0  # seconds to wait for a node's parameter services, and for an answer
 # dump: seconds to wait for every parameter's answer, and between two sends of one unanswered
 DUMP_WAIT, RESEND_AFTER = 15.0, 2.0
@@ -42,15 +46,6 @@ LABELS = {
     ParameterType.PARAMETER_DOUBLE_ARRAY: 'Double values are:',
     ParameterType.PARAMETER_STRING_ARRAY: 'String values are:',
 }
-TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'boolean', ParameterType.PARAMETER_INTEGER: 'integer',
-              ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
-              ParameterType.PARAMETER_BYTE_ARRAY: 'byte array',
-              ParameterType.PARAMETER_BOOL_ARRAY: 'boolean array',
-              ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
-              ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array',
-              ParameterType.PARAMETER_STRING_ARRAY: 'string array'}
-
-
 def python_value(value):
     """A ParameterValue as plain Python (arrays as lists)."""
     value = parameter_value_to_python(value)
@@ -79,21 +74,40 @@ def format_dump(full_name: str, names, values) -> str:
     return yaml.dump({full_name: {'ros__parameters': tree}}, default_flow_style=False)
 
 
+def format_descriptor(descriptor) -> str:
+    """``ros2 param describe``'s lines for a ParameterDescriptor."""
+    lines = [f'Parameter name: {descriptor.name}',
+             f'  Type: {PARAMETER_TYPE_NAMES.get(descriptor.type, "not set")}']
+    if descriptor.description:
+        lines.append(f'  Description: {descriptor.description}')
+    lines.append('  Constraints:')
+    if descriptor.read_only:
+        lines.append('    Read only: true')
+    ranges = list(descriptor.floating_point_range) + list(descriptor.integer_range)
+    if ranges:
+        lines += [f'    Min value: {ranges[0].from_value}', f'    Max value: {ranges[0].to_value}']
+        if ranges[0].step:
+            lines.append(f'    Step: {ranges[0].step}')
+    if descriptor.additional_constraints:
+        lines.append(f'    Additional constraints: {descriptor.additional_constraints}')
+    return '\n'.join(lines)
+
+
+def format_set_result(name: str, result) -> tuple[str, bool]:
+    """``ros2 param load``'s line for one parameter, and whether it was set."""
+    line = f'Set parameter {name} {"successful" if result.successful else "failed"}'
+    return line + (f': {result.reason}' if result.reason else ''), result.successful
+
+
 def build_verb_parsers() -> dict[str, StrictParser]:
-    def node_verb(name, description, *, node_optional=False):
+    def node_verb(name, description):
         parser = StrictParser(prog=f'param {name}', description=description)
-        parser.add_argument('node_name', nargs='?' if node_optional else None,
-                            help='full name of the node, e.g. /lab1/agent_node')
+        parser.add_argument('node_name', help='full name of the node, e.g. /lab1/agent_node')
         parser.add_argument('--include-hidden-nodes', action='store_true',
                             help='consider hidden nodes as well')
         return parser
 
-    ls = node_verb('list', 'Output a list of available parameters.', node_optional=True)
-    ls.add_argument('--filter', help='only parameters whose name matches this regex')
-    ls.add_argument('--param-prefixes', nargs='+', default=[],
-                    help='only parameters with these prefixes')
-    ls.add_argument('--param-type', action='store_true', help='also print the types')
-    add_discovery_options(ls)
+    ls = param_list_parser()
     get = node_verb('get', 'Get a parameter.')
     get.add_argument('parameter_name')
     get.add_argument('--hide-type', action='store_true', help='print the value alone')
@@ -101,11 +115,18 @@ def build_verb_parsers() -> dict[str, StrictParser]:
     put.add_argument('parameter_name')
     put.add_argument('value', help='the value, read as YAML (true, 3, 0.5, [1, 2], text)')
     dump = node_verb('dump', 'Print the parameters of a node as a params file (YAML).')
-    for parser in (get, put, dump):
+    describe = node_verb('describe', 'Show descriptive information about declared parameters.')
+    describe.add_argument('parameter_names', nargs='+', help='names of the parameters')
+    load = node_verb('load', 'Load a params file into a node.')
+    load.add_argument('parameter_file', help='a params file (/ns/node: ros__parameters: ...)')
+    load.add_argument('--use-wildcard', action='store_true',
+                      help="also load the parameters of the '/**' entry")
+    for parser in (get, put, dump, describe, load):
         parser.add_argument('--timeout', type=float, default=NODE_WAIT, metavar='N',
                             help=f'seconds to wait for the node to appear (default '
                                  f'{NODE_WAIT:g})')
-    return {'list': ls, 'get': get, 'set': put, 'dump': dump}
+    return {'list': ls, 'get': get, 'set': put, 'dump': dump, 'describe': describe,
+            'load': load}
 
 
 def call(node: GraphTool, future):
@@ -126,36 +147,18 @@ def client_for(node: GraphTool, full_name: str, timeout: float) -> AsyncParamete
     return client
 
 
-def absolute(name: str) -> str:
-    return '/' + name.lstrip('/')
-
-
 def list_parameters(node: GraphTool, args) -> int:
-    node.settle(args.settle, args.min_wait, args.max_wait)
-    names = node.node_names(include_hidden=args.include_hidden_nodes)
-    if args.node_name:
-        if absolute(args.node_name) not in names:
-            print('Node not found', file=sys.stderr)
-            return 1
-        names = [absolute(args.node_name)]
-    pattern = re.compile(args.filter) if args.filter else None
-    for full_name in names:
+    def parameters(full_name, prefixes, with_types):
         client = AsyncParameterClient(node, full_name)
         if not client.wait_for_services(timeout_sec=SERVICE_WAIT):
-            print(f'Wait for service timed out waiting for parameter services for node '
-                  f'{full_name}')
-            continue
-        found = sorted(call(node, client.list_parameters(args.param_prefixes)).result.names)
-        found = [n for n in found if pattern is None or pattern.match(n)]
-        types = {}
-        if args.param_type and found:
-            descriptors = call(node, client.describe_parameters(found)).descriptors
-            types = {d.name: TYPE_NAMES.get(d.type, 'not set') for d in descriptors}
-        if not args.node_name and found:
-            print(f'{full_name}:')
-        for name in found:
-            print(f'  {name} (type: {types[name]})' if args.param_type else f'  {name}')
-    return 0
+            return None
+        names = list(call(node, client.list_parameters(prefixes)).result.names)
+        types = {d.name: d.type for d in call(node, client.describe_parameters(names))
+                 .descriptors} if with_types and names else {}
+        return names, types
+
+    node.settle(args.settle, args.min_wait, args.max_wait)
+    return print_param_list(node.snapshot(), args, parameters)
 
 
 def get_parameter(node: GraphTool, args) -> int:
@@ -212,8 +215,44 @@ def dump_parameters(node: GraphTool, args) -> int:
     return 0
 
 
+def describe_parameters(node: GraphTool, args) -> int:
+    client = client_for(node, absolute(args.node_name), args.timeout)
+    descriptors = call(node, client.describe_parameters(args.parameter_names)).descriptors
+    if not descriptors:   # a name the node does not have: it answers with none
+        print('Parameter not set', file=sys.stderr)
+        return 1
+    for descriptor in descriptors:
+        print(format_descriptor(descriptor))
+    return 0
+
+
+def load_parameters(node: GraphTool, args) -> int:
+    full_name = absolute(args.node_name)
+    try:
+        with open(args.parameter_file) as stream:
+            entries = yaml.safe_load(stream)
+        # The node's entry (after the '/**' one with --use-wildcard); a file with only the
+        # '/**' entry, with --use-wildcard; anything else is refused naming the file's nodes.
+        wildcard_only = args.use_wildcard and isinstance(entries, dict) and \
+            '/**' in entries and full_name not in entries
+        parameters = list(parameter_dict_from_yaml_file(
+            args.parameter_file, args.use_wildcard,
+            target_nodes=['/**' if wildcard_only else full_name]).values())
+    except (OSError, RuntimeError, yaml.YAMLError, AttributeError) as exc:
+        print(f'param load: {exc}', file=sys.stderr)
+        return 1
+    client = client_for(node, full_name, args.timeout)
+    results = call(node, client.set_parameters(parameters)).results
+    failed = 0
+    for parameter, result in zip(parameters, results):
+        line, successful = format_set_result(parameter.name, result)
+        print(line, file=sys.stdout if successful else sys.stderr)
+        failed += not successful
+    return int(failed > 0)
+
+
 VERBS = {'list': list_parameters, 'get': get_parameter, 'set': set_parameter,
-         'dump': dump_parameters}
+         'dump': dump_parameters, 'describe': describe_parameters, 'load': load_parameters}
 
 
 def parse_args(argv):
