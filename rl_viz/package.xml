@@ -3,7 +3,7 @@
 <package format="3">
   <name>rl_viz</name>
   <version>0.1.0</version>
-  <description>Live view of a run: a Foxglove WebSocket bridge forwarding a namespace's topics as they are, and a Foxglove layout of the lake, the learning curve and the diagnostics.</description>
+  <description>Live view of a run: a Foxglove WebSocket bridge forwarding a namespace's topics as they are, and the Foxglove layout and RViz config of a run's view.</description>
   <maintainer email="maintainers@rl-ros2.invalid">rl_ros2 maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <exec_depend>rl_bag</exec_depend>
   <exec_depend>rl_msgs_py</exec_depend>
   <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <exec_depend>rl_core</exec_depend>
   <exec_depend>rl_runtime</exec_depend>

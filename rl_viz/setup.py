@@ -14,12 +14,13 @@ setup(
     zip_safe=True,
     maintainer='rl_ros2 maintainers',
     maintainer_email='maintainers@rl-ros2.invalid',
-    description='Live view of a run: a Foxglove WebSocket bridge and its layout.',
+    description='Live view of a run: a Foxglove WebSocket bridge, its layout and an RViz config.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'foxglove_bridge = rl_viz.foxglove_bridge:main',
-            'foxglove_layout = rl_viz.layout:main',
+            'foxglove_layout = rl_viz.view_files:foxglove_layout_main',
+            'rviz_config = rl_viz.view_files:rviz_config_main',
         ],
     },
 )

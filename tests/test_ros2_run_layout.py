@@ -10,7 +10,8 @@ from rl_runtime.launching import resolve_executable
 
 EXECUTABLES = [('rl_env_node', 'env_node'), ('rl_agent_node', 'agent_node'),
                ('rl_bringup', 'demo'), ('rl_tools', 'run'), ('rl_tools', 'topic'),
-               ('rl_viz', 'foxglove_bridge'), ('rl_viz', 'foxglove_layout')]
+               ('rl_viz', 'foxglove_bridge'), ('rl_viz', 'foxglove_layout'),
+               ('rl_viz', 'rviz_config')]
 PACKAGES = sorted({p for p, _ in EXECUTABLES} | {'rl_msgs_py'})
 
 

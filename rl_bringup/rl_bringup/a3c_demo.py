@@ -28,6 +28,8 @@ from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunStartError, start_run
+from rl_viz.view_files import how_to_watch, write_view_files
+from rl_viz.views import grid_view
 
 
 def parse_args(argv):
@@ -97,6 +99,9 @@ class A3CDemo:
                 print(f'started a3c_learner in {args.namespace} and {args.workers} workers '
                       f'(env_node + agent_node) in {worker_namespace(args.namespace, 0)}..'
                       f'w{args.workers - 1} (logs in {args.log_dir}/)', flush=True)
+                # Worker 0's env: its map and where its envs stand.
+                view = grid_view(worker_namespace(args.namespace, 0), self.lake.rows())
+                print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
                 self.train()
                 self.evaluate()
             except (NodeExited, RunStartError) as exc:

@@ -34,6 +34,8 @@ from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
 from rl_core.config import ConfigError
 from rl_runtime.launching import launcher_main, node_parameters
+from rl_viz.view_files import how_to_watch, write_view_files
+from rl_viz.views import View
 
 
 def default_params_file() -> str:
@@ -137,6 +139,8 @@ class BanditDemo:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node and agent_node in {args.namespace} '
                       f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
+                view = View(args.namespace, 'bandit', cfg.arms)
+                print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
                 run = nodes.wait_episode(args.timeout, on_progress=self.progress(start, theta0),
                                          period=1.0)
                 codes = nodes.stop()

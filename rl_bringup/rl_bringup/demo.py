@@ -38,6 +38,8 @@ from rl_bag.episodes import first_started, per_env
 from rl_bag.launch import Recording, default_bag_name
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
+from rl_viz.view_files import how_to_watch, write_view_files
+from rl_viz.views import grid_view
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
 
@@ -154,6 +156,8 @@ class Demo:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
                       f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
+                view = grid_view(args.namespace, self.env_config.rows())
+                print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
                 self.train_and_evaluate(launch, monitor)
             except (NodeExited, RunStartError) as exc:
                 raise SystemExit(f'demo: {exc}') from None

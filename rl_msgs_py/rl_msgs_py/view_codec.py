@@ -13,9 +13,9 @@ is printed. The messages:
   non-terminal cell for ``argmax_a Q`` (none where all actions are equal: no preference yet),
   one ``CUBE_LIST`` with a cube per non-terminal cell coloured by ``V = max_a Q`` on a viridis
   scale, and V as a text in each such cell.
-* :func:`encode_bandit_markers` -- one bar (``CUBE``) per arm, its height the estimate, its
-  colour the share of pulls, a text with the pulls, and optionally a thin line at the arm's
-  true value.
+* :func:`encode_bandit_markers` -- one bar (``CUBE``) per arm in the map plane, its length
+  along y the estimate (``BANDIT_BAR_LENGTH`` m per unit), its colour the share of pulls, a
+  text with the pulls under it, and optionally a thin line across it at the arm's true value.
 
 Every ``MarkerArray`` starts with a ``DELETEALL``, so each message replaces the previous one
 whole. The ``inspect_*`` functions read the messages back (for tests and tools).
@@ -52,6 +52,10 @@ NS_ARM_TRUE = 'arm_true_value'
 
 # Heights above the map, so that the layers never hide one another.
 _Z_VALUE, _Z_ARROW, _Z_ENV, _Z_TEXT = 0.02, 0.1, 0.35, 0.7
+# Bandit bars lie in the map plane (top-down views see them): metres of bar per unit of
+# estimate along y, and where the pull counts are written, under the bars.
+BANDIT_BAR_LENGTH = 5.0
+BANDIT_LABEL_Y = -0.4
 # Viridis at 0, 1/4, 1/2, 3/4, 1: dark blue (low V) to yellow (high V).
 _VIRIDIS = np.array([(0.267, 0.005, 0.329), (0.229, 0.322, 0.546), (0.128, 0.567, 0.551),
                      (0.369, 0.789, 0.383), (0.993, 0.906, 0.144)])
@@ -298,9 +302,11 @@ def inspect_policy_markers(msg: MarkerArray, rows: Sequence[str],
 
 def encode_bandit_markers(estimates, pulls, true_values=None, stamp: Time | None = None,
                           frame_id: str = contract.FRAME_MAP) -> MarkerArray:
-    """One bar per arm (arm k at x = k + 0.5): height the agent's estimate, colour its share
-    of the pulls (blue: never, yellow: all), label the pulls; with ``true_values`` (the env's
-    theta, when the caller knows it) a thin white line at each arm's true value."""
+    """One bar per arm in the map plane, so a top-down view shows it: arm k's bar stands on
+    x in [k + 0.15, k + 0.85] and runs along y from 0 to ``BANDIT_BAR_LENGTH`` x the agent's
+    estimate (downwards for a negative one). Its colour is the arm's share of the pulls (blue:
+    never, yellow: all), a text under the bar gives the pulls; with ``true_values`` (the env's
+    theta, when the caller knows it) a white line across each bar at the arm's true value."""
     estimates = np.asarray(estimates, dtype=np.float64).ravel()
     pulls = np.asarray(pulls, dtype=np.int64).ravel()
     if pulls.shape != estimates.shape:
@@ -312,23 +318,27 @@ def encode_bandit_markers(estimates, pulls, true_values=None, stamp: Time | None
     markers = [_delete_all(frame_id, stamp)]
     for k, (estimate, n) in enumerate(zip(estimates.tolist(), pulls.tolist())):
         bar = _marker(NS_ARM, k, Marker.CUBE, frame_id, stamp)
-        # A bar from 0 to the estimate (downwards for a negative one); never quite flat.
-        height = max(abs(estimate), 1e-3)
-        bar.pose.position.x, bar.pose.position.z = k + 0.5, np.copysign(height, estimate) / 2
-        bar.scale.x, bar.scale.y, bar.scale.z = 0.7, 0.7, height
+        # From 0 to the estimate; never quite empty, so an arm at 0 still shows.
+        length = max(abs(estimate) * BANDIT_BAR_LENGTH, 1e-3)
+        bar.pose.position.x = k + 0.5
+        bar.pose.position.y = np.copysign(length, estimate) / 2
+        bar.pose.position.z = _Z_VALUE
+        bar.scale.x, bar.scale.y, bar.scale.z = 0.7, length, 0.02
         bar.color = ColorRGBA(r=colors[k, 0], g=colors[k, 1], b=colors[k, 2], a=1.0)
         markers.append(bar)
-        markers.append(_text(NS_ARM_PULLS, k, str(int(n)), k + 0.5, 0.0,
-                             max(estimate, 0.0) + 0.25, 0.2, frame_id, stamp))
+        markers.append(_text(NS_ARM_PULLS, k, str(int(n)), k + 0.5, BANDIT_LABEL_Y, _Z_TEXT,
+                             0.3, frame_id, stamp))
     if true_values is not None:
         true_values = np.asarray(true_values, dtype=np.float64).ravel()
         if true_values.shape != estimates.shape:
             raise ValueError(f'{true_values.size} true values for {estimates.size} arms')
         line = _marker(NS_ARM_TRUE, 0, Marker.LINE_LIST, frame_id, stamp)
-        line.scale.x = 0.04
+        line.scale.x = 0.06
         line.color = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
         for k, theta in enumerate(true_values.tolist()):
-            line.points += [Point(x=k + 0.1, z=theta), Point(x=k + 0.9, z=theta)]
+            y = theta * BANDIT_BAR_LENGTH
+            line.points += [Point(x=k + 0.05, y=y, z=_Z_ARROW),
+                            Point(x=k + 0.95, y=y, z=_Z_ARROW)]
         markers.append(line)
     return MarkerArray(markers=markers)
 
@@ -337,8 +347,10 @@ def inspect_bandit_markers(msg: MarkerArray) -> BanditView:
     bars = sorted((m for m in msg.markers if m.ns == NS_ARM and m.action == Marker.ADD),
                   key=lambda m: m.id)
     labels = {m.id: int(m.text) for m in msg.markers if m.ns == NS_ARM_PULLS}
-    estimates = np.array([np.copysign(m.scale.z, m.pose.position.z) for m in bars])
+    estimates = np.array([np.copysign(m.scale.y, m.pose.position.y) / BANDIT_BAR_LENGTH
+                          for m in bars])
     pulls = np.array([labels[m.id] for m in bars], dtype=np.int64)
     lines = [m for m in msg.markers if m.ns == NS_ARM_TRUE and m.action == Marker.ADD]
-    true_values = np.array([p.z for p in lines[0].points[::2]]) if lines else None
+    true_values = np.array([p.y / BANDIT_BAR_LENGTH for p in lines[0].points[::2]]) \
+        if lines else None
     return BanditView(estimates, pulls, true_values)

@@ -8,8 +8,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rl_msgs_py import contract, view_codec
-from rl_msgs_py.view_codec import (cell_center, cell_of, decode_map, encode_bandit_markers,
-                                   encode_env_markers, encode_map, encode_policy_markers,
+from rl_msgs_py.view_codec import (BANDIT_BAR_LENGTH, cell_center, cell_of, decode_map,
+                                   encode_bandit_markers, encode_env_markers, encode_map, encode_policy_markers,
                                    inspect_bandit_markers, inspect_env_markers,
                                    inspect_policy_markers)
 
@@ -156,6 +156,19 @@ def test_bandit_markers_round_trip():
     np.testing.assert_array_equal(view.pulls, pulls)
     np.testing.assert_allclose(view.true_values, theta)
     assert inspect_bandit_markers(encode_bandit_markers(estimates, pulls)).true_values is None
+
+
+def test_bandit_bars_lie_in_the_map_plane():
+    """A top-down view (RViz's TopDownOrtho, Foxglove's 2D camera) sees a bar's length: it runs
+    along y, and the bars are flat."""
+    msg = encode_bandit_markers([0.8, 0.2], [90, 10], [0.7, 0.3])
+    bars = [m for m in msg.markers if m.ns == 'arm_estimate']
+    assert [round(m.scale.y, 9) for m in bars] == [0.8 * BANDIT_BAR_LENGTH,
+                                                   0.2 * BANDIT_BAR_LENGTH]
+    assert all(m.scale.z <= 0.05 and abs(m.pose.position.z) <= 0.05 for m in bars)
+    # Each bar stands on y = 0, its own column x in [k, k + 1].
+    assert all(abs(m.pose.position.y - m.scale.y / 2) < 1e-9 and k < m.pose.position.x < k + 1
+               for k, m in enumerate(bars))
 
 
 def test_bandit_markers_refuse_mismatched_arms():
