@@ -1,12 +1,14 @@
-"""The Foxglove bridge, end to end: a node publishes a state-like batch and a latched
-MarkerArray in a namespace; a WebSocket client speaking the Foxglove protocol sees the channels
-advertised with their ros2msg schemas, subscribes and decodes the CDR payloads with rclpy."""
+"""The Foxglove bridge, end to end, with clients speaking the Foxglove WebSocket protocol
+(rl_viz.ws_client): channels advertised with their ros2msg schemas, CDR payloads decoded with
+rclpy, both subprotocols served and any other refused with a clear 400, a channel unadvertised
+when its publisher dies under a watching client, a run's parameters and services reached from
+the client, and the bandit demo's view showing its arms."""
 from __future__ import annotations
 
 import asyncio
 import json
+import os
 import socket
-import struct
 import subprocess
 import threading
 import time
@@ -15,21 +17,25 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
-from websockets.asyncio.client import connect
 
+from rl_bringup.bandit_demo import default_params_file as bandit_params_file
 from rl_msgs_py import codec, contract
-from rl_msgs_py.view_codec import encode_policy_markers, inspect_policy_markers
+from rl_msgs_py.view_codec import (encode_policy_markers, inspect_bandit_markers,
+                                   inspect_policy_markers)
 from rl_runtime.launching import node_command
+from rl_viz.handshake import LEGACY_SUBPROTOCOL, SDK_SUBPROTOCOL
+from rl_viz.views import View
+from rl_viz.ws_client import Watcher, open_client
 
-SUBPROTOCOL = 'foxglove.sdk.v1'
 NAMESPACE = '/viztest'
 LAKE = ('SFFF', 'FHFH', 'FFFH', 'HFFG')
 RIGHT = 2
-MESSAGE_DATA = 0x01  # binary opcode: subscription id (u32), log time (u64), payload
 DEADLINE = 60.0
+DOCS = os.path.join(os.path.dirname(__file__), '..', 'docs')
 
 
 def free_port() -> int:
@@ -51,7 +57,7 @@ class Publisher:
         q[:, RIGHT] = 1.0
         self.markers_pub.publish(encode_policy_markers(LAKE, q))
         self.step = 0
-        self.node.create_timer(0.1, self.publish_state)
+        self.timer = self.node.create_timer(0.1, self.publish_state)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -61,6 +67,11 @@ class Publisher:
         self.state_pub.publish(codec.encode_state(codec.make_state_batch(
             [0, 1], 0, self.step, [[5.0], [6.0]])))
         self.step += 1
+
+    def stop_state(self):
+        """The state publisher leaves (as when its node dies)."""
+        self.node.destroy_timer(self.timer)
+        self.node.destroy_publisher(self.state_pub)
 
     def close(self):
         self.executor.shutdown()
@@ -79,69 +90,62 @@ def publisher(ros_domain):
         rclpy.try_shutdown()
 
 
-async def open_client(port: int, deadline: float, bridge):
-    """Connects once the bridge listens; returns the socket and its serverInfo."""
+async def connect(port: int, deadline: float, bridge, subprotocol: str = SDK_SUBPROTOCOL):
+    ws, info = await open_client(port, deadline, subprotocol, alive=lambda: bridge.poll() is None)
+    return Watcher(ws), info
+
+
+async def subscribe_and_receive(watcher: Watcher, topics: list[str], deadline: float):
+    """The first payload of each topic."""
+    def first(topic):
+        return next((watcher.payloads[k][0] for k, t in watcher.subscriptions.items()
+                     if t == topic and watcher.payloads.get(k)), None)
+
+    def refused():
+        return any('Unknown channel ID' in s['message'] for s in watcher.statuses)
+    await watcher.subscribe(topics)
     while True:
-        try:
-            ws = await connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
-                               max_size=None)
-            break
-        except OSError:
-            if time.monotonic() > deadline or bridge.poll() is not None:
-                raise
-            await asyncio.sleep(0.2)
-    assert ws.subprotocol == SUBPROTOCOL
-    info = json.loads(await asyncio.wait_for(ws.recv(), deadline - time.monotonic()))
-    return ws, info
+        await watcher.read_until(lambda: all(first(t) for t in topics) or refused(), deadline)
+        missing = [t for t in topics if first(t) is None]
+        if not missing:
+            return {t: first(t) for t in topics}
+        # foxglove-sdk 0.30.3 sends a new channel's advertise before it registers the channel
+        # for the client: a subscribe sent at once may be refused. Ask again.
+        watcher.statuses.clear()
+        await watcher.subscribe(missing)
 
 
-async def wait_for_channels(ws, topics: set[str], deadline: float) -> dict[str, dict]:
-    """Reads advertise messages until every topic has a channel (new topics are advertised
-    as the bridge discovers them)."""
-    channels = {}
-    while not topics <= set(channels):
-        message = await asyncio.wait_for(ws.recv(), deadline - time.monotonic())
-        if isinstance(message, str):
-            body = json.loads(message)
-            if body['op'] == 'advertise':
-                channels.update({c['topic']: c for c in body['channels']})
-    return channels
+def raw_handshake(port: int, subprotocol: str) -> str:
+    """The bridge's whole answer to a WebSocket request offering one subprotocol."""
+    with socket.create_connection(('127.0.0.1', port), timeout=10) as s:
+        s.sendall((f'GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n'
+                   f'Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n'
+                   f'Sec-WebSocket-Version: 13\r\nSec-WebSocket-Protocol: {subprotocol}\r\n\r\n'
+                   ).encode())
+        answer = b''
+        while chunk := s.recv(4096):
+            answer += chunk
+    return answer.decode()
 
 
-async def subscribe_and_receive(ws, channels: dict[str, dict], topics: list[str],
-                                deadline: float) -> dict[str, bytes]:
-    """Subscribes to the topics' channels and returns the first payload of each."""
-    subscriptions = {k + 1: topic for k, topic in enumerate(topics)}
-    request = json.dumps({'op': 'subscribe', 'subscriptions': [
-        {'id': k, 'channelId': channels[topic]['id']} for k, topic in subscriptions.items()]})
-    await ws.send(request)
-    payloads = {}
-    while len(payloads) < len(subscriptions):
-        message = await asyncio.wait_for(ws.recv(), deadline - time.monotonic())
-        if isinstance(message, bytes) and message[0] == MESSAGE_DATA:
-            subscription_id, _log_time = struct.unpack_from('<IQ', message, 1)
-            payloads.setdefault(subscriptions[subscription_id], message[13:])
-        elif isinstance(message, str) and 'Unknown channel ID' in message:
-            # foxglove-sdk 0.30.3 sends a new channel's advertise before it registers the
-            # channel for the client: a subscribe sent at once may be refused. Ask again.
-            await ws.send(request)
-    return payloads
-
-
-async def watch(port: int, bridge) -> tuple[dict, dict, dict, dict]:
+async def watch(port: int, bridge, publisher: Publisher):
     deadline = time.monotonic() + DEADLINE
     state, markers = f'{NAMESPACE}/state', f'{NAMESPACE}/policy_markers'
-    ws, info = await open_client(port, deadline, bridge)
-    async with ws:
-        channels = await wait_for_channels(ws, {state, markers}, deadline)
-        payloads = await subscribe_and_receive(ws, channels, [state, markers], deadline)
-        # A second client, once the bridge already subscribed to the latched topic for the
-        # first one, still gets its history.
-        late, _ = await open_client(port, deadline, bridge)
-        async with late:
-            late_channels = await wait_for_channels(late, {markers}, deadline)
-            late_payloads = await subscribe_and_receive(late, late_channels, [markers],
-                                                        deadline)
+    watcher, info = await connect(port, deadline, bridge)
+    async with watcher.ws:
+        await watcher.read_until(lambda: {state, markers} <= set(watcher.channels), deadline)
+        channels = dict(watcher.channels)
+        payloads = await subscribe_and_receive(watcher, [state, markers], deadline)
+        # A second, older client (foxglove.websocket.v1), once the bridge already subscribed
+        # to the latched topic for the first one, still gets its history.
+        late, _ = await connect(port, deadline, bridge, LEGACY_SUBPROTOCOL)
+        async with late.ws:
+            await late.read_until(lambda: markers in late.channels, deadline)
+            late_payloads = await subscribe_and_receive(late, [markers], deadline)
+        # The state publisher dies while the first client watches: its channel goes.
+        publisher.stop_state()
+        await watcher.read_until(lambda: channels[state]['id'] in watcher.unadvertised,
+                                 deadline)
     return info, channels, payloads, late_payloads
 
 
@@ -149,10 +153,11 @@ def test_a_foxglove_client_sees_advertises_subscribes_and_decodes(run_harness, p
     port = free_port()
     bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=NAMESPACE,
                                     parameters={'port': port})
-    info, channels, payloads, late_payloads = asyncio.run(watch(port, bridge))
+    info, channels, payloads, late_payloads = asyncio.run(watch(port, bridge, publisher))
 
     assert info['op'] == 'serverInfo'
-    print(f'serverInfo: name {info["name"]!r}, metadata {info["metadata"]}')
+    assert {'parameters', 'parametersSubscribe', 'services'} <= set(info['capabilities'])
+    print(f'serverInfo: name {info["name"]!r}, capabilities {info["capabilities"]}')
     for topic, channel in sorted(channels.items()):
         print(f'advertise: {topic} [{channel["schemaName"]}] encoding {channel["encoding"]}, '
               f'schema {channel["schemaEncoding"]} ({len(channel["schema"])} characters)')
@@ -174,8 +179,104 @@ def test_a_foxglove_client_sees_advertises_subscribes_and_decodes(run_harness, p
         markers = deserialize_message(received[f'{NAMESPACE}/policy_markers'], MarkerArray)
         assert inspect_policy_markers(markers, LAKE).greedy[14] == RIGHT
     print(f'decoded: state rows {batch.env_index.tolist()} step {batch.step_id.tolist()}; '
-          f'policy_markers {len(markers.markers)} markers, state 14 -> RIGHT '
-          f'(also for the late client)')
+          f'policy_markers {len(markers.markers)} markers, state 14 -> RIGHT (also for the '
+          f'late {LEGACY_SUBPROTOCOL} client); state unadvertised once its publisher left')
+
+    # A client offering neither subprotocol is told what is supported.
+    answer = raw_handshake(port, 'foxglove.websocket.v2')
+    assert answer.startswith('HTTP/1.1 400'), answer
+    assert f'subprotocol {SDK_SUBPROTOCOL} or {LEGACY_SUBPROTOCOL}' in answer, answer
+    assert 'offered foxglove.websocket.v2' in answer, answer
+    run_harness.launch.stop_all()
+    assert 'refused a WebSocket client' in bridge.log()
+
+
+async def control(port: int, bridge, ns: str) -> Watcher:
+    """Reads the agent's mode, switches it to eval and back a bad value, calls the env's
+    reset."""
+    deadline = time.monotonic() + DEADLINE
+    mode, reset = f'{ns}/agent_node.mode', f'{ns}/reset'
+    watcher, _ = await connect(port, deadline, bridge)
+    async with watcher.ws:
+        await watcher.read_until(lambda: reset in watcher.services, deadline)
+        await watcher.ws.send(json.dumps({'op': 'subscribeParameterUpdates',
+                                          'parameterNames': [mode]}))
+        await watcher.ws.send(json.dumps({'op': 'getParameters', 'parameterNames': [mode],
+                                          'id': 'get'}))
+        await watcher.read_until(lambda: 'get' in watcher.parameters, deadline)
+        await watcher.ws.send(json.dumps({'op': 'setParameters', 'id': 'set', 'parameters': [
+            {'name': mode, 'value': 'eval'}]}))
+        await watcher.read_until(lambda: 'set' in watcher.parameters, deadline)
+        await watcher.ws.send(json.dumps({'op': 'setParameters', 'id': 'bad', 'parameters': [
+            {'name': mode, 'value': 'sideways'}]}))
+        await watcher.read_until(lambda: 'bad' in watcher.parameters and watcher.statuses,
+                                 deadline)
+        await watcher.call_service(reset, 7, serialize_message(Trigger.Request()))
+        await watcher.read_until(lambda: 7 in watcher.responses or 7 in watcher.failures,
+                                 deadline)
+    return watcher
+
+
+def test_a_client_switches_mode_and_calls_reset(run_harness):
+    ns, port = '/vizctl', free_port()
+    run_harness.start_env(namespace=ns)
+    run_harness.start_agent(namespace=ns)
+    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=ns,
+                                    parameters={'port': port})
+    watcher = asyncio.run(control(port, bridge, ns))
+
+    mode = f'{ns}/agent_node.mode'
+    assert watcher.parameters['get'] == [{'name': mode, 'value': 'train'}]
+    assert watcher.parameters['set'] == [{'name': mode, 'value': 'eval'}]
+    # The agent refused the bad value: the client is told why, and the mode stays eval.
+    assert watcher.parameters['bad'] == [{'name': mode, 'value': 'eval'}]
+    assert any('sideways' in s['message'] and s['level'] == 1 for s in watcher.statuses)
+    # Subscribed to mode: the change came as an update too (no id).
+    assert {'name': mode, 'value': 'eval'} in watcher.parameters.get('', [])
+    service = watcher.services[f'{ns}/reset']
+    assert service['type'] == 'std_srvs/srv/Trigger'
+    print(f'advertiseServices: {service}')
+    assert 'bool success' in service['response']['schema']
+    response = deserialize_message(watcher.responses[7], Trigger.Response)
+    print(f'reset from the client: success {response.success}, {response.message!r}')
+    assert response.success, response.message
+
+
+async def watch_layout_topics(port: int, bridge, topics: list[str]) -> dict[str, bytes]:
+    deadline = time.monotonic() + DEADLINE
+    watcher, _ = await connect(port, deadline, bridge)
+    async with watcher.ws:
+        await watcher.read_until(lambda: set(topics) <= set(watcher.channels), deadline)
+        return await subscribe_and_receive(watcher, topics, deadline)
+
+
+def test_the_bandit_demos_layout_shows_its_arms(run_harness):
+    """The bandit demo's shipped layout names topics a bridge in /bandit_demo serves, and the
+    bars it draws lie in the region its camera is centred on."""
+    with open(os.path.join(DOCS, 'foxglove_layout_bandit.json'), encoding='utf-8') as f:
+        layout = json.load(f)
+    lake = next(item['content'] for item in layout['content']['items']
+                if item['content'].get('panelType') == 'ThreeDee')
+    topics = sorted(lake['config']['topics'])
+    assert topics == ['/bandit_demo/bandit_markers']
+    port = free_port()
+    params = bandit_params_file()
+    run_harness.start_env(namespace='/bandit_demo', params_file=params,
+                          parameters={'horizon': 2000})
+    run_harness.start_agent(namespace='/bandit_demo', params_file=params,
+                            parameters={'algorithm': 'ucb1'})
+    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace='/bandit_demo',
+                                    parameters={'port': port})
+    payloads = asyncio.run(watch_layout_topics(port, bridge, topics))
+
+    msg = deserialize_message(payloads['/bandit_demo/bandit_markers'], MarkerArray)
+    view = inspect_bandit_markers(msg)
+    assert len(view.estimates) == 10 and view.pulls.sum() > 0
+    x0, y0, x1, y1 = View('/bandit_demo', 'bandit', 10).region()
+    bars = [m for m in msg.markers if m.ns == 'arm_estimate']
+    assert all(x0 <= m.pose.position.x <= x1 and y0 <= m.pose.position.y - m.scale.y / 2
+               and m.pose.position.y + m.scale.y / 2 <= y1 for m in bars)
+    print(f'bandit_markers through the bridge: {len(bars)} bars, pulls {view.pulls.tolist()}')
 
 
 def test_bridge_refuses_a_port_in_use(ros_domain):

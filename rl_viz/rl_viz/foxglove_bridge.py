@@ -1,32 +1,44 @@
 """ROS 2 node forwarding a namespace's topics to Foxglove over WebSocket (``foxglove_bridge``).
 
 ``scripts/ros2 run rl_viz foxglove_bridge --ros-args -r __ns:=/demo`` serves
-``ws://127.0.0.1:8765`` with the Foxglove SDK's server (subprotocol ``foxglove.sdk.v1``):
+``ws://127.0.0.1:8765``: the Foxglove WebSocket protocol with subprotocol ``foxglove.sdk.v1``
+(today's Foxglove app) or ``foxglove.websocket.v1`` (older Foxglove Studio and Lichtblick
+builds, ``@foxglove/ws-protocol``'s default); any other offer gets HTTP 400 naming these two
+(:mod:`rl_viz.handshake`, :mod:`rl_viz.front_door`). Behind that door runs the Foxglove SDK's
+server, on a loopback port of its own.
 
 * Every topic of the node's namespace that has a publisher (and every topic named in
   ``topics``) becomes a Foxglove channel: encoding ``cdr``, schema the type's full ``ros2msg``
   definition as rosbag2 stores it (:mod:`rl_bag.msgdefs`), so Foxglove decodes every message
-  from the schema alone. A topic that leaves the graph is unadvertised.
+  from the schema alone. A topic whose last publisher left is unadvertised, also while a client
+  watches it (the bridge's own subscription keeps the topic in the graph).
 * A topic is subscribed only while a Foxglove client is subscribed to its channel, with
-  ``raw=True`` (the CDR bytes are forwarded as received, never decoded) and rosbag2's QoS rule
-  (reliable / transient local only if every publisher is). So the bridge costs the run's nodes
-  nothing for the topics nobody watches, and it never holds a publisher back: it only reads,
-  with keep-last histories.
-* Subscriptions are polled every ``poll_period`` (a batch at a time, no wake-up per message).
-  A volatile topic forwards at most ``max_rate`` messages a second (the newest ones); a latched
-  topic forwards everything and keeps its history, which it replays to every client that
-  subscribes later, as DDS does for a late subscriber.
+  ``raw=True`` (the CDR bytes are forwarded as received, never decoded). A latched topic is
+  subscribed reliable and transient local if every publisher is (rosbag2's rule), so a late
+  client gets its history; a volatile one best effort, so its publishers never resend to the
+  bridge or wait for its acknowledgements. Subscriptions are polled every ``poll_period`` (a
+  batch at a time, no wake-up per message); a volatile topic forwards at most ``max_rate``
+  messages a second (the newest ones) and a hot one -- more than ``max_rate`` a second -- is
+  sampled: its subscription lives ``sample_window`` seconds every ``sample_period`` (the
+  middleware delivers nothing to the bridge in between). A latched topic forwards everything
+  and keeps its history, which it replays to every client that subscribes later.
+* Capabilities ``parameters`` (and ``parametersSubscribe``) and ``services``: the parameters of
+  the namespace's nodes (``/demo/agent_node.mode``) and its services (``/demo/reset``), so a
+  user switches ``mode`` or calls ``reset`` from Foxglove's Parameters and Service Call panels
+  (:mod:`rl_viz.ros_control`).
 """
 from __future__ import annotations
 
 import re
+import socket
 import time
 from collections import deque
 from dataclasses import dataclass, replace
 
 import foxglove
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from rl_bag.msgdefs import ENCODING_UNKNOWN, DefinitionSource
 from rl_bag.qos import adapt_request_to_offers
@@ -40,6 +52,11 @@ from rl_msgs_py import contract
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
+from rl_viz.front_door import FrontDoor
+from rl_viz.handshake import SUPPORTED_SUBPROTOCOLS
+from rl_viz.ros_control import (HIDDEN_SERVICE_TYPES, SERVICE_ENCODING, AdvertisedService,
+                                CallFailed, ParameterAccess, foxglove_name, service_call,
+                                service_definitions, to_foxglove)
 
 MESSAGE_ENCODING = 'cdr'
 # The history depth of the contract's latched topics, by relative name: DDS does not announce a
@@ -76,8 +93,11 @@ class BridgeConfig(ValidatedConfig):
     poll_period: float = param(0.02, 'Seconds between takes of what waits on the '
                                      'subscriptions, and between handlings of the clients\' '
                                      'subscribe requests.', low=0.001, high=1.0)
-    discovery_period: float = param(0.5, 'Seconds between looks for new and vanished topics.',
-                                    low=0.05, high=60.0)
+    discovery_period: float = param(0.5, 'Seconds between looks for new and vanished topics '
+                                         'and services.', low=0.05, high=60.0)
+    call_timeout: float = param(3.0, "Seconds a client's parameter get or set, or service "
+                                     'call, waits for the node that serves it.',
+                                low=0.1, high=60.0)
 
     def validate(self) -> None:
         if not self.host:
@@ -89,18 +109,40 @@ class BridgeConfig(ValidatedConfig):
 
 
 class _Requests:
-    """The server's listener: the SDK calls it on its own threads, so it only queues what the
-    clients asked for; the node handles the queue on its executor (deque appends and pops are
-    atomic)."""
+    """The server's listener: the SDK calls it on its own threads. Subscriptions are only
+    queued, for the node to handle on its executor (deque appends and pops are atomic);
+    parameter requests are answered here, waiting for the nodes' parameter services (the
+    executor completes those calls)."""
 
     def __init__(self):
         self.queue: deque[tuple[str, int, int]] = deque()
+        self.parameters: ParameterAccess | None = None
+        self.on_refused_set = lambda refusals: None
+        self.watched: set[str] = set()    # parameter names some client subscribed to
 
     def on_subscribe(self, client, channel) -> None:
         self.queue.append(('subscribe', client.id, channel.id))
 
     def on_unsubscribe(self, client, channel) -> None:
         self.queue.append(('unsubscribe', client.id, channel.id))
+
+    def on_get_parameters(self, client, param_names, request_id=None):
+        return self.parameters.get(list(param_names)) if self.parameters else []
+
+    def on_set_parameters(self, client, parameters, request_id=None):
+        if self.parameters is None:
+            return []
+        _, refusals = self.parameters.set(list(parameters))
+        if refusals:
+            self.on_refused_set(refusals)
+        # Every parameter asked about, as it now is (the protocol's answer).
+        return self.parameters.get([p.name for p in parameters])
+
+    def on_parameters_subscribe(self, param_names) -> None:
+        self.watched.update(param_names)
+
+    def on_parameters_unsubscribe(self, param_names) -> None:
+        self.watched.difference_update(param_names)
 
 
 class _Forwarded:
@@ -137,37 +179,68 @@ class FoxgloveBridge(Node):
         self.unforwardable: set[str] = set()
         self.polled = PolledGroup()
         self.requests = _Requests()
+        self.offered_services: dict[str, AdvertisedService] = {}
         # A context of our own: nothing else in this process logs to the server's clients.
         # This process opens no other sink, which keeps each client's id equal to its sink id
         # (see replay).
         self.foxglove_context = foxglove.Context()
-        try:
-            self.server = foxglove.start_server(
-                name=f'rl_ros2 {namespace}', host=cfg.host, port=cfg.port,
-                server_listener=self.requests, context=self.foxglove_context)
-        except RuntimeError as exc:
-            # The SDK says 'Failed to bind port' for both; a name it cannot resolve is the host.
-            raise ConfigError('host' if 'lookup address' in str(exc) else 'port',
-                              f'cannot serve on {cfg.host}:{cfg.port}: {exc}') from None
+        self.server = self.start_server(namespace)
+        self.front_door = self.open_front_door()
+        self.start_control()
         self.create_timer(cfg.poll_period, self.on_poll)
         self.create_timer(cfg.discovery_period, self.on_discovery)
         self.on_discovery()
         self.get_logger().info(
-            f'Foxglove bridge on ws://{cfg.host}:{self.server.port} for {namespace} '
-            f'({len(self.topics)} topics so far)')
+            f'Foxglove bridge on ws://{cfg.host}:{self.front_door.port} for {namespace} '
+            f'(Foxglove WebSocket protocol, subprotocol {" or ".join(SUPPORTED_SUBPROTOCOLS)}; '
+            f'{len(self.topics)} topics, {len(self.offered_services)} services so far)')
+
+    # --- the server and its front door --------------------------------------------------------
+
+    def start_server(self, namespace: str) -> foxglove.WebSocketServer:
+        """The SDK's server, on a loopback port of its own: clients reach it through the
+        front door."""
+        return foxglove.start_server(
+            name=f'rl_ros2 {namespace}', host='127.0.0.1', port=0,
+            server_listener=self.requests, context=self.foxglove_context,
+            capabilities=[foxglove.Capability.Parameters, foxglove.Capability.Services],
+            supported_encodings=[SERVICE_ENCODING])
+
+    def open_front_door(self) -> FrontDoor:
+        cfg = self.config
+        try:
+            return FrontDoor(cfg.host, cfg.port, self.server.port,
+                             on_refusal=self.on_handshake_refused)
+        except OSError as exc:
+            self.server.stop()
+            # A name that does not resolve is the host's fault; a bind error the port's.
+            name = 'host' if isinstance(exc, socket.gaierror) else 'port'
+            raise ConfigError(name, f'cannot serve on {cfg.host}:{cfg.port}: '
+                                    f'{exc.strerror or exc}') from None
+
+    def on_handshake_refused(self, reason: str) -> None:
+        """Once per reason (the front door counts every refusal)."""
+        self.get_logger().warn(f'refused a WebSocket client: {reason}')
 
     # --- channels -----------------------------------------------------------------------------
 
     def on_discovery(self) -> None:
         graph = dict(self.get_topic_names_and_types())
         for name, topic in list(self.topics.items()):
-            if topic.type_name not in graph.get(name, ()):
+            if self.is_gone(topic, graph):
                 self.unadvertise(topic)
         for name, types in graph.items():
             if name in self.topics or name in self.unforwardable or not types \
                     or not self.selection.selected(name) or not self.count_publishers(name):
                 continue
             self.advertise(name, types[0])
+        self.discover_services()
+
+    def is_gone(self, topic: _Forwarded, graph: dict) -> bool:
+        """Its type left the graph, or its last publisher did (the bridge's own subscription
+        keeps the topic in the graph while a client watches)."""
+        return topic.type_name not in graph.get(topic.name, ()) or \
+            not self.count_publishers(topic.name)
 
     def advertise(self, name: str, type_name: str) -> None:
         definition = self.definitions.get(type_name)
@@ -189,7 +262,7 @@ class FoxgloveBridge(Node):
         self.get_logger().info(f'advertised {name} [{type_name}] as channel {channel.id()}')
 
     def unadvertise(self, topic: _Forwarded) -> None:
-        self.get_logger().info(f'{topic.name} left the graph: unadvertised')
+        self.get_logger().info(f'{topic.name} has no publisher: unadvertised')
         self.unsubscribe(topic)
         topic.channel.close()
         del self.topics[topic.name]
@@ -222,6 +295,9 @@ class FoxgloveBridge(Node):
             depth = self.latched_depths.get(topic.name, self.config.latched_depth)
             topic.history, topic.limit = LatchedHistory(depth), None
         else:
+            # A viewer may miss a position: best effort spares the publishers every resend
+            # and acknowledgement for the bridge.
+            request = replace(request, reliability='best_effort')
             depth = self.config.depth
             topic.history, topic.limit = None, RateLimit(self.config.max_rate, time.monotonic())
         topic.subscription = self.create_subscription(
@@ -266,8 +342,93 @@ class FoxgloveBridge(Node):
                 topic.channel.log(data, log_time=stamp)
                 topic.forwarded += 1
 
+    # --- parameters and services ---------------------------------------------------------------
+
+    def start_control(self) -> None:
+        self.requests.on_refused_set = self.on_refused_set
+        self.requests.parameters = ParameterAccess(self, self.nodes_of_namespace,
+                                                   self.config.call_timeout)
+        self.create_subscription(ParameterEvent, '/parameter_events', self.on_parameter_event,
+                                 QoSProfile(depth=100))
+
+    def nodes_of_namespace(self) -> list[str]:
+        own = self.get_fully_qualified_name()
+        names = [contract.qualified(ns, name)
+                 for name, ns in self.get_node_names_and_namespaces()]
+        return sorted({n for n in names if n != own and self.selection.selected(n)})
+
+    def on_refused_set(self, refusals: list[str]) -> None:
+        for line in refusals:
+            self.get_logger().warn(f'a client\'s parameter change was refused: {line}')
+        self.server.publish_status('parameters not set: ' + '; '.join(refusals),
+                                   foxglove.StatusLevel.Warning)
+
+    def on_parameter_event(self, event: ParameterEvent) -> None:
+        """Changes to parameters a client watches, to the clients."""
+        watched = self.requests.watched
+        if not watched:
+            return
+        changed = [to_foxglove(foxglove_name(event.node, p.name), p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)
+                   if foxglove_name(event.node, p.name) in watched]
+        if changed:
+            self.server.publish_parameter_values(changed)
+
+    def discover_services(self) -> None:
+        """Services of the namespace with a server (the bridge's own clients keep a name in
+        the graph after its server left)."""
+        live = {name: types[0] for name, types in self.get_service_names_and_types()
+                if types and self.selection.selected(name)
+                and types[0] not in HIDDEN_SERVICE_TYPES and self.count_services(name)}
+        gone = [name for name, s in self.offered_services.items()
+                if live.get(name) != s.type_name]
+        if gone:
+            self.server.remove_services(gone)
+            for name in gone:
+                self.destroy_client(self.offered_services.pop(name).client)
+                self.get_logger().info(f'service {name} has no server: unadvertised')
+        for name, type_name in live.items():
+            if name not in self.offered_services and name not in self.unforwardable:
+                self.advertise_service(name, type_name)
+
+    def advertise_service(self, name: str, type_name: str) -> None:
+        try:
+            srv = import_message_type(type_name)
+            request_text, response_text = service_definitions(type_name, self.definitions)
+        except (ImportError, AttributeError, ValueError, CallFailed) as exc:
+            self.unforwardable.add(name)
+            self.get_logger().warn(f'not offering service {name} [{type_name}]: {exc}')
+            return
+        service = AdvertisedService(name, type_name, self.create_client(srv, name))
+
+        def schema(part: str, text: str) -> foxglove.MessageSchema:
+            return foxglove.MessageSchema(encoding=SERVICE_ENCODING, schema=foxglove.Schema(
+                name=f'{type_name}_{part}', encoding='ros2msg', data=text.encode('utf-8')))
+        self.server.add_services([foxglove.Service(
+            name, schema=foxglove.ServiceSchema(
+                type_name, request=schema('Request', request_text),
+                response=schema('Response', response_text)),
+            handler=lambda request: self.call_service(service, request))])
+        self.offered_services[name] = service
+        self.get_logger().info(f'offered service {name} [{type_name}]')
+
+    def call_service(self, service: AdvertisedService, request) -> bytes:
+        """A client's call (on an SDK thread); an exception is the client's failure message."""
+        service.calls += 1
+        try:
+            return service_call(service, request.payload, self.config.call_timeout)
+        except CallFailed:
+            service.failures += 1
+            raise
+
     def close(self) -> None:
+        self.front_door.close()
         self.server.stop()
+        door = self.front_door
+        self.get_logger().info(
+            'clients: ' + (', '.join(f'{n} {p}' for p, n in sorted(door.accepted.items()))
+                           or 'none') +
+            (f'; refused {sum(door.refused.values())}' if door.refused else ''))
         counts = ', '.join(f'{t.name} {t.forwarded}' for t in self.topics.values()
                            if t.forwarded)
         self.get_logger().info(f'stopped; messages forwarded: {counts or "none"}')
