@@ -10,8 +10,11 @@
 4. env_node <-> agent_node: one env (the per-step breakdown from the nodes' own accounting of
    their hot-path work), N envs per batch for N in --sizes (the env's default lanes; where
    that is more than one, also with one lane, to show what the pipelining gives), two env
-   nodes feeding one agent, and N = 256 with and without the recorder (messages lost counted
-   against the publishers' sequence numbers).
+   nodes feeding one agent, N = 256 with and without the recorder (messages lost counted
+   against the publishers' sequence numbers), and the viewer's cost at N = 256: one run with
+   a Foxglove bridge in its namespace, alternating windows while a client process watches the
+   state, reward and action channels and windows without it (each watched window over the
+   unwatched one after it; the bridge's and the client's CPU; what the client received).
 Figures are printed and written to results/bench.json (the best of the rounds, and the target
 ratios round by round) and to docs/performance.md (the printed table with the command, commit
 and load that produced it). Nothing is asserted.
@@ -23,6 +26,7 @@ import contextlib
 import io
 import json
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -44,6 +48,7 @@ from rl_runtime.run_launch import ENV_STATUS, AGENT_STATUS, start_run, wait_matc
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 AGENT = {'epsilon_decay': 0.999, 'q_table_every': 0}
+VIEWED = ('state', 'reward', 'action')    # what the viewer of the viewer-cost run watches
 
 
 # --- in process ---------------------------------------------------------------------------
@@ -176,6 +181,89 @@ def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = Fals
     return result
 
 
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time a process has used so far."""
+    with open(f'/proc/{pid}/stat') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
+    """One run of env node <-> agent node with a Foxglove bridge in its namespace; ``pairs``
+    times, a window of ``seconds`` while a client process (as the Foxglove app would be)
+    watches the state, reward and action channels, then one without it. Steps/s of each
+    window from the env's counters, the CPU the env and agent nodes used per step, the CPU the
+    bridge and the client used a second while watched (and the bridge's when not), and the
+    messages a second the client received on each topic."""
+    ns = f'/view{os.getpid()}_{int(time.time() * 1000) % 100000}'
+    log_dir = tempfile.mkdtemp(prefix='bench_view_')
+    monitor = RunMonitor(namespace=ns, name='bench_view_monitor')
+    port = free_port()
+    watched, alone, bridge_cpu, client_cpu, idle_cpu, received = [], [], [], [], [], []
+    run_cpu = {'watched': [], 'not_watched': []}    # env + agent CPU seconds per step
+    try:
+        with Launch(log_dir) as launch:
+            start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs},
+                      agent_parameters=AGENT)
+            run_nodes = list(launch.processes)      # the env and agent nodes
+            bridge = launch.node('rl_viz', 'foxglove_bridge', namespace=ns,
+                                 parameters={'port': port})
+
+            def run_cpu_seconds() -> float:
+                return sum(cpu_seconds(p.pid) for p in run_nodes)
+
+            def spin(duration: float, predicate=lambda: False) -> None:
+                end = time.monotonic() + duration
+                while time.monotonic() < end and not predicate():
+                    monitor.spin_until(lambda: False, 0.02)
+                    launch.check_alive()
+
+            def window(kind: str) -> float:
+                s0, t0 = monitor.counter(ENV_STATUS, 'steps'), time.perf_counter()
+                c0 = run_cpu_seconds()
+                spin(seconds)
+                spin(1.2)      # the diagnostics after the window (they come every second)
+                steps = monitor.counter(ENV_STATUS, 'steps') - s0
+                run_cpu[kind].append((run_cpu_seconds() - c0) / max(steps, 1))
+                return steps / (time.perf_counter() - t0)
+            spin(60, lambda: monitor.counter(ENV_STATUS, 'steps') > 20 * num_envs)
+            for k in range(pairs):
+                client = launch.start(f'viewer{k}', [
+                    sys.executable, '-m', 'rl_viz.ws_client', *VIEWED, '--port', str(port),
+                    '--seconds', str(3 * seconds + 60)])
+                spin(60, lambda: 'watching' in client.log())
+                if 'watching' not in client.log():
+                    raise RuntimeError(f'the viewer never received its topics:\n'
+                                       f'{client.log()}')
+                b0, c0, t0 = cpu_seconds(bridge.pid), cpu_seconds(client.pid), time.monotonic()
+                watched.append(window('watched'))
+                elapsed = time.monotonic() - t0
+                bridge_cpu.append((cpu_seconds(bridge.pid) - b0) / elapsed)
+                client_cpu.append((cpu_seconds(client.pid) - c0) / elapsed)
+                rates = [json.loads(line)['messages_per_s'] for line in
+                         client.log().splitlines() if line.startswith('{')]
+                received.append({t.rsplit('/', 1)[-1]: r for t, r in rates[-1].items()}
+                                if rates else {})
+                client.stop()
+                spin(1.0)   # the bridge sees the client go and unsubscribes
+                b0, t0 = cpu_seconds(bridge.pid), time.monotonic()
+                alone.append(window('not_watched'))
+                idle_cpu.append((cpu_seconds(bridge.pid) - b0) / (time.monotonic() - t0))
+    finally:
+        monitor.destroy_node()
+    return {'watched_steps_per_s': watched, 'not_watched_steps_per_s': alone,
+            'bridge_cpu_per_s': bridge_cpu, 'client_cpu_per_s': client_cpu,
+            'idle_bridge_cpu_per_s': idle_cpu, 'viewer_messages_per_s': received,
+            'run_cpu_us_per_step_watched': [1e6 * v for v in run_cpu['watched']],
+            'run_cpu_us_per_step_not_watched': [1e6 * v for v in run_cpu['not_watched']]}
+
+
 def messages_lost(bag_dir: str) -> int | None:
     """Stream messages missing from the bag, by the recorder's count of the publishers'
     sequence numbers (gaps, and a first number other than 1)."""
@@ -223,6 +311,8 @@ def main(argv=None) -> int:
     p.add_argument('--repeats', type=int, default=3, help='alternating rounds; best is kept')
     p.add_argument('--sizes', default='1,16,64,256,1024,4096',
                    help='envs per batch to measure through the nodes')
+    p.add_argument('--viewer-pairs', type=int, default=4,
+                   help='windows with and without a viewer, alternating, per round')
     p.add_argument('--quick', action='store_true',
                    help='one round of short measurements (about 3 minutes)')
     p.add_argument('--out', default=os.path.join('results', 'bench.json'))
@@ -255,6 +345,7 @@ def main(argv=None) -> int:
             add('env_nodes_2', nodes(sizes[len(sizes) // 2], args.seconds, env_nodes=2))
             add('recorder_on', nodes(256, args.seconds, record=True))
             add('recorder_off', nodes(256, args.seconds))
+            add('viewer', viewer_cost(256, args.seconds, args.viewer_pairs))
             if r == 0:
                 add('ping_pong_events', ping_pong('events', min(args.seconds, 3.0)))
     finally:
@@ -285,6 +376,7 @@ def main(argv=None) -> int:
                      'nodes_steps_per_s_not_recording':
                          best_run('recorder_off')['nodes_steps_per_s'],
                      'messages_lost': best_run('recorder_on').get('messages_lost')},
+        'viewer': viewer_summary(rounds['viewer']),
         'round_by_round': {
             'nodes_over_in_process_vector': {
                 str(n): round_ratios(rounds[f'nodes_{n}'], rounds[f'in_process_vector_{n}'])
@@ -307,6 +399,30 @@ def main(argv=None) -> int:
     if args.doc:
         write_doc(args.doc, table.getvalue(), argv if argv is not None else sys.argv[1:])
     return 0
+
+
+def viewer_summary(runs: list[dict]) -> dict:
+    """The viewer's cost: each watched window over the unwatched one right after it (the
+    pairs of all rounds), their median, and the CPU and messages while watched."""
+    ratios = [w / a for run in runs for w, a in zip(run['watched_steps_per_s'],
+                                                    run['not_watched_steps_per_s'])]
+
+    def all_of(key):
+        return [v for run in runs for v in run[key]]
+    received = all_of('viewer_messages_per_s')
+    return {'N': 256, 'topics': list(VIEWED), 'watched_over_not_watched': ratios,
+            'median_ratio': float(np.median(ratios)),
+            'watched_steps_per_s': all_of('watched_steps_per_s'),
+            'not_watched_steps_per_s': all_of('not_watched_steps_per_s'),
+            'bridge_cpu_per_s': float(np.median(all_of('bridge_cpu_per_s'))),
+            'client_cpu_per_s': float(np.median(all_of('client_cpu_per_s'))),
+            'idle_bridge_cpu_per_s': float(np.median(all_of('idle_bridge_cpu_per_s'))),
+            'run_cpu_us_per_step_watched': float(np.median(all_of(
+                'run_cpu_us_per_step_watched'))),
+            'run_cpu_us_per_step_not_watched': float(np.median(all_of(
+                'run_cpu_us_per_step_not_watched'))),
+            'viewer_messages_per_s': {t: float(np.median([r.get(t, 0.0) for r in received]))
+                                      for t in VIEWED}}
 
 
 def write_doc(path: str, table: str, argv: list[str]) -> None:
@@ -362,6 +478,17 @@ def print_table(out: dict) -> None:
     on, off = rec['nodes_steps_per_s_recording'], rec['nodes_steps_per_s_not_recording']
     print(f'N = 256 recording every topic: {on:.0f} steps/s vs {off:.0f} not recording '
           f'({100 * (1 - on / off):.1f} % cost), messages lost: {rec["messages_lost"]}')
+    view = out['viewer']
+    print(f'N = 256 watched in Foxglove ({", ".join(view["topics"])}): median cost '
+          f'{100 * (1 - view["median_ratio"]):.1f} % of steps/s over '
+          f'{len(view["watched_over_not_watched"])} pairs of windows (watched, then not); '
+          f'bridge CPU {100 * view["bridge_cpu_per_s"]:.1f} % of a core watched '
+          f'({100 * view["idle_bridge_cpu_per_s"]:.1f} % not), client '
+          f'{100 * view["client_cpu_per_s"]:.1f} %; the client received '
+          + ', '.join(f'{t} {r:.0f}' for t, r in view['viewer_messages_per_s'].items())
+          + ' messages/s')
+    print(f'  env + agent CPU per step: {view["run_cpu_us_per_step_watched"]:.2f} us watched, '
+          f'{view["run_cpu_us_per_step_not_watched"]:.2f} us not (medians)')
     by_round = out['round_by_round']
 
     def listed(values, digits=2):
@@ -372,6 +499,8 @@ def print_table(out: dict) -> None:
               f'{listed(by_round["nodes_over_in_process_single"][n])}')
     print(f'  recording cost at N = 256: '
           f'{listed([100 * (1 - v) for v in by_round["recording_over_not_recording"]], 1)} %')
+    print(f'  viewer cost at N = 256, pair by pair: '
+          f'{listed([100 * (1 - v) for v in view["watched_over_not_watched"]], 1)} %')
     print(f'load average before {out["load_average"]["before"]}, after '
           f'{out["load_average"]["after"]}')
 

@@ -20,11 +20,21 @@ class RateLimit:
         """How many of the ``count`` newest messages may be forwarded now."""
         if self.rate <= 0:
             return count
-        self.tokens = min(self.capacity, self.tokens + (now - self.last) * self.rate)
-        self.last = now
+        self.refill(now)
         passed = min(count, int(self.tokens))
         self.tokens -= passed
         return passed
+
+    def ready(self, now: float) -> bool:
+        """Whether a message may pass now (so that one is worth taking)."""
+        if self.rate <= 0:
+            return True
+        self.refill(now)
+        return self.tokens >= 1
+
+    def refill(self, now: float) -> None:
+        self.tokens = min(self.capacity, self.tokens + (now - self.last) * self.rate)
+        self.last = now
 
 
 class LatchedHistory:

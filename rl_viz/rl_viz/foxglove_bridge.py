@@ -14,14 +14,14 @@ server, on a loopback port of its own.
   watches it (the bridge's own subscription keeps the topic in the graph).
 * A topic is subscribed only while a Foxglove client is subscribed to its channel, with
   ``raw=True`` (the CDR bytes are forwarded as received, never decoded). A latched topic is
-  subscribed reliable and transient local if every publisher is (rosbag2's rule), so a late
-  client gets its history; a volatile one best effort, so its publishers never resend to the
-  bridge or wait for its acknowledgements. Subscriptions are polled every ``poll_period`` (a
-  batch at a time, no wake-up per message); a volatile topic forwards at most ``max_rate``
-  messages a second (the newest ones) and a hot one -- more than ``max_rate`` a second -- is
-  sampled: its subscription lives ``sample_window`` seconds every ``sample_period`` (the
-  middleware delivers nothing to the bridge in between). A latched topic forwards everything
-  and keeps its history, which it replays to every client that subscribes later.
+  subscribed reliable and transient local if every publisher is (rosbag2's rule), forwards
+  everything and keeps its history, which it replays to every client that subscribes later,
+  as DDS does for a late subscriber. A volatile one is subscribed best effort, so its
+  publishers never resend to the bridge or wait for its acknowledgements, and forwards at most
+  ``max_rate`` messages a second (the newest ones); the contract's per-step topics
+  (``HOT_TOPICS``) keep the newest message only and are taken only when one may be forwarded.
+  Subscriptions are polled every ``poll_period`` while any exists (a batch at a time, no
+  wake-up per message); until then the clients' requests are looked at every 0.1 s.
 * Capabilities ``parameters`` (and ``parametersSubscribe``) and ``services``: the parameters of
   the namespace's nodes (``/demo/agent_node.mode``) and its services (``/demo/reset``), so a
   user switches ``mode`` or calls ``reset`` from Foxglove's Parameters and Service Call panels
@@ -70,6 +70,17 @@ LATCHED_DEPTHS = {
 }
 
 
+# The contract's per-step topics, by relative name: each message is the newest state of a
+# stream many times a second faster than a viewer looks (max_rate). Their subscriptions keep
+# the newest message only, taken only when one may be forwarded.
+HOT_TOPICS = (contract.TOPIC_STATE, contract.TOPIC_REWARD, contract.TOPIC_ACTION,
+              contract.TOPIC_REGRET, contract.TOPIC_A3C_GRADIENTS)
+
+
+# Seconds between looks at the clients' requests while nothing is subscribed.
+IDLE_REQUEST_PERIOD = 0.1
+
+
 @dataclass(frozen=True)
 class BridgeConfig(ValidatedConfig):
     host: str = param('127.0.0.1', 'Address the WebSocket server listens on; the default takes '
@@ -84,8 +95,10 @@ class BridgeConfig(ValidatedConfig):
     max_rate: float = param(30.0, 'Messages a second forwarded at most on each volatile topic '
                                   '(the newest ones; latched topics are forwarded whole); 0: '
                                   'no limit.', low=0.0, high=100000.0)
-    depth: int = param(10, 'History depth of the subscriptions of volatile topics: how many '
-                           'messages may wait between two polls.', low=1, high=100000)
+    depth: int = param(10, 'History depth of the subscriptions of volatile topics but the '
+                           "contract's per-step ones (state, reward, action, regret, "
+                           'a3c_gradients: the newest only): how many messages may wait '
+                           'between two polls.', low=1, high=100000)
     latched_depth: int = param(1, 'Messages of a latched topic outside the contract kept for '
                                   'clients that subscribe late (DDS does not tell a '
                                   "publisher's depth; the contract's latched topics use "
@@ -174,6 +187,7 @@ class FoxgloveBridge(Node):
         self.definitions = DefinitionSource()
         self.latched_depths = {self.resolve_topic_name(name): depth
                                for name, depth in LATCHED_DEPTHS.items()}
+        self.hot_topics = {self.resolve_topic_name(name) for name in HOT_TOPICS}
         self.topics: dict[str, _Forwarded] = {}
         self.by_channel: dict[int, _Forwarded] = {}
         self.unforwardable: set[str] = set()
@@ -187,7 +201,11 @@ class FoxgloveBridge(Node):
         self.server = self.start_server(namespace)
         self.front_door = self.open_front_door()
         self.start_control()
-        self.create_timer(cfg.poll_period, self.on_poll)
+        # The poll timer runs only while a topic is subscribed; until then a slower one looks
+        # at the clients' requests.
+        self.poll_timer = self.create_timer(cfg.poll_period, self.on_poll)
+        self.poll_timer.cancel()
+        self.create_timer(max(cfg.poll_period, IDLE_REQUEST_PERIOD), self.on_requests)
         self.create_timer(cfg.discovery_period, self.on_discovery)
         self.on_discovery()
         self.get_logger().info(
@@ -270,6 +288,18 @@ class FoxgloveBridge(Node):
 
     # --- subscriptions, while a client watches ------------------------------------------------
 
+    def on_requests(self) -> None:
+        if self.requests.queue:
+            self.handle_requests()
+            self.poll_while_subscribed()
+
+    def poll_while_subscribed(self) -> None:
+        watched = any(t.subscription is not None for t in self.topics.values())
+        if watched and self.poll_timer.is_canceled():
+            self.poll_timer.reset()
+        elif not watched and not self.poll_timer.is_canceled():
+            self.poll_timer.cancel()
+
     def handle_requests(self) -> None:
         queue = self.requests.queue
         while queue:
@@ -298,7 +328,8 @@ class FoxgloveBridge(Node):
             # A viewer may miss a position: best effort spares the publishers every resend
             # and acknowledgement for the bridge.
             request = replace(request, reliability='best_effort')
-            depth = self.config.depth
+            hot = topic.name in self.hot_topics and self.config.max_rate > 0
+            depth = 1 if hot else self.config.depth
             topic.history, topic.limit = None, RateLimit(self.config.max_rate, time.monotonic())
         topic.subscription = self.create_subscription(
             import_message_type(topic.type_name), topic.name, never_called,
@@ -328,10 +359,12 @@ class FoxgloveBridge(Node):
 
     def on_poll(self) -> None:
         self.handle_requests()
+        self.poll_while_subscribed()
         now = time.monotonic()
         for topic in self.topics.values():
-            if topic.subscription is None:
-                continue
+            if topic.subscription is None or (topic.limit is not None
+                                                and not topic.limit.ready(now)):
+                continue   # nothing to forward yet: what waits stays in the middleware
             batch = take_serialized(topic.subscription)
             if topic.limit is not None and batch:
                 batch = batch[len(batch) - topic.limit.admit(len(batch), now):]

@@ -2,8 +2,8 @@
 use to watch a bridge as the Foxglove app would.
 
 ``python -m rl_viz.ws_client --port 8765 --seconds 10 state reward action`` subscribes to the
-channels of those topics (names relative to any namespace: the channels whose topic ends with
-``/NAME``) and prints, as JSON, the messages a second received on each.
+channels of those topics (the channels whose topic ends with ``/NAME``), says when each has
+sent a message, then prints every second, as JSON, the messages a second received on each.
 """
 from __future__ import annotations
 
@@ -110,8 +110,26 @@ class Watcher:
             {'id': k, 'channelId': self.channels[t]['id']} for t, k in ids.items()]}))
         return ids
 
-    def first_payloads(self, ids: dict[str, int]) -> dict[str, bytes]:
-        return {t: self.payloads[k][0] for t, k in ids.items() if self.payloads.get(k)}
+    def first_payload(self, topic: str) -> bytes | None:
+        return next((self.payloads[k][0] for k, t in self.subscriptions.items()
+                     if t == topic and self.payloads.get(k)), None)
+
+    async def subscribe_and_receive(self, topics: list[str],
+                                    deadline: float) -> dict[str, bytes]:
+        """Subscribes to the topics' channels; returns the first payload of each."""
+        def refused():
+            return any('Unknown channel ID' in s['message'] for s in self.statuses)
+        await self.subscribe(topics)
+        while True:
+            await self.read_until(lambda: all(self.first_payload(t) for t in topics)
+                                  or refused(), deadline)
+            missing = [t for t in topics if self.first_payload(t) is None]
+            if not missing:
+                return {t: self.first_payload(t) for t in topics}
+            # foxglove-sdk 0.30.3 sends a new channel's advertise before it registers the
+            # channel for the client: a subscribe sent at once may be refused. Ask again.
+            self.statuses.clear()
+            await self.subscribe(missing)
 
     async def call_service(self, name: str, call_id: int, payload: bytes,
                            encoding: str = 'cdr') -> None:
@@ -124,22 +142,34 @@ def topics_ending(channels: dict[str, dict], names: list[str]) -> list[str]:
     return sorted(t for t in channels if t.rsplit('/', 1)[-1] in names)
 
 
-async def measure(port: int, names: list[str], seconds: float, wait: float) -> dict:
+async def watch(port: int, names: list[str], seconds: float, wait: float) -> None:
+    """Subscribes to the named topics' channels; prints ``watching TOPICS`` once each sent a
+    message, then, every second for ``seconds``, the messages a second received on each."""
     deadline = time.monotonic() + wait
     ws, _ = await open_client(port, deadline)
     async with ws:
         watcher = Watcher(ws)
         await watcher.read_until(lambda: len(topics_ending(watcher.channels, names))
                                  >= len(names), deadline)
-        ids = await watcher.subscribe(topics_ending(watcher.channels, names))
-        start = time.monotonic()
-        end = start + seconds
-        try:
-            await watcher.read_until(lambda: time.monotonic() >= end, end + 1.0)
-        except asyncio.TimeoutError:
-            pass
-        elapsed = time.monotonic() - start
-    return {t: len(watcher.payloads.get(k, [])) / elapsed for t, k in ids.items()}
+        topics = topics_ending(watcher.channels, names)
+        await watcher.subscribe_and_receive(topics, deadline)
+        print(f'watching {" ".join(topics)}', flush=True)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            before = {k: len(v) for k, v in watcher.payloads.items()}
+            start = time.monotonic()
+            second = start + 1.0
+            try:
+                await watcher.read_until(lambda: time.monotonic() >= second, second)
+            except asyncio.TimeoutError:
+                pass
+            elapsed = time.monotonic() - start
+            rates = {}
+            for k, topic in watcher.subscriptions.items():
+                received = len(watcher.payloads.get(k, [])) - before.get(k, 0)
+                rates[topic] = rates.get(topic, 0.0) + received / elapsed
+                watcher.payloads[k] = []
+            print(json.dumps({'messages_per_s': rates}), flush=True)
 
 
 def main(argv=None) -> int:
@@ -151,8 +181,10 @@ def main(argv=None) -> int:
     p.add_argument('--wait', type=float, default=60.0,
                    help='seconds to wait for the server and the channels')
     args = p.parse_args(argv)
-    rates = asyncio.run(measure(args.port, args.names, args.seconds, args.wait))
-    print(json.dumps({'messages_per_s': rates}), flush=True)
+    try:
+        asyncio.run(watch(args.port, args.names, args.seconds, args.wait))
+    except KeyboardInterrupt:   # how the bench stops it
+        pass
     return 0
 
 

@@ -18,6 +18,14 @@ def test_rate_limit_passes_a_slow_topic_whole():
     assert all(limit.admit(2, now=0.5 * k) == 2 for k in range(1, 20))
 
 
+def test_ready_says_when_a_message_may_pass_and_takes_no_token():
+    limit = RateLimit(10.0, now=0.0)
+    assert limit.admit(10, now=0.0) == 10
+    assert not limit.ready(now=0.05)
+    assert limit.ready(now=0.1) and limit.ready(now=0.1)
+    assert limit.admit(3, now=0.1) == 1
+
+
 def test_rate_zero_is_no_limit():
     assert RateLimit(0.0, now=0.0).admit(10_000, now=0.0) == 10_000
 
