@@ -26,6 +26,7 @@ import contextlib
 import io
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -234,9 +235,11 @@ def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
                 return steps / (time.perf_counter() - t0)
             spin(60, lambda: monitor.counter(ENV_STATUS, 'steps') > 20 * num_envs)
             for k in range(pairs):
+                # Stopped after its window (SIGINT, or SIGTERM if it is slow to close).
                 client = launch.start(f'viewer{k}', [
                     sys.executable, '-m', 'rl_viz.ws_client', *VIEWED, '--port', str(port),
-                    '--seconds', str(3 * seconds + 60)])
+                    '--seconds', str(3 * seconds + 60)],
+                    may_end=(-signal.SIGINT, -signal.SIGTERM))
                 spin(60, lambda: 'watching' in client.log())
                 if 'watching' not in client.log():
                     raise RuntimeError(f'the viewer never received its topics:\n'

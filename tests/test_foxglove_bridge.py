@@ -95,26 +95,6 @@ async def connect(port: int, deadline: float, bridge, subprotocol: str = SDK_SUB
     return Watcher(ws), info
 
 
-async def subscribe_and_receive(watcher: Watcher, topics: list[str], deadline: float):
-    """The first payload of each topic."""
-    def first(topic):
-        return next((watcher.payloads[k][0] for k, t in watcher.subscriptions.items()
-                     if t == topic and watcher.payloads.get(k)), None)
-
-    def refused():
-        return any('Unknown channel ID' in s['message'] for s in watcher.statuses)
-    await watcher.subscribe(topics)
-    while True:
-        await watcher.read_until(lambda: all(first(t) for t in topics) or refused(), deadline)
-        missing = [t for t in topics if first(t) is None]
-        if not missing:
-            return {t: first(t) for t in topics}
-        # foxglove-sdk 0.30.3 sends a new channel's advertise before it registers the channel
-        # for the client: a subscribe sent at once may be refused. Ask again.
-        watcher.statuses.clear()
-        await watcher.subscribe(missing)
-
-
 def raw_handshake(port: int, subprotocol: str) -> str:
     """The bridge's whole answer to a WebSocket request offering one subprotocol."""
     with socket.create_connection(('127.0.0.1', port), timeout=10) as s:
@@ -135,13 +115,13 @@ async def watch(port: int, bridge, publisher: Publisher):
     async with watcher.ws:
         await watcher.read_until(lambda: {state, markers} <= set(watcher.channels), deadline)
         channels = dict(watcher.channels)
-        payloads = await subscribe_and_receive(watcher, [state, markers], deadline)
+        payloads = await watcher.subscribe_and_receive([state, markers], deadline)
         # A second, older client (foxglove.websocket.v1), once the bridge already subscribed
         # to the latched topic for the first one, still gets its history.
         late, _ = await connect(port, deadline, bridge, LEGACY_SUBPROTOCOL)
         async with late.ws:
             await late.read_until(lambda: markers in late.channels, deadline)
-            late_payloads = await subscribe_and_receive(late, [markers], deadline)
+            late_payloads = await late.subscribe_and_receive([markers], deadline)
         # The state publisher dies while the first client watches: its channel goes.
         publisher.stop_state()
         await watcher.read_until(lambda: channels[state]['id'] in watcher.unadvertised,
@@ -204,6 +184,9 @@ async def control(port: int, bridge, ns: str) -> Watcher:
         await watcher.ws.send(json.dumps({'op': 'getParameters', 'parameterNames': [mode],
                                           'id': 'get'}))
         await watcher.read_until(lambda: 'get' in watcher.parameters, deadline)
+        await watcher.ws.send(json.dumps({'op': 'getParameters', 'id': 'outside',
+                                          'parameterNames': ['/elsewhere/agent_node.mode']}))
+        await watcher.read_until(lambda: 'outside' in watcher.parameters, deadline)
         await watcher.ws.send(json.dumps({'op': 'setParameters', 'id': 'set', 'parameters': [
             {'name': mode, 'value': 'eval'}]}))
         await watcher.read_until(lambda: 'set' in watcher.parameters, deadline)
@@ -227,6 +210,7 @@ def test_a_client_switches_mode_and_calls_reset(run_harness):
 
     mode = f'{ns}/agent_node.mode'
     assert watcher.parameters['get'] == [{'name': mode, 'value': 'train'}]
+    assert watcher.parameters['outside'] == []       # only the bridge's namespace is reached
     assert watcher.parameters['set'] == [{'name': mode, 'value': 'eval'}]
     # The agent refused the bad value: the client is told why, and the mode stays eval.
     assert watcher.parameters['bad'] == [{'name': mode, 'value': 'eval'}]
@@ -247,7 +231,7 @@ async def watch_layout_topics(port: int, bridge, topics: list[str]) -> dict[str,
     watcher, _ = await connect(port, deadline, bridge)
     async with watcher.ws:
         await watcher.read_until(lambda: set(topics) <= set(watcher.channels), deadline)
-        return await subscribe_and_receive(watcher, topics, deadline)
+        return await watcher.subscribe_and_receive(topics, deadline)
 
 
 def test_the_bandit_demos_layout_shows_its_arms(run_harness):

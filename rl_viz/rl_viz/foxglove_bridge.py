@@ -104,8 +104,9 @@ class BridgeConfig(ValidatedConfig):
                                   "publisher's depth; the contract's latched topics use "
                                   'theirs).', low=1, high=100000)
     poll_period: float = param(0.02, 'Seconds between takes of what waits on the '
-                                     'subscriptions, and between handlings of the clients\' '
-                                     'subscribe requests.', low=0.001, high=1.0)
+                                     'subscriptions, while any exists (the clients\' subscribe '
+                                     'requests are handled then, and every 0.1 s otherwise).',
+                               low=0.001, high=1.0)
     discovery_period: float = param(0.5, 'Seconds between looks for new and vanished topics '
                                          'and services.', low=0.05, high=60.0)
     call_timeout: float = param(3.0, "Seconds a client's parameter get or set, or service "
@@ -450,8 +451,10 @@ class FoxgloveBridge(Node):
         service.calls += 1
         try:
             return service_call(service, request.payload, self.config.call_timeout)
-        except CallFailed:
+        except CallFailed as exc:
             service.failures += 1
+            if service.failures == 1:   # once per service; the count is in the last log line
+                self.get_logger().warn(f'a client\'s call failed: {exc}')
             raise
 
     def close(self) -> None:
@@ -461,7 +464,9 @@ class FoxgloveBridge(Node):
         self.get_logger().info(
             'clients: ' + (', '.join(f'{n} {p}' for p, n in sorted(door.accepted.items()))
                            or 'none') +
-            (f'; refused {sum(door.refused.values())}' if door.refused else ''))
+            (f'; refused {sum(door.refused.values())}' if door.refused else '') +
+            ''.join(f'; {s.name} called {s.calls} times ({s.failures} failed)'
+                    for s in self.offered_services.values() if s.calls))
         counts = ', '.join(f'{t.name} {t.forwarded}' for t in self.topics.values()
                            if t.forwarded)
         self.get_logger().info(f'stopped; messages forwarded: {counts or "none"}')

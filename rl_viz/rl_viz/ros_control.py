@@ -156,7 +156,8 @@ class AdvertisedService:
 
 
 class ParameterAccess:
-    """Get and set the parameters of the nodes of a namespace through their services."""
+    """Get and set the parameters of the nodes of a namespace through their services (and of
+    no other node)."""
 
     def __init__(self, node, nodes_of_namespace, timeout: float):
         self.node = node
@@ -166,6 +167,8 @@ class ParameterAccess:
         self.lock = threading.Lock()
 
     def client(self, full_name: str) -> AsyncParameterClient:
+        if full_name not in self.nodes_of_namespace():
+            raise CallFailed(f'{full_name} is not a node of the bridge\'s namespace')
         with self.lock:
             if full_name not in self.clients:
                 self.clients[full_name] = AsyncParameterClient(self.node, full_name)

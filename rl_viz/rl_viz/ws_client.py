@@ -29,7 +29,7 @@ async def open_client(port: int, deadline: float, subprotocol: str = SDK_SUBPROT
     while True:
         try:
             ws = await connect(f'ws://127.0.0.1:{port}', subprotocols=[subprotocol],
-                               max_size=None)
+                               max_size=None, close_timeout=1.0)
             break
         except OSError:
             if time.monotonic() > deadline or not alive():
