@@ -74,42 +74,55 @@ def to_foxglove(name: str, value: ParameterValue) -> foxglove.Parameter:
     return foxglove.Parameter(name, value=plain, type=kind)
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_integral(v) -> bool:
+    return _is_number(v) and float(v).is_integer()
+
+
+# Declared type -> (the ParameterValue field, whether a protocol value fits, its conversion).
+_SCALARS = {
+    ParameterType.PARAMETER_BOOL: ('bool_value', lambda v: isinstance(v, bool), bool),
+    ParameterType.PARAMETER_INTEGER: ('integer_value', _is_integral, int),
+    ParameterType.PARAMETER_DOUBLE: ('double_value', _is_number, float),
+    ParameterType.PARAMETER_STRING: ('string_value', lambda v: isinstance(v, str), str),
+}
+_ARRAYS = {
+    ParameterType.PARAMETER_BOOL_ARRAY: ('bool_array_value', ParameterType.PARAMETER_BOOL),
+    ParameterType.PARAMETER_INTEGER_ARRAY: ('integer_array_value',
+                                            ParameterType.PARAMETER_INTEGER),
+    ParameterType.PARAMETER_DOUBLE_ARRAY: ('double_array_value', ParameterType.PARAMETER_DOUBLE),
+    ParameterType.PARAMETER_STRING_ARRAY: ('string_array_value', ParameterType.PARAMETER_STRING),
+}
+
+
 def to_ros(value, declared: int) -> ParameterValue:
     """A protocol value as a ROS value of the parameter's declared type; CallFailed if it is
     not one (the node would refuse a change of type)."""
     out = ParameterValue(type=declared)
-    try:
-        if declared == ParameterType.PARAMETER_BOOL and isinstance(value, bool):
-            out.bool_value = value
-        elif declared == ParameterType.PARAMETER_INTEGER and isinstance(value, (int, float)) \
-                and not isinstance(value, bool) and float(value).is_integer():
-            out.integer_value = int(value)
-        elif declared == ParameterType.PARAMETER_DOUBLE and isinstance(value, (int, float)) \
-                and not isinstance(value, bool):
-            out.double_value = float(value)
-        elif declared == ParameterType.PARAMETER_STRING and isinstance(value, str):
-            out.string_value = value
-        elif declared == ParameterType.PARAMETER_BYTE_ARRAY:
-            out.byte_array_value = [bytes([b]) for b in (
-                base64.b64decode(value) if isinstance(value, str) else bytes(value))]
-        elif declared == ParameterType.PARAMETER_BOOL_ARRAY:
-            out.bool_array_value = [bool(v) for v in value if isinstance(v, bool) or _bad(v)]
-        elif declared == ParameterType.PARAMETER_INTEGER_ARRAY:
-            out.integer_array_value = [int(v) for v in value
-                                       if float(v).is_integer() or _bad(v)]
-        elif declared == ParameterType.PARAMETER_DOUBLE_ARRAY:
-            out.double_array_value = [float(v) for v in value]
-        elif declared == ParameterType.PARAMETER_STRING_ARRAY:
-            out.string_array_value = [v for v in value if isinstance(v, str) or _bad(v)]
-        else:
-            raise TypeError
-    except (TypeError, ValueError):
-        raise CallFailed(f'{value!r} is not a value of the parameter\'s type') from None
+    refused = CallFailed(f'{value!r} is not a value of the parameter\'s type')
+    if declared in _SCALARS:
+        field, fits, convert = _SCALARS[declared]
+        if not fits(value):
+            raise refused
+        setattr(out, field, convert(value))
+    elif declared in _ARRAYS:
+        field, element = _ARRAYS[declared]
+        _, fits, convert = _SCALARS[element]
+        if not isinstance(value, list) or not all(fits(v) for v in value):
+            raise refused
+        setattr(out, field, [convert(v) for v in value])
+    elif declared == ParameterType.PARAMETER_BYTE_ARRAY and isinstance(value, (str, bytes)):
+        try:
+            raw = base64.b64decode(value, validate=True) if isinstance(value, str) else value
+        except ValueError:
+            raise refused from None
+        out.byte_array_value = [bytes([b]) for b in raw]
+    else:
+        raise refused
     return out
-
-
-def _bad(value):
-    raise TypeError(value)
 
 
 def service_definitions(type_name: str, messages) -> tuple[str, str]:

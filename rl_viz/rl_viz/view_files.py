@@ -8,6 +8,7 @@ import sys
 from typing import Callable
 
 from rl_core.files import write_text_atomic
+from rl_viz import layout, rviz_config
 from rl_viz.layout import layout_json
 from rl_viz.rviz_config import rviz_text
 from rl_viz.views import View, add_view_arguments, view_from_arguments
@@ -48,10 +49,8 @@ def generator_main(prog: str, doc: str, render: Callable[[View], str], argv=None
 
 
 def foxglove_layout_main(argv=None) -> int:
-    from rl_viz import layout
     return generator_main('foxglove_layout', layout.__doc__, layout_json, argv)
 
 
 def rviz_config_main(argv=None) -> int:
-    from rl_viz import rviz_config
     return generator_main('rviz_config', rviz_config.__doc__, rviz_text, argv)
