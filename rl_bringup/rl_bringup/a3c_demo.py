@@ -100,7 +100,7 @@ class A3CDemo:
                       f'(env_node + agent_node) in {worker_namespace(args.namespace, 0)}..'
                       f'w{args.workers - 1} (logs in {args.log_dir}/)', flush=True)
                 # Worker 0's env: its map and where its envs stand.
-                view = grid_view(worker_namespace(args.namespace, 0), self.lake.rows())
+                view = grid_view(worker_namespace(args.namespace, 0), self.lake.rows)
                 print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
                 self.train()
                 self.evaluate()

@@ -156,7 +156,7 @@ class Demo:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
                       f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
-                view = grid_view(args.namespace, self.env_config.rows())
+                view = grid_view(args.namespace, self.env_config.rows)
                 print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
                 self.train_and_evaluate(launch, monitor)
             except (NodeExited, RunStartError) as exc:
