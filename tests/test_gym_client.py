@@ -69,3 +69,121 @@ def test_ros_vector_env_steps_exactly_as_the_env_in_process(run_harness):
     local_envs.close()
     assert sum(len(f) for f in local['final']) >= 10    # episodes ended, and were compared
     assert_same_run(ros, local)
+
+
+def client_threads() -> set:
+    return {t for t in threading.enumerate() if t is not threading.main_thread()}
+
+
+def test_ros_env_passes_gymnasiums_env_checker(run_harness):
+    """gym.make('rl_ros2/RosEnv-v0') on a one-env FrozenLake node: check_env (spaces, seeded
+    and unseeded resets, steps, returned data not reused, close twice), and an episode to its
+    end, whose next episode reset() takes as the env began it (same-step autoreset)."""
+    ns = '/gym_check'
+    run_harness.start_env(namespace=ns, parameters={'seed': 5})
+    env = gym.make('rl_ros2/RosEnv-v0', namespace=ns, timeout=30.0)
+    try:
+        check_env(env.unwrapped)
+        obs, _ = env.reset()
+        assert obs in env.observation_space and isinstance(obs, np.integer)
+        steps, done = 0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            assert obs in env.observation_space
+            done, steps = terminated or truncated, steps + 1
+        assert steps <= 100
+        episodes = run_harness.monitor(ns)
+        assert episodes.spin_until(lambda: episodes.counter(ENV_STATUS, 'episodes') >= 1, 10)
+        resets = episodes.counter(ENV_STATUS, 'resets')
+        obs, _ = env.reset()          # the episode the env began: no reset service call
+        assert obs == 0
+        env.step(0)
+        assert episodes.spin_until(lambda: episodes.counter(ENV_STATUS, 'steps') >= steps + 1,
+                                   10)
+        assert episodes.counter(ENV_STATUS, 'resets') == resets
+    finally:
+        env.close()
+
+
+def test_no_env_node_is_a_clear_error_and_nothing_is_left(ros_domain):
+    before = client_threads()
+    start = time.monotonic()
+    with pytest.raises(EnvNodeNotFound, match='no env node /nobody/env_node within 1 s'):
+        gym.make('rl_ros2/RosEnv-v0', namespace='/nobody', timeout=1.0)
+    assert time.monotonic() - start < 10
+    assert client_threads() <= before
+
+
+def test_actions_outside_the_space_are_refused_before_they_are_sent(run_harness):
+    ns = '/gym_range'
+    run_harness.start_env(namespace=ns, parameters={'num_envs': 2})
+    monitor = run_harness.monitor(ns)
+    envs = RosVectorEnv(num_envs=2, namespace=ns, timeout=30.0)
+    try:
+        envs.reset()
+        for bad in ([0, 4], [-1, 0], [0]):
+            with pytest.raises(ValueError, match='outside the action space'):
+                envs.step(np.array(bad))
+        envs.step(np.array([1, 2]))         # the run goes on
+        assert monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'steps') >= 2, 10)
+        assert monitor.counter(ENV_STATUS, 'rejected_out_of_range') == 0
+        with pytest.raises(RosEnvError, match='serves 2 env'):
+            RosEnv(namespace=ns, timeout=30.0)
+        with pytest.raises(RosEnvError, match='num_envs=3 asks for 3: use num_envs=2'):
+            RosVectorEnv(num_envs=3, namespace=ns, timeout=30.0)
+    finally:
+        envs.close()
+
+
+def test_close_leaves_no_thread_and_no_node(run_harness):
+    ns = '/gym_close'
+    run_harness.start_env(namespace=ns, parameters={'num_envs': 3})
+    monitor = run_harness.monitor(ns)
+    before = client_threads()
+    envs = RosVectorEnv(num_envs=3, namespace=ns, timeout=30.0)
+    name = envs._session.link.node.get_name()
+    envs.reset()
+    envs.step(np.zeros(3, dtype=np.int64))
+
+    def nodes():
+        return {n for n, _ in monitor.get_node_names_and_namespaces()}
+    assert monitor.spin_until(lambda: name in nodes(), 10)
+    envs.close()
+    envs.close()                          # twice is fine
+    assert client_threads() <= before
+    assert monitor.spin_until(lambda: name not in nodes(), 10), nodes()
+
+
+def test_env_node_stopping_and_restarting_mid_episode(run_harness):
+    """Stopped mid-episode: the waiting step raises EnvNodeLost (never hangs). Restarted
+    (a new process, a new run): reset() follows the new run, whose first episodes are seeded
+    as a fresh env node's are; a step before that reset raises EnvNodeRestarted."""
+    ns = '/gym_restart'
+    env_node = run_harness.start_env(namespace=ns, parameters={'seed': 2, 'num_envs': 2})
+    envs = RosVectorEnv(num_envs=2, namespace=ns, timeout=30.0)
+    try:
+        envs.reset()
+        envs.step(np.array([1, 1]))
+        first_run = envs._session.description['run_id']
+        env_node.stop()
+        with pytest.raises(EnvNodeLost, match='left the graph'):
+            for _ in range(1000):                 # until the client sees it gone
+                envs.step(np.array([1, 1]))
+        run_harness.start_env(namespace=ns, parameters={'seed': 2, 'num_envs': 2})
+        deadline = time.monotonic() + 60
+        while True:        # lost until the new env node is in the graph, then restarted
+            assert time.monotonic() < deadline
+            try:
+                envs.step(np.array([1, 1]))
+            except EnvNodeLost:
+                time.sleep(0.1)
+            except EnvNodeRestarted as exc:
+                assert 'call reset()' in str(exc) or 'reset() starts' in str(exc)
+                break
+        obs, _ = envs.reset()
+        assert envs._session.description['run_id'] != first_run
+        np.testing.assert_array_equal(obs, [0, 0])
+        obs, reward, terminated, truncated, _ = envs.step(np.array([2, 2]))
+        assert obs in envs.observation_space
+    finally:
+        envs.close()
