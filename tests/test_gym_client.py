@@ -187,3 +187,65 @@ def test_env_node_stopping_and_restarting_mid_episode(run_harness):
         assert obs in envs.observation_space
     finally:
         envs.close()
+
+
+def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_path):
+    """Recorder, env node, then a Gymnasium loop on RosVectorEnv: the bag holds every step
+    (the env's step counter's worth of action rows), the client's episode statistics are the
+    episodes the rewards end, and rl_bag's info and analyze read it like any other run."""
+    import subprocess
+    import sys
+
+    from rl_bag.launch import Recording
+    from rl_bag.reader import Bag
+    from rl_msgs_py import codec
+
+    ns, num_envs, steps = '/gym_rec', 4, 200
+    recording = Recording(str(tmp_path), name='gym_run', namespace=ns, ready_dir=str(tmp_path))
+    recorder = run_harness.launch.start('recorder', recording.command())
+    monitor = run_harness.monitor(ns)
+    assert monitor.spin_until(lambda: recording.matched(()) or recorder.poll() is not None, 60)
+    run_harness.start_env(namespace=ns, parameters={'seed': 1, 'num_envs': num_envs})
+    assert monitor.spin_until(lambda: recording.matched(('state', 'reward', 'description'),
+                                                        nodes=('env_node',)), 60)
+    envs = RosVectorEnv(num_envs=num_envs, namespace=ns, timeout=30.0)
+    ended = 0
+    try:
+        envs.reset(seed=1)
+        for a in fixed_actions(4, steps, num_envs):
+            _, _, terminated, truncated, _ = envs.step(a)
+            ended += int((terminated | truncated).sum())
+    finally:
+        envs.close()
+    assert ended > 0
+    assert monitor.spin_until(lambda: len(monitor.episodes) >= ended, 10)
+    for proc in list(run_harness.processes):
+        if proc is not recorder:
+            assert proc.stop() == 0
+    assert recorder.stop() == 0, run_harness.log(recorder)
+
+    bag = Bag(recording.bag_dir)
+    actions, rewards, stats = set(), set(), []     # ids: a republish or a resend is a copy
+    for message in bag.messages():
+        leaf = message.topic.rsplit('/', 1)[-1]
+        if leaf == 'action':
+            b = codec.decode_action(bytes(message.data))
+            actions |= set(zip(b.env_index.tolist(), b.episode_id.tolist(), b.step_id.tolist()))
+        elif leaf == 'reward':
+            b = codec.decode_reward(bytes(message.data))
+            rewards |= set(zip(b.env_index.tolist(), b.episode_id.tolist(),
+                               (b.step_id - 1).tolist()))
+        elif leaf == 'episode_stats':
+            stats += codec.decode_episode_stats(bytes(message.data))
+    assert len(actions) == steps * num_envs and actions == rewards
+    assert len(stats) == ended
+    info = subprocess.run([sys.executable, '-m', 'rl_bag.info_cli', recording.bag_dir],
+                          capture_output=True, text=True, timeout=120)
+    assert info.returncode == 0, info.stderr
+    assert f'{ns}/action' in info.stdout
+    out = tmp_path / 'analysis'
+    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', recording.bag_dir,
+                               '-o', str(out)], capture_output=True, text=True, timeout=300)
+    assert analysis.returncode == 0, analysis.stderr
+    print(analysis.stdout)
+    assert f"{ended}" in analysis.stdout, analysis.stdout

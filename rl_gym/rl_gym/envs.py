@@ -30,6 +30,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from rl_agent_node.agent_server import AgentCore
 from rl_gym.lockstep_client import LockstepClient
 from rl_msgs_py import contract
 from rl_gym.ros_link import EnvNodeRestarted, RosEnvError, RosLink
@@ -53,6 +54,18 @@ def observations(space: spaces.Space, rows: np.ndarray):
     raise RosEnvError(f'observations of {space} are not served by this client yet')
 
 
+# Episodes in the running success rate of the statistics (the agent node's default).
+STATS_WINDOW = 100
+
+
+class _OutsideLearner:
+    """The learner is the caller's, outside: nothing to decay, no exploration rate known
+    (the statistics' epsilon is 0)."""
+
+    def end_episodes(self, rows) -> None:
+        pass
+
+
 class _Session:
     """The link, the lock-step client and the spaces of one env node's run: what RosEnv
     and RosVectorEnv share."""
@@ -62,6 +75,8 @@ class _Session:
         self.client: LockstepClient | None = None
         self.unfit: str | None = None        # why the run followed cannot be served
         self.started = False
+        # The statistics of finished episodes, computed as an agent node's are.
+        self.core = AgentCore(_OutsideLearner(), STATS_WINDOW)
         self.link = RosLink(namespace, env_node, timeout=timeout)
         try:
             self.link.on_run = self._on_run
@@ -147,7 +162,14 @@ class _Session:
                                   f'the new episodes')
             return client.step_ready()
         self.link.spin_until(done, None, client.waiting_for())
-        return client.take_step()
+        out = client.take_step()
+        rows = None
+        if out.ended.any():
+            rows = self.core.finish(np.flatnonzero(out.ended), out.ended_episode,
+                                    out.ended_return, out.ended_length,
+                                    np.zeros(out.ended_episode.shape[0], dtype=bool))
+        self.link.publish_episode_stats(rows)
+        return out
 
     def close(self) -> None:
         self.link.close()

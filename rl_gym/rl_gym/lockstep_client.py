@@ -38,6 +38,10 @@ class StepResult:
     truncated: np.ndarray
     final_observation: np.ndarray    # (n, observation_size); meaningful where ended
     ended: np.ndarray
+    # The episodes that ended (rows of ``ended``, in env order): ids, returns, lengths.
+    ended_episode: np.ndarray
+    ended_return: np.ndarray
+    ended_length: np.ndarray
 
 
 class LockstepClient:
@@ -66,6 +70,9 @@ class LockstepClient:
         # reset, or a run's start): the newest per env.
         self.first_episode = np.full(n, -1, dtype=np.int64)
         self.first_observation = np.zeros((n, size))
+        # The episodes under way: return and length so far.
+        self.episode_return = np.zeros(n)
+        self.episode_length = np.zeros(n, dtype=np.int64)
         self.resetting = False
         # Someone else reset the episodes while a step was in flight (a newer episode's first
         # state without the final row of the step in flight).
@@ -148,6 +155,8 @@ class LockstepClient:
 
     def take_reset(self) -> np.ndarray:
         """Every env's first observation (rows); the caller answers these next."""
+        begun = self.first_episode > self.episode       # abandoned: no statistics for them
+        self.episode_return[begun], self.episode_length[begun] = 0.0, 0
         self.episode[:] = self.first_episode
         self.step[:] = 0
         self.observation[:] = self.first_observation
@@ -202,8 +211,12 @@ class LockstepClient:
         ended = self.terminated | self.truncated
         final = self.next_observation.copy()
         observation = np.where(ended[:, None], self.first_observation, final)
+        self.episode_return += self.reward
+        self.episode_length += 1
         result = StepResult(observation, self.reward.copy(), self.terminated.copy(),
-                            self.truncated.copy(), final, ended)
+                            self.truncated.copy(), final, ended, self.episode[ended],
+                            self.episode_return[ended], self.episode_length[ended])
+        self.episode_return[ended], self.episode_length[ended] = 0.0, 0
         self.episode[ended] = self.first_episode[ended]
         self.step[ended] = 0
         self.step[~ended] += 1

@@ -16,6 +16,7 @@ from __future__ import annotations
 import secrets
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
@@ -26,6 +27,7 @@ from rl_agent_node.run_binding import Graph, RunBinding
 from rl_msgs_py import codec, contract
 from rl_runtime import hot_path
 from rl_runtime.hot_path import create_hot_subscription, take_only_from
+from rl_runtime.node_main import flush_publishers
 from rl_runtime.writer_ids import participant
 
 # The graph is looked at this often while waiting (a node that left, a restarted env).
@@ -35,6 +37,8 @@ SPIN_SLICE_NS = 50_000_000
 # A state message has at most two rows per env (final row and next episode's first), a reward
 # message one (rl_msgs_py/README.md, "Sizes").
 STATE_ROWS_PER_ENV, REWARD_ROWS_PER_ENV = 2, 1
+# The shortest interval between two episode statistics messages (what an agent node keeps).
+STATS_PERIOD = 0.05
 # What the graph says of a writer whose node is not announced yet.
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
@@ -102,6 +106,12 @@ class RosLink:
                 self.node, Float64MultiArray, contract.TOPIC_STATE, self._on_state,
                 contract.STREAM_READER_QOS, with_writer=True)
             self.reset_client = self.node.create_client(Trigger, contract.SERVICE_RESET)
+            # The client is the run's agent: its finished episodes go out as an agent's do,
+            # so monitors, the recorder and rl_bag's analyze see a run like any other.
+            self.stats_pub = self.node.create_publisher(
+                Float64MultiArray, contract.TOPIC_EPISODE_STATS, contract.STATS_QOS)
+            self.stats_pending: list = []
+            self.stats_sent_at = float('-inf')
             # Created at the first reset: an env node that starts its episodes once an agent
             # is matched (start: auto) must not start them before that reset is asked for.
             self.action_pub = None
@@ -226,13 +236,28 @@ class RosLink:
         return response.message
 
     def ensure_action_publisher(self) -> None:
-        """The action publisher, matched with the env's action reader (a first answer
-        published before that would be lost, costing a republish period)."""
+        """The action publisher, matched with every action reader the graph shows (the env's,
+        a recorder's): an answer published before would be lost to them (the env's loss
+        costs a republish period, a recorder's a hole in the bag)."""
         if self.action_pub is None:
             self.action_pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
                                                          contract.STREAM_QOS)
-        self.spin_until(lambda: self.action_pub.get_subscription_count() > 0, None,
-                        'its action reader to match')
+        topic = self.action_pub.topic_name
+        self.spin_until(lambda: self.action_pub.get_subscription_count() >= max(
+            1, self.node.count_subscribers(topic)), None, 'its action readers to match')
+
+    def publish_episode_stats(self, rows, flush: bool = False) -> None:
+        """Statistics rows of finished episodes, coalesced as an agent's are: at most one
+        message per STATS_PERIOD while episodes keep ending (the rest at the next step, or
+        at ``flush``)."""
+        if rows is not None and len(rows):
+            self.stats_pending.append(rows)
+        now = time.monotonic()
+        if self.stats_pending and (flush or now - self.stats_sent_at >= STATS_PERIOD):
+            batch = np.concatenate(self.stats_pending)
+            self.stats_pending.clear()
+            self.stats_sent_at = now
+            self.stats_pub.publish(codec.encode_episode_stats_raw(batch))
 
     def publish_actions(self, batch) -> None:
         self.action_pub.publish(codec.encode_action_raw(batch))
@@ -244,6 +269,9 @@ class RosLink:
         try:
             node = getattr(self, 'node', None)
             if node is not None:
+                if getattr(self, 'stats_pending', None):
+                    self.publish_episode_stats(None, flush=True)
+                    flush_publishers(node)
                 executor = getattr(self, 'executor', None)
                 if executor is not None:
                     executor.shutdown()
