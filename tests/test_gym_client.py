@@ -49,25 +49,77 @@ def assert_same_run(ros: dict, local: dict) -> None:
             np.testing.assert_array_equal(x, y, err_msg=f'final observation at step {step}')
 
 
-def test_ros_vector_env_steps_exactly_as_the_env_in_process(run_harness):
-    """FrozenLake x4 through an env node and RosVectorEnv (gym.make_vec) against Gymnasium's
-    own SyncVectorEnv of FrozenLake-v1 with the same seeds: the same observations, rewards,
+def sync_vector_env(env_id: str, num_envs: int, **kwargs):
+    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode='sync',
+                        vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP}, **kwargs)
+
+
+class NextStepAsSameStep:
+    """A one-env vector env with next-step autoreset (CartPole's vector entry point) seen with
+    same-step autoreset: an ended episode's reset is the next step's first draw, made here in
+    the ending step, as the env node does (rl_env_node.envs.gym_env.CartPoleRows)."""
+
+    def __init__(self, envs):
+        assert envs.num_envs == 1
+        self.envs, self.action_space = envs, envs.action_space
+
+    def reset(self, seed=None):
+        return self.envs.reset(seed=seed)
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, info = self.envs.step(actions)
+        if terminated[0] or truncated[0]:
+            first, _, _, _, _ = self.envs.step(actions)     # the reset step: no transition
+            info = {'final_obs': np.array([obs[0]], dtype=object), '_final_obs': np.array([True])}
+            obs = first
+        return obs, reward, terminated, truncated, info
+
+    def close(self):
+        self.envs.close()
+
+
+# (env node parameters, the same env in process, steps): Gymnasium's own vector envs with
+# the env node's seeds; the last is CartPole's vector entry point (one env: the env node's
+# same-step autoreset makes its next step's reset draw in the ending step).
+EXACT_RUNS = {
+    'FrozenLake-v1': ({'num_envs': 4}, lambda: sync_vector_env(
+        'FrozenLake-v1', 4, is_slippery=True, max_episode_steps=100), 300),
+    # A 30-step limit: random walks end there, if not at the goal.
+    'CliffWalking-v1': ({'env_id': 'CliffWalking-v1', 'num_envs': 3, 'max_episode_steps': 30},
+                        lambda: sync_vector_env('CliffWalking-v1', 3, max_episode_steps=30),
+                        200),
+    'CartPole-v1 sync': ({'env_id': 'CartPole-v1', 'num_envs': 4, 'vectorization': 'sync'},
+                         lambda: sync_vector_env('CartPole-v1', 4), 300),
+    'CartPole-v1 vector entry point': (
+        {'env_id': 'CartPole-v1', 'num_envs': 1}, lambda: NextStepAsSameStep(gym.make_vec(
+            'CartPole-v1', num_envs=1, vectorization_mode='vector_entry_point')), 300),
+    'Pendulum-v1': ({'env_id': 'Pendulum-v1', 'num_envs': 2, 'max_episode_steps': 50},
+                    lambda: sync_vector_env('Pendulum-v1', 2, max_episode_steps=50), 120),
+}
+
+
+@pytest.mark.parametrize('name', list(EXACT_RUNS))
+def test_ros_vector_env_steps_exactly_as_the_env_in_process(run_harness, name):
+    """An env node and RosVectorEnv (gym.make_vec) against the same env made in process with
+    the same seeds, stepped with the same actions: the same observations, rewards,
     terminations, truncations and final observations at every step."""
-    ns, num_envs, seed, steps = '/gym_exact', 4, 3, 300
-    run_harness.start_env(namespace=ns, parameters={'seed': seed, 'num_envs': num_envs})
-    actions = fixed_actions(4, steps, num_envs)
+    parameters, make_local, steps = EXACT_RUNS[name]
+    seed, num_envs = 3, parameters['num_envs']
+    ns = '/gym_exact_' + ''.join(c if c.isalnum() else '_' for c in name)
+    run_harness.start_env(namespace=ns, parameters=dict(parameters, seed=seed))
+    local_envs = make_local()
+    local_envs.action_space.seed(7)
+    actions = [local_envs.action_space.sample() for _ in range(steps)]
     envs = gym.make_vec('rl_ros2/RosEnv-v0', num_envs=num_envs, namespace=ns, timeout=30.0)
     try:
         assert envs.metadata['autoreset_mode'] is AutoresetMode.SAME_STEP
+        assert envs.action_space == local_envs.action_space
         ros = rollout(envs, actions, seed)
     finally:
         envs.close()
-    local_envs = gym.make_vec('FrozenLake-v1', num_envs=num_envs, vectorization_mode='sync',
-                              vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP},
-                              is_slippery=True, max_episode_steps=100)
     local = rollout(local_envs, actions, seed)
     local_envs.close()
-    assert sum(len(f) for f in local['final']) >= 10    # episodes ended, and were compared
+    assert sum(len(f) for f in local['final']) >= 2    # episodes ended, and were compared
     assert_same_run(ros, local)
 
 
@@ -121,9 +173,11 @@ def test_actions_outside_the_space_are_refused_before_they_are_sent(run_harness)
     envs = RosVectorEnv(num_envs=2, namespace=ns, timeout=30.0)
     try:
         envs.reset()
-        for bad in ([0, 4], [-1, 0], [0]):
+        for bad in ([0, 4], [-1, 0], [0.5, 1]):
             with pytest.raises(ValueError, match='outside the action space'):
                 envs.step(np.array(bad))
+        with pytest.raises(ValueError, match='do not fit the action space'):
+            envs.step(np.array([0]))
         envs.step(np.array([1, 2]))         # the run goes on
         assert monitor.spin_until(lambda: monitor.counter(ENV_STATUS, 'steps') >= 2, 10)
         assert monitor.counter(ENV_STATUS, 'rejected_out_of_range') == 0

@@ -27,6 +27,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from rl_msgs_py import spaces as space_json
+from rl_msgs_py.errors import ContractError
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -37,21 +39,32 @@ from rl_gym.ros_link import EnvNodeRestarted, RosEnvError, RosLink
 
 
 def description_spaces(description: dict) -> tuple[spaces.Space, spaces.Space]:
-    """The observation and action spaces of one env, as the description states them."""
-    def space(key):
-        body = description[key]
-        if body.get('type') == 'Discrete':
-            return spaces.Discrete(int(body['n']), start=int(body.get('start', 0)))
-        raise RosEnvError(f'{description.get("env_id")}: a {key} of type '
-                          f'{body.get("type")!r} is not served by this client yet')
-    return space('observation_space'), space('action_space')
+    """The observation and action spaces of one env, rebuilt from the description's JSON form
+    (rl_msgs_py.spaces)."""
+    try:
+        return (space_json.from_json(description['observation_space']),
+                space_json.from_json(description['action_space']))
+    except ContractError as exc:
+        raise RosEnvError(f'{description.get("env_id")}: a space the client cannot rebuild: '
+                          f'{exc}') from None
 
 
-def observations(space: spaces.Space, rows: np.ndarray):
-    """A batch of observations of ``space`` from state rows (n, observation_size)."""
-    if isinstance(space, spaces.Discrete):
-        return rows[:, 0].astype(space.dtype)
-    raise RosEnvError(f'observations of {space} are not served by this client yet')
+def action_rows(body: dict, actions, num: int | None) -> np.ndarray:
+    """The action rows (num, k) of ``actions`` (a batch of ``num``, or one with ``num`` None),
+    refused with a ValueError before anything is sent when they are not in the space: the
+    check the env node makes of every row (rl_msgs_py.spaces.contains)."""
+    try:
+        rows = space_json.flatten(body, actions, num)
+        rows = rows.reshape(num or 1, space_json.flat_size(body))
+    except (ValueError, TypeError, KeyError, IndexError) as exc:
+        raise ValueError(f'{"actions" if num else "action"} {actions!r:.200} do not fit the '
+                         f'action space {space_json.describe(body)}: {exc}; not sent') from None
+    ok = space_json.contains(body, rows)
+    if not ok.all():
+        raise ValueError(f'{"actions" if num else "action"} {actions!r:.200} outside the action '
+                         f'space {space_json.describe(body)} (env(s) '
+                         f'{np.flatnonzero(~ok).tolist()[:8]}): not sent')
+    return rows
 
 
 # Episodes in the running success rate of the statistics (the agent node's default).
@@ -114,6 +127,8 @@ class _Session:
                           f'make a new env for it')
             return
         self.unfit = None
+        self.observation_json = description['observation_space']
+        self.action_json = description['action_space']
         self.client = LockstepClient(description['run_id'], description['num_envs'],
                                      description.get('observation_size', 1), self.agent_id)
         self.link.on_state, self.link.on_reward = self.client.on_state, self.client.on_reward
@@ -144,13 +159,17 @@ class _Session:
         return client.take_reset()
 
     def step(self, actions: np.ndarray):
+        """One step of every env with ``actions``, the (n, k) action rows."""
         if self.link.restarted:
             raise EnvNodeRestarted(f'{self.link.env_node} restarted since the last step: '
                                    f'call reset() to follow the new run')
         client = self.client
         if not self.started:
             raise gym.error.ResetNeeded('reset() before step()')
-        self.link.publish_actions(client.answer(actions))
+        if not self.link.continuous:        # whole numbers, checked: int64 rows
+            actions = actions.astype(np.int64)
+        self.link.publish_actions(client.answer(actions[:, 0] if actions.shape[1] == 1
+                                                else actions))
 
         def done() -> bool:
             resend = client.take_resend()
@@ -173,11 +192,6 @@ class _Session:
 
     def close(self) -> None:
         self.link.close()
-
-
-def _check_actions(space: spaces.Space, actions, what: str) -> None:
-    if actions not in space:
-        raise ValueError(f'{what} {actions!r} is outside the action space {space}: not sent')
 
 
 class RosVectorEnv(VectorEnv):
@@ -205,23 +219,21 @@ class RosVectorEnv(VectorEnv):
         if seed is not None:
             self.action_space.seed(seed)
         rows = self._session.reset(take_begun=False)
-        return observations(self.single_observation_space, rows), {}
+        return space_json.unflatten(self._session.observation_json, rows, batched=True), {}
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        _check_actions(self.action_space, actions, 'actions')
-        out = self._session.step(actions)
-        space = self.single_observation_space
+        s = self._session
+        out = s.step(action_rows(s.action_json, actions, self.num_envs))
         infos: dict = {}
         if out.ended.any():
             final = np.empty(self.num_envs, dtype=object)
-            final_obs = observations(space, out.final_observation)
             for i in np.flatnonzero(out.ended):
-                final[i] = final_obs[i]
+                final[i] = space_json.unflatten(s.observation_json, out.final_observation[i])
             infos = {'final_obs': final, '_final_obs': out.ended.copy(),
                      'final_info': np.array([{} for _ in range(self.num_envs)], dtype=object),
                      '_final_info': out.ended.copy()}
-        return (observations(space, out.observation), out.reward.astype(np.float64),
+        return (space_json.unflatten(s.observation_json, out.observation, batched=True),
+                out.reward.astype(np.float64),
                 out.terminated.copy(), out.truncated.copy(), infos)
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -253,13 +265,13 @@ class RosEnv(gym.Env):
             self.action_space.seed(seed)
         rows = self._session.reset(take_begun=self._ended)
         self._ended = False
-        return observations(self.observation_space, rows)[0], {}
+        return space_json.unflatten(self._session.observation_json, rows[0]), {}
 
     def step(self, action):
-        _check_actions(self.action_space, action, 'action')
-        out = self._session.step(np.asarray([action]))
+        s = self._session
+        out = s.step(action_rows(s.action_json, action, None))
         self._ended = bool(out.ended[0])
-        observation = observations(self.observation_space, out.final_observation)[0]
+        observation = space_json.unflatten(s.observation_json, out.final_observation[0])
         return (observation, float(out.reward[0]), bool(out.terminated[0]),
                 bool(out.truncated[0]), {})
 

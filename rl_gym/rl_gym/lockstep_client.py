@@ -166,10 +166,11 @@ class LockstepClient:
     # --- steps ----------------------------------------------------------------------------
 
     def answer(self, actions: np.ndarray) -> ActionBatch:
-        """The action message answering every env's current state."""
+        """The action message answering every env's current state: ``actions`` one row per
+        env, (n,) or (n, k), int64 (``action``) or float64 (``continuous_action``)."""
         if self.resetting or (self.episode < 0).any():
             raise RuntimeError('step before reset')
-        self.action = np.asarray(actions, dtype=np.int64).reshape(self.num_envs)
+        self.action = actions
         self.in_flight = True
         self.has_reward[:] = False
         self.has_next[:] = False

@@ -115,6 +115,7 @@ class RosLink:
             # Created at the first reset: an env node that starts its episodes once an agent
             # is matched (start: auto) must not start them before that reset is asked for.
             self.action_pub = None
+            self.action_continuous = False
             self.spinner = hot_path.Spinner(self.node, self.executor)
         except BaseException:
             self.close()
@@ -235,16 +236,34 @@ class RosLink:
             raise RosEnvError(f'{self.env_node} refused the reset ({what}): {response.message}')
         return response.message
 
+    @property
+    def continuous(self) -> bool:
+        """Whether the run takes its actions on ``continuous_action`` (Float64 rows, contract
+        v3) rather than ``action``: what its description says."""
+        return (self.description or {}).get('action_topic') == contract.TOPIC_CONTINUOUS_ACTION
+
     def ensure_action_publisher(self) -> None:
-        """The action publisher, matched with every action reader the graph shows (the env's,
-        a recorder's): an answer published before would be lost to them (the env's loss
-        costs a republish period, a recorder's a hole in the bag)."""
+        """The action publisher of the run's action topic, matched with every reader of it the
+        graph shows (the env's, a recorder's): an answer published before would be lost to
+        them (the env's loss costs a republish period, a recorder's a hole in the bag)."""
+        continuous = self.continuous
+        if self.action_pub is not None and self.action_continuous != continuous:
+            self.node.destroy_publisher(self.action_pub)   # a restarted env of another kind
+            self.action_pub = None
         if self.action_pub is None:
-            self.action_pub = self.node.create_publisher(Int64MultiArray, contract.TOPIC_ACTION,
-                                                         contract.STREAM_QOS)
+            self.action_continuous = continuous
+            self.action_pub = self.node.create_publisher(
+                Float64MultiArray if continuous else Int64MultiArray,
+                contract.TOPIC_CONTINUOUS_ACTION if continuous else contract.TOPIC_ACTION,
+                contract.STREAM_QOS)
+            self.encode_actions = codec.encode_continuous_action_raw if continuous \
+                else codec.encode_action_raw
         topic = self.action_pub.topic_name
         self.spin_until(lambda: self.action_pub.get_subscription_count() >= max(
             1, self.node.count_subscribers(topic)), None, 'its action readers to match')
+
+    def publish_actions(self, batch) -> None:
+        self.action_pub.publish(self.encode_actions(batch))
 
     def publish_episode_stats(self, rows, flush: bool = False) -> None:
         """Statistics rows of finished episodes, coalesced as an agent's are: at most one
@@ -258,9 +277,6 @@ class RosLink:
             self.stats_pending.clear()
             self.stats_sent_at = now
             self.stats_pub.publish(codec.encode_episode_stats_raw(batch))
-
-    def publish_actions(self, batch) -> None:
-        self.action_pub.publish(codec.encode_action_raw(batch))
 
     def close(self) -> None:
         if self.closed:
