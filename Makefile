@@ -38,9 +38,11 @@ test: setup
 test-fast: setup
 	@$(ROS) python -m pytest -m "not graph" $(PARALLEL) $(ARGS)
 
-## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium
+## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium,
+##        then the Gymnasium client (RosVectorEnv) vs CartPole in process (bench/gym_client.py)
 bench: setup
 	@$(ROS) python bench/lockstep.py $(ARGS)
+	@$(ROS) python bench/gym_client.py $(filter --quick,$(ARGS))
 
 # The bag for info / analyze / play: BAG=bags/NAME (default: the newest bag under bags/).
 BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)
