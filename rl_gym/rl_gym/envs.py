@@ -27,15 +27,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from rl_msgs_py import spaces as space_json
-from rl_msgs_py.errors import ContractError
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rl_agent_node.agent_server import AgentCore
 from rl_gym.lockstep_client import LockstepClient
-from rl_msgs_py import contract
 from rl_gym.ros_link import EnvNodeRestarted, RosEnvError, RosLink
+from rl_msgs_py import contract
+from rl_msgs_py import spaces as space_json
+from rl_msgs_py.errors import ContractError
 
 
 def description_spaces(description: dict) -> tuple[spaces.Space, spaces.Space]:

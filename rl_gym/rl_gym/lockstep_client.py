@@ -96,44 +96,51 @@ class LockstepClient:
         ok = self._rows(batch)
         if ok is None:
             return
-        for j in np.flatnonzero(ok):
-            i, e, k = int(batch.env_index[j]), int(batch.episode_id[j]), int(batch.step_id[j])
-            if self.in_flight and e == self.episode[i] and k == self.step[i] + 1:
-                self.has_reward[i] = True
-                self.reward[i] = batch.reward[j]
-                self.terminated[i] = batch.terminated[j]
-                self.truncated[i] = batch.truncated[j]
-            else:
-                self.counters['rejected_stale'] += 1
+        i, e, k = batch.env_index, batch.episode_id, batch.step_id
+        j = np.minimum(i, self.num_envs - 1)                 # rows out of range are not ok
+        mask = ok & self.in_flight & (e == self.episode[j]) & (k == self.step[j] + 1)
+        self.counters['rejected_stale'] += int(np.count_nonzero(ok & ~mask))
+        if mask.any():
+            i = i[mask]
+            self.has_reward[i] = True
+            self.reward[i] = batch.reward[mask]
+            self.terminated[i] = batch.terminated[mask]
+            self.truncated[i] = batch.truncated[mask]
 
     def on_state(self, batch: StateBatch) -> None:
         ok = self._rows(batch)
         if ok is None:
             return
         self.batch = max(self.batch, int(batch.batch))
-        began = []
-        for j in np.flatnonzero(ok):
-            i, e, k = int(batch.env_index[j]), int(batch.episode_id[j]), int(batch.step_id[j])
-            if k == 0 and e > self.episode[i]:
-                # A newer episode's first state: the next one after an episode end, or the
-                # start of every episode after a reset (ours or someone else's).
-                if e > self.first_episode[i]:
-                    self.first_episode[i] = e
-                    self.first_observation[i] = batch.observation[j]
-                began.append(i)
-            elif self.in_flight and e == self.episode[i] and k == self.step[i] + 1:
-                self.has_next[i] = True
-                self.next_observation[i] = batch.observation[j]
-            elif self.in_flight and e == self.episode[i] and k == self.step[i]:
-                self.resend.append(i)            # our answer did not reach the env
-            elif not self.in_flight and e == self.episode[i] and k == self.step[i]:
-                pass                             # the state the caller answers next, again
-            else:
-                self.counters['rejected_stale'] += 1
-        if self.in_flight and began and not self.has_next[began].all():
+        i, e, k = batch.env_index, batch.episode_id, batch.step_id
+        j = np.minimum(i, self.num_envs - 1)
+        episode, step = self.episode[j], self.step[j]
+        # A newer episode's first state: the next one after an episode end, or the start of
+        # every episode after a reset (ours or someone else's); the newest per env is kept.
+        first = ok & (k == 0) & (e > episode)
+        current = ok & ~first & (e == episode)
+        following = current & self.in_flight & (k == step + 1)
+        # The state answered, again: our answer did not reach the env (resend it); or, with
+        # nothing in flight, the state the caller answers next, again (nothing to do).
+        repeated = current & (k == step)
+        self.counters['rejected_stale'] += int(np.count_nonzero(
+            ok & ~first & ~following & ~repeated))
+        if following.any():
+            rows = i[following]
+            self.has_next[rows] = True
+            self.next_observation[rows] = batch.observation[following]
+        if self.in_flight and repeated.any():
+            self.resend.extend(i[repeated].tolist())
+        if first.any():
+            newer = first.copy()
+            newer[first] = e[first] > self.first_episode[i[first]]
+            rows = i[newer]
+            self.first_episode[rows] = e[newer]
+            self.first_observation[rows] = batch.observation[newer]
             # An episode's end comes with its final row in the same message; a newer
             # episode's start without one is a reset: the env's reset service was called.
-            self.reset_elsewhere = True
+            if self.in_flight and not self.has_next[i[first]].all():
+                self.reset_elsewhere = True
 
     # --- reset ----------------------------------------------------------------------------
 
