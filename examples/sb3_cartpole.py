@@ -87,6 +87,15 @@ def main(argv=None) -> int:
     torch.set_num_threads(args.torch_threads)
     threshold = gym.spec(ENV_ID).reward_threshold
     results = []
+    print(f'SB3 PPO on {ENV_ID}, {args.num_envs} envs, seed {args.seed}, until the mean return '
+          f'of {EPISODES} episodes reaches {threshold:g} (at most {args.max_steps} steps):',
+          flush=True)
+
+    def report(name: str, outcome: tuple) -> None:
+        seconds, reached, mean = outcome
+        said = f'reached after {reached} steps' if reached is not None else \
+            f'NOT reached (last mean {mean:.1f})'
+        print(f'  {name:34s} {seconds:8.1f} s wall-clock, {said}', flush=True)
 
     if args.only != 'in-process':
         launch = None
@@ -103,6 +112,7 @@ def main(argv=None) -> int:
                                 timeout=60.0)
             results.append((f'env node in {ns} + RosVectorEnv',
                             train(envs, args.seed, args.max_steps, threshold)))
+            report(*results[-1])
         finally:
             if launch is not None:
                 launch.stop_all()
@@ -111,13 +121,7 @@ def main(argv=None) -> int:
                             vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP})
         results.append(('in process, SyncVectorEnv', train(envs, args.seed, args.max_steps,
                                                             threshold)))
-
-    print(f'SB3 PPO on {ENV_ID}, {args.num_envs} envs, seed {args.seed}, until the mean return '
-          f'of {EPISODES} episodes reaches {threshold:g} (at most {args.max_steps} steps):')
-    for name, (seconds, reached, mean) in results:
-        outcome = f'reached after {reached} steps' if reached is not None else \
-            f'NOT reached (last mean {mean:.1f})'
-        print(f'  {name:34s} {seconds:8.1f} s wall-clock, {outcome}')
+        report(*results[-1])
     return 0 if all(r[1][1] is not None for r in results) else 1
 
 
