@@ -1,11 +1,20 @@
 """Gymnasium envs through the generic path of the env node, with our own agent node: tabular
 Q-learning on CliffWalking and Taxi learns a policy within 1% of the optimum (exact values on
 the env's latched model), and a tabular agent refuses a Box observation naming it."""
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+import rclpy
+from std_msgs.msg import Int64MultiArray
 
+from bag_helpers import run_training
 from rl_agent_node.planning import evaluate_policy, greedy, planning_problem
+from rl_env_node.env_node import EnvNode
 from rl_env_node.envs import gym_env
+from rl_msgs_py import codec, contract
 
 DISCOUNT = 0.99
 
@@ -58,3 +67,77 @@ def test_a_tabular_agent_refuses_a_box_observation_naming_it(run_harness):
     assert monitor.spin_until(lambda: 'Box(float32, [4]) observations' in agent.log(), 60), \
         agent.log()
     assert 'tabular algorithms need Discrete' in agent.log()
+
+
+@pytest.fixture
+def env_node_of(ros_domain):
+    """``env_node_of(env_id)``: an env node in this process serving two envs, started."""
+    nodes = []
+
+    def make(env_id: str) -> EnvNode:
+        rclpy.init(args=['--ros-args', '-p', f'env_id:={env_id}', '-p', 'num_envs:=2'])
+        nodes.append(EnvNode())
+        nodes[-1].publish(nodes[-1].server.start())
+        return nodes[-1]
+    yield make
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def pendulum_node(env_node_of):
+    return env_node_of('Pendulum-v1')
+
+
+def test_a_users_env_is_served_by_its_module_id(env_node_of, monkeypatch):
+    """toy_registered_env registers ToyCounter-v0 (a Dict observation) on import."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / 'rl_env_node'
+                                    / 'test'))
+    node = env_node_of('toy_registered_env:ToyCounter-v0')
+    d = node.description
+    assert d['env_spec']['id'] == 'ToyCounter-v0' and d['observation_space']['type'] == 'Dict'
+    assert d['observation_fields'] == ['observation_count', 'observation_noise_0',
+                                       'observation_noise_1']
+    assert d['fields']['state'][3:] == ['observation_0', 'observation_1', 'observation_2']
+    node.on_action(codec.encode_action_raw(codec.make_action_batch(
+        [0, 1], 0, 0, [2, 1], node.run_id)))
+    assert node.server.counters['accepted'] == 2
+    assert node.server.observation[:, 0].tolist() == [2.0, 1.0]   # the counts
+
+
+def test_a_box_action_env_steps_continuous_actions_and_refuses_integer_ones(pendulum_node):
+    node, server = pendulum_node, pendulum_node.server
+    assert node.description['action_topic'] == contract.TOPIC_CONTINUOUS_ACTION
+    assert codec.run_version(node.description) == 3
+    node.on_action(codec.encode_continuous_action_raw(codec.make_action_batch(
+        [0, 1], 0, 0, [[1.5], [-0.25]], node.run_id)))
+    assert server.counters['accepted'] == 2 and server.step_id.tolist() == [1, 1]
+    node.on_action(codec.encode_continuous_action_raw(codec.make_action_batch(
+        [0], 0, 1, [[3.0]], node.run_id)))                 # beyond the Box's high of 2
+    assert server.counters['rejected_out_of_range'] == 1
+    node.on_integer_action(Int64MultiArray())              # what a v2 agent sends
+    assert server.counters['rejected_malformed'] == 1
+    node.publish_diagnostics()                             # names the topic to use
+
+
+def test_a_cliff_walking_run_is_recorded_and_analysed_without_a_success_rate(run_harness,
+                                                                             tmp_path):
+    bag = tmp_path / 'cliff'
+    recorder, env, agent, monitor = run_training(
+        run_harness, bag, episodes=40,
+        env_parameters={'env_id': 'CliffWalking-v1', 'max_episode_steps': 100})
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 5, 120), \
+        agent.log()
+    for proc in (agent, env):
+        assert proc.stop() == 0
+    assert recorder.stop() == 0, run_harness.log(recorder)
+    out = tmp_path / 'analysis'
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', str(bag), '-o',
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    summary = (out / 'summary.txt').read_text()
+    assert 'CliffWalking-v1' in summary and 'Success rate:         n/a' in summary
+    assert (out / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
+    rows = (out / 'episodes.csv').read_text().splitlines()
+    assert len(rows) - 1 >= 45
