@@ -301,5 +301,4 @@ def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_pa
     analysis = subprocess.run([sys.executable, '-m', 'rl_bag.analyze_cli', recording.bag_dir,
                                '-o', str(out)], capture_output=True, text=True, timeout=300)
     assert analysis.returncode == 0, analysis.stderr
-    print(analysis.stdout)
-    assert f"{ended}" in analysis.stdout, analysis.stdout
+    assert f'{ended}' in analysis.stdout, analysis.stdout
