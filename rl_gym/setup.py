@@ -17,8 +17,4 @@ setup(
     description='The Gymnasium API over ROS: RosEnv and RosVectorEnv (rl_ros2/RosEnv-v0) drive '
                 'a running env node; an adapter to Stable-Baselines3 VecEnv.',
     license='Apache-2.0',
-    entry_points={
-        # Gymnasium reads no plugin entry points (1.x): `import rl_gym` registers the ids.
-        'console_scripts': [],
-    },
 )

@@ -39,7 +39,8 @@ SPIN_SLICE_NS = 50_000_000
 STATE_ROWS_PER_ENV, REWARD_ROWS_PER_ENV = 2, 1
 # The shortest interval between two episode statistics messages (what an agent node keeps).
 STATS_PERIOD = 0.05
-# What the graph says of a writer whose node is not announced yet.
+# What the graph says of a writer whose node is not announced yet (rmw's name; the agent
+# node's look at the graph reads it too, but importing that module costs seconds).
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
@@ -88,12 +89,11 @@ class RosLink:
             self.description: dict | None = None
             self.participant: bytes | None = None
             self.restarted = False     # a new run was followed since the caller last asked
-            self.num_envs = 1
+            self.num_envs = 1          # the followed run's (sizes the stream readers' limits)
             # The caller's handlers: on_run(description) for each run followed (a restarted
             # env's too, before its first states), then that run's decoded batches.
             self.on_run = self.on_state = self.on_reward = None
             self.description_topic = self.node.resolve_topic_name(contract.TOPIC_DESCRIPTION)
-            self.state_topic = self.node.resolve_topic_name(contract.TOPIC_STATE)
             create_hot_subscription(self.node, String, contract.TOPIC_DESCRIPTION,
                                     self._on_description, contract.LATCHED_READER_QOS,
                                     with_writer=True)
