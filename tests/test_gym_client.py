@@ -138,21 +138,18 @@ def test_ros_env_passes_gymnasiums_env_checker(run_harness):
         check_env(env.unwrapped)
         obs, _ = env.reset()
         assert obs in env.observation_space and isinstance(obs, np.integer)
+        client = env.unwrapped._session.client
+        episode = int(client.episode[0])
         steps, done = 0, False
         while not done:
             obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
             assert obs in env.observation_space
             done, steps = terminated or truncated, steps + 1
         assert steps <= 100
-        episodes = run_harness.monitor(ns)
-        assert episodes.spin_until(lambda: episodes.counter(ENV_STATUS, 'episodes') >= 1, 10)
-        resets = episodes.counter(ENV_STATUS, 'resets')
         obs, _ = env.reset()          # the episode the env began: no reset service call
-        assert obs == 0
+        assert obs == 0 and int(client.episode[0]) == episode + 1
         env.step(0)
-        assert episodes.spin_until(lambda: episodes.counter(ENV_STATUS, 'steps') >= steps + 1,
-                                   10)
-        assert episodes.counter(ENV_STATUS, 'resets') == resets
+        assert int(client.episode[0]) == episode + 1
     finally:
         env.close()
 

@@ -142,16 +142,17 @@ class _Session:
                 raise RosEnvError(self.unfit)
             self.link.restarted = False
         client = self.client
+        if take_begun and self.started and client.at_episode_start():
+            return client.observation.copy()
         client.start_reset()
-        if not (take_begun and client.fresh_episodes()):
-            if not self.started:
-                # The first reset of a run: on a fresh env node it starts the episodes (seeded
-                # with its seed + i); a run that started by itself (start: auto, matched with
-                # the action publisher of a client before us) is taken as it is.
-                if not client.fresh_episodes():
-                    self.link.call_reset('the first episodes')
-            else:
-                self.link.call_reset('new episodes')
+        if not self.started:
+            # The first reset of a run: on a fresh env node it starts the episodes (seeded
+            # with its seed + i); a run that started by itself (start: auto, matched with the
+            # action publisher of a client before us) is taken as it is.
+            if not client.fresh_episodes():
+                self.link.call_reset('the first episodes')
+        else:
+            self.link.call_reset('new episodes')
         self.link.spin_until(client.reset_ready, None,
                              "the first states of the episodes the reset started")
         self.link.ensure_action_publisher()

@@ -157,6 +157,12 @@ class LockstepClient:
         these without asking the env for new ones."""
         return bool((self.first_episode > self.episode).all())
 
+    def at_episode_start(self) -> bool:
+        """Whether every env's state to answer next is the first of an episode nobody has
+        answered yet (after an episode's end): a one-env caller's reset takes it as it is."""
+        return not self.in_flight and not self.resetting and bool(
+            ((self.step == 0) & (self.episode >= 0)).all())
+
     def reset_ready(self) -> bool:
         return self.resetting and self.fresh_episodes()
 
