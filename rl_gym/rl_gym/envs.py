@@ -181,7 +181,7 @@ class _Session:
                                   f'caller of its reset service during a step; reset() takes '
                                   f'the new episodes')
             return client.step_ready()
-        self.link.spin_until(done, None, client.waiting_for())
+        self.link.spin_until(done, None, client.waiting_for)
         out = client.take_step()
         rows = None
         if out.ended.any():

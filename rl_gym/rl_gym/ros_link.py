@@ -123,28 +123,30 @@ class RosLink:
 
     # --- waiting ---------------------------------------------------------------------------
 
-    def spin_until(self, predicate, timeout: float | None, what: str) -> None:
-        """Spins until ``predicate()``; raises EnvTimeout (``what`` says what was awaited),
-        EnvNodeLost when the env followed leaves the graph, EnvNodeRestarted when another run
-        of it is followed meanwhile."""
+    def spin_until(self, predicate, timeout: float | None, what) -> None:
+        """Spins until ``predicate()``; raises EnvTimeout (``what``, a text or a function
+        giving one, says what was awaited), EnvNodeLost when the env followed leaves the
+        graph, EnvNodeRestarted when another run of it is followed meanwhile."""
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        def said() -> str:   # worded only for an error
+            return what() if callable(what) else what
         while not predicate():
             now = time.monotonic()
             if now >= deadline:
                 raise EnvTimeout(f'{self.env_node}: no answer within '
                                  f'{self.timeout if timeout is None else timeout:g} s while '
-                                 f'waiting for {what}')
+                                 f'waiting for {said()}')
             self.spinner.spin_once(min(SPIN_SLICE_NS, int((deadline - now) * 1e9) + 1))
             if now - self.graph_looked_at >= GRAPH_PERIOD:
                 self.follow()
                 if self.description is not None and self.participant is not None \
                         and self.participant not in self.graph.named:
                     raise EnvNodeLost(f'{self.env_node} left the graph (stopped or crashed) '
-                                      f'while the client waited for {what}')
+                                      f'while the client waited for {said()}')
             if self.restarted:
                 raise EnvNodeRestarted(
                     f'{self.env_node} restarted (a new run, {self.description["run_id"]:x}) '
-                    f'while the client waited for {what}: the episodes in flight are lost; '
+                    f'while the client waited for {said()}: the episodes in flight are lost; '
                     f'reset() starts new ones on the new run')
 
     def look_at_graph(self) -> None:
