@@ -40,9 +40,11 @@ test-fast: setup
 
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium,
 ##        then the list verbs' seconds with the graph daemon warm and cold (bench/graph_verbs.py)
+##        and the Gymnasium client (RosVectorEnv) vs CartPole in process (bench/gym_client.py)
 bench: setup
 	@$(ROS) python bench/lockstep.py $(ARGS)
 	@$(ROS) python bench/graph_verbs.py
+	@$(ROS) python bench/gym_client.py $(filter --quick,$(ARGS))
 
 # The bag for info / analyze / play: BAG=bags/NAME (default: the newest bag under bags/).
 BAG ?= $(shell ls -td bags/*/ 2>/dev/null | head -1)

@@ -3,7 +3,7 @@ import foxglove
 import pytest
 from rcl_interfaces.msg import ParameterType, ParameterValue
 
-from rl_bag.msgdefs import DefinitionSource
+from rl_runtime.msgdefs import DefinitionSource
 from rl_viz.ros_control import CallFailed, service_definitions, split_name, to_foxglove, to_ros
 
 
