@@ -28,6 +28,7 @@ from rl_agent_node.actor_critic import (
     make_optimizer, n_step_returns, parameter_problem, parameter_shapes, policy_and_values,
     unflatten)
 from rl_agent_node.algorithm import generator_state, restore_generator
+from rl_agent_node.selection import sample_categorical
 from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import param
@@ -150,11 +151,7 @@ class ActorCriticWorker:
         pi, _ = policy_and_values(self.params, states)
         if not explore:
             return pi.argmax(axis=1)
-        draws = self.rng.random(states.size)
-        # The first action whose cumulative probability exceeds the draw (capped against
-        # rounding of the last cumulative sum below 1).
-        picked = (pi.cumsum(axis=1) <= draws[:, None]).sum(axis=1)
-        return np.minimum(picked, self.n_actions - 1)
+        return sample_categorical(pi, self.rng.random(states.size))
 
     def learn(self, batch: Transitions) -> None:
         """Adds each row's transition to its segment and queues one gradient over the segments

@@ -161,7 +161,7 @@ def _forward(params, states: np.ndarray):
     return logits, values, (pre, body)
 
 
-def _log_softmax(logits: np.ndarray) -> np.ndarray:
+def log_softmax(logits: np.ndarray) -> np.ndarray:
     shifted = logits - logits.max(axis=1, keepdims=True)
     return shifted - np.log(np.exp(shifted).sum(axis=1, keepdims=True))
 
@@ -170,7 +170,7 @@ def policy_and_values(params, states) -> tuple[np.ndarray, np.ndarray]:
     """pi(.|s) (B, A) and V(s) (B,) of the given states."""
     states = np.atleast_1d(np.asarray(states, dtype=np.int64))
     logits, values, _ = _forward(params, states)
-    return np.exp(_log_softmax(logits)), values
+    return np.exp(log_softmax(logits)), values
 
 
 def n_step_returns(rewards, bootstrap: float, discount: float) -> np.ndarray:
@@ -197,7 +197,7 @@ def loss_and_gradients(params, states, actions, returns, entropy_coef: float,
     returns = np.asarray(returns, dtype=np.float64)
     n = states.size
     logits, values, (pre, body) = _forward(params, states)
-    log_pi = _log_softmax(logits)
+    log_pi = log_softmax(logits)
     pi = np.exp(log_pi)
     rows = np.arange(n)
     entropy = -(pi * log_pi).sum(axis=1)

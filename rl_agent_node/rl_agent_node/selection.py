@@ -74,3 +74,10 @@ def argmax_random_tie(values: np.ndarray, rng: np.random.Generator) -> int:
     """The index of the largest of ``values``, ties broken uniformly with one draw of ``rng``."""
     return int(greedy(np.asarray(values, dtype=np.float64)[None, :], np.zeros(1, np.int64),
                       rng.random(1))[0])
+
+
+def sample_categorical(probabilities: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Per row, the first action whose cumulative probability exceeds ``u`` (n,) (capped
+    against rounding of the last cumulative sum below 1): one uniform per row."""
+    picked = (probabilities.cumsum(axis=1) <= u[:, None]).sum(axis=1)
+    return np.minimum(picked, probabilities.shape[1] - 1)
