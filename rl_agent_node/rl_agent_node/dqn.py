@@ -25,6 +25,7 @@ import numpy as np
 from rl_agent_node.actor_critic import clip_by_global_norm
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.mlp import ACTIVATIONS, MLP, Adam, RunningMeanStd, check_shapes
+from rl_agent_node.replay import ReplayBuffer, rounds_due
 from rl_agent_node.selection import epsilon_greedy
 from rl_core import checkpoint
 from rl_core.config import ConfigError, ValidatedConfig, param
@@ -96,12 +97,7 @@ class DQN:
         self.optimizer = Adam(self.net.shapes(), c.learning_rate)
         self.normalizer = RunningMeanStd((self.obs_size,)) if c.normalize_observations \
             else None
-        n = c.buffer_size
-        self.replay = {'state': np.zeros((n, self.obs_size)), 'action': np.zeros(n, np.int64),
-                       'reward': np.zeros(n), 'next_state': np.zeros((n, self.obs_size)),
-                       'terminated': np.zeros(n, bool)}
-        self.replay_size = 0
-        self.replay_next = 0
+        self.replay = ReplayBuffer(c.buffer_size, self.obs_size)
         self.transitions = 0        # learned from: the clock of every schedule
         self.updates = 0            # gradient steps
         self.episodes = 0
@@ -142,10 +138,10 @@ class DQN:
         return loss, self.net.backward(params, activity, d_q)
 
     def gradient_step(self) -> float:
-        c, r = self.config, self.replay
-        pick = self.rng.integers(self.replay_size, size=c.batch_size)
-        y = self.targets(r['reward'][pick], r['next_state'][pick], r['terminated'][pick])
-        loss, grads = self.loss_and_gradients(r['state'][pick], r['action'][pick], y)
+        c = self.config
+        r = self.replay.sample(self.rng, c.batch_size)
+        y = self.targets(r['reward'], r['next_state'], r['terminated'])
+        loss, grads = self.loss_and_gradients(r['state'], r['action'], y)
         grads, _ = clip_by_global_norm(grads, c.max_grad_norm)
         self.optimizer.step(self.params, grads)
         self.updates += 1
@@ -179,20 +175,13 @@ class DQN:
                                                                                self.obs_size)
         if self.normalizer is not None:
             self.normalizer.update(next_states)
-        for i in range(states.shape[0]):
-            j = self.replay_next
-            self.replay['state'][j] = states[i]
-            self.replay['action'][j] = batch.actions[i]
-            self.replay['reward'][j] = batch.rewards[i]
-            self.replay['next_state'][j] = next_states[i]
-            self.replay['terminated'][j] = batch.terminated[i]
-            self.replay_next = (j + 1) % c.buffer_size
-            self.replay_size = min(self.replay_size + 1, c.buffer_size)
+        self.replay.add(state=states, action=batch.actions, reward=batch.rewards,
+                        next_state=next_states, terminated=batch.terminated)
         before, self.transitions = self.transitions, self.transitions + states.shape[0]
-        if self.transitions < c.learning_starts or self.replay_size < c.batch_size:
+        if self.transitions < c.learning_starts or self.replay.size < c.batch_size:
             return
-        rounds = self.transitions // c.train_every - before // c.train_every
-        for _ in range(rounds * c.gradient_steps):
+        for _ in range(rounds_due(before, self.transitions, c.train_every)
+                       * c.gradient_steps):
             self.gradient_step()
 
     def end_episodes(self, rows) -> None:
@@ -211,13 +200,12 @@ class DQN:
         state = {f'param.{k}': v.copy() for k, v in self.params.items()}
         state.update({f'target.{k}': v.copy() for k, v in self.target.items()})
         state.update({f'adam.{k}': v.copy() for k, v in self.optimizer.state.items()})
-        state.update({f'replay.{k}': v[:self.replay_size].copy()
-                      for k, v in self.replay.items()})
+        state.update(self.replay.state_dict())
         if self.normalizer is not None:
             state.update(self.normalizer.state_dict('obs_norm.'))
         state.update(algorithm=self.kind, config=self.config.as_dict(),
                      sizes=[self.obs_size, self.n_actions], rng=generator_state(self.rng),
-                     adam_steps=self.optimizer.steps, replay_next=self.replay_next,
+                     adam_steps=self.optimizer.steps,
                      transitions=self.transitions, updates=self.updates,
                      episodes=self.episodes)
         return state
@@ -235,10 +223,7 @@ class DQN:
         target = check_shapes(state, 'target.', shapes)
         moments = check_shapes(state, 'adam.', {k: v.shape
                                                 for k, v in self.optimizer.state.items()})
-        size = int(np.shape(state['replay.action'])[0])
-        if size > self.config.buffer_size:
-            raise ValueError(f'{size} replayed transitions, buffer_size is '
-                             f'{self.config.buffer_size}')
+        self.replay.check_state(state)
         if (self.normalizer is None) != ('obs_norm.mean' not in state):
             raise ValueError('normalize_observations differs from the saved run')
         normalizer = None
@@ -250,10 +235,7 @@ class DQN:
         self.params, self.target = params, target
         self.optimizer.state.update(moments)
         self.optimizer.steps = int(state['adam_steps'])
-        for key, column in self.replay.items():
-            column[:size] = state[f'replay.{key}']
-        self.replay_size = size
-        self.replay_next = int(state['replay_next']) % self.config.buffer_size
+        self.replay.load_state_dict(state)
         self.transitions = int(state['transitions'])
         self.updates = int(state['updates'])
         self.episodes = int(state['episodes'])

@@ -77,16 +77,22 @@ class MLP:
     def backward(self, params, activity: list[np.ndarray],
                  d_out: np.ndarray) -> dict[str, np.ndarray]:
         """The gradient of every parameter given the gradient ``d_out`` of the outputs."""
+        return self.backward_to_input(params, activity, d_out, False)[0]
+
+    def backward_to_input(self, params, activity: list[np.ndarray], d_out: np.ndarray,
+                          to_input: bool = True):
+        """(parameter gradients, the gradient of the inputs or None)."""
         grads = {}
         d = np.asarray(d_out, dtype=np.float64)
         for i in range(self.layers - 1, -1, -1):
             grads[f'{self.name}.w{i}'] = activity[i].T @ d
             grads[f'{self.name}.b{i}'] = d.sum(axis=0)
-            if i:
+            if i or to_input:
                 d = d @ params[f'{self.name}.w{i}'].T
+            if i:
                 h = activity[i]          # the activation's output: its derivative from it
                 d = d * (1.0 - h * h) if self.activation == 'tanh' else d * (h > 0.0)
-        return grads
+        return grads, (d if to_input else None)
 
 
 class Adam:

@@ -6,6 +6,7 @@ import pytest
 from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.mlp import MLP, Adam, RunningMeanStd, orthogonal
 from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
+from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 from rl_core.checkpoint import CheckpointError
 
@@ -164,8 +165,8 @@ def test_dqn_replay_keeps_the_newest_transitions():
     dqn = DQN(DQNConfig(buffer_size=5, learning_starts=100), OBS, 2, seed=0)
     batch = transitions(np.random.default_rng(0), 7, 2)
     dqn.learn(batch)
-    assert dqn.replay_size == 5
-    kept = sorted(dqn.replay['reward'].tolist())
+    assert dqn.replay.size == 5
+    kept = sorted(dqn.replay.columns['reward'].tolist())
     assert kept == sorted(batch.rewards[2:].tolist())
 
 
@@ -355,3 +356,62 @@ def test_ppo_checkpoint_of_another_action_space_is_refused(tmp_path):
         PPO(PPOConfig(), OBS, (-np.ones(2), np.ones(2)), seed=0).load(path)
     with pytest.raises(CheckpointError, match='a ppo checkpoint, not a2c'):
         A2C(A2CConfig(), OBS, 2, seed=0).load(path)
+
+
+# --- TD3 ------------------------------------------------------------------------------------------
+
+BOUNDS = (np.array([-2.0, 0.0]), np.array([2.0, 1.0]))
+
+
+def test_td3_critic_and_actor_gradients_match_finite_differences():
+    td3 = TD3(TD3Config(hidden_units=5, activation='tanh'), OBS, BOUNDS, seed=20)
+    rng = np.random.default_rng(21)
+    x, u, y = rng.normal(size=(8, OBS)), rng.uniform(-1, 1, size=(8, 2)), rng.normal(size=8)
+    params = {k: v + rng.normal(scale=0.3, size=v.shape) for k, v in td3.params.items()}
+    _, grads = td3.critic_loss_and_gradients(x, u, y, params)
+    critic = {k: v for k, v in params.items() if k.startswith('critic')}
+    assert_gradients_match(grads, numeric_gradient(
+        lambda p: td3.critic_loss_and_gradients(x, u, y, {**params, **p})[0], critic))
+    _, grads = td3.actor_loss_and_gradients(x, params)
+    actor = {k: v for k, v in params.items() if k.startswith('actor')}
+    assert_gradients_match(grads, numeric_gradient(
+        lambda p: td3.actor_loss_and_gradients(x, {**params, **p})[0], actor))
+
+
+def test_td3_acts_inside_the_bounds_and_maps_them_to_the_unit_box():
+    td3 = TD3(TD3Config(learning_starts=5, action_noise=5.0), OBS, BOUNDS, seed=22)
+    states = np.random.default_rng(23).normal(size=(50, OBS))
+    for _ in range(2):      # random before learning_starts, then noisy mu
+        sent = td3.act(np.arange(50), states)
+        assert np.all(sent >= BOUNDS[0]) and np.all(sent <= BOUNDS[1])
+        td3.transitions = 10
+    assert np.allclose(td3.to_env(td3.from_env(sent)), sent)
+    assert np.allclose(td3.from_env(np.array([[-2.0, 1.0]])), [[-1.0, 1.0]])
+    with pytest.raises(ValueError, match='finite bounds'):
+        TD3(TD3Config(), OBS, (np.array([-np.inf]), np.array([1.0])))
+
+
+def test_td3_delays_the_actor_and_a_checkpoint_resumes_exactly(tmp_path):
+    config = TD3Config(hidden_units=6, batch_size=4, learning_starts=4, buffer_size=30,
+                       policy_delay=2)
+    rng = np.random.default_rng(24)
+    batches = [transitions(rng, 3, (2,)) for _ in range(8)]
+
+    def run(split=None):
+        td3 = TD3(config, OBS, BOUNDS, seed=1)
+        acted = []
+        for i, batch in enumerate(batches):
+            if i == split:
+                td3.save(str(tmp_path / 'td3.npz'))
+                td3 = TD3(config, OBS, BOUNDS, seed=2)
+                td3.load(str(tmp_path / 'td3.npz'))
+            action = td3.act(batch.rows, batch.states)
+            acted.append(action)
+            td3.learn(Transitions(batch.rows, batch.states, action, batch.rewards,
+                                  batch.next_states, batch.terminated, batch.truncated))
+        return td3, np.concatenate(acted)
+    a, acted_a = run()
+    b, acted_b = run(split=4)
+    assert a.updates == 24 - 3 and a.actor_optimizer.steps == a.updates // 2
+    assert np.array_equal(acted_a, acted_b)
+    assert all(np.array_equal(a.params[k], b.params[k]) for k in a.params)

@@ -1,0 +1,127 @@
+"""The deep learners (``dqn``, ``ppo``, ``a2c``) trained in one process over a Gymnasium
+vector env, CleanRL style: one loop, read top to bottom.
+
+Env row i is reset once with ``seed + i`` and then auto-resets in the same step (Gymnasium's
+SAME_STEP mode), so each transition's next state is the final observation of an episode that
+ended, and the next action is chosen from the new episode's first observation. The learner's
+generator is derived from ``seed`` with the agent's tag (``algorithm.agent_generator``), so it
+never repeats the env's draws, and a seed reproduces a run exactly.
+
+A run stops after ``max_steps`` transitions (env steps summed over the rows), or as soon as
+the mean return of the last ``window`` finished training episodes reaches ``target`` (Gym's
+"solved": the env spec's reward threshold).
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from rl_agent_node.dqn import DQN, DQNConfig
+from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
+from rl_core.batches import Transitions
+
+LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C)}
+
+
+def make_learner(name: str, config, observation_space, action_space, seed: int):
+    """The learner ``name`` for these Gymnasium spaces (a Box observation; a Discrete action,
+    or for ``ppo`` / ``a2c`` also a Box one)."""
+    if not isinstance(observation_space, gym.spaces.Box):
+        raise ValueError(f'{name} needs a Box observation, the env has {observation_space}')
+    obs_size = int(np.prod(observation_space.shape))
+    if isinstance(action_space, gym.spaces.Discrete):
+        actions = int(action_space.n)
+    elif isinstance(action_space, gym.spaces.Box) and name != 'dqn':
+        actions = (action_space.low, action_space.high)
+    else:
+        raise ValueError(f'{name} cannot act in {action_space}')
+    return LEARNERS[name][1](config, obs_size, actions, seed)
+
+
+@dataclass
+class TrainingRun:
+    env_id: str
+    algorithm: str
+    seed: int
+    n_envs: int
+    returns: list = field(default_factory=list)       # finished training episodes, in order
+    episode_ends: list = field(default_factory=list)  # transitions when each one finished
+    env_steps: int = 0
+    seconds: float = 0.0
+    solved: bool = False        # the last ``window`` episodes' mean reached the target
+    learner: object = None
+
+    def last_mean(self, window: int = 100) -> float | None:
+        return float(np.mean(self.returns[-window:])) if len(self.returns) >= window else None
+
+
+def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
+          max_steps: int = 100_000, target: float | None = None, window: int = 100,
+          progress=None, progress_every: int = 10_000) -> TrainingRun:
+    """``progress(run)``, if given, is called every ``progress_every`` transitions."""
+    envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
+                        vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
+    learner = make_learner(algorithm, config, envs.single_observation_space,
+                           envs.single_action_space, seed)
+    run = TrainingRun(env_id, algorithm, seed, n_envs, learner=learner)
+    rows = np.arange(n_envs)
+    episode_return = np.zeros(n_envs)
+    recent = deque(maxlen=window)
+    start = time.perf_counter()
+    obs, _ = envs.reset(seed=seed)
+    try:
+        while run.env_steps < max_steps:
+            actions = learner.act(rows, obs, True)
+            next_obs, rewards, terminated, truncated, info = envs.step(actions)
+            done = terminated | truncated
+            # An ended row's next_obs is already the next episode's first observation.
+            final_obs = next_obs.copy()
+            if done.any():
+                final_obs[done] = np.stack(info['final_obs'][done])
+            learner.learn(Transitions(rows, obs, actions, rewards, final_obs, terminated,
+                                      truncated))
+            run.env_steps += n_envs
+            episode_return += rewards
+            if done.any():
+                for row in np.flatnonzero(done).tolist():
+                    run.returns.append(float(episode_return[row]))
+                    run.episode_ends.append(run.env_steps)
+                    recent.append(episode_return[row])
+                    episode_return[row] = 0.0
+                learner.end_episodes(rows[done])
+                if target is not None and len(recent) == window \
+                        and np.mean(recent) >= target:
+                    run.solved = True
+                    break
+            obs = next_obs
+            if progress is not None and run.env_steps % progress_every < n_envs:
+                run.seconds = time.perf_counter() - start
+                progress(run)
+    finally:
+        envs.close()
+    run.seconds = time.perf_counter() - start
+    return run
+
+
+def evaluate(learner, env_id: str, episodes: int, seed: int) -> list[float]:
+    """Returns of ``episodes`` greedy episodes (mean action, argmax), one env, seeds
+    ``seed``, ``seed + 1``, ..."""
+    env = gym.make(env_id)
+    returns = []
+    try:
+        for episode in range(episodes):
+            obs, _ = env.reset(seed=seed + episode)
+            total, done = 0.0, False
+            while not done:
+                action = learner.act(np.zeros(1, np.int64), obs[None, :], False)[0]
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total += float(reward)
+                done = terminated or truncated
+            returns.append(total)
+    finally:
+        env.close()
+    return returns

@@ -1,0 +1,129 @@
+"""Trains the deep learners in one process to Gymnasium's reward thresholds, seed by seed.
+
+    scripts/ros_env.sh python -m rl_experiments.deep_rl_study --env CartPole-v1 --algorithm dqn --seeds 0 1 2 3 4
+    scripts/ros_env.sh python -m rl_experiments.deep_rl_study --env Pendulum-v1 --algorithm ppo --seeds 0 --set n_epochs=20
+
+Each run uses this module's preset for (algorithm, env) -- its N envs, its budget of
+transitions and its learner parameters -- with ``--set name=value`` changes on top, and stops
+as soon as the mean return of the last 100 training episodes reaches the target (default: the
+env spec's reward threshold, or ``TARGETS``). One row per seed: whether it got there, the
+episodes and transitions (env steps over all N envs) it took, its wall-clock seconds, that
+mean, the mean of 100 greedy evaluation episodes afterwards, and the machine's 1-minute load
+average at the start and end of the run; then the median and worst seed of those that got
+there.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import statistics
+import sys
+
+import gymnasium as gym
+
+from rl_experiments.deep_in_process import LEARNERS, evaluate, train
+
+# Reward targets where the env spec has no threshold (Pendulum's is the issue's figure).
+TARGETS = {'Pendulum-v1': -200.0}
+
+# (algorithm, env) -> N envs, transitions budget, learner parameters. Starting points: the RL
+# Baselines3 Zoo's tuned hyperparameters for the same env, with smaller networks.
+PRESETS = {
+    ('dqn', 'CartPole-v1'): (1, 100_000, dict(
+        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
+        discount=0.99, target_update_every=128, train_every=256, gradient_steps=128,
+        exploration_steps=16_000, epsilon_min=0.04, hidden_units=64)),
+    ('ppo', 'CartPole-v1'): (8, 200_000, dict(
+        n_steps=32, batch_size=256, gae_lambda=0.8, discount=0.98, n_epochs=20,
+        learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),
+    ('a2c', 'CartPole-v1'): (8, 500_000, dict(n_steps=5, learning_rate=7e-4,
+                                              entropy_coef=0.0)),
+    ('dqn', 'Acrobot-v1'): (1, 150_000, dict(
+        learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
+        discount=0.99, target_update_every=250, train_every=4, gradient_steps=4,
+        exploration_steps=12_000, epsilon_min=0.1, hidden_units=64)),
+    ('ppo', 'Acrobot-v1'): (16, 1_000_000, dict(
+        normalize_observations=True, n_steps=256, gae_lambda=0.94, discount=0.99,
+        n_epochs=4, entropy_coef=0.0)),
+    ('ppo', 'Pendulum-v1'): (4, 1_000_000, dict(
+        normalize_observations=True, n_steps=1024, gae_lambda=0.95, discount=0.9,
+        n_epochs=10, entropy_coef=0.0, learning_rate=1e-3, clip_range=0.2,
+        reward_scale=0.1)),
+}
+
+
+def parse_value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def show_progress(run) -> None:
+    mean = run.last_mean()
+    print(f'  seed {run.seed}: {run.env_steps:,} transitions, {len(run.returns)} episodes, '
+          f'last-100 mean {"-" if mean is None else f"{mean:.1f}"}, {run.seconds:.0f} s',
+          file=sys.stderr, flush=True)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--env', default='CartPole-v1')
+    parser.add_argument('--algorithm', default='ppo', choices=sorted(LEARNERS))
+    parser.add_argument('--seeds', type=int, nargs='+', default=[0])
+    parser.add_argument('--envs', type=int, help='N envs (default: the preset\'s)')
+    parser.add_argument('--max-steps', type=int, help='transitions budget (default: preset)')
+    parser.add_argument('--target', type=float, help='default: the env\'s reward threshold')
+    parser.add_argument('--progress', action='store_true',
+                        help='a line on stderr every 10,000 transitions')
+    parser.add_argument('--set', nargs='*', default=[], metavar='NAME=VALUE',
+                        help='learner parameters over the preset')
+    args = parser.parse_args(argv)
+    n_envs, max_steps, preset = PRESETS.get((args.algorithm, args.env), (1, 100_000, {}))
+    n_envs = args.envs or n_envs
+    max_steps = args.max_steps or max_steps
+    changes = dict(preset)
+    for item in args.set:
+        name, _, value = item.partition('=')
+        changes[name] = parse_value(value)
+    config_cls = LEARNERS[args.algorithm][0]
+    unknown = set(changes) - {f.name for f in dataclasses.fields(config_cls)}
+    if unknown:
+        parser.error(f'{args.algorithm} has no parameters {sorted(unknown)}')
+    config = config_cls(**changes)
+    target = args.target
+    if target is None:
+        target = TARGETS.get(args.env, gym.spec(args.env).reward_threshold)
+    print(f'{args.algorithm} on {args.env}, N = {n_envs}, budget {max_steps:,} transitions, '
+          f'target {target:g} (mean of the last 100 training episodes)')
+    print(f'parameters: {json.dumps(changes, sort_keys=True)}')
+    print('| seed | solved | episodes | env steps | wall s | last-100 mean | greedy mean '
+          '(100) | load 1-min start/end |')
+    print('|---|---|---|---|---|---|---|---|', flush=True)
+    solved = []
+    for seed in args.seeds:
+        load_start = os.getloadavg()[0]
+        run = train(args.env, args.algorithm, config, seed, n_envs, max_steps, target,
+                    progress=show_progress if args.progress else None)
+        load_end = os.getloadavg()[0]
+        greedy = evaluate(run.learner, args.env, 100, seed=10_000 + seed)
+        mean = run.last_mean()
+        print(f'| {seed} | {"yes" if run.solved else "no"} | {len(run.returns)} | '
+              f'{run.env_steps:,} | {run.seconds:.1f} | '
+              f'{"-" if mean is None else f"{mean:.1f}"} | {statistics.mean(greedy):.1f} | '
+              f'{load_start:.2f} / {load_end:.2f} |', flush=True)
+        if run.solved:
+            solved.append(run)
+    if solved:
+        for label, key in (('episodes', lambda r: len(r.returns)),
+                           ('env steps', lambda r: r.env_steps),
+                           ('wall s', lambda r: r.seconds)):
+            values = [key(r) for r in solved]
+            print(f'{label}: median {statistics.median(values):,.1f}, worst {max(values):,.1f}')
+    print(f'solved {len(solved)} of {len(args.seeds)} seeds')
+
+
+if __name__ == '__main__':
+    main()
