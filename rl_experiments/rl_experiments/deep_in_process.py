@@ -20,16 +20,19 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from rl_agent_node.blas import limit_blas_threads
 from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
+from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 
-LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C)}
+LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C),
+            'td3': (TD3Config, TD3)}
 
 
 def make_learner(name: str, config, observation_space, action_space, seed: int):
-    """The learner ``name`` for these Gymnasium spaces (a Box observation; a Discrete action,
-    or for ``ppo`` / ``a2c`` also a Box one)."""
+    """The learner ``name`` for these Gymnasium spaces (a Box observation; a Discrete action
+    for ``dqn``, a Box one for ``td3``, either for ``ppo`` / ``a2c``)."""
     if not isinstance(observation_space, gym.spaces.Box):
         raise ValueError(f'{name} needs a Box observation, the env has {observation_space}')
     obs_size = int(np.prod(observation_space.shape))
@@ -63,6 +66,7 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
           max_steps: int = 100_000, target: float | None = None, window: int = 100,
           progress=None, progress_every: int = 10_000) -> TrainingRun:
     """``progress(run)``, if given, is called every ``progress_every`` transitions."""
+    limit_blas_threads(1)
     envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
                         vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
     learner = make_learner(algorithm, config, envs.single_observation_space,

@@ -44,13 +44,16 @@ PRESETS = {
         learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
         discount=0.99, target_update_every=250, train_every=4, gradient_steps=4,
         exploration_steps=12_000, epsilon_min=0.1, hidden_units=64)),
-    ('ppo', 'Acrobot-v1'): (16, 1_000_000, dict(
-        normalize_observations=True, n_steps=256, gae_lambda=0.94, discount=0.99,
-        n_epochs=4, entropy_coef=0.0)),
+    ('ppo', 'Acrobot-v1'): (8, 500_000, dict(
+        normalize_observations=True, n_steps=256, batch_size=256, gae_lambda=0.94,
+        discount=0.99, n_epochs=4, entropy_coef=0.0)),
     ('ppo', 'Pendulum-v1'): (4, 1_000_000, dict(
         normalize_observations=True, n_steps=1024, gae_lambda=0.95, discount=0.9,
         n_epochs=10, entropy_coef=0.0, learning_rate=1e-3, clip_range=0.2,
         reward_scale=0.1)),
+    ('td3', 'Pendulum-v1'): (1, 60_000, dict(
+        discount=0.98, buffer_size=200_000, learning_starts=10_000, action_noise=0.1,
+        learning_rate=1e-3, hidden_units=64)),
 }
 
 

@@ -15,6 +15,7 @@ def preset_run(algorithm, env_id, seed, max_steps=None):
                  max_steps or budget, THRESHOLD)
 
 
+@pytest.mark.learning
 @pytest.mark.parametrize('algorithm', ['dqn', 'ppo'])
 def test_cartpole_reaches_the_reward_threshold(algorithm):
     run = preset_run(algorithm, 'CartPole-v1', seed=0)
