@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import ctypes
 
-import numpy as np  # noqa: F401  (loads the BLAS this adjusts)
 
 _SETTERS = ('scipy_openblas_set_num_threads64_', 'scipy_openblas_set_num_threads',
             'openblas_set_num_threads64_', 'openblas_set_num_threads')

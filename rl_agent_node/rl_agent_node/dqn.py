@@ -24,10 +24,10 @@ import numpy as np
 
 from rl_agent_node.actor_critic import clip_by_global_norm
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
-from rl_agent_node.mlp import ACTIVATIONS, MLP, Adam, RunningMeanStd, check_shapes
+from rl_agent_node.mlp import (
+    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, check_shapes, restore_normalizer)
 from rl_agent_node.replay import ReplayBuffer, rounds_due
 from rl_agent_node.selection import epsilon_greedy
-from rl_core import checkpoint
 from rl_core.config import ConfigError, ValidatedConfig, param
 
 KIND = 'dqn'
@@ -75,13 +75,11 @@ class DQNConfig(ValidatedConfig):
                                              f'{self.epsilon}')
 
 
-class DQN:
+class DQN(DeepLearner):
     """The agent interface of ``algorithm.py`` over observation vectors: ``act(rows,
     observations (n, obs_size), explore)``, ``learn(batch)`` with ``batch.states`` and
     ``batch.next_states`` (n, obs_size) arrays."""
 
-    needs_model = False
-    per_row = False
     kind = KIND
 
     def __init__(self, config: DQNConfig, obs_size: int, n_actions: int,
@@ -184,16 +182,6 @@ class DQN:
                        * c.gradient_steps):
             self.gradient_step()
 
-    def end_episodes(self, rows) -> None:
-        self.episodes += int(np.asarray(rows).shape[0])
-
-    def table(self) -> np.ndarray:
-        """No table over a continuous observation: an empty (0, actions) snapshot."""
-        return np.zeros((0, self.n_actions))
-
-    def counts(self):
-        return None
-
     # --- persistence: rl_core.checkpoint (format version, atomic, no pickle) ------------------
 
     def state_dict(self) -> dict:
@@ -212,8 +200,7 @@ class DQN:
 
     def load_state_dict(self, state: dict) -> None:
         """Restores :meth:`state_dict`; ValueError naming what does not fit (nothing changes)."""
-        if state.get('algorithm') != self.kind:
-            raise ValueError(f'a {state.get("algorithm")} state, not {self.kind}')
+        self.check_kind(state)
         sizes = [int(v) for v in state['sizes']]
         if sizes != [self.obs_size, self.n_actions]:
             raise ValueError(f'saved for {sizes[0]} observations x {sizes[1]} actions, this '
@@ -224,12 +211,7 @@ class DQN:
         moments = check_shapes(state, 'adam.', {k: v.shape
                                                 for k, v in self.optimizer.state.items()})
         self.replay.check_state(state)
-        if (self.normalizer is None) != ('obs_norm.mean' not in state):
-            raise ValueError('normalize_observations differs from the saved run')
-        normalizer = None
-        if self.normalizer is not None:
-            normalizer = RunningMeanStd((self.obs_size,))
-            normalizer.load_state_dict(state, 'obs_norm.')
+        normalizer = restore_normalizer(self.normalizer, state)
         restore_generator(self.rng, state['rng'])
         self.normalizer = normalizer
         self.params, self.target = params, target
@@ -240,11 +222,3 @@ class DQN:
         self.updates = int(state['updates'])
         self.episodes = int(state['episodes'])
 
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.kind, self.state_dict())
-
-    def load(self, path: str) -> None:
-        try:
-            self.load_state_dict(checkpoint.load(path, self.kind))
-        except (KeyError, ValueError) as exc:
-            raise checkpoint.CheckpointError(f'{path}: {exc}') from None

@@ -1,5 +1,6 @@
-"""The dense networks of the deep learners (``dqn``, ``ppo``, ``a2c``) in numpy: a multilayer
-perceptron with its exact backward pass, Adam, and a running observation normaliser.
+"""The dense networks of the deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``) in numpy: a
+multilayer perceptron with its exact backward pass, Adam, a running observation normaliser,
+and the base class of the learners (what they share of the algorithm interface).
 
 A one-hot input times a weight matrix is a row lookup (``one_hot_layers.py``); a real-valued
 observation vector goes through the same affine map as a matrix product, so these layers are
@@ -13,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from rl_core import checkpoint
 
 ACTIVATIONS = ('tanh', 'relu')
 
@@ -174,3 +177,55 @@ def check_shapes(saved: dict, prefix: str, shapes: dict[str, tuple[int, ...]]) -
                              f'needs {tuple(shape)}')
         arrays[name] = array.copy()
     return arrays
+
+
+def restore_normalizer(normalizer: RunningMeanStd | None, state: dict,
+                       prefix: str = 'obs_norm.') -> RunningMeanStd | None:
+    """A fresh normaliser with the saved statistics (None without one); ValueError when the
+    saved run normalised and this one does not, or the other way round."""
+    if (normalizer is None) != (f'{prefix}mean' not in state):
+        raise ValueError('normalize_observations differs from the saved run')
+    if normalizer is None:
+        return None
+    restored = RunningMeanStd(normalizer.mean.shape, normalizer.clip)
+    restored.load_state_dict(state, prefix)
+    return restored
+
+
+class DeepLearner:
+    """What the deep learners share of the ``algorithm.Algorithm`` interface: one shared
+    learner over every row, no table (the observation is continuous), checkpoints of
+    :meth:`state_dict` through ``rl_core.checkpoint`` under the learner's ``kind``."""
+
+    needs_model = False
+    per_row = False
+    kind = ''
+
+    @property
+    def epsilon(self):
+        return None
+
+    def end_episodes(self, rows) -> None:
+        self.episodes += int(np.asarray(rows).shape[0])
+
+    def table(self) -> np.ndarray:
+        """No table over a continuous observation: an empty (0, actions) snapshot."""
+        return np.zeros((0, self.n_actions))
+
+    def counts(self):
+        return None
+
+    def check_kind(self, state: dict) -> None:
+        if state.get('algorithm') != self.kind:
+            raise ValueError(f'a {state.get("algorithm")} state, not {self.kind}')
+
+    def save(self, path: str) -> None:
+        checkpoint.save(path, self.kind, self.state_dict())
+
+    def load(self, path: str) -> None:
+        """Restores a saved learner; CheckpointError saying what does not fit, and this learner
+        stays as it was."""
+        try:
+            self.load_state_dict(checkpoint.load(path, self.kind))
+        except (KeyError, ValueError) as exc:
+            raise checkpoint.CheckpointError(f'{path}: {exc}') from None

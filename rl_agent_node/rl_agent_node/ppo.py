@@ -42,9 +42,9 @@ import numpy as np
 
 from rl_agent_node.actor_critic import clip_by_global_norm, log_softmax
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
-from rl_agent_node.mlp import ACTIVATIONS, MLP, Adam, RunningMeanStd, check_shapes
+from rl_agent_node.mlp import (
+    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, check_shapes, restore_normalizer)
 from rl_agent_node.selection import sample_categorical
-from rl_core import checkpoint
 from rl_core.config import ValidatedConfig, param
 
 LOG_2PI = float(np.log(2.0 * np.pi))
@@ -100,12 +100,10 @@ class A2CConfig(PPOConfig):
                                               'mean 0 and standard deviation 1.')
 
 
-class PPO:
+class PPO(DeepLearner):
     """The agent interface of ``algorithm.py`` over observation vectors. ``actions``: an int
     (``Discrete(n)``) or a pair (low, high) of arrays (``Box``)."""
 
-    needs_model = False
-    per_row = False
     kind = 'ppo'
 
     def __init__(self, config: PPOConfig, obs_size: int, actions,
@@ -216,10 +214,6 @@ class PPO:
 
     # --- the agent interface ------------------------------------------------------------------
 
-    @property
-    def epsilon(self):
-        return None
-
     def act(self, rows, states, explore: bool = True) -> np.ndarray:
         """Sampled actions (``explore``) or the most likely ones; Box actions within bounds."""
         out = self.policy.forward(self.params, self._inputs(states))[0]
@@ -301,16 +295,6 @@ class PPO:
                 stats.append(dict(info, loss=loss, gradient_norm=norm))
         self.last_stats = {key: float(np.mean([s[key] for s in stats])) for key in stats[0]}
 
-    def end_episodes(self, rows) -> None:
-        self.episodes += int(np.asarray(rows).shape[0])
-
-    def table(self) -> np.ndarray:
-        """No table over a continuous observation: an empty (0, actions) snapshot."""
-        return np.zeros((0, self.n_actions))
-
-    def counts(self):
-        return None
-
     # --- persistence: rl_core.checkpoint (format version, atomic, no pickle) ------------------
     # Saved between updates: a rollout in progress is not kept (a resumed run starts afresh).
 
@@ -328,8 +312,7 @@ class PPO:
 
     def load_state_dict(self, state: dict) -> None:
         """Restores :meth:`state_dict`; ValueError naming what does not fit (nothing changes)."""
-        if state.get('algorithm') != self.kind:
-            raise ValueError(f'a {state.get("algorithm")} state, not {self.kind}')
+        self.check_kind(state)
         sizes = [int(v) for v in state['sizes']]
         if sizes != [self.obs_size, self.n_actions] \
                 or bool(state['continuous']) != self.continuous:
@@ -340,12 +323,7 @@ class PPO:
         params = check_shapes(state, 'param.', {k: v.shape for k, v in self.params.items()})
         moments = check_shapes(state, 'adam.', {k: v.shape
                                                 for k, v in self.optimizer.state.items()})
-        if (self.normalizer is None) != ('obs_norm.mean' not in state):
-            raise ValueError('normalize_observations differs from the saved run')
-        normalizer = None
-        if self.normalizer is not None:
-            normalizer = RunningMeanStd((self.obs_size,))
-            normalizer.load_state_dict(state, 'obs_norm.')
+        normalizer = restore_normalizer(self.normalizer, state)
         restore_generator(self.rng, state['rng'])
         self.normalizer = normalizer
         self.params = params
@@ -356,14 +334,6 @@ class PPO:
         self.episodes = int(state['episodes'])
         self._rollout, self._rollout_size, self._last_sample = [], 0, {}
 
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.kind, self.state_dict())
-
-    def load(self, path: str) -> None:
-        try:
-            self.load_state_dict(checkpoint.load(path, self.kind))
-        except (KeyError, ValueError) as exc:
-            raise checkpoint.CheckpointError(f'{path}: {exc}') from None
 
 
 class A2C(PPO):

@@ -21,9 +21,8 @@ import numpy as np
 
 from rl_agent_node.actor_critic import clip_by_global_norm
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
-from rl_agent_node.mlp import ACTIVATIONS, MLP, Adam, check_shapes
+from rl_agent_node.mlp import ACTIVATIONS, MLP, Adam, DeepLearner, check_shapes
 from rl_agent_node.replay import ReplayBuffer, rounds_due
-from rl_core import checkpoint
 from rl_core.config import ValidatedConfig, param
 
 KIND = 'td3'
@@ -59,12 +58,10 @@ class TD3Config(ValidatedConfig):
                                       'clip.', low=0.0, high=1e6)
 
 
-class TD3:
+class TD3(DeepLearner):
     """The agent interface of ``algorithm.py``; ``actions`` a pair (low, high) of finite
     bounds."""
 
-    needs_model = False
-    per_row = False
     kind = KIND
 
     def __init__(self, config: TD3Config, obs_size: int, actions,
@@ -162,10 +159,6 @@ class TD3:
 
     # --- the agent interface ------------------------------------------------------------------
 
-    @property
-    def epsilon(self):
-        return None
-
     def act(self, rows, states, explore: bool = True) -> np.ndarray:
         x = np.asarray(states, dtype=np.float64).reshape(-1, self.obs_size)
         if explore and self.transitions < self.config.learning_starts:
@@ -191,15 +184,6 @@ class TD3:
                        * c.gradient_steps):
             self.gradient_step()
 
-    def end_episodes(self, rows) -> None:
-        self.episodes += int(np.asarray(rows).shape[0])
-
-    def table(self) -> np.ndarray:
-        return np.zeros((0, self.n_actions))
-
-    def counts(self):
-        return None
-
     # --- persistence: rl_core.checkpoint (format version, atomic, no pickle) ------------------
 
     def state_dict(self) -> dict:
@@ -217,8 +201,7 @@ class TD3:
         return state
 
     def load_state_dict(self, state: dict) -> None:
-        if state.get('algorithm') != self.kind:
-            raise ValueError(f'a {state.get("algorithm")} state, not {self.kind}')
+        self.check_kind(state)
         sizes = [int(v) for v in state['sizes']]
         if sizes != [self.obs_size, self.n_actions]:
             raise ValueError(f'saved for {sizes[0]} observations x {sizes[1]} action '
@@ -243,11 +226,3 @@ class TD3:
         self.updates = int(state['updates'])
         self.episodes = int(state['episodes'])
 
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.kind, self.state_dict())
-
-    def load(self, path: str) -> None:
-        try:
-            self.load_state_dict(checkpoint.load(path, self.kind))
-        except (KeyError, ValueError) as exc:
-            raise checkpoint.CheckpointError(f'{path}: {exc}') from None
