@@ -133,6 +133,7 @@ class PPO(DeepLearner):
             else None
         self._rollout: list[tuple] = []     # (rows, states, actions, rewards, next, term, trunc)
         self._rollout_size = 0
+        self._rollout_rows: set[int] = set()
         self._last_sample: dict[int, np.ndarray] = {}   # a Box row's unclipped last action
         self.transitions = 0
         self.updates = 0            # gradient steps
@@ -241,9 +242,9 @@ class PPO(DeepLearner):
                               np.asarray(batch.terminated, bool),
                               np.asarray(batch.truncated, bool)))
         self._rollout_size += rows.size
+        self._rollout_rows.update(rows.tolist())
         self.transitions += rows.size
-        distinct = len({row for step in self._rollout for row in step[0].tolist()})
-        if self._rollout_size >= self.config.n_steps * distinct:
+        if self._rollout_size >= self.config.n_steps * len(self._rollout_rows):
             self.update()
 
     def advantages(self, rows, rewards, values, next_values, terminated, truncated):
@@ -265,7 +266,7 @@ class PPO(DeepLearner):
         c = self.config
         rows, states, actions, rewards, next_states, terminated, truncated = (
             np.concatenate(column) for column in zip(*self._rollout))
-        self._rollout, self._rollout_size = [], 0
+        self._rollout, self._rollout_size, self._rollout_rows = [], 0, set()
         if self.normalizer is not None:
             self.normalizer.update(states)
         x = self._inputs(states)
@@ -332,7 +333,8 @@ class PPO(DeepLearner):
         self.transitions = int(state['transitions'])
         self.updates = int(state['updates'])
         self.episodes = int(state['episodes'])
-        self._rollout, self._rollout_size, self._last_sample = [], 0, {}
+        self._rollout, self._rollout_size, self._rollout_rows = [], 0, set()
+        self._last_sample = {}
 
 
 

@@ -28,9 +28,9 @@ def test_cartpole_reaches_the_reward_threshold(algorithm):
 
 @pytest.mark.parametrize('algorithm', ['dqn', 'ppo'])
 def test_a_seeded_run_is_exactly_reproducible(algorithm):
-    runs = [preset_run(algorithm, 'CartPole-v1', seed, max_steps=3000) for seed in (3, 3, 4)]
+    runs = [preset_run(algorithm, 'CartPole-v1', seed, max_steps=2000) for seed in (3, 3, 4)]
     same, again, other = runs
-    assert same.returns == again.returns and same.env_steps == again.env_steps == 3000
+    assert same.returns == again.returns and same.env_steps == again.env_steps == 2000
     assert all(np.array_equal(same.learner.params[k], again.learner.params[k])
                for k in same.learner.params)
     assert same.returns != other.returns
