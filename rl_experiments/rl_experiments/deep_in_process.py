@@ -1,5 +1,5 @@
-"""The deep learners (``dqn``, ``ppo``, ``a2c``) trained in one process over a Gymnasium
-vector env, CleanRL style: one loop, read top to bottom.
+"""The deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``) trained in one process over a
+Gymnasium vector env, CleanRL style: one loop, read top to bottom.
 
 Env row i is reset once with ``seed + i`` and then auto-resets in the same step (Gymnasium's
 SAME_STEP mode), so each transition's next state is the final observation of an episode that
