@@ -295,7 +295,8 @@ def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_pa
     assert info.returncode == 0, info.stderr
     assert f'{ns}/action' in info.stdout
     out = tmp_path / 'analysis'
-    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', recording.bag_dir,
-                               '-o', str(out)], capture_output=True, text=True, timeout=300)
+    analysis = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze',
+                               recording.bag_dir, '-o', str(out)],
+                              capture_output=True, text=True, timeout=300)
     assert analysis.returncode == 0, analysis.stderr
     assert f'{ended}' in analysis.stdout, analysis.stdout
