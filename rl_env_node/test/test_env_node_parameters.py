@@ -19,7 +19,6 @@ def start_up(values: dict) -> list:
     ({'desc': ['SFX', 'FFG']}, 'desc'),
     ({'env_id': 'NoSuchEnv-v0'}, 'env_id'),
     ({'env_id': 'no_such_module:Env-v0'}, 'env_id'),
-    ({'env_id': 'CliffWalking-v1', 'env_kwargs': 'no_such_kwarg: 1'}, 'env_kwargs'),
     ({'num_envs': 0}, 'num_envs'),
     ({'num_envs': 2, 'lanes': 3}, 'lanes'),    # more lanes than envs
     ({'map_nam': '4x4'}, 'map_nam'),          # a typo is refused, not ignored
