@@ -7,7 +7,7 @@ ARGS ?=
 # A3C learner and asynchronous workers (rl_bringup.a3c_demo).
 DEMO ?= frozenlake
 
-.PHONY: setup demo test test-fast bench bandits info analyze play clean
+.PHONY: setup demo test test-fast test-learning bench bandits info analyze play clean
 
 setup:
 	@scripts/setup.sh
@@ -30,13 +30,18 @@ TEST_WORKERS ?= 3
 # one worker.
 PARALLEL = $(if $(filter-out 0 1,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder)
 
-## test: every test (pure, multi-process, ros2-run layout, several hosts), on parallel workers
+## test: every test (pure, multi-process, ros2-run layout, several hosts), on parallel workers,
+##       but the deep learners' reward-threshold runs (test-learning)
 test: setup
-	@$(ROS) python -m pytest $(PARALLEL) $(ARGS)
+	@$(ROS) python -m pytest -m "not learning" $(PARALLEL) $(ARGS)
 
 ## test-fast: the pure tier (the packages' own tests: no ROS graph)
 test-fast: setup
-	@$(ROS) python -m pytest -m "not graph" $(PARALLEL) $(ARGS)
+	@$(ROS) python -m pytest -m "not graph and not learning" $(PARALLEL) $(ARGS)
+
+## test-learning: the deep learners trained to Gymnasium's reward thresholds in one process
+test-learning: setup
+	@$(ROS) python -m pytest -m learning $(ARGS)
 
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium,
 ##        then the list verbs' seconds with the graph daemon warm and cold (bench/graph_verbs.py)
