@@ -26,6 +26,9 @@ from rl_runtime.launching import Launch, resolve_executable
 from rl_tools import daemon
 from rl_tools.graph import MIN_WAIT
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import performance_page  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROS2 = os.path.join(ROOT, 'scripts', 'ros2')
 VERBS = (('topic', 'list'), ('node', 'list'), ('service', 'list'), ('param', 'list'))
@@ -55,12 +58,14 @@ def main(argv=None) -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--repeats', type=int, default=3, help='calls per figure (the median)')
     p.add_argument('--out', default=os.path.join(ROOT, 'results', 'bench.json'))
+    p.add_argument('--doc', default=os.path.join(ROOT, performance_page.PAGE),
+                   help="the page its table is added to ('' to leave it)")
     args = p.parse_args(argv)
     env = isolated_environment(dict(os.environ, ROS_DOMAIN_ID=str(
         os.environ.get('ROS_DOMAIN_ID') or 170 + os.getpid() % 30)))
     domain = int(env['ROS_DOMAIN_ID'])
     load_before = os.getloadavg()
-    table = {}
+    table, lines = {}, []
     with tempfile.TemporaryDirectory() as logs, Launch(logs, env) as launch:
         launch.node('rl_env_node', 'env_node', namespace='/bench')
         launch.node('rl_agent_node', 'agent_node', namespace='/bench')
@@ -81,9 +86,10 @@ def main(argv=None) -> int:
                 row = table[f'{tool} {verb}'] = {
                     'cold_s': statistics.median(cold), 'warm_s': statistics.median(warm),
                     'warm_installed_s': statistics.median(installed)}
-                print(f'{tool + " " + verb:13} cold {row["cold_s"]:6.2f} s   warm '
-                      f'{row["warm_s"]:6.2f} s   warm, installed executable '
-                      f'{row["warm_installed_s"]:6.2f} s', flush=True)
+                lines.append(f'{tool + " " + verb:13} cold {row["cold_s"]:6.2f} s   warm '
+                             f'{row["warm_s"]:6.2f} s   warm, installed executable '
+                             f'{row["warm_installed_s"]:6.2f} s')
+                print(lines[-1], flush=True)
         finally:
             daemon.stop(domain)
     out = {}
@@ -97,7 +103,11 @@ def main(argv=None) -> int:
     with open(args.out + '.tmp', 'w') as f:
         json.dump(out, f, indent=1)
     os.replace(args.out + '.tmp', args.out)
-    print(f'load average before {load_before[0]:.1f}, after {os.getloadavg()[0]:.1f}')
+    lines.append(f'load average before {load_before[0]:.1f}, after {os.getloadavg()[0]:.1f}')
+    print(lines[-1])
+    if args.doc:
+        performance_page.add_section('The list verbs, graph daemon cold and warm '
+                                     '(bench/graph_verbs.py)', '\n'.join(lines), args.doc)
     return 0
 
 

@@ -17,6 +17,8 @@ left as ``bench/lockstep.py`` wrote it). Nothing is asserted.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import sys
@@ -33,6 +35,7 @@ from rl_runtime.launching import Launch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import lockstep  # noqa: E402 - bench/lockstep.py: the agent node's lock-step run
+import performance_page  # noqa: E402
 
 BLOCK = 1000    # random actions drawn ahead, reused cyclically
 
@@ -80,6 +83,8 @@ def main(argv=None) -> int:
     p.add_argument('--sizes', default='1,64,256', help='envs per step')
     p.add_argument('--quick', action='store_true', help='one round of 2-second measurements')
     p.add_argument('--out', default=os.path.join('results', 'bench.json'))
+    p.add_argument('--doc', default=performance_page.PAGE,
+                   help="the page its table is added to ('' to leave it)")
     args = p.parse_args(argv)
     if args.quick:
         args.seconds, args.repeats = 2.0, 1
@@ -130,7 +135,13 @@ def main(argv=None) -> int:
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, 'w', encoding='utf-8') as f:
         json.dump(results, f, indent=1, default=float)
-    print_table(out, sizes)
+    table = io.StringIO()
+    with contextlib.redirect_stdout(table):
+        print_table(out, sizes)
+    print(table.getvalue(), end='')
+    if args.doc:
+        performance_page.add_section('The Gymnasium client (bench/gym_client.py)',
+                                     table.getvalue(), args.doc)
     return 0
 
 
