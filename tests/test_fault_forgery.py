@@ -13,10 +13,9 @@ import re
 import time
 
 import numpy as np
-from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, EPISODES, agent_parameters,
+from fault_suite import (AGENT_STATUS, CONVERGED, ENV_STATUS, agent_parameters,
                          exact_value, report, rogue_figure, rogue_hook, stop_rogue, train,
                          undisturbed_q_table, wait_log)
-from ros_harness import in_process_q_table
 from std_msgs.msg import String
 
 from rl_agent_node.agent_node import DESCRIPTION_GRACE, RESUBSCRIBE_PERIOD
@@ -124,14 +123,11 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
         players.append(player(run_harness, *args))
         assert wait_log(players[-1], 'playing', monitor), players[-1].log()
 
-    # One env, as the recorded runs have: with 16 envs the Q-table differed from the
-    # undisturbed run's in two of three runs under load, a lead not yet followed up.
     monitor, _ = train(run_harness, '/live', seed,
                        before_nodes=lambda m: start_player(m, bag, '/recorded', '/live',
                                                            'player_v2'),
                        before_start=lambda m: start_player(m, SAMPLE, '/sample', '/live',
-                                                           'player_v1'),
-                       env_parameters={'num_envs': 1})
+                                                           'player_v1'))
     # Both players' descriptions reached the agent and were refused (two runs named).
     monitor.spin_until(lambda: len(set(REFUSED_RUN.findall(agent_log(run_harness)))) >= 2, 10)
     for proc in players:
@@ -140,14 +136,16 @@ def test_replayed_bags_are_foreign_to_the_live_run(run_harness, tmp_path):
     exact = exact_value(q)
     agent_foreign = monitor.counter(AGENT_STATUS, 'rejected_foreign')
     env_foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
+    # (a republish after a loss is the same message: the run stays the undisturbed one)
     report('replayed_bags', agent_rejected_foreign=agent_foreign,
-           env_rejected_foreign=env_foreign, exact_greedy=exact)
+           env_rejected_foreign=env_foreign, agent_lost=monitor.counter(AGENT_STATUS, 'lost'),
+           republished=monitor.counter(ENV_STATUS, 'republished'), exact_greedy=exact)
     log = agent_log(run_harness)
     assert 'env restarted' not in log
     assert len(set(REFUSED_RUN.findall(log))) == 2, log   # each bag's run, refused
     assert 'a replayed bag' in log
     assert agent_foreign > 100 and env_foreign > 100  # the bags' states and actions
-    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert np.array_equal(q, undisturbed_q_table(seed))
     assert exact >= CONVERGED
 
 

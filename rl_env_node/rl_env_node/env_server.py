@@ -104,6 +104,11 @@ class EnvServer:
         # again, or a lost final reward would lose the episode's last transition for good.
         self.final_pending = np.zeros(n, dtype=bool)
         self.final_observation = np.zeros(n, dtype=np.float64)
+        # Where each env's awaited row (and an ended episode's final row) sits in the message
+        # that last carried it, by its batch number: a republish keeps that order.
+        self.sent_in = np.zeros(n, dtype=np.int64)
+        self.slot = np.zeros(n, dtype=np.int64)
+        self.final_slot = np.zeros(n, dtype=np.int64)
         self.awaiting = np.zeros(n, dtype=bool)
         self.published_at = np.zeros(n)
         self.attempts = np.zeros(n, dtype=np.int64)
@@ -261,6 +266,7 @@ class EnvServer:
             state = StateBatch(rows, reward_batch.episode_id, reward_batch.step_id,
                                np.array([[float(final)]]), self.run_id, self.batch)
             started = None
+        self.sent_in[i], self.slot[i], self.final_slot[i] = self.batch, int(ended), 0
         self.awaiting[i] = True
         self.published_at[i] = self.clock()
         self.attempts[i] = 0
@@ -318,6 +324,7 @@ class EnvServer:
         else:
             restarted = None
             state_rows, observations, state_episode, state_step = rows, final, episode, step
+        self._placed(rows, rows[:0] if restarted is None else restarted)
         self.awaiting[rows] = True
         self.published_at[rows] = self.clock()
         self.attempts[rows] = 0
@@ -330,38 +337,54 @@ class EnvServer:
         """The awaited states of ``rows`` (and the rewards that led to those past step 0):
         rows past step 0 first, then the step-0 ones. Republished, a step-0 row whose previous
         episode ended at the env's last step brings that episode's final row and reward along,
-        as the message of that step had them (between the two)."""
+        as the message of that step had them, and every row keeps its place in the message it
+        repeats: the agent acts on a message's rows in their order (one exploration draw each),
+        so a repeat in another order would make a lost message change a seeded run."""
         stepped = rows[self.step_id[rows] > 0]
         fresh = rows[self.step_id[rows] == 0]
-        ordered = np.concatenate([stepped, fresh]) if stepped.size and fresh.size \
-            else (stepped if stepped.size else fresh)
-        self.batch += 1
-        self.awaiting[ordered] = True
-        self.published_at[ordered] = self.clock()
-        if republish:
-            self.attempts[ordered] += 1
-        else:
-            self.attempts[ordered] = 0
-        episode, step, observation = self.episode_id[ordered], self.step_id[ordered], \
-            self.observation[ordered]
         ended = fresh[self.final_pending[fresh]] if republish and fresh.size else fresh[:0]
-        if ended.size:
-            final_episode, final_step = self.applied_episode[ended], self.applied_step[ended] + 1
-            cut = stepped.shape[0]
-            stepped = np.concatenate([stepped, ended])
-            ordered = np.concatenate([ordered[:cut], ended, ordered[cut:]])
-            episode = np.concatenate([episode[:cut], final_episode, episode[cut:]])
-            step = np.concatenate([step[:cut], final_step, step[cut:]])
-            observation = np.concatenate([observation[:cut], self.final_observation[ended],
-                                          observation[cut:]])
+        self.batch += 1
+        awaited = np.concatenate([stepped, fresh])
+        self.awaiting[awaited] = True
+        self.published_at[awaited] = self.clock()
+        if republish:
+            self.attempts[awaited] += 1
+        else:
+            self.attempts[awaited] = 0
+        past = np.concatenate([stepped, ended])
+        past_episode = np.concatenate([self.episode_id[stepped], self.applied_episode[ended]])
+        past_step = np.concatenate([self.step_id[stepped], self.applied_step[ended] + 1])
+        past_observation = np.concatenate([self.observation[stepped],
+                                           self.final_observation[ended]])
+        if republish:
+            place = np.lexsort((np.concatenate([self.slot[stepped], self.final_slot[ended]]),
+                                self.sent_in[past]))
+            past, past_episode, past_step, past_observation = past[place], \
+                past_episode[place], past_step[place], past_observation[place]
+            fresh = fresh[np.lexsort((self.slot[fresh], self.sent_in[fresh]))]
+        else:
+            self._placed(past, fresh)
         reward = None
-        if stepped.size:
-            reward = RewardBatch(stepped, episode[:stepped.shape[0]], step[:stepped.shape[0]],
-                                 self.reward[stepped], self.terminated[stepped],
-                                 self.truncated[stepped], self.run_id, self.batch)
-        state = StateBatch(ordered, episode, step, observation[:, None], self.run_id,
-                           self.batch)
+        if past.size:
+            reward = RewardBatch(past, past_episode, past_step, self.reward[past],
+                                 self.terminated[past], self.truncated[past], self.run_id,
+                                 self.batch)
+        state = StateBatch(np.concatenate([past, fresh]),
+                           np.concatenate([past_episode, self.episode_id[fresh]]),
+                           np.concatenate([past_step, self.step_id[fresh]]),
+                           np.concatenate([past_observation, self.observation[fresh]])[:, None],
+                           self.run_id, self.batch)
         return StepOutput(state, reward, None, started)
+
+    def _placed(self, rows: np.ndarray, started: np.ndarray) -> None:
+        """Notes where message ``self.batch`` has each env's row: ``rows`` (past step 0; an
+        ended episode's final row), then ``started`` (step 0), for a republish to keep."""
+        n = rows.shape[0]
+        self.sent_in[rows] = self.sent_in[started] = self.batch
+        self.slot[rows] = np.arange(n)
+        ended = self.final_pending[rows] & (self.step_id[rows] == 0)
+        self.final_slot[rows[ended]] = np.flatnonzero(ended)
+        self.slot[started] = n + np.arange(started.shape[0])
 
     # --- recovery -----------------------------------------------------------------------
 

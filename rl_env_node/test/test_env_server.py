@@ -113,6 +113,24 @@ def test_republishing_waits_for_a_period_then_backs_off_and_never_beats_the_roun
     assert one(s.stalled()) is not None
 
 
+def test_a_republished_message_keeps_the_rows_order_of_the_one_it_repeats():
+    """The agent acts on a message's rows in their order (an exploration draw each): a repeat
+    in another order would make a lost message change a seeded run."""
+    clock = Clock()
+    s = server(n=4, clock=clock)
+    s.start()
+    for k, a in enumerate([1, 1, 2, 1, 2]):              # env 2 reaches the goal at step 6
+        act(s, [3, 2, 0, 1], 0, k, [0, a, 0, 0])
+    sent = one(s.on_action(make_action_batch([3, 2, 0, 1], 0, 5, [0, 2, 0, 0], RUN, 0, 1)))
+    assert sent.state.env_index.tolist() == [3, 2, 0, 1, 2]     # stepped, then env 2's first
+    clock.now += 1.0
+    again = one(s.stalled())
+    for field in ('env_index', 'episode_id', 'step_id', 'observation'):
+        assert getattr(again.state, field).tolist() == getattr(sent.state, field).tolist()
+    assert again.reward.env_index.tolist() == sent.reward.env_index.tolist()
+    assert again.reward.reward.tolist() == sent.reward.reward.tolist()
+
+
 def test_a_republished_first_state_brings_the_ended_episodes_final_row_and_reward_again():
     """A lost final reward must not lose the episode's last transition: until the next
     episode's step 0 is answered, its republish carries the final row and reward as well."""
@@ -124,14 +142,15 @@ def test_a_republished_first_state_brings_the_ended_episodes_final_row_and_rewar
     act(s, 1, 0, 6, 0)                                   # env 1 steps on; env 0 waits at 0
     clock.now += 1.0
     again = one(s.stalled())
-    assert again.state.env_index.tolist() == [1, 0, 0]   # stepped, final, first
+    # past step 0, then first: env 0's final row before env 1's (its message was earlier)
+    assert again.state.env_index.tolist() == [0, 1, 0]
     assert again.state.episode_id.tolist() == [0, 0, 1]
-    assert again.state.step_id.tolist() == [7, 6, 0]
-    assert again.state.observation[:, 0].tolist() == [0.0, 15.0, 0.0]
-    assert again.reward.env_index.tolist() == [1, 0]
-    assert again.reward.step_id.tolist() == [7, 6]
-    assert again.reward.reward.tolist() == [0.0, 1.0]
-    assert again.reward.terminated.tolist() == [False, True]
+    assert again.state.step_id.tolist() == [6, 7, 0]
+    assert again.state.observation[:, 0].tolist() == [15.0, 0.0, 0.0]
+    assert again.reward.env_index.tolist() == [0, 1]
+    assert again.reward.step_id.tolist() == [6, 7]
+    assert again.reward.reward.tolist() == [1.0, 0.0]
+    assert again.reward.terminated.tolist() == [True, False]
     assert s.awaiting.tolist() == [True, True]
     act(s, [0, 1], [1, 0], [0, 7], [1, 0])                # answered: the final row is done
     clock.now += 1.0

@@ -1,6 +1,7 @@
 """The lock-step protocol loses nothing to a lossy channel: with every message (reward, state,
-action) dropped at random and the env republishing what stalls, a seeded one-env run learns
-exactly what it learns without a loss, episode endings included."""
+action) dropped at random and the env republishing what stalls, a seeded run learns exactly
+what it learns without a loss, episode endings included, with one env or a batch of them (a
+republished message keeps the rows' order, which the agent's exploration draws follow)."""
 import numpy as np
 import pytest
 
@@ -42,18 +43,14 @@ def lossy_run(loss: float, seed: int, num_envs: int = 1):
     return agent.core.table().copy(), env.counters, agent.counters
 
 
+@pytest.mark.parametrize('num_envs', [1, 16])
 @pytest.mark.parametrize('seed', range(3))
-def test_a_lossy_channel_learns_exactly_what_a_lossless_one_learns(seed):
-    lossless, _, _ = lossy_run(0.0, seed)
-    lossy, counters, _ = lossy_run(0.2, seed)
-    assert counters['republished'] > 100
-    assert np.array_equal(lossy, lossless)
-
-
-def test_a_lossy_batch_learns_every_step_and_ends_every_episode_once():
-    """With 8 envs the losses reorder the rows' updates (not the same table), but every step
-    is learned once and every episode ends once: at most one step per env is in flight."""
-    _, env, agent = lossy_run(0.2, 0, num_envs=8)
+def test_a_lossy_channel_learns_exactly_what_a_lossless_one_learns(seed, num_envs):
+    lossless, _, _ = lossy_run(0.0, seed, num_envs)
+    lossy, env, agent = lossy_run(0.2, seed, num_envs)
     assert env['republished'] > 100
-    assert env['steps'] - 8 <= agent['transitions'] <= env['steps']
-    assert env['episodes'] - 8 <= agent['episodes'] <= env['episodes']
+    assert np.array_equal(lossy, lossless)
+    # every step learned once and every episode ended once: at most one step per env is in
+    # flight when training ends
+    assert env['steps'] - num_envs <= agent['transitions'] <= env['steps']
+    assert env['episodes'] - num_envs <= agent['episodes'] <= env['episodes']
