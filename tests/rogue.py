@@ -9,6 +9,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE copy-descriptions
     python tests/rogue.py NAMESPACE inject-actions
     python tests/rogue.py NAMESPACE eavesdrop
+    python tests/rogue.py NAMESPACE fuzz --count 1500 --gradients /a3c/a3c_gradients
 
 It reads the real env's run id from the latched description, as any node on the domain can,
 so its garbage passes the run check where the kind says so. On SIGINT / SIGTERM it prints one
@@ -29,10 +30,11 @@ import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
+from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 
 from rl_core.batches import make_action_batch, make_reward_batch, make_state_batch
-from rl_msgs_py import codec, contract
+from rl_msgs_py import a3c_codec, codec, contract
 
 # Rows of an oversized message by default: 5,000 rows of 4 int64 values, 160 kB, far above any
 # num_envs. (50,000 rows, 1.6 MB, are refused the same way, by their size alone,
@@ -123,10 +125,91 @@ def input_payloads(kinds, run_id: int, rng, oversized_rows: int = OVERSIZED_ROWS
     return states, rewards
 
 
+# The kinds of message the fuzzer mutates, each sent --count times.
+FUZZ_KINDS = ('description', 'model', 'state', 'reward', 'action', 'gradient',
+              'episode_stats')
+# Values a mutated description field takes: wrong types, out of range, huge.
+FUZZ_VALUES = (-1, 0, 1, 10**12, 2**63, -2**63, 1.5, float('nan'), 'x', 'a' * 5000, None, True,
+               [], [1, 2], {}, {'type': 'Box', 'shape': [3]}, {'type': 'Discrete', 'n': -3},
+               {'type': 'Discrete', 'n': 10**9}, {'n': 'x'}, [[0] * 50] * 50)
+# Integers written over a 4- or 8-byte window of a serialized message (lengths, sizes, ids).
+FUZZ_WORDS = (0, 1, 2**31 - 1, 2**32 - 1, 2**63 - 1, 2**64 - 1, 1000, 10**9)
+# Doubles written over an 8-byte slot (a value of a Float64MultiArray).
+FUZZ_DOUBLES = (float('nan'), float('inf'), -float('inf'), 1e300, -1e300, -1.0, 1e12, 0.5,
+                2.0**53, -0.0)
+
+
+def mutate_bytes(data: bytes, rng) -> bytes:
+    """One random mutation of a serialized message: bytes changed, a word or a double
+    written over, cut short, lengthened, or replaced by noise of about its size."""
+    b = bytearray(data)
+    how = rng.integers(6)
+    if how == 0 and b:
+        for i in rng.integers(0, len(b), rng.integers(1, 9)):
+            b[i] = rng.integers(256)
+    elif how == 1 and len(b) >= 8:
+        width = 4 if rng.random() < 0.5 else 8
+        at = int(rng.integers(0, len(b) - width + 1))
+        word = int(FUZZ_WORDS[rng.integers(len(FUZZ_WORDS))]) % 2**(8 * width)
+        b[at:at + width] = word.to_bytes(width, 'little')
+    elif how == 2 and len(b) >= 16:
+        at = int(rng.integers(0, (len(b) - 8) // 8 + 1)) * 8
+        b[at:at + 8] = np.float64(FUZZ_DOUBLES[rng.integers(len(FUZZ_DOUBLES))]).tobytes()
+    elif how == 3:
+        del b[int(rng.integers(0, len(b) + 1)):]
+    elif how == 4:
+        b += rng.bytes(int(rng.integers(1, 64)))
+    else:
+        return rng.bytes(int(rng.integers(0, len(b) + 16)))
+    return bytes(b)
+
+
+def mutate_description(description: dict, rng) -> bytes:
+    """A serialized String: the description with a field (or a space's field) given a wrong
+    value, removed or added, or its text cut or changed, or its CDR bytes mutated."""
+    body = json.loads(json.dumps(description))
+    how = rng.integers(4)
+    if how <= 1:
+        target = body
+        if how == 1:
+            space = body.get('observation_space' if rng.random() < 0.5 else 'action_space')
+            target = space if isinstance(space, dict) else body
+        keys = sorted(target) + ['junk']
+        key = keys[rng.integers(len(keys))]
+        if rng.random() < 0.15:
+            target.pop(key, None)
+        else:
+            target[key] = FUZZ_VALUES[rng.integers(len(FUZZ_VALUES))]
+        text = json.dumps(body)
+    else:
+        text = json.dumps(body)
+        if how == 2:
+            text = text[:int(rng.integers(0, len(text)))]
+        else:
+            chars = list(text)
+            for i in rng.integers(0, len(chars), rng.integers(1, 6)):
+                chars[i] = chr(int(rng.integers(32, 127)))
+            text = ''.join(chars)
+    data = serialize_message(String(data=text))
+    return mutate_bytes(data, rng) if rng.random() < 0.2 else data
+
+
+def fuzz_payloads(templates: dict, count: int, rng) -> dict:
+    """``count`` mutated serialized messages of each kind, from a valid message of each
+    (``templates``: kind -> bytes, the description as a dict)."""
+    out = {}
+    for kind in FUZZ_KINDS:
+        if kind == 'description':
+            out[kind] = [mutate_description(templates[kind], rng) for _ in range(count)]
+        else:
+            out[kind] = [mutate_bytes(templates[kind], rng) for _ in range(count)]
+    return out
+
+
 class Rogue:
 
-    def __init__(self, namespace: str):
-        self.node = rclpy.create_node('rogue', namespace=namespace)
+    def __init__(self, namespace: str, name: str = 'rogue'):
+        self.node = rclpy.create_node(name, namespace=namespace)
         self.description = None
         self.node.create_subscription(String, contract.TOPIC_DESCRIPTION, self.on_description,
                                       contract.LATCHED_QOS)
@@ -333,25 +416,92 @@ class Rogue:
         while True:
             spin_once(self.node, timeout_sec=0.1)
 
+    def fuzz(self, count: int, gradient_topic: str):
+        """Sends ``count`` mutated messages of every kind (FUZZ_KINDS) as fast as it can,
+        round robin: descriptions and models to the agent (as the node named like the env, so
+        the agent decodes them), states and rewards to the agent, actions to the env,
+        gradients to the learner (``gradient_topic``), episode statistics to whoever watches.
+        Each mutates a valid message of the run: the real description, the env's latched
+        model, the learner's current version and size. Then waits to be stopped."""
+        run_id = self.wait_description()
+        real = dict(self.description)
+        model, parameters = [], []
+        self.node.create_subscription(Float64MultiArray, contract.TOPIC_MODEL,
+                                      lambda data: model.append(data),
+                                      contract.LATCHED_READER_QOS, raw=True)
+        self.node.create_subscription(
+            Float64MultiArray, contract.qualified(gradient_topic.rsplit('/', 1)[0],
+                                                  contract.TOPIC_A3C_PARAMETERS),
+            lambda msg: parameters.append(a3c_codec.decode_parameters(msg)),
+            contract.LATCHED_QOS)
+        while not model or not parameters:
+            spin_once(self.node, timeout_sec=0.05)
+        learner = parameters[-1]
+        stats = np.array([[0, 3, 1.0, 7, 0.5, 0, 0.1], [1, 4, 0.0, 100, 0.25, 1, 0.0]])
+        templates = {
+            'description': real, 'model': model[0],
+            'state': codec.encode_state_raw(make_state_batch([0], 0, 1, [[0.0]], run_id, 0)),
+            'reward': codec.encode_reward_raw(make_reward_batch([0], 0, 1, [1.0], [True],
+                                                                [False], run_id, 0)),
+            'action': codec.encode_action_raw(make_action_batch([0], 0, 1, 0, run_id, 0, 7)),
+            'gradient': serialize_message(a3c_codec.encode_gradient(
+                learner.version, 5, 7, np.full(learner.vector.size, 0.01))),
+            'episode_stats': codec.encode_episode_stats_raw(stats)}
+        payloads = fuzz_payloads(templates, count, np.random.default_rng(25))
+        # Deep enough that a latched writer keeps every message until its readers have it
+        # (contract.LATCHED_QOS keeps one: the next would replace one not yet delivered).
+        latched = contract.LATCHED_QOS
+        latched = type(latched)(history=latched.history, depth=1000,
+                                reliability=latched.reliability, durability=latched.durability)
+        topics = {'description': (String, contract.TOPIC_DESCRIPTION, latched),
+                  'model': (Float64MultiArray, contract.TOPIC_MODEL, latched),
+                  'state': (Float64MultiArray, contract.TOPIC_STATE, contract.STREAM_QOS),
+                  'reward': (Float64MultiArray, contract.TOPIC_REWARD, contract.STREAM_QOS),
+                  'action': (Int64MultiArray, contract.TOPIC_ACTION, contract.STREAM_QOS),
+                  'gradient': (Float64MultiArray, gradient_topic, contract.STREAM_QOS),
+                  'episode_stats': (Float64MultiArray, contract.TOPIC_EPISODE_STATS,
+                                    contract.STATS_QOS)}
+        publishers = {kind: self.node.create_publisher(*topics[kind]) for kind in FUZZ_KINDS}
+        self.wait_matched(*publishers.values())
+        print(f'rogue: fuzzing {count} x {len(FUZZ_KINDS)}', flush=True)
+        start = time.monotonic()
+        for i in range(count):
+            for kind in FUZZ_KINDS:
+                publishers[kind].publish(payloads[kind][i])
+                self.sent += 1
+            if STOPPING.is_set():
+                raise Stop
+        sending = time.monotonic() - start
+        self.wait_delivered(5.0)
+        print(f'rogue: fuzzed {self.sent} in {sending:.1f} s (delivered after '
+              f'{time.monotonic() - start:.1f} s)', flush=True)
+        while True:
+            spin_once(self.node, timeout_sec=0.1)
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser()
     p.add_argument('namespace')
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description', 'flood-descriptions',
-                                         'copy-descriptions', 'inject-actions', 'eavesdrop'))
+                                         'copy-descriptions', 'inject-actions', 'eavesdrop',
+                                         'fuzz'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
     p.add_argument('--oversized-rows', type=int, default=OVERSIZED_ROWS,
                    help='rows of the oversized messages')
+    p.add_argument('--name', default='rogue', help='the rogue node\'s name')
+    p.add_argument('--count', type=int, default=1500, help='fuzz: messages of each kind')
+    p.add_argument('--gradients', default='/a3c/a3c_gradients',
+                   help='fuzz: the A3C learner\'s gradient topic')
     p.add_argument('--rate', type=float, default=0.0,
                    help='messages a second to flood with (0: as fast as one publisher goes)')
     args = p.parse_args(argv)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _stop)
-    rogue = Rogue(args.namespace)
+    rogue = Rogue(args.namespace, args.name)
     rogue.rate = args.rate
     start = time.monotonic()
     try:
@@ -371,6 +521,8 @@ def main(argv=None) -> int:
             rogue.inject_actions()
         elif args.behaviour == 'eavesdrop':
             rogue.eavesdrop()
+        elif args.behaviour == 'fuzz':
+            rogue.fuzz(args.count, args.gradients)
         else:
             rogue.forge_description()
     except Stop:

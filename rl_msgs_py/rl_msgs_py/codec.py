@@ -389,13 +389,21 @@ def encode_episode_stats_raw(rows: np.ndarray) -> bytes:
                 _label(contract.EPISODE_STATS_FIELDS), m, np.float64)
 
 
+# The episode statistics' fields that are counts (whole numbers).
+STATS_COUNTS = ('env_index', 'episode_id', 'length')
+
+
 def decode_episode_stats(msg) -> list[dict]:
     _, m = _matrix(msg, np.float64, contract.ROW_AXIS_EPISODE,
                    _label(contract.EPISODE_STATS_FIELDS), len(contract.EPISODE_STATS_FIELDS))
+    counts = m[:, [contract.EPISODE_STATS_FIELDS.index(k) for k in STATS_COUNTS]]
+    if not (np.isfinite(counts).all() and (counts == np.trunc(counts)).all()
+            and (np.abs(counts) < HEADER_LIMIT).all()):
+        raise ContractError(MALFORMED, f'{", ".join(STATS_COUNTS)} must be whole numbers')
     rows = []
     for r in m:
         row = dict(zip(contract.EPISODE_STATS_FIELDS, r.tolist()))
-        for key in ('env_index', 'episode_id', 'length'):
+        for key in STATS_COUNTS:
             row[key] = int(row[key])
         row['evaluation'] = bool(row['evaluation'])
         rows.append(row)

@@ -49,6 +49,14 @@ def test_q_table_and_stats_round_trip():
     assert codec.decode_episode_stats(codec.encode_episode_stats(rows)) == rows
 
 
+@pytest.mark.parametrize('length', [np.inf, np.nan, 2.5, 1e300])
+def test_episode_stats_whose_counts_are_not_whole_numbers_are_a_contract_error(length):
+    """(found by tests/test_fault_fuzz.py: an infinite length raised OverflowError)"""
+    row = [0, 4, 1.0, length, 0.25, 0, 0.1]
+    with pytest.raises(codec.ContractError, match='whole numbers'):
+        codec.decode_episode_stats(codec.encode_episode_stats_raw(np.array([row])))
+
+
 def test_description_round_trip_and_version_check():
     d = {'env_id': 'FrozenLake-v1', 'map': ['SF', 'HG']}
     out = codec.decode_description(codec.encode_description(d))
