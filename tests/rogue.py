@@ -9,6 +9,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE copy-descriptions
     python tests/rogue.py NAMESPACE inject-actions
     python tests/rogue.py NAMESPACE eavesdrop
+    python tests/rogue.py NAMESPACE forge-stats [--name agent_node]
     python tests/rogue.py NAMESPACE fuzz --count 1500 --gradients /a3c/a3c_gradients
 
 It reads the real env's run id from the latched description, as any node on the domain can,
@@ -28,6 +29,7 @@ import time
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 from rclpy.serialization import serialize_message
@@ -416,6 +418,32 @@ class Rogue:
         while True:
             spin_once(self.node, timeout_sec=0.1)
 
+    def forge_stats(self):
+        """The issue's forged monitoring: 1,000 successful evaluation episodes in one
+        ``episode_stats`` message, and diagnostics under the env's and the agent's status names
+        with counters of its own (999), ten times a second."""
+        self.wait_description()
+        stats_pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
+                                               contract.STATS_QOS)
+        diagnostics_pub = self.node.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                                     contract.MONITOR_QOS)
+        ns = self.node.get_namespace()
+        rows = np.zeros((1000, len(contract.EPISODE_STATS_FIELDS)))
+        rows[:, 1] = np.arange(1000)                  # episode ids
+        rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5] = 1.0, 6, 1.0, 1   # won, evaluation
+        statuses = [codec.encode_diagnostics(f'{contract.qualified(ns, node)}: {what}', 'x',
+                                             {'rejected_foreign': 999, 'train_episodes': 999})
+                    for node, what in (('env_node', 'action input'),
+                                       ('agent_node', 'env input'))]
+        self.wait_matched(stats_pub, diagnostics_pub)
+        print('rogue: forging statistics', flush=True)
+        while True:
+            stats_pub.publish(codec.encode_episode_stats_raw(rows))
+            for status in statuses:
+                diagnostics_pub.publish(status)
+            self.sent += 3
+            self.spin(0.1)
+
     def fuzz(self, count: int, gradient_topic: str):
         """Sends ``count`` mutated messages of every kind (FUZZ_KINDS) as fast as it can,
         round robin: descriptions and models to the agent (as the node named like the env, so
@@ -485,7 +513,7 @@ def main(argv=None) -> int:
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description', 'flood-descriptions',
                                          'copy-descriptions', 'inject-actions', 'eavesdrop',
-                                         'fuzz'))
+                                         'forge-stats', 'fuzz'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -521,6 +549,8 @@ def main(argv=None) -> int:
             rogue.inject_actions()
         elif args.behaviour == 'eavesdrop':
             rogue.eavesdrop()
+        elif args.behaviour == 'forge-stats':
+            rogue.forge_stats()
         elif args.behaviour == 'fuzz':
             rogue.fuzz(args.count, args.gradients)
         else:

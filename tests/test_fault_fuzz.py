@@ -97,11 +97,11 @@ def test_ten_thousand_fuzzed_messages_crash_nothing_bloat_nothing_and_training_g
            env_refused=refused(env_status), env_lost=env_status.get('lost', 0),
            learner_refused=refused(learner_status),
            learner_applied=learner_status.get('gradients_applied', 0),
-           monitor_refused=monitor.rejected,
+           monitor_refused=monitor.refused + monitor.rejected,
            **{f'{name}_rss_mb': round(after[name]) for name in nodes},
            **{f'{name}_rss_growth_mb': round(growth[name], 1) for name in nodes})
     assert rogue_figure(log, 'sent') == 7 * COUNT
     assert max(growth.values()) <= RSS_GROWTH_MB, growth
     # Each node took the fuzz and refused it, counted by reason.
     assert refused(agent_status) > 0 and refused(env_status) > 0
-    assert refused(learner_status) > 0 and monitor.rejected > 0
+    assert refused(learner_status) > 0 and monitor.refused + monitor.rejected > 0

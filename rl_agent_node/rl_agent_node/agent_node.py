@@ -40,6 +40,7 @@ from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
 from rl_runtime.node_main import chosen, run_node
 from rl_runtime import writer_ids
 from rl_runtime.control import ControlCalls
+from rl_runtime.node_binding import graph_of
 from rl_runtime.writer_ids import GUID_PREFIX_BYTES, REQUIRE_DOC, participant
 from rl_runtime.ros_params import (apply_runtime_changes, declare_config,
                                    reject_unknown_parameters)
@@ -49,9 +50,6 @@ MODES = ('train', 'eval')
 # from the housekeeping timer): a fast run ends episodes in every batch, and each message
 # costs the agent a delivery to every reader.
 STATS_PERIOD = 0.05
-# The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
-# endpoints from DDS discovery before it learns which node owns them).
-UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 # A description writer in the graph this long without a description taken from it: it was
 # lost (pushed out of the reader), and the agent subscribes again, at most once a period.
 DESCRIPTION_GRACE = 2.0
@@ -198,13 +196,8 @@ class EnvStream:
     def look_at_graph(self) -> None:
         """The description writers' participants the graph shows for the env node followed,
         and for other nodes (a writer whose node is not announced yet is in neither)."""
-        named, others = set(), set()
-        for info in self.node.get_publishers_info_by_topic(self.description_topic):
-            if info.node_name != UNKNOWN_NODE:
-                node = contract.qualified(info.node_namespace, info.node_name)
-                (named if node == self.binding.node else others).add(
-                    participant(bytes(info.endpoint_gid)))
-        self.graph = Graph(frozenset(named), frozenset(others))
+        self.graph = graph_of(self.node.get_publishers_info_by_topic(self.description_topic),
+                              self.binding.node)
         self.graph_looked_at = time.monotonic()
 
     def report(self, refusal: Refusal | None) -> None:

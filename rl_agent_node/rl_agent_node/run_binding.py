@@ -4,7 +4,8 @@ The agent node (a thin adapter) hands over what it observes: each decoded descri
 writer's participant (the GUID prefix of the writer's GID, ``writer_ids.participant``), and
 what the graph shows of the description topic's writers (:class:`Graph`). The rules:
 
-* Only the env node the user named (namespace and node) is followed: a description whose
+* Only the env node the user named (namespace and node) is followed (the rule
+  ``rl_runtime.node_binding`` states for every reader of a named node): a description whose
   writer's participant the graph shows as another node (a replayed bag's player, a rogue that
   names itself in the description) is refused; one whose node the graph does not know yet
   waits until it does.
@@ -32,20 +33,12 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+from rl_runtime.node_binding import Graph
+
 # Participants whose latest description is kept while they wait to be followed.
 MAX_CANDIDATES = 8
 # Writers whose first refusal was logged; beyond this, refusals are counted only.
 MAX_WARNED = 1024
-
-
-@dataclass(frozen=True)
-class Graph:
-    """What the graph shows of the description topic's writers, by participant."""
-    named: frozenset = frozenset()    # participants with a description writer of the named node
-    others: frozenset = frozenset()   # ... of another node only (its name announced)
-
-    def knows(self, participant) -> bool:
-        return participant in self.named or participant in self.others
 
 
 @dataclass(frozen=True)

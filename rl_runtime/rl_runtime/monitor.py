@@ -3,21 +3,38 @@
 It listens to the agent's episode statistics and Q-table, the env's description and both nodes'
 diagnostics, and it can switch the agent's mode (its ``set_parameters`` service) and restart the
 env's episodes (its ``reset`` service), exactly as ``ros2 param set`` / ``ros2 service call``.
+
+It takes each message with its writer and binds each node it reads to that node's participant
+as the agent binds its env (``rl_runtime.node_binding``): statistics and Q-tables only from the
+participant the graph shows as the agent node, the description only from the env node's, a
+diagnostics status only from the node its name starts with. Anybody else's (a rogue's forged
+episode statistics, a second process of the same name publishing diagnostics under the env's
+status name) is refused, counted in ``refused`` and logged once per writer.
 """
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from rl_msgs_py import codec, contract
 from rl_runtime.hot_path import Spinner, create_hot_subscription
+from rl_runtime.node_binding import NodeBinding, graph_of
+from rl_runtime.writer_ids import participant
+
+# Messages held while the graph does not show which node their writer is (rmw learns writers
+# before their nodes), at most; the oldest beyond are refused.
+MAX_HELD = 1024
+# Seconds a look at a topic's writers in the graph is used for.
+GRAPH_PERIOD = 0.05
 
 
 class RunMonitor(Node):
@@ -33,16 +50,25 @@ class RunMonitor(Node):
         self.diagnostics: dict[str, dict[str, int]] = {}
         self.rejected = 0                 # messages that did not decode (see _on_stats)
         ns = self.get_namespace()
+        self.agent_node = contract.qualified(ns, agent_node)
+        self.env_node = contract.qualified(ns, env_node)
+        self.bindings: dict[str, NodeBinding] = {}   # node full name -> its participant
+        self.held: deque = deque()        # (topic, node, callback, data, writer), not yet known
+        self.graphs: dict = {}            # topic -> (when, its publishers' infos)
         # The statistics come at the rate episodes end (thousands a second with many envs):
         # taken as bytes on the hot path, all that waits at each wake-up.
-        create_hot_subscription(self, Float64MultiArray, contract.TOPIC_EPISODE_STATS,
-                                self._on_stats, contract.STATS_QOS)
-        self.create_subscription(Float64MultiArray, contract.TOPIC_Q_TABLE,
-                                 self._on_q_table, contract.SNAPSHOT_QOS)
-        self.create_subscription(String, contract.TOPIC_DESCRIPTION,
-                                 self._on_description, contract.LATCHED_QOS)
-        self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
-                                 self._on_diagnostics, contract.MONITOR_QOS)
+        for msg_type, name, callback, qos in (
+                (Float64MultiArray, contract.TOPIC_EPISODE_STATS, self._on_stats,
+                 contract.STATS_QOS),
+                (Float64MultiArray, contract.TOPIC_Q_TABLE, self._on_q_table,
+                 contract.SNAPSHOT_QOS),
+                (String, contract.TOPIC_DESCRIPTION, self._on_description, contract.LATCHED_QOS),
+                (DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diagnostics,
+                 contract.MONITOR_QOS)):
+            topic = self.resolve_topic_name(name)
+            create_hot_subscription(
+                self, msg_type, name, lambda data, writer, t=topic, c=callback:
+                c(t, data, participant(writer)), qos, with_writer=True)
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
         self.spinner = None                # made at the first spin (subscriptions may follow)
@@ -52,17 +78,72 @@ class RunMonitor(Node):
         self.env_reset = self.create_client(Trigger, contract.qualified(ns, contract.SERVICE_RESET))
 
     # Anybody on the domain can publish on these topics (a replayed bag, a rogue): a message
-    # that does not decode is counted in ``rejected`` and ignored, never raised.
+    # of another writer than the node's is refused (``refused``), one that does not decode is
+    # counted in ``rejected`` and ignored, never raised.
 
-    def _on_stats(self, msg):
+    @property
+    def refused(self) -> int:
+        """Messages refused as another writer's than the node they claim to be."""
+        return sum(b.refused for b in self.bindings.values())
+
+    def _graph(self, topic: str, node: str):
+        """The graph of ``topic``'s writers for ``node``, looked at most every GRAPH_PERIOD."""
+        now = time.monotonic()
+        looked = self.graphs.get(topic)
+        if looked is None or now - looked[0] >= GRAPH_PERIOD:
+            looked = self.graphs[topic] = (now, self.get_publishers_info_by_topic(topic))
+        return graph_of(looked[1], node)
+
+    def _taken(self, topic: str, node: str, callback, data: bytes, publisher) -> bool:
+        """Whether a message on ``topic`` of ``publisher`` is node ``node``'s. One whose writer
+        the graph does not know yet is held (and anything after it), then handed to
+        ``callback(topic, data, publisher)`` again, in order."""
+        binding = self.bindings.get(node)
+        if binding is None:
+            binding = self.bindings[node] = NodeBinding(node)
+        if publisher is not None and publisher == binding.participant and not self.held:
+            return True                     # the node's own writer: the hot path
+        verdict = binding.take(publisher, self._graph(topic, node))
+        if verdict is None or (verdict and self.held):
+            self.held.append((topic, node, callback, data, publisher))
+            if len(self.held) > MAX_HELD:
+                _, oldest, *_ = self.held.popleft()
+                self.bindings[oldest].refuse()
+            if verdict:
+                self._release_held()
+            return False
+        if not verdict and binding.refused == 1:
+            self.get_logger().warn(f'{topic}: refusing messages of a participant '
+                                   f'({publisher.hex()}) the graph does not show as {node}, '
+                                   'or not as its first one (further refusals are only '
+                                   'counted)')
+        return verdict
+
+    def _release_held(self) -> None:
+        """The held messages whose writers the graph knows now, in order (the rest stay)."""
+        held, self.held = self.held, deque()
+        while held:
+            topic, node, callback, data, publisher = item = held.popleft()
+            verdict = None if self.held else \
+                self.bindings[node].take(publisher, self._graph(topic, node))
+            if verdict is None:
+                self.held.append(item)
+            elif verdict:
+                callback(topic, data, publisher)     # (refused ones are counted by take)
+
+    def _on_stats(self, topic, data, publisher):
+        if not self._taken(topic, self.agent_node, self._on_stats, data, publisher):
+            return
         try:
-            self.episodes.extend(codec.decode_episode_stats(msg))
+            self.episodes.extend(codec.decode_episode_stats(data))
         except ValueError:
             self.rejected += 1
 
-    def _on_q_table(self, msg):
+    def _on_q_table(self, topic, data, publisher):
+        if not self._taken(topic, self.agent_node, self._on_q_table, data, publisher):
+            return
         try:
-            q_table = codec.decode_q_table(msg)
+            q_table = codec.decode_q_table(data)
         except ValueError:
             self.rejected += 1
             return
@@ -70,14 +151,27 @@ class RunMonitor(Node):
         self.q_tables.append(q_table)
         self.q_tables_received += 1
 
-    def _on_description(self, msg):
+    def _on_description(self, topic, data, publisher):
+        if not self._taken(topic, self.env_node, self._on_description, data, publisher):
+            return
         try:
-            self.description = codec.decode_description(msg)
-        except ValueError:
+            self.description = codec.decode_description(deserialize_message(data, String))
+        except Exception:  # noqa: BLE001 - whatever the bytes are, not a description
             self.rejected += 1
 
-    def _on_diagnostics(self, msg):
-        self.diagnostics.update(codec.decode_diagnostics(msg))
+    def _on_diagnostics(self, topic, data, publisher):
+        try:
+            statuses = codec.decode_diagnostics(deserialize_message(data, DiagnosticArray))
+        except Exception:  # noqa: BLE001 - whatever the bytes are, not diagnostics
+            self.rejected += 1
+            return
+        # A status is named '<node full name>: <what>': taken from that node's writer only.
+        nodes = {name.split(':', 1)[0] for name in statuses}
+        if len(nodes) != 1:
+            self.rejected += 1
+            return
+        if self._taken(topic, nodes.pop(), self._on_diagnostics, data, publisher):
+            self.diagnostics.update(statuses)
 
     # --- queries ----------------------------------------------------------------------------
 
@@ -115,6 +209,8 @@ class RunMonitor(Node):
         return super().destroy_node()
 
     def spin_once(self, timeout: float = 0.05) -> None:
+        if self.held:
+            self._release_held()
         if self.spinner is None or len(list(self.subscriptions)) != self.subscription_count:
             self.spinner = Spinner(self, self.executor_)
             self.subscription_count = len(list(self.subscriptions))
