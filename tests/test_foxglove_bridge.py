@@ -195,3 +195,32 @@ def test_bridge_refuses_a_host_it_cannot_resolve(ros_domain):
     cmd = node_command('rl_viz', 'foxglove_bridge', parameters={'host': 'no-such-host.invalid'})
     result = subprocess.run(cmd, env=ros_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and "invalid parameter 'host'" in result.stderr, result.stderr
+
+
+def test_a_web_page_of_an_origin_not_allowed_is_refused(run_harness, publisher):
+    """Any page open in the user's browser may open a WebSocket to 127.0.0.1, and the browser
+    says whose page it is (Origin): only allowed_origins and clients without one are served."""
+    from websockets.exceptions import InvalidStatus
+    port = free_port()
+    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=NAMESPACE,
+                                    parameters={'port': port,
+                                                'allowed_origins': ['http://localhost:8080']})
+
+    async def visit():
+        deadline = time.monotonic() + DEADLINE
+        ws, info = await open_client(port, deadline, bridge)      # no Origin: a local tool
+        await ws.close()
+        with pytest.raises(InvalidStatus) as refused:
+            await connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                          origin='https://evil.example')
+        allowed = await connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                                origin='http://localhost:8080')
+        async with allowed:
+            served = json.loads(await asyncio.wait_for(allowed.recv(), DEADLINE))
+        return info, refused.value.response.status_code, served
+    info, status, served = asyncio.run(visit())
+    assert info['op'] == 'serverInfo' and served['op'] == 'serverInfo'
+    assert status == 403
+    assert bridge.poll() is None
+    run_harness.launch.stop_all()
+    assert "refused a WebSocket handshake from origin 'https://evil.example'" in bridge.log()

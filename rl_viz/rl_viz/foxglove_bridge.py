@@ -40,6 +40,7 @@ from rl_msgs_py import contract
 from rl_runtime.node_main import run_node
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
+from rl_viz.origin_guard import OriginGuard
 
 MESSAGE_ENCODING = 'cdr'
 # The history depth of the contract's latched topics, by relative name: DDS does not announce a
@@ -59,6 +60,10 @@ class BridgeConfig(ValidatedConfig):
                                    'clients of this machine only (0.0.0.0: every interface).')
     port: int = param(8765, 'WebSocket port (0: any free one, logged at start-up).',
                       low=0, high=65535)
+    allowed_origins: tuple[str, ...] = param(
+        (), 'Web page origins (scheme://host[:port], e.g. https://app.foxglove.dev) whose '
+            'WebSocket handshakes are served; a handshake with any other Origin header is '
+            'refused (403). Clients that send none (not a browser) are served.')
     topics: tuple[str, ...] = param((), 'Topics to forward besides those of the namespace '
                                         "(relative names resolve in the node's namespace).")
     exclude_regex: str = param('^/(rosout|parameter_events)$',
@@ -141,19 +146,24 @@ class FoxgloveBridge(Node):
         # This process opens no other sink, which keeps each client's id equal to its sink id
         # (see replay).
         self.foxglove_context = foxglove.Context()
+        # The SDK serves on a loopback port of its own; clients reach it through the guard,
+        # which refuses a web page's handshake whose Origin is not allowed (origin_guard).
+        self.server = foxglove.start_server(
+            name=f'rl_ros2 {namespace}', host='127.0.0.1', port=0,
+            server_listener=self.requests, context=self.foxglove_context)
         try:
-            self.server = foxglove.start_server(
-                name=f'rl_ros2 {namespace}', host=cfg.host, port=cfg.port,
-                server_listener=self.requests, context=self.foxglove_context)
-        except RuntimeError as exc:
-            # The SDK says 'Failed to bind port' for both; a name it cannot resolve is the host.
-            raise ConfigError('host' if 'lookup address' in str(exc) else 'port',
+            self.guard = OriginGuard(cfg.host, cfg.port, self.server.port, cfg.allowed_origins,
+                                     self.on_refused_origin)
+        except OSError as exc:
+            self.server.stop()
+            # (a name that does not resolve: a getaddrinfo error, whose codes are negative)
+            raise ConfigError('host' if (exc.errno or 0) < 0 else 'port',
                               f'cannot serve on {cfg.host}:{cfg.port}: {exc}') from None
         self.create_timer(cfg.poll_period, self.on_poll)
         self.create_timer(cfg.discovery_period, self.on_discovery)
         self.on_discovery()
         self.get_logger().info(
-            f'Foxglove bridge on ws://{cfg.host}:{self.server.port} for {namespace} '
+            f'Foxglove bridge on ws://{cfg.host}:{self.guard.port} for {namespace} '
             f'({len(self.topics)} topics so far)')
 
     # --- channels -----------------------------------------------------------------------------
@@ -266,8 +276,17 @@ class FoxgloveBridge(Node):
                 topic.channel.log(data, log_time=stamp)
                 topic.forwarded += 1
 
+    def on_refused_origin(self, origin: str | None) -> None:
+        """(on the guard's thread) The first refusal is logged; the rest only counted."""
+        if self.guard.refused == 1:
+            self.get_logger().warn(f'refused a WebSocket handshake from origin {origin!r}: '
+                                   'not in allowed_origins (further refusals are counted)')
+
     def close(self) -> None:
+        self.guard.close()
         self.server.stop()
+        if self.guard.refused:
+            self.get_logger().info(f'{self.guard.refused} handshakes refused by origin')
         counts = ', '.join(f'{t.name} {t.forwarded}' for t in self.topics.values()
                            if t.forwarded)
         self.get_logger().info(f'stopped; messages forwarded: {counts or "none"}')
