@@ -211,9 +211,12 @@ class RunMonitor(Node):
     def spin_once(self, timeout: float = 0.05) -> None:
         if self.held:
             self._release_held()
-        if self.spinner is None or len(list(self.subscriptions)) != self.subscription_count:
+        # (made again when a subscription or a client was added: every one of its
+        # subscriptions is a hot one, so no executor callback would make it look again)
+        entities = len(list(self.subscriptions)) + len(list(self.clients))
+        if self.spinner is None or entities != self.subscription_count:
             self.spinner = Spinner(self, self.executor_)
-            self.subscription_count = len(list(self.subscriptions))
+            self.subscription_count = entities
         self.spinner.spin_once(int(timeout * 1e9))
 
     def _call(self, client, request, timeout: float):
