@@ -10,6 +10,7 @@ publishes at the highest rate one rclpy publisher reaches):
     python tests/rogue.py NAMESPACE inject-actions
     python tests/rogue.py NAMESPACE eavesdrop
     python tests/rogue.py NAMESPACE forge-stats [--name agent_node]
+    python tests/rogue.py NAMESPACE poison-gradients [--rate 200]
     python tests/rogue.py NAMESPACE fuzz --count 1500 --gradients /a3c/a3c_gradients
 
 It reads the real env's run id from the latched description, as any node on the domain can,
@@ -444,6 +445,45 @@ class Rogue:
             self.sent += 3
             self.spin(0.1)
 
+    def poison_gradients(self):
+        """The issue's A3C poisoner: well-formed gradients of the learner's current version,
+        norm 462 (under the learner's accept bound), that push every state toward its worst
+        action (by the exact Q of slippery FrozenLake 4x4), at ``self.rate`` a second. The
+        namespace is the learner's."""
+        from rl_agent_node.actor_critic import ActorCriticConfig, flatten, parameter_shapes
+        from rl_agent_node.finite_horizon import _backup
+        from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, \
+            tabular_model
+        model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
+        value = np.zeros(model.n_states)
+        for _ in range(100):
+            q = _backup(model, value)
+            value = q.max(axis=1)
+        worst = q.argmin(axis=1)
+        shapes = parameter_shapes(ActorCriticConfig(), model.n_states, model.n_actions)
+        # Gradient descent on the learner: a negative gradient raises the worst action's logit.
+        push = np.ones(shapes['w_policy'])
+        push[np.arange(model.n_states), worst] = -3.0
+        vector = flatten({'w_policy': push, 'w_value': np.zeros(shapes['w_value'])})
+        vector *= 462.0 / np.linalg.norm(vector)
+        versions = []
+        self.node.create_subscription(
+            Float64MultiArray, contract.TOPIC_A3C_PARAMETERS,
+            lambda msg: versions.append(a3c_codec.decode_parameters(msg).version),
+            contract.LATCHED_QOS)
+        pub = self.node.create_publisher(Float64MultiArray, contract.TOPIC_A3C_GRADIENTS,
+                                         contract.STREAM_QOS)
+        while not versions:
+            spin_once(self.node, timeout_sec=0.05)
+        self.wait_matched(pub)
+        print('rogue: poisoning', flush=True)
+        start, worker_id = time.monotonic(), 0x5EED
+        while True:
+            pub.publish(a3c_codec.encode_gradient(versions[-1], 5, worker_id, vector))
+            self.sent += 1
+            ahead = self.sent / (self.rate or 200.0) - (time.monotonic() - start)
+            spin_once(self.node, timeout_sec=max(ahead, 0.0))
+
     def fuzz(self, count: int, gradient_topic: str):
         """Sends ``count`` mutated messages of every kind (FUZZ_KINDS) as fast as it can,
         round robin: descriptions and models to the agent (as the node named like the env, so
@@ -513,7 +553,7 @@ def main(argv=None) -> int:
     p.add_argument('behaviour', choices=('flood-actions', 'flood-inputs', 'forge-terminal',
                                          'forge-description', 'flood-descriptions',
                                          'copy-descriptions', 'inject-actions', 'eavesdrop',
-                                         'forge-stats', 'fuzz'))
+                                         'forge-stats', 'poison-gradients', 'fuzz'))
     p.add_argument('--kinds', help='comma-separated; default: every kind of the flood '
                    f'(flood-actions: {",".join(ACTION_KINDS)}; flood-inputs: '
                    f'{",".join(INPUT_KINDS)})')
@@ -551,6 +591,8 @@ def main(argv=None) -> int:
             rogue.eavesdrop()
         elif args.behaviour == 'forge-stats':
             rogue.forge_stats()
+        elif args.behaviour == 'poison-gradients':
+            rogue.poison_gradients()
         elif args.behaviour == 'fuzz':
             rogue.fuzz(args.count, args.gradients)
         else:

@@ -10,7 +10,9 @@ parameters go out on the latched ``a3c_parameters``. A gradient that is malforme
 wrong shape, non-finite, huge, from a version the learner never had, or (``max_staleness``)
 too old is refused and counted by reason on diagnostics, never logged per message. The
 staleness of every applied gradient (learner version minus the gradient's) is counted too.
-Workers come and go: none is waited for.
+Workers come and go: none is waited for. A worker is its writer's participant, and its
+gradients are bounded (``rl_agent_node.gradient_intake``): never above ``max_grad_norm``, the
+workers' own clip, and refused beyond twice a typical worker's rate (``rejected_rate``).
 """
 from __future__ import annotations
 
@@ -22,8 +24,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from rl_agent_node.a3c import ActorCriticLearner, GradientRejected
-from rl_agent_node.actor_critic import ActorCriticConfig, flatten
+from rl_agent_node.a3c import ActorCriticLearner, Gradient, GradientRejected
+from rl_agent_node.actor_critic import ActorCriticConfig, flatten, unflatten
+from rl_agent_node.gradient_intake import GradientIntake
 from rl_core.checkpoint import CheckpointError, SaveFailures
 from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
@@ -31,11 +34,12 @@ from rl_msgs_py import a3c_codec, codec, contract
 from rl_msgs_py.codec import ContractError
 from rl_runtime.hot_path import create_hot_subscription
 from rl_runtime.node_main import run_node
+from rl_runtime.writer_ids import participant
 from rl_runtime.ros_params import declare_config, reject_unknown_parameters
 
 # Every refusal the learner counts (diagnostics rejected_<reason>, all present from the start).
 REJECTION_KINDS = ('malformed', 'shape', 'non_finite', 'norm', 'version', 'stale',
-                   'transitions')
+                   'transitions', 'worker', 'rate', 'drift')
 # A worker counts as active while its last gradient is younger than this (seconds).
 ACTIVE_WINDOW = 5.0
 
@@ -78,6 +82,7 @@ class A3CLearnerNode(Node):
         reject_unknown_parameters(self)
         c = self.config
         self.learner = ActorCriticLearner(self.algo_config, c.n_states, c.n_actions, c.seed)
+        self.intake = GradientIntake(max_norm=self.algo_config.max_grad_norm)
         self.start_from_checkpoint()
         self.learner_id = secrets.randbits(contract.RUN_ID_BITS)
         self.counters = {'gradients_received': 0, 'gradients_applied': 0,
@@ -94,7 +99,7 @@ class A3CLearnerNode(Node):
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, contract.TOPIC_DIAGNOSTICS, contract.MONITOR_QOS)
         create_hot_subscription(self, Float64MultiArray, contract.TOPIC_A3C_GRADIENTS,
-                                self.on_gradient, contract.STREAM_QOS)
+                                self.on_gradient, contract.STREAM_QOS, with_writer=True)
         self.create_timer(c.publish_period, self.on_publish_timer)
         self.create_timer(c.diagnostics_period, self.publish_diagnostics)
         if c.checkpoint_period > 0.0:
@@ -134,7 +139,7 @@ class A3CLearnerNode(Node):
 
     # --- the hot path -------------------------------------------------------------------------
 
-    def on_gradient(self, data: bytes) -> None:
+    def on_gradient(self, data: bytes, writer: bytes | None = None) -> None:
         self.counters['gradients_received'] += 1
         learner = self.learner
         try:
@@ -142,8 +147,22 @@ class A3CLearnerNode(Node):
         except ContractError:
             learner.reject('malformed')
             return
+        vector = message.vector
         try:
-            learner.apply_flat(message.version, message.transitions, message.vector)
+            arrays = unflatten(vector, learner.shapes)
+        except ValueError:
+            arrays = None                   # refused as 'shape' below
+        if arrays is not None and learner.check(Gradient(message.version, arrays,
+                                                         message.transitions)) is None:
+            # A valid gradient: its worker's share and weight bounded (gradient_intake).
+            refusal, scale = self.intake.admit(participant(writer), message.worker_id,
+                                               vector, time.monotonic())
+            if refusal is not None:
+                learner.reject(refusal)
+                return
+            vector = vector * scale
+        try:
+            learner.apply_flat(message.version, message.transitions, vector)
         except GradientRejected:
             return                          # counted by kind in learner.rejected
         if message.worker_id not in self.workers:
@@ -184,6 +203,7 @@ class A3CLearnerNode(Node):
         counters.update(
             version=learner.version, transitions_applied=learner.transitions,
             workers_seen=len(self.workers),
+            gradients_scaled=self.intake.counters['scaled_norm'],
             workers_active=sum(now - t < ACTIVE_WINDOW for t in self.workers.values()),
             staleness_max=staleness['max'],
             staleness_p50=staleness_percentile(staleness['histogram'], 0.5),
