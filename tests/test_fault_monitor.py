@@ -1,9 +1,9 @@
 """The run monitor (what the demos, launchers and tests read a run through) cannot be fed
 forged statistics or diagnostics (issue 25, item 5): it binds the agent and the env to their
 writers' participants as the agent binds its env (rl_runtime.node_binding). Two rogues, one
-calling itself ``agent_node`` in the run's namespace (started once the real one is up), one
-named ``rogue``, publish 1,000 successful evaluation episodes in one ``episode_stats``
-message and diagnostics under the env's and the agent's status names, ten times a second,
+calling itself ``agent_node`` in the run's namespace, one named ``rogue``, both started once
+the monitor has heard from the agent and the env, publish 1,000 successful evaluation
+episodes in one ``episode_stats`` message and diagnostics under the env's and the agent's status names, ten times a second,
 through a whole training run: every one is refused and counted, the monitor's episodes are
 the agent's alone, its counters the nodes' own, and the Q-table the undisturbed run's."""
 import numpy as np
@@ -16,6 +16,10 @@ def test_forged_episode_stats_and_diagnostics_are_refused_by_the_monitor(run_har
     seed, ns, rogues = 17, '/watched', []
 
     def start_rogues(monitor):
+        # Once the monitor has heard from both nodes: of two participants of one name, the
+        # first one heard from is followed (identification, not authentication).
+        assert monitor.spin_until(lambda: monitor.status(AGENT_STATUS)
+                                  and monitor.status(ENV_STATUS), 60)
         for name in ('agent_node', 'rogue'):
             rogues.append(start_rogue(run_harness, ns, 'forge-stats', '--name', name,
                                       name=f'forger_{name}'))

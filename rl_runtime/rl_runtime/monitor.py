@@ -9,7 +9,7 @@ as the agent binds its env (``rl_runtime.node_binding``): statistics and Q-table
 participant the graph shows as the agent node, the description only from the env node's, a
 diagnostics status only from the node its name starts with. Anybody else's (a rogue's forged
 episode statistics, a second process of the same name publishing diagnostics under the env's
-status name) is refused, counted in ``refused`` and logged once per writer.
+status name) is refused, counted in ``refused`` and logged at WARN once per node.
 """
 from __future__ import annotations
 

@@ -4,7 +4,8 @@ Anybody on the domain can publish on a run's topics, under any node name. A read
 follows a named node (the agent its env: ``rl_agent_node.run_binding``; the run monitor the
 agent and the env) takes each message with its writer's participant (the GUID prefix of the
 writer's GID, ``writer_ids.participant``) and asks the graph which node that participant's
-writers belong to. The rule both share, here once (pure, no ROS):
+writers belong to (:func:`graph_of`, shared by both). The rule (pure, no ROS), which the run
+binding applies to runs and :class:`NodeBinding` to a node's messages:
 
 * only a participant the graph shows as the named node is taken; one it shows as another node
   (a rogue naming itself in what it sends, a replayed bag's player) is refused, and one whose
