@@ -52,6 +52,7 @@ from rl_runtime.topic_selection import TopicSelection, namespace_pattern
 from rl_viz.forwarding import LatchedHistory, RateLimit, log_time
 from rl_viz.front_door import FrontDoor
 from rl_viz.handshake import SUPPORTED_SUBPROTOCOLS
+from rl_viz.origin_guard import origin_check
 from rl_viz.ros_control import (HIDDEN_SERVICE_TYPES, SERVICE_ENCODING, AdvertisedService,
                                 CallFailed, ParameterAccess, foxglove_name, service_call,
                                 service_definitions, to_foxglove)
@@ -85,6 +86,10 @@ class BridgeConfig(ValidatedConfig):
                                    'clients of this machine only (0.0.0.0: every interface).')
     port: int = param(8765, 'WebSocket port (0: any free one, logged at start-up).',
                       low=0, high=65535)
+    allowed_origins: tuple[str, ...] = param(
+        (), 'Web page origins (scheme://host[:port], e.g. https://app.foxglove.dev) whose '
+            'WebSocket handshakes are served; a handshake with any other Origin header is '
+            'refused (403). Clients that send none (not a browser) are served.')
     topics: tuple[str, ...] = param((), 'Topics to forward besides those of the namespace '
                                         "(relative names resolve in the node's namespace).")
     exclude_regex: str = param('^/(rosout|parameter_events)$',
@@ -226,6 +231,7 @@ class FoxgloveBridge(Node):
         cfg = self.config
         try:
             return FrontDoor(cfg.host, cfg.port, self.server.port,
+                             checks=[origin_check(cfg.allowed_origins)],
                              on_refusal=self.on_handshake_refused)
         except OSError as exc:
             self.server.stop()

@@ -100,7 +100,7 @@ class FrontDoor:
                 for check in self.checks:
                     check(request)
             except HandshakeError as exc:
-                self.refuse(client, str(exc))
+                self.refuse(client, str(exc), exc.status)
                 return
             upstream = socket.create_connection(self.upstream, timeout=HEAD_TIMEOUT)
             self.track(upstream)
@@ -123,12 +123,12 @@ class FrontDoor:
                     self.untrack(sock)
                     sock.close()
 
-    def refuse(self, client: socket.socket, reason: str) -> None:
+    def refuse(self, client: socket.socket, reason: str, status: str) -> None:
         with self.lock:
             self.refused[reason] += 1
             first = self.refused[reason] == 1
         try:
-            client.sendall(refusal(reason))
+            client.sendall(refusal(reason, status))
         except OSError:
             pass
         if first:

@@ -25,7 +25,12 @@ MAX_HEAD = 16384              # bytes of request line and headers a client may s
 
 
 class HandshakeError(ValueError):
-    """A request the front door refuses; ``str()`` is the reason sent back to the client."""
+    """A request the front door refuses; ``str()`` is the reason sent back to the client with
+    the HTTP ``status``."""
+
+    def __init__(self, reason: str, status: str = '400 Bad Request'):
+        super().__init__(reason)
+        self.status = status
 
 
 @dataclass
