@@ -38,8 +38,10 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
             by_topic[connection.topic].append((timestamp, msg))
         qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    # (a topic recorded without a message, e.g. a transition_event before the recorder
+    # matched, is listed with 0, as rosbag2 lists it; a reader yields nothing of it)
     assert {t['topic_metadata']['name']: t['message_count']
-            for t in info['topics_with_message_count']} == dict(counts)
+            for t in info['topics_with_message_count'] if t['message_count']} == dict(counts)
     assert info['message_count'] == sum(counts.values())
     leaves = {t.rsplit('/', 1)[1] for t in counts}
     run_topics = {'state', 'reward', 'action', 'description', 'model', 'episode_stats',

@@ -40,7 +40,9 @@ def test_sigkill_then_recover_and_reindex(run_harness, tmp_path):
     assert 'rewrote it complete' in out and 'killed_0.mcap.damaged' in out
     out = run_tool('reindex', bag)
     print(out)
-    assert f'{sum(expected.values())} messages on {len(expected)} topics' in out
+    # (topics with messages, and any recorded without one, e.g. a transition_event)
+    topics = int(out.split(' messages on ')[1].split()[0])
+    assert f'{sum(expected.values())} messages on ' in out and topics >= len(expected)
     assert sorted(os.listdir(bag)) == ['killed_0.mcap', 'killed_0.mcap.damaged',
                                        'metadata.yaml']
 

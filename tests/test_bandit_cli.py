@@ -317,7 +317,7 @@ def test_demo_runs_a_strategy_ends_with_the_table_and_records_the_run(ros_domain
     # The bag holds the run, arm_values included: analyze sums it up as a bandit run.
     bag = tmp_path / 'bags' / 'bandit_run'
     assert (bag / 'metadata.yaml').exists()
-    analysis = run(['rl_bag.bag_cli', str(bag), '-o', str(tmp_path / 'out')])
+    analysis = run(['rl_bag.bag_cli', 'analyze', str(bag), '-o', str(tmp_path / 'out')])
     assert analysis.returncode == 0, analysis.stderr
     text = analysis.stdout
     assert 'Run kind:             Bandit-v0, thompson' in text

@@ -178,7 +178,9 @@ async def control(port: int, bridge, ns: str) -> Watcher:
     mode, reset = f'{ns}/agent_node.mode', f'{ns}/reset'
     watcher, _ = await connect(port, deadline, bridge)
     async with watcher.ws:
-        await watcher.read_until(lambda: reset in watcher.services, deadline)
+        # (both nodes known to the bridge: the env's service and the agent's)
+        await watcher.read_until(lambda: reset in watcher.services
+                                 and f'{ns}/agent_node/release_env' in watcher.services, deadline)
         await watcher.ws.send(json.dumps({'op': 'subscribeParameterUpdates',
                                           'parameterNames': [mode]}))
         await watcher.ws.send(json.dumps({'op': 'getParameters', 'parameterNames': [mode],

@@ -10,7 +10,8 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from lifecycle_msgs.msg import TransitionEvent
+from lifecycle_msgs.msg import Transition, TransitionEvent
+from lifecycle_msgs.srv import ChangeState
 from rclpy.time import Time
 from ros_harness import TRAINING_PARAMS, in_process_q_table
 
@@ -27,6 +28,19 @@ def tool(env, name, *args) -> tuple[int, str, str]:
     return result.returncode, result.stdout, result.stderr
 
 
+def lifecycle_client(monitor, node):
+    client = monitor.create_client(ChangeState, f'{node}/change_state')
+    assert monitor.spin_until(lambda: client.service_is_ready(), 60), node
+    return client
+
+
+def change_state(monitor, client, transition: int) -> None:
+    """Through the node's own service, at once (the tool would first wait out discovery,
+    while the run goes on)."""
+    reply = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+    assert monitor.spin_until(reply.done, 30) and reply.result().success, transition
+
+
 def steps_while_paused(monitor, env_steps) -> bool:
     """Whether the env's step count stood still over its next two diagnostics, both sent
     after this call (the env steps only when both nodes are active)."""
@@ -39,9 +53,12 @@ def steps_while_paused(monitor, env_steps) -> bool:
 def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     env = run_harness.env
     run_harness.start_env(namespace='/lc', parameters={'seed': SEED})
+    # The agent waits unconfigured, so that the run starts when the test can pause it at once.
     run_harness.start_agent(namespace='/lc', parameters={
-        'seed': SEED, 'train_episodes': EPISODES, 'q_table_every': 0, **TRAINING_PARAMS})
+        'seed': SEED, 'train_episodes': EPISODES, 'q_table_every': 0, 'autostart': False,
+        **TRAINING_PARAMS})
     monitor = run_harness.monitor('/lc')
+    env_lifecycle, agent_lifecycle = (lifecycle_client(monitor, n) for n in (ENV, AGENT))
     events = []
     env_steps = []   # (when the env sent its diagnostics, its step count then)
     monitor.create_subscription(DiagnosticArray, '/lc/diagnostics', lambda msg: env_steps.extend(
@@ -51,22 +68,24 @@ def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     transitions = monitor.create_subscription(
         TransitionEvent, f'{ENV}/transition_event',
         lambda e: events.append((e.start_state.label, e.goal_state.label)), 10)
-    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 20
-                              and transitions.get_publisher_count() == 1, 120)
+    assert monitor.spin_until(lambda: transitions.get_publisher_count() == 1, 60)
+    change_state(monitor, agent_lifecycle, Transition.TRANSITION_CONFIGURE)
+    change_state(monitor, agent_lifecycle, Transition.TRANSITION_ACTIVATE)
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 20, 120)
 
-    assert tool(env, 'lifecycle', 'set', ENV, 'deactivate')[:2] == (
-        0, 'Transitioning successful\n')
+    change_state(monitor, env_lifecycle, Transition.TRANSITION_DEACTIVATE)
     assert tool(env, 'lifecycle', 'get', ENV)[:2] == (0, 'inactive [2]\n')
     assert steps_while_paused(monitor, env_steps) and len(monitor.episodes) < EPISODES
     # A parameter built into the node is refused while it is configured.
     code, _, refused = tool(env, 'param', 'set', ENV, 'map_name', '8x8')
     assert code == 1 and 'changes only while the node is unconfigured' in refused
 
-    assert tool(env, 'lifecycle', 'set', ENV, 'activate')[0] == 0
+    assert tool(env, 'lifecycle', 'set', ENV, 'activate')[:2] == (
+        0, 'Transitioning successful\n')
     # The agent paused in turn (the env republishes what it waits for meanwhile).
     resumed = len(monitor.episodes)
     assert monitor.spin_until(lambda: len(monitor.episodes) >= resumed + 20, 120)
-    assert tool(env, 'lifecycle', 'set', AGENT, 'deactivate')[0] == 0
+    change_state(monitor, agent_lifecycle, Transition.TRANSITION_DEACTIVATE)
     assert tool(env, 'lifecycle', 'get', AGENT)[:2] == (0, 'inactive [2]\n')
     assert steps_while_paused(monitor, env_steps) and len(monitor.episodes) < EPISODES
     assert tool(env, 'lifecycle', 'set', AGENT, 'activate')[0] == 0
