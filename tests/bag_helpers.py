@@ -31,6 +31,8 @@ DEPENDENCIES = {
         'geometry_msgs/Pose', 'geometry_msgs/Quaternion', 'geometry_msgs/Vector3',
         'sensor_msgs/CompressedImage', 'std_msgs/Header', 'builtin_interfaces/Time',
         'std_msgs/ColorRGBA', 'visualization_msgs/MeshFile', 'visualization_msgs/UVCoordinate'),
+    # A managed node's transitions.
+    'lifecycle_msgs/msg/TransitionEvent': ('lifecycle_msgs/State', 'lifecycle_msgs/Transition'),
 }
 # Durability each contract topic is published with.
 LATCHED = {name for name, (_, qos) in contract.TOPICS.items()

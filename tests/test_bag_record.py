@@ -46,10 +46,10 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
     leaves = {t.rsplit('/', 1)[1] for t in counts}
     run_topics = {'state', 'reward', 'action', 'description', 'model', 'episode_stats',
                   'q_table', 'diagnostics'}
-    # An agent may also publish the counts its algorithm learns from, and the nodes the live
-    # view's map and markers.
+    # An agent may also publish the counts its algorithm learns from, the nodes the live
+    # view's map and markers, and their lifecycle transitions.
     assert run_topics <= leaves <= run_topics | {'action_counts', 'map', 'env_markers',
-                                                 'policy_markers'}
+                                                 'policy_markers', 'transition_event'}
 
     # --- mcap_ros2 decodes every message from the schema text alone ---
     with open(bag / 'training_0.mcap', 'rb') as f:
