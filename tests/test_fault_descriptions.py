@@ -111,7 +111,7 @@ def test_bad_descriptions_a_model_bomb_and_a_stall_leave_the_agent_training(run_
         assert monitor.spin_until(reply.done, 10)
         assert reply.result().success and 'will be followed' in reply.result().message
         done = len(monitor.episodes)
-        assert monitor.spin_until(lambda: len(monitor.episodes) >= done + 20, 60)
+        assert monitor.spin_until(lambda: len(monitor.episodes) >= done + 20, 60), agent.log()
         assert monitor.spin_until(lambda: monitor.counter(AGENT_STATUS, 'env_releases') == 1, 5)
     finally:
         fake.destroy_node()

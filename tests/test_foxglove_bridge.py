@@ -253,10 +253,16 @@ def test_the_bandit_demos_layout_shows_its_arms(run_harness):
                             parameters={'algorithm': 'ucb1'})
     bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace='/bandit_demo',
                                     parameters={'port': port})
-    payloads = asyncio.run(watch_layout_topics(port, bridge, topics))
-
-    msg = deserialize_message(payloads['/bandit_demo/bandit_markers'], MarkerArray)
-    view = inspect_bandit_markers(msg)
+    # The latched bars a new client gets first may be those of before the first pull: the
+    # view is looked at again until it shows pulls.
+    deadline = time.monotonic() + 60
+    while True:
+        payloads = asyncio.run(watch_layout_topics(port, bridge, topics))
+        msg = deserialize_message(payloads['/bandit_demo/bandit_markers'], MarkerArray)
+        view = inspect_bandit_markers(msg)
+        if view.pulls.sum() > 0 or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
     assert len(view.estimates) == 10 and view.pulls.sum() > 0
     x0, y0, x1, y1 = View('/bandit_demo', 'bandit', 10).region()
     bars = [m for m in msg.markers if m.ns == 'arm_estimate']
@@ -287,6 +293,7 @@ def test_bridge_refuses_a_host_it_cannot_resolve(ros_domain):
 def test_a_web_page_of_an_origin_not_allowed_is_refused(run_harness, publisher):
     """Any page open in the user's browser may open a WebSocket to 127.0.0.1, and the browser
     says whose page it is (Origin): only allowed_origins and clients without one are served."""
+    from websockets.asyncio.client import connect as ws_connect
     from websockets.exceptions import InvalidStatus
     port = free_port()
     bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=NAMESPACE,
@@ -295,13 +302,14 @@ def test_a_web_page_of_an_origin_not_allowed_is_refused(run_harness, publisher):
 
     async def visit():
         deadline = time.monotonic() + DEADLINE
-        ws, info = await open_client(port, deadline, bridge)      # no Origin: a local tool
+        ws, info = await open_client(port, deadline, SDK_SUBPROTOCOL,   # no Origin: a local tool
+                                      alive=lambda: bridge.poll() is None)
         await ws.close()
         with pytest.raises(InvalidStatus) as refused:
-            await connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
-                          origin='https://evil.example')
-        allowed = await connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
-                                origin='http://localhost:8080')
+            await ws_connect(f'ws://127.0.0.1:{port}', subprotocols=[SDK_SUBPROTOCOL],
+                             origin='https://evil.example')
+        allowed = await ws_connect(f'ws://127.0.0.1:{port}', subprotocols=[SDK_SUBPROTOCOL],
+                                   origin='http://localhost:8080')
         async with allowed:
             served = json.loads(await asyncio.wait_for(allowed.recv(), DEADLINE))
         return info, refused.value.response.status_code, served

@@ -17,13 +17,26 @@ def tool(env, name, *args) -> str:
     return result.stdout
 
 
+def ours(listing: str) -> str:
+    """The lines of the test's namespace (with a param list's indented lines under them): a
+    participant of an earlier test on this domain, killed, stays in the graph until its lease
+    ends."""
+    kept, keep = [], False
+    for line in listing.splitlines(keepends=True):
+        if not line.startswith(' '):
+            keep = line.startswith('/gd/')
+        if keep:
+            kept.append(line)
+    return ''.join(kept)
+
+
 def test_list_verbs_answer_from_the_daemon_as_without_it(run_harness):
     env = run_harness.env
     run_harness.start_agent(namespace='/gd')
     domain = int(env['ROS_DOMAIN_ID'])
     assert tool(env, 'daemon', 'status') == 'The daemon is not running\n'
     # The first list call discovers the graph itself and starts the daemon for the next.
-    direct = tool(env, 'node', 'list')
+    direct = ours(tool(env, 'node', 'list'))
     assert direct == '/gd/agent_node\n'
     deadline = time.monotonic() + 60
     while (running := daemon.status(domain)) is None:   # it is still starting
@@ -32,11 +45,11 @@ def test_list_verbs_answer_from_the_daemon_as_without_it(run_harness):
     assert running is not None and running['discovery'] == daemon.discovery_setting(env)
     assert tool(env, 'daemon', 'start') == 'The daemon is already running\n'
     # Its own node is hidden, as the tools' are; -a shows it.
-    assert tool(env, 'node', 'list') == direct
+    assert ours(tool(env, 'node', 'list')) == direct
     assert '/_ros2cli_daemon_rl_tools' in tool(env, 'node', 'list', '-a').splitlines()
     for verb in (['topic', 'list', '-t'], ['service', 'list'], ['param', 'list', '--param-type']):
-        from_daemon = tool(env, *verb)
-        assert from_daemon == tool(env, *verb, '--no-daemon'), verb
+        from_daemon = ours(tool(env, *verb))
+        assert from_daemon and from_daemon == ours(tool(env, *verb, '--no-daemon')), verb
     assert '/gd/action [std_msgs/msg/Int64MultiArray]' in tool(env, 'topic', 'list', '-t')
     assert '  mode (type: string)' in tool(env, 'param', 'list', '--param-type')
     assert tool(env, 'daemon', 'stop') == 'The daemon has been stopped\n'

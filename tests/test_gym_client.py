@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
+from std_msgs.msg import Float64MultiArray
 
 import rl_gym  # noqa: F401 - registers rl_ros2/RosEnv-v0
 from rl_gym.envs import RosEnv, RosVectorEnv
 from rl_gym.ros_link import EnvNodeLost, EnvNodeNotFound, EnvNodeRestarted, RosEnvError
+from rl_msgs_py import codec, contract
 
 ENV_STATUS = 'env_node: action input'
 
@@ -249,12 +251,16 @@ def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_pa
 
     from rl_bag.launch import Recording
     from rl_bag.reader import Bag
-    from rl_msgs_py import codec
 
     ns, num_envs, steps = '/gym_rec', 4, 200
     recording = Recording(str(tmp_path), name='gym_run', namespace=ns, ready_dir=str(tmp_path))
     recorder = run_harness.launch.start('recorder', recording.command())
     monitor = run_harness.monitor(ns)
+    # The run monitor takes statistics from the agent node only; the client is another node.
+    stats_out = []
+    monitor.create_subscription(Float64MultiArray, contract.TOPIC_EPISODE_STATS,
+                                lambda m: stats_out.extend(codec.decode_episode_stats(m)),
+                                contract.STATS_QOS)
     assert monitor.spin_until(lambda: recording.matched(()) or recorder.poll() is not None, 60)
     run_harness.start_env(namespace=ns, parameters={'seed': 1, 'num_envs': num_envs})
     assert monitor.spin_until(lambda: recording.matched(('state', 'reward', 'description'),
@@ -269,7 +275,7 @@ def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_pa
     finally:
         envs.close()
     assert ended > 0
-    assert monitor.spin_until(lambda: len(monitor.episodes) >= ended, 10)
+    assert monitor.spin_until(lambda: len(stats_out) >= ended, 10)
     for proc in list(run_harness.processes):
         if proc is not recorder:
             assert proc.stop() == 0

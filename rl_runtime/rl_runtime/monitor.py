@@ -27,12 +27,15 @@ from std_srvs.srv import Trigger
 
 from rl_msgs_py import codec, contract
 from rl_runtime.hot_path import Spinner, create_hot_subscription
-from rl_runtime.node_binding import NodeBinding, graph_of
+from rl_runtime.node_binding import STANDBY, NodeBinding, graph_of
 from rl_runtime.writer_ids import participant
 
 # Messages held while the graph does not show which node their writer is (rmw learns writers
 # before their nodes), at most; the oldest beyond are refused.
 MAX_HELD = 1024
+# Seconds a message waits for the graph to name its writer: one that left before its node was
+# announced (a rogue that stopped) is never named, and must not hold the others up.
+MAX_HOLD_SECONDS = 5.0
 # Seconds a look at a topic's writers in the graph is used for.
 GRAPH_PERIOD = 0.05
 
@@ -54,6 +57,9 @@ class RunMonitor(Node):
         self.env_node = contract.qualified(ns, env_node)
         self.bindings: dict[str, NodeBinding] = {}   # node full name -> its participant
         self.held: deque = deque()        # (topic, node, callback, data, writer), not yet known
+        # (node, participant) -> (topic, callback, data) of a second process of the node,
+        # waiting until the one followed has left the graph (a restarted agent: node_binding)
+        self.standby: dict[tuple, deque] = {}
         self.graphs: dict = {}            # topic -> (when, its publishers' infos)
         # The statistics come at the rate episodes end (thousands a second with many envs):
         # taken as bytes on the hot path, all that waits at each wake-up.
@@ -103,9 +109,17 @@ class RunMonitor(Node):
             binding = self.bindings[node] = NodeBinding(node)
         if publisher is not None and publisher == binding.participant and not self.held:
             return True                     # the node's own writer: the hot path
-        verdict = binding.take(publisher, self._graph(topic, node))
+        waiting = self.standby.get((node, publisher))
+        verdict = STANDBY if waiting else binding.take(publisher, self._graph(topic, node))
+        if verdict == STANDBY:
+            waiting = self.standby.setdefault((node, publisher), deque())
+            waiting.append((topic, callback, data))
+            if len(waiting) > MAX_HELD:
+                waiting.popleft()
+                binding.refuse()
+            return False
         if verdict is None or (verdict and self.held):
-            self.held.append((topic, node, callback, data, publisher))
+            self.held.append((topic, node, callback, data, publisher, time.monotonic()))
             if len(self.held) > MAX_HELD:
                 _, oldest, *_ = self.held.popleft()
                 self.bindings[oldest].refuse()
@@ -119,15 +133,41 @@ class RunMonitor(Node):
                                    'counted)')
         return verdict
 
+    def _release_standby(self) -> None:
+        """A waiting participant's messages, in order, once it is the node's followed one
+        (the one followed before has left the graph); all refused once it has left too."""
+        for (node, publisher), waiting in list(self.standby.items()):
+            binding = self.bindings[node]
+            verdict = binding.take(publisher, self._graph(waiting[0][0], node))
+            if verdict == STANDBY:
+                continue
+            if verdict is None:        # it has left the graph: none of its messages is taken
+                binding.refused += len(waiting)
+                del self.standby[(node, publisher)]
+                continue
+            del self.standby[(node, publisher)]
+            if verdict:
+                for topic, callback, data in waiting:
+                    callback(topic, data, publisher)
+            else:
+                binding.refused += len(waiting) - 1    # (take counted one)
+
     def _release_held(self) -> None:
-        """The held messages whose writers the graph knows now, in order (the rest stay)."""
+        """The held messages whose writers the graph knows now, in order (the rest stay); one
+        whose writer it has not named for MAX_HOLD_SECONDS is refused."""
         held, self.held = self.held, deque()
+        now = time.monotonic()
         while held:
-            topic, node, callback, data, publisher = item = held.popleft()
+            topic, node, callback, data, publisher, since = item = held.popleft()
             verdict = None if self.held else \
                 self.bindings[node].take(publisher, self._graph(topic, node))
-            if verdict is None:
+            if verdict is None and not self.held and now - since > MAX_HOLD_SECONDS:
+                self.bindings[node].refuse()
+            elif verdict is None:
                 self.held.append(item)
+            elif verdict == STANDBY:
+                self.standby.setdefault((node, publisher), deque()).append(
+                    (topic, callback, data))
             elif verdict:
                 callback(topic, data, publisher)     # (refused ones are counted by take)
 
@@ -211,6 +251,8 @@ class RunMonitor(Node):
     def spin_once(self, timeout: float = 0.05) -> None:
         if self.held:
             self._release_held()
+        if self.standby:
+            self._release_standby()
         # (made again when a subscription or a client was added: every one of its
         # subscriptions is a hot one, so no executor callback would make it look again)
         entities = len(list(self.subscriptions)) + len(list(self.clients))

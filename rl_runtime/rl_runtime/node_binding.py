@@ -12,6 +12,8 @@ binding applies to runs and :class:`NodeBinding` to a node's messages:
   node is not announced yet waits for the graph's word;
 * of several participants of that node (a second process of the same name), the first one
   taken from is the one followed, until it has left the graph: silence is no reason to switch.
+  The other's messages wait meanwhile (:data:`STANDBY`): it is a restarted node whose old
+  process is still in the graph, or a rogue of the same name.
 
 Without writer ids (``participant`` None: a middleware without RTPS GIDs) nothing is bound and
 every message is taken (docs/security.md).
@@ -26,6 +28,9 @@ from rl_runtime.writer_ids import participant as participant_of
 # The graph's name of a writer whose node has not been announced yet (rmw's graph cache learns
 # endpoints from DDS discovery before it learns which node owns them).
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
+# NodeBinding.take's word for a second participant of the named node while the one followed
+# is still in the graph.
+STANDBY = 'standby'
 
 
 @dataclass(frozen=True)
@@ -53,7 +58,8 @@ def graph_of(infos, node: str) -> Graph:
 class NodeBinding:
     """The messages of one named node (its full name): :meth:`take` says whether a message
     of ``participant`` is that node's (True), another writer's (False: counted in
-    ``refused``), or not known yet (None: look at the graph again, or refuse)."""
+    ``refused``), not known yet (None: look at the graph again, or refuse), or a second
+    participant of the node while the one followed is in the graph (:data:`STANDBY`)."""
     node: str
     participant: bytes | None = None      # the named node's participant followed
     refused: int = 0
@@ -66,6 +72,8 @@ class NodeBinding:
                                            and self.participant not in graph.others):
             self.participant = participant     # the first, or the one followed has left
             return True
+        if participant in graph.named:
+            return STANDBY
         if not graph.knows(participant):
             return None
         self.refused += 1
