@@ -56,7 +56,7 @@ class RunMonitor(Node):
         self.agent_node = contract.qualified(ns, agent_node)
         self.env_node = contract.qualified(ns, env_node)
         self.bindings: dict[str, NodeBinding] = {}   # node full name -> its participant
-        self.held: deque = deque()        # (topic, node, callback, data, writer), not yet known
+        self.held: deque = deque()        # (topic, node, callback, data, writer, since): unnamed
         # (node, participant) -> (topic, callback, data) of a second process of the node,
         # waiting until the one followed has left the graph (a restarted agent: node_binding)
         self.standby: dict[tuple, deque] = {}
