@@ -12,7 +12,7 @@ apply it and by how much to scale it:
 * Norm: a gradient is scaled down to ``max_norm`` (the workers' own clip: an honest worker's
   gradient is never above it) and, with ``norm_factor`` > 0, to that many times the median
   norm of the last ``NORM_HISTORY`` gradients applied.
-* Rate: over the last ``window`` seconds a worker may have at most ``rate_factor`` x the
+* Rate (with ``rate_factor`` > 0): over the last ``window`` seconds a worker may have at most ``rate_factor`` x the
   median count of the workers active for a whole window (at least two), plus ``rate_slack``:
   a worker sending as fast as it can is refused (``rate``) beyond a typical worker's share.
 * Drift (with ``drift_factor`` > 0): each worker's applied gradients are summed with a decay
@@ -23,7 +23,8 @@ apply it and by how much to scale it:
 
 The median-norm and drift bounds are off by default: on sparse-reward FrozenLake they shrank
 or refused the rare rewarding gradients honest learning needs, and did not stop a poisoner
-anyway (docs/security.md, "What is not guaranteed").
+anyway (docs/security.md, "What is not guaranteed"). So is the rate bound: on a loaded machine
+honest workers run unevenly and one of them crossed it, and it did not stop a poisoner either.
 """
 from __future__ import annotations
 
@@ -52,7 +53,7 @@ class Worker:
 class GradientIntake:
     max_norm: float = 0.0            # 0: no absolute bound
     norm_factor: float = 0.0        # 0: no bound relative to the median norm
-    rate_factor: float = 2.0
+    rate_factor: float = 0.0        # 0: no rate bound
     rate_slack: int = 10
     window: float = 2.0
     drift_factor: float = 0.0       # 0: no drift bound
@@ -82,7 +83,8 @@ class GradientIntake:
         worker.last_seen = now
         while worker.applied and now - worker.applied[0] > self.window:
             worker.applied.popleft()
-        if len(worker.applied) >= self.rate_factor * self._median_count(now) + self.rate_slack:
+        if self.rate_factor > 0 and \
+                len(worker.applied) >= self.rate_factor * self._median_count(now) + self.rate_slack:
             return self._refuse('rate')
         bound = self.norm_factor * float(np.median(self.norms)) \
             if self.norms and self.norm_factor > 0 else np.inf

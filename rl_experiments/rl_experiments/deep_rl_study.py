@@ -25,7 +25,7 @@ import gymnasium as gym
 
 from rl_experiments.deep_in_process import LEARNERS, evaluate, train
 
-# Reward targets where the env spec has no threshold (Pendulum's is the figure).
+# Reward targets where the env spec has no threshold (Pendulum's: -200, the usual solved mark).
 TARGETS = {'Pendulum-v1': -200.0}
 
 # (algorithm, env) -> N envs, transitions budget, learner parameters. Starting points: the RL

@@ -45,7 +45,7 @@ def test_a_locked_call_is_refused_naming_the_lock():
 
 def test_a_flood_is_counted_whole_and_logged_once_per_period():
     control, lines, clock = calls()
-    for i in range(1165):              # the issue's flood: 20 a second for about a minute
+    for i in range(1165):              # a flood: 20 a second for about a minute
         clock.now += 0.05
         control.called(True, f'restart {i}')
         if i % 20 == 0:                # the node's periodic flush (its diagnostics timer)
