@@ -103,10 +103,6 @@ class DQN(DeepLearner):
 
     # --- the network --------------------------------------------------------------------------
 
-    def _inputs(self, observations) -> np.ndarray:
-        x = np.asarray(observations, dtype=np.float64).reshape(-1, self.obs_size)
-        return x if self.normalizer is None else self.normalizer.normalize(x)
-
     def q_values(self, observations, target: bool = False) -> np.ndarray:
         return self.net.forward(self.target if target else self.params,
                                 self._inputs(observations))[0]

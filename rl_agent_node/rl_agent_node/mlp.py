@@ -200,10 +200,16 @@ class DeepLearner:
     needs_model = False
     per_row = False
     kind = ''
+    normalizer = None       # a RunningMeanStd of the observations, where the config asks for one
 
     @property
     def epsilon(self):
         return None
+
+    def _inputs(self, observations) -> np.ndarray:
+        """Observation rows as the network takes them (normalized, with a normalizer)."""
+        x = np.asarray(observations, dtype=np.float64).reshape(-1, self.obs_size)
+        return x if self.normalizer is None else self.normalizer.normalize(x)
 
     def end_episodes(self, rows) -> None:
         self.episodes += int(np.asarray(rows).shape[0])

@@ -142,10 +142,6 @@ class PPO(DeepLearner):
 
     # --- the networks ---------------------------------------------------------------------------
 
-    def _inputs(self, observations) -> np.ndarray:
-        x = np.asarray(observations, dtype=np.float64).reshape(-1, self.obs_size)
-        return x if self.normalizer is None else self.normalizer.normalize(x)
-
     def values(self, observations, params=None) -> np.ndarray:
         params = self.params if params is None else params
         return self.value.forward(params, self._inputs(observations))[0][:, 0]
