@@ -26,7 +26,7 @@ from rl_agent_node.actor_critic import clip_by_global_norm
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.mlp import (
     ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, check_shapes, restore_normalizer)
-from rl_agent_node.replay import ReplayBuffer, rounds_due
+from rl_agent_node.replay import ReplayBuffer, store_and_train
 from rl_agent_node.selection import epsilon_greedy
 from rl_core.config import ConfigError, ValidatedConfig, param
 
@@ -163,20 +163,13 @@ class DQN(DeepLearner):
 
     def learn(self, batch) -> None:
         """Stores the batch's transitions, then takes the gradient steps now due."""
-        c = self.config
         states = np.asarray(batch.states, dtype=np.float64).reshape(-1, self.obs_size)
         next_states = np.asarray(batch.next_states, dtype=np.float64).reshape(-1,
                                                                                self.obs_size)
         if self.normalizer is not None:
             self.normalizer.update(next_states)
-        self.replay.add(state=states, action=batch.actions, reward=batch.rewards,
+        store_and_train(self, state=states, action=batch.actions, reward=batch.rewards,
                         next_state=next_states, terminated=batch.terminated)
-        before, self.transitions = self.transitions, self.transitions + states.shape[0]
-        if self.transitions < c.learning_starts or self.replay.size < c.batch_size:
-            return
-        for _ in range(rounds_due(before, self.transitions, c.train_every)
-                       * c.gradient_steps):
-            self.gradient_step()
 
     # --- persistence: rl_core.checkpoint (format version, atomic, no pickle) ------------------
 

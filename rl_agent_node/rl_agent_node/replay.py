@@ -62,3 +62,18 @@ def rounds_due(before: int, after: int, every: int) -> int:
     """Multiples of ``every`` passed on the way from ``before`` to ``after`` transitions: the
     rounds of gradient steps due (SB3's ``train_freq``)."""
     return after // every - before // every
+
+
+def store_and_train(learner, **transitions) -> None:
+    """The off-policy cadence DQN and TD3 share: store a batch's transitions in
+    ``learner.replay``, count them in ``learner.transitions``, and take the gradient steps
+    now due (``gradient_steps`` every ``train_every`` transitions, once ``learning_starts``
+    have come and the buffer holds a batch)."""
+    c = learner.config
+    learner.replay.add(**transitions)
+    before = learner.transitions
+    learner.transitions += len(transitions['state'])
+    if learner.transitions < c.learning_starts or learner.replay.size < c.batch_size:
+        return
+    for _ in range(rounds_due(before, learner.transitions, c.train_every) * c.gradient_steps):
+        learner.gradient_step()
