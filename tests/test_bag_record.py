@@ -82,8 +82,13 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
         qos = contract.TOPICS.get(topic.rsplit('/', 1)[1], (None, None))[1]
         if qos is not None and qos.depth == 1:
             continue    # a depth-1 topic (the live view's) keeps only its newest, by design
-        if not topic.endswith('diagnostics'):   # two publishers: numbers interleave
-            assert [m.sequence for m in items] == list(range(1, len(items) + 1)), topic
+        if topic.endswith('diagnostics'):   # two publishers: numbers interleave
+            continue
+        sequences = [m.sequence for m in items]
+        # Lifecycle transitions are volatile and begin at configure, which may precede the
+        # recorder's match: from its first message on, none may be missing.
+        first = sequences[0] if topic.endswith('transition_event') else 1
+        assert sequences == list(range(first, first + len(items))), topic
 
     # --- and the counts equal the nodes' own counters, at every diagnostics message ---
     def published_before(leaf, stamp):
