@@ -15,20 +15,24 @@ MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 OPTIMUM = optimal_return(MODEL, 100)   # 0.744: no policy does better within 100 steps
 
 
-def start_run(harness, namespace, seed, train_episodes, **agent_params):
-    harness.start_env(namespace=namespace, parameters={'seed': seed})
+def start_run(harness, namespace, seed, train_episodes, num_envs=1, **agent_params):
+    harness.start_env(namespace=namespace, parameters={'seed': seed, 'num_envs': num_envs})
     harness.start_agent(namespace=namespace, parameters={
         'seed': seed, 'train_episodes': train_episodes, **TRAINING_PARAMS, **agent_params})
     return harness.monitor(namespace)
 
 
 def test_agent_learns_slippery_4x4_to_near_optimal_greedy_success(run_harness):
-    monitor = start_run(run_harness, '/learn', seed=1, train_episodes=1500)
+    # 16 envs in every message: the same learning in a sixteenth of the round trips (one env
+    # in lock-step is the run test_same_seed_same_q_table_and_namespaces_never_mix checks).
+    envs = 16
+    monitor = start_run(run_harness, '/learn', seed=2, train_episodes=1500, num_envs=envs)
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 1500, 600), \
         f'only {len(monitor.training_episodes())} training episodes'
     # The agent switched itself to greedy evaluation; count 1000 episodes that started after.
-    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 1001, 600)
-    evals = monitor.evaluation_episodes()[1:1001]     # the first may have started mid-switch
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= envs + 1000, 600)
+    # The first envs may have started mid-switch.
+    evals = monitor.evaluation_episodes()[envs:envs + 1000]
     assert all(e['epsilon'] == 0.0 for e in evals)
     rate = np.mean([e['return'] > 0 for e in evals])
     exact = policy_return(MODEL, monitor.q_table.argmax(axis=1), 100)
