@@ -100,24 +100,24 @@ def stop_run(harness, namespace: str) -> None:
 
 
 def train(run_harness, namespace, seed, before_start=None, before_nodes=None,
-          env_parameters=None):
-    """Env and agent in ``namespace``; ``before_nodes(monitor)`` runs before they are started,
-    ``before_start(monitor)`` once both are up and before the episodes start. Returns the
-    monitor once training has ended and the seconds from the first reset to the last training
-    episode."""
+          env_parameters=None, episodes: int = EPISODES):
+    """Env and agent in ``namespace``, training ``episodes``; ``before_nodes(monitor)`` runs
+    before they are started, ``before_start(monitor)`` once both are up and before the episodes
+    start. Returns the monitor once training has ended and the seconds from the first reset to
+    the last training episode."""
     monitor = run_harness.monitor(namespace)
     launch = run_harness.launch
     if before_nodes is not None:
         before_nodes(monitor)
     start_run(launch, monitor, namespace,
               env_parameters={'seed': seed, 'num_envs': NUM_ENVS, **(env_parameters or {})},
-              agent_parameters=agent_parameters(seed), start=False)
+              agent_parameters=agent_parameters(seed, episodes), start=False)
     if before_start is not None:
         before_start(monitor)
     wait_matched(launch, monitor)
     monitor.reset_env()
     start = time.monotonic()
-    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= EPISODES
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= episodes
                               and monitor.q_tables_received >= 1, 600), \
         f'{len(monitor.training_episodes())} training episodes'
     seconds = time.monotonic() - start

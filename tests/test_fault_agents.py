@@ -4,7 +4,7 @@ the first agent whose action it accepted, refusing the other's as foreign, even 
 copies the agent's id into its actions."""
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from fault_suite import (EPISODES, ENV_STATUS, exact_value, report, rogue_figure, rogue_hook,
+from fault_suite import (ENV_STATUS, exact_value, report, rogue_figure, rogue_hook,
                          stop_rogue, train)
 from ros_harness import in_process_q_table
 
@@ -62,13 +62,16 @@ def test_an_exclusive_env_refuses_a_rogue_copying_the_agents_id(run_harness):
     start_injector, rogue = rogue_hook(run_harness, '/injected', 'inject-actions',
                                        'injecting actions')
     # One env: every state message is one step, answered once by the agent and once by the
-    # injector, so about half of the env's action messages are the injector's.
+    # injector, so about half of the env's action messages are the injector's. The run is
+    # compared with the undisturbed one, not with the optimum: a few thousand steps do.
+    episodes = 400
     monitor, _ = train(run_harness, '/injected', seed, start_injector,
-                       env_parameters={'exclusive_agent': True, 'num_envs': 1})
+                       env_parameters={'exclusive_agent': True, 'num_envs': 1},
+                       episodes=episodes)
     injected = rogue_figure(stop_rogue(rogue[0]), 'sent')
     foreign = monitor.counter(ENV_STATUS, 'rejected_foreign')
     q = monitor.q_table
     report('injected_actions', injected=injected, env_rejected_foreign=foreign,
            env_lost=monitor.counter(ENV_STATUS, 'lost'), exact_greedy=exact_value(q))
     assert injected > 1000 and foreign > injected // 2
-    assert np.array_equal(q, in_process_q_table(seed, EPISODES))
+    assert np.array_equal(q, in_process_q_table(seed, episodes))
