@@ -21,6 +21,9 @@ from rl_runtime.launching import Launch, node_command
 SCORE = LakeScore(FrozenLakeConfig())
 TARGET = 0.70
 LEARN_TIMEOUT = 170.0
+# Envs of each worker's env node: rows of 4 envs in every message, the same learning in a
+# quarter of the round trips.
+WORKER_ENVS = {'num_envs': 4}
 
 
 def learner_parameters(path: str) -> dict:
@@ -82,7 +85,7 @@ def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_doma
         with Launch(str(tmp_path), ros_domain) as launch:
             learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
             for w in range(4):
-                start_worker(launch, '/a3c', w, seed=w)
+                start_worker(launch, '/a3c', w, seed=w, env_parameters=WORKER_ENVS)
             wait_version(path, 50, launch.processes)
             publisher = rogue.create_publisher(Float64MultiArray, '/a3c/a3c_gradients',
                                                contract.STREAM_QOS)
@@ -124,7 +127,8 @@ def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current
     path = str(tmp_path / 'learner.npz')
     with Launch(str(tmp_path), ros_domain) as launch:
         learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
-        pairs = [start_worker(launch, '/a3c', w, seed=10 + w) for w in range(3)]
+        pairs = [start_worker(launch, '/a3c', w, seed=10 + w,
+                              env_parameters=WORKER_ENVS) for w in range(3)]
         # The worker killed must have joined: two fast ones can take the learner to version
         # 300 before the third has sent anything (seen in CI).
         wait_joined(learner_proc, 3, launch.processes)
@@ -134,7 +138,8 @@ def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current
         killed.wait(10)
         launch.processes.remove(killed)
         at_kill = read_learner(path).version
-        late_env, late = start_worker(launch, '/a3c', 3, seed=13)
+        late_env, late = start_worker(launch, '/a3c', 3, seed=13,
+                                        env_parameters=WORKER_ENVS)
         # Awaited on its own: the two left can reach the target before the late one has
         # started and been discovered (seen in CI: 3 joins of 4).
         wait_joined(learner_proc, 4, launch.processes)
@@ -154,7 +159,8 @@ def test_workers_on_two_hosts_feed_a_learner_on_a_third(ros_domain, tmp_path):
             Launch(str(tmp_path), hosts.env(ros_domain)) as launch:
         start_learner(launch, '/a3c', learner_parameters(path), prefix=hosts.command('c', []))
         for w, host in enumerate('aabb'):
-            start_worker(launch, '/a3c', w, seed=20 + w, prefix=hosts.command(host, []))
+            start_worker(launch, '/a3c', w, seed=20 + w, env_parameters=WORKER_ENVS,
+                         prefix=hosts.command(host, []))
         learner, value = wait_learned(path, launch.processes)
         sent = hosts.bytes_sent('a'), hosts.bytes_sent('b'), hosts.bytes_sent('c')
     print(f'workers on a and b, learner on c: greedy {value:.3f} at version '
