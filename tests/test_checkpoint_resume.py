@@ -9,7 +9,8 @@ from ros_harness import TRAINING_PARAMS
 
 from rl_agent_node import checkpoints
 
-EPISODES, EVERY = 3000, 100
+# 16 envs in every message: the same training in a sixteenth of the round trips.
+EPISODES, EVERY, NUM_ENVS = 3000, 100, 16
 AGENT_STATUS = 'agent_node: env input'
 
 
@@ -22,7 +23,8 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     parameters = {'seed': 5, 'train_episodes': EPISODES, 'save_path': path, 'resume': True,
                   'checkpoint_every': EVERY, 'q_table_every': 0, 'stop_rule': 'converged',
                   'min_train_episodes': EPISODES, **TRAINING_PARAMS}
-    run_harness.start_env(namespace=ns, parameters={'seed': 5, 'republish_period': 0.3})
+    run_harness.start_env(namespace=ns, parameters={'seed': 5, 'num_envs': NUM_ENVS,
+                                                   'republish_period': 0.3})
     agent = run_harness.start_agent(namespace=ns, parameters=parameters)
     monitor = run_harness.monitor(ns)
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 4 * EVERY + 50, 300)
@@ -46,10 +48,11 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     assert first_after['epsilon'] <= saved_epsilon + 1e-12
     assert first_after['epsilon'] >= saved_epsilon * TRAINING_PARAMS['epsilon_decay'] ** 5
 
-    # The budget counts the episodes before the kill: the second agent trains only the rest.
+    # The budget counts the episodes before the kill: the second agent trains only the rest
+    # (and the episodes the other envs were in when it reached the budget end as they began).
     assert monitor.spin_until(lambda: bool(monitor.evaluation_episodes()), 600)
     trained_after = len(monitor.training_episodes()) - seen
-    assert trained_after <= EPISODES - saved.train_episodes_done + 5
+    assert trained_after <= EPISODES - saved.train_episodes_done + NUM_ENVS - 1 + 5
     final, _ = checkpoints.load(path)
     assert final.train_episodes_done == EPISODES
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1, 30)
