@@ -109,12 +109,16 @@ class RunHarness:
 TRAINING_PARAMS = {'epsilon_decay': 0.998}
 
 
+def in_process_run(seed: int, episodes: int, num_envs: int = 1, lanes: int = 0):
+    """The same seeded run without ROS (rl_experiments.in_process runs the nodes' own env and
+    agent servers), on the default slippery 4x4 map, for ``episodes`` training episodes (where
+    an agent with ``train_episodes`` switches to evaluation)."""
+    return run_in_process(FrozenLakeConfig(), seed, 'q_learning',
+                          QLearningConfig(**TRAINING_PARAMS), seed, episodes,
+                          num_envs=num_envs, lanes=lanes)
+
+
 def in_process_q_table(seed: int, episodes: int, num_envs: int = 1,
                        lanes: int = 0) -> np.ndarray:
-    """The Q-table of the same seeded run without ROS (rl_experiments.in_process runs the
-    nodes' own env and agent servers), on the default slippery 4x4 map, after ``episodes``
-    training episodes (where an agent with ``train_episodes`` switches to evaluation)."""
-    run = run_in_process(FrozenLakeConfig(), seed, 'q_learning',
-                         QLearningConfig(**TRAINING_PARAMS), seed, episodes, num_envs=num_envs,
-                         lanes=lanes)
-    return run.algo.table()
+    """The Q-table of :func:`in_process_run`."""
+    return in_process_run(seed, episodes, num_envs, lanes).algo.table()

@@ -10,9 +10,11 @@ from rl_agent_node import checkpoints
 from rl_agent_node.finite_horizon import policy_return
 from rl_runtime.launching import NodeProcess, node_command
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
-from ros_harness import TRAINING_PARAMS, in_process_q_table
+from rl_msgs_py import codec, contract
+from ros_harness import TRAINING_PARAMS, in_process_run
 
-SEED, EPISODES = 1, 1500
+# 16 envs in every message: the same learning in a sixteenth of the round trips.
+SEED, EPISODES, NUM_ENVS = 2, 1500, 16
 
 pytestmark = pytest.mark.skipif(netns_available() is not None,
                                 reason=f'no network namespaces: {netns_available()}')
@@ -24,7 +26,8 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
         env = hosts.env(ros_domain)
         logs = {h: open(tmp_path / f'{h}.log', 'w') for h in 'ab'}
         env_node = NodeProcess('env', hosts.command('a', node_command(
-            'rl_env_node', 'env_node', parameters={'seed': SEED})), env=env,
+            'rl_env_node', 'env_node', parameters={'seed': SEED, 'num_envs': NUM_ENVS})),
+            env=env,
             stdout=logs['a'], stderr=logs['a'])
         agent_node = NodeProcess('agent', hosts.command('b', node_command(
             'rl_agent_node', 'agent_node', parameters={
@@ -43,9 +46,14 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
     assert codes == [0, 0]
     _, algorithm_state = checkpoints.load(q_path)
     q = algorithm_state['table_q']
-    # Every step crossed the link both ways (a state message is ~150 bytes on the wire).
-    assert sent['a'] > 10_000_000 and sent['b'] > 5_000_000, sent
     # The run learned, and exactly as the same seeded run on one machine would.
+    here = in_process_run(SEED, EPISODES, num_envs=NUM_ENVS)
     model = tabular_model(make_frozen_lake(FrozenLakeConfig()))
     assert policy_return(model, q.argmax(axis=1), 100) >= 0.70
-    assert np.array_equal(q, in_process_q_table(SEED, EPISODES))
+    assert np.array_equal(q, here.algo.table())
+    # Every step crossed the link both ways: at least a state and a reward row from the env's
+    # host and an action row from the agent's per transition of that run (headers aside).
+    steps = sum(here.lengths)
+    state, reward, action = (codec.stream_message_sizes(topic, 1)[1] for topic in (
+        contract.TOPIC_STATE, contract.TOPIC_REWARD, contract.TOPIC_ACTION))
+    assert sent['a'] > steps * (state + reward) and sent['b'] > steps * action, (sent, steps)
