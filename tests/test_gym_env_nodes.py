@@ -40,7 +40,7 @@ def start_values(env_id: str, q_table: np.ndarray) -> tuple[float, float]:
 # Both envs are deterministic (learning rate 1 is exact); Taxi's 300 start states need
 # exploration to go on (epsilon_min) for the greedy policy to be right in each.
 @pytest.mark.parametrize('env_id, num_envs, episodes, decay, epsilon_min', [
-    ('CliffWalking-v1', 4, 300, 0.98, 0.01),
+    ('CliffWalking-v1', 16, 300, 0.98, 0.01),
     ('Taxi-v4', 32, 3000, 0.999, 0.3),
 ])
 def test_q_learning_through_the_nodes_is_within_one_percent_of_the_optimum(
