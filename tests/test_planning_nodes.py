@@ -18,6 +18,7 @@ from rl_experiments.node_run import (agent_parameters, env_parameters, matches_s
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import contract
 from rl_msgs_py.model_codec import decode_model, encode_model
+from rl_runtime.run_launch import start_run
 
 DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
 SLIPPERY = FrozenLakeConfig()
@@ -86,21 +87,26 @@ def test_in_process_and_node_runs_agree_for_the_same_seed(rclpy_context, tmp_pat
     assert len(there.q_tables) == there.snapshots_expected == 4     # none lost
 
 
-def test_q_network_learns_slippery_4x4_through_the_nodes(rclpy_context, tmp_path):
+def test_q_network_learns_slippery_4x4_through_the_nodes(run_harness):
     # Seed 2 of this configuration converges; others do not (see compare_q_agents): the
-    # survey's instability is real, so the test pins the seed.
-    config = QNetworkConfig(learning_rate=0.1, epsilon_decay=0.995)
-    run = run_through_nodes(env_parameters(SLIPPERY, 2),
-                            agent_parameters('q_network', config, 2, 800),
-                            800, 500, namespace='/qnet', log_dir=str(tmp_path),
-                            env=rclpy_context)
-    evals = np.array(run.returns)[np.array(run.evaluation)]
+    # survey's instability is real, so the test pins the seed. 16 envs in every message: the
+    # same learning in a sixteenth of the round trips.
+    config, envs, namespace = QNetworkConfig(learning_rate=0.1, epsilon_decay=0.995), 16, '/qnet'
+    monitor = run_harness.monitor(namespace)
+    start_run(run_harness.launch, monitor, namespace,
+              env_parameters={**env_parameters(SLIPPERY, 2), 'num_envs': envs},
+              agent_parameters=agent_parameters('q_network', config, 2, 800))
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= envs + 500
+                              and monitor.q_tables_received >= 1, 600), \
+        (len(monitor.training_episodes()), len(monitor.evaluation_episodes()))
+    # The first envs may have started mid-switch.
+    evals = np.array([e['return'] for e in monitor.evaluation_episodes()[envs:envs + 500]])
     rate = float(np.mean(evals > 0))
     exact = policy_return(tabular_model(make_frozen_lake(SLIPPERY)),
-                          run.q_tables[-1].argmax(axis=1), 100)
+                          monitor.q_table.argmax(axis=1), 100)
     stderr = math.sqrt(rate * (1 - rate) / evals.size)
     print(f'Q-network through nodes: greedy success {rate:.3f} ± {stderr:.3f} over '
-          f'{evals.size} episodes, exact {exact:.3f} ({run.seconds:.0f} s)')
+          f'{evals.size} episodes, exact {exact:.3f}')
     assert evals.size == 500 and rate >= 0.70 and exact >= 0.70
     assert abs(rate - exact) < 4 * stderr
 
