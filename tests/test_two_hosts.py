@@ -27,8 +27,7 @@ def test_env_and_agent_on_two_hosts(ros_domain, tmp_path):
         logs = {h: open(tmp_path / f'{h}.log', 'w') for h in 'ab'}
         env_node = NodeProcess('env', hosts.command('a', node_command(
             'rl_env_node', 'env_node', parameters={'seed': SEED, 'num_envs': NUM_ENVS})),
-            env=env,
-            stdout=logs['a'], stderr=logs['a'])
+            env=env, stdout=logs['a'], stderr=logs['a'])
         agent_node = NodeProcess('agent', hosts.command('b', node_command(
             'rl_agent_node', 'agent_node', parameters={
                 'seed': SEED, 'train_episodes': EPISODES, 'save_path': q_path,
