@@ -155,11 +155,21 @@ def test_pause_resume_play_next_and_latched_description_for_a_late_subscriber(
     assert listener.call('resume').success
     listener.spin_for(1.5)
     assert listener.call('pause').success
-    listener.spin_for(0.5)
+    # Until every state the player published before the pause has arrived (under load the
+    # listener takes them well after): the states among the first `played` messages it sent.
+    in_order = [topic for topic, _, _ in recorded({state, f'{NS}/description'})]
+    deadline = time.monotonic() + 60
+    while True:
+        played = json.loads(listener.call('is_paused').message)['played']
+        if len(listener.got) == in_order[:played].count(state):
+            break
+        assert time.monotonic() < deadline, (played, len(listener.got))
+        listener.spin_for(0.2)
     paused_count = len(listener.got)
     assert paused_count > 1
     listener.spin_for(1.0)
     assert len(listener.got) == paused_count                # nothing while paused
+    assert json.loads(listener.call('is_paused').message)['played'] == played
     assert listener.call('is_paused').success
     assert listener.call('resume').success
     deadline = time.monotonic() + 60
