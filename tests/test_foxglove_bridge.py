@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import socket
 import subprocess
 import threading
@@ -38,10 +39,18 @@ DEADLINE = 60.0
 DOCS = os.path.join(os.path.dirname(__file__), '..', 'docs')
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
+def start_bridge(run_harness, namespace: str, **parameters):
+    """(the bridge process, its port): it listens on a port it chose (port 0), read from its
+    start-up line, so that a client never reaches another test run's server on a port that
+    was free when asked."""
+    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=namespace,
+                                    parameters={'port': 0, **parameters})
+    listening = re.compile(r'Foxglove bridge on ws://\S+:(\d+) for ')
+    deadline = time.monotonic() + DEADLINE
+    while not (found := listening.search(bridge.log())):
+        assert bridge.poll() is None and time.monotonic() < deadline, bridge.log()
+        time.sleep(0.1)
+    return bridge, int(found.group(1))
 
 
 class Publisher:
@@ -130,9 +139,7 @@ async def watch(port: int, bridge, publisher: Publisher):
 
 
 def test_a_foxglove_client_sees_advertises_subscribes_and_decodes(run_harness, publisher):
-    port = free_port()
-    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=NAMESPACE,
-                                    parameters={'port': port})
+    bridge, port = start_bridge(run_harness, NAMESPACE)
     info, channels, payloads, late_payloads = asyncio.run(watch(port, bridge, publisher))
 
     assert info['op'] == 'serverInfo'
@@ -203,11 +210,10 @@ async def control(port: int, bridge, ns: str) -> Watcher:
 
 
 def test_a_client_switches_mode_and_calls_reset(run_harness):
-    ns, port = '/vizctl', free_port()
+    ns = '/vizctl'
     run_harness.start_env(namespace=ns)
     run_harness.start_agent(namespace=ns)
-    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=ns,
-                                    parameters={'port': port})
+    bridge, port = start_bridge(run_harness, ns)
     watcher = asyncio.run(control(port, bridge, ns))
 
     mode = f'{ns}/agent_node.mode'
@@ -245,14 +251,12 @@ def test_the_bandit_demos_layout_shows_its_arms(run_harness):
                 if item['content'].get('panelType') == 'ThreeDee')
     topics = sorted(lake['config']['topics'])
     assert topics == ['/bandit_demo/bandit_markers']
-    port = free_port()
     params = bandit_params_file()
     run_harness.start_env(namespace='/bandit_demo', params_file=params,
                           parameters={'horizon': 2000})
     run_harness.start_agent(namespace='/bandit_demo', params_file=params,
                             parameters={'algorithm': 'ucb1'})
-    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace='/bandit_demo',
-                                    parameters={'port': port})
+    bridge, port = start_bridge(run_harness, '/bandit_demo')
     # The latched bars a new client gets first may be those of before the first pull: the
     # view is looked at again until it shows pulls.
     deadline = time.monotonic() + 60
@@ -295,10 +299,8 @@ def test_a_web_page_of_an_origin_not_allowed_is_refused(run_harness, publisher):
     says whose page it is (Origin): only allowed_origins and clients without one are served."""
     from websockets.asyncio.client import connect as ws_connect
     from websockets.exceptions import InvalidStatus
-    port = free_port()
-    bridge = run_harness.start_node('rl_viz', 'foxglove_bridge', namespace=NAMESPACE,
-                                    parameters={'port': port,
-                                                'allowed_origins': ['http://localhost:8080']})
+    bridge, port = start_bridge(run_harness, NAMESPACE,
+                                allowed_origins=['http://localhost:8080'])
 
     async def visit():
         deadline = time.monotonic() + DEADLINE
