@@ -112,10 +112,14 @@ def test_replay_is_byte_identical_in_order_and_never_ahead_of_rate_two(run_harne
     assert listener.call('resume').success
     while player.poll() is None:
         listener.spin_for(0.2)
-    listener.spin_for(0.5)
     assert player.poll() == 0, run_harness.log(player)
 
     expected = recorded(set(STREAM))
+    # The player ended once this listener had acknowledged every message; under load the
+    # listener takes them well after.
+    deadline = time.monotonic() + 60
+    while len(listener.got) < len(expected) and time.monotonic() < deadline:
+        listener.spin_for(0.2)
     for topic in STREAM:
         want = [data for t, _, data in expected if t == topic]
         got = [data for t, _, data in listener.got if t == topic]
