@@ -83,11 +83,6 @@ class AgentCore:
             return self.kept_policy[states]
         return self.algorithm.act(rows, states, explore)
 
-    def act_one(self, row: int, state: int, explore: bool) -> int:
-        if self.kept_policy is not None and self.evaluating:
-            return int(self.kept_policy[state])
-        return self.algorithm.act_one(row, state, explore)
-
     def table(self) -> np.ndarray:
         """The values acted on: the kept policy's table once the rule stopped training."""
         if self.kept_policy is not None and self.evaluating:
@@ -160,10 +155,6 @@ class StreamServer:
                          'rejected_out_of_range': 0, 'rejected_stale': 0,
                          'rejected_foreign': 0}
         self.bind(run_id, num_rows)
-        algorithm = core.algorithm
-        # One-row messages (one env stepped at a time) go through a plain-Python twin of
-        # _process when the algorithm has one-row forms too; tests hold the two equal.
-        self.fast = hasattr(algorithm, 'act_one') and hasattr(algorithm, 'learn_one')
 
     def bind(self, run_id: int, num_rows: int) -> None:
         """Follows run ``run_id`` from now on: everything known of another run is forgotten
@@ -201,8 +192,6 @@ class StreamServer:
 
     def on_reward(self, batch: RewardBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
         """Keeps the rewards; answers the held states they complete."""
-        if len(batch) == 1 and self.fast:
-            return self._on_one_reward(batch)
         ok = self._accept(batch)
         if ok is None:
             return []
@@ -221,8 +210,6 @@ class StreamServer:
     def on_state(self, batch: StateBatch) -> list[tuple[ActionBatch, np.ndarray | None]]:
         """Answers the state rows it can (or holds them until their rewards are in).
         Returns [(actions, finished episodes' statistics rows or None)]."""
-        if len(batch) == 1 and self.fast:
-            return self._on_one_state(batch)
         ok = self._accept(batch)
         if ok is None:
             return []
@@ -248,58 +235,16 @@ class StreamServer:
                 self.held.popleft()
                 self.counters['unpaired_steps'] += 1
             return []
-        result = self._process_one(batch) if len(batch) == 1 and self.fast else \
-            self._process(batch, later)
+        result = self._process(batch, later)
         return [] if result is None else [result]
-
-    # --- the same for one-row messages, in plain Python ----------------------------------------
-
-    def _on_one_reward(self, batch: RewardBatch):
-        c = self.counters
-        if batch.run_id != self.run_id:
-            c['rejected_foreign'] += 1
-            return []
-        i, k = int(batch.env_index[0]), int(batch.step_id[0])
-        if i >= self.num_rows or k == 0:
-            c['rejected_out_of_range'] += 1
-            return []
-        self.reward_episode[i] = batch.episode_id[0]
-        self.reward_step[i] = k
-        self.reward_value[i] = batch.reward[0]
-        self.reward_terminated[i] = batch.terminated[0]
-        self.reward_truncated[i] = batch.truncated[0]
-        return self._release_held()
 
     def _release_held(self):
         """Answers the held states whose rewards are all in now, oldest first."""
         out = []
         while self.held and self._paired(self.held[0]):
             batch = self.held.popleft()
-            out.append(self._process_one(batch) if len(batch) == 1 and self.fast
-                       else self._process(batch))
+            out.append(self._process(batch))
         return [o for o in out if o is not None]
-
-    def _on_one_state(self, batch: StateBatch):
-        c = self.counters
-        if batch.run_id != self.run_id:
-            c['rejected_foreign'] += 1
-            return []
-        i, k = int(batch.env_index[0]), int(batch.step_id[0])
-        state = float(batch.observation[0, 0])
-        if i >= self.num_rows or (self.n_states is not None and not (
-                0 <= state < self.n_states and state == int(state))):
-            c['rejected_out_of_range'] += 1
-            return []
-        if k > 0 and (self.reward_episode[i] != batch.episode_id[0]
-                      or self.reward_step[i] != k):
-            self.held.append(batch)
-            c['held'] += 1
-            if len(self.held) > MAX_HELD:
-                self.held.popleft()
-                c['unpaired_steps'] += 1
-            return []
-        result = self._process_one(batch)
-        return [] if result is None else [result]
 
     def _paired(self, batch: StateBatch, later: np.ndarray | None = None) -> bool:
         """Whether the reward of every row past step 0 is in."""
@@ -310,70 +255,6 @@ class StreamServer:
                      | ~later).all())
 
     # --- learning and acting ------------------------------------------------------------------
-
-    def _process_one(self, batch: StateBatch):
-        """:meth:`_process` for a one-row message, in plain Python (same rules, same calls
-        into the algorithm, same counters)."""
-        core, c = self.core, self.counters
-        i, e, k = int(batch.env_index[0]), int(batch.episode_id[0]), int(batch.step_id[0])
-        s = int(batch.observation[0, 0])
-        if e < self.episode_seen[i]:
-            c['rejected_stale'] += 1
-            return None
-        if e > self.episode_seen[i]:
-            self.episode_seen[i] = e
-        acted = self.acted_episode[i] == e
-        finished = stats = None
-        if k > 0:
-            answered = acted and self.acted_step[i] == k
-            previous = acted and self.acted_step[i] == k - 1
-            already = self.learned_episode[i] == e and self.learned_step[i] == k
-            reward = float(self.reward_value[i])
-            terminated = bool(self.reward_terminated[i])
-            truncated = bool(self.reward_truncated[i])
-            learn = previous and not already
-            if learn:
-                if not core.evaluating:
-                    core.algorithm.learn_one(i + self.row_offset, int(self.acted_state[i]),
-                                             int(self.acted_action[i]), reward, s,
-                                             terminated, truncated)
-                self.learned_episode[i], self.learned_step[i] = e, k
-                c['transitions'] += 1
-                if self.episode_id[i] == e:
-                    self.episode_return[i] += reward
-                    self.episode_length[i] += 1
-            elif not already and not answered:
-                c['unpaired_steps'] += 1
-            done = terminated or truncated
-            if learn and done and self.episode_id[i] == e:
-                finished = (np.array([i]), np.array([e]), self.episode_return[i:i + 1].copy(),
-                            self.episode_length[i:i + 1].copy(),
-                            self.episode_eval[i:i + 1].copy())
-                self.episode_id[i] = -1
-            act, resend = not done and not answered, not done and answered
-            if finished is not None:
-                c['episodes'] += 1
-                stats = core.finish(finished[0] + self.row_offset, *finished[1:])
-        else:
-            answered = acted and self.acted_step[i] == 0
-            if not answered:
-                self.episode_id[i] = e
-                self.episode_eval[i] = core.evaluating
-                self.episode_return[i] = 0.0
-                self.episode_length[i] = 0
-            act, resend = not answered, answered
-        if act:
-            action = core.act_one(i + self.row_offset, s, not core.evaluating)
-            self.acted_episode[i], self.acted_step[i] = e, k
-            self.acted_state[i], self.acted_action[i] = s, action
-            c['actions'] += 1
-        elif resend:
-            action = int(self.acted_action[i])
-            c['resent'] += 1
-        if not (act or resend):
-            return None if stats is None else (None, stats)
-        return ActionBatch(np.array([i]), np.array([e]), np.array([k]), np.array([action]),
-                           self.run_id, batch.batch, self.agent_id), stats
 
     def _process(self, batch: StateBatch, later: np.ndarray | None = None):
         core, c = self.core, self.counters

@@ -36,12 +36,3 @@ class QLearning(TabularLearner):
         apply_in_row_order(q, index, targets, self.step_sizes(index))
         return targets
 
-    def learn_one(self, row: int, state: int, action: int, reward: float, next_state: int,
-                  terminated: bool, truncated: bool) -> float:
-        """:meth:`learn` for one transition, in plain Python; returns its target."""
-        q = self.q
-        target = reward if terminated else \
-            reward + self.config.discount * float(q[next_state].max())
-        alpha = self.step_size_one(state * self.n_actions + action)
-        q[state, action] += alpha * (target - q[state, action])
-        return target

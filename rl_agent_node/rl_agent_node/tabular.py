@@ -177,26 +177,6 @@ class TabularLearner:
         u = self.rng.random((states.shape[0], 2))
         return epsilon_greedy(self.acting_table(), states, self.epsilon if explore else 0.0, u)
 
-    def act_one(self, row: int, state: int, explore: bool = True) -> int:
-        """:meth:`act` for one row, in plain Python: the same two draws, the same choice."""
-        u0, u1 = self.rng.random(2).tolist()
-        values = self.acting_table()[state].tolist()
-        n_actions = len(values)
-        epsilon = self.epsilon if explore else 0.0
-        if epsilon > 0.0 and u0 < epsilon:
-            return min(int(u1 * n_actions), n_actions - 1)
-        top = max(values)
-        best = [a for a, v in enumerate(values) if v == top]
-        return best[min(int(u1 * len(best)), len(best) - 1)]
-
-    def step_size_one(self, index: int) -> float:
-        """:meth:`step_sizes` for one update of flat entry ``index``."""
-        counts = self.visits.reshape(-1)
-        counts[index] += 1
-        if self.config.learning_rate_schedule != 'visits':
-            return self.learning_rate
-        return self._visit_rates(int(counts[index]))[int(counts[index])]
-
     # --- step sizes --------------------------------------------------------------------------
 
     def step_sizes(self, index: np.ndarray,

@@ -22,10 +22,6 @@ class Recorder(QLearning):
                                  batch.next_states.tolist(), batch.terminated.tolist()))
         return super().learn(batch)
 
-    def learn_one(self, row, state, action, reward, next_state, terminated, truncated):
-        self.learned.append((row, state, action, reward, next_state, terminated))
-        return super().learn_one(row, state, action, reward, next_state, terminated, truncated)
-
 
 def stream(n=2, **core):
     return StreamServer(AgentCore(Recorder(), **core), n, 0, RUN, agent_id=9, n_states=16)
@@ -138,43 +134,3 @@ def test_train_episodes_switches_to_evaluation_and_stats_say_so():
     assert len(learned) == 1                             # and nothing more was learned
 
 
-def test_the_one_row_path_is_the_batch_path():
-    """Random traffic (in-order, repeated, overtaking, stale, terminal) through a server on
-    the plain-Python one-row path and one forced onto the batch path: same answers, same
-    statistics, same counters, same table."""
-    rng = np.random.default_rng(0)
-    fast, slow = stream(n=1), stream(n=1)
-    slow.fast = False
-    for server in (fast, slow):
-        server.core.algorithm.config = QLearningConfig(epsilon=0.3, learning_rate=0.5,
-                                                       learning_rate_schedule='visits')
-        server.core.algorithm.epsilon = 0.3
-    episode, step, messages = 0, 0, []
-    for _ in range(3000):
-        kind = rng.random()
-        if kind < 0.75:                                # the next step of the episode
-            step += 1
-            end = rng.random() < 0.1
-            messages.append(('reward', reward([0], episode, step, float(rng.random() < 0.3),
-                                              end, False)))
-            messages.append(('state', state([0], episode, step, [rng.integers(16)])))
-            if end:
-                episode, step = episode + 1, 0
-                messages.append(('state', state([0], episode, 0, [0])))
-        elif kind < 0.9 and messages:                  # a message again
-            messages.append(messages[int(rng.integers(len(messages)))])
-        else:                                          # an old episode's first state
-            messages.append(('state', state([0], max(episode - 1, 0), 0, [0])))
-    for kind, message in messages:
-        out = [getattr(server, f'on_{kind}')(message) for server in (fast, slow)]
-        assert len(out[0]) == len(out[1])
-        for (a, sa), (b, sb) in zip(*out):
-            assert (a is None) == (b is None) and (sa is None) == (sb is None)
-            if a is not None:
-                assert a.action.tolist() == b.action.tolist()
-                assert a.step_id.tolist() == b.step_id.tolist()
-            if sa is not None:
-                assert np.array_equal(sa, sb)
-    assert fast.counters == slow.counters
-    assert np.array_equal(fast.core.algorithm.q, slow.core.algorithm.q)
-    assert fast.core.algorithm.learned == slow.core.algorithm.learned

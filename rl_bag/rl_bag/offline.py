@@ -315,18 +315,10 @@ def learning_batches(transitions: Transitions, groups: np.ndarray) -> list[Trans
 
 def replay(learner, batches: list[Transitions], passes: int = 1) -> None:
     """Feeds the batches to ``learner`` ``passes`` times, as the agent server would: learn the
-    batch, then end the episodes it finished (a one-row batch takes the learner's one-row
-    twin, which tests hold equal to its batch path)."""
-    one_row = hasattr(learner, 'learn_one')
+    batch, then end the episodes it finished."""
     for _ in range(passes):
         for batch in batches:
-            if one_row and len(batch) == 1:
-                learner.learn_one(int(batch.rows[0]), int(batch.states[0]),
-                                  int(batch.actions[0]), float(batch.rewards[0]),
-                                  int(batch.next_states[0]), bool(batch.terminated[0]),
-                                  bool(batch.truncated[0]))
-            else:
-                learner.learn(batch)
+            learner.learn(batch)
             ended = batch.terminated | batch.truncated
             if ended.any():
                 learner.end_episodes(batch.rows[ended])

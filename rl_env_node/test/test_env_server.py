@@ -266,3 +266,38 @@ def test_a_lane_steps_exactly_as_it_would_in_a_server_of_its_own_envs():
 def test_more_lanes_than_envs_are_refused():
     with pytest.raises(ValueError, match='lanes'):
         server(n=2, lanes=3)
+
+
+def test_the_one_row_step_is_the_batch_step():
+    """A one-env FrozenLake server takes its plain-Python one-row step; one forced onto the
+    batch path gets the same random traffic (valid, repeated, stale, out of range): the same
+    outputs, counters and env state, draw for draw."""
+    rng = np.random.default_rng(0)
+    fast, slow = (server(1, slippery=True, clock=Clock()) for _ in range(2))
+    assert fast._step_one is not None
+    slow._step_one = None
+    for s in (fast, slow):
+        s.start()
+    for _ in range(3000):
+        episode, step = int(fast.episode_id[0]), int(fast.step_id[0])
+        kind = rng.random()
+        if kind < 0.8:
+            row = (0, episode, step, int(rng.integers(4)))
+        elif kind < 0.9:
+            row = (0, episode, max(step - 1, 0), int(rng.integers(4)))   # a duplicate or stale
+        else:
+            row = (int(rng.integers(2)), episode, step, int(rng.integers(-1, 6)))
+        outputs = [s.on_action(make_action_batch(*row, RUN, 0, 1)) for s in (fast, slow)]
+        assert len(outputs[0]) == len(outputs[1])
+        for a, b in zip(*outputs):
+            for field in ('env_index', 'episode_id', 'step_id', 'observation'):
+                assert np.array_equal(getattr(a.state, field), getattr(b.state, field))
+            for field in ('env_index', 'episode_id', 'step_id', 'reward', 'terminated',
+                          'truncated'):
+                assert np.array_equal(getattr(a.reward, field), getattr(b.reward, field))
+            assert a.state.batch == b.state.batch
+            assert np.array_equal(a.started if a.started is not None else [],
+                                  b.started if b.started is not None else [])
+    assert fast.counters == slow.counters
+    assert fast.counters['episodes'] > 50
+    assert np.array_equal(fast.env.unwrapped.state, slow.env.unwrapped.state)
