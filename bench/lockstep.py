@@ -45,7 +45,7 @@ from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import make_servers
 from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import AGENT_STATUS, ENV_STATUS, start_run, wait_matched
+from rl_runtime.run_launch import AGENT_STATUS, ENV_STATUS, RunDescription, start_run
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 AGENT = {'epsilon_decay': 0.999, 'q_table_every': 0}
@@ -123,15 +123,11 @@ def nodes(num_envs: int, seconds: float, env_nodes: int = 1, record: bool = Fals
     try:
         with Launch(log_dir) as launch:
             if env_nodes == 1:
-                recorder = {}
                 if record:
                     from rl_bag.launch import Recording
                     recording = Recording(log_dir, name='bag', namespace=ns, ready_dir=log_dir)
-                    recorder = dict(recorder_command=recording.command(),
-                                    recorder_ready=recording.matched)
-                start_run(launch, monitor, ns,
-                          env_parameters={'num_envs': num_envs, 'lanes': lanes},
-                          agent_parameters=AGENT, **recorder)
+                start_run(launch, monitor, RunDescription(
+                    ns, {'num_envs': num_envs, 'lanes': lanes}, AGENT, recording=recording))
                 env_monitors = [monitor]
             else:
                 names = [f'env{i}' for i in range(env_nodes)]
@@ -210,8 +206,7 @@ def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
     run_cpu = {'watched': [], 'not_watched': []}    # env + agent CPU seconds per step
     try:
         with Launch(log_dir) as launch:
-            start_run(launch, monitor, ns, env_parameters={'num_envs': num_envs},
-                      agent_parameters=AGENT)
+            start_run(launch, monitor, RunDescription(ns, {'num_envs': num_envs}, AGENT))
             run_nodes = list(launch.processes)      # the env and agent nodes
             bridge = launch.node('rl_viz', 'foxglove_bridge', namespace=ns,
                                  parameters={'port': port})

@@ -77,11 +77,10 @@ def run_training(harness, bag, episodes, env_parameters=None, **recorder_params)
     recording = Recording(str(bag.parent), name=bag.name, namespace=NS,
                           ready_dir=str(bag.parent), parameters=recorder_params)
     monitor = harness.monitor(NS)
-    env, agent = run_launch.start_run(
-        harness.launch, monitor, NS, env_parameters={'seed': 3, **(env_parameters or {})},
-        agent_parameters={'seed': 3, 'train_episodes': episodes, 'q_table_every': 50,
-                          'epsilon_decay': 0.99},
-        recorder_command=recording.command(), recorder_ready=recording.matched)
+    env, agent = run_launch.start_run(harness.launch, monitor, run_launch.RunDescription(
+        NS, {'seed': 3, **(env_parameters or {})},
+        {'seed': 3, 'train_episodes': episodes, 'q_table_every': 50, 'epsilon_decay': 0.99},
+        recording=recording))
     recorder = next(p for p in harness.processes if p.name == 'recorder')
     return recorder, env, agent, monitor
 

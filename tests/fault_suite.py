@@ -17,7 +17,7 @@ from rl_agent_node.finite_horizon import policy_return
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from ros_harness import TRAINING_PARAMS, in_process_q_table
 
-from rl_runtime.run_launch import start_run, wait_matched
+from rl_runtime.run_launch import RunDescription, start_run, wait_matched
 
 MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 # Training episodes after which the greedy policy of a seeded run is near-optimal (as in
@@ -109,9 +109,9 @@ def train(run_harness, namespace, seed, before_start=None, before_nodes=None,
     launch = run_harness.launch
     if before_nodes is not None:
         before_nodes(monitor)
-    start_run(launch, monitor, namespace,
-              env_parameters={'seed': seed, 'num_envs': NUM_ENVS, **(env_parameters or {})},
-              agent_parameters=agent_parameters(seed), start=False)
+    start_run(launch, monitor, RunDescription(
+        namespace, {'seed': seed, 'num_envs': NUM_ENVS, **(env_parameters or {})},
+        agent_parameters(seed)), start=False)
     if before_start is not None:
         before_start(monitor)
     wait_matched(launch, monitor)

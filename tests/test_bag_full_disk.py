@@ -11,7 +11,7 @@ from rosbags.highlevel import AnyReader
 
 from rl_bag.launch import Recording
 from rl_bag.metadata import BagMetadata
-from rl_runtime.run_launch import AGENT_STATUS, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, start_run
 
 NS = '/full'
 AFTER_CUT = 100     # training episodes the run must go on for once the bag is cut
@@ -58,12 +58,11 @@ def test_a_full_disk_cuts_the_bag_and_the_checkpoints_but_not_the_run(small_disk
     recording = Recording(str(bags), name='cut', namespace=NS, ready_dir=str(tmp_path))
     monitor = run_harness.monitor(NS)
     ended = []
-    start_run(run_harness.launch, monitor, NS, env_parameters={'seed': 3},
-              agent_parameters={'seed': 3, 'train_episodes': 100000,
-                                'save_path': str(checkpoints / 'agent.npz'),
-                                'checkpoint_every': 20, 'epsilon_decay': 0.99},
-              recorder_command=recording.command(), recorder_ready=recording.matched,
-              recorder_options=dict(may_end=Recording.may_end, on_end=ended.append))
+    start_run(run_harness.launch, monitor, RunDescription(
+        NS, {'seed': 3}, {'seed': 3, 'train_episodes': 100000,
+                          'save_path': str(checkpoints / 'agent.npz'),
+                          'checkpoint_every': 20, 'epsilon_decay': 0.99},
+        recording=recording, on_recorder_end=ended.append))
     recorder, env, agent = run_harness.processes
 
     def alive(predicate):

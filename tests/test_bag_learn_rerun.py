@@ -22,7 +22,7 @@ from rl_bag.offline import METHODS, TRAIN, agent_config, learning_batches, read_
 from rl_bag.rerun import compare_streams
 from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import start_run
+from rl_runtime.run_launch import RunDescription, start_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NS = '/learnbag'
@@ -48,11 +48,10 @@ def recorded(domain, tmp_path_factory):
         with Launch(str(work / 'log'), domain) as launch:
             monitor = RunMonitor(namespace=NS)
             try:
-                start_run(launch, monitor, NS, env_parameters={'seed': 2},
-                          agent_parameters={'seed': 7, 'train_episodes': TRAIN_EPISODES,
-                                            'epsilon_decay': 0.99, 'q_table_every': 100},
-                          recorder_command=recording.command(),
-                          recorder_ready=recording.matched)
+                start_run(launch, monitor, RunDescription(
+                    NS, {'seed': 2}, {'seed': 7, 'train_episodes': TRAIN_EPISODES,
+                                      'epsilon_decay': 0.99, 'q_table_every': 100},
+                    recording=recording))
                 assert monitor.spin_until(
                     lambda: len(monitor.evaluation_episodes()) >= EVAL_EPISODES
                     or bool(launch.failed()), 600), f'{len(monitor.episodes)} episodes'

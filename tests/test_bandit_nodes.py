@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import rclpy
 
-from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, bandit_parameters
+from rl_bringup.bandit_nodes import BanditNodes, bandit_monitor, bandit_parameters
 from rl_experiments.bandit_runs import run_bandits
 from rl_runtime.launching import node_command
 from rl_env_node.envs.bandit import BanditConfig
@@ -28,7 +28,7 @@ def through_nodes(tmp_path, env_config, algorithm, parameters, env_seed, agent_s
                   record_actions):
     env_params, agent_params = bandit_parameters(env_config, env_seed, algorithm, parameters,
                                                  agent_seed)
-    monitor = BanditMonitor(namespace='/bandit_test', record_actions=record_actions)
+    monitor = bandit_monitor(namespace='/bandit_test', record_actions=record_actions)
     try:
         with BanditNodes(monitor, str(tmp_path), namespace='/bandit_test',
                          env_parameters=env_params, agent_parameters=agent_params) as nodes:

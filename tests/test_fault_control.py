@@ -10,7 +10,7 @@ from fault_suite import AGENT_STATUS, ENV_STATUS, NUM_ENVS, report
 from std_srvs.srv import Trigger
 
 from rl_runtime.control import LOCK_PARAMETER, LOG_PERIOD
-from rl_runtime.run_launch import start_run
+from rl_runtime.run_launch import RunDescription, start_run
 
 FLOOD = 20
 
@@ -19,9 +19,8 @@ def start(run_harness, namespace: str, lock: bool):
     monitor = run_harness.monitor(namespace)
     locked = {LOCK_PARAMETER: lock}
     # on_reset: the launcher's reset starts the episodes, accepted even when locked.
-    env, agent = start_run(run_harness.launch, monitor, namespace,
-                           env_parameters={'num_envs': NUM_ENVS, **locked},
-                           agent_parameters={'seed': 3, **locked})
+    env, agent = start_run(run_harness.launch, monitor, RunDescription(
+        namespace, {'num_envs': NUM_ENVS, **locked}, {'seed': 3, **locked}))
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 50, 60), agent.log()
     return monitor, env, agent
 

@@ -21,7 +21,7 @@ from std_msgs.msg import String
 from rl_agent_node.agent_node import DESCRIPTION_GRACE, RESUBSCRIBE_PERIOD
 from rl_bag.launch import Recording, bag_command
 from rl_msgs_py import contract
-from rl_runtime.run_launch import start_run
+from rl_runtime.run_launch import RunDescription, start_run
 
 SAMPLE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags',
                       'sample')
@@ -90,11 +90,8 @@ def record_short_run(run_harness, tmp_path) -> str:
     recording = Recording(str(tmp_path), name='recorded', namespace='/recorded',
                           ready_dir=str(tmp_path))
     monitor = run_harness.monitor('/recorded')
-    env, agent = start_run(run_harness.launch, monitor, '/recorded',
-                           env_parameters={'seed': 5},
-                           agent_parameters=agent_parameters(5, 100),
-                           recorder_command=recording.command(),
-                           recorder_ready=recording.matched)
+    env, agent = start_run(run_harness.launch, monitor, RunDescription(
+        '/recorded', {'seed': 5}, agent_parameters(5, 100), recording=recording))
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 100, 300)
     recorder = next(p for p in run_harness.processes if p.name == 'recorder')
     for proc in (agent, env, recorder):
@@ -155,8 +152,8 @@ def test_a_description_writer_never_heard_from_is_subscribed_again_for_once(run_
     one new subscription, not one every period, and the run goes on."""
     monitor = run_harness.monitor('/silent')
     silent = monitor.create_publisher(String, '/silent/description', contract.LATCHED_QOS)
-    start_run(run_harness.launch, monitor, '/silent', env_parameters={'seed': 3},
-              agent_parameters=agent_parameters(3, 100))
+    start_run(run_harness.launch, monitor,
+              RunDescription('/silent', {'seed': 3}, agent_parameters(3, 100)))
     assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= 100, 300)
     patience = DESCRIPTION_GRACE + RESUBSCRIBE_PERIOD + 2
     assert monitor.spin_until(

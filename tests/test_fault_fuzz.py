@@ -12,7 +12,7 @@ from fault_suite import (AGENT_STATUS, ENV_STATUS, agent_parameters, report, rog
                          start_rogue, stop_rogue, wait_log)
 
 from rl_experiments.a3c_nodes import LEARNER_STATUS, start_learner, start_worker
-from rl_runtime.run_launch import start_run
+from rl_runtime.run_launch import RunDescription, start_run
 
 NS, A3C = '/fuzz', '/fuzz/a3c'
 COUNT = 1500
@@ -51,10 +51,9 @@ def test_ten_thousand_fuzzed_messages_crash_nothing_bloat_nothing_and_training_g
     launch = run_harness.launch
     # A stopping rule that never stops (an optimum above any value): the agent reads models
     # and trains on for as long as the test needs.
-    env, agent = start_run(launch, monitor, NS, env_parameters={'seed': 2, 'num_envs': 4},
-                           agent_parameters=agent_parameters(
-                               2, 0, stop_rule='converged', stop_optimum=1.0,
-                               plateau_patience=0))
+    env, agent = start_run(launch, monitor, RunDescription(
+        NS, {'seed': 2, 'num_envs': 4}, agent_parameters(
+            2, 0, stop_rule='converged', stop_optimum=1.0, plateau_patience=0)))
     learner = start_learner(launch, A3C)
     worker_env, worker = start_worker(launch, A3C, 0, seed=0)
     nodes = {'env': env, 'agent': agent, 'learner': learner, 'worker_env': worker_env,

@@ -9,7 +9,7 @@ from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from ros_harness import TRAINING_PARAMS, in_process_q_table
 
-from rl_runtime.run_launch import start_run as start_matched_run
+from rl_runtime.run_launch import RunDescription, start_run as start_matched_run
 
 MODEL = tabular_model(make_frozen_lake(FrozenLakeConfig()))
 OPTIMUM = optimal_return(MODEL, 100)   # 0.744: no policy does better within 100 steps
@@ -81,10 +81,9 @@ def test_sixteen_envs_through_the_nodes_are_the_in_process_run(run_harness, lane
     monitor = run_harness.monitor(namespace)
     # The episodes start once env, agent and this monitor are matched: 400 episodes of 16 envs
     # take well under a second, over before a late monitor would have matched.
-    start_matched_run(run_harness.launch, monitor, namespace,
-                      env_parameters={'seed': 9, 'num_envs': 16, 'lanes': lanes},
-                      agent_parameters={'seed': 9, 'train_episodes': 400, 'q_table_every': 0,
-                                        **TRAINING_PARAMS})
+    start_matched_run(run_harness.launch, monitor, RunDescription(
+        namespace, {'seed': 9, 'num_envs': 16, 'lanes': lanes},
+        {'seed': 9, 'train_episodes': 400, 'q_table_every': 0, **TRAINING_PARAMS}))
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1
                               and len(monitor.training_episodes()) >= 400, 300)
     assert monitor.spin_until(lambda: monitor.counter('env_node: action input', 'steps') > 0, 10)

@@ -11,7 +11,7 @@
 
 A recorder whose bag was cut short (a full disk) closes it, says so in one line and exits with
 ``EXIT_BAG_CUT_SHORT``: :attr:`Recording.may_end`, for a launcher that carries on without it
-(``start_run(..., recorder_options={'may_end': recording.may_end, ...})``).
+(``RunDescription(..., recording=recording, on_recorder_end=...)``).
 
 Why: the recorder's subscriptions are volatile, so a message published before the recorder has
 matched its writer is not in the bag. Only the reset starts the episodes, and it is called when

@@ -359,7 +359,7 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
 
     from rl_runtime.launching import Launch, NodeExited
     from rl_runtime.monitor import RunMonitor
-    from rl_runtime.run_launch import RunStartError, start_run
+    from rl_runtime.run_launch import RunDescription, RunStartError, start_run
 
     recording = Recording(os.path.dirname(output) or '.', name=os.path.basename(output),
                           namespace=namespace, ready_dir=log_dir)
@@ -376,10 +376,9 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
                 return all(done.get(i, -1) >= last for i, last in plan.targets.items())
 
             try:
-                start_run(launch, monitor, namespace, env_parameters=plan.env_parameters,
-                          agent_parameters=plan.agent_parameters,
-                          recorder_command=recording.command(),
-                          recorder_ready=recording.matched)
+                start_run(launch, monitor, RunDescription(
+                    namespace, plan.env_parameters, plan.agent_parameters,
+                    recording=recording))
                 say('Rerunning', f'in {namespace} until every env has finished its last '
                                    f'recorded episode (logs in {log_dir}/, recording to '
                                    f'{recording.bag_dir}/)')

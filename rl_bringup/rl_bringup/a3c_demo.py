@@ -27,7 +27,7 @@ from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner,
                                       worker_parameters)
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunStartError, start_run
+from rl_runtime.run_launch import RunDescription, RunStartError, start_run
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
 
@@ -93,9 +93,9 @@ class A3CDemo:
                     monitor = RunMonitor(namespace=ns)
                     self.monitors.append(monitor)
                     self.launches.append(worker_launch)
-                    start_run(worker_launch, monitor, ns,
-                              env_parameters={'seed': args.seed + 1000 * w},
-                              agent_parameters=worker_parameters(args.namespace, w, args.seed))
+                    start_run(worker_launch, monitor, RunDescription(
+                        ns, {'seed': args.seed + 1000 * w},
+                        worker_parameters(args.namespace, w, args.seed)))
                 print(f'started a3c_learner in {args.namespace} and {args.workers} workers '
                       f'(env_node + agent_node) in {worker_namespace(args.namespace, 0)}..'
                       f'w{args.workers - 1} (logs in {args.log_dir}/)', flush=True)

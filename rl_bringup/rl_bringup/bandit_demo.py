@@ -29,11 +29,12 @@ from rl_agent_node.agent_node import AgentNodeConfig
 from rl_agent_node.bandits import STRATEGIES
 from rl_agent_node.bandits.bounds import lai_robbins, ucb1_bound
 from rl_bag.launch import Recording, default_bag_name
-from rl_bringup.bandit_nodes import BanditMonitor, BanditNodes, NodeFailed
+from rl_bringup.bandit_nodes import BanditNodes, NodeFailed, bandit_monitor, optimal_share
 from rl_experiments.bandit_runs import PRESETS, run_bandits
 from rl_env_node.envs.bandit import BanditConfig
 from rl_core.config import ConfigError, build_configs
 from rl_runtime.launching import launcher_main, node_parameters
+from rl_runtime.monitor import ActionCounts, RegretRows, RunMonitor
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import View
 
@@ -121,7 +122,7 @@ class BanditDemo:
         recording = None if args.no_record else Recording(
             'bags', name=args.bag or default_bag_name('bandit'), namespace=args.namespace,
             ready_dir=args.log_dir)
-        monitor = BanditMonitor(namespace=args.namespace, record_actions=False)
+        monitor = bandit_monitor(namespace=args.namespace)
         start = time.monotonic()
         try:
             with BanditNodes(monitor, args.log_dir, namespace=args.namespace,
@@ -157,8 +158,9 @@ class BanditDemo:
 
         first = []    # (time, pulls) when pulls were first seen: rates leave start-up out
 
-        def show(m: BanditMonitor) -> None:
-            t, now = m.pulls(), time.monotonic()
+        def show(m: RunMonitor) -> None:
+            regret, counts = m.handler(RegretRows), m.handler(ActionCounts).counts
+            t, now = int(regret.pulls[0]), time.monotonic()
             if t == 0:
                 return
             if not first:
@@ -167,9 +169,9 @@ class BanditDemo:
             t0, n0 = first[0]
             rate = f'{(t - n0) / (now - t0):5.0f}' if now > t0 else '    -'
             lr = lai_robbins(theta0, max(t, 2), cfg.distribution, cfg.reward_std)
-            counts = '' if m.counts is None else '  N ' + ' '.join(map(str, m.counts))
-            print(f'  pull {t:7d}/{cfg.horizon}  cumulative regret {m.cumulative_regret():8.2f}'
-                  f'  (Lai-Robbins {lr:6.1f})  optimal pulls {100 * m.optimal_share():5.1f}%'
+            counts = '' if counts is None else '  N ' + ' '.join(map(str, counts[0]))
+            print(f'  pull {t:7d}/{cfg.horizon}  cumulative regret {regret.cumulative[0]:8.2f}'
+                  f'  (Lai-Robbins {lr:6.1f})  optimal pulls {100 * optimal_share(regret):5.1f}%'
                   f'  {rate} pulls/s{counts}', flush=True)
         return show
 

@@ -11,69 +11,25 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
-from rl_msgs_py import codec, contract
+from rl_msgs_py import contract
 from rl_runtime.launching import Launch, NodeExited as NodeFailed  # noqa: F401 (API)
-from rl_runtime.hot_path import create_hot_subscription
-from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import start_run, wait_matched
+from rl_runtime.monitor import ActionCounts, ActionRows, RegretRows, RunMonitor
+from rl_runtime.run_launch import RunDescription, start_run
 
 
-class BanditMonitor(RunMonitor):
-    """The run monitor plus what a bandit run shows: per-step regret (env), actions and
-    action counts (agent), for episode ``episode`` of env 0."""
+def bandit_monitor(namespace: str = '/', name: str = 'bandit_monitor', episode: int = 0,
+                   record_actions: bool = False) -> RunMonitor:
+    """The run monitor with what a bandit run shows: per-step regret (env), action counts and,
+    with ``record_actions``, actions (agent), for episode ``episode`` of env 0."""
+    handlers = (RegretRows(1, episode), ActionCounts()) + \
+        ((ActionRows(episode),) if record_actions else ())
+    return RunMonitor(namespace=namespace, name=name, handlers=handlers)
 
-    def __init__(self, namespace: str = '/', name: str = 'bandit_monitor', episode: int = 0,
-                 record_actions: bool = False):
-        super().__init__(namespace=namespace, name=name)
-        self.episode = episode
-        self.regret: dict[int, tuple[float, float, bool]] = {}   # step -> (Δ, sum, optimal)
-        self.actions: dict[int, int] = {}                        # step -> arm
-        self.counts = None
-        # A row per pull, thousands a second: taken as bytes, all that waits per wake-up.
-        self.regret_sub = create_hot_subscription(
-            self, Float64MultiArray, contract.TOPIC_REGRET, self._on_regret, contract.STATS_QOS)
-        # Optional: it doubles the messages handled per pull. An observer that falls behind
-        # loses messages (both topics keep a bounded history), and the regret rows already
-        # name the arm pulled whenever the arms' values are distinct.
-        self.action_sub = create_hot_subscription(
-            self, Int64MultiArray, contract.TOPIC_ACTION, self._on_action,
-            contract.STREAM_QOS) if record_actions else None
-        self.create_subscription(Int64MultiArray, contract.TOPIC_ACTION_COUNTS,
-                                 self._on_counts, contract.LATCHED_QOS)
 
-    def _on_regret(self, msg):
-        b = codec.decode_regret(msg)
-        for i, ep, k, d, s, o in zip(b.env_index, b.episode_id, b.step_id, b.expected_regret,
-                                     b.cumulative_regret, b.optimal):
-            if i == 0 and ep == self.episode:
-                self.regret[int(k)] = (float(d), float(s), bool(o))
-
-    def _on_action(self, msg):
-        b = codec.decode_action(msg)
-        for i, ep, k, a in zip(b.env_index, b.episode_id, b.step_id, b.action):
-            if i == 0 and ep == self.episode:
-                self.actions[int(k)] = int(a)
-
-    def _on_counts(self, msg):
-        self.counts = codec.decode_action_counts(msg)[0]
-
-    # --- queries ----------------------------------------------------------------------------
-
-    def pulls(self) -> int:
-        return max(self.regret, default=0)
-
-    def cumulative_regret(self) -> float:
-        return self.regret[self.pulls()][1] if self.regret else 0.0
-
-    def episode_finished(self) -> bool:
-        """The agent's statistics of the episode are in (it has learned from every pull)."""
-        return any(e['env_index'] == 0 and e['episode_id'] == self.episode
-                   and not e['evaluation'] for e in self.episodes)
-
-    def optimal_share(self) -> float:
-        return float(np.mean([r[2] for r in self.regret.values()])) if self.regret else 0.0
+def optimal_share(regret: RegretRows) -> float:
+    """The share of env 0's pulls seen that were optimal."""
+    return float(np.mean([r[2] for r in regret.steps.values()])) if regret.steps else 0.0
 
 
 @dataclass
@@ -95,7 +51,7 @@ class BanditNodes:
     first pull), follows one episode, and stops them (the recorder last). Use as a context
     manager."""
 
-    def __init__(self, monitor: BanditMonitor, log_dir: str, namespace: str = '/',
+    def __init__(self, monitor: RunMonitor, log_dir: str, namespace: str = '/',
                  params_file: str | None = None, env_parameters: dict | None = None,
                  agent_parameters: dict | None = None, recording=None):
         self.monitor = monitor
@@ -128,19 +84,17 @@ class BanditNodes:
             raise TimeoutError(f'no {what} within {timeout:.0f} s (logs in {self.log_dir}/)')
 
     def start(self, timeout: float = 30.0) -> None:
-        m, recording = self.monitor, self.recording
-        recorder_ready = recording.matched if recording is not None else None
-        start_run(self.launch, m, self.namespace, params_file=self.params_file,
-                  env_parameters=self.env_parameters, agent_parameters=self.agent_parameters,
-                  recorder_command=recording.command() if recording is not None else None,
-                  recorder_ready=recorder_ready, timeout=timeout, start=False)
-        self._spin_until(lambda: m.description is not None
-                         and m.regret_sub.get_publisher_count() > 0, timeout, 'env node')
-        if m.description.get('env_id') != 'Bandit-v0':
-            raise RuntimeError(f'the env node serves {m.description.get("env_id")}, '
-                               f'not a bandit')
-        wait_matched(self.launch, m, recorder_ready, timeout=timeout)
-        m.reset_env()
+        def ready(m: RunMonitor) -> bool:
+            if m.description is None or not m.matched_writers(contract.TOPIC_REGRET):
+                return False
+            if m.description.get('env_id') != 'Bandit-v0':
+                raise RuntimeError(f'the env node serves {m.description.get("env_id")}, '
+                                   f'not a bandit')
+            return True
+        start_run(self.launch, self.monitor, RunDescription(
+            self.namespace, self.env_parameters, self.agent_parameters,
+            params_file=self.params_file, recording=self.recording, ready=ready),
+            timeout=timeout)
 
     def horizon(self) -> int:
         return int(self.monitor.description['parameters']['horizon'])
@@ -148,8 +102,14 @@ class BanditNodes:
     def wait_episode(self, timeout: float, on_progress=None, period: float = 0.5) -> NodeRun:
         """Spins until the episode is over and the agent's snapshot after it is in."""
         m, horizon = self.monitor, self.horizon()
-        finished = lambda: ((m.pulls() >= horizon or m.episode_finished())  # noqa: E731
-                            and m.counts is not None and int(m.counts.sum()) >= horizon)
+        regret, counts = m.handler(RegretRows), m.handler(ActionCounts)
+
+        def finished() -> bool:
+            # The agent's statistics of the episode are in (it has learned from every pull).
+            episode_done = any(e['env_index'] == 0 and e['episode_id'] == regret.episode
+                               and not e['evaluation'] for e in m.episodes)
+            return ((regret.pulls[0] >= horizon or episode_done) and counts.counts is not None
+                    and int(counts.counts[0].sum()) >= horizon)
         if on_progress is None:
             self._spin_until(finished, timeout, f'end of the {horizon}-pull episode')
         else:
@@ -162,22 +122,25 @@ class BanditNodes:
                 self.check_alive()
                 on_progress(m)
         # The agent's statistics may overtake the last regret rows: let those drain.
-        last, quiet_since = m.pulls(), time.monotonic()
-        while m.pulls() < horizon and time.monotonic() - quiet_since < 2.0:
+        last, quiet_since = int(regret.pulls[0]), time.monotonic()
+        while regret.pulls[0] < horizon and time.monotonic() - quiet_since < 2.0:
             m.spin_until(lambda: False, 0.1)
-            if m.pulls() != last:
-                last, quiet_since = m.pulls(), time.monotonic()
+            if regret.pulls[0] != last:
+                last, quiet_since = int(regret.pulls[0]), time.monotonic()
         steps = np.arange(1, horizon + 1)
-        rows = [m.regret.get(int(k)) for k in steps]
-        regret = np.array([r[0] if r else np.nan for r in rows])
+        rows = [regret.steps.get(int(k)) for k in steps]
+        expected = np.array([r[0] if r else np.nan for r in rows])
         cumulative = np.array([r[1] if r else np.nan for r in rows])
         optimal = np.array([bool(r and r[2]) for r in rows])
-        actions = np.array([m.actions.get(int(k), -1) for k in range(horizon)])
+        seen = m.handler(ActionRows)
+        actions = np.array([seen.actions.get(int(k), -1) if seen else -1
+                            for k in range(horizon)])
         # The Q-table goes out just before the counts, on its own topic: let it arrive. After
         # its one training episode the agent only exploits, so neither changes any more.
         m.spin_until(lambda: False, 0.3)
-        q = m.q_table[0].copy() if m.q_table is not None else np.full(len(m.counts), np.nan)
-        return NodeRun(regret, cumulative, optimal, actions, m.counts.copy(), q,
+        pulls = counts.counts[0]
+        q = m.q_table[0].copy() if m.q_table is not None else np.full(len(pulls), np.nan)
+        return NodeRun(expected, cumulative, optimal, actions, pulls.copy(), q,
                        sum(r is None for r in rows), int(np.sum(actions < 0)))
 
 

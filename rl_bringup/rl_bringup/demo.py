@@ -41,7 +41,7 @@ from rl_runtime.launching import Launch, NodeExited, launcher_main, node_paramet
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'frozenlake': 'frozenlake_demo.yaml', 'q_learning': 'frozenlake_demo.yaml',
@@ -145,13 +145,10 @@ class Demo:
         with Launch(args.log_dir) as launch:
             monitor = RunMonitor(namespace=args.namespace)
             try:
-                start_run(launch, monitor, args.namespace, params_file=self.params_file,
-                          env_parameters=self.env_overrides,
-                          agent_parameters=self.agent_overrides,
-                          recorder_command=recording.command() if recording else None,
-                          recorder_ready=recording.matched if recording else None,
-                          recorder_options=dict(may_end=Recording.may_end,
-                                                on_end=self.bag_ended))
+                start_run(launch, monitor, RunDescription(
+                    args.namespace, self.env_overrides, self.agent_overrides,
+                    params_file=self.params_file, recording=recording,
+                    on_recorder_end=self.bag_ended))
                 if recording:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '

@@ -13,13 +13,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
-from rl_msgs_py import codec, contract
-from rl_runtime.hot_path import create_hot_subscription
+from rl_msgs_py import contract
 from rl_runtime.launching import Launch
-from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import start_run, wait_matched
+from rl_runtime.monitor import ActionCounts, RegretRows, RunMonitor
+from rl_runtime.run_launch import RunDescription, start_run
 
 
 @dataclass
@@ -29,35 +27,6 @@ class SeedsRun:
     optimal_share: np.ndarray    # (R,) share of optimal pulls
     counts: np.ndarray           # (R, K) pulls per arm, from the agent's action_counts
     seconds: float
-
-
-class SeedsMonitor(RunMonitor):
-    """Follows episode 0 of every row: the env's regret rows, the agent's action counts."""
-
-    def __init__(self, namespace: str, runs: int, horizon: int):
-        super().__init__(namespace=namespace, name='bandit_seeds_monitor')
-        self.horizon = horizon
-        self.final = np.full(runs, np.nan)
-        self.optimal = np.zeros(runs, dtype=np.int64)
-        self.counts = None
-        self.regret_sub = create_hot_subscription(self, Float64MultiArray, contract.TOPIC_REGRET,
-                                                  self._on_regret, contract.STATS_QOS)
-        self.create_subscription(Int64MultiArray, contract.TOPIC_ACTION_COUNTS,
-                                 self._on_counts, contract.LATCHED_QOS)
-
-    def _on_regret(self, data: bytes) -> None:
-        b = codec.decode_regret(data)
-        first = b.episode_id == 0
-        np.add.at(self.optimal, b.env_index[first], b.optimal[first].astype(np.int64))
-        last = first & (b.step_id == self.horizon)
-        self.final[b.env_index[last]] = b.cumulative_regret[last]
-
-    def _on_counts(self, msg) -> None:
-        self.counts = codec.decode_action_counts(msg)
-
-    def done(self) -> bool:
-        return bool(np.isfinite(self.final).all() and self.counts is not None
-                    and (self.counts.sum(axis=1) >= self.horizon).all())
 
 
 def run_seeds_through_nodes(env_config, algorithm: str, parameters: dict, first_seed: int,
@@ -71,25 +40,28 @@ def run_seeds_through_nodes(env_config, algorithm: str, parameters: dict, first_
                             train_episodes=int(runs), q_table_every=0, snapshot_period=0.5,
                             **parameters)
     os.makedirs(log_dir, exist_ok=True)
-    monitor = SeedsMonitor(namespace, runs, env_config.horizon)
+    horizon = env_config.horizon
+    regret, counts = RegretRows(runs), ActionCounts()
+    monitor = RunMonitor(namespace=namespace, name='bandit_seeds_monitor',
+                         handlers=(regret, counts))
+
+    def done() -> bool:
+        return bool((regret.pulls >= horizon).all() and counts.counts is not None
+                    and (counts.counts.sum(axis=1) >= horizon).all())
     start = time.monotonic()
     try:
         with Launch(log_dir) as launch:
-            start_run(launch, monitor, namespace, env_parameters=env_parameters,
-                      agent_parameters=agent_parameters, start=False)
-            if not monitor.spin_until(lambda: monitor.regret_sub.get_publisher_count() > 0
-                                      or bool(launch.failed()), 60.0):
-                raise TimeoutError('the env node never published regret')
-            wait_matched(launch, monitor)
-            monitor.reset_env()
+            start_run(launch, monitor, RunDescription(
+                namespace, env_parameters, agent_parameters,
+                ready=lambda m: m.matched_writers(contract.TOPIC_REGRET) > 0))
 
             def finished():
                 launch.check_alive()
-                return monitor.done()
+                return done()
             if not monitor.spin_until(finished, timeout):
-                raise TimeoutError(f'{int(np.isfinite(monitor.final).sum())} of {runs} runs '
+                raise TimeoutError(f'{int((regret.pulls >= horizon).sum())} of {runs} runs '
                                    f'finished within {timeout:.0f} s (logs in {log_dir}/)')
     finally:
         monitor.destroy_node()
-    return SeedsRun(monitor.final.copy(), monitor.optimal / env_config.horizon,
-                    monitor.counts.copy(), time.monotonic() - start)
+    return SeedsRun(regret.cumulative.copy(), regret.optimal / horizon,
+                    counts.counts.copy(), time.monotonic() - start)

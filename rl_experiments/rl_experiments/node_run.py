@@ -17,7 +17,7 @@ import numpy as np
 from rl_msgs_py import contract
 from rl_runtime.launching import Launch, NodeExited
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import start_run, wait_matched
+from rl_runtime.run_launch import RunDescription, start_run
 
 
 class NodeRunError(RuntimeError):
@@ -63,16 +63,12 @@ def run_through_nodes(env_params: dict, agent_params: dict, train_episodes: int,
                          name=f'node_run_monitor_{os.getpid()}_{int(start * 1e3) % 10**6}')
     try:
         with Launch(log_dir, env) as launch:
-            start_run(launch, monitor, namespace, env_parameters=env_params,
-                      agent_parameters=agent_params, start=False)
             # No snapshot may go out before this monitor listens (a latched topic would
             # replay only the last one), nor a step before everything is matched.
-            if not monitor.spin_until(lambda: monitor.count_publishers(
-                    contract.qualified(namespace, contract.TOPIC_Q_TABLE)) > 0
-                    or bool(launch.failed()), 60.0):
-                raise NodeRunError('the agent never appeared on the q_table topic')
-            wait_matched(launch, monitor)
-            monitor.reset_env()
+            start_run(launch, monitor, RunDescription(
+                namespace, env_params, agent_params,
+                ready=lambda m: m.count_publishers(
+                    contract.qualified(namespace, contract.TOPIC_Q_TABLE)) > 0))
 
             def done():
                 episodes = monitor.episodes

@@ -4,6 +4,10 @@ It listens to the agent's episode statistics and Q-table, the env's description 
 diagnostics, and it can switch the agent's mode (its ``set_parameters`` service) and restart the
 env's episodes (its ``reset`` service), exactly as ``ros2 param set`` / ``ros2 service call``.
 
+What else it follows is pluggable: ``handlers`` are objects with ``topic``, ``msg_type``,
+``qos`` and ``on_message(data: bytes)``, each subscribed on the hot path (serialized bytes, all
+that waits per wake-up). :class:`RegretRows` and :class:`ActionCounts` are the bandit runs'.
+
 It takes each message with its writer and binds each node it reads to that node's participant
 as the agent binds its env (``rl_runtime.node_binding``): statistics and Q-tables only from the
 participant the graph shows as the agent node, the description only from the env node's, a
@@ -16,13 +20,14 @@ from __future__ import annotations
 import time
 from collections import deque
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, String
 from std_srvs.srv import Trigger
 
 from rl_msgs_py import codec, contract
@@ -43,7 +48,7 @@ GRAPH_PERIOD = 0.05
 class RunMonitor(Node):
 
     def __init__(self, namespace: str = '/', agent_node: str = 'agent_node',
-                 env_node: str = 'env_node', name: str = 'run_monitor'):
+                 env_node: str = 'env_node', name: str = 'run_monitor', handlers=()):
         super().__init__(name, namespace=namespace)
         self.episodes: list[dict] = []
         self.q_table = None
@@ -75,6 +80,10 @@ class RunMonitor(Node):
             create_hot_subscription(
                 self, msg_type, name, lambda data, writer, t=topic, c=callback:
                 c(t, data, participant(writer)), qos, with_writer=True)
+        self.handlers = tuple(handlers)
+        self.handler_subscriptions = {
+            h.topic: create_hot_subscription(self, h.msg_type, h.topic, h.on_message, h.qos)
+            for h in self.handlers}
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
         self.spinner = None                # made at the first spin (subscriptions may follow)
@@ -215,6 +224,14 @@ class RunMonitor(Node):
 
     # --- queries ----------------------------------------------------------------------------
 
+    def handler(self, kind):
+        """The first handler of class ``kind``, or None."""
+        return next((h for h in self.handlers if isinstance(h, kind)), None)
+
+    def matched_writers(self, topic: str) -> int:
+        """Writers a handler's subscription to ``topic`` has matched (what it hears from)."""
+        return self.handler_subscriptions[topic].get_publisher_count()
+
     def training_episodes(self) -> list[dict]:
         return [e for e in self.episodes if not e['evaluation']]
 
@@ -282,3 +299,59 @@ class RunMonitor(Node):
         if not response.success:
             raise RuntimeError(f'env reset failed: {response.message}')
         return response.message
+
+
+# --- topic handlers -------------------------------------------------------------------------
+
+class RegretRows:
+    """The env's ``regret`` rows of episode ``episode``: per env row the pulls seen, the
+    optimal ones and the cumulative regret at the latest step; env 0's step by step."""
+    topic, msg_type, qos = contract.TOPIC_REGRET, Float64MultiArray, contract.STATS_QOS
+
+    def __init__(self, runs: int = 1, episode: int = 0):
+        self.episode = episode
+        self.steps: dict[int, tuple[float, float, bool]] = {}   # env 0: step -> (Δ, sum, optimal)
+        self.pulls = np.zeros(runs, dtype=np.int64)             # latest step per env row
+        self.optimal = np.zeros(runs, dtype=np.int64)
+        self.cumulative = np.zeros(runs)
+
+    def on_message(self, data: bytes) -> None:
+        b = codec.decode_regret(data)
+        mine = (b.episode_id == self.episode) & (b.env_index < self.pulls.shape[0])
+        rows, steps = b.env_index[mine], b.step_id[mine]
+        np.add.at(self.optimal, rows, b.optimal[mine].astype(np.int64))
+        latest = steps >= self.pulls[rows]
+        self.pulls[rows[latest]] = steps[latest]
+        self.cumulative[rows[latest]] = b.cumulative_regret[mine][latest]
+        first = rows == 0
+        for k, d, total, o in zip(steps[first].tolist(), b.expected_regret[mine][first].tolist(),
+                                  b.cumulative_regret[mine][first].tolist(),
+                                  b.optimal[mine][first].tolist()):
+            self.steps[k] = (d, total, bool(o))
+
+
+class ActionRows:
+    """The agent's ``action`` rows of env 0 in episode ``episode``: step -> action. Doubles the
+    messages an observer handles per pull; one that falls behind loses some (the topic keeps a
+    bounded history), and the regret rows name the arm pulled whenever the arms differ."""
+    topic, msg_type, qos = contract.TOPIC_ACTION, Int64MultiArray, contract.STREAM_QOS
+
+    def __init__(self, episode: int = 0):
+        self.episode = episode
+        self.actions: dict[int, int] = {}
+
+    def on_message(self, data: bytes) -> None:
+        b = codec.decode_action(data)
+        mine = (b.env_index == 0) & (b.episode_id == self.episode)
+        self.actions.update(zip(b.step_id[mine].tolist(), b.action[mine].tolist()))
+
+
+class ActionCounts:
+    """The agent's latched ``action_counts`` snapshot: pulls per arm, one row per env row."""
+    topic, msg_type, qos = contract.TOPIC_ACTION_COUNTS, Int64MultiArray, contract.LATCHED_QOS
+
+    def __init__(self):
+        self.counts: np.ndarray | None = None
+
+    def on_message(self, data: bytes) -> None:
+        self.counts = codec.decode_action_counts(data)

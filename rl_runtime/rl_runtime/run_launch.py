@@ -9,9 +9,15 @@ node is started with ``start: on_reset`` and its ``reset`` service is called whe
   readers as the graph shows for their topics (their diagnostics: ``matched_*``): discovery is
   asymmetric, and a writer that has not matched a reader yet sends it nothing.
 
-So a recording holds the run from its first step, every time.
+So a recording holds the run from its first step, every time. What a run is (namespace,
+parameters, recording, what else must hold before its first step) is one
+:class:`RunDescription`; whatever watches it is one :class:`~rl_runtime.monitor.RunMonitor`
+with the topic handlers the caller needs.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 from rl_msgs_py import contract
 from rl_runtime.launching import Launch, NodeProcess
@@ -28,31 +34,52 @@ class RunStartError(RuntimeError):
     pass
 
 
-def start_run(launch: Launch, monitor: RunMonitor, namespace: str, *,
-              params_file: str | None = None, env_parameters: dict | None = None,
-              agent_parameters: dict | None = None, recorder_ready=None,
-              recorder_command: list[str] | None = None, recorder_options: dict | None = None,
+@dataclass(frozen=True)
+class RunDescription:
+    """One run of env node + agent node. ``recording``: an ``rl_bag.launch.Recording``,
+    started first and matched before the first step; with ``on_recorder_end`` the run goes on
+    without a recorder that ended with one of its ``may_end`` codes (and that is called).
+    ``ready(monitor)``: what must hold too before the first step (say the monitor's handlers
+    matched their writers: a volatile topic read too late loses its first rows); it may raise
+    to refuse the run."""
+    namespace: str
+    env_parameters: dict = field(default_factory=dict)
+    agent_parameters: dict = field(default_factory=dict)
+    params_file: str | None = None
+    recording: Any = None
+    on_recorder_end: Callable | None = None
+    ready: Callable[[RunMonitor], bool] | None = None
+
+
+def start_run(launch: Launch, monitor: RunMonitor, run: RunDescription, *,
               timeout: float = 60.0, start: bool = True) -> tuple[NodeProcess, NodeProcess]:
-    """Starts (the recorder,) the env node and the agent node in ``namespace`` and, with
-    ``start``, the episodes once everything is matched. ``recorder_ready(topics, nodes=())``
-    says whether the recorder has matched those topics and recorded those nodes' parameters
-    (``rl_bag.launch.Recording.matched``). ``recorder_options`` go to :meth:`Launch.start`:
-    with ``may_end`` the run goes on without a recorder that ended with such a code."""
-    if recorder_command is not None:
-        recorder = launch.start('recorder', recorder_command, **(recorder_options or {}))
-        if not monitor.spin_until(lambda: recorder_ready(()) or recorder.poll() is not None,
-                                  timeout):
+    """Starts (the recorder,) the env node and the agent node of ``run`` and, with ``start``,
+    the episodes once everything is matched and ``run.ready`` holds."""
+    recorder_ready = None
+    if run.recording is not None:
+        options = {} if run.on_recorder_end is None else dict(
+            may_end=run.recording.may_end, on_end=run.on_recorder_end)
+        recorder = launch.start('recorder', run.recording.command(), **options)
+        if not monitor.spin_until(lambda: run.recording.matched(())
+                                  or recorder.poll() is not None, timeout):
             raise RunStartError(f'the recorder did not get ready within {timeout:.0f} s')
         launch.check_alive()
-        waited = recorder_ready
 
-        def recorder_ready(topics, nodes=()) -> bool:   # a recorder gone waits for nothing
-            return recorder.poll() is not None or waited(topics, nodes=nodes)
-    env = launch.node(*ENV_NODE, namespace=namespace, params_file=params_file,
-                      parameters={**(env_parameters or {}), 'start': 'on_reset'})
-    agent = launch.node(*AGENT_NODE, namespace=namespace, params_file=params_file,
-                        parameters=agent_parameters)
+        def recorded(topics, nodes=()) -> bool:   # a recorder gone waits for nothing
+            return recorder.poll() is not None or run.recording.matched(topics, nodes=nodes)
+        recorder_ready = recorded
+    env = launch.node(*ENV_NODE, namespace=run.namespace, params_file=run.params_file,
+                      parameters={**run.env_parameters, 'start': 'on_reset'})
+    agent = launch.node(*AGENT_NODE, namespace=run.namespace, params_file=run.params_file,
+                        parameters=run.agent_parameters)
     if start:
+        if run.ready is not None:
+            def ready() -> bool:
+                launch.check_alive()
+                return run.ready(monitor)
+            if not monitor.spin_until(ready, timeout):
+                raise RunStartError(f'the run in {run.namespace} was not ready within '
+                                    f'{timeout:.0f} s')
         wait_matched(launch, monitor, recorder_ready, timeout)
         monitor.reset_env(timeout=timeout)
     return env, agent
