@@ -124,7 +124,7 @@ class AgentCore:
             every = self.q_table_every
             if every and before // every != self.train_episodes_done // every:
                 self.snapshot_due = True
-        epsilon = getattr(self.algorithm, 'epsilon', None)
+        epsilon = self.algorithm.epsilon
         stats = np.empty((m, 7))
         stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3] = rows, episode_ids, returns, lengths
         stats[:, 4], stats[:, 5] = rate, evaluation

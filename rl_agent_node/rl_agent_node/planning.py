@@ -20,7 +20,6 @@ import numpy as np
 
 from rl_agent_node.finite_horizon import best_stationary_return, policy_return
 from rl_agent_node.render import render_policy, render_values
-from rl_core import checkpoint
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_core.tabular_model import TabularModel
 
@@ -252,12 +251,6 @@ class PlannedAgent:
             raise ValueError(f'plan shape {state["q"].shape}, env needs {self.q.shape}')
         self.q = np.asarray(state['q'], dtype=np.float64)
         self.policy = np.asarray(state['policy'], dtype=np.int64)
-
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.name, self.state_dict())
-
-    def load(self, path: str) -> None:
-        self.load_state_dict(checkpoint.load(path, self.name))
 
 
 def best_stationary(model: TabularModel, horizon: int) -> tuple[float, np.ndarray]:

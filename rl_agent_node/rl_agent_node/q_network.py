@@ -21,7 +21,6 @@ import numpy as np
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.one_hot_layers import head, head_gradient, hidden_gradients, hidden_layer
 from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
-from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import param
 
@@ -226,9 +225,3 @@ class QNetwork:
         self.updates = int(state['updates'])
         if 'rng' in state:
             restore_generator(self.rng, state['rng'])
-
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.kind, self.state_dict())
-
-    def load(self, path: str) -> None:
-        self.load_state_dict(checkpoint.load(path, self.kind))

@@ -27,7 +27,6 @@ import numpy as np
 
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
-from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import ValidatedConfig, param
 
@@ -271,13 +270,6 @@ class TabularLearner:
         self.episodes = int(state.get('episodes', 0))
         if 'rng' in state:
             restore_generator(self.rng, state['rng'])
-
-    def save(self, path: str) -> None:
-        checkpoint.save(path, self.kind, self.state_dict())
-
-    def load(self, path: str) -> None:
-        state = checkpoint.load(path, self.kind)
-        self.load_state_dict(state)
 
     # --- one transition at a time (the textbook surface, for tests and examples) -------------
 

@@ -9,6 +9,7 @@ from rl_agent_node.a3c import (ActorCriticLearner, ActorCriticWorker, Gradient, 
 from rl_agent_node.actor_critic import ActorCriticConfig, flatten, unflatten
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
 from rl_core.batches import Transitions
+from rl_core import checkpoint
 from rl_core.checkpoint import CheckpointError
 
 N_STATES, N_ACTIONS = 5, 3
@@ -194,7 +195,8 @@ def test_save_and_load_round_trip(tmp_path):
 def test_load_refuses_files_that_do_not_fit(tmp_path):
     learner, _ = learner_and_worker()
     foreign = str(tmp_path / 'q_network.npz')
-    QNetwork(QNetworkConfig(), N_STATES, N_ACTIONS, np.random.default_rng(0)).save(foreign)
+    checkpoint.save(foreign, 'q_network', QNetwork(QNetworkConfig(), N_STATES, N_ACTIONS,
+                                                   np.random.default_rng(0)).state_dict())
     with pytest.raises(CheckpointError, match='a q_network checkpoint, not a3c_learner'):
         learner.load(foreign)
     text = tmp_path / 'notes.npz'

@@ -3,12 +3,14 @@ import math
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm
 from rl_agent_node.bandits import STRATEGIES, RewardRangeError, make_strategy
 from rl_agent_node.bandits.base import argmax_untried_first, pick
 from rl_agent_node.bandits.bounds import kl_bernoulli, lai_robbins, ucb1_bound
 from rl_agent_node.bandits.thompson import (ThompsonConfig, ThompsonSampling, beta_samples,
                                             standard_normal)
+from rl_core.batches import Transitions
 from rl_core.config import ConfigError
 from rl_core.random_streams import UniformTape
 
@@ -276,41 +278,51 @@ def test_agent_node_algorithms_include_the_bandits_and_check_the_env():
         build_algorithm('thompson', config_cls(prior='beta'), gaussian, 0, 1)
 
 
+def bandit_algorithm(name, rewards=(), seed=0, **params):
+    """The agent's algorithm ``name`` over len(rewards) arms (one run), each arm pulled once
+    with its reward."""
+    description = dict(DESCRIPTION, action_space={'type': 'Discrete', 'n': len(rewards)})
+    if params.get('prior', 'beta') != 'beta':
+        description['reward_range'] = [None, None]
+    algo = build_algorithm(name, ALGORITHMS[name].config_cls(**params), description, seed, 1)
+    for a, r in enumerate(rewards):
+        algo.learn(Transitions.of(0, 0, a, r, 0, False))
+    return algo
+
+
+def saved(algo, path):
+    """``algo`` through the agent's checkpoint (the one save format): its state as loaded."""
+    checkpoints.save(path, checkpoints.AgentState(algo.name), algo)
+    return checkpoints.load(path)[1]
+
+
 @pytest.mark.parametrize('name,params', [('ucb1', {}), ('epsilon_greedy', {})] + [
     ('thompson', {'prior': prior}) for prior in ('beta', 'normal', 'normal_gamma')])
-def test_save_and_load_round_trip(name, params, tmp_path):
-    agent = pulled_once_each(name, [0.0, 1.0, 1.0], **params)
-    agent.update(0, 2, 0.0, 0, False)
-    path = str(tmp_path / 'bandit.npz')
-    agent.save(path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['bandit.npz'], 'no temp file left'
-    other = make_strategy(name, 3, rng(), **params)
-    other.load(path)
-    assert np.array_equal(other.q, agent.q) and np.array_equal(other.counts, agent.counts)
+def test_a_strategy_round_trips_through_the_agent_checkpoint(name, params, tmp_path):
+    agent = bandit_algorithm(name, [0.0, 1.0, 1.0], **params)
+    agent.learn(Transitions.of(0, 0, 2, 0.0, 0, False))
+    state = saved(agent, str(tmp_path / 'agent.npz'))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['agent.npz'], 'no temp file left'
+    other = bandit_algorithm(name, [0.0, 0.0, 0.0], **params)
+    other.load_state_dict(state)
+    assert np.array_equal(other.table(), agent.table())
+    assert np.array_equal(other.counts(), agent.counts())
     if name == 'thompson':   # the same posterior: the same samples from the same stream
-        fresh = make_strategy(name, 3, rng(9), **params)
-        fresh.load(path)
-        assert np.array_equal(fresh.sample(), agent_with_stream(agent, 9).sample())
-    wrong = make_strategy('greedy' if name != 'greedy' else 'ucb1', 3, rng())
-    with pytest.raises(ValueError):
-        wrong.load(path)
-
-
-def agent_with_stream(agent, seed):
-    """``agent``'s learning replayed into a strategy with generator ``seed``."""
-    twin = make_strategy(agent.name, agent.n_arms, rng(seed), **agent.config.as_dict())
-    for key, value in agent.posterior.state().items():
-        setattr(twin.posterior, key, value.copy())
-    twin.counts = agent.counts.copy()
-    return twin
+        fresh = bandit_algorithm(name, [0.0, 0.0, 0.0], seed=9, **params)
+        fresh.load_state_dict(state)
+        twin = bandit_algorithm(name, [0.0, 1.0, 1.0], seed=9, **params)
+        twin.learn(Transitions.of(0, 0, 2, 0.0, 0, False))
+        assert np.array_equal(fresh.strategy.sample(), twin.strategy.sample())
+    wrong = bandit_algorithm('greedy', [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match=f'a {name} state, not greedy'):
+        wrong.load_state_dict(state)
 
 
 def test_a_posterior_of_another_model_is_refused(tmp_path):
-    path = str(tmp_path / 'beta')        # np.savez's rule: .npz is appended
-    pulled_once_each('thompson', [0.0, 1.0]).save(path)
-    other = make_strategy('thompson', 2, rng(), prior='normal')
+    state = saved(bandit_algorithm('thompson', [0.0, 1.0]), str(tmp_path / 'beta.npz'))
+    other = bandit_algorithm('thompson', [0.0, 0.0], prior='normal')
     with pytest.raises(ValueError, match='beta posterior'):
-        other.load(path + '.npz')
+        other.load_state_dict(state)
 
 
 def test_bounds_by_hand():
@@ -324,18 +336,3 @@ def test_bounds_by_hand():
     assert lai_robbins([0.5, 1.0], 100) == 0.0   # an arm paying always: KL is infinite
 
 
-def test_a_save_that_fails_leaves_the_previous_file_whole(tmp_path, monkeypatch):
-    agent = pulled_once_each('thompson', [0.0, 1.0])
-    path = str(tmp_path / 'bandit.npz')
-    agent.save(path)
-    agent.update(0, 0, 1.0, 0, False)
-
-    def broken():
-        raise OSError('disk full')
-    monkeypatch.setattr(agent, '_extra_state', broken)
-    with pytest.raises(OSError):
-        agent.save(path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['bandit.npz']
-    other = make_strategy('thompson', 2, rng())
-    other.load(path)
-    assert other.counts.tolist() == [[1, 1]]

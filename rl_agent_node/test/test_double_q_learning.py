@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
 from rl_agent_node.double_q_learning import DoubleQLearning, DoubleQLearningConfig
 from rl_core.batches import Transitions
@@ -133,9 +134,9 @@ def test_state_round_trip_resumes_exactly(tmp_path):
     drive(straight, inputs)
     drive(first, inputs[:20])
     path = str(tmp_path / 'dq.npz')
-    first.save(path)
+    checkpoints.save(path, checkpoints.AgentState(first.kind), first)
     resumed = make(seed=99, **config)
-    resumed.load(path)
+    resumed.load_state_dict(checkpoints.load(path)[1])
     assert np.array_equal(resumed.table_visits['b'], first.table_visits['b'])
     drive(resumed, inputs[20:])
     for name in ('a', 'b'):

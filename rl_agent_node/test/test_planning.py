@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.finite_horizon import (best_stationary_return, improve_stationary,
                                           optimal_return, policy_return, stationary_returns)
 from rl_agent_node.planning import (PlannedAgent, PolicyIteration, PolicyIterationConfig,
@@ -102,9 +103,9 @@ def test_planned_agent_acts_greedily_and_round_trips_its_plan(tmp_path):
     assert [agent.select_action(s) for s in range(9)] == agent.plan.policy.tolist()
     assert agent.update(0, 0, 1.0, 1, False) == 0.0 and agent.epsilon is None
     path = str(tmp_path / 'plan.npz')
-    agent.save(path)
+    checkpoints.save(path, checkpoints.AgentState(agent.name), agent)
     other = PlannedAgent(config, ValueIteration(ValueIterationConfig(discount=0.5)).plan(model))
-    other.load(path)
+    other.load_state_dict(checkpoints.load(path)[1])
     assert np.array_equal(other.q, agent.q) and np.array_equal(other.policy, agent.policy)
 
 

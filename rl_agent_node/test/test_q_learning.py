@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning, QLearningConfig, argmax_random_tie
 from rl_core import checkpoint
 from rl_core.config import ConfigError
@@ -78,9 +79,9 @@ def test_save_and_load_round_trip_without_pickle(tmp_path):
     agent.q[:] = np.arange(6).reshape(3, 2)
     agent.end_episode()
     path = str(tmp_path / 'q.npz')
-    agent.save(path)
+    checkpoints.save(path, checkpoints.AgentState(agent.kind), agent)
     other = make()
-    other.load(path)
+    other.load_state_dict(checkpoints.load(path)[1])
     assert np.array_equal(other.q, agent.q)
     assert other.epsilon == agent.epsilon and other.episodes == 1
     with np.load(path, allow_pickle=False) as data:
@@ -89,10 +90,10 @@ def test_save_and_load_round_trip_without_pickle(tmp_path):
 
 def test_load_refuses_a_table_of_another_shape(tmp_path):
     path = str(tmp_path / 'q.npz')
-    make().save(path)
+    checkpoints.save(path, checkpoints.AgentState('q_learning'), make())
     wrong = QLearning(QLearningConfig(), 4, 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match='shape'):
-        wrong.load(path)
+        wrong.load_state_dict(checkpoints.load(path)[1])
 
 
 @pytest.mark.parametrize('field,value', [('learning_rate', -0.1), ('learning_rate', 0.0),

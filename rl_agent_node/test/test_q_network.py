@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
 from rl_core import checkpoint
@@ -96,16 +97,16 @@ def test_save_and_load_without_pickle(tmp_path):
         net.update(i % 5, i % 2, 1.0, (i + 2) % 5, i % 4 == 0)
     net.end_episode()
     path = str(tmp_path / 'net.npz')
-    net.save(path)
+    checkpoints.save(path, checkpoints.AgentState(net.kind), net)
     with np.load(path, allow_pickle=False) as data:
         assert int(data['format_version']) == checkpoint.FORMAT_VERSION
     other = QNetwork(config, 5, 2, np.random.default_rng(99))
-    other.load(path)
+    other.load_state_dict(checkpoints.load(path)[1])
     assert np.array_equal(other.q, net.q) and other.epsilon == net.epsilon
     assert other.updates == net.updates and other.episodes == 1
     linear = QNetwork(QNetworkConfig(), 5, 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match='layers'):
-        linear.load(path)
+        linear.load_state_dict(checkpoints.load(path)[1])
 
 
 @pytest.mark.parametrize('name, value', [('learning_rate', 0.0), ('discount', 1.5),

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.tabular import apply_in_row_order
 from rl_core import checkpoint
@@ -164,9 +165,9 @@ def test_schedule_state_is_in_the_checkpoint(tmp_path):
     agent.learn(duplicate_batch())
     agent.end_episode()
     path = str(tmp_path / 'q.npz')
-    agent.save(path)
+    checkpoints.save(path, checkpoints.AgentState(agent.kind), agent)
     other = make(learning_rate=0.4, learning_rate_schedule='decay', learning_rate_decay=0.5)
-    other.load(path)
+    other.load_state_dict(checkpoints.load(path)[1])
     assert other.learning_rate == 0.2 and np.array_equal(other.visits, agent.visits)
-    values = checkpoint.load(path, 'q_learning')
-    assert values['learning_rate'] == 0.2 and values['visits'][0, 0] == 2
+    values = checkpoint.load(path, 'agent')
+    assert values['algorithm.learning_rate'] == 0.2 and values['algorithm.visits'][0, 0] == 2

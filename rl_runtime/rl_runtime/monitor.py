@@ -6,7 +6,7 @@ env's episodes (its ``reset`` service), exactly as ``ros2 param set`` / ``ros2 s
 
 What else it follows is pluggable: ``handlers`` are objects with ``topic``, ``msg_type``,
 ``qos`` and ``on_message(data: bytes)``, each subscribed on the hot path (serialized bytes, all
-that waits per wake-up). :class:`RegretRows` and :class:`ActionCounts` are the bandit runs'.
+that waits per wake-up); a message a handler cannot decode (ValueError) counts in ``rejected``. :class:`RegretRows` and :class:`ActionCounts` are the bandit runs'.
 
 It takes each message with its writer and binds each node it reads to that node's participant
 as the agent binds its env (``rl_runtime.node_binding``): statistics and Q-tables only from the
@@ -82,7 +82,8 @@ class RunMonitor(Node):
                 c(t, data, participant(writer)), qos, with_writer=True)
         self.handlers = tuple(handlers)
         self.handler_subscriptions = {
-            h.topic: create_hot_subscription(self, h.msg_type, h.topic, h.on_message, h.qos)
+            h.topic: create_hot_subscription(self, h.msg_type, h.topic,
+                                             lambda data, h=h: self._on_handled(h, data), h.qos)
             for h in self.handlers}
         self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
@@ -206,6 +207,12 @@ class RunMonitor(Node):
         try:
             self.description = codec.decode_description(deserialize_message(data, String))
         except Exception:  # noqa: BLE001 - whatever the bytes are, not a description
+            self.rejected += 1
+
+    def _on_handled(self, handler, data: bytes) -> None:
+        try:
+            handler.on_message(data)
+        except ValueError:         # the contract's ContractError: not a message of the topic
             self.rejected += 1
 
     def _on_diagnostics(self, topic, data, publisher):

@@ -11,14 +11,9 @@ with the run's generator.
 """
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
-from rl_core.files import atomic_file
 from rl_core.random_streams import BlockDraws
-
-SAVE_FORMAT_VERSION = 1
 
 
 def pick(candidates: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -145,34 +140,10 @@ class BanditStrategy:
     def epsilon(self):
         return None
 
-    # --- persistence without pickle ------------------------------------------------------
+    # --- what the agent's checkpoint keeps beside q and counts (BanditAlgorithm.state_dict)
 
     def _extra_state(self) -> dict[str, np.ndarray]:
         return {}
 
     def _load_extra(self, data) -> None:
         pass
-
-    def save(self, path: str) -> None:
-        """Writes ``path`` (``.npz`` appended when missing, as ``np.savez`` does) atomically:
-        a crash leaves the previous file or the new one, never half of one."""
-        path = path if path.endswith('.npz') else path + '.npz'
-        with atomic_file(path, 'wb') as f:
-            np.savez(f, format_version=np.int64(SAVE_FORMAT_VERSION), strategy=np.array(self.name),
-                     q=self.q, counts=self.counts,
-                     config=np.array(json.dumps(self.config.as_dict())), **self._extra_state())
-
-    def load(self, path: str) -> None:
-        with np.load(path, allow_pickle=False) as data:
-            version = int(data['format_version'])
-            if version != SAVE_FORMAT_VERSION:
-                raise ValueError(f'{path}: bandit format {version}, this build reads '
-                                 f'{SAVE_FORMAT_VERSION}')
-            if 'strategy' not in data or str(data['strategy']) != self.name:
-                raise ValueError(f'{path}: not a {self.name} state')
-            if data['q'].shape != self.q.shape:
-                raise ValueError(f'{path}: shape {data["q"].shape}, this run needs '
-                                 f'{self.q.shape}')
-            self.q = data['q'].astype(np.float64)
-            self.counts = data['counts'].astype(np.int64)
-            self._load_extra(data)
