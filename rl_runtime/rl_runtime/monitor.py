@@ -6,7 +6,8 @@ env's episodes (its ``reset`` service), exactly as ``ros2 param set`` / ``ros2 s
 
 What else it follows is pluggable: ``handlers`` are objects with ``topic``, ``msg_type``,
 ``qos`` and ``on_message(data: bytes)``, each subscribed on the hot path (serialized bytes, all
-that waits per wake-up); a message a handler cannot decode (ValueError) counts in ``rejected``. :class:`RegretRows` and :class:`ActionCounts` are the bandit runs'.
+that waits per wake-up); a message a handler cannot decode (ValueError) counts in ``rejected``.
+:class:`RegretRows`, :class:`ActionRows` and :class:`ActionCounts` are the bandit runs'.
 
 It takes each message with its writer and binds each node it reads to that node's participant
 as the agent binds its env (``rl_runtime.node_binding``): statistics and Q-tables only from the
