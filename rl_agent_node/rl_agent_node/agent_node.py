@@ -25,7 +25,7 @@ from visualization_msgs.msg import MarkerArray
 from rl_agent_node import checkpoints
 from rl_agent_node.a3c_link import GradientLink
 from rl_agent_node.agent_server import AgentCore, StreamServer
-from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, EnvSpec, build_algorithm
+from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm, env_spec
 from rl_agent_node.convergence import ConvergenceConfig, make_rule
 from rl_agent_node.run_binding import Follow, Graph, Refusal, RunBinding
 from rl_core.checkpoint import CheckpointError, SaveFailures
@@ -79,7 +79,14 @@ class AgentNodeConfig(CheckpointConfig):
     train_episodes: int = param(0, 'Switch to eval by itself after this many training '
                                    'episodes (0: train until told otherwise).',
                                 low=0, high=10**9)
-    stats_window: int = param(100, 'Episodes in the running success rate.', low=1, high=10**6)
+    stats_window: int = param(100, 'Episodes in the running success rate (and in the mean '
+                                   'return of train_until_solved).', low=1, high=10**6)
+    train_until_solved: bool = param(
+        False, 'Switch to eval by itself once the mean return of the last stats_window '
+               'training episodes is at least solved_return (Gymnasium\'s "solved").')
+    solved_return: float = param(0.0, 'The mean return that solves the env, for '
+                                      'train_until_solved (an env spec\'s reward_threshold: '
+                                      'CartPole-v1 475).', low=-1e12, high=1e12)
     q_table_every: int = param(100, 'Training episodes between Q-table snapshots (0: only '
                                     'when the mode changes).', low=0, high=10**9)
     snapshot_period: float = param(
@@ -137,8 +144,13 @@ class EnvStream:
         self.graph_looked_at = float('-inf')
         self.state_topic = topic(contract.TOPIC_STATE)
         self.description_topic = node.resolve_topic_name(topic(contract.TOPIC_DESCRIPTION))
+        self.topic = topic
         self.action_pub = node.create_publisher(Int64MultiArray, topic(contract.TOPIC_ACTION),
                                                 contract.STREAM_QOS)
+        self.continuous_pub = None      # continuous_action, made for a run with Box actions
+        # What the run followed takes: its answers' publisher and encoder, its state columns.
+        self.answer_pub, self.encode_action = self.action_pub, codec.encode_action_raw
+        self.observation_columns = 1
         # The description is taken with its writer's GID: the run is bound to that participant.
         self.description_sub = self.subscribe_descriptions()
         self.heard: set[bytes] = set()              # description writers taken from
@@ -162,6 +174,21 @@ class EnvStream:
         self.state_sub = create_hot_subscription(
             node, Float64MultiArray, self.state_topic, node.held_while_inactive(self.on_state),
             contract.STREAM_READER_QOS, with_writer=True)
+
+    def use_spaces(self, spec) -> None:
+        """The state rows and actions of the run followed, as the algorithm's ``spec`` reads
+        its spaces: a vector observation has its own columns; Box actions travel on
+        ``continuous_action`` (contract v3), from a publisher made the first time."""
+        self.observation_columns = spec.observation_size or 1
+        if spec.action_size is None:
+            self.answer_pub, self.encode_action = self.action_pub, codec.encode_action_raw
+            return
+        if self.continuous_pub is None:
+            self.continuous_pub = self.node.create_publisher(
+                Float64MultiArray, self.topic(contract.TOPIC_CONTINUOUS_ACTION),
+                contract.STREAM_QOS)
+        self.answer_pub = self.continuous_pub
+        self.encode_action = codec.encode_continuous_action_raw
 
     # --- slow path: descriptions and models --------------------------------------------------
 
@@ -276,9 +303,12 @@ class EnvStream:
         return batch
 
     def on_state(self, data: bytes, writer: bytes | None = None) -> None:
-        batch = self._decode(codec.decode_state, data, writer, STATE_ROWS_PER_ENV)
+        batch = self._decode(self.decode_state, data, writer, STATE_ROWS_PER_ENV)
         if batch is not None:
             self.node.dispatch(self, self.server.on_state(batch))
+
+    def decode_state(self, data: bytes, max_rows: int):
+        return codec.decode_state(data, self.observation_columns, max_rows)
 
     def on_reward(self, data: bytes, writer: bytes | None = None) -> None:
         batch = self._decode(codec.decode_reward, data, writer, REWARD_ROWS_PER_ENV)
@@ -466,8 +496,8 @@ class AgentNode(ManagedNode):
         if self.gradient_link is not None and not self.gradient_link.ready:
             return   # nothing to act with before the learner's first parameters
         description = follow.description
-        try:
-            EnvSpec.from_description(description)   # every algorithm's needs, model or not
+        try:   # every algorithm's needs, model or not
+            spec = env_spec(self.config.algorithm, description)
         except DescriptionError as exc:
             stream.report(stream.binding.cannot_follow(follow, str(exc)))
             return
@@ -490,28 +520,30 @@ class AgentNode(ManagedNode):
             stream.report(stream.binding.cannot_follow(follow, f'{exc}; still waiting for '
                                                                f'a compatible env'))
             return
-        self.follow(stream, follow, model, num_rows, grows)
+        self.follow(stream, follow, spec, model, num_rows, grows)
 
-    def follow(self, stream: EnvStream, follow: Follow, model, num_rows: int,
+    def follow(self, stream: EnvStream, follow: Follow, spec, model, num_rows: int,
                grows: bool) -> None:
         stream.binding.followed(follow)
         description, run_id = follow.description, follow.run_id
         if grows:   # new rows, numbered after those of the streams already followed
             stream.server = StreamServer(self.core, num_rows, self.rows, run_id, self.agent_id,
-                                         description['observation_space'].get('n'))
+                                         spec.n_states, spec.observation_size, spec.action_size)
             self.rows += num_rows
         else:
             stream.server.bind(run_id, num_rows)
         stream.description, stream.model = description, model
         stream.participant = follow.participant
+        stream.use_spaces(spec)
         # Another participant's states and rewards are refused by their writer alone: not
         # even copied out of the middleware (a flood of them costs a GID compare each), and
         # one that floods messages longer than this env's longest is ignored by DDS.
-        for subscription, topic, rows in (
-                (stream.state_sub, contract.TOPIC_STATE, STATE_ROWS_PER_ENV),
-                (stream.reward_sub, contract.TOPIC_REWARD, REWARD_ROWS_PER_ENV)):
+        for subscription, topic, rows, size in (
+                (stream.state_sub, contract.TOPIC_STATE, STATE_ROWS_PER_ENV,
+                 stream.observation_columns),
+                (stream.reward_sub, contract.TOPIC_REWARD, REWARD_ROWS_PER_ENV, 1)):
             take_only_from(subscription, stream.participant,
-                           codec.stream_message_sizes(topic, rows * num_rows)[2])
+                           codec.stream_message_sizes(topic, rows * num_rows, size)[2])
         self.get_logger().info(
             f'{"env restarted" if follow.restarted else "env found"}: '
             f'{description.get("env_id")} x{num_rows} on {stream.state_topic} (run {run_id}, '
@@ -547,7 +579,8 @@ class AgentNode(ManagedNode):
         rule, evaluate = self.make_stop_rule(description, model)
         core = AgentCore(algorithm, self.config.stats_window, self.config.train_episodes,
                          self.config.q_table_every, self.config.mode, rule=rule,
-                         evaluate=evaluate)
+                         evaluate=evaluate, solved_return=self.config.solved_return
+                         if self.config.train_until_solved else None)
         if self.start_state is not None:
             path, state, algo_state = self.start_state
             try:
@@ -597,7 +630,7 @@ class AgentNode(ManagedNode):
     def dispatch(self, stream: EnvStream, results) -> None:
         for actions, stats in results:
             if actions is not None:
-                stream.action_pub.publish(codec.encode_action_raw(actions))
+                stream.answer_pub.publish(stream.encode_action(actions))
             if stats is not None:
                 self.after_episodes(stats)
         if self.gradient_link is not None:
@@ -622,6 +655,11 @@ class AgentNode(ManagedNode):
                     f'{core.train_episodes_done} training episodes; acting with the best '
                     f'greedy policy seen (exact value {rule.best_value:.4f}, after '
                     f'{rule.best_episodes} episodes); switching to eval')
+            elif core.solved:
+                self.get_logger().info(
+                    f'solved: the mean return of the last {core.stats_window} training '
+                    f'episodes is {core.train_returns.mean():.2f} >= {core.solved_return:g} '
+                    f'after {core.train_episodes_done} training episodes; switching to eval')
             else:
                 self.get_logger().info(f'{core.train_episodes_done} training episodes done; '
                                        f'switching to eval')
@@ -644,6 +682,8 @@ class AgentNode(ManagedNode):
         algorithm = self.core.algorithm
         row_axis = contract.ROW_AXIS_ENV if self.entry.per_row else contract.STATE_AXIS
         table = self.core.table()
+        if table.shape[0] == 0:
+            return   # a learner over observation vectors has no table to show
         self.q_pub.publish(codec.encode_q_table(table, row_axis))
         counts = algorithm.counts()
         if self.counts_pub is not None and counts is not None:
@@ -714,7 +754,7 @@ class AgentNode(ManagedNode):
             counters.update(self.gradient_link.counters)
         hot = hot_path.stats(self)
         counters.update(hot_messages=hot.messages, hot_busy_us=hot.busy_ns // 1000)
-        counters['matched_action'] = sum(s.action_pub.get_subscription_count()
+        counters['matched_action'] = sum(s.answer_pub.get_subscription_count()
                                          for s in self.streams)
         # Dropped by the middleware unseen (a burst overflowed the reader's history).
         lost = [lost_messages(sub, s.participant) for s in self.streams
@@ -762,9 +802,11 @@ def check_configs(config: AgentNodeConfig, stop_config: ConvergenceConfig):
     ``(path, state, algo_state)``, or None to start fresh. Raises :class:`ConfigError`."""
     entry = ALGORITHMS[config.algorithm]
     if stop_config.stop_rule != 'none':
-        if entry.needs_model or entry.per_row:
+        if entry.needs_model or entry.per_row or entry.vector_actions is not None:
             raise ConfigError('stop_rule', f'{config.algorithm} does not train a Q-table on a '
-                                           f'tabular env: it has nothing to stop')
+                                           f'tabular env: it has nothing to stop (a learner '
+                                           f'over observation vectors stops with '
+                                           f'train_until_solved)')
         if entry.sends_gradients:
             raise ConfigError('stop_rule', f'{config.algorithm} acts with the learner\'s '
                                            f'parameters and does not own them: one worker '

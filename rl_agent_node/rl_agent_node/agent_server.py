@@ -43,11 +43,14 @@ class AgentCore:
     policy is evaluated whenever the rule says one is due; when the rule stops training the
     core switches to evaluation and acts with the best greedy policy the rule saw (``table``
     is then that policy's table) until the mode is set to train again. The decision depends
-    only on the episodes, so a run stops at the same episode in one process and across nodes."""
+    only on the episodes, so a run stops at the same episode in one process and across nodes.
+
+    With ``solved_return`` it switches to evaluation as well once the mean return of the last
+    ``stats_window`` training episodes is at least that (Gymnasium's "solved")."""
 
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
                  q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
-                 rule=None, evaluate=None):
+                 rule=None, evaluate=None, solved_return: float | None = None):
         if (rule is None) != (evaluate is None):
             raise ValueError('a stopping rule needs evaluate, and evaluate a rule')
         self.algorithm = algorithm
@@ -59,6 +62,8 @@ class AgentCore:
         self.mode = mode
         self.success_threshold = success_threshold
         self.successes = np.zeros(0, dtype=bool)   # the last stats_window outcomes
+        self.solved_return = solved_return
+        self.train_returns = np.zeros(0)   # the last stats_window training episodes' returns
         self.train_episodes_done = 0
         self.episodes_done = 0
         self.snapshot_due = False      # a Q-table snapshot is due (q_table_every, mode change)
@@ -126,6 +131,10 @@ class AgentCore:
         if n_train:
             self.algorithm.end_episodes(rows if n_train == m else rows[~evaluation])
             self.train_episodes_done += n_train
+            if self.solved_return is not None:
+                self.train_returns = np.concatenate((
+                    self.train_returns, returns if n_train == m else returns[~evaluation]
+                ))[-self.stats_window:]
             every = self.q_table_every
             if every and before // every != self.train_episodes_done // every:
                 self.snapshot_due = True
@@ -138,23 +147,34 @@ class AgentCore:
         self.switched_to_eval = False
         if n_train:
             self._observe()
-        if self.train_episodes and before < self.train_episodes <= self.train_episodes_done \
-                and not self.evaluating:
+        if (self.train_episodes and before < self.train_episodes <= self.train_episodes_done
+                or n_train and self.solved) and not self.evaluating:
             self.set_mode('eval')
             self.switched_to_eval = True
         return stats
 
+    @property
+    def solved(self) -> bool:
+        """The last stats_window training episodes' mean return reached solved_return."""
+        return self.solved_return is not None and \
+            self.train_returns.shape[0] == self.stats_window and \
+            float(self.train_returns.mean()) >= self.solved_return
+
 
 class StreamServer:
     """Follows one env run's stream of ``num_rows`` envs; its rows are the agent's rows
-    ``row_offset .. row_offset + num_rows - 1``."""
+    ``row_offset .. row_offset + num_rows - 1``. A row's observation is a state index below
+    ``n_states`` (if given), or with ``observation_size`` a vector of that many values; its
+    action one integer, or with ``action_size`` a vector of that many floats (a Box)."""
 
     def __init__(self, core: AgentCore, num_rows: int, row_offset: int = 0, run_id: int = 0,
-                 agent_id: int = 0, n_states: int | None = None):
+                 agent_id: int = 0, n_states: int | None = None,
+                 observation_size: int | None = None, action_size: int | None = None):
         self.core = core
         self.row_offset = int(row_offset)
         self.agent_id = int(agent_id)
         self.n_states = n_states
+        self.observation_size, self.action_size = observation_size, action_size
         self.counters = {'transitions': 0, 'episodes': 0, 'actions': 0, 'resent': 0,
                          'unpaired_steps': 0, 'held': 0, 'rejected_malformed': 0,
                          'rejected_out_of_range': 0, 'rejected_stale': 0,
@@ -178,7 +198,10 @@ class StreamServer:
         self.reward_terminated = np.zeros(r, dtype=bool)
         self.reward_truncated = np.zeros(r, dtype=bool)
         self.acted_episode, self.acted_step = ids(), ids()
-        self.acted_state, self.acted_action = np.zeros(r, dtype=np.int64), ids()
+        self.acted_state = np.zeros(r, dtype=np.int64) if self.observation_size is None \
+            else np.zeros((r, self.observation_size))
+        self.acted_action = ids() if self.action_size is None \
+            else np.zeros((r, self.action_size))
         self.learned_episode, self.learned_step = ids(), ids()
         self.episode_seen = ids()
         self.episode_id = ids()                     # the episode whose statistics accumulate
@@ -378,7 +401,8 @@ class StreamServer:
     def _process(self, batch: StateBatch, later: np.ndarray | None = None):
         core, c = self.core, self.counters
         i, e, k = batch.env_index, batch.episode_id, batch.step_id
-        s = batch.observation[:, 0].astype(np.int64)
+        s = batch.observation[:, 0].astype(np.int64) if self.observation_size is None \
+            else batch.observation
         n = i.shape[0]
         offset = self.row_offset
         stale = e < self.episode_seen[i]
@@ -478,7 +502,7 @@ class StreamServer:
                                    self.agent_id), stats
         c['resent'] += n_resend
         out = act | resend
-        actions = np.zeros(n, dtype=np.int64)
+        actions = np.zeros((n,) + self.acted_action.shape[1:], self.acted_action.dtype)
         if n_act:
             actions[act] = chosen
         actions[resend] = self.acted_action[i[resend]]

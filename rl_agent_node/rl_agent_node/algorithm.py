@@ -42,6 +42,9 @@ class EnvSpec:
     reward_range: tuple[float | None, float | None] = (None, None)
     map: tuple[str, ...] = ()              # a grid env's rows (for display)
     action_names: tuple[str, ...] = ()
+    # A row's observation is its state index, its action one integer (VectorSpec's differ).
+    observation_size = None
+    action_size = None
 
     @classmethod
     def from_description(cls, description: dict) -> 'EnvSpec':
@@ -52,12 +55,61 @@ class EnvSpec:
             raise DescriptionError(
                 f'tabular algorithms need Discrete observation and action spaces (from 0); '
                 f'{description.get("env_id")} has {_space_name(obs)} observations and '
-                f'{_space_name(act)} actions (learning from continuous observations needs '
-                f'another learner)')
+                f'{_space_name(act)} actions (dqn, ppo, a2c and td3 learn from Box '
+                f'observations)')
         low, high = description.get('reward_range') or [None, None]
         return cls(str(description.get('env_id', '')), int(obs['n']), int(act['n']),
                    (low, high), tuple(description.get('map') or ()),
                    tuple(description.get('action_names') or ()))
+
+
+@dataclass(frozen=True)
+class VectorSpec:
+    """What a learner over observation vectors needs of the env, from its description: a Box
+    observation, its ``observation_size`` elements flat in C order (how they travel in a
+    state row), and ``n_actions`` Discrete actions from 0, or a Box action of ``action_size``
+    elements within ``action_low`` .. ``action_high``."""
+    env_id: str
+    observation_size: int
+    n_actions: int
+    action_low: np.ndarray | None = None     # a Box action's bounds (None: Discrete)
+    action_high: np.ndarray | None = None
+    n_states = None      # no state index to bound
+
+    @property
+    def action_size(self) -> int | None:
+        """Values of a Box action (None: one integer action)."""
+        return None if self.action_low is None else self.n_actions
+
+    @property
+    def actions(self):
+        """What the learners' constructors take: n (Discrete) or (low, high) (Box)."""
+        return self.n_actions if self.action_low is None else (self.action_low,
+                                                               self.action_high)
+
+    @classmethod
+    def from_description(cls, description: dict, algorithm: str,
+                         action_types: tuple[str, ...]) -> 'VectorSpec':
+        """DescriptionError when ``algorithm``, which acts in ``action_types`` spaces, cannot
+        serve the env: an observation other than a Box, or an action it cannot take."""
+        obs = description.get('observation_space', {})
+        act = description.get('action_space', {})
+        env_id = description.get('env_id')
+        if obs.get('type') != 'Box':
+            raise DescriptionError(
+                f'{algorithm} learns from Box observations; {env_id} has {_space_name(obs)} '
+                f'observations (a tabular learner serves a Discrete one: q_learning, ...)')
+        kind = act.get('type')
+        if kind not in action_types or (kind == 'Discrete' and act.get('start', 0) != 0):
+            takes = ' or '.join(f'{t} actions' + (' (from 0)' if t == 'Discrete' else '')
+                                for t in action_types)
+            raise DescriptionError(f'{algorithm} takes {takes}; {env_id} has '
+                                   f'{_space_name(act)} actions')
+        size = spaces.flat_size(obs)
+        if kind == 'Discrete':
+            return cls(str(env_id), size, int(act['n']))
+        low, high = spaces.box_bounds(act)
+        return cls(str(env_id), size, low.size, low, high)
 
 
 # The agent's generators are derived from its seed with this tag, so an agent and an env given

@@ -3,7 +3,10 @@
 
 ``ALGORITHMS[name]`` is an :class:`AlgorithmEntry`: its config class (the node's parameters)
 and ``build(config, spec, seed, rows, model)``. A planner's entry has ``needs_model``: it is
-built only once the env's exact model has arrived (the latched ``model`` topic).
+built only once the env's exact model has arrived (the latched ``model`` topic). The spec is
+what the algorithm reads of the env's description (:func:`env_spec`): a state index and
+integer actions (``EnvSpec``), or, for the deep learners (``vector_actions``), an observation
+vector and the Discrete or Box actions they take (``VectorSpec``).
 """
 from __future__ import annotations
 
@@ -13,13 +16,17 @@ from typing import Callable
 import numpy as np
 
 from rl_agent_node.a3c import A3CWorkerConfig, ActorCriticWorker
-from rl_agent_node.algorithm import DescriptionError, EnvSpec, agent_generator  # noqa: F401
+from rl_agent_node.algorithm import (  # noqa: F401
+    DescriptionError, EnvSpec, VectorSpec, agent_generator)
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError, range_text
 from rl_agent_node.double_q_learning import DoubleQLearning, DoubleQLearningConfig
+from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.expected_sarsa import ExpectedSarsa, ExpectedSarsaConfig
 from rl_agent_node.planning import PLANNERS, PlannedAgent
+from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_agent_node.q_network import QNetwork, QNetworkConfig
+from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 
 
@@ -32,6 +39,9 @@ class AlgorithmEntry:
     # Sends gradients to a learner and acts with the parameters it publishes (A3C's worker):
     # the agent node links it to the learner's topics (``a3c_link.py``).
     sends_gradients: bool = False
+    # A learner over observation vectors (a Box observation), acting in these action spaces;
+    # None: a state index (a tabular env).
+    vector_actions: tuple[str, ...] | None = None
 
 
 class BanditRuns:
@@ -144,6 +154,15 @@ def _a3c_worker(config, spec: EnvSpec, seed: int, rows: int, model=None):
     return ActorCriticWorker(config, spec.n_states, spec.n_actions, seed)
 
 
+def _vector_entry(config_cls, cls, action_types: tuple[str, ...]) -> AlgorithmEntry:
+    def build(config, spec: VectorSpec, seed: int, rows: int, model=None):
+        try:
+            return cls(config, spec.observation_size, spec.actions, seed)
+        except ValueError as exc:   # the spaces passed, their bounds did not (td3: finite)
+            raise DescriptionError(f'{cls.kind} cannot serve {spec.env_id}: {exc}') from None
+    return AlgorithmEntry(config_cls, build, vector_actions=action_types)
+
+
 ALGORITHMS = {
     'q_learning': _tabular_entry(QLearningConfig, QLearning),
     'double_q_learning': _tabular_entry(DoubleQLearningConfig, DoubleQLearning),
@@ -154,6 +173,10 @@ ALGORITHMS = {
     'value_iteration': _planner_entry('value_iteration'),
     'policy_iteration': _planner_entry('policy_iteration'),
     'a3c_worker': AlgorithmEntry(A3CWorkerConfig, _a3c_worker, sends_gradients=True),
+    'dqn': _vector_entry(DQNConfig, DQN, ('Discrete',)),
+    'ppo': _vector_entry(PPOConfig, PPO, ('Discrete', 'Box')),
+    'a2c': _vector_entry(A2CConfig, A2C, ('Discrete', 'Box')),
+    'td3': _vector_entry(TD3Config, TD3, ('Box',)),
 }
 
 
@@ -162,8 +185,16 @@ def needs_model(name: str) -> bool:
     return ALGORITHMS[name].needs_model
 
 
+def env_spec(name: str, description: dict) -> EnvSpec | VectorSpec:
+    """What the algorithm ``name`` reads of the env of ``description`` (raises
+    DescriptionError, naming the space, when it cannot serve that env)."""
+    actions = ALGORITHMS[name].vector_actions
+    if actions is None:
+        return EnvSpec.from_description(description)
+    return VectorSpec.from_description(description, name, actions)
+
+
 def build_algorithm(name: str, config, description: dict, seed: int, rows: int, model=None):
     """The algorithm ``name`` for the env of ``description`` (raises DescriptionError when it
     cannot serve that env)."""
-    entry = ALGORITHMS[name]
-    return entry.build(config, EnvSpec.from_description(description), seed, rows, model)
+    return ALGORITHMS[name].build(config, env_spec(name, description), seed, rows, model)

@@ -42,6 +42,17 @@ def agent_start_up(values: dict):
     ({'algorithm': 'ucb_hoeffding', 'p': 1.0}, 'p'),
     ({'algorithm': 'ucb_hoeffding', 'p': 0.0}, 'p'),
     ({'algorithm': 'ucb1', 'epsilon': 0.1}, 'epsilon'),   # not a parameter of UCB1
+    # The learners over observation vectors.
+    ({'algorithm': 'dqn', 'epsilon': 0.1, 'epsilon_min': 0.5}, 'epsilon_min'),
+    ({'algorithm': 'dqn', 'buffer_size': 0}, 'buffer_size'),
+    ({'algorithm': 'dqn', 'n_steps': 64}, 'n_steps'),      # PPO's, not DQN's
+    ({'algorithm': 'ppo', 'clip_range': 0.0}, 'clip_range'),
+    ({'algorithm': 'ppo', 'activation': 'gelu'}, 'activation'),
+    ({'algorithm': 'a2c', 'n_epochs': 4}, 'n_epochs'),
+    ({'algorithm': 'td3', 'policy_delay': 0}, 'policy_delay'),
+    ({'algorithm': 'ppo', 'stop_rule': 'converged'}, 'stop_rule'),
+    ({'algorithm': 'ppo', 'train_until_solved': True, 'solved_return': 1e13},
+     'solved_return'),
 ])
 def test_the_agent_node_refuses(values, name):
     with pytest.raises(ConfigError) as err:

@@ -13,12 +13,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rl_agent_node.agent_server import AgentCore, StreamServer
-from rl_agent_node.algorithms import ALGORITHMS, build_algorithm
+from rl_agent_node.algorithms import ALGORITHMS, build_algorithm, env_spec
 from rl_agent_node.convergence import make_rule
 from rl_agent_node.finite_horizon import greedy_value
 from rl_core import rollout
 from rl_env_node.env_server import EnvServer, default_lanes
-from rl_env_node.envs.registry import ENVIRONMENTS
+from rl_env_node.envs.registry import ENVIRONMENTS, entry_for
 
 # Any ids do in one process; they only have to agree between the two sides.
 RUN_ID, AGENT_ID = 1, 1
@@ -40,16 +40,22 @@ class RunResult:
     env: object = None
 
 
+def env_id_of(env_config) -> str:
+    """The id of the env of our own whose config this is (any other env names its id)."""
+    return next(name for name, e in ENVIRONMENTS.items() if isinstance(env_config, e.config_cls))
+
+
 def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                  num_envs: int = 1, env_id: str | None = None, train_episodes: int = 0,
                  q_table_every: int = 0, stats_window: int = 100, stop_config=None,
-                 lanes: int = 0):
+                 lanes: int = 0, solved_return: float | None = None):
     """(env server, agent stream server) as an env node and an agent node would build them
     (``stop_config``: the agent's stopping rule parameters, a ConvergenceConfig; ``lanes``:
-    the env node's parameter, 0 for its default)."""
-    env_id = env_id or next(name for name, e in ENVIRONMENTS.items()
-                            if isinstance(env_config, e.config_cls))
-    entry = ENVIRONMENTS[env_id]
+    the env node's parameter, 0 for its default; ``env_id`` any id the env node serves, with
+    its config, e.g. ``CartPole-v1`` with a GymConfig; ``solved_return``: the agent's, with
+    train_until_solved)."""
+    env_id = env_id or env_id_of(env_config)
+    entry = entry_for(env_id)
     vector_env = entry.make_vector(env_config, num_envs)
     info_fields = None
     if entry.info_topic:
@@ -66,30 +72,33 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
         rule, evaluate = make_rule(stop_config, model, env_config.max_episode_steps,
                                    train_episodes)
     core = AgentCore(algo, stats_window, train_episodes, q_table_every, rule=rule,
-                     evaluate=evaluate)
-    agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID,
-                         description['observation_space'].get('n'))
+                     evaluate=evaluate, solved_return=solved_return)
+    spec = env_spec(algorithm, description)
+    agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID, spec.n_states,
+                         spec.observation_size, spec.action_size)
     return env, agent
 
 
 def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent_seed: int,
                    train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
                    num_envs: int = 1, on_stats=None, until=None,
-                   stop_config=None, lanes: int = 0) -> RunResult:
+                   stop_config=None, lanes: int = 0, env_id: str | None = None,
+                   solved_return: float | None = None) -> RunResult:
     """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
     evaluation, as its ``train_episodes`` parameter does; with ``stop_config`` its stopping
-    rule may end training sooner) and evaluates ``eval_episodes``.
+    rule, with ``solved_return`` the mean return, may end training sooner) and evaluates
+    ``eval_episodes``.
     With ``checkpoint_every`` the exact greedy value is recorded every that many training
     episodes (a FrozenLake model is needed). ``until(result)``, asked after every batch of
     finished episodes, ends the run early when it says so."""
     env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
-                              num_envs, train_episodes=train_episodes,
-                              stop_config=stop_config, lanes=lanes)
+                              num_envs, env_id, train_episodes=train_episodes,
+                              stop_config=stop_config, lanes=lanes,
+                              solved_return=solved_return)
     core = agent.core
     model = None
     if checkpoint_every:
-        model = ENVIRONMENTS[next(n for n, e in ENVIRONMENTS.items()
-                                  if isinstance(env_config, e.config_cls))].model(env.env)
+        model = ENVIRONMENTS[env_id_of(env_config)].model(env.env)
     horizon = getattr(env_config, 'max_episode_steps', 0)
     result = RunResult(algo=core.algorithm, algo_core=core, env=env)
     evaluated = [0]
@@ -113,7 +122,7 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
 
     def finished() -> bool:
         trained = core.train_episodes_done >= train_episodes or (
-            core.rule is not None and core.rule.decision.stop)
+            core.rule is not None and core.rule.decision.stop) or core.solved
         return (trained and evaluated[0] >= eval_episodes) \
             or (until is not None and until(result))
 

@@ -96,6 +96,12 @@ def _bound(value, shape, dtype=np.float64) -> np.ndarray:
     return np.full(shape, one(value), dtype=np.float64).astype(dtype)
 
 
+def box_bounds(body: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of a (checked) Box, flat in C order, float64 (+-inf where unbounded)."""
+    size = flat_size(body)
+    return _bound(body['low'], (size,)), _bound(body['high'], (size,))
+
+
 def from_json(body: dict):
     """The Gymnasium space ``body`` describes (checked first: ContractError if it is not one)."""
     check(body)
