@@ -4,8 +4,10 @@ ROS := scripts/ros_env.sh
 ARGS ?=
 # make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning;
 # DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent; DEMO=a3c runs an
-# A3C learner and asynchronous workers (rl_bringup.a3c_demo).
+# A3C learner and asynchronous workers (rl_bringup.a3c_demo); DEMO=ppo trains PPO on CartPole-v1
+# to its reward threshold (rl_bringup.deep_demo).
 DEMO ?= frozenlake
+DEEP_DEMOS := ppo
 
 .PHONY: setup demo test test-fast test-learning bench bandits info analyze play clean
 
@@ -14,9 +16,10 @@ setup:
 
 ## demo: train Q-learning on slippery FrozenLake across two node processes, then evaluate it
 ##       (DEMO=q_network|value_iteration|policy_iteration runs that agent instead;
-##        DEMO=a3c: an A3C learner and 4 asynchronous workers, each with its own env node)
+##        DEMO=a3c: an A3C learner and 4 asynchronous workers, each with its own env node;
+##        DEMO=ppo: PPO on CartPole-v1 until the last 100 episodes' mean return is >= 475)
 demo: setup
-	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,$(if $(filter a3c,$(DEMO)),rl_bringup.a3c_demo,rl_bringup.demo $(if $(DEMO),--agent $(DEMO)))) $(ARGS)
+	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,$(if $(filter a3c,$(DEMO)),rl_bringup.a3c_demo,$(if $(filter $(DEEP_DEMOS),$(DEMO)),rl_bringup.deep_demo --agent $(DEMO),rl_bringup.demo $(if $(DEMO),--agent $(DEMO))))) $(ARGS)
 
 ## bandits: the bandit testbed in-process (regret CSV + PNG with the Lai-Robbins and Auer bounds)
 bandits: setup

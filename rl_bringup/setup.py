@@ -25,6 +25,7 @@ setup(
             'demo = rl_bringup.demo:main',
             'bandit_demo = rl_bringup.bandit_demo:main',
             'a3c_demo = rl_bringup.a3c_demo:main',
+            'deep_demo = rl_bringup.deep_demo:main',
         ],
     },
 )

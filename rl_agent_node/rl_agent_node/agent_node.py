@@ -655,7 +655,7 @@ class AgentNode(ManagedNode):
                     f'{core.train_episodes_done} training episodes; acting with the best '
                     f'greedy policy seen (exact value {rule.best_value:.4f}, after '
                     f'{rule.best_episodes} episodes); switching to eval')
-            elif core.solved:
+            elif core.solved_at == core.train_episodes_done:
                 self.get_logger().info(
                     f'solved: the mean return of the last {core.stats_window} training '
                     f'episodes is {core.train_returns.mean():.2f} >= {core.solved_return:g} '
@@ -749,6 +749,8 @@ class AgentNode(ManagedNode):
         counters['following'] = sum(s.server is not None for s in self.streams)
         counters['run_id'] = self.streams[0].binding.run_id or 0   # the first env's run
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
+        if self.config.train_until_solved:
+            counters['solved_episodes'] = self.core.solved_at if self.core else 0
         counters['checkpoint_failures'] = self.checkpoint_failures.count
         if self.gradient_link is not None:
             counters.update(self.gradient_link.counters)

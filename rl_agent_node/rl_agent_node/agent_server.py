@@ -46,7 +46,8 @@ class AgentCore:
     only on the episodes, so a run stops at the same episode in one process and across nodes.
 
     With ``solved_return`` it switches to evaluation as well once the mean return of the last
-    ``stats_window`` training episodes is at least that (Gymnasium's "solved")."""
+    ``stats_window`` training episodes is at least that (Gymnasium's "solved") at the end of a
+    batch; ``solved_at`` is then the training episodes done."""
 
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
                  q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
@@ -64,6 +65,7 @@ class AgentCore:
         self.successes = np.zeros(0, dtype=bool)   # the last stats_window outcomes
         self.solved_return = solved_return
         self.train_returns = np.zeros(0)   # the last stats_window training episodes' returns
+        self.solved_at = 0
         self.train_episodes_done = 0
         self.episodes_done = 0
         self.snapshot_due = False      # a Q-table snapshot is due (q_table_every, mode change)
@@ -147,18 +149,18 @@ class AgentCore:
         self.switched_to_eval = False
         if n_train:
             self._observe()
-        if (self.train_episodes and before < self.train_episodes <= self.train_episodes_done
-                or n_train and self.solved) and not self.evaluating:
+        if self.evaluating:
+            return stats
+        solved = bool(n_train) and not self.solved_at and self.solved_return is not None \
+            and self.train_returns.shape[0] == self.stats_window \
+            and float(self.train_returns.mean()) >= self.solved_return
+        if solved:   # once: training again afterwards is the user's word
+            self.solved_at = self.train_episodes_done
+        if solved or \
+                self.train_episodes and before < self.train_episodes <= self.train_episodes_done:
             self.set_mode('eval')
             self.switched_to_eval = True
         return stats
-
-    @property
-    def solved(self) -> bool:
-        """The last stats_window training episodes' mean return reached solved_return."""
-        return self.solved_return is not None and \
-            self.train_returns.shape[0] == self.stats_window and \
-            float(self.train_returns.mean()) >= self.solved_return
 
 
 class StreamServer:

@@ -19,6 +19,7 @@ from rl_agent_node.a3c import A3CWorkerConfig, ActorCriticWorker
 from rl_agent_node.algorithm import (  # noqa: F401
     DescriptionError, EnvSpec, VectorSpec, agent_generator)
 from rl_agent_node.bandits import STRATEGIES as BANDIT_STRATEGIES, RewardRangeError, range_text
+from rl_agent_node.blas import limit_blas_threads
 from rl_agent_node.double_q_learning import DoubleQLearning, DoubleQLearningConfig
 from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.expected_sarsa import ExpectedSarsa, ExpectedSarsaConfig
@@ -156,6 +157,7 @@ def _a3c_worker(config, spec: EnvSpec, seed: int, rows: int, model=None):
 
 def _vector_entry(config_cls, cls, action_types: tuple[str, ...]) -> AlgorithmEntry:
     def build(config, spec: VectorSpec, seed: int, rows: int, model=None):
+        limit_blas_threads(1)   # their small products: one thread beats several (blas.py)
         try:
             return cls(config, spec.observation_size, spec.actions, seed)
         except ValueError as exc:   # the spaces passed, their bounds did not (td3: finite)

@@ -83,7 +83,7 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
                    train_episodes: int, eval_episodes: int = 0, checkpoint_every: int = 0,
                    num_envs: int = 1, on_stats=None, until=None,
                    stop_config=None, lanes: int = 0, env_id: str | None = None,
-                   solved_return: float | None = None) -> RunResult:
+                   solved_return: float | None = None, stats_window: int = 100) -> RunResult:
     """Trains ``train_episodes`` episodes (the agent then switches itself to greedy
     evaluation, as its ``train_episodes`` parameter does; with ``stop_config`` its stopping
     rule, with ``solved_return`` the mean return, may end training sooner) and evaluates
@@ -93,8 +93,8 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
     finished episodes, ends the run early when it says so."""
     env, agent = make_servers(env_config, env_seed, algorithm, algo_config, agent_seed,
                               num_envs, env_id, train_episodes=train_episodes,
-                              stop_config=stop_config, lanes=lanes,
-                              solved_return=solved_return)
+                              stats_window=stats_window, stop_config=stop_config,
+                              lanes=lanes, solved_return=solved_return)
     core = agent.core
     model = None
     if checkpoint_every:
@@ -122,7 +122,7 @@ def run_in_process(env_config, env_seed: int, algorithm: str, algo_config, agent
 
     def finished() -> bool:
         trained = core.train_episodes_done >= train_episodes or (
-            core.rule is not None and core.rule.decision.stop) or core.solved
+            core.rule is not None and core.rule.decision.stop) or bool(core.solved_at)
         return (trained and evaluated[0] >= eval_episodes) \
             or (until is not None and until(result))
 

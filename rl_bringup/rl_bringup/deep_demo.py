@@ -1,0 +1,226 @@
+"""``make demo DEMO=ppo``: a deep learner trains a Gymnasium env across node processes, to the
+env's reward threshold, then is evaluated greedily.
+
+Records the run to a bag under ``bags/`` (the recorder started first), starts ``env_node``
+(``--num-envs`` envs stepped as one batch) and ``agent_node`` as separate OS processes with
+the ``--agent``'s parameters file (``rl_bringup/config``), and starts the episodes once every
+reader is matched. The agent ends training by itself (``train_until_solved``): once the mean
+return of its last ``stats_window`` training episodes reaches ``solved_return`` (CartPole-v1:
+475, Gymnasium's threshold), or at its ``train_episodes`` budget, it acts greedily. That is
+decided on episodes alone, so a seeded run stops at the same episode every time, and at the
+same episode as the same run in one process. The demo then samples the greedy policy (the
+first ``--eval-episodes`` / num_envs, rounded up, evaluation episodes each env started), stops
+every process, the recorder last, and prints what training took and the evaluation; then,
+unless ``--no-compare``, trains the same learner with the same seeds in one process (the
+nodes' own env and agent code, ``rl_experiments.in_process``) and says whether it was the same
+run. Ctrl-C, SIGTERM or SIGHUP stop every process.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+from ament_index_python.packages import get_package_share_directory
+
+from rl_agent_node.algorithms import ALGORITHMS
+from rl_bag.launch import Recording, default_bag_name
+from rl_bag.run_data import first_started, per_env
+from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
+
+# --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
+AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml'}
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='deep_demo', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--agent', choices=AGENT_PARAMS, default='ppo',
+                   help='which learner to run, with its rl_bringup/config params file')
+    p.add_argument('--params-file', default=None,
+                   help='ROS parameters for both nodes (default: the --agent one)')
+    p.add_argument('--num-envs', type=int, default=None,
+                   help='envs the env node steps as one batch (default: the file\'s)')
+    p.add_argument('--namespace', default='/deep', help='namespace of the whole run')
+    p.add_argument('--eval-episodes', type=int, default=100,
+                   help='greedy episodes to sample: the first N / num_envs (rounded up) each '
+                        'env starts')
+    p.add_argument('--no-compare', action='store_true',
+                   help='skip training the same learner in one process')
+    p.add_argument('--log-dir', default=os.path.join('log', 'deep_demo'))
+    p.add_argument('--bag', default=None,
+                   help='record the run to bags/BAG (default: deep_demo_<date>-<time>)')
+    p.add_argument('--no-record', action='store_true', help='do not record a bag')
+    return p.parse_args(argv)
+
+
+def mean_and_error(values) -> tuple[float, float]:
+    """The mean and its standard error."""
+    values = np.asarray(values, dtype=np.float64)
+    error = float(values.std(ddof=1) / math.sqrt(values.size)) if values.size > 1 else 0.0
+    return float(values.mean()), error
+
+
+class DeepDemo:
+
+    def __init__(self, args):
+        self.args = args
+        self.params_file = args.params_file or os.path.join(
+            get_package_share_directory('rl_bringup'), 'config', AGENT_PARAMS[args.agent])
+        self.agent_file = node_parameters(self.params_file, 'agent_node')
+        self.env_file = node_parameters(self.params_file, 'env_node')
+        self.env_overrides = {} if args.num_envs is None else {'num_envs': args.num_envs}
+        self.num_envs = int(dict(self.env_file, **self.env_overrides).get('num_envs', 1))
+        self.env_id = self.env_file.get('env_id', 'CartPole-v1')
+        self.algorithm = self.agent_file.get('algorithm', 'ppo')
+        self.target = float(self.agent_file.get('solved_return', 0.0))
+        self.window = int(self.agent_file.get('stats_window', 100))
+        self.per_env = per_env(args.eval_episodes, self.num_envs)
+
+    def run(self) -> int:
+        args = self.args
+        recording = None if args.no_record else Recording(
+            'bags', name=args.bag or default_bag_name('deep_demo'), namespace=args.namespace,
+            ready_dir=args.log_dir, parameters={'eval_per_env': self.per_env})
+        with Launch(args.log_dir) as launch:
+            monitor = RunMonitor(namespace=args.namespace)
+            try:
+                start_run(launch, monitor, args.namespace, params_file=self.params_file,
+                          env_parameters=self.env_overrides,
+                          recorder_command=recording.command() if recording else None,
+                          recorder_ready=recording.matched if recording else None,
+                          recorder_options=dict(may_end=Recording.may_end,
+                                                on_end=self.bag_ended))
+                if recording:
+                    print(f'recording to {recording.bag_dir}/', flush=True)
+                print(f'started env_node ({self.env_id} x{self.num_envs}) and agent_node '
+                      f'({self.algorithm}) in {args.namespace} (params {self.params_file}; '
+                      f'logs in {args.log_dir}/)', flush=True)
+                self.train(launch, monitor)
+                self.evaluate(launch, monitor)
+            except (NodeExited, RunStartError) as exc:
+                raise SystemExit(f'deep_demo: {exc}') from None
+            finally:
+                monitor.destroy_node()
+                codes = launch.stop_all()   # the agent, the env, then the recorder
+                launch.report_ended()
+                print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
+                if recording is not None:
+                    print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
+                          f'make analyze BAG={recording.bag_dir})')
+        self.report()
+        return 0
+
+    @staticmethod
+    def bag_ended(recorder) -> None:
+        print(f'deep_demo: the bag ended early, the run goes on without it: '
+              f'{Recording.why_ended(recorder.log())}', flush=True)
+
+    def last_mean(self, episodes: list[dict]) -> float | None:
+        if len(episodes) < self.window:
+            return None
+        return float(np.mean([e['return'] for e in episodes[-self.window:]]))
+
+    def train(self, launch: Launch, monitor: RunMonitor) -> None:
+        """Watches training until the agent ends it (its first evaluation episode)."""
+        print(f'{self.env_id}: training until the mean return of the last {self.window} '
+              f'training episodes is >= {self.target:g}', flush=True)
+        start = last_print = time.monotonic()
+        last_steps = 0
+        arrived = []    # (training episodes received, when), every quarter of a second
+        while not monitor.evaluation_episodes():
+            monitor.spin_until(lambda: bool(monitor.evaluation_episodes())
+                               or bool(launch.failed()), 0.25)
+            launch.check_alive()
+            train = monitor.training_episodes()
+            mean = self.last_mean(train)
+            now = time.monotonic()
+            arrived.append((len(train), now))
+            if now - last_print >= 2.0 and train:
+                steps = sum(e['length'] for e in train)
+                print(f'  episode {len(train):6d}  last-{self.window} mean return '
+                      f'{"-" if mean is None else f"{mean:7.1f}"}  '
+                      f'{(steps - last_steps) / (now - last_print):7.0f} steps/s', flush=True)
+                last_print, last_steps = now, steps
+        self.train_seconds = time.monotonic() - start
+        # The training episodes the agent's decision saw (its diagnostics, once a second):
+        # those under way at the switch end later, still flagged training.
+        monitor.spin_until(lambda: monitor.status(AGENT_STATUS).get('solved_episodes', 0) > 0
+                           or bool(launch.failed()), 3.0)
+        solved = int(monitor.status(AGENT_STATUS).get('solved_episodes', 0))
+        self.solved = solved > 0
+        train = monitor.training_episodes()
+        self.trained = train[:solved] if self.solved else train
+        if self.solved:   # until the episode that solved it was in
+            self.train_seconds = next((t for n, t in arrived if n >= solved),
+                                      time.monotonic()) - start
+        self.train_steps = sum(e['length'] for e in self.trained)
+        print(f'training ended after {len(self.trained)} training episodes' +
+              (f' (solved: last-{self.window} mean return {self.last_mean(self.trained):.1f})'
+               if self.solved else ' (the budget, not solved)'), flush=True)
+
+    def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
+        envs = range(self.num_envs)
+        print(f'evaluating the greedy policy: the first {self.per_env} episodes each of the '
+              f'{self.num_envs} envs starts ({self.per_env * self.num_envs}) ...', flush=True)
+        first, started = len(monitor.evaluation_episodes()), time.monotonic()
+        while first_started(monitor.evaluation_episodes(), self.per_env, envs) is None:
+            monitor.spin_until(lambda: bool(launch.failed()), 0.5)
+            launch.check_alive()
+        seconds = time.monotonic() - started
+        evals = monitor.evaluation_episodes()
+        self.eval_rate = sum(e['length'] for e in evals[first:]) / seconds \
+            if seconds > 0 else None
+        self.evals = first_started(evals, self.per_env, envs)
+
+    def report(self) -> None:
+        """The results, printed with every process stopped."""
+        returns = [e['return'] for e in self.evals]
+        mean, error = mean_and_error(returns)
+        speed = '' if self.eval_rate is None else f', {self.eval_rate:.0f} steps/s'
+        print(f'\ngreedy mean return   {mean:.1f} ± {error:.1f}  (min {min(returns):g}, '
+              f'{len(returns)} episodes, the first {self.per_env} each env started{speed}; '
+              f'± one standard error)')
+        print(f'training episodes    {len(self.trained)} ({self.train_steps} env steps)')
+        reached = f'{self.train_seconds:.1f} s' if self.solved else 'not reached'
+        print(f'\ntime to a last-{self.window} mean return >= {self.target:g}:')
+        print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
+              f'({self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)', flush=True)
+        if not self.args.no_compare:
+            print('  ' + self.compare_in_process(), flush=True)
+
+    def compare_in_process(self) -> str:
+        """The same learner, envs and seeds in one process: the nodes' own code, so the same
+        run, step for step, without the messages."""
+        from rl_env_node.envs.gym_env import GymConfig
+        from rl_experiments.in_process import run_in_process
+        config_cls = ALGORITHMS[self.algorithm].config_cls
+        fields = config_cls.__dataclass_fields__
+        config = config_cls(**{k: v for k, v in self.agent_file.items() if k in fields})
+        start = time.monotonic()
+        run = run_in_process(GymConfig(), int(self.env_file.get('seed', 0)), self.algorithm,
+                             config, int(self.agent_file.get('seed', 0)),
+                             int(self.agent_file.get('train_episodes') or 0),
+                             num_envs=self.num_envs, env_id=self.env_id,
+                             solved_return=self.target, stats_window=self.window)
+        seconds = time.monotonic() - start
+        same = run.returns[:len(self.trained)] == [e['return'] for e in self.trained]
+        state = 'reached' if run.algo_core.solved_at else 'not reached'
+        return (f'in one process, {self.num_envs} envs per batch: {state} in {seconds:.1f} s '
+                f'({len(run.returns)} episodes, {run.env_steps} env steps, '
+                f'{run.env_steps / max(seconds, 1e-9):.0f} steps/s); the same episodes as '
+                f'through the nodes: {"yes" if same else "NO"}')
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    return launcher_main('deep_demo', DeepDemo(args).run)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
