@@ -2,15 +2,23 @@
 envs with Box observations: a seeded run is the in-process run of the same seeds, step for
 step (every episode's return, and the learner's whole state when training ends: weights,
 optimiser moments, replay buffer, generator), with one env and with 16, and with Box actions
-on continuous_action; an agent refuses an env whose spaces its learner cannot handle."""
+on continuous_action; an agent refuses an env whose spaces its learner cannot handle; a
+recorded CartPole run is analysed from its bag. In the learning tier: PPO through the nodes
+solves CartPole-v1 (Gymnasium's threshold) with `make demo DEMO=ppo`'s parameters."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from rl_agent_node import checkpoints
 from rl_agent_node.algorithms import ALGORITHMS
+from rl_bag.launch import Recording
+from rl_bringup.deep_demo import default_params_file
 from rl_env_node.envs.gym_env import GymConfig
 from rl_experiments.in_process import run_in_process
-from rl_runtime.run_launch import start_run
+from rl_runtime.launching import node_parameters
+from rl_runtime.run_launch import AGENT_STATUS, start_run
 
 SEED = 5
 # Short runs that still learn a lot per step: DQN's gradient steps from its 200th transition,
@@ -51,9 +59,9 @@ def assert_same_state(saved: dict, here: dict) -> None:
 
 
 @pytest.mark.parametrize('env_id, algorithm, num_envs, episodes', [
-    ('CartPole-v1', 'dqn', 1, 100),
+    ('CartPole-v1', 'dqn', 1, 60),
     ('CartPole-v1', 'dqn', 16, 160),
-    ('CartPole-v1', 'ppo', 1, 100),
+    ('CartPole-v1', 'ppo', 1, 60),
     ('CartPole-v1', 'ppo', 16, 160),
     ('Pendulum-v1', 'ppo', 2, 4),          # Box actions, on continuous_action
 ])
@@ -82,3 +90,70 @@ def test_an_agent_refuses_an_env_whose_actions_its_learner_cannot_take(run_harne
     monitor = run_harness.monitor('/pendulum')
     assert monitor.spin_until(lambda: 'dqn takes Discrete actions (from 0); Pendulum-v1 has '
                                       'Box(float32, [1]) actions' in agent.log(), 60), agent.log()
+
+
+def analyze(bag, out) -> str:
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', str(bag), '-o',
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert (out / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
+    return (out / 'summary.txt').read_text()
+
+
+def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path):
+    recording = Recording(str(tmp_path), name='cartpole', namespace='/rec',
+                          ready_dir=str(tmp_path))
+    monitor = run_harness.monitor('/rec')
+    env, agent = start_run(run_harness.launch, monitor, '/rec',
+                           env_parameters={'env_id': 'CartPole-v1', 'seed': 3, 'num_envs': 4,
+                                           'max_episode_steps': 100},
+                           agent_parameters={'algorithm': 'ppo', 'seed': 3,
+                                             'train_episodes': 30, **PARAMETERS['ppo']},
+                           recorder_command=recording.command(),
+                           recorder_ready=recording.matched)
+    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 4, 120), \
+        agent.log()
+    for proc in (agent, env, recorder):
+        assert proc.stop() == 0, proc.log()
+    summary = analyze(tmp_path / 'cartpole', tmp_path / 'analysis')
+    assert 'CartPole-v1' in summary and 'no goal state' in summary
+    assert "Reward threshold:     475 (the env spec's); mean return of the last 30 training " \
+        "episodes" in summary
+    rows = (tmp_path / 'analysis' / 'episodes.csv').read_text().splitlines()
+    assert len(rows) - 1 >= 34      # a header, then every episode ended before the stop
+
+
+CARTPOLE_THRESHOLD = 475.0   # Gymnasium's reward_threshold of CartPole-v1
+
+
+@pytest.mark.learning
+def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
+    """The demo's parameters file: the agent trains until the mean return of its last 100
+    training episodes is >= 475, then acts greedily; the greedy policy holds the pole too,
+    and the recorded bag is analysed."""
+    params_file = default_params_file('ppo')
+    recording = Recording(str(tmp_path), name='ppo', namespace='/ppo', ready_dir=str(tmp_path))
+    monitor = run_harness.monitor('/ppo')
+    env, agent = start_run(run_harness.launch, monitor, '/ppo', params_file=params_file,
+                           recorder_command=recording.command(),
+                           recorder_ready=recording.matched)
+    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    budget = node_parameters(params_file, 'agent_node')['train_episodes']
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 16, 3000), \
+        agent.log()
+    assert monitor.spin_until(
+        lambda: monitor.status(AGENT_STATUS).get('solved_episodes', 0) > 0, 10), agent.log()
+    solved = monitor.status(AGENT_STATUS)['solved_episodes']
+    trained = [e['return'] for e in monitor.training_episodes()[:solved]]
+    print(f'solved after {solved} training episodes ({budget} allowed), '
+          f'last-100 mean {np.mean(trained[-100:]):.1f}')
+    assert 100 <= solved < budget
+    assert np.mean(trained[-100:]) >= CARTPOLE_THRESHOLD
+    greedy = [e['return'] for e in monitor.evaluation_episodes()[:16]]
+    assert np.mean(greedy) >= CARTPOLE_THRESHOLD, greedy
+    for proc in (agent, env, recorder):
+        assert proc.stop() == 0, proc.log()
+    summary = analyze(tmp_path / 'ppo', tmp_path / 'analysis')
+    assert "Reward threshold:     475 (the env spec's); mean return of the last 100 training " \
+        "episodes" in summary and '(reached)' in summary

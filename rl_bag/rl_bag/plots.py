@@ -46,9 +46,10 @@ def save(fig, path: str) -> str:
     return path
 
 
-def learning_curve_figure(rows: list[dict], title: str, success: bool = True):
-    """Episode returns (and, where the env has a goal, the agent's running success rate)
-    above episode lengths, by episode."""
+def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
+                          threshold: float | None = None):
+    """Episode returns (and, where the env has a goal, the agent's running success rate;
+    where its spec has one, the reward threshold) above episode lengths, by episode."""
     plt = _pyplot()
     fig, (ax, length_axis) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True,
                                           gridspec_kw={'height_ratios': (2, 1)})
@@ -72,6 +73,11 @@ def learning_curve_figure(rows: list[dict], title: str, success: bool = True):
     length_axis.set_ylabel('length (steps)')
     low = min(-0.05, float(returns.min()) * 1.05) if len(rows) else -0.05
     ax.set_ylim(low, max(1.05, float(returns.max()) * 1.05 if len(rows) else 1.05))
+    if threshold is not None:
+        ax.axhline(threshold, color='tab:orange', ls=':', lw=1.5,
+                   label=f'reward threshold {threshold:g} (env spec)')
+        ax.set_ylim(min(ax.get_ylim()[0], threshold * 1.05), max(ax.get_ylim()[1],
+                                                                 threshold * 1.05))
     more = ([], [])
     if success:
         rate_axis = ax.twinx()
@@ -280,7 +286,8 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
     else:
         paths['learning_curve'] = save(
             learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve',
-                                  success=stats['kind_env'] == FROZEN_LAKE),
+                                  success=stats['kind_env'] == FROZEN_LAKE,
+                                  threshold=stats['reward_threshold']),
             os.path.join(out_dir, 'learning_curve.png'))
         if run.q_table is not None and grid_shape(run.q_table, run.description):
             paths['q_table'] = save(

@@ -21,6 +21,8 @@ from rl_bag.run_data import (BANDIT, FROZEN_LAKE, REWARD, Run, SUCCESS_WINDOW, d
                              episode_table, fewest, first_started, parameters, pulls_per_arm,
                              recorder_parameters, success_rate)
 
+SOLVED_WINDOW = 100   # Gymnasium's "solved": the mean return of the last 100 episodes
+
 
 @dataclass(frozen=True)
 class BanditEpisode:
@@ -296,11 +298,25 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
         'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
         'mean_return': float(np.mean([r['return'] for r in rows])) if rows else None,
         'mean_length': float(np.mean([r['length'] for r in rows])) if rows else None,
+        # Gymnasium's "solved": the spec's threshold, against the last 100 training returns.
+        'reward_threshold': (run.description.get('env_spec') or {}).get('reward_threshold'),
+        'last_train_returns': [r['return'] for r in train[-SOLVED_WINDOW:]],
         **_recording(run),
     }
     if kind.env == BANDIT:
         out['bandit'] = bandit_summary(run)
     return out
+
+
+def _threshold_text(s: dict) -> list[str]:
+    threshold, last = s['reward_threshold'], s['last_train_returns']
+    if threshold is None:
+        return []
+    mean = f'{np.mean(last):.2f}' if last else 'n/a'
+    verdict = '' if not last else (' (reached)' if np.mean(last) >= threshold else
+                                   ' (not reached)')
+    return [f'Reward threshold:     {threshold:g} (the env spec\'s); mean return of the last '
+            f'{len(last)} training episodes {mean}{verdict}']
 
 
 def _fmt(value, spec='.3f') -> str:
@@ -393,5 +409,6 @@ def summary_text(s: dict) -> str:
         f'Steps:                {s["steps"]} in finished episodes (their lengths); '
         f'{s["env_steps"]} env steps in {s["step_messages"]} reward messages',
         f'Mean return/length:   {_fmt(s["mean_return"])} / {_fmt(s["mean_length"], ".2f")}',
+        *_threshold_text(s),
     ]
     return '\n'.join(lines + _recording_text(s)) + '\n'

@@ -37,6 +37,11 @@ from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
 AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml'}
 
 
+def default_params_file(agent: str = 'ppo') -> str:
+    return os.path.join(get_package_share_directory('rl_bringup'), 'config',
+                        AGENT_PARAMS[agent])
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='deep_demo', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -47,7 +52,7 @@ def parse_args(argv):
     p.add_argument('--num-envs', type=int, default=None,
                    help='envs the env node steps as one batch (default: the file\'s)')
     p.add_argument('--namespace', default='/deep', help='namespace of the whole run')
-    p.add_argument('--eval-episodes', type=int, default=100,
+    p.add_argument('--eval-episodes', type=int, default=32,
                    help='greedy episodes to sample: the first N / num_envs (rounded up) each '
                         'env starts')
     p.add_argument('--no-compare', action='store_true',
@@ -70,8 +75,7 @@ class DeepDemo:
 
     def __init__(self, args):
         self.args = args
-        self.params_file = args.params_file or os.path.join(
-            get_package_share_directory('rl_bringup'), 'config', AGENT_PARAMS[args.agent])
+        self.params_file = args.params_file or default_params_file(args.agent)
         self.agent_file = node_parameters(self.params_file, 'agent_node')
         self.env_file = node_parameters(self.params_file, 'env_node')
         self.env_overrides = {} if args.num_envs is None else {'num_envs': args.num_envs}
@@ -186,7 +190,7 @@ class DeepDemo:
         print(f'\ngreedy mean return   {mean:.1f} ± {error:.1f}  (min {min(returns):g}, '
               f'{len(returns)} episodes, the first {self.per_env} each env started{speed}; '
               f'± one standard error)')
-        print(f'training episodes    {len(self.trained)} ({self.train_steps} env steps)')
+        print(f'training episodes    {len(self.trained)} ({self.train_steps} env steps in them)')
         reached = f'{self.train_seconds:.1f} s' if self.solved else 'not reached'
         print(f'\ntime to a last-{self.window} mean return >= {self.target:g}:')
         print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
@@ -209,12 +213,13 @@ class DeepDemo:
                              num_envs=self.num_envs, env_id=self.env_id,
                              solved_return=self.target, stats_window=self.window)
         seconds = time.monotonic() - start
-        same = run.returns[:len(self.trained)] == [e['return'] for e in self.trained]
+        same = run.returns == [e['return'] for e in self.trained]
         state = 'reached' if run.algo_core.solved_at else 'not reached'
+        steps = sum(run.lengths)
         return (f'in one process, {self.num_envs} envs per batch: {state} in {seconds:.1f} s '
-                f'({len(run.returns)} episodes, {run.env_steps} env steps, '
-                f'{run.env_steps / max(seconds, 1e-9):.0f} steps/s); the same episodes as '
-                f'through the nodes: {"yes" if same else "NO"}')
+                f'({len(run.returns)} training episodes, {steps} env steps in them, '
+                f'{steps / max(seconds, 1e-9):.0f} steps/s); the same episodes as through '
+                f'the nodes: {"yes" if same else "NO"}')
 
 
 def main(argv=None) -> int:

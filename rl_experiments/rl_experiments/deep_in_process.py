@@ -20,29 +20,27 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from rl_agent_node.algorithms import build_algorithm
 from rl_agent_node.blas import limit_blas_threads
 from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
 from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
+from rl_msgs_py import spaces
 
 LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C),
             'td3': (TD3Config, TD3)}
 
 
-def make_learner(name: str, config, observation_space, action_space, seed: int):
-    """The learner ``name`` for these Gymnasium spaces (a Box observation; a Discrete action
-    for ``dqn``, a Box one for ``td3``, either for ``ppo`` / ``a2c``)."""
-    if not isinstance(observation_space, gym.spaces.Box):
-        raise ValueError(f'{name} needs a Box observation, the env has {observation_space}')
-    obs_size = int(np.prod(observation_space.shape))
-    if isinstance(action_space, gym.spaces.Discrete):
-        actions = int(action_space.n)
-    elif isinstance(action_space, gym.spaces.Box) and name != 'dqn':
-        actions = (action_space.low, action_space.high)
-    else:
-        raise ValueError(f'{name} cannot act in {action_space}')
-    return LEARNERS[name][1](config, obs_size, actions, seed)
+def make_learner(name: str, config, observation_space, action_space, seed: int,
+                 env_id: str = ''):
+    """The learner ``name`` for these Gymnasium spaces, as the agent node builds it from an
+    env's description (a Box observation; a Discrete action for ``dqn``, a Box one for
+    ``td3``, either for ``ppo`` / ``a2c``; DescriptionError, a ValueError, naming the space
+    it cannot handle)."""
+    description = {'env_id': env_id, 'observation_space': spaces.to_json(observation_space),
+                   'action_space': spaces.to_json(action_space)}
+    return build_algorithm(name, config, description, seed, 1)
 
 
 @dataclass
@@ -70,7 +68,7 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
     envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
                         vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
     learner = make_learner(algorithm, config, envs.single_observation_space,
-                           envs.single_action_space, seed)
+                           envs.single_action_space, seed, env_id)
     run = TrainingRun(env_id, algorithm, seed, n_envs, learner=learner)
     rows = np.arange(n_envs)
     episode_return = np.zeros(n_envs)
