@@ -178,3 +178,22 @@ def test_the_one_row_path_is_the_batch_path():
     assert fast.counters == slow.counters
     assert np.array_equal(fast.core.algorithm.q, slow.core.algorithm.q)
     assert fast.core.algorithm.learned == slow.core.algorithm.learned
+
+
+def test_solved_switches_to_evaluation_once_the_window_mean_reaches_the_target():
+    """Checked at the end of each batch of finished episodes (the last 3 here): a window
+    reaching the target in the middle of a batch and falling below by its end is not solved."""
+    core = AgentCore(Recorder(), stats_window=3, solved_return=10.0)
+
+    def end(*returns):
+        n = len(returns)
+        core.finish(np.arange(n), np.zeros(n, dtype=np.int64), np.array(returns, float),
+                    np.ones(n, dtype=np.int64), np.zeros(n, dtype=bool))
+    end(10.0, 10.0)                      # two episodes: the window is not full
+    end(10.0, 0.0)                       # [10, 10, 10] in between, [10, 10, 0] at the end
+    assert not core.evaluating and core.solved_at == 0
+    end(20.0)                            # [10, 0, 20]: 10
+    assert core.evaluating and core.switched_to_eval and core.solved_at == 5
+    core.set_mode('train')               # training again is the user's word: no new switch
+    end(30.0)
+    assert not core.evaluating and core.solved_at == 5
