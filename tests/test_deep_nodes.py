@@ -17,7 +17,7 @@ from rl_bag.launch import Recording
 from rl_bringup.deep_demo import default_params_file
 from rl_env_node.envs.gym_env import GymConfig
 from rl_experiments.in_process import run_in_process
-from rl_runtime.launching import node_parameters
+from rl_runtime.launching import node_command, node_parameters
 from rl_runtime.run_launch import AGENT_STATUS, start_run
 
 SEED = 5
@@ -90,6 +90,16 @@ def test_an_agent_refuses_an_env_whose_actions_its_learner_cannot_take(run_harne
     monitor = run_harness.monitor('/pendulum')
     assert monitor.spin_until(lambda: 'dqn takes Discrete actions (from 0); Pendulum-v1 has '
                                       'Box(float32, [1]) actions' in agent.log(), 60), agent.log()
+
+
+def test_a_bad_learner_parameter_stops_the_agent_naming_it(ros_domain):
+    command = node_command('rl_agent_node', 'agent_node', parameters={
+        'algorithm': 'dqn', 'epsilon': 0.5, 'epsilon_min': 0.9})
+    result = subprocess.run(command, env=ros_domain, capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "invalid parameter 'epsilon_min': 0.9 is above epsilon 0.5" in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 def analyze(bag, out) -> str:
