@@ -203,11 +203,14 @@ class DeepDemo:
         run, step for step, without the messages."""
         from rl_env_node.envs.gym_env import GymConfig
         from rl_experiments.in_process import run_in_process
-        config_cls = ALGORITHMS[self.algorithm].config_cls
-        fields = config_cls.__dataclass_fields__
-        config = config_cls(**{k: v for k, v in self.agent_file.items() if k in fields})
+
+        def config_of(config_cls, values):   # the fields of config_cls the file sets
+            return config_cls(**{k: v for k, v in values.items()
+                                 if k in config_cls.__dataclass_fields__})
+        config = config_of(ALGORITHMS[self.algorithm].config_cls, self.agent_file)
         start = time.monotonic()
-        run = run_in_process(GymConfig(), int(self.env_file.get('seed', 0)), self.algorithm,
+        run = run_in_process(config_of(GymConfig, self.env_file),
+                             int(self.env_file.get('seed', 0)), self.algorithm,
                              config, int(self.agent_file.get('seed', 0)),
                              int(self.agent_file.get('train_episodes') or 0),
                              num_envs=self.num_envs, env_id=self.env_id,
