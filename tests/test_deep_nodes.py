@@ -31,7 +31,8 @@ PARAMETERS = {
 
 
 def through_the_nodes(harness, tmp_path, env_id, algorithm, num_envs, episodes):
-    """(the training episodes' statistics, the agent's checkpoint of when training ended)."""
+    """(the training episodes' statistics, and where training stood and the learner's state
+    in the agent's checkpoint of when training ended)."""
     namespace = f'/{algorithm}{num_envs}'
     save = tmp_path / 'agent.npz'
     monitor = harness.monitor(namespace)
