@@ -1,0 +1,169 @@
+"""The deep learners through the nodes (env node + agent node, separate processes) on Gymnasium
+envs with Box observations: a seeded run is the in-process run of the same seeds, step for
+step (every episode's return, and the learner's whole state when training ends: weights,
+optimiser moments, replay buffer, generator), with one env and with 16, and with Box actions
+on continuous_action; an agent refuses an env whose spaces its learner cannot handle; a
+recorded CartPole run is analysed from its bag. In the learning tier: PPO through the nodes
+solves CartPole-v1 (Gymnasium's threshold) with `make demo DEMO=ppo`'s parameters."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rl_agent_node import checkpoints
+from rl_agent_node.algorithms import ALGORITHMS
+from rl_bag.launch import Recording
+from rl_bringup.deep_demo import default_params_file
+from rl_env_node.envs.gym_env import GymConfig
+from rl_experiments.in_process import run_in_process
+from rl_runtime.launching import node_command, node_parameters
+from rl_runtime.run_launch import AGENT_STATUS, start_run
+
+SEED = 5
+# Short runs that still learn a lot per step: DQN's gradient steps from its 200th transition,
+# PPO's updates every 64 steps of every env (4 epochs of minibatches of 64).
+PARAMETERS = {
+    'dqn': dict(learning_starts=200, train_every=2, target_update_every=50, buffer_size=5000,
+                exploration_steps=2000, hidden_units=32),
+    'ppo': dict(n_steps=64, n_epochs=4, batch_size=64, hidden_units=32),
+}
+
+
+def through_the_nodes(harness, tmp_path, env_id, algorithm, num_envs, episodes):
+    """(the training episodes' statistics, and where training stood and the learner's state
+    in the agent's checkpoint of when training ended)."""
+    namespace = f'/{algorithm}{num_envs}'
+    save = tmp_path / 'agent.npz'
+    monitor = harness.monitor(namespace)
+    _, agent = start_run(harness.launch, monitor, namespace,
+                         env_parameters={'env_id': env_id, 'seed': SEED,
+                                         'num_envs': num_envs},
+                         agent_parameters={'algorithm': algorithm, 'seed': SEED,
+                                           'train_episodes': episodes,
+                                           'save_path': str(save),
+                                           **PARAMETERS[algorithm]})
+    # Written once when training ends (atomically), then only at shutdown.
+    assert monitor.spin_until(lambda: save.exists(), 300), agent.log()
+    state, learner = checkpoints.load(str(save))
+    assert monitor.spin_until(lambda: len(monitor.training_episodes()) >= episodes, 30)
+    return monitor.training_episodes(), state, learner
+
+
+def assert_same_state(saved: dict, here: dict) -> None:
+    assert sorted(saved) == sorted(here)
+    for key, value in here.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(saved[key], value), key
+        else:
+            assert saved[key] == value, key
+
+
+@pytest.mark.parametrize('env_id, algorithm, num_envs, episodes', [
+    ('CartPole-v1', 'dqn', 1, 60),
+    ('CartPole-v1', 'dqn', 16, 160),
+    ('CartPole-v1', 'ppo', 1, 60),
+    ('CartPole-v1', 'ppo', 16, 160),
+    ('Pendulum-v1', 'ppo', 2, 4),          # Box actions, on continuous_action
+])
+def test_a_deep_learner_through_the_nodes_is_the_in_process_run(
+        run_harness, tmp_path, env_id, algorithm, num_envs, episodes):
+    stats, state, learner = through_the_nodes(run_harness, tmp_path, env_id, algorithm,
+                                              num_envs, episodes)
+    config = ALGORITHMS[algorithm].config_cls(**PARAMETERS[algorithm])
+    here = run_in_process(GymConfig(), SEED, algorithm, config, SEED, episodes,
+                          num_envs=num_envs, env_id=env_id)
+    # Every training episode of the in-process run (those that ended in the batch step where
+    # training did), in the same order, with the same return; the nodes' run goes on
+    # greedily, and the episodes under way at the switch end later.
+    trained = len(here.returns)
+    assert trained >= episodes and not any(here.evaluation)
+    assert [(e['env_index'], e['episode_id'], e['return']) for e in stats[:trained]] == \
+        list(zip(here.env_index, here.episode_id, here.returns))
+    assert state.train_episodes_done == here.algo_core.train_episodes_done == trained
+    assert_same_state(learner, here.algo.state_dict())
+    assert here.algo.updates > 0
+
+
+def test_an_agent_refuses_an_env_whose_actions_its_learner_cannot_take(run_harness):
+    run_harness.start_env(namespace='/pendulum', parameters={'env_id': 'Pendulum-v1'})
+    agent = run_harness.start_agent(namespace='/pendulum', parameters={'algorithm': 'dqn'})
+    monitor = run_harness.monitor('/pendulum')
+    assert monitor.spin_until(lambda: 'dqn takes Discrete actions (from 0); Pendulum-v1 has '
+                                      'Box(float32, [1]) actions' in agent.log(), 60), agent.log()
+
+
+def test_a_bad_learner_parameter_stops_the_agent_naming_it(ros_domain):
+    command = node_command('rl_agent_node', 'agent_node', parameters={
+        'algorithm': 'dqn', 'epsilon': 0.5, 'epsilon_min': 0.9})
+    result = subprocess.run(command, env=ros_domain, capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "invalid parameter 'epsilon_min': 0.9 is above epsilon 0.5" in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def analyze(bag, out) -> str:
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', str(bag), '-o',
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert (out / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
+    return (out / 'summary.txt').read_text()
+
+
+def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path):
+    recording = Recording(str(tmp_path), name='cartpole', namespace='/rec',
+                          ready_dir=str(tmp_path))
+    monitor = run_harness.monitor('/rec')
+    env, agent = start_run(run_harness.launch, monitor, '/rec',
+                           env_parameters={'env_id': 'CartPole-v1', 'seed': 3, 'num_envs': 4,
+                                           'max_episode_steps': 100},
+                           agent_parameters={'algorithm': 'ppo', 'seed': 3,
+                                             'train_episodes': 30, **PARAMETERS['ppo']},
+                           recorder_command=recording.command(),
+                           recorder_ready=recording.matched)
+    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 4, 120), \
+        agent.log()
+    for proc in (agent, env, recorder):
+        assert proc.stop() == 0, proc.log()
+    summary = analyze(tmp_path / 'cartpole', tmp_path / 'analysis')
+    assert 'CartPole-v1' in summary and 'no goal state' in summary
+    assert "Reward threshold:     475 (the env spec's); mean return of the last " in summary
+    rows = (tmp_path / 'analysis' / 'episodes.csv').read_text().splitlines()
+    assert len(rows) - 1 >= 34      # a header, then every episode ended before the stop
+
+
+CARTPOLE_THRESHOLD = 475.0   # Gymnasium's reward_threshold of CartPole-v1
+
+
+@pytest.mark.learning
+def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
+    """The demo's parameters file: the agent trains until the mean return of its last 100
+    training episodes is >= 475, then acts greedily; the greedy policy holds the pole too,
+    and the recorded bag is analysed."""
+    params_file = default_params_file('ppo')
+    recording = Recording(str(tmp_path), name='ppo', namespace='/ppo', ready_dir=str(tmp_path))
+    monitor = run_harness.monitor('/ppo')
+    env, agent = start_run(run_harness.launch, monitor, '/ppo', params_file=params_file,
+                           recorder_command=recording.command(),
+                           recorder_ready=recording.matched)
+    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    budget = node_parameters(params_file, 'agent_node')['train_episodes']
+    assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 16, 3000), \
+        agent.log()
+    assert monitor.spin_until(
+        lambda: monitor.status(AGENT_STATUS).get('solved_episodes', 0) > 0, 10), agent.log()
+    solved = monitor.status(AGENT_STATUS)['solved_episodes']
+    trained = [e['return'] for e in monitor.training_episodes()[:solved]]
+    print(f'solved after {solved} training episodes ({budget} allowed), '
+          f'last-100 mean {np.mean(trained[-100:]):.1f}')
+    assert 100 <= solved < budget
+    assert np.mean(trained[-100:]) >= CARTPOLE_THRESHOLD
+    greedy = [e['return'] for e in monitor.evaluation_episodes()[:16]]
+    assert np.mean(greedy) >= CARTPOLE_THRESHOLD, greedy
+    for proc in (agent, env, recorder):
+        assert proc.stop() == 0, proc.log()
+    summary = analyze(tmp_path / 'ppo', tmp_path / 'analysis')
+    assert "Reward threshold:     475 (the env spec's); mean return of the last 100 training " \
+        "episodes" in summary and '(reached)' in summary
