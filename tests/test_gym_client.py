@@ -269,6 +269,9 @@ def test_a_run_driven_by_the_client_is_recorded_and_analysed(run_harness, tmp_pa
     ended = 0
     try:
         envs.reset(seed=1)
+        # The client's action publisher has matched the recorder's reader; until the recorder
+        # has matched it too (discovery is asymmetric), the first actions would miss the bag.
+        assert monitor.spin_until(lambda: recording.matched(('action',)), 60)
         for a in fixed_actions(4, steps, num_envs):
             _, _, terminated, truncated, _ = envs.step(a)
             ended += int((terminated | truncated).sum())
