@@ -37,7 +37,10 @@ def test_forged_episode_stats_and_diagnostics_are_refused_by_the_monitor(run_har
     assert len(set(episodes)) == len(episodes)
     # (the batch that reaches EPISODES may end a few more: 16 envs)
     trained = len(monitor.training_episodes())
-    assert trained >= EPISODES and monitor.counter(AGENT_STATUS, 'train_episodes') == trained
+    # (the agent's diagnostics, once a second, may come later than its last statistics)
+    assert trained >= EPISODES and monitor.spin_until(
+        lambda: monitor.counter(AGENT_STATUS, 'train_episodes') == trained, 30), \
+        (trained, monitor.counter(AGENT_STATUS, 'train_episodes'))
     assert monitor.counter(ENV_STATUS, 'rejected_foreign') != 999
     assert np.array_equal(q, undisturbed_q_table(seed))
     assert exact >= CONVERGED
