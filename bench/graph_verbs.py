@@ -22,7 +22,7 @@ import tempfile
 import time
 
 from rl_runtime.isolation import isolated_environment
-from rl_runtime.launching import Launch, resolve_executable
+from rl_runtime.launching import Launch, exit_on_stop, resolve_executable
 from rl_tools import daemon
 from rl_tools.graph import MIN_WAIT
 
@@ -112,4 +112,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    raise SystemExit(exit_on_stop('graph_verbs', main))

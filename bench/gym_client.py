@@ -31,7 +31,7 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 import rl_gym  # noqa: F401 - registers rl_ros2/RosEnv-v0
-from rl_runtime.launching import Launch
+from rl_runtime.launching import Launch, exit_on_stop
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import lockstep  # noqa: E402 - bench/lockstep.py: the agent node's lock-step run
@@ -168,4 +168,4 @@ def print_table(out: dict, sizes: list[int]) -> None:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    raise SystemExit(exit_on_stop('gym_client', main))

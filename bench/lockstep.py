@@ -43,7 +43,7 @@ from rl_core import rollout
 from rl_env_node.env_server import default_lanes
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.in_process import make_servers
-from rl_runtime.launching import Launch
+from rl_runtime.launching import Launch, exit_on_stop
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import AGENT_STATUS, ENV_STATUS, start_run, wait_matched
 
@@ -509,4 +509,4 @@ def print_table(out: dict) -> None:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    raise SystemExit(exit_on_stop('lockstep', main))

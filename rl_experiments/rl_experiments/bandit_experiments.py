@@ -213,6 +213,11 @@ def run_nodes(args, config, specs: list[StrategySpec]) -> list[dict]:
 
 
 def main(argv=None) -> int:
+    from rl_runtime.launching import exit_on_stop
+    return exit_on_stop('bandit_experiments', run, argv)
+
+
+def run(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         config = env_config_from(args)

@@ -78,6 +78,8 @@ def main(argv: list[str]) -> int:
     except RuntimeError as exc:
         print(f'rl_runtime.isolation: {exc}', file=sys.stderr)
         return 1
+    from rl_runtime.stop_signals import follow_make
+    follow_make()
     try:
         os.execvpe(argv[0], argv, env)
     except OSError as exc:

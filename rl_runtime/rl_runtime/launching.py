@@ -167,13 +167,31 @@ class NodeProcess:
         return code
 
 
+# The signals that stop a launch. The first raises KeyboardInterrupt; the ones after it are
+# ignored until the process ends, so that a second Ctrl-C (or SIGTERM, SIGHUP) cannot cut the
+# stop short and leave a node running, nor end the launcher with a traceback.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def _stopping(signum, frame):
+    pass
+
+
+def ignore_stop_signals() -> None:
+    """From now on the stop signals change nothing (the process is stopping)."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, _stopping)
+
+
 def _interrupt(signum, frame):
+    ignore_stop_signals()
     raise KeyboardInterrupt
 
 
 class Launch:
     """Context manager owning node processes; everything is stopped on exit, also when the
-    launcher gets SIGTERM or SIGHUP (turned into KeyboardInterrupt while the launch runs)."""
+    launcher gets SIGINT, SIGTERM or SIGHUP (turned into KeyboardInterrupt while the launch
+    runs; STOP_SIGNALS), and no signal interrupts the stop."""
 
     def __init__(self, log_dir: str | None = None, env: dict | None = None):
         self.log_dir = log_dir
@@ -228,31 +246,42 @@ class Launch:
         return codes
 
     def __enter__(self):
-        for sig in (signal.SIGTERM, signal.SIGHUP):
+        for sig in STOP_SIGNALS:
             self._previous_handlers[sig] = signal.signal(sig, _interrupt)
         return self
 
     def __exit__(self, *exc):
+        stopped = any(signal.getsignal(sig) is _stopping for sig in STOP_SIGNALS)
+        ignore_stop_signals()
         try:
             self.stop_all()
         finally:
-            for sig, handler in self._previous_handlers.items():
-                signal.signal(sig, handler)
+            if not stopped:    # after a stop signal they stay ignored: the process ends
+                for sig, handler in self._previous_handlers.items():
+                    signal.signal(sig, handler)
         return False
+
+
+def exit_on_stop(program: str, main, *args) -> int:
+    """``main(*args)``; on Ctrl-C, SIGTERM or SIGHUP (a KeyboardInterrupt), one line and exit
+    code 130, every process of a Launch already stopped, no traceback."""
+    try:
+        return main(*args)
+    except KeyboardInterrupt:
+        ignore_stop_signals()
+        print(f'\n{program}: interrupted; all node processes stopped', file=sys.stderr)
+        return 130
 
 
 def launcher_main(program: str, body) -> int:
     """A launcher's ``main``: rclpy up (no rclpy signal handler: Launch turns the signals
-    into KeyboardInterrupt), ``body()``, and on Ctrl-C, SIGTERM or SIGHUP exit 130 with every
-    process already stopped by the Launch; rclpy down whatever happened."""
+    into KeyboardInterrupt), ``body()`` (:func:`exit_on_stop`), rclpy down whatever
+    happened."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     try:
-        return body()
-    except KeyboardInterrupt:
-        print(f'\n{program}: interrupted; all node processes stopped', file=sys.stderr)
-        return 130
+        return exit_on_stop(program, body)
     finally:
         rclpy.try_shutdown()
 
