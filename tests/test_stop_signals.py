@@ -30,7 +30,7 @@ UP_TIMEOUT = 120.0
 # target name -> (make arguments, its Python processes (the program and its nodes) once it
 # runs). {tmp} is the case's folder.
 TARGETS = {
-    'demo': (['demo', 'ARGS=--log-dir {tmp} --bag {tmp}/bag --num-envs 1'], 3),
+    'demo': (['demo', 'ARGS=--log-dir {tmp} --bag {tmp}/bag --num-envs 1'], 4),
     'demo_q_network': (['demo', 'DEMO=q_network', 'ARGS=--log-dir {tmp} --bag {tmp}/bag'], 4),
     'demo_value_iteration': (['demo', 'DEMO=value_iteration',
                               'ARGS=--log-dir {tmp} --bag {tmp}/bag'], 4),
