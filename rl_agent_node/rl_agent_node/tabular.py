@@ -28,7 +28,7 @@ import numpy as np
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
 from rl_core.batches import Transitions
-from rl_core.config import ValidatedConfig, param
+from rl_core.config import param
 
 SCHEDULES = ('constant', 'decay', 'visits')
 # exp() of this is 0 in float64: stands for log(0) so that sums stay finite.
