@@ -129,10 +129,16 @@ class MinimalAgent(Node):
 
     def on_description(self, msg):
         description = json.loads(msg.data)
-        if description.get('contract_version') != 2:     # v3: spaces this agent cannot learn
+        # v3 rows of Discrete spaces are v2 rows (v3 adds other spaces and a run id on
+        # `model`, which this agent does not read).
+        discrete = all(description.get(k, {}).get('type') == 'Discrete'
+                       for k in ('observation_space', 'action_space'))
+        if description.get('contract_version') not in (2, 3) or not discrete:
             self.get_logger().error(f'{description.get("env_id")}: contract_version '
-                                    f'{description.get("contract_version")}, this agent '
-                                    f'speaks 2', once=True)
+                                    f'{description.get("contract_version")}, '
+                                    f'{description.get("observation_space")} observations: '
+                                    f'this agent learns Discrete spaces of 2 and 3',
+                                    once=True)
         elif self.recipe is None:
             learner = QLearner(description['observation_space']['n'],
                                description['action_space']['n'], self.rng)

@@ -25,6 +25,7 @@
   <exec_depend>rl_agent_node</exec_depend>
   <exec_depend>rl_env_node</exec_depend>
   <exec_depend>rl_runtime</exec_depend>
+  <exec_depend>rl_gym</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -147,7 +147,8 @@ class EnvStream:
         self.resubscribed_at = float('-inf')
         # Models by the participant that latched them: the run bound is planned with its own
         # env's model, never with one a rogue or a replayed bag latched first.
-        self.models: dict[bytes | None, object] = {}
+        # participant -> (the run id its model names, None for a v2 model; the model)
+        self.models: dict[bytes | None, tuple] = {}
         if node.needs_model:
             create_hot_subscription(node, Float64MultiArray, topic(contract.TOPIC_MODEL),
                                     self.on_model_data, contract.LATCHED_READER_QOS,
@@ -239,8 +240,8 @@ class EnvStream:
         if publisher in self.models:
             return
         try:   # bounded before anything is allocated for it
-            model = model_codec.decode_model(deserialize_message(data, Float64MultiArray),
-                                             self.node.config.limits)
+            run_id, model = model_codec.decode_model_run(
+                deserialize_message(data, Float64MultiArray), self.node.config.limits)
         except codec.ContractError as exc:
             self.report(self.binding.refuse_undecodable(publisher, exc.reason,
                                                         f'model: {exc.detail}'))
@@ -252,7 +253,7 @@ class EnvStream:
         if len(self.models) >= MAX_MODELS:   # the oldest not bound goes
             oldest = next((p for p in self.models if p != self.participant), None)
             self.models.pop(oldest, None)
-        self.models[publisher] = model
+        self.models[publisher] = (run_id, model)
         self.node.get_logger().info(f'model received: {model.n_states} states x '
                                     f'{model.n_actions} actions')
         self.node.try_bind(self)
@@ -471,7 +472,9 @@ class AgentNode(ManagedNode):
         except DescriptionError as exc:
             stream.report(stream.binding.cannot_follow(follow, str(exc)))
             return
-        model = stream.models.get(follow.participant)
+        run_id, model = stream.models.get(follow.participant, (None, None))
+        if run_id is not None and run_id != follow.run_id:   # another run's (contract v3)
+            model = None
         if self.needs_model and model is None:   # its own env's model, once it is in
             if description.get('model') is False:
                 who = self.config.algorithm if self.entry.needs_model else 'the stopping rule'

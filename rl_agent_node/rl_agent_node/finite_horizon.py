@@ -1,7 +1,9 @@
 """Exact finite-horizon evaluation of a tabular model by backward induction.
 
-With FrozenLake's rewards (1 on reaching the goal, else 0) the expected return within ``horizon``
-steps is the probability of reaching the goal before the episode is truncated.
+"From the start" is from the model's start distribution (one state for FrozenLake and
+CliffWalking, 300 for Taxi). With FrozenLake's rewards (1 on reaching the goal, else 0) the
+expected return within ``horizon`` steps is the probability of reaching the goal before the
+episode is truncated.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ def optimal_return(model: TabularModel, horizon: int) -> float:
     value = np.zeros(model.n_states)
     for _ in range(horizon):
         value = _backup(model, value).max(axis=1)
-    return float(value[model.start])
+    return float(model.start_distribution @ value)
 
 
 def policy_return(model: TabularModel, policy: np.ndarray, horizon: int) -> float:
@@ -42,7 +44,7 @@ def policy_return(model: TabularModel, policy: np.ndarray, horizon: int) -> floa
     value = np.zeros(model.n_states)
     for _ in range(horizon):
         value = expected + continuing @ value
-    return float(value[model.start])
+    return float(model.start_distribution @ value)
 
 
 def greedy_value(model: TabularModel, table: np.ndarray, horizon: int) -> float:
@@ -82,7 +84,7 @@ def stationary_returns(model: TabularModel, policies: np.ndarray, horizon: int) 
     for _ in range(horizon):
         ahead = np.take_along_axis(value, next_states, axis=1).reshape(n_b, live.size, width)
         value[:, live] = rewards + (probs * ahead).sum(axis=2)
-    return value[:, model.start]
+    return value @ model.start_distribution
 
 
 def _distinct_actions(model: TabularModel, state: int) -> list[int]:
@@ -107,7 +109,7 @@ def _bounds(model: TabularModel, allowed: np.ndarray, horizon: int) -> np.ndarra
         q = expected + np.einsum('sak,bk->bsa', model.transition, continuation)
         value = np.where(allowed, q, -np.inf).max(axis=2)
         value[:, model.terminal] = 0.0
-    return value[:, model.start]
+    return value @ model.start_distribution
 
 
 def best_stationary_return(model: TabularModel, horizon: int, incumbent=None,
@@ -126,7 +128,7 @@ def best_stationary_return(model: TabularModel, horizon: int, incumbent=None,
     # Branch first on the states the incumbent visits most: their choice matters most.
     step = model.transition[np.arange(model.n_states), best_policy]
     step[model.terminal] = 0.0
-    occupancy, visits = np.eye(model.n_states)[model.start], np.zeros(model.n_states)
+    occupancy, visits = model.start_distribution.copy(), np.zeros(model.n_states)
     for _ in range(horizon):
         visits += occupancy
         occupancy = occupancy @ step

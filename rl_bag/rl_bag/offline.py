@@ -82,8 +82,9 @@ def _rows(batches: list, topic: str) -> Rows:
         return np.concatenate([getattr(b, name) for _, b in batches])
     keys = np.stack([np.repeat([b.run_id for _, b in batches], counts), column('env_index'),
                      column('episode_id'), column('step_id')], axis=1).astype(np.int64)
-    if topic == STATE:
-        values = np.concatenate([b.observation[:, :1] for _, b in batches])
+    if topic == STATE:   # every observation column (a vector observation: several)
+        values = np.concatenate([b.observation.reshape(len(b.env_index), -1)
+                                 for _, b in batches])
     else:
         values = np.stack([column(f) for f in VALUE_FIELDS[topic]], axis=1)
     values = values.astype(np.float64)
@@ -373,7 +374,8 @@ def fitted_q(transitions: Transitions, n_states: int, n_actions: int, discount: 
 # ------------------------------------------------------------------------------------------------
 # ``ros2 bag learn BAG``: a Q-table learned offline from a bag's transitions alone,
 # saved as an agent checkpoint (``agent_node -p load_path:=FILE`` starts from it), and its greedy
-# policy's exact success probability beside the online agent's (the bag's last ``q_table``).
+# policy's exact expected return (FrozenLake: success probability) beside the online agent's
+# (the bag's last ``q_table``).
 #
 # The transitions are rebuilt from the recorded ``state``, ``reward`` and ``action`` rows
 # (:mod:`rl_bag.offline`); the methods are in :mod:`rl_bag.offline`. The learner is the
@@ -514,8 +516,11 @@ def report(stream: RecordedStream, learner, data, how: str, label: str, out: str
         lines.append(f'Greedy policy:  no exact value (env model: {model_source}, step '
                      f'limit: {horizon})')
     else:
-        lines.append(f'Greedy policy:  exact success probability within {horizon} steps (env '
-                     f'model: {model_source})')
+        # FrozenLake pays 1 at the goal and nothing else: its expected return is that.
+        what = 'success probability' if str(stream.description.get('env_id', '')).startswith(
+            'FrozenLake') else 'expected return'
+        lines.append(f'Greedy policy:  exact {what} within {horizon} steps from the start '
+                     f'distribution (env model: {model_source})')
         values = [(f'offline ({label})',
                    f'{policy_return(model, learner.greedy_policy(), horizon):.3f}')]
         online = stream.q_table

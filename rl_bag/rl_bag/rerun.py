@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable
 
+import numpy as np
+
 from rl_bag.launch import Recording
 from rl_bag.metadata import RUN_RECORD, git_state, sources_differ
 from rl_bag.offline import ACTION, REWARD, RecordedStream, Rows, STATE, STREAM_TOPICS, VALUE_FIELDS
@@ -40,6 +42,9 @@ class Difference:
 
     def text(self) -> str:
         names = VALUE_FIELDS[self.topic]
+        width = len(self.recorded or self.rerun or ())
+        if width > len(names):    # a vector observation: observation_0 ..
+            names = tuple(f'{names[0]}_{j}' for j in range(width))
 
         def values(v):
             if v is None:
@@ -157,6 +162,9 @@ class RerunPlan:
     agent_node: str
     agent_parameters: dict
     targets: dict[int, int]              # env index -> last recorded episode id
+    # A run driven by a Gymnasium client (no agent node, rl_gym): the recorded action rows
+    # (steps, num_envs) the rerun steps through RosVectorEnv instead of starting an agent.
+    client_actions: np.ndarray | None = None
     refusals: list[str] = field(default_factory=list)   # --force overrides them
     notes: list[str] = field(default_factory=list)
     checks: list[str] = field(default_factory=list)     # what was checked and found equal
@@ -223,6 +231,29 @@ def fit_parameters(kind: str, node: str, parameters: dict, recorded: set, declar
     return kept
 
 
+def recorded_client_actions(stream: RecordedStream) -> np.ndarray:
+    """The first env run's action rows as a Gymnasium client stepped them: (steps, num_envs)
+    of each env's actions in (episode, step) order. A client steps every env at once, so every
+    env has the same number of steps; otherwise (or with actions outside the ``action``
+    topic) the run was not a client's one vector step at a time, and CannotRerun says so."""
+    run = stream.run_ids[0] if stream.run_ids else None
+    rows = stream.action.of_run(run) if run is not None else stream.action
+    num_envs = int(stream.description.get('num_envs', 1))
+    keys, values = rows.keys, rows.values[:, 0]
+    per_env = []
+    for i in range(num_envs):
+        mine = keys[:, 1] == i
+        order = np.lexsort((keys[mine, 3], keys[mine, 2]))
+        per_env.append(values[mine][order])
+    steps = {len(a) for a in per_env}
+    if len(steps) != 1 or not steps.pop():
+        raise CannotRerun(f'{stream.path}: no agent node in the bag, and its action rows are '
+                          f'not a client\'s steps of all {num_envs} envs at once '
+                          f'({", ".join(str(len(a)) for a in per_env)} per env): nothing '
+                          f'to rerun them with')
+    return np.stack(per_env, axis=1)
+
+
 def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
                namespace: str = '/rerun',
                declared: DeclaredParameters | None = None) -> RerunPlan:
@@ -231,6 +262,10 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
     params = parameters_of(stream.metadata)
     env = node_with(params, stream.namespace, 'env_id', 'env_node')
     agent = node_with(params, stream.namespace, 'algorithm', 'agent_node')
+    client_actions = None
+    if env is not None and agent is None and len(stream.action):
+        client_actions = recorded_client_actions(stream)
+        agent = ('', {})
     if env is None or agent is None:
         missing = ' and '.join(n for n, x in (('env node', env), ('agent node', agent))
                                if x is None)
@@ -251,7 +286,11 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
     for _, i, e, _ in (stream.state.of_run(run_ids[0]).keys.tolist() if run_ids else []):
         targets[i] = max(targets.get(i, -1), e)
     plan = RerunPlan(stream.namespace, env[0], env_parameters, agent[0], agent_parameters,
-                     targets)
+                     targets, client_actions)
+    if client_actions is not None:
+        plan.notes.append(f'no agent node in the bag: a Gymnasium client drove the run; the '
+                          f'rerun steps its {client_actions.shape[0]} recorded steps of '
+                          f'actions through RosVectorEnv')
     run_record = next((d for n, d in stream.metadata if n == RUN_RECORD), {})
     refusal, found = check_commit(run_record, git_state(git_dir), git_dir)
     (plan.refusals if refusal else plan.checks).append(refusal or found)
@@ -275,13 +314,15 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
     if declared is not None:
         plan.env_parameters = fit_parameters('env', env[0], env_parameters, set(env[1]),
                                              declared('env', env_parameters), plan.notes)
-        plan.agent_parameters = fit_parameters('agent', agent[0], agent_parameters,
-                                               set(agent[1]), declared('agent', agent_parameters),
-                                               plan.notes)
+        if client_actions is None:
+            plan.agent_parameters = fit_parameters(
+                'agent', agent[0], agent_parameters, set(agent[1]),
+                declared('agent', agent_parameters), plan.notes)
     if len(stream.run_ids) > 1:
         plan.notes.append(f'the bag holds {len(stream.run_ids)} env runs (a restarted env): '
                           f'only the first is rerun and compared')
-    if not plan.train_episodes and plan.agent_parameters.get('stop_rule', 'none') == 'none':
+    if client_actions is None and not plan.train_episodes and \
+            plan.agent_parameters.get('stop_rule', 'none') == 'none':
         plan.notes.append('the recorded agent had train_episodes 0: if its training was ended '
                           'from outside (a mode switch), the rerun does not repeat that, and '
                           'the streams part there')
@@ -318,11 +359,13 @@ def say(label: str, text: str) -> None:
 
 def describe_plan(plan: RerunPlan, stream, bag: str) -> None:
     env, agent = plan.env_parameters, plan.agent_parameters
+    driver = (f'{agent.get("algorithm")} agent seed {agent.get("seed")}, train_episodes '
+              f'{plan.train_episodes}' if plan.client_actions is None else
+              f'a Gymnasium client, {plan.client_actions.shape[0]} steps')
     say('Recorded run', f'{bag} (namespace {plan.namespace}): '
                           f'{stream.description.get("env_id", "?")} x{env.get("num_envs", 1)}, '
-                          f'env seed {env.get("seed")}; {agent.get("algorithm")} agent seed '
-                          f'{agent.get("seed")}, train_episodes {plan.train_episodes}; last '
-                          f'episode {max(plan.targets.values())}')
+                          f'env seed {env.get("seed")}; {driver}; last episode '
+                          f'{max(plan.targets.values())}')
     for check in plan.checks:
         say('Checked', check)
     for note in plan.notes:
@@ -335,18 +378,22 @@ def declared_parameters(kind: str, recorded: dict) -> set:
     import dataclasses
 
     if kind == 'env':
-        from rl_env_node.env_node import EnvNodeConfig
-        from rl_env_node.envs.registry import ENVIRONMENTS as entries
-        configs, choice = [EnvNodeConfig], recorded.get('env_id')
+        from rl_core.config import ConfigError
+        from rl_env_node.env_node import parameter_configs
+        try:   # the env node's own rule: its parameters and its env's (any Gymnasium id)
+            configs = parameter_configs(recorded)
+        except ConfigError as exc:
+            raise CannotRerun(f'the recorded env node ran {recorded.get("env_id")!r}, which '
+                              f'this build cannot serve: {exc}') from None
     else:
         from rl_agent_node.agent_node import AgentNodeConfig
         from rl_agent_node.algorithms import ALGORITHMS as entries
         from rl_agent_node.convergence import ConvergenceConfig
-        configs, choice = [AgentNodeConfig, ConvergenceConfig], recorded.get('algorithm')
-    if choice not in entries:
-        raise CannotRerun(f'the recorded {kind} node ran {choice!r}, which this build does not '
-                          f'have (it has {", ".join(entries)})')
-    configs.append(entries[choice].config_cls)
+        choice = recorded.get('algorithm')
+        if choice not in entries:
+            raise CannotRerun(f'the recorded agent node ran {choice!r}, which this build does '
+                              f'not have (it has {", ".join(entries)})')
+        configs = [AgentNodeConfig, ConvergenceConfig, entries[choice].config_cls]
     return {f.name for config in configs for f in dataclasses.fields(config)}
 
 
@@ -376,16 +423,23 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
                 return all(done.get(i, -1) >= last for i, last in plan.targets.items())
 
             try:
-                start_run(launch, monitor, namespace, env_parameters=plan.env_parameters,
-                          agent_parameters=plan.agent_parameters,
-                          recorder_command=recording.command(),
-                          recorder_ready=recording.matched)
-                say('Rerunning', f'in {namespace} until every env has finished its last '
-                                   f'recorded episode (logs in {log_dir}/, recording to '
-                                   f'{recording.bag_dir}/)')
-                start = time.monotonic()
-                reached = monitor.spin_until(finished, timeout)
-                seconds = time.monotonic() - start
+                if plan.client_actions is not None:
+                    start = time.monotonic()
+                    episodes = step_client(launch, monitor, plan, namespace, recording,
+                                           log_dir)
+                    reached, seconds = True, time.monotonic() - start
+                else:
+                    start_run(launch, monitor, namespace, env_parameters=plan.env_parameters,
+                              agent_parameters=plan.agent_parameters,
+                              recorder_command=recording.command(),
+                              recorder_ready=recording.matched)
+                    say('Rerunning', f'in {namespace} until every env has finished its last '
+                                       f'recorded episode (logs in {log_dir}/, recording to '
+                                       f'{recording.bag_dir}/)')
+                    start = time.monotonic()
+                    reached = monitor.spin_until(finished, timeout)
+                    seconds = time.monotonic() - start
+                    episodes = len(monitor.episodes)
             except (NodeExited, RunStartError) as exc:
                 raise BagError(f'the rerun failed: {exc}') from None
             finally:
@@ -394,10 +448,48 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
     finally:
         rclpy.try_shutdown()
     stopped = ', '.join(f'{n} (exit {c})' for n, c in codes.items())
-    how = (f'{len(monitor.episodes)} episodes in {seconds:.1f} s' if reached else
-           f'NOT as far as the recording within {timeout:.0f} s '
-           f'({len(monitor.episodes)} episodes)')
+    how = (f'{episodes} episodes in {seconds:.1f} s' if reached else
+           f'NOT as far as the recording within {timeout:.0f} s ({episodes} episodes)')
     return reached, f'{how}; stopped {stopped}'
+
+
+def step_client(launch, monitor, plan: RerunPlan, namespace: str, recording: Recording,
+                log_dir: str) -> int:
+    """A client-driven run again: the recorder, the env node, then the recorded actions
+    stepped through RosVectorEnv (its first reset starts the episodes, seeded as recorded);
+    returns the episodes that ended."""
+    from rl_gym.envs import RosVectorEnv
+    from rl_gym.ros_link import RosEnvError
+    from rl_runtime.run_launch import ENV_NODE, RunStartError
+
+    launch.start('recorder', recording.command())
+    if not monitor.spin_until(lambda: recording.matched(()) or bool(launch.failed()), 60):
+        raise RunStartError('the recorder did not get ready within 60 s')
+    launch.check_alive()
+    launch.node(*ENV_NODE, namespace=namespace,
+                parameters={**plan.env_parameters, 'start': 'on_reset'})
+    if not monitor.spin_until(lambda: recording.matched(
+            (STATE, REWARD, contract.TOPIC_DESCRIPTION), nodes=(ENV_NODE[1],))
+            or bool(launch.failed()), 60):
+        raise RunStartError('the recorder did not match the env node within 60 s')
+    launch.check_alive()
+    say('Rerunning', f'in {namespace}: {plan.client_actions.shape[0]} recorded steps through '
+                       f'RosVectorEnv (logs in {log_dir}/, recording to {recording.bag_dir}/)')
+    ended = 0
+    try:
+        envs = RosVectorEnv(namespace=namespace, timeout=30.0)
+        try:
+            envs.reset()
+            integer = np.issubdtype(envs.single_action_space.dtype, np.integer)
+            for actions in plan.client_actions:
+                _, _, terminated, truncated, _ = envs.step(
+                    actions.astype(np.int64) if integer else actions)
+                ended += int((terminated | truncated).sum())
+        finally:
+            envs.close()
+    except RosEnvError as exc:
+        raise RunStartError(f'the client lost the env node: {exc}') from None
+    return ended
 
 
 def describe_comparison(result: Comparison) -> None:

@@ -15,6 +15,18 @@ class TabularModel:
     reward: np.ndarray
     terminal: np.ndarray
     start: int
+    # The start distribution over states, where episodes may start in several (Taxi: 300);
+    # None: every episode starts in ``start``.
+    initial: np.ndarray | None = None
+
+    @property
+    def start_distribution(self) -> np.ndarray:
+        """P(s_0 = s) for every state: what an expected return "from the start" weighs."""
+        if self.initial is not None:
+            return self.initial
+        out = np.zeros(self.n_states)
+        out[self.start] = 1.0
+        return out
 
     @property
     def n_states(self) -> int:

@@ -200,7 +200,7 @@ class EnvNode(ManagedNode):
             return
         self.model_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
-        self.model_pub.publish(model_codec.encode_model(self.model))
+        self.model_pub.publish(model_codec.encode_model(self.model, self.run_id))
 
     def start_view(self) -> None:
         """The live view (RViz, Foxglove): a grid env latches its map once and shows where

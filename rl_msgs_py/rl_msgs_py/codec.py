@@ -559,10 +559,12 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
 
 
 def run_version(description: dict) -> int:
-    """The contract version that describes a run: 2 when both spaces are Discrete (its rows
-    are v2 rows, and a v2 agent may follow it), else 3."""
+    """The contract version that describes a run: 2 when every message it sends is a v2
+    message (both spaces Discrete, no `model`: a bandit), so a v2 agent may follow it, else 3
+    (a model message names its run, contract v3)."""
     spaces = (description.get('observation_space') or {}, description.get('action_space') or {})
-    return 2 if all(s.get('type') == 'Discrete' for s in spaces) else contract.CONTRACT_VERSION
+    v2 = all(s.get('type') == 'Discrete' for s in spaces) and not description.get('model')
+    return 2 if v2 else contract.CONTRACT_VERSION
 
 
 def named_columns(description: dict) -> dict[str, tuple[str, ...]]:

@@ -13,7 +13,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #    several integer columns on `action`, Box actions on `continuous_action`; the description
 #    carries the env spec and both spaces in their JSON form. A run that needs none of it (a
 #    Discrete observation and a Discrete action) is described as version 2, which it is, so a
-#    v2 agent still follows it; readers read both.
+#    v2 agent still follows it; readers read both. The `model` message carries the run id and
+#    the start distribution (MODEL_HEADER_FIELDS), so a run with a model is a v3 run.
 CONTRACT_VERSION = 3
 READABLE_VERSIONS = (2, 3)
 READABLE_VERSIONS_TEXT = ' and '.join(map(str, READABLE_VERSIONS))
@@ -66,11 +67,14 @@ EPISODE_STATS_FIELDS = (
 REGRET_FIELDS = HEADER_FIELDS + ('expected_regret', 'cumulative_regret', 'optimal')
 # The per-step info topics an env may feed: topic -> fields (the header, then ``info`` keys).
 STEP_INFO_FIELDS = {TOPIC_REGRET: REGRET_FIELDS}
-# The model topic: one row per non-zero transition, after a header of MODEL_HEADER_FIELDS held
-# in front of the rows (layout.data_offset counts it).
+# The model topic: one row per non-zero transition, after a header held in front of the rows
+# (layout.data_offset counts it): MODEL_HEADER_FIELDS, then `starts` pairs (state,
+# probability), the start distribution. A v2 model's header was MODEL_V2_HEADER_FIELDS (one
+# start state, no run id); readers read both.
 MODEL_AXIS = 'transition'
 MODEL_FIELDS = ('state', 'action', 'next_state', 'probability', 'reward', 'terminal')
-MODEL_HEADER_FIELDS = ('n_states', 'n_actions', 'start')
+MODEL_HEADER_FIELDS = ('run_id', 'n_states', 'n_actions', 'starts')
+MODEL_V2_HEADER_FIELDS = ('n_states', 'n_actions', 'start')
 
 # The values in front of the rows of every stream message (layout.data_offset of them): which
 # env run the rows belong to (a random whole number below 2**52, also in the description) and

@@ -205,8 +205,14 @@ def format_table(msg, column_names: dict | None = None) -> str | None:
     if offset:
         header = [format_number(v) for v in data[:offset]]
         known = _header_names(dims[1].label)
-        lines.append('header: ' + (' '.join(f'{n}={v}' for n, v in zip(known, header))
-                                   if known and len(known) == offset else ' '.join(header)))
+        if known == contract.MODEL_HEADER_FIELDS and offset == len(contract.MODEL_V2_HEADER_FIELDS):
+            known = contract.MODEL_V2_HEADER_FIELDS     # a v2 model (an old bag)
+        named = len(known) if known and len(known) <= offset else 0
+        # Past the named values, a model's start distribution: (state, probability) pairs.
+        rest = ' '.join(f'{s}:{p}' for s, p in zip(header[named::2], header[named + 1::2])) \
+            if known == contract.MODEL_HEADER_FIELDS else ' '.join(header[named:])
+        lines.append('header: ' + ' '.join(
+            [f'{n}={v}' for n, v in zip(known or (), header[:named])] + ([rest] if rest else [])))
     body = [[format_number(v) for v in data[offset + r * cols:offset + (r + 1) * cols]]
             for r in range(rows)]
     if numbered:  # the rows are an axis too (q_table's states): number them

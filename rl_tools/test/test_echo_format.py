@@ -51,10 +51,12 @@ def test_header_values_print_on_a_line_of_their_own():
     transition[0, 0, 1] = transition[1, 0, 1] = 1.0
     reward = np.zeros_like(transition)
     reward[0, 0, 1] = 1.0
-    msg = encode_model(TabularModel(transition, reward, np.array([False, True]), start=0))
-    assert msg.layout.data_offset == len(contract.MODEL_HEADER_FIELDS)
+    msg = encode_model(TabularModel(transition, reward, np.array([False, True]), start=0), 7)
+    assert msg.layout.data_offset == len(contract.MODEL_HEADER_FIELDS) + 2
     lines = format_message(msg).splitlines()
-    assert lines[:3] == ['transition: 2 rows', 'header: n_states=2 n_actions=1 start=0',
+    # the start distribution: state 0 with probability 1
+    assert lines[:3] == ['transition: 2 rows', 'header: run_id=7 n_states=2 n_actions=1 '
+                                               'starts=1 0:1',
                          'state  action  next_state  probability  reward  terminal']
     assert lines[3].split() == ['0', '0', '1', '1', '1', '1']
 

@@ -291,7 +291,8 @@ class CartPoleRows:
 
 def tabular_model(base) -> TabularModel | None:
     """The exact MDP of a toy-text env from its ``P`` (FrozenLake, CliffWalking, Taxi), or
-    None when it has none. ``start`` is the first state of its start distribution."""
+    None when it has none. Its start distribution is the env's ``initial_state_distrib``:
+    one state (``start``) for CliffWalking and FrozenLake, 300 for Taxi."""
     table = getattr(base, 'P', None)
     if not isinstance(table, dict) or not hasattr(base.observation_space, 'n') \
             or not hasattr(base.action_space, 'n'):
@@ -307,8 +308,10 @@ def tabular_model(base) -> TabularModel | None:
                 reward[s, a, nxt] = r
                 if done:
                     terminal[nxt] = True
-    start = int(np.flatnonzero(np.asarray(base.initial_state_distrib) > 0)[0])
-    return TabularModel(transition, reward, terminal, start)
+    initial = np.asarray(base.initial_state_distrib, dtype=np.float64)
+    starts = np.flatnonzero(initial > 0)
+    return TabularModel(transition, reward, terminal, int(starts[0]),
+                        initial / initial.sum() if len(starts) > 1 else None)
 
 
 def model(env) -> TabularModel | None:

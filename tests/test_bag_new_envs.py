@@ -1,0 +1,270 @@
+"""The bag tools on runs of the generic env path: a short recorded run of CliffWalking and Taxi
+(our Q-learning agent) and of CartPole (a Box observation, a random Gymnasium client on
+RosVectorEnv), each played back, rerun, learned from and analysed."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+from ros_harness import DomainLease, keep_on_this_machine
+from std_msgs.msg import Float64MultiArray, Int64MultiArray
+from test_bag_player import Listener
+
+from rl_agent_node import checkpoints
+from rl_agent_node.finite_horizon import policy_return
+from rl_bag.launch import Recording, bag_command
+from rl_bag.offline import read_stream
+from rl_bag.reader import Bag
+from rl_bag.rerun import compare_streams
+from rl_env_node.envs import gym_env
+from rl_msgs_py import codec, contract
+from rl_runtime.launching import ros_arguments
+from rl_runtime.launching import Launch
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.run_launch import start_run
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+pytestmark = pytest.mark.xdist_group(__name__)
+# env id -> (env node parameters, training episodes): a few seconds each.
+AGENT_RUNS = {
+    'CliffWalking-v1': ({'env_id': 'CliffWalking-v1', 'num_envs': 2, 'max_episode_steps': 60,
+                         'seed': 4}, 30),
+    'Taxi-v4': ({'env_id': 'Taxi-v4', 'num_envs': 4, 'max_episode_steps': 60, 'seed': 5}, 40),
+}
+EVAL_EPISODES = 4
+# The Box-observation run: CartPole's vector entry point, random actions of a Gymnasium client.
+CARTPOLE, CARTPOLE_ENVS, CARTPOLE_STEPS = 'CartPole-v1', 2, 150
+
+
+@pytest.fixture(scope='module')
+def domain():
+    with DomainLease() as domain_id, pytest.MonkeyPatch.context() as patch:
+        yield keep_on_this_machine(patch, domain_id)
+
+
+def namespace_of(env_id: str) -> str:
+    return '/' + env_id.split('-')[0].lower()
+
+
+@pytest.fixture(scope='module')
+def agent_bags(domain, tmp_path_factory):
+    """env id -> the bag of a seeded training run of our Q-learning agent on it."""
+    bags = {}
+    rclpy.init()
+    try:
+        for env_id, (env_parameters, episodes) in AGENT_RUNS.items():
+            work = tmp_path_factory.mktemp(env_id.split('-')[0].lower())
+            ns = namespace_of(env_id)
+            recording = Recording(str(work), name='run', namespace=ns, ready_dir=str(work))
+            with Launch(str(work / 'log'), domain) as launch:
+                monitor = RunMonitor(namespace=ns)
+                try:
+                    start_run(launch, monitor, ns, env_parameters=env_parameters,
+                              agent_parameters={'seed': 7, 'train_episodes': episodes,
+                                                'epsilon_decay': 0.95, 'q_table_every': 10},
+                              recorder_command=recording.command(),
+                              recorder_ready=recording.matched)
+                    assert monitor.spin_until(
+                        lambda: len(monitor.evaluation_episodes()) >= EVAL_EPISODES
+                        or bool(launch.failed()), 300), f'{len(monitor.episodes)} episodes'
+                    launch.check_alive()
+                finally:
+                    monitor.destroy_node()
+                    codes = launch.stop_all()
+            assert set(codes.values()) == {0}, codes
+            bags[env_id] = work / 'run'
+    finally:
+        rclpy.try_shutdown()
+    return bags
+
+
+def bag_verb(*args, env=None, timeout=300):
+    return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', *map(str, args)], env=env,
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+
+
+@pytest.fixture(scope='module')
+def cartpole_bag(domain, tmp_path_factory):
+    """A CartPole run driven by random actions through RosVectorEnv, recorded."""
+    from rl_gym.envs import RosVectorEnv
+    from rl_runtime.run_launch import ENV_NODE
+
+    work = tmp_path_factory.mktemp('cartpole')
+    ns = namespace_of(CARTPOLE)
+    recording = Recording(str(work), name='run', namespace=ns, ready_dir=str(work))
+    rclpy.init()
+    try:
+        with Launch(str(work / 'log'), domain) as launch:
+            monitor = RunMonitor(namespace=ns)
+            try:
+                launch.start('recorder', recording.command())
+                assert monitor.spin_until(lambda: recording.matched(()), 60)
+                launch.node(*ENV_NODE, namespace=ns, parameters={
+                    'env_id': CARTPOLE, 'num_envs': CARTPOLE_ENVS, 'seed': 3,
+                    'start': 'on_reset'})
+                assert monitor.spin_until(lambda: recording.matched(
+                    ('state', 'reward', 'description'), nodes=('env_node',)), 60)
+                envs = RosVectorEnv(namespace=ns, timeout=30.0)
+                ended = 0
+                try:
+                    envs.reset()
+                    for a in np.random.default_rng(1).integers(
+                            2, size=(CARTPOLE_STEPS, CARTPOLE_ENVS)):
+                        _, _, terminated, truncated, _ = envs.step(a)
+                        ended += int((terminated | truncated).sum())
+                finally:
+                    envs.close()
+                launch.check_alive()
+            finally:
+                monitor.destroy_node()
+                codes = launch.stop_all()
+    finally:
+        rclpy.try_shutdown()
+    assert set(codes.values()) == {0}, codes
+    assert ended > 0
+    return work / 'run', ended
+
+
+@pytest.fixture(scope='module')
+def bags(agent_bags, cartpole_bag):
+    return {**agent_bags, CARTPOLE: cartpole_bag[0]}
+
+
+def bag_verb(*args, env=None, timeout=300):
+    return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', *map(str, args)], env=env,
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+def stream_rows(bag, ns: str) -> dict[str, set]:
+    """Every distinct row of the first env run's state, reward and action topics."""
+    stream = read_stream(str(bag), ns)
+    out = {}
+    for topic in ('state', 'reward', 'action'):
+        rows = stream.topic_rows(topic).of_run(stream.run_ids[0])
+        out[topic] = {tuple(k[1:]) + tuple(v) for k, v in zip(rows.keys.tolist(),
+                                                              rows.values.tolist())}
+    return out
+
+
+@pytest.mark.parametrize('env_id', [*AGENT_RUNS, CARTPOLE])
+def test_a_rerun_reproduces_the_recorded_run_row_for_row(bags, domain, tmp_path, env_id):
+    bag, ns = bags[env_id], '/rerun_' + env_id.split('-')[0].lower()
+    proc = bag_verb('rerun', bag, '--output', tmp_path / 'rerun', '--log-dir', tmp_path / 'log',
+                    '--namespace', ns, env=domain, timeout=600)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert 'Result:         IDENTICAL' in out
+    if env_id == CARTPOLE:
+        assert f'a Gymnasium client, {CARTPOLE_STEPS} steps' in out
+    recorded = read_stream(str(bag))
+    result = compare_streams(recorded, read_stream(str(tmp_path / 'rerun'), ns))
+    assert result.identical
+    for topic, (recorded_rows, rerun_rows) in result.rows.items():
+        assert recorded_rows == rerun_rows == len(recorded.topic_rows(topic)) > 100, topic
+    if env_id == CARTPOLE:   # every observation column is compared, not just the first
+        assert recorded.state.values.shape[1] == 4
+
+
+@pytest.mark.parametrize('env_id', [*AGENT_RUNS, CARTPOLE])
+def test_play_replays_the_stream_byte_for_byte(bags, run_harness, env_id):
+    from rosbags.highlevel import AnyReader
+
+    bag, ns = bags[env_id], namespace_of(env_id)
+    topics = {f'{ns}/state': Float64MultiArray, f'{ns}/reward': Float64MultiArray,
+              f'{ns}/action': Int64MultiArray}
+    run_harness.monitor('/unused')      # initialises rclpy in this process
+    listener = Listener(topics)
+    try:
+        player = run_harness.launch.start('player', [*bag_command('play'), *ros_arguments(
+            parameters={'bag': str(bag), 'start_paused': True, 'rate': 4.0,
+                        'topics': list(topics)})])
+        listener.wait_player_matched(topics)
+        assert listener.call('resume').success
+        while player.poll() is None:
+            listener.spin_for(0.2)
+        listener.spin_for(0.5)
+        assert player.poll() == 0, run_harness.log(player)
+    finally:
+        listener.destroy_node()
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic in topics]
+        expected = [(c.topic, bytes(raw)) for c, _, raw in reader.messages(conns)]
+    for topic in topics:
+        want = [data for t, data in expected if t == topic]
+        got = [data for t, _, data in listener.got if t == topic]
+        assert got == want and len(want) > 50, f'{topic}: {len(got)} of {len(want)}'
+
+
+def episode_stats(bag) -> list[dict]:
+    rows = []
+    for message in Bag(str(bag)).messages():
+        if message.topic.endswith('/episode_stats'):
+            rows += codec.decode_episode_stats(bytes(message.data))
+    return rows
+
+
+def figure(summary: str, name: str) -> str:
+    return next(line for line in summary.splitlines() if line.startswith(name + ':')) \
+        .split(':', 1)[1].strip()
+
+
+@pytest.mark.parametrize('env_id', [*AGENT_RUNS, CARTPOLE])
+def test_analyze_counts_what_the_bag_holds(bags, tmp_path, env_id):
+    bag = bags[env_id]
+    proc = bag_verb('analyze', bag, '-o', tmp_path / 'a')
+    assert proc.returncode == 0, proc.stderr
+    summary = (tmp_path / 'a' / 'summary.txt').read_text()
+    stats = episode_stats(bag)
+    train = sum(1 for r in stats if not r['evaluation'])
+    assert figure(summary, 'Episodes') == \
+        f'{len(stats)} ({train} train, {len(stats) - train} eval)'
+    rows = stream_rows(bag, namespace_of(env_id))
+    steps = figure(summary, 'Steps')
+    assert steps.startswith(f'{sum(int(r["length"]) for r in stats)} in finished episodes')
+    assert f'{len(rows["reward"])} env steps' in steps
+    mean_return = float(figure(summary, 'Mean return/length').split(' / ')[0])
+    assert mean_return == pytest.approx(np.mean([r['return'] for r in stats]), abs=1e-3)
+    csv_rows = (tmp_path / 'a' / 'episodes.csv').read_text().splitlines()
+    assert len(csv_rows) - 1 == len(stats)
+    assert (tmp_path / 'a' / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
+
+
+@pytest.mark.parametrize('env_id', AGENT_RUNS)
+def test_learn_prints_the_exact_returns_of_the_env_model(bags, tmp_path, env_id):
+    bag = bags[env_id]
+    out = tmp_path / 'q.npz'
+    proc = bag_verb('learn', bag, '--out', out, '--method', 'fitted_q')
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    horizon = AGENT_RUNS[env_id][0]['max_episode_steps']
+    assert f'exact expected return within {horizon} steps from the start distribution' in text
+    q = checkpoints.load(str(out))[1]['table_q']
+    env = gym_env.GymRows(env_id, 1)
+    model = gym_env.model(env)
+    assert q.shape == (model.n_states, model.n_actions)
+    offline = float(text.split('offline (fitted_q)')[1].split()[0])
+    assert offline == pytest.approx(policy_return(model, q.argmax(axis=1), horizon), abs=1e-3)
+    # The env's own start distribution, independently: Taxi starts in any of 300 states.
+    start = np.asarray(env.unwrapped.initial_state_distrib)
+    value = np.zeros(model.n_states)
+    for _ in range(horizon):    # backward induction of the optimum, by hand
+        q_opt = (model.transition * (model.reward + np.where(model.terminal, 0.0, value))
+                 ).sum(axis=2)
+        q_opt[model.terminal] = 0.0
+        value = q_opt.max(axis=1)
+    optimum = float(text.split('optimum')[1].split()[0])
+    assert optimum == pytest.approx(start @ value, abs=1e-3)
+
+
+def test_learn_on_a_box_observation_is_refused_in_one_sentence(bags, tmp_path):
+    proc = bag_verb('learn', bags[CARTPOLE], '--out', tmp_path / 'q.npz')
+    assert proc.returncode == 1
+    assert 'learn needs Discrete observation and action spaces' in proc.stderr
+    assert "'type': 'Box'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / 'q.npz').exists()
