@@ -21,7 +21,7 @@ from rl_bag.offline import read_stream
 from rl_bag.reader import Bag
 from rl_bag.rerun import compare_streams
 from rl_env_node.envs import gym_env
-from rl_msgs_py import codec, contract
+from rl_msgs_py import codec
 from rl_runtime.launching import ros_arguments
 from rl_runtime.launching import Launch
 from rl_runtime.monitor import RunMonitor
@@ -134,11 +134,6 @@ def cartpole_bag(domain, tmp_path_factory):
 @pytest.fixture(scope='module')
 def bags(agent_bags, cartpole_bag):
     return {**agent_bags, CARTPOLE: cartpole_bag[0]}
-
-
-def bag_verb(*args, env=None, timeout=300):
-    return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', *map(str, args)], env=env,
-                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
 def stream_rows(bag, ns: str) -> dict[str, set]:

@@ -660,7 +660,9 @@ class AgentNode(ManagedNode):
         stamp = self.get_clock().now().to_msg()
         if description is None:
             return
-        if description.get('map') and not self.entry.per_row:
+        if description.get('map') and not self.entry.per_row and \
+                view_codec.states_per_cell(description['map'], len(table)) == 1:
+            # (a map of several states per cell, Taxi's, has no one greedy move per cell)
             if self.view_pub is None:
                 self.view_pub = self.create_publisher(
                     MarkerArray, contract.TOPIC_POLICY_MARKERS, contract.LATCHED_QOS)

@@ -226,7 +226,8 @@ class EnvNode(ManagedNode):
         self.positions_seen = steps
         self.positions_pub.publish(view_codec.encode_env_markers(
             self.map_rows, self.server.observation[:, 0].astype(np.int64),
-            self.get_clock().now().to_msg()))
+            self.get_clock().now().to_msg(),
+            n_states=int(self.description['observation_space']['n'])))
 
     # --- the lock-step loop (hot path) --------------------------------------------------------
 

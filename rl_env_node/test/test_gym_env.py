@@ -231,3 +231,49 @@ def test_async_workers_give_the_sync_rows():
         assert out.state.env_index[0] == 1
     finally:
         workers.close()
+
+
+def test_cliff_walking_is_described_with_its_grid_for_the_live_view():
+    """The map of the live view (the description's ``map``) from the env itself: its start,
+    its goal (the one terminal state of the model) and its cliff (every move into it pays
+    -100 and goes back to the start)."""
+    from rl_msgs_py import view_codec
+
+    env = gym_env.GymRows('CliffWalking-v1', 2)
+    grid = gym_env.describe(gym_env.GymConfig(), env)['map']
+    assert grid == ['F' * 12] * 3 + ['S' + 'H' * 10 + 'G']
+    model = gym_env.model(env)
+    cells = ''.join(grid)
+    assert cells.index('S') == model.start and [cells.index('G')] == \
+        np.flatnonzero(model.terminal).tolist()
+    base = env.unwrapped
+    into_cliff = {nxt for s in base.P for a in base.P[s] for _, nxt_, r, _ in base.P[s][a]
+                  for nxt in [int(s + (-12, 1, 12, -1)[a])] if r == -100 and nxt < 48}
+    assert into_cliff == {i for i, c in enumerate(cells) if c == 'H'}
+    # What the env node publishes from it: the grid, and where its two envs stand.
+    occupancy = view_codec.encode_map(grid)
+    assert (occupancy.info.width, occupancy.info.height) == (12, 4)
+    markers = view_codec.encode_env_markers(grid, [36, 36])
+    assert sum(len(m.points) for m in markers.markers) == 1   # both at the start: one sphere
+
+
+
+def test_taxi_is_described_on_its_5x5_grid_and_its_envs_drawn_on_their_cells():
+    """500 states on 25 cells: a state's leading factor is the taxi's cell (the contract's map
+    rule, view_codec.states_per_cell), so each env is drawn where its taxi is."""
+    from rl_msgs_py import codec, view_codec
+
+    env = gym_env.GymRows('Taxi-v4', 3)
+    description = gym_env.describe(gym_env.GymConfig(), env)
+    grid = description['map']
+    assert grid == ['GFFFG', 'FFFFF', 'FFFFF', 'FFFFF', 'GFFGF']   # depots R, G, Y, B
+    assert view_codec.states_per_cell(grid, 500) == 20
+    codec.decode_description(codec.encode_description(dict(description, run_id=1, node='/e',
+                                                           num_envs=3)))
+    rows, _ = env.reset(seed=4)
+    base = env.envs[0].unwrapped
+    for state in rows[:, 0].astype(int).tolist():
+        taxi_row, taxi_col, _, _ = base.decode(state)
+        markers = view_codec.encode_env_markers(grid, [state], n_states=500)
+        (point,) = [p for m in markers.markers for p in m.points]
+        assert view_codec.cell_center(taxi_row * 5 + taxi_col, (5, 5)) == (point.x, point.y)

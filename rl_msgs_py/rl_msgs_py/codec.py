@@ -537,9 +537,10 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
                 or not MAP_CELLS.issuperset(''.join(grid)):
             raise ContractError(MALFORMED, 'description map must be equal, non-empty rows of '
                                            'S, F, H, G')
-        if n_states is not None and len(grid) * len(grid[0]) != n_states:
+        if n_states is not None and n_states % (len(grid) * len(grid[0])):
             raise ContractError(MALFORMED, f'description map of {len(grid)}x{len(grid[0])} '
-                                           f'cells for {n_states} states')
+                                           f'cells for {n_states} states (not a whole '
+                                           f'number of states per cell)')
     names = body.get('action_names')
     if names is not None:
         if not isinstance(names, list) or len(names) > limits.actions \

@@ -178,12 +178,32 @@ def decode_map(grid: OccupancyGrid) -> tuple[str, ...]:
 
 # --- where the envs are ---------------------------------------------------------------------
 
-def encode_env_markers(rows: Sequence[str], states, stamp: Time | None = None,
-                       frame_id: str = contract.FRAME_MAP) -> MarkerArray:
-    """Where the envs stand: ``states`` holds the current state of each env (any number)."""
+def states_per_cell(rows: Sequence[str], n_states: int) -> int:
+    """The states of each map cell: the map's rule (contract: the description's ``map``) is
+    that a state's leading factor is its cell, ``cell = state // states_per_cell``
+    (FrozenLake, CliffWalking: 1; Taxi: 20, a cell's passenger places x destinations)."""
     shape = _shape(rows)
-    n_states = shape[0] * shape[1]
+    cells = shape[0] * shape[1]
+    if n_states < cells or n_states % cells:
+        raise ValueError(f'{n_states} states on a {shape[0]}x{shape[1]} map: not a whole '
+                         f'number per cell')
+    return n_states // cells
+
+
+def encode_env_markers(rows: Sequence[str], states, stamp: Time | None = None,
+                       frame_id: str = contract.FRAME_MAP,
+                       n_states: int | None = None) -> MarkerArray:
+    """Where the envs stand: ``states`` holds the current state of each env (any number), of
+    ``n_states`` (None: as many as the map's cells; else each on its cell,
+    :func:`states_per_cell`)."""
+    shape = _shape(rows)
     states = np.asarray(states, dtype=np.int64).ravel()
+    if n_states is not None:
+        per_cell = states_per_cell(rows, n_states)
+        if states.size and (states.min() < 0 or states.max() >= n_states):
+            raise ValueError(f'states must lie in [0, {n_states})')
+        states = states // per_cell
+    n_states = shape[0] * shape[1]
     if states.size and (states.min() < 0 or states.max() >= n_states):
         raise ValueError(f'states must lie in [0, {n_states})')
     counts = np.bincount(states, minlength=n_states)

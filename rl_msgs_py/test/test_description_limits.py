@@ -51,7 +51,7 @@ def test_what_the_env_nodes_publish_passes(body):
     ({'run_id': -3}, 'run_id'), ({'run_id': 2 ** 52}, 'run_id'), ({'run_id': '7'}, 'run_id'),
     ({'node': 7}, 'node'), ({'node': 'n' * 300}, 'node'),
     ({'lanes': 5}, 'lanes'),
-    ({'map': ['SF', 'HGX']}, 'map'), ({'map': 'SFFF'}, 'map'), ({'map': ['SF', 'HG']}, 'cells'),
+    ({'map': ['SF', 'HGX']}, 'map'), ({'map': 'SFFF'}, 'map'), ({'map': ['SFH']}, 'cells'),
     ({'action_names': ['a']}, 'action_names'), ({'action_names': [1, 2, 3, 4]}, 'action name'),
     ({'reward_range': [1, 0]}, 'reward_range'), ({'reward_range': 'x'}, 'reward_range'),
     ({'parameters': []}, 'parameters'), ({'parameters': {'max_episode_steps': 0}}, 'steps'),

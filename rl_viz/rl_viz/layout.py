@@ -3,7 +3,7 @@
 A 3D panel looking straight down (2D camera) on frame ``map``, centred on what the env draws
 (:class:`rl_viz.views.View`): a grid env's map, policy and envs, or a bandit's bars; a plot (a
 grid env's success rate and epsilon from ``episode_stats``, a bandit's cumulative regret from
-``regret``), the diagnostics summary and the env's description. Topic names carry the run's
+``regret``), any env's episode returns, the diagnostics summary and the env's description. Topic names carry the run's
 namespace, so a layout is made for one namespace and env kind: ``docs/foxglove_layout.json`` is
 the one for ``/demo`` (4x4), ``docs/foxglove_layout_bandit.json`` the bandit demo's
 (``/bandit_demo``, 10 arms); ``scripts/ros2 run rl_viz foxglove_layout --namespace /lab1 --map
@@ -39,6 +39,15 @@ def plot(view: View) -> fl.PlotPanel:
         min_y_value=0.0, max_y_value=1.0, show_legend=True))
 
 
+def returns_plot(view: View) -> fl.PlotPanel:
+    """Any env's episode returns, as its episodes end (one point per ``episode_stats``
+    message: its first row)."""
+    stats = (contract.TOPIC_EPISODE_STATS, contract.EPISODE_STATS_FIELDS)
+    return fl.PlotPanel(title='episode returns', config=fl.PlotConfig(
+        paths=[fl.PlotSeries(value=row_field(view, *stats, 'return'), label='return')],
+        show_legend=True))
+
+
 def build_layout(view: View) -> fl.Layout:
     markers = fl.BaseRendererRosMarkerTopicSettings(visible=True)
     topics = {view.topic(name): markers for name in view.marker_topics()}
@@ -60,6 +69,7 @@ def build_layout(view: View) -> fl.Layout:
         topic_path=view.topic(contract.TOPIC_DESCRIPTION) + '.data'))
     side = fl.SplitContainer(direction='column', items=[
         fl.SplitItem(proportion=2, content=plot(view)),
+        fl.SplitItem(proportion=2, content=returns_plot(view)),
         fl.SplitItem(proportion=2, content=diagnostics),
         fl.SplitItem(proportion=1, content=description)])
     return fl.Layout(content=fl.SplitContainer(direction='row', items=[

@@ -23,8 +23,10 @@ def panels(node):
 
 
 def by_type(view: View) -> dict:
+    """Panel type -> its config; the plots by their titles (``Plot <title>``)."""
     layout = json.loads(build_layout(view).to_json())
-    return {p['panelType']: p['config'] for p in panels(layout['content'])}
+    return {p['panelType'] + (f' {p["title"]}' if p['panelType'] == 'Plot' else ''):
+            p['config'] for p in panels(layout['content'])}
 
 
 @pytest.mark.parametrize('name', sorted(DOCS_LAYOUTS))
@@ -41,7 +43,8 @@ def test_grid_layout_shows_the_lake_the_learning_curve_and_the_diagnostics():
     assert set(lake['topics']) == {f'/lab1/{t}' for t in (
         contract.TOPIC_MAP, contract.TOPIC_ENV_MARKERS, contract.TOPIC_POLICY_MARKERS)}
     success = contract.EPISODE_STATS_FIELDS.index('success_rate')
-    assert config['Plot']['paths'][0]['value'] == f'/lab1/episode_stats.data[{success}]'
+    assert config['Plot learning curve']['paths'][0]['value'] == \
+        f'/lab1/episode_stats.data[{success}]'
     assert config['DiagnosticsSummary']['topicToRender'] == '/lab1/diagnostics'
 
 
@@ -49,7 +52,8 @@ def test_bandit_layout_shows_the_arms_and_the_regret_of_its_namespace():
     config = by_type(View('/bandit_demo', 'bandit', 10))
     assert set(config['ThreeDee']['topics']) == {'/bandit_demo/bandit_markers'}
     regret = contract.REGRET_FIELDS.index('cumulative_regret')
-    assert config['Plot']['paths'][0]['value'] == f'/bandit_demo/regret.data[{regret}]'
+    assert config['Plot cumulative regret']['paths'][0]['value'] == \
+        f'/bandit_demo/regret.data[{regret}]'
     assert config['DiagnosticsSummary']['topicToRender'] == '/bandit_demo/diagnostics'
 
 
@@ -64,3 +68,13 @@ def test_camera_looks_down_on_the_centre_and_shows_the_whole_region(view):
     x0, y0, x1, y1 = view.region()
     assert camera['targetOffset'] == [(x0 + x1) / 2, (y0 + y1) / 2, 0.0]
     assert max(x1 - x0, y1 - y0) < camera['distance'] < 2 * max(x1 - x0, y1 - y0)
+
+
+@pytest.mark.parametrize('view', [View('/cliff', 'grid', 12, 4),
+                                  View('/bandit_demo', 'bandit', 10)], ids=['grid', 'bandit'])
+def test_every_layout_plots_the_episode_returns(view):
+    returns = contract.EPISODE_STATS_FIELDS.index('return')
+    assert by_type(view)['Plot episode returns']['paths'] == [
+        {'value': f'{view.namespace}/episode_stats.data[{returns}]', 'label': 'return',
+         **{k: v for k, v in by_type(view)['Plot episode returns']['paths'][0].items()
+            if k not in ('value', 'label')}}]

@@ -343,11 +343,33 @@ def describe(config: GymConfig, env: GymRows) -> dict:
     }
     if not env.max_episode_steps:   # no step limit: none is described
         del out['parameters']['max_episode_steps']
-    rows = getattr(env.unwrapped, 'desc', None)
-    if rows is not None and env.observation_json['type'] == 'Discrete':
+    grid = grid_map(env.unwrapped)
+    if grid and env.observation_json['type'] == 'Discrete' and \
+            env.observation_json['n'] % (len(grid) * len(grid[0])) == 0:
+        out['map'] = grid   # the live view draws it (a state's cell: the contract's rule)
+    return out
+
+
+def grid_map(base) -> list[str] | None:
+    """The rows of S (start), F (free), H (a hole, or a cliff) and G (goal) of a toy-text grid
+    env whose state's leading factor is its cell (state // states per cell, row by row):
+    FrozenLake's ``desc``; CliffWalking's ``shape`` with its cliff, start and goal (the bottom
+    row's ends); Taxi's walled ``desc`` (its cells are the letters between the walls, its four
+    depots, where passengers wait and go, G). None for another env."""
+    rows = getattr(base, 'desc', None)
+    if rows is not None:
         grid = [b''.join(r).decode() if isinstance(r[0], bytes) else ''.join(map(str, r))
                 for r in np.asarray(rows).tolist()]
-        if set(''.join(grid)) <= set('SFHG') and \
-                len(grid) * len(grid[0]) == env.observation_json['n']:
-            out['map'] = grid   # FrozenLake's lake: the live view draws it
-    return out
+        if set(''.join(grid)) <= set('SFHG'):
+            return grid
+        if grid[0].startswith('+') and grid[-1].startswith('+'):   # Taxi: walls around
+            return [''.join('G' if c.isalpha() else 'F' for c in row[1:-1:2])
+                    for row in grid[1:-1]]
+        return None
+    shape, cliff = getattr(base, 'shape', None), getattr(base, '_cliff', None)
+    if shape is None or cliff is None or np.shape(cliff) != tuple(shape):
+        return None
+    cells = np.where(np.asarray(cliff, dtype=bool), 'H', 'F')
+    cells.flat[int(base.start_state_index)] = 'S'
+    cells[-1, -1] = 'G'
+    return [''.join(r) for r in cells.tolist()]
