@@ -53,6 +53,12 @@ def action_rows(body: dict, actions, num: int | None) -> np.ndarray:
     """The action rows (num, k) of ``actions`` (a batch of ``num``, or one with ``num`` None),
     refused with a ValueError before anything is sent when they are not in the space: the
     check the env node makes of every row (rl_msgs_py.spaces.contains)."""
+    if body['type'] == 'Discrete':   # one whole number in range per row: checked here at once
+        rows = np.asarray(actions)
+        if rows.dtype.kind in 'iu' and rows.shape == ((num,) if num else ()):
+            low = body.get('start', 0)
+            if ((rows >= low) & (rows < low + body['n'])).all():
+                return rows.reshape(num or 1, 1)
     try:
         rows = space_json.flatten(body, actions, num)
         rows = rows.reshape(num or 1, space_json.flat_size(body))

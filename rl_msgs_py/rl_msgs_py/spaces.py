@@ -274,7 +274,7 @@ def flat_size(body: dict) -> int:
     """Columns of a row of this (checked) space."""
     if body['type'] in ('Tuple', 'Dict'):
         return sum(flat_size(s) for _, s in _children(body))
-    return int(np.prod(_shape_of(body), dtype=np.int64))
+    return math.prod(_shape_of(body))
 
 
 def field_names(body: dict, prefix: str = 'observation') -> list[str]:
@@ -347,6 +347,9 @@ def unflatten(body: dict, rows: np.ndarray, batched: bool = False):
     (a Discrete as a numpy int64, a Box as an array of its dtype and shape, a tuple, a dict in
     key order); ``batched`` (a (num, k) array) gives them batched as a vector env does."""
     rows = np.asarray(rows, dtype=np.float64)
+    if body['type'] == 'Discrete':   # most toy envs: one column, the value (a client's step)
+        values = rows[..., 0].astype(np.int64)
+        return values if batched else values[()]
     if not batched:
         return _unbatch_one(body, unflatten(body, rows[None], True))
     out, _ = _unflatten(body, rows, 0)
