@@ -17,7 +17,7 @@ from rl_experiments.node_run import (agent_parameters, env_parameters, matches_s
                                  run_through_nodes)
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
 from rl_msgs_py import contract
-from rl_msgs_py.model_codec import decode_model, encode_model
+from rl_msgs_py.model_codec import decode_model_run, encode_model
 
 DETERMINISTIC = FrozenLakeConfig(is_slippery=False)
 SLIPPERY = FrozenLakeConfig()
@@ -36,12 +36,37 @@ def test_env_latches_its_exact_model(run_harness):
     monitor = run_harness.monitor('/wire')
     got = []
     monitor.create_subscription(Float64MultiArray, contract.TOPIC_MODEL,
-                                lambda msg: got.append(decode_model(msg)), contract.LATCHED_QOS)
-    assert monitor.spin_until(lambda: got, 30), 'no model on /wire/model'
+                                lambda msg: got.append(decode_model_run(msg)),
+                                contract.LATCHED_QOS)
+    assert monitor.spin_until(lambda: got and monitor.description, 30), 'no model on /wire/model'
     want = tabular_model(make_frozen_lake(FrozenLakeConfig(map_name='8x8')))
-    assert np.array_equal(got[0].transition, want.transition)
-    assert np.array_equal(got[0].reward, want.reward)
-    assert np.array_equal(got[0].terminal, want.terminal) and got[0].start == want.start
+    run_id, model = got[0]
+    assert run_id == monitor.description['run_id']          # whose model it is (contract v3)
+    assert monitor.description['contract_version'] == 3
+    assert np.array_equal(model.transition, want.transition)
+    assert np.array_equal(model.reward, want.reward)
+    assert np.array_equal(model.terminal, want.terminal) and model.start == want.start
+
+
+def test_taxi_latches_its_start_distribution(run_harness):
+    """Taxi starts in any of 300 states, CliffWalking in one: the model says so."""
+    import gymnasium as gym
+
+    for env_id in ('Taxi-v4', 'CliffWalking-v1'):
+        ns = '/' + env_id.split('-')[0].lower()
+        run_harness.start_env(namespace=ns, parameters={'env_id': env_id})
+        monitor = run_harness.monitor(ns)
+        got = []
+        monitor.create_subscription(Float64MultiArray, contract.TOPIC_MODEL,
+                                    lambda msg: got.append(decode_model_run(msg)),
+                                    contract.LATCHED_QOS)
+        assert monitor.spin_until(lambda: got and monitor.description, 60), env_id
+        run_id, model = got[0]
+        assert run_id == monitor.description['run_id']
+        initial = gym.make(env_id).unwrapped.initial_state_distrib
+        assert np.allclose(model.start_distribution, initial, rtol=0, atol=1e-12)
+        assert (np.count_nonzero(model.start_distribution), model.start) == \
+            ((300, 1) if env_id == 'Taxi-v4' else (1, 36))
 
 
 @pytest.mark.parametrize('algorithm', ['value_iteration', 'policy_iteration'])
