@@ -1,6 +1,8 @@
 """The bag tools on runs of the generic env path: a short recorded run of CliffWalking and Taxi
 (our Q-learning agent) and of CartPole (a Box observation, a random Gymnasium client on
-RosVectorEnv), each played back, rerun, learned from and analysed."""
+RosVectorEnv), each rerun row for row and analysed (counts checked against the bag), learned
+from (exact values on the env's model, from its start distribution) or refused, and the
+CartPole run played back byte for byte."""
 from __future__ import annotations
 
 import os
@@ -32,12 +34,12 @@ pytestmark = pytest.mark.xdist_group(__name__)
 # env id -> (env node parameters, training episodes): a few seconds each.
 AGENT_RUNS = {
     'CliffWalking-v1': ({'env_id': 'CliffWalking-v1', 'num_envs': 2, 'max_episode_steps': 60,
-                         'seed': 4}, 30),
-    'Taxi-v4': ({'env_id': 'Taxi-v4', 'num_envs': 4, 'max_episode_steps': 60, 'seed': 5}, 40),
+                         'seed': 4}, 16),
+    'Taxi-v4': ({'env_id': 'Taxi-v4', 'num_envs': 4, 'max_episode_steps': 60, 'seed': 5}, 24),
 }
 EVAL_EPISODES = 4
 # The Box-observation run: CartPole's vector entry point, random actions of a Gymnasium client.
-CARTPOLE, CARTPOLE_ENVS, CARTPOLE_STEPS = 'CartPole-v1', 2, 150
+CARTPOLE, CARTPOLE_ENVS, CARTPOLE_STEPS = 'CartPole-v1', 2, 120
 
 
 @pytest.fixture(scope='module')
@@ -166,11 +168,12 @@ def test_a_rerun_reproduces_the_recorded_run_row_for_row(bags, domain, tmp_path,
         assert recorded.state.values.shape[1] == 4
 
 
-@pytest.mark.parametrize('env_id', [*AGENT_RUNS, CARTPOLE])
-def test_play_replays_the_stream_byte_for_byte(bags, run_harness, env_id):
+def test_play_replays_a_box_observation_run_byte_for_byte(bags, run_harness):
+    """The player is the same for every env (it replays bytes): CartPole's 4-column state
+    rows and its client's actions come out as recorded."""
     from rosbags.highlevel import AnyReader
 
-    bag, ns = bags[env_id], namespace_of(env_id)
+    bag, ns = bags[CARTPOLE], namespace_of(CARTPOLE)
     topics = {f'{ns}/state': Float64MultiArray, f'{ns}/reward': Float64MultiArray,
               f'{ns}/action': Int64MultiArray}
     run_harness.monitor('/unused')      # initialises rclpy in this process

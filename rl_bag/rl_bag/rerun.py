@@ -234,8 +234,8 @@ def fit_parameters(kind: str, node: str, parameters: dict, recorded: set, declar
 def recorded_client_actions(stream: RecordedStream) -> np.ndarray:
     """The first env run's action rows as a Gymnasium client stepped them: (steps, num_envs)
     of each env's actions in (episode, step) order. A client steps every env at once, so every
-    env has the same number of steps; otherwise (or with actions outside the ``action``
-    topic) the run was not a client's one vector step at a time, and CannotRerun says so."""
+    env has the same number of steps; otherwise the run was not a client's one vector step at
+    a time, and CannotRerun says so."""
     run = stream.run_ids[0] if stream.run_ids else None
     rows = stream.action.of_run(run) if run is not None else stream.action
     num_envs = int(stream.description.get('num_envs', 1))
