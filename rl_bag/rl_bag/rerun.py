@@ -305,7 +305,8 @@ def plan_rerun(stream: RecordedStream, git_dir: str | None = None,
         plan.refusals.append(f'the run was recorded under contract version {version}, these '
                              f'nodes read versions {contract.READABLE_VERSIONS_TEXT}')
     else:
-        plan.checks.append(f'contract version {version}: the same')
+        plan.checks.append(f'contract version {version}: read by these nodes (they read '
+                           f'{contract.READABLE_VERSIONS_TEXT})')
     load_path = agent_parameters.get('load_path')
     if load_path and not os.path.exists(load_path):
         plan.refusals.append(f'the agent started from {load_path}, which is not there any '

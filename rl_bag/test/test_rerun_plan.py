@@ -79,7 +79,7 @@ def test_the_plan_starts_the_recorded_parameters_without_touching_the_run_s_file
     assert plan.env_parameters['seed'] == 1 and plan.agent_parameters['seed'] == 3
     assert plan.train_episodes == 40
     assert plan.targets == {0: max(e for _, _, e, _ in stream.state.keys.tolist())}
-    assert any('contract version 2: the same' in c for c in plan.checks)
+    assert any('contract version 2: read by these nodes' in c for c in plan.checks)
 
 
 def test_refused_for_another_commit_or_contract_and_a_missing_checkpoint(tmp_path):

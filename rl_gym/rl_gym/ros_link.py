@@ -39,6 +39,9 @@ SPIN_SLICE_NS = 50_000_000
 STATE_ROWS_PER_ENV, REWARD_ROWS_PER_ENV = 2, 1
 # The shortest interval between two episode statistics messages (what an agent node keeps).
 STATS_PERIOD = 0.05
+# At close, the longest wait for reliable readers to acknowledge what was published last (none
+# when every reader has: the usual case).
+CLOSE_FLUSH_SECONDS = 3.0
 # What the graph says of a writer whose node is not announced yet (rmw's name; the agent
 # node's look at the graph reads it too, but importing that module costs seconds).
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
@@ -289,7 +292,9 @@ class RosLink:
             if node is not None:
                 if getattr(self, 'stats_pending', None):
                     self.publish_episode_stats(None, flush=True)
-                    flush_publishers(node)
+                # Whatever went out last (the last statistics, the last actions) reaches its
+                # reliable readers (a recorder lagging under load) before the node goes.
+                flush_publishers(node, CLOSE_FLUSH_SECONDS)
                 executor = getattr(self, 'executor', None)
                 if executor is not None:
                     executor.shutdown()
