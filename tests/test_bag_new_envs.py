@@ -24,8 +24,7 @@ from rl_bag.reader import Bag
 from rl_bag.rerun import compare_streams
 from rl_env_node.envs import gym_env
 from rl_msgs_py import codec
-from rl_runtime.launching import ros_arguments
-from rl_runtime.launching import Launch
+from rl_runtime.launching import Launch, ros_arguments
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import start_run
 
