@@ -197,16 +197,13 @@ def encode_env_markers(rows: Sequence[str], states, stamp: Time | None = None,
     ``n_states`` (None: as many as the map's cells; else each on its cell,
     :func:`states_per_cell`)."""
     shape = _shape(rows)
+    cells = shape[0] * shape[1]
+    n_states = cells if n_states is None else n_states
+    per_cell = states_per_cell(rows, n_states)
     states = np.asarray(states, dtype=np.int64).ravel()
-    if n_states is not None:
-        per_cell = states_per_cell(rows, n_states)
-        if states.size and (states.min() < 0 or states.max() >= n_states):
-            raise ValueError(f'states must lie in [0, {n_states})')
-        states = states // per_cell
-    n_states = shape[0] * shape[1]
     if states.size and (states.min() < 0 or states.max() >= n_states):
         raise ValueError(f'states must lie in [0, {n_states})')
-    counts = np.bincount(states, minlength=n_states)
+    counts = np.bincount(states // per_cell, minlength=cells)
     occupied = np.flatnonzero(counts)
     spheres = _marker(NS_ENVS, 0, Marker.SPHERE_LIST, frame_id, stamp)
     spheres.scale.x = spheres.scale.y = spheres.scale.z = 0.5
