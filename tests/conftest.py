@@ -14,6 +14,7 @@ TESTS = os.path.dirname(os.path.abspath(__file__))
 LONGEST_FIRST = ('test_fault_flood', 'test_fault_forgery', 'test_a3c_nodes', 'test_training',
                  'test_checkpoint_resume', 'test_planning_nodes', 'test_learning_settles',
                  'test_minimal_agent', 'test_two_hosts', 'test_bag_learn_rerun',
+                 'test_bag_new_envs',
                  'test_two_hosts_planning', 'test_demo', 'test_bandit_cli', 'test_topic_tool',
                  'test_managed_nodes')
 
