@@ -18,7 +18,7 @@ from rl_bringup.deep_demo import default_params_file
 from rl_env_node.envs.gym_env import GymConfig
 from rl_experiments.in_process import run_in_process
 from rl_runtime.launching import node_command, node_parameters
-from rl_runtime.run_launch import AGENT_STATUS, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, start_run
 
 SEED = 5
 # Short runs that still learn a lot per step: DQN's gradient steps from its 200th transition,
@@ -36,13 +36,10 @@ def through_the_nodes(harness, tmp_path, env_id, algorithm, num_envs, episodes):
     namespace = f'/{algorithm}{num_envs}'
     save = tmp_path / 'agent.npz'
     monitor = harness.monitor(namespace)
-    _, agent = start_run(harness.launch, monitor, namespace,
-                         env_parameters={'env_id': env_id, 'seed': SEED,
-                                         'num_envs': num_envs},
-                         agent_parameters={'algorithm': algorithm, 'seed': SEED,
-                                           'train_episodes': episodes,
-                                           'save_path': str(save),
-                                           **PARAMETERS[algorithm]})
+    _, agent = start_run(harness.launch, monitor, RunDescription(
+        namespace, {'env_id': env_id, 'seed': SEED, 'num_envs': num_envs},
+        {'algorithm': algorithm, 'seed': SEED, 'train_episodes': episodes,
+         'save_path': str(save), **PARAMETERS[algorithm]}))
     # Written once when training ends (atomically), then only at shutdown.
     assert monitor.spin_until(lambda: save.exists(), 300), agent.log()
     state, learner = checkpoints.load(str(save))
@@ -115,13 +112,10 @@ def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path)
     recording = Recording(str(tmp_path), name='cartpole', namespace='/rec',
                           ready_dir=str(tmp_path))
     monitor = run_harness.monitor('/rec')
-    env, agent = start_run(run_harness.launch, monitor, '/rec',
-                           env_parameters={'env_id': 'CartPole-v1', 'seed': 3, 'num_envs': 4,
-                                           'max_episode_steps': 100},
-                           agent_parameters={'algorithm': 'ppo', 'seed': 3,
-                                             'train_episodes': 30, **PARAMETERS['ppo']},
-                           recorder_command=recording.command(),
-                           recorder_ready=recording.matched)
+    env, agent = start_run(run_harness.launch, monitor, RunDescription(
+        '/rec', {'env_id': 'CartPole-v1', 'seed': 3, 'num_envs': 4, 'max_episode_steps': 100},
+        {'algorithm': 'ppo', 'seed': 3, 'train_episodes': 30, **PARAMETERS['ppo']},
+        recording=recording))
     recorder = next(p for p in run_harness.processes if p.name == 'recorder')
     assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 4, 120), \
         agent.log()
@@ -145,9 +139,8 @@ def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
     params_file = default_params_file('ppo')
     recording = Recording(str(tmp_path), name='ppo', namespace='/ppo', ready_dir=str(tmp_path))
     monitor = run_harness.monitor('/ppo')
-    env, agent = start_run(run_harness.launch, monitor, '/ppo', params_file=params_file,
-                           recorder_command=recording.command(),
-                           recorder_ready=recording.matched)
+    env, agent = start_run(run_harness.launch, monitor, RunDescription(
+        '/ppo', params_file=params_file, recording=recording))
     recorder = next(p for p in run_harness.processes if p.name == 'recorder')
     budget = node_parameters(params_file, 'agent_node')['train_episodes']
     assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 16, 3000), \

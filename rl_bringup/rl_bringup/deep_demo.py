@@ -31,7 +31,7 @@ from rl_bag.launch import Recording, default_bag_name
 from rl_bag.run_data import first_started, per_env
 from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import AGENT_STATUS, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml'}
@@ -94,12 +94,9 @@ class DeepDemo:
         with Launch(args.log_dir) as launch:
             monitor = RunMonitor(namespace=args.namespace)
             try:
-                start_run(launch, monitor, args.namespace, params_file=self.params_file,
-                          env_parameters=self.env_overrides,
-                          recorder_command=recording.command() if recording else None,
-                          recorder_ready=recording.matched if recording else None,
-                          recorder_options=dict(may_end=Recording.may_end,
-                                                on_end=self.bag_ended))
+                start_run(launch, monitor, RunDescription(
+                    args.namespace, self.env_overrides, params_file=self.params_file,
+                    recording=recording, on_recorder_end=self.bag_ended))
                 if recording:
                     print(f'recording to {recording.bag_dir}/', flush=True)
                 print(f'started env_node ({self.env_id} x{self.num_envs}) and agent_node '

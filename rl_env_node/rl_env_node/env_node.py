@@ -200,7 +200,7 @@ class EnvNode(ManagedNode):
             return
         self.model_pub = self.create_publisher(
             Float64MultiArray, contract.TOPIC_MODEL, contract.LATCHED_QOS)
-        self.model_pub.publish(model_codec.encode_model(self.model))
+        self.model_pub.publish(model_codec.encode_model(self.model, self.run_id))
 
     def start_view(self) -> None:
         """The live view (RViz, Foxglove): a grid env latches its map once and shows where
@@ -226,7 +226,8 @@ class EnvNode(ManagedNode):
         self.positions_seen = steps
         self.positions_pub.publish(view_codec.encode_env_markers(
             self.map_rows, self.server.observation[:, 0].astype(np.int64),
-            self.get_clock().now().to_msg()))
+            self.get_clock().now().to_msg(),
+            n_states=int(self.description['observation_space']['n'])))
 
     # --- the lock-step loop (hot path) --------------------------------------------------------
 

@@ -537,9 +537,10 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
                 or not MAP_CELLS.issuperset(''.join(grid)):
             raise ContractError(MALFORMED, 'description map must be equal, non-empty rows of '
                                            'S, F, H, G')
-        if n_states is not None and len(grid) * len(grid[0]) != n_states:
+        if n_states is not None and n_states % (len(grid) * len(grid[0])):
             raise ContractError(MALFORMED, f'description map of {len(grid)}x{len(grid[0])} '
-                                           f'cells for {n_states} states')
+                                           f'cells for {n_states} states (not a whole '
+                                           f'number of states per cell)')
     names = body.get('action_names')
     if names is not None:
         if not isinstance(names, list) or len(names) > limits.actions \
@@ -559,10 +560,12 @@ def check_description(body: dict, limits: DescriptionLimits = DEFAULT_LIMITS,
 
 
 def run_version(description: dict) -> int:
-    """The contract version that describes a run: 2 when both spaces are Discrete (its rows
-    are v2 rows, and a v2 agent may follow it), else 3."""
+    """The contract version that describes a run: 2 when every message it sends is a v2
+    message (both spaces Discrete, no `model`: a bandit), so a v2 agent may follow it, else 3
+    (a model message names its run, contract v3)."""
     spaces = (description.get('observation_space') or {}, description.get('action_space') or {})
-    return 2 if all(s.get('type') == 'Discrete' for s in spaces) else contract.CONTRACT_VERSION
+    v2 = all(s.get('type') == 'Discrete' for s in spaces) and not description.get('model')
+    return 2 if v2 else contract.CONTRACT_VERSION
 
 
 def named_columns(description: dict) -> dict[str, tuple[str, ...]]:
