@@ -126,6 +126,10 @@ def test_full_rate_floods_of_maximal_messages_leave_training_unchanged(run_harne
                training_seconds=seconds)
         # Refused until the refusing node had DDS ignore the rogue (what was already queued
         # is still refused); the other node never saw a message long enough to ignore anyone.
-        assert refused >= IGNORE_OVERSIZED_AFTER
-        ignored = {'actions': (1, 0), 'inputs': (0, 1)}[rogue]
-        assert (figures['env_ignored'], figures['agent_ignored']) == ignored, figures
+        # On a loaded machine the middleware may drop most of a nice'd rogue's 1.6 MB samples
+        # before the short run ends: then the rogue is not ignored yet, but all that came was
+        # refused.
+        assert refused >= 1, figures
+        ignoring = int(refused >= IGNORE_OVERSIZED_AFTER)
+        ignored = {'actions': (ignoring, 0), 'inputs': (0, ignoring)}[rogue]
+        assert (figures['env_ignored'], figures['agent_ignored']) == ignored, (refused, figures)

@@ -38,6 +38,24 @@ def install_stop_signals() -> None:
         signal.signal(sig, _interrupt)
 
 
+def build_deferring_stop(node_factory):
+    """``node_factory()`` with a first stop signal held until it returns: a node interrupted
+    half-built could not be closed (a recorder's bag would lose its summary and
+    metadata.yaml). A second signal interrupts at once. Returns (node, stop_requested)."""
+    held = []
+
+    def hold(signum, frame):
+        if held:
+            raise KeyboardInterrupt
+        held.append(signum)
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, hold)
+    try:
+        return node_factory(), bool(held)
+    finally:
+        install_stop_signals()
+
+
 def run_node(node_factory, program: str, args=None, parameter_configs=None) -> int:
     """Builds the node with ``node_factory()`` and spins it until Ctrl-C or shutdown.
 
@@ -61,7 +79,9 @@ def run_node(node_factory, program: str, args=None, parameter_configs=None) -> i
     install_stop_signals()
     node = None
     try:
-        node = node_factory()
+        node, stop_requested = build_deferring_stop(node_factory)
+        if stop_requested:
+            raise KeyboardInterrupt
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         hot_path.spin(node, executor)
