@@ -61,8 +61,8 @@ def main() -> int:
                 print(f'record_sample_bag: {exc}', file=sys.stderr)
                 return 1
             finally:
+                codes = launch.stop_all()   # the nodes' lifecycle through the monitor first
                 monitor.destroy_node()
-                codes = launch.stop_all()
     finally:
         rclpy.try_shutdown()
     print(f'{recording.bag_dir}: {len(monitor.episodes)} episodes; exits {codes}')

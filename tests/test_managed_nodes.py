@@ -2,7 +2,8 @@
 `scripts/ros2 lifecycle`: a seeded run whose env, then agent, is deactivated mid-training and
 activated again learns exactly the Q-table of a run never paused; each transition is published
 on ~/transition_event; cleanup and configure rebuild the env with a parameter that a plain node
-could only take at start."""
+could only take at start; a run's launcher brings both up and down through those services, as
+ros2 launch drives a LifecycleNode."""
 from __future__ import annotations
 
 import subprocess
@@ -17,6 +18,7 @@ from ros_harness import TRAINING_PARAMS, in_process_q_table
 
 from rl_msgs_py import codec, contract
 from rl_runtime.launching import resolve_executable
+from rl_runtime.run_launch import start_run
 
 SEED, EPISODES = 5, 300
 ENV, AGENT = '/lc/env_node', '/lc/agent_node'
@@ -119,6 +121,37 @@ def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     # Volatile, as rcl publishes them: the first (autostart's, at the node's start) may go out
     # before the publisher has matched this reader; the later ones, long after, all arrive.
     assert len(events) >= 6 and events == expected[-len(events):], events
+
+
+def test_a_run_is_brought_up_and_down_through_the_lifecycle_services(run_harness):
+    """start_run starts both nodes unconfigured (autostart off: a configure of a node that
+    had configured itself would fail) and configures, then activates them; the launch's stop
+    deactivates the agent, then the env, then shuts both down, before their signals."""
+    monitor = run_harness.monitor('/lr')
+    events = {'/lr/env_node': [], '/lr/agent_node': []}
+    for name, seen in events.items():
+        monitor.create_subscription(TransitionEvent, f'{name}/transition_event', lambda e, s=seen:
+                                    s.append((e.start_state.label, e.goal_state.label,
+                                              e.timestamp)), 10)
+    start_run(run_harness.launch, monitor, '/lr', env_parameters={'seed': SEED},
+              agent_parameters={'seed': SEED, 'q_table_every': 0})
+    assert monitor.spin_until(lambda: len(monitor.episodes) >= 5, 60)
+    codes = run_harness.launch.stop_all()
+    assert codes == {'agent_node': 0, 'env_node': 0}
+
+    up = [('unconfigured', 'configuring'), ('configuring', 'inactive'),
+          ('inactive', 'activating'), ('activating', 'active')]
+    down = [('active', 'deactivating'), ('deactivating', 'inactive'),
+            ('inactive', 'shuttingdown'), ('shuttingdown', 'finalized')]
+    assert monitor.spin_until(lambda: all(len(e) >= 4 for e in events.values()), 10), events
+    for name, seen in events.items():
+        # Volatile: the first may have gone out before the publisher matched this reader.
+        labels = [e[:2] for e in seen]
+        assert labels[-4:] == down and labels == (up + down)[-len(labels):], (name, seen)
+    when = {(name, e[:2]): e[2] for name, seen in events.items() for e in seen}
+    order = [('/lr/agent_node', down[0]), ('/lr/env_node', down[0]),
+             ('/lr/agent_node', down[2]), ('/lr/env_node', down[2])]
+    assert [when[k] for k in order] == sorted(when[k] for k in order)
 
 
 def test_held_messages_are_bounded_counted_and_cleanup_destroys_the_build(ros_domain):

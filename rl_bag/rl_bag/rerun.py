@@ -389,8 +389,8 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
             except (NodeExited, RunStartError) as exc:
                 raise BagError(f'the rerun failed: {exc}') from None
             finally:
+                codes = launch.stop_all()   # the nodes' lifecycle through the monitor first
                 monitor.destroy_node()
-                codes = launch.stop_all()
     finally:
         rclpy.try_shutdown()
     stopped = ', '.join(f'{n} (exit {c})' for n, c in codes.items())

@@ -162,9 +162,10 @@ class Demo:
             except (NodeExited, RunStartError) as exc:
                 raise SystemExit(f'demo: {exc}') from None
             finally:
-                monitor.destroy_node()
-                # The agent, the env, then the recorder: the bag closes with the evaluation.
+                # The agent, the env (first deactivated and shut down through the monitor),
+                # then the recorder: the bag closes with the evaluation.
                 codes = launch.stop_all()
+                monitor.destroy_node()
                 launch.report_ended()   # a bag that could not be closed at the end either
                 print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
                 if recording is not None:

@@ -1,5 +1,6 @@
 """The installed launch file starts what the demo starts, with the same parameter file and
-namespace. launch_ros is not installed here, so the file is read with ast, not run."""
+namespace, and drives the nodes through their lifecycle as the demo does. launch_ros is not
+installed here, so the file is read with ast, not run."""
 from __future__ import annotations
 
 import ast
@@ -34,17 +35,17 @@ def demo_nodes() -> set[tuple[str, str]]:
 def test_launch_file_starts_the_demos_nodes_with_its_parameters_and_namespace():
     with open(LAUNCH_FILE, encoding='utf-8') as f:
         tree = ast.parse(f.read())
-    nodes = [keywords(c) for c in calls(tree, 'Node')]
-    launched = {(n['package'].value, n['executable'].value) for n in nodes}
+    # managed_node(PACKAGE, EXECUTABLE, namespace, parameters), once per node of the demo.
+    nodes = [c.args for c in calls(tree, 'managed_node')]
+    launched = {(package.value, executable.value) for package, executable, *_ in nodes}
     assert launched == demo_nodes() == {('rl_env_node', 'env_node'),
                                         ('rl_agent_node', 'agent_node')}
 
     arguments = {keywords(c).get('name', c.args[0]).value: keywords(c)
                  for c in calls(tree, 'DeclareLaunchArgument')}
     assert arguments['namespace']['default_value'].value == demo.parse_args([]).namespace
-    for node in nodes:  # both nodes in that namespace, with the params_file argument
-        assert ast.unparse(node['namespace']) == 'namespace'
-        assert ast.unparse(node['parameters']) == 'parameters'
+    for _, _, namespace, parameters in nodes:  # in that namespace, with the params_file
+        assert (ast.unparse(namespace), ast.unparse(parameters)) == ('namespace', 'parameters')
     assert "parameters = [LaunchConfiguration('params_file')]" in ast.unparse(tree)
     assert ast.unparse(arguments['params_file']['default_value']) == 'params_file'
 
@@ -54,3 +55,24 @@ def test_launch_file_starts_the_demos_nodes_with_its_parameters_and_namespace():
     share = get_package_share_directory(join.args[0].args[0].value)
     path = os.path.join(share, *(a.value for a in join.args[1:]))
     assert path == demo.default_params_file() and os.path.isfile(path)
+
+
+def test_launch_file_drives_each_node_through_its_lifecycle():
+    """As the demo's launcher (rl_runtime.run_launch.ManagedRun): the node starts with
+    autostart off, is configured, and activated once that configure ends in inactive."""
+    with open(LAUNCH_FILE, encoding='utf-8') as f:
+        tree = ast.parse(f.read())
+    managed = next(n for n in ast.walk(tree)
+                   if isinstance(n, ast.FunctionDef) and n.name == 'managed_node')
+    node = keywords(calls(managed, 'LifecycleNode')[0])
+    assert (ast.unparse(node['package']), ast.unparse(node['executable']),
+            ast.unparse(node['name'])) == ('package', 'executable', 'executable')
+    assert ast.unparse(node['parameters']) == "parameters + [{'autostart': False}]"
+    handler = keywords(calls(managed, 'OnStateTransition')[0])
+    assert (handler['start_state'].value, handler['goal_state'].value) == (
+        'configuring', 'inactive')
+    assert ast.unparse(handler['entities']) == '[transition(Transition.TRANSITION_ACTIVATE)]'
+    returned = next(n for n in ast.walk(managed) if isinstance(n, ast.Return)
+                    and isinstance(n.value, ast.List))
+    assert ast.unparse(returned.value) == \
+        '[node, activate, transition(Transition.TRANSITION_CONFIGURE)]'

@@ -181,6 +181,7 @@ class Launch:
             os.makedirs(log_dir, exist_ok=True)
         self.env = launch_environment(env)
         self.processes: list[NodeProcess] = []
+        self._before_stop: list = []
         self._previous_handlers = {}
 
     def start(self, name: str, cmd: list[str], **kwargs) -> NodeProcess:
@@ -221,10 +222,24 @@ class Launch:
                 if proc.on_end is not None:
                     proc.on_end(proc)
 
+    def before_stop(self, callback) -> None:
+        """``callback()`` runs once, at the next :meth:`stop_all`, before any process is
+        signalled (the last registered first): a graceful stop, such as a lifecycle
+        shutdown. What it raises is reported; the processes are stopped all the same."""
+        self._before_stop.append(callback)
+
     def stop_all(self, timeout: float = 5.0) -> dict[str, int]:
-        codes = {}
-        for proc in reversed(self.processes):
-            codes[proc.name] = proc.stop(timeout)
+        callbacks, self._before_stop = self._before_stop, []
+        try:
+            for callback in reversed(callbacks):
+                try:
+                    callback()
+                except Exception as exc:  # noqa: BLE001 - the signals stop the processes
+                    print(f'launch: before stopping: {exc!r}', file=sys.stderr)
+        finally:
+            codes = {}
+            for proc in reversed(self.processes):
+                codes[proc.name] = proc.stop(timeout)
         return codes
 
     def __enter__(self):

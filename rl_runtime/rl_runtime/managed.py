@@ -27,6 +27,7 @@ from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallba
 from rclpy.node import Node
 
 from rl_core.config import ConfigError
+from rl_runtime.node_main import flush_publishers
 
 AUTOSTART_DOC = ('Configure and activate at start (the node serves at once, as a plain node); '
                  'false: start unconfigured and wait for the lifecycle transitions '
@@ -152,6 +153,8 @@ class ManagedNode(LifecycleNodeMixin, Node):
             close = getattr(self, 'close', None)
             if close is not None:
                 close()
+            # What it published last (close's final statistics) reaches its readers first.
+            flush_publishers(self, publishers=self._built.get('publishers', ()))
             self._destroy_built(self._built)
             self._built = {}
 

@@ -139,12 +139,13 @@ def describe_configs(program: str, parameter_configs, values: dict) -> str:
     return '\n'.join(lines)
 
 
-def flush_publishers(node, timeout: float = 1.0) -> None:
+def flush_publishers(node, timeout: float = 1.0, publishers=None) -> None:
     """Gives reliable subscribers (a recorder that lags under load, a monitor) up to
-    ``timeout`` seconds in all to acknowledge what this node published last, so stopping a node
-    does not take its final messages with it."""
+    ``timeout`` seconds in all to acknowledge what this node published last on ``publishers``
+    (default: all of the node's), so stopping a node does not take its final messages with
+    it."""
     deadline = time.monotonic() + timeout
-    for publisher in list(node.publishers):
+    for publisher in list(node.publishers if publishers is None else publishers):
         left = deadline - time.monotonic()
         if left <= 0:
             return
