@@ -24,7 +24,7 @@ setup(
             'param = rl_tools.front:param',
             'service = rl_tools.front:service',
             'daemon = rl_tools.daemon:main',
-            'lifecycle = rl_tools.lifecycle:main',
+            'lifecycle = rl_tools.front:lifecycle',
         ],
     },
 )

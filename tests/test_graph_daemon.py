@@ -1,6 +1,6 @@
 """The graph daemon: started on first use of a list verb, it answers topic, node, service and
-param list as the tools do without it, and stops on `daemon stop` (and at the end of every
-test: tests/ros_harness.DomainLease)."""
+param list, and the lifecycle verbs, as the tools do without it, and stops on `daemon stop`
+(and at the end of every test: tests/ros_harness.DomainLease)."""
 from __future__ import annotations
 
 import subprocess
@@ -55,3 +55,30 @@ def test_list_verbs_answer_from_the_daemon_as_without_it(run_harness):
     assert tool(env, 'daemon', 'stop') == 'The daemon has been stopped\n'
     assert daemon.process_gone(running['pid'])
     assert tool(env, 'daemon', 'status') == 'The daemon is not running\n'
+
+
+def test_lifecycle_verbs_answer_from_the_daemon_as_without_it(run_harness):
+    env = run_harness.env
+    run_harness.start_env(namespace='/gd', parameters={'autostart': False})
+    domain = int(env['ROS_DOMAIN_ID'])
+    assert tool(env, 'daemon', 'start') == 'The daemon has been started\n'
+    # Through the daemon, which waits for the node as the direct call does.
+    assert tool(env, 'lifecycle', 'get', '/gd/env_node') == 'unconfigured [1]\n'
+    assert tool(env, 'lifecycle', 'set', '/gd/env_node', 'configure') == \
+        'Transitioning successful\n'
+    assert tool(env, 'lifecycle', 'list', '/gd/env_node').startswith(
+        '- cleanup [2]\n\tStart: inactive\n\tGoal: cleaningup\n')
+    assert ours(tool(env, 'lifecycle', 'nodes')) == '/gd/env_node\n'
+    assert ours(tool(env, 'lifecycle', 'get')) == '/gd/env_node: inactive [2]\n'
+    answered = daemon.status(domain)['answered']
+    # get; set: transitions, change; list; get of every node
+    assert (answered['wait_for_node'], answered['lifecycle']) == (3, 5), answered
+    # Without it: the same answers, and the daemon asked nothing more.
+    for verb, lines in ((['get', '/gd/env_node'], str), (['list', '/gd/env_node', '-a'], str),
+                        (['nodes'], ours)):
+        from_daemon = lines(tool(env, 'lifecycle', *verb))
+        assert from_daemon and from_daemon == lines(
+            tool(env, 'lifecycle', *verb, '--no-daemon')), verb
+    answered_after = daemon.status(domain)['answered']
+    assert answered_after['lifecycle'] == answered['lifecycle'] + 2
+    assert answered_after['wait_for_node'] == answered['wait_for_node'] + 2

@@ -23,6 +23,7 @@ import tempfile
 import time
 
 from rl_tools.graph import GraphSnapshot, StrictParser
+from rl_tools.lifecycle_verbs import no_service
 
 IDLE_TIMEOUT = 2 * 60 * 60   # seconds without a request before the daemon stops (ros2cli's)
 START_WAIT = 30.0            # seconds `daemon start` waits for the daemon to answer
@@ -125,27 +126,73 @@ def stop(domain: int) -> bool:
     return True
 
 
-def ask_graph(args, env=None) -> GraphSnapshot | None:
-    """The daemon's settled graph for a list verb's ``args`` (``--settle``, ``--min-wait``
-    counted from the daemon's start, ``--max-wait``); None when no daemon of this discovery
-    setting answers (then one is started, unless ``--no-daemon``, for the next call)."""
+def answering(args, env=None) -> int | None:
+    """The domain whose daemon answers this call; None when none of this discovery setting
+    does (then one is started, unless ``--no-daemon``, for the next call)."""
     if args.no_daemon:
         return None
     domain = domain_id(env)
-    try:
-        running = status(domain)
-        if running is None:
+    running = status(domain)
+    if running is None:
+        try:
             spawn(env)
-            return None
-        if running['discovery'] != discovery_setting(env):
-            print(f'graph daemon: the daemon of domain {domain} runs with another discovery '
-                  f'setting; not asked (scripts/ros2 daemon stop)', file=sys.stderr)
-            return None
-        graph = request(domain, 'graph', settle=args.settle, min_wait=args.min_wait,
-                        max_wait=args.max_wait)
+        except DaemonUnavailable:
+            pass
+        return None
+    if running['discovery'] != discovery_setting(env):
+        print(f'graph daemon: the daemon of domain {domain} runs with another discovery '
+              f'setting; not asked (scripts/ros2 daemon stop)', file=sys.stderr)
+        return None
+    return domain
+
+
+def settled_graph(domain: int, args) -> GraphSnapshot:
+    """The daemon's settled graph for a verb's ``args`` (``--settle``, ``--min-wait``
+    counted from the daemon's start, ``--max-wait``)."""
+    graph = request(domain, 'graph', settle=args.settle, min_wait=args.min_wait,
+                    max_wait=args.max_wait)
+    return GraphSnapshot.from_lists(graph['topics'], graph['nodes'], graph['services'])
+
+
+def ask_graph(args, env=None) -> GraphSnapshot | None:
+    """The daemon's settled graph for a list verb's ``args``; None when no daemon answers
+    (:func:`answering`)."""
+    try:
+        domain = answering(args, env)
+        return None if domain is None else settled_graph(domain, args)
     except DaemonUnavailable:
         return None
-    return GraphSnapshot.from_lists(graph['topics'], graph['nodes'], graph['services'])
+
+
+class DaemonLifecycle:
+    """The lifecycle access (rl_tools.lifecycle_verbs) through the daemon of ``domain``: its
+    clients have long matched the nodes' lifecycle services."""
+
+    def __init__(self, domain: int):
+        self.domain = domain
+
+    def ask(self, method: str, timeout: float = 60.0, **params):
+        try:
+            return request(self.domain, method, timeout=timeout, **params)
+        except (DaemonUnavailable, RuntimeError) as exc:   # as the direct path stops
+            raise SystemExit(f'lifecycle: {exc}') from None
+
+    def graph(self, args) -> GraphSnapshot:
+        try:
+            return settled_graph(self.domain, args)
+        except (DaemonUnavailable, RuntimeError) as exc:
+            raise SystemExit(f'lifecycle: {exc}') from None
+
+    def wait_for_node(self, full_name: str, timeout: float) -> bool:
+        return self.ask('wait_for_node', timeout=timeout + START_WAIT, node_name=full_name,
+                        wait=timeout)
+
+    def call(self, full_name: str, service: str, transition_id: int | None = None):
+        answer = self.ask('lifecycle', node_name=full_name, service=service,
+                          transition_id=transition_id)
+        if answer is None:
+            raise no_service(full_name, service)
+        return answer['result']
 
 
 def daemon_parameters(domain: int):
@@ -173,6 +220,7 @@ def serve(idle_timeout: float) -> int:
     from rclpy.parameter_client import AsyncParameterClient
     from rclpy.signals import SignalHandlerOptions
 
+    from rl_tools import lifecycle
     from rl_tools.cli import GraphTool
 
     domain = domain_id()
@@ -190,9 +238,10 @@ def serve(idle_timeout: float) -> int:
     executor.add_node(node)
     started = time.monotonic()
     state = {'snapshot': node.snapshot(), 'changed': started, 'request': started}
-    clients: dict[str, AsyncParameterClient] = {}
+    clients: dict = {}   # node name -> AsyncParameterClient; NODE/SERVICE -> a lifecycle client
     clients_lock = threading.Lock()
     stopping = threading.Event()
+    answered: dict[str, int] = {}   # requests answered, by method (``status`` shows them)
 
     def watch():
         """Spins (parameter answers) and notes when the graph last changed."""
@@ -234,12 +283,45 @@ def serve(idle_timeout: float) -> int:
             if with_types and names else {}
         return {'names': names, 'types': types}
 
+    def ready(client, timeout=PARAMETER_WAIT) -> bool:
+        """Whether the client's service is ready; a new client of a service discovered
+        long ago is within milliseconds (rclpy's wait_for_service looks every 0.25 s)."""
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+        return True
+
+    def wait_for_node(node_name, wait):
+        deadline = time.monotonic() + wait
+        while node_name not in state['snapshot'].node_names(include_hidden=True):
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.02)
+        return True
+
+    def lifecycle_call(node_name, service, transition_id=None):
+        """{'result': the answer as lifecycle.SERVICES gives it}; None when the node has
+        no such service."""
+        srv_type, make_request, answer = lifecycle.SERVICES[service]
+        with clients_lock:   # one client per node and service, matched once, for good
+            key = f'{node_name}/{service}'
+            if key not in clients:
+                clients[key] = node.create_client(srv_type, key)
+            client = clients[key]
+        if not ready(client):
+            return None
+        return {'result': answer(wait(client.call_async(make_request(transition_id))))}
+
     methods = {
         'status': lambda: {'pid': os.getpid(), 'domain': domain,
                            'discovery': discovery_setting(),
-                           'age': time.monotonic() - started},
+                           'age': time.monotonic() - started, 'answered': dict(answered)},
         'graph': settled_graph,
         'parameters': parameters,
+        'wait_for_node': wait_for_node,
+        'lifecycle': lifecycle_call,
         'shutdown': lambda: stopping.set(),
     }
 
@@ -249,6 +331,7 @@ def serve(idle_timeout: float) -> int:
             try:
                 call = json.loads(self.rfile.readline())
                 answer = {'result': methods[call['method']](**call.get('params', {}))}
+                answered[call['method']] = answered.get(call['method'], 0) + 1
             except Exception as exc:  # noqa: BLE001 - any failure is the caller's answer
                 answer = {'error': f'{type(exc).__name__}: {exc}'}
             self.wfile.write(json.dumps(answer).encode() + b'\n')

@@ -1,13 +1,14 @@
 """The tools' entry points: a list verb (``topic list``, ``node list``, ``service list``,
-``param list``) is answered by the graph daemon when one runs (rl_tools.daemon), before rclpy is
-even imported; anything else, or no daemon, goes to the tool's module, which discovers the
-graph itself (and the daemon is started for the next call, as ros2cli does)."""
+``param list``) and every ``lifecycle`` verb are answered by the graph daemon when one runs
+(rl_tools.daemon), before rclpy is even imported; anything else, or no daemon, goes to the
+tool's module, which discovers the graph itself (and the daemon is started for the next call,
+as ros2cli does)."""
 from __future__ import annotations
 
 import importlib
 import sys
 
-from rl_tools import daemon, graph
+from rl_tools import daemon, graph, lifecycle_verbs
 
 LIST_VERBS = {'topic': (graph.topic_list_parser, graph.print_topic_list),
               'node': (graph.node_list_parser, graph.print_node_list),
@@ -16,9 +17,14 @@ LIST_VERBS = {'topic': (graph.topic_list_parser, graph.print_topic_list),
 
 
 def answer_from_daemon(tool: str, argv: list[str]) -> int | None:
-    """The exit code of ``tool list ...`` answered by the daemon; None when it cannot be (not a
-    list verb, ROS arguments given, --no-daemon, no daemon answering)."""
-    if argv[:1] != ['list'] or '--ros-args' in argv or tool not in LIST_VERBS:
+    """The exit code of ``tool list ...`` or ``lifecycle VERB ...`` answered by the daemon;
+    None when it cannot be (another verb, ROS arguments given, --no-daemon, no daemon
+    answering)."""
+    if '--ros-args' in argv:
+        return None
+    if tool == 'lifecycle':
+        return lifecycle_from_daemon(argv)
+    if argv[:1] != ['list'] or tool not in LIST_VERBS:
         return None
     parser, printer = LIST_VERBS[tool]
     args = parser().parse_args(argv[1:])
@@ -29,6 +35,20 @@ def answer_from_daemon(tool: str, argv: list[str]) -> int | None:
         return graph.print_param_list(snapshot, args,
                                       daemon.daemon_parameters(daemon.domain_id()))
     return printer(snapshot, args)
+
+
+def lifecycle_from_daemon(argv: list[str]) -> int | None:
+    parsers = lifecycle_verbs.build_verb_parsers()
+    if argv[:1] == [] or argv[0] not in parsers:
+        return None    # the tool's own parser says what is wrong
+    args = parsers[argv[0]].parse_args(argv[1:])
+    try:
+        domain = daemon.answering(args)
+    except daemon.DaemonUnavailable:
+        return None
+    if domain is None:
+        return None
+    return lifecycle_verbs.VERBS[argv[0]](daemon.DaemonLifecycle(domain), args)
 
 
 def run(tool: str) -> int:
@@ -53,6 +73,10 @@ def service() -> int:
 
 def param() -> int:
     return run('param')
+
+
+def lifecycle() -> int:
+    return run('lifecycle')
 
 
 if __name__ == '__main__':

@@ -71,6 +71,10 @@ def add_discovery_options(parser) -> None:
     parser.add_argument('--max-wait', type=non_negative(float), default=MAX_WAIT,
                         help=f'seconds at most to wait for a settled graph (default '
                              f'{MAX_WAIT:g})')
+    add_no_daemon_option(parser)
+
+
+def add_no_daemon_option(parser) -> None:
     parser.add_argument('--no-daemon', action='store_true',
                         help='discover the graph in this call: neither ask the graph daemon '
                              'nor start it')

@@ -137,8 +137,9 @@ def test_a_graph_snapshot_survives_the_daemons_json_and_lists_as_ros2cli(capsys)
 
 def test_lifecycle_list_and_set_read_transitions_as_ros2cli(capsys):
     from lifecycle_msgs.msg import State, Transition, TransitionDescription
+    from lifecycle_msgs.srv import GetAvailableTransitions
 
-    from rl_tools import lifecycle
+    from rl_tools import lifecycle, lifecycle_verbs
     configure = TransitionDescription(
         transition=Transition(id=1, label='configure'),
         start_state=State(id=1, label='unconfigured'), goal_state=State(id=10,
@@ -147,14 +148,72 @@ def test_lifecycle_list_and_set_read_transitions_as_ros2cli(capsys):
         transition=Transition(id=5, label='shutdown'),
         start_state=State(id=1, label='unconfigured'), goal_state=State(id=14,
                                                                         label='shuttingdown'))
-    assert lifecycle.format_transitions([configure, shutdown]).split('\n') == [
+    # The answer as plain data: what the daemon sends and the verbs read.
+    transitions = lifecycle.transitions_of(GetAvailableTransitions.Response(
+        available_transitions=[configure, shutdown]))
+    assert lifecycle_verbs.format_transitions(transitions).split('\n') == [
         '- configure [1]', '\tStart: unconfigured', '\tGoal: configuring',
         '- shutdown [5]', '\tStart: unconfigured', '\tGoal: shuttingdown']
-    assert lifecycle.find_transition([configure, shutdown], 'shutdown').id == 5
-    assert lifecycle.find_transition([configure, shutdown], '1').label == 'configure'
-    assert lifecycle.find_transition([configure, shutdown], 'activate') is None
+    assert lifecycle_verbs.find_transition(transitions, 'shutdown')['id'] == 5
+    assert lifecycle_verbs.find_transition(transitions, '1')['label'] == 'configure'
+    assert lifecycle_verbs.find_transition(transitions, 'activate') is None
     args, _ = lifecycle.parse_args(['set', '/lab1/env_node', 'deactivate'])
     assert (args.node_name, args.transition) == ('/lab1/env_node', 'deactivate')
     with pytest.raises(SystemExit):
         lifecycle.parse_args(['get', '/lab1/env_node', '--bogus'])
     assert 'lifecycle get supports: ' in capsys.readouterr().err
+
+
+class FakeLifecycle:
+    """A lifecycle access (rl_tools.lifecycle_verbs) over one unconfigured managed node and
+    one plain node."""
+
+    def __init__(self):
+        from rl_tools.graph import GraphSnapshot
+        self.snapshot = GraphSnapshot.from_lists(
+            [], [('env_node', '/lab1'), ('plain', '/lab1')],
+            [('/lab1/env_node/get_state', ['lifecycle_msgs/srv/GetState'])])
+        self.changes = []
+
+    def graph(self, args):
+        return self.snapshot
+
+    def wait_for_node(self, full_name, timeout):
+        return full_name in self.snapshot.node_names(include_hidden=True)
+
+    def call(self, full_name, service, transition_id=None):
+        assert full_name == '/lab1/env_node', full_name
+        if service == 'get_state':
+            return {'id': 1, 'label': 'unconfigured'}
+        if service == 'change_state':
+            self.changes.append(transition_id)
+            return True
+        return [{'id': 1, 'label': 'configure', 'start': 'unconfigured', 'goal': 'configuring'},
+                {'id': 5, 'label': 'shutdown', 'start': 'unconfigured',
+                 'goal': 'shuttingdown'}]
+
+
+@pytest.mark.parametrize('argv, out, err, code', [
+    (['nodes'], '/lab1/env_node\n', '', 0),
+    (['nodes', '-c'], '1\n', '', 0),
+    (['get', '/lab1/env_node'], 'unconfigured [1]\n', '', 0),
+    (['get', 'lab1/env_node'], 'unconfigured [1]\n', '', 0),
+    (['get'], '/lab1/env_node: unconfigured [1]\n', '', 0),
+    (['get', '/lab1/gone'], '', 'Node not found\n', 1),
+    (['set', '/lab1/env_node', 'configure'], 'Transitioning successful\n', '', 0),
+    (['set', '/lab1/env_node', '5'], 'Transitioning successful\n', '', 0),
+    (['set', '/lab1/env_node', 'activate'], '',
+     'Unknown transition requested, available ones are:\n- configure [1]\n- shutdown [5]\n', 1),
+    (['list', '/lab1/env_node'], '- configure [1]\n\tStart: unconfigured\n\tGoal: configuring\n'
+     '- shutdown [5]\n\tStart: unconfigured\n\tGoal: shuttingdown\n', '', 0),
+])
+def test_lifecycle_verbs_print_what_ros2cli_prints(capsys, argv, out, err, code):
+    """ros2lifecycle's verbs' shapes (get.py, set.py, list.py, nodes.py), over any access:
+    the daemon's and the direct one run these same verbs."""
+    from rl_tools import lifecycle_verbs
+    access = FakeLifecycle()
+    args = lifecycle_verbs.build_verb_parsers()[argv[0]].parse_args(argv[1:])
+    assert lifecycle_verbs.VERBS[argv[0]](access, args) == code
+    assert capsys.readouterr()[:] == (out, err)
+    if argv[0] == 'set' and code == 0:
+        assert access.changes == [int(argv[2]) if argv[2].isdigit() else 1]
