@@ -1,5 +1,7 @@
-"""``make bench`` (after bench/lockstep.py): seconds each list verb of ``scripts/ros2`` takes,
-with the graph daemon warm and cold, against a running env node and agent node.
+"""``make bench`` (after bench/lockstep.py): seconds each list verb and lifecycle verb of
+``scripts/ros2`` takes, with the graph daemon warm and cold, against a running env node and
+agent node (which train: two busy processes), and warm again beside ``--busy`` more busy
+loops (``yes > /dev/null``, as a loaded machine has them).
 
 cold: no daemon runs; the call discovers the graph itself (and starts the daemon for the
       next call, as ros2cli does; it is stopped again before the next cold call).
@@ -7,8 +9,9 @@ warm: the daemon has watched the graph for longer than the verbs' --min-wait.
 Each figure is the median of --repeats calls, timed from the command's start to its exit:
 scripts/ros2 with its environment script, as a user runs it, and (warm_installed_s) the
 installed executable in an environment already set up (what `ros2 run rl_tools topic list`
-runs, and the daemon's share of a call). The table is printed and merged into
-results/bench.json under "graph_verbs". Nothing is asserted.
+runs, and the daemon's share of a call); with each, the CPU seconds the call used (its
+processes' user + system time). The table is printed and merged into results/bench.json under
+"graph_verbs", with the load averages. Nothing is asserted.
 """
 from __future__ import annotations
 
@@ -31,17 +34,26 @@ import performance_page  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROS2 = os.path.join(ROOT, 'scripts', 'ros2')
-VERBS = (('topic', 'list'), ('node', 'list'), ('service', 'list'), ('param', 'list'))
+VERBS = (('topic', 'list'), ('node', 'list'), ('service', 'list'), ('param', 'list'),
+         ('lifecycle', 'nodes'), ('lifecycle', 'get', '/bench/env_node'))
 
 
-def timed(env, *command, installed: bool = False) -> float:
+def timed(env, *command, installed: bool = False) -> tuple[float, float]:
+    """(seconds, CPU seconds) of one call."""
     program = [resolve_executable('rl_tools', command[0]), *command[1:]] if installed else \
         [ROS2, *command]
-    start = time.monotonic()
+    start, cpu = time.monotonic(), os.times()
     result = subprocess.run(program, env=env, capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
         raise RuntimeError(f'{" ".join(command)}: {result.stderr}')
-    return time.monotonic() - start
+    used = os.times()
+    return (time.monotonic() - start, used.children_user - cpu.children_user
+            + used.children_system - cpu.children_system)
+
+
+def medians(calls) -> tuple[float, float]:
+    """(median seconds, median CPU seconds) of (seconds, CPU seconds) pairs."""
+    return statistics.median(c[0] for c in calls), statistics.median(c[1] for c in calls)
 
 
 def wait_for_nodes(env, wanted: set[str]) -> None:
@@ -57,6 +69,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--repeats', type=int, default=3, help='calls per figure (the median)')
+    p.add_argument('--busy', type=int, default=2,
+                   help='busy loops beside the last warm figures (default 2)')
     p.add_argument('--out', default=os.path.join(ROOT, 'results', 'bench.json'))
     p.add_argument('--doc', default=os.path.join(ROOT, performance_page.PAGE),
                    help="the page its table is added to ('' to leave it)")
@@ -65,30 +79,43 @@ def main(argv=None) -> int:
         os.environ.get('ROS_DOMAIN_ID') or 170 + os.getpid() % 30)))
     domain = int(env['ROS_DOMAIN_ID'])
     load_before = os.getloadavg()
-    table, lines = {}, []
+    table, lines, busy_load = {}, [], []
     with tempfile.TemporaryDirectory() as logs, Launch(logs, env) as launch:
         launch.node('rl_env_node', 'env_node', namespace='/bench')
         launch.node('rl_agent_node', 'agent_node', namespace='/bench')
         try:
             wait_for_nodes(env, {'/bench/env_node', '/bench/agent_node'})
-            for tool, verb in VERBS:
+            for command in VERBS:
                 cold = []
                 for _ in range(args.repeats):
                     daemon.stop(domain)
-                    cold.append(timed(env, tool, verb))
+                    cold.append(timed(env, *command))
                 daemon.stop(domain)
                 subprocess.run([ROS2, 'daemon', 'start'], env=env, check=True,
                                capture_output=True)
                 time.sleep(MIN_WAIT + 1)   # older than --min-wait: warm
-                warm = [timed(env, tool, verb) for _ in range(args.repeats)]
-                installed = [timed(env, tool, verb, installed=True)
+                warm = [timed(env, *command) for _ in range(args.repeats)]
+                installed = [timed(env, *command, installed=True)
                              for _ in range(args.repeats)]
-                row = table[f'{tool} {verb}'] = {
-                    'cold_s': statistics.median(cold), 'warm_s': statistics.median(warm),
-                    'warm_installed_s': statistics.median(installed)}
-                lines.append(f'{tool + " " + verb:13} cold {row["cold_s"]:6.2f} s   warm '
-                             f'{row["warm_s"]:6.2f} s   warm, installed executable '
-                             f'{row["warm_installed_s"]:6.2f} s')
+                loops = [launch.start(f'busy{i}', ['yes'], stdout=subprocess.DEVNULL)
+                         for i in range(args.busy)]
+                try:
+                    busy = [timed(env, *command) for _ in range(args.repeats)]
+                    busy_load.append(os.getloadavg()[0])
+                finally:
+                    for loop in loops:
+                        loop.stop()
+                        launch.processes.remove(loop)
+                name = ' '.join(command)
+                row = table[name] = {}
+                for key, calls in (('cold', cold), ('warm', warm),
+                                   ('warm_installed', installed), ('warm_busy', busy)):
+                    row[f'{key}_s'], row[f'{key}_cpu_s'] = medians(calls)
+                lines.append(
+                    f'{name:32} cold {row["cold_s"]:5.2f} s   warm {row["warm_s"]:5.2f} s '
+                    f'(CPU {row["warm_cpu_s"]:4.2f} s)   installed {row["warm_installed_s"]:5.2f}'
+                    f' s (CPU {row["warm_installed_cpu_s"]:4.2f} s)   beside {args.busy} busy '
+                    f'loops {row["warm_busy_s"]:5.2f} s')
                 print(lines[-1], flush=True)
         finally:
             daemon.stop(domain)
@@ -96,14 +123,16 @@ def main(argv=None) -> int:
     if os.path.exists(args.out):
         with open(args.out) as f:
             out = json.load(f)
-    out['graph_verbs'] = {'seconds': table, 'repeats': args.repeats,
-                          'load_average': {'before': load_before, 'after': os.getloadavg()},
+    out['graph_verbs'] = {'seconds': table, 'repeats': args.repeats, 'busy_loops': args.busy,
+                          'load_average': {'before': load_before, 'after': os.getloadavg(),
+                                           'with_busy_loops': busy_load},
                           'nodes': ['/bench/env_node', '/bench/agent_node']}
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out + '.tmp', 'w') as f:
         json.dump(out, f, indent=1)
     os.replace(args.out + '.tmp', args.out)
-    lines.append(f'load average before {load_before[0]:.1f}, after {os.getloadavg()[0]:.1f}')
+    lines.append(f'load average before {load_before[0]:.1f}, after {os.getloadavg()[0]:.1f}; '
+                 f'beside the busy loops {min(busy_load):.1f} to {max(busy_load):.1f}')
     print(lines[-1])
     if args.doc:
         performance_page.add_section('The list verbs, graph daemon cold and warm '

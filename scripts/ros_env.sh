@@ -7,6 +7,16 @@ VENV="${RL_VENV:-$ROOT/.venv}"
 export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$VENV/bin:$PATH"
 export VIRTUAL_ENV="$VENV"
+# What the ROS wheels' bootstrapper (ros_wheels_bootstrapper.pth) does at every interpreter start
+# that lacks it, by running the interpreter a second time: their libraries on the loader's path.
+# Done here once, every Python process below starts once.
+if [ -z "${_ROS_WHEELS_BOOTSTRAP_COMPLETE:-}" ]; then
+    for libs in "$VENV"/lib/python3*/site-packages/ros_*.libs; do
+        [ -d "$libs" ] && LD_LIBRARY_PATH="$libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+    done
+    export LD_LIBRARY_PATH="$VENV/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+    export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
+fi
 # install/setup.bash reads unset variables; it is not written for `set -u`.
 # shellcheck disable=SC1091
 source "$ROOT/install/setup.bash"

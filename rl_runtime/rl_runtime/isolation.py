@@ -68,6 +68,15 @@ def isolated_environment(base=None) -> dict:
     return env
 
 
+def runs_here(argv: list[str]) -> bool:
+    """Whether CMD is ``python -m MODULE ...`` with this very interpreter: then it runs in this
+    process (as ``-m`` runs it), which saves every call through scripts/ros_env.sh an
+    interpreter start."""
+    import shutil
+    return len(argv) > 2 and argv[1] == '-m' and \
+        shutil.which(argv[0]) == sys.executable
+
+
 def main(argv: list[str]) -> int:
     """``python -m rl_runtime.isolation CMD [ARGS...]``: runs CMD in the isolated environment."""
     if not argv:
@@ -78,6 +87,13 @@ def main(argv: list[str]) -> int:
     except RuntimeError as exc:
         print(f'rl_runtime.isolation: {exc}', file=sys.stderr)
         return 1
+    if runs_here(argv):
+        import runpy
+        os.environ.clear()
+        os.environ.update(env)   # before the module loads the middleware, which reads it
+        sys.argv = argv[2:]      # runpy puts the module's path first, as -m does
+        runpy.run_module(argv[2], run_name='__main__', alter_sys=True)
+        return 0
     try:
         os.execvpe(argv[0], argv, env)
     except OSError as exc:

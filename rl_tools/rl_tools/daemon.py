@@ -1,10 +1,11 @@
 """daemon start|stop|status: the graph daemon, as ros2cli's, for this project's tools.
 
 One daemon per ROS_DOMAIN_ID holds a DDS participant that has watched the graph since it
-started, so that ``topic list``, ``node list``, ``service list`` and ``param list`` answer from
-what it has discovered instead of discovering the graph anew (rl_tools.front asks it first,
-and starts it on first use as ros2cli does). It listens on a Unix socket in a directory only
-its user can enter (``$XDG_RUNTIME_DIR`` or the temp dir): nothing off this machine, nor
+started, so that ``topic list``, ``node list``, ``service list``, ``param list`` and the
+``lifecycle`` verbs answer from what it has discovered, through clients that matched their
+services long ago, instead of discovering the graph anew (rl_tools.front asks it first, and
+starts it on first use as ros2cli does). It listens on a Unix socket in a directory only its
+user can enter (``$XDG_RUNTIME_DIR``, else ``$TMPDIR`` or /tmp): nothing off this machine, nor
 another user, reaches it. It stops on ``daemon stop``, or after ``--idle-timeout`` seconds
 without a request (ros2cli's two hours).
 
@@ -17,9 +18,7 @@ import argparse
 import json
 import os
 import socket
-import subprocess
 import sys
-import tempfile
 import time
 
 from rl_tools.graph import GraphSnapshot, StrictParser
@@ -50,7 +49,8 @@ def discovery_setting(env=None) -> dict:
 
 
 def runtime_dir() -> str:
-    base = os.environ.get('XDG_RUNTIME_DIR') or tempfile.gettempdir()
+    # (tempfile.gettempdir's first choices, without importing tempfile into a warm call)
+    base = os.environ.get('XDG_RUNTIME_DIR') or os.environ.get('TMPDIR') or '/tmp'
     path = os.path.join(base, f'rl_ros2_daemon-{os.getuid()}')
     os.makedirs(path, mode=0o700, exist_ok=True)
     if os.stat(path).st_uid != os.getuid() or os.stat(path).st_mode & 0o077:
@@ -91,6 +91,7 @@ def status(domain: int) -> dict | None:
 def spawn(env=None, idle_timeout: float = IDLE_TIMEOUT) -> None:
     """Starts the daemon of the environment's domain, detached (its own session, no terminal),
     and returns at once; a second daemon for a domain exits at start."""
+    import subprocess   # here: a call the daemon answers never spawns it
     env = dict(os.environ if env is None else env)
     log = open(os.path.join(runtime_dir(), f'domain_{domain_id(env)}.log'), 'ab')
     with log:
@@ -185,7 +186,7 @@ class DaemonLifecycle:
 
     def wait_for_node(self, full_name: str, timeout: float) -> bool:
         return self.ask('wait_for_node', timeout=timeout + START_WAIT, node_name=full_name,
-                        wait=timeout)
+                        seconds=timeout)
 
     def call(self, full_name: str, service: str, transition_id: int | None = None):
         answer = self.ask('lifecycle', node_name=full_name, service=service,
@@ -217,7 +218,7 @@ def serve(idle_timeout: float) -> int:
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter_client import AsyncParameterClient
+    from rcl_interfaces.srv import DescribeParameters, ListParameters
     from rclpy.signals import SignalHandlerOptions
 
     from rl_tools import lifecycle
@@ -238,7 +239,7 @@ def serve(idle_timeout: float) -> int:
     executor.add_node(node)
     started = time.monotonic()
     state = {'snapshot': node.snapshot(), 'changed': started, 'request': started}
-    clients: dict = {}   # node name -> AsyncParameterClient; NODE/SERVICE -> a lifecycle client
+    clients: dict = {}   # service name -> the daemon's client of it
     clients_lock = threading.Lock()
     stopping = threading.Event()
     answered: dict[str, int] = {}   # requests answered, by method (``status`` shows them)
@@ -271,30 +272,41 @@ def serve(idle_timeout: float) -> int:
             raise RuntimeError(f'the node did not answer within {timeout:g} s')
         return future.result()
 
-    def parameters(node_name, prefixes, with_types):
-        with clients_lock:   # one client per node: its services matched once, for good
-            if node_name not in clients:
-                clients[node_name] = AsyncParameterClient(node, node_name)
-            client = clients[node_name]
-        if not client.wait_for_services(timeout_sec=PARAMETER_WAIT):
-            return None
-        names = list(wait(client.list_parameters(prefixes)).result.names)
-        types = {d.name: d.type for d in wait(client.describe_parameters(names)).descriptors} \
-            if with_types and names else {}
-        return {'names': names, 'types': types}
+    def client(service_name, srv_type):
+        """The daemon's client of a service, made at the first call and kept: a client
+        matches its service once, for good."""
+        with clients_lock:
+            if service_name not in clients:
+                clients[service_name] = node.create_client(srv_type, service_name)
+            return clients[service_name]
 
-    def ready(client, timeout=PARAMETER_WAIT) -> bool:
+    def ready(service_client, timeout=PARAMETER_WAIT) -> bool:
         """Whether the client's service is ready; a new client of a service discovered
         long ago is within milliseconds (rclpy's wait_for_service looks every 0.25 s)."""
         deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
+        while not service_client.service_is_ready():
             if time.monotonic() >= deadline:
                 return False
             time.sleep(0.005)
         return True
 
-    def wait_for_node(node_name, wait):
-        deadline = time.monotonic() + wait
+    def parameters(node_name, prefixes, with_types):
+        lister = client(f'{node_name}/list_parameters', ListParameters)
+        if not ready(lister):
+            return None
+        names = list(wait(lister.call_async(ListParameters.Request(
+            prefixes=list(prefixes)))).result.names)
+        types = {}
+        if with_types and names:
+            describer = client(f'{node_name}/describe_parameters', DescribeParameters)
+            if not ready(describer):
+                return None
+            types = {d.name: d.type for d in wait(describer.call_async(
+                DescribeParameters.Request(names=names))).descriptors}
+        return {'names': names, 'types': types}
+
+    def wait_for_node(node_name, seconds):
+        deadline = time.monotonic() + seconds
         while node_name not in state['snapshot'].node_names(include_hidden=True):
             if time.monotonic() >= deadline:
                 return False
@@ -305,14 +317,10 @@ def serve(idle_timeout: float) -> int:
         """{'result': the answer as lifecycle.SERVICES gives it}; None when the node has
         no such service."""
         srv_type, make_request, answer = lifecycle.SERVICES[service]
-        with clients_lock:   # one client per node and service, matched once, for good
-            key = f'{node_name}/{service}'
-            if key not in clients:
-                clients[key] = node.create_client(srv_type, key)
-            client = clients[key]
-        if not ready(client):
+        service_client = client(f'{node_name}/{service}', srv_type)
+        if not ready(service_client):
             return None
-        return {'result': answer(wait(client.call_async(make_request(transition_id))))}
+        return {'result': answer(wait(service_client.call_async(make_request(transition_id))))}
 
     methods = {
         'status': lambda: {'pid': os.getpid(), 'domain': domain,

@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import re
 import sys
-from dataclasses import dataclass
 
 from rl_core.strict_parser import StrictParser
 
@@ -80,13 +79,24 @@ def add_no_daemon_option(parser) -> None:
                              'nor start it')
 
 
-@dataclass(frozen=True)
 class GraphSnapshot:
     """What a participant sees of the graph at one moment: each topic with its types and its
-    publisher and subscription counts, each node, each service."""
-    topics: tuple       # (name, (type, ...), publishers, subscriptions)
-    nodes: tuple        # (name, namespace)
-    services: tuple     # (name, (type, ...))
+    publisher and subscription counts, each node, each service. (A plain class: dataclasses
+    would cost a warm call a tenth of its import time.)"""
+    __slots__ = ('topics', 'nodes', 'services')
+
+    def __init__(self, topics: tuple, nodes: tuple, services: tuple):
+        self.topics = topics       # (name, (type, ...), publishers, subscriptions)
+        self.nodes = nodes         # (name, namespace)
+        self.services = services   # (name, (type, ...))
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, GraphSnapshot) and (
+            self.topics, self.nodes, self.services) == (other.topics, other.nodes,
+                                                        other.services)
+
+    def __repr__(self) -> str:
+        return f'GraphSnapshot({self.topics!r}, {self.nodes!r}, {self.services!r})'
 
     @classmethod
     def from_lists(cls, topics, nodes, services) -> 'GraphSnapshot':
