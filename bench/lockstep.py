@@ -197,16 +197,19 @@ def cpu_seconds(pid: int) -> float:
 
 def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
     """One run of env node <-> agent node with a Foxglove bridge in its namespace; ``pairs``
-    times, a window of ``seconds`` while a client process (as the Foxglove app would be)
-    watches the state, reward and action channels, then one without it. Steps/s of each
-    window from the env's counters, the CPU the env and agent nodes used per step, the CPU the
-    bridge and the client used a second while watched (and the bridge's when not), and the
-    messages a second the client received on each topic."""
+    pairs of windows of ``seconds``, one while a client process (as the Foxglove app would
+    be) watches the state, reward and action channels, one without it, in the order watched,
+    not, not, watched, ... (a drift of the host's load over a pair of pairs cancels out).
+    Steps/s of each window from the env's counters, the CPU the env and agent nodes used per
+    step, the CPU the bridge and the client used a second while watched (and the bridge's
+    when not), the messages a second the client received on each topic, and the host's load
+    average at the start of each window."""
     ns = f'/view{os.getpid()}_{int(time.time() * 1000) % 100000}'
     log_dir = tempfile.mkdtemp(prefix='bench_view_')
     monitor = RunMonitor(namespace=ns, name='bench_view_monitor')
     port = free_port()
     watched, alone, bridge_cpu, client_cpu, idle_cpu, received = [], [], [], [], [], []
+    loads = []   # the 1-minute load average at the start of each pair
     run_cpu = {'watched': [], 'not_watched': []}    # env + agent CPU seconds per step
     try:
         with Launch(log_dir) as launch:
@@ -234,7 +237,7 @@ def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
                 run_cpu[kind].append((run_cpu_seconds() - c0) / max(steps, 1))
                 return steps / (time.perf_counter() - t0)
             spin(60, lambda: monitor.counter(ENV_STATUS, 'steps') > 20 * num_envs)
-            for k in range(pairs):
+            def watched_window(k: int) -> None:
                 # Stopped after its window (SIGINT, or SIGTERM if it is slow to close).
                 client = launch.start(f'viewer{k}', [
                     sys.executable, '-m', 'rl_viz.ws_client', *VIEWED, '--port', str(port),
@@ -255,16 +258,27 @@ def viewer_cost(num_envs: int, seconds: float, pairs: int) -> dict:
                                 if rates else {})
                 client.stop()
                 spin(1.0)   # the bridge sees the client go and unsubscribes
+
+            def unwatched_window() -> None:
                 b0, t0 = cpu_seconds(bridge.pid), time.monotonic()
                 alone.append(window('not_watched'))
                 idle_cpu.append((cpu_seconds(bridge.pid) - b0) / (time.monotonic() - t0))
+            for k in range(pairs):
+                loads.append(os.getloadavg()[0])
+                if k % 2 == 0:
+                    watched_window(k)
+                    unwatched_window()
+                else:
+                    unwatched_window()
+                    watched_window(k)
     finally:
         monitor.destroy_node()
     return {'watched_steps_per_s': watched, 'not_watched_steps_per_s': alone,
             'bridge_cpu_per_s': bridge_cpu, 'client_cpu_per_s': client_cpu,
             'idle_bridge_cpu_per_s': idle_cpu, 'viewer_messages_per_s': received,
             'run_cpu_us_per_step_watched': [1e6 * v for v in run_cpu['watched']],
-            'run_cpu_us_per_step_not_watched': [1e6 * v for v in run_cpu['not_watched']]}
+            'run_cpu_us_per_step_not_watched': [1e6 * v for v in run_cpu['not_watched']],
+            'load_average': loads}
 
 
 def messages_lost(bag_dir: str) -> int | None:
@@ -314,8 +328,11 @@ def main(argv=None) -> int:
     p.add_argument('--repeats', type=int, default=3, help='alternating rounds; best is kept')
     p.add_argument('--sizes', default='1,16,64,256,1024,4096',
                    help='envs per batch to measure through the nodes')
-    p.add_argument('--viewer-pairs', type=int, default=4,
+    p.add_argument('--viewer-pairs', type=int, default=8,
                    help='windows with and without a viewer, alternating, per round')
+    p.add_argument('--viewer-only', action='store_true',
+                   help="only the viewer's cost: --repeats runs of --viewer-pairs pairs, "
+                        'merged into --out under "viewer"; the page is left as it is')
     p.add_argument('--quick', action='store_true',
                    help='one round of short measurements (about 3 minutes)')
     p.add_argument('--out', default=os.path.join('results', 'bench.json'))
@@ -329,6 +346,11 @@ def main(argv=None) -> int:
     os.environ.setdefault('ROS_DOMAIN_ID', str(200 + os.getpid() % 30))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    if args.viewer_only:
+        try:
+            return viewer_only(args)
+        finally:
+            rclpy.try_shutdown()
     load_before = os.getloadavg()
     rounds: dict[str, list] = {}
 
@@ -404,6 +426,25 @@ def main(argv=None) -> int:
     return 0
 
 
+def viewer_only(args) -> int:
+    runs = []
+    for r in range(args.repeats):
+        print(f'viewer run {r + 1}/{args.repeats} ...', file=sys.stderr, flush=True)
+        runs.append(viewer_cost(256, args.seconds, args.viewer_pairs))
+    view = viewer_summary(runs)
+    print_viewer(view)
+    out = {}
+    if os.path.exists(args.out):
+        with open(args.out) as f:
+            out = json.load(f)
+    out['viewer'] = dict(view, settings={'seconds': args.seconds, 'runs': args.repeats,
+                                         'pairs': args.viewer_pairs}, all_runs=runs)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, 'w') as f:
+        json.dump(out, f, indent=1, default=float)
+    return 0
+
+
 def viewer_summary(runs: list[dict]) -> dict:
     """The viewer's cost: each watched window over the unwatched one right after it (the
     pairs of all rounds), their median, and the CPU and messages while watched."""
@@ -413,8 +454,23 @@ def viewer_summary(runs: list[dict]) -> dict:
     def all_of(key):
         return [v for run in runs for v in run[key]]
     received = all_of('viewer_messages_per_s')
+    costs = [100 * (1 - r) for r in ratios]
+    # The CPU the viewing adds (the bridge's over its idle CPU, and the client's) over the
+    # CPU the env and agent nodes use a second: what a viewer takes from a run that is short
+    # of CPU, and a figure the host's other load moves far less than steps/s.
+    run_cpu_per_s = np.median([us * 1e-6 * rate for run in runs for us, rate in zip(
+        run['run_cpu_us_per_step_watched'], run['watched_steps_per_s'])])
+    added = [b - i + c for run in runs for b, i, c in zip(
+        run['bridge_cpu_per_s'], run['idle_bridge_cpu_per_s'], run['client_cpu_per_s'])]
     return {'N': 256, 'topics': list(VIEWED), 'watched_over_not_watched': ratios,
             'median_ratio': float(np.median(ratios)),
+            'cost_percent': {'median': float(np.median(costs)),
+                             'quartiles': [float(q) for q in np.percentile(costs, [25, 75])],
+                             'pairs': len(costs)},
+            'viewer_cpu_over_run_cpu': float(np.median(added) / run_cpu_per_s),
+            'run_cpu_per_s': float(run_cpu_per_s),
+            'load_average': {'min': min(all_of('load_average')),
+                             'max': max(all_of('load_average'))},
             'watched_steps_per_s': all_of('watched_steps_per_s'),
             'not_watched_steps_per_s': all_of('not_watched_steps_per_s'),
             'bridge_cpu_per_s': float(np.median(all_of('bridge_cpu_per_s'))),
@@ -443,6 +499,23 @@ def write_doc(path: str, table: str, argv: list[str]) -> None:
         f'```\n{table}```\n')
     with open(path, 'w', encoding='utf-8') as f:
         f.write(text)
+
+
+def print_viewer(view: dict) -> None:
+    cost = view['cost_percent']
+    print(f'N = 256 watched in Foxglove ({", ".join(view["topics"])}): cost {cost["median"]:.1f} '
+          f'% of steps/s (median; quartiles {cost["quartiles"][0]:.1f} to '
+          f'{cost["quartiles"][1]:.1f} %) over {cost["pairs"]} pairs of windows (watched and '
+          f'not, alternating), load average {view["load_average"]["min"]:.1f} to '
+          f'{view["load_average"]["max"]:.1f}; bridge CPU {100 * view["bridge_cpu_per_s"]:.1f} '
+          f'% of a core watched ({100 * view["idle_bridge_cpu_per_s"]:.1f} % not), client '
+          f'{100 * view["client_cpu_per_s"]:.1f} %; the client received '
+          + ', '.join(f'{t} {r:.0f}' for t, r in view['viewer_messages_per_s'].items())
+          + ' messages/s')
+    print(f'  env + agent CPU per step: {view["run_cpu_us_per_step_watched"]:.2f} us watched, '
+          f'{view["run_cpu_us_per_step_not_watched"]:.2f} us not (medians); the viewing '
+          f'(bridge over idle, and client) used {100 * view["viewer_cpu_over_run_cpu"]:.1f} % '
+          f'of the CPU the env and agent used ({view["run_cpu_per_s"]:.2f} cores)')
 
 
 def print_table(out: dict) -> None:
@@ -481,17 +554,7 @@ def print_table(out: dict) -> None:
     on, off = rec['nodes_steps_per_s_recording'], rec['nodes_steps_per_s_not_recording']
     print(f'N = 256 recording every topic: {on:.0f} steps/s vs {off:.0f} not recording '
           f'({100 * (1 - on / off):.1f} % cost), messages lost: {rec["messages_lost"]}')
-    view = out['viewer']
-    print(f'N = 256 watched in Foxglove ({", ".join(view["topics"])}): median cost '
-          f'{100 * (1 - view["median_ratio"]):.1f} % of steps/s over '
-          f'{len(view["watched_over_not_watched"])} pairs of windows (watched, then not); '
-          f'bridge CPU {100 * view["bridge_cpu_per_s"]:.1f} % of a core watched '
-          f'({100 * view["idle_bridge_cpu_per_s"]:.1f} % not), client '
-          f'{100 * view["client_cpu_per_s"]:.1f} %; the client received '
-          + ', '.join(f'{t} {r:.0f}' for t, r in view['viewer_messages_per_s'].items())
-          + ' messages/s')
-    print(f'  env + agent CPU per step: {view["run_cpu_us_per_step_watched"]:.2f} us watched, '
-          f'{view["run_cpu_us_per_step_not_watched"]:.2f} us not (medians)')
+    print_viewer(out['viewer'])
     by_round = out['round_by_round']
 
     def listed(values, digits=2):
@@ -503,7 +566,7 @@ def print_table(out: dict) -> None:
     print(f'  recording cost at N = 256: '
           f'{listed([100 * (1 - v) for v in by_round["recording_over_not_recording"]], 1)} %')
     print(f'  viewer cost at N = 256, pair by pair: '
-          f'{listed([100 * (1 - v) for v in view["watched_over_not_watched"]], 1)} %')
+          f'{listed([100 * (1 - v) for v in out["viewer"]["watched_over_not_watched"]], 1)} %')
     print(f'load average before {out["load_average"]["before"]}, after '
           f'{out["load_average"]["after"]}')
 

@@ -79,11 +79,13 @@ def build_verb_parsers() -> dict[str, StrictParser]:
                     help='consider hidden nodes as well')
     ls.add_argument('-a', '--all', action='store_true',
                     help='every transition of the node, not only those available now')
-    for parser in (get, put, ls):
-        parser.add_argument('--timeout', type=float, default=NODE_WAIT, metavar='N',
+    get.add_argument('--timeout', type=float, default=NODE_WAIT, metavar='N',
+                     help=f'seconds to wait for the node to appear (default {NODE_WAIT:g})')
+    for parser in (put, ls):   # ros2cli's --spin-time: how long discovery may take
+        parser.add_argument('--timeout', '--spin-time', dest='timeout', type=float,
+                            default=NODE_WAIT, metavar='N',
                             help=f'seconds to wait for the node to appear (default '
                                  f'{NODE_WAIT:g})')
-    for parser in (put, ls):
         add_no_daemon_option(parser)
     return {'nodes': nodes, 'get': get, 'set': put, 'list': ls}
 

@@ -21,7 +21,8 @@ server, on a loopback port of its own.
   ``max_rate`` messages a second (the newest ones); the contract's per-step topics
   (``HOT_TOPICS``) keep the newest message only and are taken only when one may be forwarded.
   Subscriptions are polled every ``poll_period`` while any exists (a batch at a time, no
-  wake-up per message); until then the clients' requests are looked at every 0.1 s.
+  wake-up per message), and the clients' requests with them; until then the requests are
+  looked at every 0.1 s.
 * Capabilities ``parameters`` (and ``parametersSubscribe``) and ``services``: the parameters of
   the namespace's nodes (``/demo/agent_node.mode``) and its services (``/demo/reset``), so a
   user switches ``mode`` or calls ``reset`` from Foxglove's Parameters and Service Call panels
@@ -108,7 +109,9 @@ class BridgeConfig(ValidatedConfig):
                                   'theirs).', low=1, high=100000)
     poll_period: float = param(0.02, 'Seconds between takes of what waits on the '
                                      'subscriptions, while any exists (the clients\' subscribe '
-                                     'requests are handled then, and every 0.1 s otherwise).',
+                                     'requests are handled then, and every 0.1 s otherwise); '
+                                     'while only volatile topics are subscribed, 1 / max_rate '
+                                     'if that is longer.',
                                low=0.001, high=1.0)
     discovery_period: float = param(0.5, 'Seconds between looks for new and vanished topics '
                                          'and services.', low=0.05, high=60.0)
@@ -208,7 +211,8 @@ class FoxgloveBridge(Node):
         # at the clients' requests.
         self.poll_timer = self.create_timer(cfg.poll_period, self.on_poll)
         self.poll_timer.cancel()
-        self.create_timer(max(cfg.poll_period, IDLE_REQUEST_PERIOD), self.on_requests)
+        self.request_timer = self.create_timer(max(cfg.poll_period, IDLE_REQUEST_PERIOD),
+                                               self.on_requests)
         self.create_timer(cfg.discovery_period, self.on_discovery)
         self.on_discovery()
         self.get_logger().info(
@@ -298,11 +302,29 @@ class FoxgloveBridge(Node):
             self.poll_while_subscribed()
 
     def poll_while_subscribed(self) -> None:
-        watched = any(t.subscription is not None for t in self.topics.values())
-        if watched and self.poll_timer.is_canceled():
+        """The poll timer while a topic is subscribed (it handles the requests too), the
+        slower request timer otherwise: one timer wakes the bridge at a time."""
+        subscribed = [t for t in self.topics.values() if t.subscription is not None]
+        if subscribed:
+            period = int(1e9 * self.poll_period(subscribed))
+            if self.poll_timer.timer_period_ns != period:
+                self.poll_timer.timer_period_ns = period
+        if subscribed and self.poll_timer.is_canceled():
             self.poll_timer.reset()
-        elif not watched and not self.poll_timer.is_canceled():
+            self.request_timer.cancel()
+        elif not subscribed and not self.poll_timer.is_canceled():
             self.poll_timer.cancel()
+            self.request_timer.reset()
+
+    def poll_period(self, subscribed: list[_Forwarded]) -> float:
+        """``poll_period``; ``1 / max_rate`` if longer and every subscribed topic is a
+        rate-limited one (a volatile topic): a poll between two that each forward one message
+        a topic would forward nothing, and a poll is most of what watching costs the
+        bridge."""
+        rate = self.config.max_rate
+        if rate > 0 and all(t.limit is not None for t in subscribed):
+            return max(self.config.poll_period, 1.0 / rate)
+        return self.config.poll_period
 
     def handle_requests(self) -> None:
         queue = self.requests.queue
