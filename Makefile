@@ -44,7 +44,8 @@ test-learning: setup
 	@$(ROS) python -m pytest -m learning $(ARGS)
 
 ## bench: lock-step transitions/s through ROS vs raw rclpy ping-pong vs in-process Gymnasium,
-##        then the list verbs' seconds with the graph daemon warm and cold (bench/graph_verbs.py)
+##        then the list and lifecycle verbs' seconds with the graph daemon warm, cold and beside
+##        two busy loops (bench/graph_verbs.py)
 ##        and the Gymnasium client (RosVectorEnv) vs CartPole in process (bench/gym_client.py)
 bench: setup
 	@$(ROS) python bench/lockstep.py $(ARGS)
