@@ -5,7 +5,9 @@ loops (``yes > /dev/null``, as a loaded machine has them).
 
 cold: no daemon runs; the call discovers the graph itself (and starts the daemon for the
       next call, as ros2cli does; it is stopped again before the next cold call).
-warm: the daemon has watched the graph for longer than the verbs' --min-wait.
+warm: the daemon has watched the graph for longer than the verbs' --min-wait, and a first,
+      untimed call has waited for its graph to settle (on a loaded host the daemon may find
+      the running nodes later than --min-wait after its start).
 Each figure is the median of --repeats calls, timed from the command's start to its exit:
 scripts/ros2 with its environment script, as a user runs it, and (warm_installed_s) the
 installed executable in an environment already set up (what `ros2 run rl_tools topic list`
@@ -93,7 +95,8 @@ def main(argv=None) -> int:
                 daemon.stop(domain)
                 subprocess.run([ROS2, 'daemon', 'start'], env=env, check=True,
                                capture_output=True)
-                time.sleep(MIN_WAIT + 1)   # older than --min-wait: warm
+                time.sleep(MIN_WAIT + 1)   # older than --min-wait
+                timed(env, *command)   # untimed: it waits until the daemon's graph settled
                 warm = [timed(env, *command) for _ in range(args.repeats)]
                 installed = [timed(env, *command, installed=True)
                              for _ in range(args.repeats)]
