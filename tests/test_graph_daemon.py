@@ -82,3 +82,13 @@ def test_lifecycle_verbs_answer_from_the_daemon_as_without_it(run_harness):
     answered_after = daemon.status(domain)['answered']
     assert answered_after['lifecycle'] == answered['lifecycle'] + 2
     assert answered_after['wait_for_node'] == answered['wait_for_node'] + 2
+
+
+def test_a_daemon_stopped_while_it_starts_is_stopped(ros_domain):
+    """The lock is taken before the daemon's process starts: a stop (a test's end, after a
+    verb that started one) does not miss a daemon that does not answer yet."""
+    domain = int(ros_domain['ROS_DOMAIN_ID'])
+    daemon.spawn(ros_domain)
+    assert daemon.lock_held(domain)
+    assert daemon.stop(domain)   # it did not answer yet: stop waits for it, then stops it
+    assert not daemon.lock_held(domain) and daemon.status(domain) is None

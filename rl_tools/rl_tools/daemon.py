@@ -88,17 +88,50 @@ def status(domain: int) -> dict | None:
         return None
 
 
+def lock_path(domain: int) -> str:
+    """The file whose lock a domain's daemon holds from before it starts until it ends."""
+    return os.path.join(runtime_dir(), f'domain_{domain}.lock')
+
+
+def lock_held(domain: int) -> bool:
+    """Whether a daemon of the domain runs or is starting (it holds the lock)."""
+    import fcntl
+    try:
+        lock = open(lock_path(domain))
+    except FileNotFoundError:
+        return False
+    with lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(lock, fcntl.LOCK_UN)
+        return False
+
+
 def spawn(env=None, idle_timeout: float = IDLE_TIMEOUT) -> None:
     """Starts the daemon of the environment's domain, detached (its own session, no terminal),
-    and returns at once; a second daemon for a domain exits at start."""
+    and returns at once; nothing when one runs or is starting. The domain's lock is taken
+    here and handed to the daemon, so that from now on :func:`stop` sees it, also while it
+    is still starting."""
+    import fcntl
     import subprocess   # here: a call the daemon answers never spawns it
     env = dict(os.environ if env is None else env)
-    log = open(os.path.join(runtime_dir(), f'domain_{domain_id(env)}.log'), 'ab')
-    with log:
-        subprocess.Popen([sys.executable, '-m', 'rl_tools.daemon', '_serve',
-                          '--idle-timeout', str(idle_timeout)], env=env, cwd='/',
-                         stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                         start_new_session=True, close_fds=True)
+    domain = domain_id(env)
+    lock = open(lock_path(domain), 'a')
+    with lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return
+        # Closing our descriptor keeps the lock: the daemon's copy of it holds it.
+        with open(os.path.join(runtime_dir(), f'domain_{domain}.log'), 'ab') as log:
+            subprocess.Popen([sys.executable, '-m', 'rl_tools.daemon', '_serve',
+                              '--idle-timeout', str(idle_timeout),
+                              '--lock-fd', str(lock.fileno())], env=env, cwd='/',
+                             stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                             start_new_session=True, close_fds=True,
+                             pass_fds=(lock.fileno(),))
 
 
 def process_gone(pid: int) -> bool:
@@ -112,6 +145,10 @@ def process_gone(pid: int) -> bool:
 def stop(domain: int) -> bool:
     """Stops the domain's daemon and waits for its process to end; whether one ran."""
     running = status(domain)
+    deadline = time.monotonic() + START_WAIT
+    while running is None and lock_held(domain) and time.monotonic() < deadline:
+        time.sleep(0.05)   # starting: it answers once it listens
+        running = status(domain)
     if running is None:
         return False
     try:
@@ -210,8 +247,9 @@ def daemon_parameters(domain: int):
 
 # --- the daemon process ---
 
-def serve(idle_timeout: float) -> int:
-    """The daemon: a participant watching the graph, answering on the domain's socket."""
+def serve(idle_timeout: float, lock_fd: int | None = None) -> int:
+    """The daemon: a participant watching the graph, answering on the domain's socket.
+    ``lock_fd``: the domain's lock, taken by :func:`spawn`; without it, taken here."""
     import fcntl
     import socketserver
     import threading
@@ -225,11 +263,14 @@ def serve(idle_timeout: float) -> int:
     from rl_tools.cli import GraphTool
 
     domain = domain_id()
-    lock = open(os.path.join(runtime_dir(), f'domain_{domain}.lock'), 'w')
-    try:
-        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return 0    # this domain's daemon runs already
+    if lock_fd is not None:
+        lock = os.fdopen(lock_fd, 'a')   # held since spawn; released at our end
+    else:
+        lock = open(lock_path(domain), 'a')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return 0    # this domain's daemon runs already
     path = socket_path(domain)
     if os.path.exists(path):
         os.unlink(path)   # left by a daemon that was killed: we hold the lock
@@ -375,6 +416,7 @@ def build_parser() -> StrictParser:
     verbs.add_parser('status', help='whether the daemon of this ROS_DOMAIN_ID runs')
     serve_parser = verbs.add_parser('_serve')
     serve_parser.add_argument('--idle-timeout', type=float, default=IDLE_TIMEOUT)
+    serve_parser.add_argument('--lock-fd', type=int, default=None)
     return parser
 
 
@@ -382,7 +424,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     domain = domain_id()
     if args.verb == '_serve':
-        return serve(args.idle_timeout)
+        return serve(args.idle_timeout, args.lock_fd)
     if args.verb == 'status':
         print('The daemon is running' if status(domain) else 'The daemon is not running')
         return 0
