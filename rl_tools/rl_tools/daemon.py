@@ -22,7 +22,7 @@ import sys
 import time
 
 from rl_tools.graph import GraphSnapshot, StrictParser
-from rl_tools.lifecycle_verbs import no_service
+from rl_tools.lifecycle_verbs import CallFailed, no_service
 
 IDLE_TIMEOUT = 2 * 60 * 60   # seconds without a request before the daemon stops (ros2cli's)
 START_WAIT = 30.0            # seconds `daemon start` waits for the daemon to answer
@@ -226,8 +226,11 @@ class DaemonLifecycle:
                         seconds=timeout)
 
     def call(self, full_name: str, service: str, transition_id: int | None = None):
-        answer = self.ask('lifecycle', node_name=full_name, service=service,
-                          transition_id=transition_id)
+        try:
+            answer = request(self.domain, 'lifecycle', node_name=full_name, service=service,
+                             transition_id=transition_id)
+        except (DaemonUnavailable, RuntimeError) as exc:   # no answer: the node's, or ours
+            raise CallFailed(full_name, str(exc)) from None
         if answer is None:
             raise no_service(full_name, service)
         return answer['result']

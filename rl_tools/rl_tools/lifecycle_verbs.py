@@ -8,8 +8,9 @@ or the call's own node (rl_tools.lifecycle.DirectLifecycle). An access has
                                      the answer of the node's lifecycle service: ``get_state``
                                      {'id', 'label'}; ``get_available_transitions`` and
                                      ``get_transition_graph`` [{'id', 'label', 'start',
-                                     'goal'}]; ``change_state`` whether it succeeded. A node
-                                     without the service ends the call (SystemExit).
+                                     'goal'}]; ``change_state`` whether it succeeded.
+                                     CallFailed when the node has no such service or does
+                                     not answer.
 """
 from __future__ import annotations
 
@@ -29,13 +30,20 @@ def lifecycle_node_names(graph: GraphSnapshot, include_hidden: bool) -> list[str
             if f'{name}/get_state' in services]
 
 
-def no_service(full_name: str, service: str) -> SystemExit:
-    return SystemExit(f'Node {full_name} has no {service} service: not a managed node')
+class CallFailed(Exception):
+    """A node's lifecycle service was not called, or did not answer: ros2cli's line for it
+    (``str``)."""
+
+    def __init__(self, full_name: str, why: str):
+        super().__init__(f"Exception while calling service of node '{full_name}': {why}")
 
 
-def no_answer(full_name: str, seconds: float) -> SystemExit:
-    return SystemExit(f"Exception while calling service of node '{full_name}': no answer "
-                      f'within {seconds:g} s')
+def no_service(full_name: str, service: str) -> CallFailed:
+    return CallFailed(full_name, f'it has no {service} service (not a managed node)')
+
+
+def no_answer(full_name: str, seconds: float) -> CallFailed:
+    return CallFailed(full_name, f'no answer within {seconds:g} s')
 
 
 def format_transitions(transitions) -> str:
@@ -117,12 +125,30 @@ def get_state(access, args) -> int:
     else:
         names = lifecycle_node_names(access.graph(args), args.include_hidden_nodes)
     for full_name in names:
-        state = access.call(full_name, 'get_state')
+        try:
+            state = access.call(full_name, 'get_state')
+        except CallFailed as exc:   # as ros2cli: said, and the other nodes' states given
+            print(exc, file=sys.stderr)
+            if args.node_name:
+                return 1
+            continue
         prefix = '' if args.node_name else f'{full_name}: '
         print(f'{prefix}{state["label"]} [{state["id"]}]')
     return 0
 
 
+def failing_call(verb):
+    """``verb``, with a failed call said on stderr and exit code 1 (ros2cli's)."""
+    def run(access, args) -> int:
+        try:
+            return verb(access, args)
+        except CallFailed as exc:
+            print(exc, file=sys.stderr)
+            return 1
+    return run
+
+
+@failing_call
 def set_state(access, args) -> int:
     full_name = found(access, args.node_name, args.timeout)
     if full_name is None:
@@ -140,6 +166,7 @@ def set_state(access, args) -> int:
     return 1
 
 
+@failing_call
 def list_transitions(access, args) -> int:
     full_name = found(access, args.node_name, args.timeout)
     if full_name is None:

@@ -217,3 +217,30 @@ def test_lifecycle_verbs_print_what_ros2cli_prints(capsys, argv, out, err, code)
     assert capsys.readouterr()[:] == (out, err)
     if argv[0] == 'set' and code == 0:
         assert access.changes == [int(argv[2]) if argv[2].isdigit() else 1]
+
+
+def test_lifecycle_get_of_every_node_says_which_did_not_answer(capsys):
+    """As ros2cli's get: a node that does not answer is said on stderr, the others' states
+    are printed, and the exit code is 0; asked about that node alone, 1."""
+    from rl_tools import lifecycle_verbs
+    from rl_tools.graph import GraphSnapshot
+    access = FakeLifecycle()
+    access.snapshot = GraphSnapshot.from_lists(
+        [], [('env_node', '/lab1'), ('gone', '/lab1')],
+        [(f'/lab1/{n}/get_state', ['lifecycle_msgs/srv/GetState']) for n in ('env_node', 'gone')])
+    answer = access.call
+
+    def call(full_name, service, transition_id=None):
+        if full_name == '/lab1/gone':
+            raise lifecycle_verbs.no_answer(full_name, 5)
+        return answer(full_name, service, transition_id)
+    access.call = call
+    parsers = lifecycle_verbs.build_verb_parsers()
+    assert lifecycle_verbs.get_state(access, parsers['get'].parse_args([])) == 0
+    assert capsys.readouterr()[:] == (
+        '/lab1/env_node: unconfigured [1]\n',
+        "Exception while calling service of node '/lab1/gone': no answer within 5 s\n")
+    assert lifecycle_verbs.get_state(access, parsers['get'].parse_args(['/lab1/gone'])) == 1
+    assert lifecycle_verbs.set_state(access, parsers['set'].parse_args(
+        ['/lab1/gone', 'configure'])) == 1
+    assert capsys.readouterr().err.count("node '/lab1/gone': no answer") == 2
