@@ -22,7 +22,7 @@ from rclpy.signals import SignalHandlerOptions
 from rl_bag.launch import Recording
 from rl_runtime.launching import Launch, NodeExited
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunStartError, start_run
+from rl_runtime.run_launch import RunDescription, RunStartError, start_run
 
 NAMESPACE = '/sample'
 ENV = {'seed': 0}
@@ -48,10 +48,9 @@ def main() -> int:
         with Launch(args.log_dir) as launch:
             monitor = RunMonitor(namespace=args.namespace)
             try:
-                start_run(launch, monitor, args.namespace, env_parameters=ENV,
-                          agent_parameters=dict(AGENT, train_episodes=args.train_episodes),
-                          recorder_command=recording.command(),
-                          recorder_ready=recording.matched)
+                start_run(launch, monitor, RunDescription(
+                    args.namespace, ENV, dict(AGENT, train_episodes=args.train_episodes),
+                    recording=recording))
 
                 def done() -> bool:
                     launch.check_alive()
@@ -61,8 +60,8 @@ def main() -> int:
                 print(f'record_sample_bag: {exc}', file=sys.stderr)
                 return 1
             finally:
+                codes = launch.stop_all()   # the nodes' lifecycle through the monitor first
                 monitor.destroy_node()
-                codes = launch.stop_all()
     finally:
         rclpy.try_shutdown()
     print(f'{recording.bag_dir}: {len(monitor.episodes)} episodes; exits {codes}')

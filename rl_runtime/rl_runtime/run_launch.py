@@ -13,11 +13,22 @@ So a recording holds the run from its first step, every time. What a run is (nam
 parameters, recording, what else must hold before its first step) is one
 :class:`RunDescription`; whatever watches it is one :class:`~rl_runtime.monitor.RunMonitor`
 with the topic handlers the caller needs.
+
+Both nodes are managed nodes (rl_runtime.managed) and are driven as ``ros2 launch`` drives a
+``LifecycleNode`` (and Nav2's lifecycle manager a group of them): started with ``autostart``
+off, configured, then activated through their ``~/change_state`` services; when the launch
+stops, deactivated, then shut down through them, before their processes get the signal
+(:class:`ManagedRun`).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
+
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+from rclpy.exceptions import InvalidHandle
 
 from rl_msgs_py import contract
 from rl_runtime.launching import Launch, NodeProcess
@@ -28,6 +39,11 @@ ENV_STATUS, AGENT_STATUS = 'env_node: action input', 'agent_node: env input'
 ENV_NODE = ('rl_env_node', 'env_node')
 AGENT_NODE = ('rl_agent_node', 'agent_node')
 RUN_NODES = (ENV_NODE, AGENT_NODE)
+
+
+# Seconds a stop gives the deactivate and shutdown transitions of all the run's nodes: a node
+# that does not answer by then gets its signal all the same.
+STOP_TRANSITIONS_WAIT = 5.0
 
 
 class RunStartError(RuntimeError):
@@ -51,6 +67,59 @@ class RunDescription:
     ready: Callable[[RunMonitor], bool] | None = None
 
 
+class ManagedRun:
+    """The lifecycle of a run's managed nodes, driven from the launcher: :meth:`bring_up`
+    configures every node, then activates every one, in start order; :meth:`bring_down`
+    (registered with the launch, so it runs when the launch stops) deactivates every node
+    still running, then shuts every one down, in reverse order."""
+
+    def __init__(self, monitor: RunMonitor, nodes: list[tuple[str, NodeProcess]]):
+        self.monitor = monitor
+        self.nodes = [(name, process, monitor.create_client(ChangeState,
+                                                           f'{name}/change_state'))
+                      for name, process in nodes]
+
+    def change(self, client, label: str, timeout: float) -> bool | None:
+        """Whether the transition ``label`` succeeded; None if no answer came in time."""
+        reply = client.call_async(ChangeState.Request(transition=Transition(label=label)))
+        if not self.monitor.spin_until(reply.done, timeout):
+            client.remove_pending_request(reply)
+            return None
+        return reply.result().success
+
+    def bring_up(self, launch: Launch, timeout: float) -> None:
+        """Raises RunStartError (NodeExited for a node that ended) if a transition fails."""
+        deadline = time.monotonic() + timeout
+        for label in ('configure', 'activate'):
+            for name, process, client in self.nodes:
+                if not self.monitor.spin_until(lambda: client.service_is_ready()
+                                               or bool(launch.failed()),
+                                               deadline - time.monotonic()):
+                    raise RunStartError(f'{name}: no lifecycle service within {timeout:.0f} s')
+                launch.check_alive()
+                done = self.change(client, label, max(deadline - time.monotonic(), 0.0))
+                if not done:
+                    launch.check_alive()
+                    raise RunStartError(
+                        f'{name}: the {label} transition '
+                        f'{"failed" if done is False else "was not answered in time"}; '
+                        f'the end of its log:\n{process.log(2000)}')
+
+    def bring_down(self) -> None:
+        """Deactivate, then shutdown, of every node still running, within
+        STOP_TRANSITIONS_WAIT in all; a node inactive already only shuts down. Nothing when
+        the monitor is gone (the processes are signalled as plain nodes)."""
+        deadline = time.monotonic() + STOP_TRANSITIONS_WAIT
+        try:
+            for label in ('deactivate', 'shutdown'):
+                for name, process, client in reversed(self.nodes):
+                    left = deadline - time.monotonic()
+                    if process.poll() is None and client.service_is_ready() and left > 0:
+                        self.change(client, label, left)
+        except InvalidHandle:   # the monitor was destroyed before the launch stopped
+            return
+
+
 def start_run(launch: Launch, monitor: RunMonitor, run: RunDescription, *,
               timeout: float = 60.0, start: bool = True) -> tuple[NodeProcess, NodeProcess]:
     """Starts (the recorder,) the env node and the agent node of ``run`` and, with ``start``,
@@ -69,9 +138,14 @@ def start_run(launch: Launch, monitor: RunMonitor, run: RunDescription, *,
             return recorder.poll() is not None or run.recording.matched(topics, nodes=nodes)
         recorder_ready = recorded
     env = launch.node(*ENV_NODE, namespace=run.namespace, params_file=run.params_file,
-                      parameters={**run.env_parameters, 'start': 'on_reset'})
+                      parameters={**run.env_parameters, 'start': 'on_reset',
+                                  'autostart': False})
     agent = launch.node(*AGENT_NODE, namespace=run.namespace, params_file=run.params_file,
-                        parameters=run.agent_parameters)
+                        parameters={**run.agent_parameters, 'autostart': False})
+    managed = ManagedRun(monitor, [(_absolute(monitor, ENV_NODE[1]), env),
+                                   (_absolute(monitor, AGENT_NODE[1]), agent)])
+    launch.before_stop(managed.bring_down)
+    managed.bring_up(launch, timeout)
     if start:
         if run.ready is not None:
             def ready() -> bool:

@@ -3,7 +3,7 @@ import signal
 import subprocess
 import sys
 
-from rl_runtime.stop_signals import handling, make_parent
+from rl_runtime.stop_signals import handling
 
 
 def test_the_signal_make_is_handling_is_the_one_in_its_blocked_mask():
