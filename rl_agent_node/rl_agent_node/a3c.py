@@ -14,6 +14,10 @@ The worker is an :class:`rl_agent_node.algorithm.Algorithm` (``a3c_worker`` in
 ``algorithms.py``): the agent node and the in-process rollout loop drive it like any other
 agent, and a node adapter (``a3c_link.py``) carries its gradients and the learner's
 parameters over ROS.
+
+A state is an index of ``n_states`` (the config's ``inputs: one_hot``) or an observation
+vector of ``n_states`` reals (``inputs: vector``); ``actor_critic.make_network`` is the
+network either way, and nothing else here depends on which.
 """
 from __future__ import annotations
 
@@ -24,9 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rl_agent_node.actor_critic import (
-    ActorCriticConfig, clip_by_global_norm, global_norm, initial_parameters, loss_and_gradients,
-    make_optimizer, n_step_returns, parameter_problem, parameter_shapes, policy_and_values,
-    unflatten)
+    ActorCriticConfig, clip_by_global_norm, global_norm, make_network, make_optimizer,
+    n_step_returns, parameter_problem, unflatten)
 from rl_agent_node.algorithm import generator_state, restore_generator
 from rl_agent_node.selection import sample_categorical
 from rl_core import checkpoint
@@ -77,7 +80,8 @@ class ActorCriticWorker:
     """Acts for its rows with a local copy of the parameters and turns their transitions into
     gradients. ``rows``: the rows it serves (None: any non-negative row, as the agent node
     numbers the rows of every env it follows). Randomness: one generator derived from
-    ``seed``, one uniform per sampled row."""
+    ``seed``, one uniform per sampled row. ``n_states``: the network's input width (states
+    of a one-hot network, reals of an observation vector)."""
 
     needs_model = False
     per_row = False
@@ -93,7 +97,8 @@ class ActorCriticWorker:
         self.n_states, self.n_actions = n_states, n_actions
         self.rows = rows
         self.rng = np.random.default_rng([WORKER_STREAM, seed])
-        self.shapes = parameter_shapes(config, n_states, n_actions)
+        self.network = make_network(config, n_states, n_actions)
+        self.shapes = self.network.shapes
         self.params: dict[str, np.ndarray] | None = None
         self.version = -1                       # no parameters until the learner sends some
         self._segments: dict[int, list[tuple]] = {row: [] for row in rows or ()}
@@ -141,17 +146,15 @@ class ActorCriticWorker:
         (the first on ties)."""
         self._require_parameters()
         rows = np.atleast_1d(np.asarray(rows, dtype=np.int64))
-        states = np.atleast_1d(np.asarray(states, dtype=np.int64))
-        if rows.shape != states.shape:
-            raise ValueError(f'{rows.size} rows but {states.size} states')
+        states = self.network.states(states)
         problem = (self._rows_problem(rows.tolist())
-                   or _index_problem('states', states.tolist(), self.n_states))
+                   or self.network.states_problem('states', states, rows.size))
         if problem:
             raise ValueError(problem)
-        pi, _ = policy_and_values(self.params, states)
+        pi, _ = self.network.policy_and_values(self.params, states)
         if not explore:
             return pi.argmax(axis=1)
-        return sample_categorical(pi, self.rng.random(states.size))
+        return sample_categorical(pi, self.rng.random(rows.size))
 
     def learn(self, batch: Transitions) -> None:
         """Adds each row's transition to its segment and queues one gradient over the segments
@@ -159,15 +162,18 @@ class ActorCriticWorker:
         self._require_parameters()
         n = len(batch)
         columns = [getattr(batch, name) for name in batch.__dataclass_fields__]
-        if any(np.shape(column) != (n,) for column in columns):
-            raise ValueError(f'every column needs shape ({n},), got '
+        if any(np.shape(column) != (n,) for i, column in enumerate(columns) if i not in (1, 4)):
+            raise ValueError(f'every column but the states needs shape ({n},), got '
                              f'{[np.shape(column) for column in columns]}')
+        network = self.network
+        problem = (network.states_problem('states', np.asarray(batch.states), n)
+                   or network.states_problem('next_states', np.asarray(batch.next_states), n))
+        if problem:
+            raise ValueError(problem)
         # Python lists: the checks and the per-row loop below are cheaper on them.
         rows, states, actions, rewards, next_states, terminated, truncated = (
             column.tolist() for column in columns)
         problem = (self._rows_problem(rows)
-                   or _index_problem('states', states, self.n_states)
-                   or _index_problem('next_states', next_states, self.n_states)
                    or _index_problem('actions', actions, self.n_actions)
                    or (None if all(map(math.isfinite, rewards))
                        else 'rewards hold non-finite values'))
@@ -186,7 +192,8 @@ class ActorCriticWorker:
     def _gradient(self, segments: list[list[tuple]]) -> Gradient:
         c = self.config
         # Bootstrap from V(s_k) unless the segment ended on termination.
-        _, ahead = policy_and_values(self.params, [seg[-1][3] for seg in segments])
+        _, ahead = self.network.policy_and_values(self.params,
+                                                  [seg[-1][3] for seg in segments])
         states, actions, returns = [], [], []
         for segment, value_ahead in zip(segments, ahead):
             s, a, r, _, terminated = zip(*segment)
@@ -194,9 +201,8 @@ class ActorCriticWorker:
             actions += a
             returns.append(n_step_returns(r, 0.0 if terminated[-1] else value_ahead,
                                           c.discount))
-        loss, grads, stats = loss_and_gradients(self.params, states, actions,
-                                                np.concatenate(returns), c.entropy_coef,
-                                                c.value_coef)
+        loss, grads, stats = self.network.loss_and_gradients(
+            self.params, states, actions, np.concatenate(returns), c.entropy_coef, c.value_coef)
         grads, norm = clip_by_global_norm(grads, c.max_grad_norm)
         self.transitions += len(states)
         self.last_stats = dict(stats, loss=loss, gradient_norm=norm)
@@ -216,18 +222,20 @@ class ActorCriticWorker:
     def snapshot(self) -> np.ndarray:
         """pi of every state (states x actions), for display."""
         self._require_parameters()
-        return policy_and_values(self.params, np.arange(self.n_states))[0]
+        return every_state(self.network, self.params)[0]
 
     def values(self) -> np.ndarray:
         """V of every state."""
         self._require_parameters()
-        return policy_and_values(self.params, np.arange(self.n_states))[1]
+        return every_state(self.network, self.params)[1]
 
     # --- the rest of the Algorithm protocol ----------------------------------------------------
 
     def table(self) -> np.ndarray:
         """The published snapshot: pi per state (its argmax is the greedy policy); uniform
-        before the first parameters."""
+        before the first parameters. No table over observation vectors: (0, actions)."""
+        if self.config.inputs == 'vector':
+            return np.zeros((0, self.n_actions))
         if self.params is None:
             return np.full((self.n_states, self.n_actions), 1.0 / self.n_actions)
         return self.snapshot()
@@ -267,9 +275,9 @@ class ActorCriticLearner:
     def __init__(self, config: ActorCriticConfig, n_states: int, n_actions: int, seed: int):
         self.config = config
         self.n_states, self.n_actions = n_states, n_actions
-        self.shapes = parameter_shapes(config, n_states, n_actions)
-        self.params = initial_parameters(config, n_states, n_actions,
-                                         np.random.default_rng(seed))
+        self.network = make_network(config, n_states, n_actions)
+        self.shapes = self.network.shapes
+        self.params = self.network.init(np.random.default_rng(seed))
         self.version = 0
         self.transitions = 0                    # transitions of the applied gradients
         self.optimizer = make_optimizer(config, self.shapes)
@@ -352,7 +360,7 @@ class ActorCriticLearner:
 
     def policy(self) -> np.ndarray:
         """pi of every state (states x actions)."""
-        return policy_and_values(self.params, np.arange(self.n_states))[0]
+        return every_state(self.network, self.params)[0]
 
     def greedy_policy(self) -> np.ndarray:
         """The most probable action of every state (the first on ties)."""
@@ -405,6 +413,14 @@ class ActorCriticLearner:
         self.transitions = transitions
         self.staleness_counts = staleness
         self.rejected = rejected
+
+
+def every_state(network, params) -> tuple[np.ndarray, np.ndarray]:
+    """pi (states x actions) and V of every state of a one-hot network; ValueError for
+    observation vectors, which have no such list."""
+    if network.config.inputs == 'vector':
+        raise ValueError('a network over observation vectors has no table of states')
+    return network.policy_and_values(params, np.arange(network.n_inputs))
 
 
 def staleness_buckets(histogram: dict[int, int], top: int = 8) -> dict[str, int]:

@@ -10,8 +10,14 @@ with the advantage A_t = R_t - V(s_t) held constant (it weights the policy gradi
 value term trains V) and R_t a constant too (its bootstrap is not differentiated). The
 gradients are exact (backprop written out; tests check them against finite differences).
 
+With ``inputs: vector`` the observation is a ``Box`` vector of reals instead, and the network
+is two MLPs of ``mlp.py`` (as PPO's and SB3's A2C's): a policy ``policy.w0, policy.b0, ...``
+giving the logits and a value ``value.w0, ...`` giving V, with the same loss. Both forms sit
+behind one interface (:func:`make_network`), which the A3C roles use.
+
 Parameters are a dict of arrays. Their flat form, one float64 vector for a Float64MultiArray,
-concatenates the C-order ravel of each array present in ``PARAMETER_ORDER``.
+concatenates the C-order ravel of each array in the canonical order (:func:`parameter_order`):
+those of ``PARAMETER_ORDER`` in that order, then the MLPs' by network, layer, weight first.
 """
 from __future__ import annotations
 
@@ -19,12 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rl_agent_node.mlp import ACTIVATIONS, MLP
 from rl_agent_node.one_hot_layers import head, head_gradient, hidden_gradients, hidden_layer
 from rl_core.config import ConfigError, ValidatedConfig, param
 
 # The fixed order of the flat vector; absent arrays (no hidden layer, no biases) are skipped.
 PARAMETER_ORDER = ('w_hidden', 'b_hidden', 'w_policy', 'b_policy', 'w_value', 'b_value')
+# The MLP networks of ``inputs: vector``, in their flat order.
+MLP_NETWORKS = ('policy', 'value')
 OPTIMIZERS = ('rmsprop', 'sgd')
+INPUTS = ('one_hot', 'vector')
 
 
 @dataclass(frozen=True)
@@ -43,8 +53,16 @@ class ActorCriticConfig(ValidatedConfig):
     max_grad_norm: float = param(1.0, 'A worker scales its gradient down to this global L2 '
                                       'norm when above it; 0 does not clip.',
                                  low=0.0, high=1e6)
-    hidden_units: int = param(0, 'Units of the shared hidden ReLU layer; 0 feeds the one-hot '
-                                 'state straight to both heads (tabular).', low=0, high=4096)
+    inputs: str = param('one_hot', "'one_hot': the observation is a state index (of n_states); "
+                                   "'vector': a Box observation of n_states reals, through an "
+                                   "MLP policy and an MLP value.", choices=INPUTS)
+    hidden_units: int = param(0, 'Units of every hidden layer; 0: none (one-hot inputs: the '
+                                 'state straight to both heads, tabular; vector inputs: '
+                                 'linear in the observation).', low=0, high=4096)
+    hidden_layers: int = param(1, 'Hidden layers of each MLP (vector inputs); one-hot networks '
+                                  'have one shared ReLU layer at most.', low=1, high=8)
+    activation: str = param('tanh', 'Activation of the MLPs\' hidden layers (vector inputs).',
+                            choices=ACTIVATIONS)
     use_bias: bool = param(False, 'Give every layer a bias. A bias is shared by all states, '
                                   'so the network generalises across them.')
     init_scale: float = param(0.01, 'Head weights start uniform in [-init_scale, '
@@ -65,6 +83,9 @@ class ActorCriticConfig(ValidatedConfig):
                                low=0, high=10**9)
 
     def validate(self) -> None:
+        if self.inputs == 'one_hot' and self.hidden_layers != 1:
+            raise ConfigError('hidden_layers', f'{self.hidden_layers}: a one-hot network has '
+                                               'one hidden layer at most (hidden_units 0: none)')
         if self.max_grad_norm > self.max_gradient_norm_accepted:
             raise ConfigError('max_gradient_norm_accepted',
                               f'{self.max_gradient_norm_accepted} is below max_grad_norm '
@@ -112,19 +133,30 @@ def initial_parameters(config: ActorCriticConfig, n_states: int, n_actions: int,
     return params
 
 
+def _order_key(name: str) -> tuple:
+    if name in PARAMETER_ORDER:
+        return (0, PARAMETER_ORDER.index(name), 0)
+    network, _, layer = name.partition('.')
+    if network in MLP_NETWORKS and layer[:1] in ('w', 'b') and layer[1:].isdigit():
+        return (1 + MLP_NETWORKS.index(network), int(layer[1:]), layer[0] == 'b')
+    raise ValueError(f'unknown parameter array {name!r}')
+
+
+def parameter_order(names) -> list[str]:
+    """The names in the canonical order of the flat form; ValueError on an unknown name."""
+    return sorted(names, key=_order_key)
+
+
 def flatten(arrays: dict[str, np.ndarray]) -> np.ndarray:
-    """One float64 vector: the arrays present, in ``PARAMETER_ORDER``, each C-order."""
-    unknown = set(arrays) - set(PARAMETER_ORDER)
-    if unknown:
-        raise ValueError(f'unknown parameter arrays {sorted(unknown)}')
+    """One float64 vector: the arrays, in :func:`parameter_order`, each C-order."""
     return np.concatenate([np.asarray(arrays[name], dtype=np.float64).ravel()
-                           for name in PARAMETER_ORDER if name in arrays])
+                           for name in parameter_order(arrays)])
 
 
 def unflatten(vector, shapes: dict[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
     """The arrays of ``flatten``'s vector, given their shapes (see ``parameter_shapes``)."""
     vector = np.asarray(vector, dtype=np.float64)
-    names = [name for name in PARAMETER_ORDER if name in shapes]
+    names = parameter_order(shapes)
     sizes = [int(np.prod(shapes[name], dtype=np.int64)) for name in names]
     if vector.ndim != 1 or vector.size != sum(sizes):
         raise ValueError(f'flat parameters have {vector.size} values, the shapes '
@@ -193,10 +225,29 @@ def loss_and_gradients(params, states, actions, returns, entropy_coef: float,
     fixed while ``params`` move (a finite-difference check does). Returns (loss, gradients,
     stats) with stats the mean entropy and mean squared value error."""
     states = np.asarray(states, dtype=np.int64)
+    logits, values, (pre, body) = _forward(params, states)
+    loss, d_logits, d_values, stats = output_loss(logits, values, actions, returns,
+                                                  entropy_coef, value_coef, advantages)
+    grads = {'w_policy': head_gradient(params, states, body, 'w_policy', d_logits),
+             'w_value': head_gradient(params, states, body, 'w_value', d_values[:, None])}
+    if 'b_policy' in params:
+        grads['b_policy'] = d_logits.sum(axis=0)
+        grads['b_value'] = np.array([d_values.sum()])
+    if body is not None:
+        grads.update(hidden_gradients(params, states, pre,
+                                      d_logits @ params['w_policy'].T
+                                      + d_values[:, None] @ params['w_value'].T))
+    grads = {name: grads[name] for name in PARAMETER_ORDER if name in grads}
+    return loss, grads, stats
+
+
+def output_loss(logits, values, actions, returns, entropy_coef: float, value_coef: float,
+                advantages=None):
+    """The loss of the module docstring from the network's outputs, and its gradient with
+    respect to them: (loss, d logits (B, A), d values (B,), stats)."""
     actions = np.asarray(actions, dtype=np.int64)
     returns = np.asarray(returns, dtype=np.float64)
-    n = states.size
-    logits, values, (pre, body) = _forward(params, states)
+    n = actions.size
     log_pi = log_softmax(logits)
     pi = np.exp(log_pi)
     rows = np.arange(n)
@@ -211,18 +262,88 @@ def loss_and_gradients(params, states, actions, returns, entropy_coef: float,
     d_logits += entropy_coef * pi * (log_pi + entropy[:, None])
     d_logits /= n
     d_values = -2.0 * value_coef * value_error / n
-    grads = {'w_policy': head_gradient(params, states, body, 'w_policy', d_logits),
-             'w_value': head_gradient(params, states, body, 'w_value', d_values[:, None])}
-    if 'b_policy' in params:
-        grads['b_policy'] = d_logits.sum(axis=0)
-        grads['b_value'] = np.array([d_values.sum()])
-    if body is not None:
-        grads.update(hidden_gradients(params, states, pre,
-                                      d_logits @ params['w_policy'].T
-                                      + d_values[:, None] @ params['w_value'].T))
-    grads = {name: grads[name] for name in PARAMETER_ORDER if name in grads}
     stats = {'entropy': float(entropy.mean()), 'value_error': float(np.mean(value_error ** 2))}
-    return loss, grads, stats
+    return loss, d_logits, d_values, stats
+
+
+# --- the two networks behind one interface --------------------------------------------------------
+
+class OneHotNetwork:
+    """States are indices in [0, n_states): the module's functions above."""
+
+    def __init__(self, config: ActorCriticConfig, n_states: int, n_actions: int):
+        self.config, self.n_inputs, self.n_actions = config, n_states, n_actions
+        self.shapes = parameter_shapes(config, n_states, n_actions)
+
+    def init(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        return initial_parameters(self.config, self.n_inputs, self.n_actions, rng)
+
+    def states(self, states) -> np.ndarray:
+        return np.atleast_1d(np.asarray(states, dtype=np.int64))
+
+    def states_problem(self, name: str, states: np.ndarray, n: int) -> str | None:
+        """Why ``states`` are not ``n`` states of this network (None when they are)."""
+        if states.shape != (n,):
+            return f'{name} need shape ({n},), got {states.shape}'
+        if n and (states.min() < 0 or states.max() >= self.n_inputs):
+            return f'{name} must lie in [0, {self.n_inputs}), got {states.min()}..{states.max()}'
+        return None
+
+    def policy_and_values(self, params, states):
+        return policy_and_values(params, states)
+
+    def loss_and_gradients(self, params, states, actions, returns, entropy_coef, value_coef,
+                           advantages=None):
+        return loss_and_gradients(params, states, actions, returns, entropy_coef, value_coef,
+                                  advantages)
+
+
+class VectorNetwork:
+    """States are observation vectors of n_inputs reals: an MLP policy (logits) and an MLP
+    value, initialised as PPO's (orthogonal; output gains 0.01 and 1)."""
+
+    def __init__(self, config: ActorCriticConfig, n_inputs: int, n_actions: int):
+        self.config, self.n_inputs, self.n_actions = config, n_inputs, n_actions
+        hidden = (config.hidden_units,) * config.hidden_layers if config.hidden_units else ()
+        self.policy = MLP((n_inputs,) + hidden + (n_actions,), config.activation, 'policy')
+        self.value = MLP((n_inputs,) + hidden + (1,), config.activation, 'value')
+        shapes = {**self.policy.shapes(), **self.value.shapes()}
+        self.shapes = {name: shapes[name] for name in parameter_order(shapes)}
+
+    def init(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        return {**self.policy.init(rng, 0.01), **self.value.init(rng, 1.0)}
+
+    def states(self, states) -> np.ndarray:
+        return np.atleast_2d(np.asarray(states, dtype=np.float64))
+
+    def states_problem(self, name: str, states: np.ndarray, n: int) -> str | None:
+        if states.shape != (n, self.n_inputs):
+            return f'{name} need shape ({n}, {self.n_inputs}), got {states.shape}'
+        if not np.all(np.isfinite(states)):
+            return f'{name} hold non-finite values'
+        return None
+
+    def policy_and_values(self, params, states):
+        x = self.states(states)
+        logits = self.policy.forward(params, x)[0]
+        return np.exp(log_softmax(logits)), self.value.forward(params, x)[0][:, 0]
+
+    def loss_and_gradients(self, params, states, actions, returns, entropy_coef, value_coef,
+                           advantages=None):
+        x = self.states(states)
+        logits, policy_activity = self.policy.forward(params, x)
+        values, value_activity = self.value.forward(params, x)
+        loss, d_logits, d_values, stats = output_loss(logits, values[:, 0], actions, returns,
+                                                      entropy_coef, value_coef, advantages)
+        grads = {**self.policy.backward(params, policy_activity, d_logits),
+                 **self.value.backward(params, value_activity, d_values[:, None])}
+        return loss, {name: grads[name] for name in self.shapes}, stats
+
+
+def make_network(config: ActorCriticConfig, n_inputs: int, n_actions: int):
+    """The network of ``config.inputs``: n_inputs states (one-hot) or reals (vector)."""
+    cls = VectorNetwork if config.inputs == 'vector' else OneHotNetwork
+    return cls(config, n_inputs, n_actions)
 
 
 # --- optimizers ---------------------------------------------------------------------------------
@@ -268,9 +389,7 @@ def parameter_problem(arrays, shapes) -> str | None:
         return f'expected a dict of arrays, got {type(arrays).__name__}'
     if set(arrays) != set(shapes):
         return f'arrays {sorted(arrays)}, the network has {sorted(shapes)}'
-    for name in PARAMETER_ORDER:
-        if name not in shapes:
-            continue
+    for name in parameter_order(shapes):
         array = arrays[name]
         if not isinstance(array, np.ndarray) or array.dtype.kind not in 'fiu':
             return f'{name} is not a numeric array'

@@ -5,7 +5,7 @@ import pytest
 from rl_agent_node.a3c import ActorCriticWorker
 from rl_agent_node.actor_critic import (
     ActorCriticConfig, SGD, SharedRMSProp, clip_by_global_norm, flatten, global_norm,
-    initial_parameters, loss_and_gradients, n_step_returns, parameter_shapes,
+    initial_parameters, loss_and_gradients, make_network, n_step_returns, parameter_shapes,
     policy_and_values, unflatten)
 from rl_core.batches import Transitions
 from rl_core.config import ConfigError
@@ -183,3 +183,99 @@ def test_config_rejects_inconsistent_values_by_name():
         ActorCriticConfig(optimizer='adam')
     with pytest.raises(ConfigError, match="'n_steps'"):
         ActorCriticConfig(n_steps=0)
+
+
+# --- observation vectors (inputs: vector): MLP policy and value ------------------------------------
+
+OBS_SIZE = 4
+
+
+def vector_batch(*columns) -> Transitions:
+    return Transitions(*(np.asarray(column) for column in columns))
+
+
+@pytest.mark.parametrize('activation', ['tanh', 'relu'])
+def test_vector_network_gradient_matches_finite_differences(activation):
+    config = ActorCriticConfig(inputs='vector', hidden_units=5, hidden_layers=2,
+                               activation=activation)
+    network = make_network(config, OBS_SIZE, N_ACTIONS)
+    assert list(network.shapes) == ['policy.w0', 'policy.b0', 'policy.w1', 'policy.b1',
+                                    'policy.w2', 'policy.b2', 'value.w0', 'value.b0',
+                                    'value.w1', 'value.b1', 'value.w2', 'value.b2']
+    rng = np.random.default_rng(3)
+    params = {name: rng.normal(size=shape) for name, shape in network.shapes.items()}
+    states = rng.normal(size=(6, OBS_SIZE))
+    actions = np.array([2, 0, 1, 1, 2, 0])
+    returns = rng.normal(size=6)
+    advantages = returns - network.policy_and_values(params, states)[1]
+    _, grads, _ = network.loss_and_gradients(params, states, actions, returns, 0.3, 0.7)
+    assert list(grads) == list(network.shapes)
+    h = 1e-6
+    for name, array in params.items():
+        for index in np.ndindex(array.shape):
+            moved = {k: v.copy() for k, v in params.items()}
+            moved[name][index] += h
+            up = network.loss_and_gradients(moved, states, actions, returns, 0.3, 0.7,
+                                            advantages)[0]
+            moved[name][index] -= 2 * h
+            down = network.loss_and_gradients(moved, states, actions, returns, 0.3, 0.7,
+                                              advantages)[0]
+            assert grads[name][index] == pytest.approx((up - down) / (2 * h), rel=1e-4,
+                                                       abs=1e-7), (name, index)
+
+
+def test_vector_flat_form_orders_by_network_layer_weight_first():
+    config = ActorCriticConfig(inputs='vector', hidden_units=3)
+    network = make_network(config, 2, 2)
+    arrays = network.init(np.random.default_rng(0))
+    vector = flatten(dict(reversed(list(arrays.items()))))
+    assert vector.size == (2 * 3 + 3 + 3 * 2 + 2) + (2 * 3 + 3 + 3 + 1)
+    assert vector[:6].tolist() == arrays['policy.w0'].ravel().tolist()
+    assert vector[-1] == arrays['value.b1'][0]
+    back = unflatten(vector, network.shapes)
+    assert all(np.array_equal(back[k], arrays[k]) for k in arrays)
+    with pytest.raises(ValueError, match="unknown parameter array 'critic.w0'"):
+        flatten({'critic.w0': np.zeros(1)})
+
+
+def test_vector_worker_gradient_over_a_truncated_and_a_terminated_segment():
+    """Observation vectors through the worker: the same segments and bootstraps as the one-hot
+    test above, the gradient the network's over the four transitions."""
+    gamma = 0.9
+    config = ActorCriticConfig(inputs='vector', hidden_units=4, discount=gamma, n_steps=5,
+                               entropy_coef=0.2, value_coef=0.6, max_grad_norm=0.0)
+    network = make_network(config, OBS_SIZE, N_ACTIONS)
+    params = network.init(np.random.default_rng(1))
+    obs = np.random.default_rng(2).normal(size=(6, OBS_SIZE))
+    worker = ActorCriticWorker(config, OBS_SIZE, N_ACTIONS, seed=0, rows=(0, 1))
+    worker.set_parameters(params, version=3)
+    assert worker.act([0, 1], obs[:2]).shape == (2,)
+    worker.learn(vector_batch([0, 1], obs[[0, 2]], [1, 2], [0.5, 0.0], obs[[1, 5]],
+                             [False, False], [False, False]))
+    worker.learn(vector_batch([0, 1], obs[[1, 5]], [0, 1], [0.0, 1.0], obs[[4, 3]],
+                             [False, True], [True, False]))
+    [gradient] = worker.take_gradients()
+    v4 = network.policy_and_values(params, obs[[4]])[1][0]
+    returns = np.array([0.5 + gamma * gamma * v4, gamma * v4, gamma * 1.0, 1.0])
+    expected = network.loss_and_gradients(params, obs[[0, 1, 2, 5]], [1, 0, 2, 1], returns,
+                                          0.2, 0.6)[1]
+    for name in params:
+        assert np.allclose(gradient.arrays[name], expected[name]), name
+    assert worker.table().shape == (0, N_ACTIONS)
+
+
+def test_vector_worker_refuses_observations_of_another_size_or_non_finite():
+    config = ActorCriticConfig(inputs='vector', hidden_units=4)
+    worker = ActorCriticWorker(config, OBS_SIZE, N_ACTIONS, seed=0, rows=(0,))
+    worker.set_parameters(make_network(config, OBS_SIZE, N_ACTIONS).init(
+        np.random.default_rng(0)), 0)
+    with pytest.raises(ValueError, match=r'states need shape \(1, 4\)'):
+        worker.act([0], np.zeros((1, 3)))
+    bad = np.zeros((1, OBS_SIZE))
+    bad[0, 2] = np.nan
+    with pytest.raises(ValueError, match='next_states hold non-finite'):
+        worker.learn(vector_batch([0], np.zeros((1, OBS_SIZE)), [0], [1.0], bad, [True],
+                                 [False]))
+    assert worker.pending() == {0: 0}
+    with pytest.raises(ConfigError, match="'hidden_layers'"):
+        ActorCriticConfig(hidden_layers=2)          # one-hot: one hidden layer at most

@@ -1,5 +1,5 @@
-"""The deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``) trained in one process over a
-Gymnasium vector env, CleanRL style: one loop, read top to bottom.
+"""The deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``, and A3C's roles as ``a3c``) trained
+in one process over a Gymnasium vector env, CleanRL style: one loop, read top to bottom.
 
 Env row i is reset once with ``seed + i`` and then auto-resets in the same step (Gymnasium's
 SAME_STEP mode), so each transition's next state is the final observation of an episode that
@@ -20,28 +20,78 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from rl_agent_node.a3c import ActorCriticLearner, ActorCriticWorker
+from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_agent_node.blas import limit_blas_threads
 from rl_agent_node.dqn import DQN, DQNConfig
 from rl_agent_node.ppo import A2C, PPO, A2CConfig, PPOConfig
 from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 
+
+
+class A3CTeam:
+    """A3C's learner and one worker per env row (``rl_agent_node.a3c``, the roles the A3C
+    nodes run), behind the learner interface of the loop below.
+
+    Row w is worker w's own env (as each worker node has its own env node); worker w's
+    generator comes from ``seed + w``, the learner's from ``seed``. Each batch step every
+    worker takes the learner's newest parameters before it acts, and after the step the
+    gradients the step completed go to the learner in worker order, so worker w's is w
+    versions stale: W asynchronous workers running at one speed, made deterministic.
+    """
+
+    def __init__(self, config: ActorCriticConfig, obs_size: int, n_actions: int, seed: int,
+                 workers: int):
+        if config.inputs != 'vector':
+            raise ValueError('a3c on a Box observation needs inputs=vector')
+        self.learner = ActorCriticLearner(config, obs_size, n_actions, seed)
+        self.workers = [ActorCriticWorker(config, obs_size, n_actions, seed + w, rows=(w,))
+                        for w in range(workers)]
+
+    def act(self, rows, states, explore: bool = True) -> np.ndarray:
+        actions = np.empty(len(rows), np.int64)
+        for i, row in enumerate(np.asarray(rows).tolist()):
+            worker = self.workers[row]
+            if worker.version < self.learner.version:
+                worker.set_parameters(*self.learner.parameters())
+            actions[i] = worker.act([row], states[i:i + 1], explore)[0]
+        return actions
+
+    def learn(self, batch: Transitions) -> None:
+        for i, row in enumerate(batch.rows.tolist()):
+            worker = self.workers[row]
+            worker.learn(Transitions(*(np.asarray(column)[i:i + 1] for column in (
+                batch.rows, batch.states, batch.actions, batch.rewards, batch.next_states,
+                batch.terminated, batch.truncated))))
+        for worker in self.workers:
+            for gradient in worker.take_gradients():
+                self.learner.apply(gradient)
+
+    def end_episodes(self, rows) -> None:
+        """Nothing to do: a worker's segment ends with its episode."""
+
+
 LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C),
-            'td3': (TD3Config, TD3)}
+            'td3': (TD3Config, TD3), 'a3c': (ActorCriticConfig, A3CTeam)}
 
 
-def make_learner(name: str, config, observation_space, action_space, seed: int):
+def make_learner(name: str, config, observation_space, action_space, seed: int,
+                 n_envs: int = 1):
     """The learner ``name`` for these Gymnasium spaces (a Box observation; a Discrete action
-    for ``dqn``, a Box one for ``td3``, either for ``ppo`` / ``a2c``)."""
+    for ``dqn`` and ``a3c``, a Box one for ``td3``, either for ``ppo`` / ``a2c``); ``a3c``
+    has a worker for each of the ``n_envs`` rows."""
     if not isinstance(observation_space, gym.spaces.Box):
         raise ValueError(f'{name} needs a Box observation, the env has {observation_space}')
     obs_size = int(np.prod(observation_space.shape))
     if isinstance(action_space, gym.spaces.Discrete):
         actions = int(action_space.n)
-    elif isinstance(action_space, gym.spaces.Box) and name != 'dqn':
+    elif isinstance(action_space, gym.spaces.Box) and name not in ('dqn', 'a3c'):
         actions = (action_space.low, action_space.high)
     else:
         raise ValueError(f'{name} cannot act in {action_space}')
+    if name == 'a3c':
+        return A3CTeam(config, obs_size, actions, seed, n_envs)
     return LEARNERS[name][1](config, obs_size, actions, seed)
 
 
@@ -70,7 +120,7 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
     envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
                         vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
     learner = make_learner(algorithm, config, envs.single_observation_space,
-                           envs.single_action_space, seed)
+                           envs.single_action_space, seed, n_envs)
     run = TrainingRun(env_id, algorithm, seed, n_envs, learner=learner)
     rows = np.arange(n_envs)
     episode_return = np.zeros(n_envs)
