@@ -25,7 +25,8 @@ import numpy as np
 from rl_agent_node.actor_critic import clip_by_global_norm
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.mlp import (
-    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, check_shapes, restore_normalizer)
+    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, annealed, check_shapes,
+    restore_normalizer)
 from rl_agent_node.replay import ReplayBuffer, store_and_train
 from rl_agent_node.selection import epsilon_greedy
 from rl_core.config import ConfigError, ValidatedConfig, param
@@ -36,6 +37,8 @@ KIND = 'dqn'
 @dataclass(frozen=True)
 class DQNConfig(ValidatedConfig):
     learning_rate: float = param(1e-3, 'Adam step size.', low=0.0, high=1.0, low_open=True)
+    anneal_steps: int = param(0, 'Transitions over which the step size falls linearly to 0; '
+                                 '0 keeps it constant.', low=0, high=10**10)
     discount: float = param(0.99, 'Discount factor gamma.', low=0.0, high=1.0)
     hidden_units: int = param(64, 'Units of every hidden layer.', low=1, high=4096)
     hidden_layers: int = param(2, 'Hidden layers of the Q-network.', low=1, high=8)
@@ -137,7 +140,8 @@ class DQN(DeepLearner):
         y = self.targets(r['reward'], r['next_state'], r['terminated'])
         loss, grads = self.loss_and_gradients(r['state'], r['action'], y)
         grads, _ = clip_by_global_norm(grads, c.max_grad_norm)
-        self.optimizer.step(self.params, grads)
+        self.optimizer.step(self.params, grads,
+                            annealed(c.learning_rate, c.anneal_steps, self.transitions))
         self.updates += 1
         if self.updates % c.target_update_every == 0:
             tau = c.target_tau

@@ -124,6 +124,14 @@ class Adam:
             params[name] -= lr * (m / correction1) / (np.sqrt(v / correction2) + self.eps)
 
 
+def annealed(learning_rate: float, anneal_steps: int, transitions: int) -> float:
+    """The step size falling linearly from ``learning_rate`` to 0 over ``anneal_steps``
+    transitions (0: constant), as SB3's linear schedules."""
+    if not anneal_steps:
+        return learning_rate
+    return learning_rate * max(0.0, 1.0 - transitions / anneal_steps)
+
+
 class RunningMeanStd:
     """Mean and variance of everything seen so far, merged a batch at a time (Chan et al.'s
     parallel update, as SB3's VecNormalize), and inputs normalised by them."""

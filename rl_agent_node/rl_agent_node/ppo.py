@@ -43,7 +43,8 @@ import numpy as np
 from rl_agent_node.actor_critic import clip_by_global_norm, log_softmax
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.mlp import (
-    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, check_shapes, restore_normalizer)
+    ACTIVATIONS, MLP, Adam, DeepLearner, RunningMeanStd, annealed, check_shapes,
+    restore_normalizer)
 from rl_agent_node.selection import sample_categorical
 from rl_core.config import ValidatedConfig, param
 
@@ -273,9 +274,7 @@ class PPO(DeepLearner):
         old_log_prob = self.log_prob(states, actions)
         n = rows.size
         size = c.batch_size or n
-        learning_rate = c.learning_rate
-        if c.anneal_steps:
-            learning_rate *= max(0.0, 1.0 - self.transitions / c.anneal_steps)
+        learning_rate = annealed(c.learning_rate, c.anneal_steps, self.transitions)
         stats = []
         for _ in range(c.n_epochs):
             order = self.rng.permutation(n)

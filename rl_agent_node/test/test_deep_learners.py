@@ -161,6 +161,24 @@ def test_dqn_learns_every_train_every_transitions_after_learning_starts():
     assert dqn.updates == 9                      # 16 crosses two more
 
 
+def test_dqn_step_size_anneals_linearly_to_zero_over_transitions():
+    config = DQNConfig(batch_size=2, learning_starts=0, train_every=1, anneal_steps=8,
+                       learning_rate=0.01)
+    dqn = DQN(config, OBS, 2, seed=0)
+    rng = np.random.default_rng(0)
+    steps = []
+    original = dqn.optimizer.step
+    dqn.optimizer.step = lambda params, grads, lr=None: (steps.append(lr),
+                                                         original(params, grads, lr))
+    dqn.learn(transitions(rng, 2, 2))           # 2 transitions, then 2 gradient steps
+    assert steps == pytest.approx([0.01 * 0.75] * 2)
+    dqn.learn(transitions(rng, 6, 2))           # 8: the step size is 0
+    before = {k: v.copy() for k, v in dqn.params.items()}
+    assert steps[2:] == [0.0] * 6
+    dqn.learn(transitions(rng, 2, 2))
+    assert all(np.array_equal(dqn.params[k], before[k]) for k in before)
+
+
 def test_dqn_replay_keeps_the_newest_transitions():
     dqn = DQN(DQNConfig(buffer_size=5, learning_starts=100), OBS, 2, seed=0)
     batch = transitions(np.random.default_rng(0), 7, 2)

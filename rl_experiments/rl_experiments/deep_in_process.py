@@ -49,6 +49,10 @@ class A3CTeam:
         self.workers = [ActorCriticWorker(config, obs_size, n_actions, seed + w, rows=(w,))
                         for w in range(workers)]
 
+    @property
+    def params(self) -> dict[str, np.ndarray]:
+        return self.learner.params
+
     def act(self, rows, states, explore: bool = True) -> np.ndarray:
         actions = np.empty(len(rows), np.int64)
         for i, row in enumerate(np.asarray(rows).tolist()):

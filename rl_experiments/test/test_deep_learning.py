@@ -25,7 +25,7 @@ def test_ppo_reaches_the_cartpole_reward_threshold():
     assert np.mean(evaluate(run.learner, 'CartPole-v1', 10, seed=1000)) >= THRESHOLD
 
 
-@pytest.mark.parametrize('algorithm', ['dqn', 'ppo'])
+@pytest.mark.parametrize('algorithm', ['dqn', 'ppo', 'a3c'])
 def test_a_seeded_run_is_exactly_reproducible(algorithm):
     runs = [preset_run(algorithm, 'CartPole-v1', seed, max_steps=2000) for seed in (3, 3, 4)]
     same, again, other = runs
