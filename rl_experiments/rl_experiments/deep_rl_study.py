@@ -9,8 +9,8 @@ as soon as the mean return of the last 100 training episodes reaches the target 
 env spec's reward threshold, or ``TARGETS``). One row per seed: whether it got there, the
 episodes and transitions (env steps over all N envs) it took, its wall-clock seconds, that
 mean, the mean of 100 greedy evaluation episodes afterwards, and the machine's 1-minute load
-average at the start and end of the run; then the median and worst seed of those that got
-there.
+average at the start and end of the run; then one summary row: the seeds that got there, and
+the median and worst of their episodes, transitions and wall-clock seconds.
 """
 from __future__ import annotations
 
@@ -128,13 +128,15 @@ def main(argv=None) -> None:
               f'{load_start:.2f} / {load_end:.2f} |', flush=True)
         if run.solved:
             solved.append(run)
-    if solved:
-        for label, key in (('episodes', lambda r: len(r.returns)),
-                           ('env steps', lambda r: r.env_steps),
-                           ('wall s', lambda r: r.seconds)):
-            values = [key(r) for r in solved]
-            print(f'{label}: median {statistics.median(values):,.1f}, worst {max(values):,.1f}')
-    print(f'solved {len(solved)} of {len(args.seeds)} seeds')
+    # The summary row of docs/deep_learners.md: median / worst of the seeds that got there.
+    cells = [args.algorithm, args.env, f'{len(solved)} of {len(args.seeds)}']
+    for key in (lambda r: len(r.returns), lambda r: r.env_steps, lambda r: r.seconds):
+        values = [key(r) for r in solved]
+        cells.append(f'{statistics.median(values):,.0f} / {max(values):,.0f}' if values
+                     else '-')
+    print('\n| learner | env | seeds solved | episodes median / worst | env steps median / '
+          'worst | wall s median / worst |\n|---|---|---|---|---|---|')
+    print('| ' + ' | '.join(cells) + ' |')
 
 
 if __name__ == '__main__':
