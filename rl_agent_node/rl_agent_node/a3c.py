@@ -161,8 +161,10 @@ class ActorCriticWorker:
         this completes (none if none). A bad batch raises ``ValueError`` and changes nothing."""
         self._require_parameters()
         n = len(batch)
-        columns = [getattr(batch, name) for name in batch.__dataclass_fields__]
-        if any(np.shape(column) != (n,) for i, column in enumerate(columns) if i not in (1, 4)):
+        names = list(batch.__dataclass_fields__)
+        columns = [getattr(batch, name) for name in names]
+        if any(np.shape(column) != (n,) for name, column in zip(names, columns)
+               if name not in ('states', 'next_states')):      # the network checks those
             raise ValueError(f'every column but the states needs shape ({n},), got '
                              f'{[np.shape(column) for column in columns]}')
         network = self.network
