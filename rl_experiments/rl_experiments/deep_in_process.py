@@ -29,7 +29,6 @@ from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 
 
-
 class A3CTeam:
     """A3C's learner and one worker per env row (``rl_agent_node.a3c``, the roles the A3C
     nodes run), behind the learner interface of the loop below.
@@ -63,11 +62,9 @@ class A3CTeam:
         return actions
 
     def learn(self, batch: Transitions) -> None:
+        columns = [np.asarray(getattr(batch, name)) for name in batch.__dataclass_fields__]
         for i, row in enumerate(batch.rows.tolist()):
-            worker = self.workers[row]
-            worker.learn(Transitions(*(np.asarray(column)[i:i + 1] for column in (
-                batch.rows, batch.states, batch.actions, batch.rewards, batch.next_states,
-                batch.terminated, batch.truncated))))
+            self.workers[row].learn(Transitions(*(column[i:i + 1] for column in columns)))
         for worker in self.workers:
             for gradient in worker.take_gradients():
                 self.learner.apply(gradient)
