@@ -31,12 +31,15 @@ TARGETS = {'Pendulum-v1': -200.0}
 # (algorithm, env) -> N envs, transitions budget, learner parameters. Starting points: the RL
 # Baselines3 Zoo's tuned hyperparameters for the same env, with smaller networks.
 PRESETS = {
-    # The Zoo's DQN cadence (128 steps every 256 transitions at 2.3e-3) did not learn here;
-    # soft target updates every step at a lower step size did best of those tried.
+    # The Zoo's DQN cadence: 128 gradient steps every 256 transitions, the target copied
+    # once per round (SB3's target_update_interval of 10 env steps), with Double DQN, a
+    # smaller network and the step size annealed to 0 so that the policy settles; the
+    # training return of DQN on CartPole otherwise rises and collapses again.
     ('dqn', 'CartPole-v1'): (1, 100_000, dict(
-        learning_rate=5e-4, batch_size=64, buffer_size=100_000, learning_starts=1000,
-        discount=0.99, target_update_every=1, target_tau=0.005, train_every=1,
-        gradient_steps=1, exploration_steps=10_000, epsilon_min=0.02, hidden_units=64)),
+        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
+        discount=0.99, target_update_every=128, target_tau=1.0, train_every=256,
+        gradient_steps=128, exploration_steps=8000, epsilon_min=0.01, double_dqn=True,
+        anneal_steps=80_000, hidden_units=64)),
     ('ppo', 'CartPole-v1'): (8, 200_000, dict(
         n_steps=32, batch_size=256, gae_lambda=0.8, discount=0.98, n_epochs=20,
         learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),
