@@ -45,9 +45,9 @@ PRESETS = {
         learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),
     ('a2c', 'CartPole-v1'): (8, 500_000, dict(n_steps=5, learning_rate=7e-4,
                                               entropy_coef=0.0)),
-    # A3C's roles, one worker per env row (4: the issue's four workers); SB3's A2C settings
-    # for the network and RMSProp (its eps is added outside the square root: 1e-5 there is
-    # about 1e-10 inside).
+    # A3C's roles, one worker per env row (four workers, each with its own env); SB3's A2C
+    # settings for the network and RMSProp (its eps is added outside the square root: 1e-5
+    # there is about 1e-10 inside).
     ('a3c', 'CartPole-v1'): (4, 500_000, dict(
         inputs='vector', hidden_units=64, hidden_layers=2, activation='tanh', n_steps=5,
         learning_rate=7e-4, rmsprop_eps=1e-10, entropy_coef=0.0, value_coef=0.5,
