@@ -1,5 +1,5 @@
-"""The deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``) trained in one process over a
-Gymnasium vector env, CleanRL style: one loop, read top to bottom.
+"""The deep learners (``dqn``, ``ppo``, ``a2c``, ``td3``, and A3C's roles as ``a3c``) trained
+in one process over a Gymnasium vector env, CleanRL style: one loop, read top to bottom.
 
 Env row i is reset once with ``seed + i`` and then auto-resets in the same step (Gymnasium's
 SAME_STEP mode), so each transition's next state is the final observation of an episode that
@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from rl_agent_node.a3c import ActorCriticLearner, ActorCriticWorker
+from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_agent_node.algorithms import build_algorithm
 from rl_agent_node.blas import limit_blas_threads
 from rl_agent_node.dqn import DQN, DQNConfig
@@ -28,16 +30,69 @@ from rl_agent_node.td3 import TD3, TD3Config
 from rl_core.batches import Transitions
 from rl_msgs_py import spaces
 
+
+class A3CTeam:
+    """A3C's learner and one worker per env row (``rl_agent_node.a3c``, the roles the A3C
+    nodes run), behind the learner interface of the loop below.
+
+    Row w is worker w's own env (as each worker node has its own env node); worker w's
+    generator comes from ``seed + w``, the learner's from ``seed``. Each batch step every
+    worker takes the learner's newest parameters before it acts, and after the step the
+    gradients the step completed go to the learner in worker order, so worker w's is w
+    versions stale: W asynchronous workers running at one speed, made deterministic.
+    """
+
+    def __init__(self, config: ActorCriticConfig, obs_size: int, n_actions: int, seed: int,
+                 workers: int):
+        if config.inputs != 'vector':
+            raise ValueError('a3c on a Box observation needs inputs=vector')
+        self.learner = ActorCriticLearner(config, obs_size, n_actions, seed)
+        self.workers = [ActorCriticWorker(config, obs_size, n_actions, seed + w, rows=(w,))
+                        for w in range(workers)]
+
+    @property
+    def params(self) -> dict[str, np.ndarray]:
+        return self.learner.params
+
+    def act(self, rows, states, explore: bool = True) -> np.ndarray:
+        actions = np.empty(len(rows), np.int64)
+        for i, row in enumerate(np.asarray(rows).tolist()):
+            worker = self.workers[row]
+            if worker.version < self.learner.version:
+                worker.set_parameters(*self.learner.parameters())
+            actions[i] = worker.act([row], states[i:i + 1], explore)[0]
+        return actions
+
+    def learn(self, batch: Transitions) -> None:
+        columns = [np.asarray(getattr(batch, name)) for name in batch.__dataclass_fields__]
+        for i, row in enumerate(batch.rows.tolist()):
+            self.workers[row].learn(Transitions(*(column[i:i + 1] for column in columns)))
+        for worker in self.workers:
+            for gradient in worker.take_gradients():
+                self.learner.apply(gradient)
+
+    def end_episodes(self, rows) -> None:
+        """Nothing to do: a worker's segment ends with its episode."""
+
+
 LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig, A2C),
-            'td3': (TD3Config, TD3)}
+            'td3': (TD3Config, TD3), 'a3c': (ActorCriticConfig, A3CTeam)}
 
 
 def make_learner(name: str, config, observation_space, action_space, seed: int,
-                 env_id: str = ''):
+                 env_id: str = '', n_envs: int = 1):
     """The learner ``name`` for these Gymnasium spaces, as the agent node builds it from an
-    env's description (a Box observation; a Discrete action for ``dqn``, a Box one for
-    ``td3``, either for ``ppo`` / ``a2c``; DescriptionError, a ValueError, naming the space
-    it cannot handle)."""
+    env's description (a Box observation; a Discrete action for ``dqn`` and ``a3c``, a Box
+    one for ``td3``, either for ``ppo`` / ``a2c``; DescriptionError, a ValueError, naming the
+    space it cannot handle); ``a3c`` (the A3C nodes' roles) has a worker for each of the
+    ``n_envs`` rows."""
+    if name == 'a3c':
+        if not isinstance(observation_space, gym.spaces.Box) \
+                or not isinstance(action_space, gym.spaces.Discrete):
+            raise ValueError(f'a3c needs a Box observation and Discrete actions, the env has '
+                             f'{observation_space} and {action_space}')
+        return A3CTeam(config, int(np.prod(observation_space.shape)), int(action_space.n),
+                       seed, n_envs)
     description = {'env_id': env_id, 'observation_space': spaces.to_json(observation_space),
                    'action_space': spaces.to_json(action_space)}
     return build_algorithm(name, config, description, seed, 1)
@@ -68,7 +123,7 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
     envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
                         vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
     learner = make_learner(algorithm, config, envs.single_observation_space,
-                           envs.single_action_space, seed, env_id)
+                           envs.single_action_space, seed, env_id, n_envs)
     run = TrainingRun(env_id, algorithm, seed, n_envs, learner=learner)
     rows = np.arange(n_envs)
     episode_return = np.zeros(n_envs)

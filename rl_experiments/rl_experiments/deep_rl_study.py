@@ -9,8 +9,8 @@ as soon as the mean return of the last 100 training episodes reaches the target 
 env spec's reward threshold, or ``TARGETS``). One row per seed: whether it got there, the
 episodes and transitions (env steps over all N envs) it took, its wall-clock seconds, that
 mean, the mean of 100 greedy evaluation episodes afterwards, and the machine's 1-minute load
-average at the start and end of the run; then the median and worst seed of those that got
-there.
+average at the start and end of the run; then one summary row: the seeds that got there, and
+the median and worst of their episodes, transitions and wall-clock seconds.
 """
 from __future__ import annotations
 
@@ -31,17 +31,27 @@ TARGETS = {'Pendulum-v1': -200.0}
 # (algorithm, env) -> N envs, transitions budget, learner parameters. Starting points: the RL
 # Baselines3 Zoo's tuned hyperparameters for the same env, with smaller networks.
 PRESETS = {
-    # The Zoo's DQN cadence (128 steps every 256 transitions at 2.3e-3) did not learn here;
-    # soft target updates every step at a lower step size did best of those tried.
+    # The Zoo's DQN cadence: 128 gradient steps every 256 transitions, the target copied
+    # once per round (SB3's target_update_interval of 10 env steps), with Double DQN, a
+    # smaller network and the step size annealed to 0 so that the policy settles; the
+    # training return of DQN on CartPole otherwise rises and collapses again.
     ('dqn', 'CartPole-v1'): (1, 100_000, dict(
-        learning_rate=5e-4, batch_size=64, buffer_size=100_000, learning_starts=1000,
-        discount=0.99, target_update_every=1, target_tau=0.005, train_every=1,
-        gradient_steps=1, exploration_steps=10_000, epsilon_min=0.02, hidden_units=64)),
+        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
+        discount=0.99, target_update_every=128, target_tau=1.0, train_every=256,
+        gradient_steps=128, exploration_steps=8000, epsilon_min=0.01, double_dqn=True,
+        anneal_steps=80_000, hidden_units=64)),
     ('ppo', 'CartPole-v1'): (8, 200_000, dict(
         n_steps=32, batch_size=256, gae_lambda=0.8, discount=0.98, n_epochs=20,
         learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),
     ('a2c', 'CartPole-v1'): (8, 500_000, dict(n_steps=5, learning_rate=7e-4,
                                               entropy_coef=0.0)),
+    # A3C's roles, one worker per env row (four workers, each with its own env); SB3's A2C
+    # settings for the network and RMSProp (its eps is added outside the square root: 1e-5
+    # there is about 1e-10 inside).
+    ('a3c', 'CartPole-v1'): (4, 500_000, dict(
+        inputs='vector', hidden_units=64, hidden_layers=2, activation='tanh', n_steps=5,
+        learning_rate=7e-4, rmsprop_eps=1e-10, entropy_coef=0.0, value_coef=0.5,
+        max_grad_norm=0.5, discount=0.99)),
     ('dqn', 'Acrobot-v1'): (1, 150_000, dict(
         learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0,
         discount=0.99, target_update_every=250, train_every=4, gradient_steps=4,
@@ -121,13 +131,15 @@ def main(argv=None) -> None:
               f'{load_start:.2f} / {load_end:.2f} |', flush=True)
         if run.solved:
             solved.append(run)
-    if solved:
-        for label, key in (('episodes', lambda r: len(r.returns)),
-                           ('env steps', lambda r: r.env_steps),
-                           ('wall s', lambda r: r.seconds)):
-            values = [key(r) for r in solved]
-            print(f'{label}: median {statistics.median(values):,.1f}, worst {max(values):,.1f}')
-    print(f'solved {len(solved)} of {len(args.seeds)} seeds')
+    # The summary row of docs/deep_learners.md: median / worst of the seeds that got there.
+    cells = [args.algorithm, args.env, f'{len(solved)} of {len(args.seeds)}']
+    for key in (lambda r: len(r.returns), lambda r: r.env_steps, lambda r: r.seconds):
+        values = [key(r) for r in solved]
+        cells.append(f'{statistics.median(values):,.0f} / {max(values):,.0f}' if values
+                     else '-')
+    print('\n| learner | env | seeds solved | episodes median / worst | env steps median / '
+          'worst | wall s median / worst |\n|---|---|---|---|---|---|')
+    print('| ' + ' | '.join(cells) + ' |')
 
 
 if __name__ == '__main__':
