@@ -65,12 +65,12 @@ class Recipe:
         """The answers (env, episode, step, action) to a state message; [] while it waits."""
         if self.run_id is None or header[0] != self.run_id:
             return []
-        rows = [(int(i), int(e), int(k), obs) for i, e, k, *obs in rows]
-        if any(k > 0 and (i, e, k) not in self.rewards for i, e, k, _ in rows):
-            self.held.append((header, rows))          # rule 2: hold it whole
+        steps = [(int(i), int(e), int(k), obs) for i, e, k, *obs in rows]
+        if any(k > 0 and (i, e, k) not in self.rewards for i, e, k, _ in steps):
+            self.held.append((header, rows))          # rule 2: hold it whole, as it came
             return []
         answers = []
-        for i, e, k, obs in rows:
+        for i, e, k, obs in steps:
             last = self.last.get(i)
             if k > 0:
                 r, term, trunc = self.rewards.pop((i, e, k))

@@ -33,6 +33,12 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     agent.popen.send_signal(signal.SIGKILL)
     agent.wait(10)
     saved, algorithm_state = checkpoints.load(path)
+    # Stats the killed agent sent may still be on their way, or held by the monitor until the
+    # graph names their writer: read the count once it is still and nothing is held.
+    seen = -1
+    while seen != len(monitor.episodes) or monitor.held or monitor.standby:
+        seen = len(monitor.episodes)
+        monitor.spin_until(lambda: False, 1.0)
     seen = len(monitor.training_episodes())
     # Written every EVERY training episodes (by the next 0.2 s housekeeping timer after it).
     assert EVERY <= saved.train_episodes_done <= seen

@@ -85,17 +85,29 @@ def marked_pids(marker: str) -> list[int]:
     return found
 
 
+def _cmdline(pid: int) -> bytes:
+    with open(f'/proc/{pid}/cmdline', 'rb') as f:
+        return f.read()
+
+
+def _parent(pid: int) -> int:
+    with open(f'/proc/{pid}/stat', 'rb') as f:
+        return int(f.read().rsplit(b')', 1)[1].split()[1])
+
+
 def started_pythons(pids: list[int]) -> int | None:
     """How many of ``pids`` are Python programs (the make watcher of rl_runtime.stop_signals,
-    on isolation's command line, aside), or None while one of them has no socket yet: a
-    node has one once its DDS participant exists, after its imports (a signal during its
-    imports ends it with Python's KeyboardInterrupt traceback, before any code of ours)."""
+    forked from the program on isolation's command line, aside), or None while one of them
+    has no socket yet: a node has one once its DDS participant exists, after its imports (a
+    signal during its imports ends it with Python's KeyboardInterrupt traceback, before any
+    code of ours)."""
     count = 0
     for pid in pids:
         try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                cmd = f.read().split(b'\0')
-            if b'python' not in cmd[0] or b'rl_runtime.isolation' in cmd:
+            cmdline = _cmdline(pid)
+            cmd = cmdline.split(b'\0')
+            if b'python' not in cmd[0] or (b'rl_runtime.isolation' in cmd
+                                           and _cmdline(_parent(pid)) == cmdline):
                 continue
             fds = [os.readlink(f'/proc/{pid}/fd/{fd}') for fd in os.listdir(f'/proc/{pid}/fd')]
         except OSError:

@@ -480,6 +480,14 @@ def step_client(launch, monitor, plan: RerunPlan, namespace: str, recording: Rec
         envs = RosVectorEnv(namespace=namespace, timeout=30.0)
         try:
             envs.reset()
+            # The client's action writer has matched the recorder's reader; until the
+            # recorder has matched it too (discovery is asymmetric), its first actions would
+            # miss the bag.
+            if not monitor.spin_until(lambda: recording.matched((ACTION,))
+                                      or bool(launch.failed()), 60):
+                raise RunStartError("the recorder did not match the client's actions within "
+                                    '60 s')
+            launch.check_alive()
             integer = np.issubdtype(envs.single_action_space.dtype, np.integer)
             for actions in plan.client_actions:
                 _, _, terminated, truncated, _ = envs.step(

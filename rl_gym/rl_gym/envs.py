@@ -80,6 +80,7 @@ STATS_WINDOW = 100
 class _OutsideLearner:
     """The learner is the caller's, outside: nothing to decay, no exploration rate known
     (the statistics' epsilon is 0)."""
+    epsilon = None
 
     def end_episodes(self, rows) -> None:
         pass
