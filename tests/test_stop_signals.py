@@ -96,18 +96,19 @@ def _parent(pid: int) -> int:
 
 
 def started_pythons(pids: list[int]) -> int | None:
-    """How many of ``pids`` are Python programs (the make watcher of rl_runtime.stop_signals,
-    forked from the program on isolation's command line, aside), or None while one of them
-    has no socket yet: a node has one once its DDS participant exists, after its imports (a
-    signal during its imports ends it with Python's KeyboardInterrupt traceback, before any
-    code of ours)."""
+    """How many of ``pids`` are Python programs (the make watcher of rl_runtime.stop_signals
+    aside: forked by isolation before it runs the program, it keeps isolation's command line
+    and has the program, a Python process, as its parent; a program isolation runs in its
+    own process has make or a shell), or None while one of them has no socket yet: a node
+    has one once its DDS participant exists, after its imports (a signal during its imports
+    ends it with Python's KeyboardInterrupt traceback, before any code of ours)."""
     count = 0
     for pid in pids:
         try:
-            cmdline = _cmdline(pid)
-            cmd = cmdline.split(b'\0')
+            cmd = _cmdline(pid).split(b'\0')
             if b'python' not in cmd[0] or (b'rl_runtime.isolation' in cmd
-                                           and _cmdline(_parent(pid)) == cmdline):
+                                           and b'python' in _cmdline(_parent(pid)).split(
+                                               b'\0')[0]):
                 continue
             fds = [os.readlink(f'/proc/{pid}/fd/{fd}') for fd in os.listdir(f'/proc/{pid}/fd')]
         except OSError:
