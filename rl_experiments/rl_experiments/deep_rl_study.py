@@ -33,13 +33,14 @@ TARGETS = {'Pendulum-v1': -200.0}
 PRESETS = {
     # The Zoo's DQN cadence: 128 gradient steps every 256 transitions, the target copied
     # once per round (SB3's target_update_interval of 10 env steps), with Double DQN, a
-    # smaller network and the step size annealed to 0 so that the policy settles; the
-    # training return of DQN on CartPole otherwise rises and collapses again.
-    ('dqn', 'CartPole-v1'): (1, 100_000, dict(
+    # smaller network, and the step size annealed to 0 so that the policy settles (the
+    # training return of DQN on CartPole otherwise rises and collapses again); exploration
+    # ends at 0, so the episodes after the annealing are the settled greedy policy's.
+    ('dqn', 'CartPole-v1'): (1, 150_000, dict(
         learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000,
         discount=0.99, target_update_every=128, target_tau=1.0, train_every=256,
-        gradient_steps=128, exploration_steps=8000, epsilon_min=0.01, double_dqn=True,
-        anneal_steps=80_000, hidden_units=64)),
+        gradient_steps=128, exploration_steps=8000, epsilon_min=0.0, double_dqn=True,
+        anneal_steps=100_000, hidden_units=64)),
     ('ppo', 'CartPole-v1'): (8, 200_000, dict(
         n_steps=32, batch_size=256, gae_lambda=0.8, discount=0.98, n_epochs=20,
         learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),

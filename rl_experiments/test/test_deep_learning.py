@@ -1,6 +1,6 @@
-"""The deep learners in one process: PPO learns CartPole-v1 to Gym's reward threshold (the mean
-return of the last 100 training episodes >= 475) with the study's preset; seeded runs repeat
-exactly. (DQN does not reach the threshold within its budget yet: no test claims it.)"""
+"""The deep learners in one process: PPO and DQN learn CartPole-v1 to Gym's reward threshold
+(the mean return of the last 100 training episodes >= 475) with the study's presets; seeded
+runs repeat exactly."""
 import numpy as np
 import pytest
 
@@ -22,6 +22,13 @@ def test_ppo_reaches_the_cartpole_reward_threshold():
     assert run.solved, f'last-100 mean {run.last_mean()} after {run.env_steps} transitions'
     assert np.mean(run.returns[-100:]) >= THRESHOLD
     # The greedy policy it ends with holds the pole as well.
+    assert np.mean(evaluate(run.learner, 'CartPole-v1', 10, seed=1000)) >= THRESHOLD
+
+
+@pytest.mark.learning
+def test_dqn_reaches_the_cartpole_reward_threshold():
+    run = preset_run('dqn', 'CartPole-v1', seed=0)
+    assert run.solved, f'last-100 mean {run.last_mean()} after {run.env_steps} transitions'
     assert np.mean(evaluate(run.learner, 'CartPole-v1', 10, seed=1000)) >= THRESHOLD
 
 
