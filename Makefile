@@ -4,10 +4,10 @@ ROS := scripts/ros_env.sh
 ARGS ?=
 # make demo DEMO=bandit runs the multi-armed bandit demo instead of FrozenLake Q-learning;
 # DEMO=q_network|value_iteration|policy_iteration runs that FrozenLake agent; DEMO=a3c runs an
-# A3C learner and asynchronous workers (rl_bringup.a3c_demo); DEMO=ppo trains PPO on CartPole-v1
-# to its reward threshold (rl_bringup.deep_demo).
+# A3C learner and asynchronous workers (rl_bringup.a3c_demo); DEMO=ppo (DEMO=dqn) trains PPO (DQN)
+# on CartPole-v1 to its reward threshold (rl_bringup.deep_demo).
 DEMO ?= frozenlake
-DEEP_DEMOS := ppo
+DEEP_DEMOS := ppo dqn
 
 .PHONY: setup demo test test-fast test-learning bench bandits info analyze play clean
 
@@ -17,7 +17,8 @@ setup:
 ## demo: train Q-learning on slippery FrozenLake across two node processes, then evaluate it
 ##       (DEMO=q_network|value_iteration|policy_iteration runs that agent instead;
 ##        DEMO=a3c: an A3C learner and 4 asynchronous workers, each with its own env node;
-##        DEMO=ppo: PPO on CartPole-v1 until the last 100 episodes' mean return is >= 475)
+##        DEMO=ppo|dqn: PPO or DQN on CartPole-v1 until the last 100 episodes' mean return
+##        is >= 475)
 demo: setup
 	@$(ROS) python -m $(if $(filter bandit,$(DEMO)),rl_bringup.bandit_demo,$(if $(filter a3c,$(DEMO)),rl_bringup.a3c_demo,$(if $(filter $(DEEP_DEMOS),$(DEMO)),rl_bringup.deep_demo --agent $(DEMO),rl_bringup.demo $(if $(DEMO),--agent $(DEMO))))) $(ARGS)
 
@@ -42,7 +43,8 @@ test: setup
 test-fast: setup
 	@$(ROS) python -m pytest -m "not graph and not learning" $(PARALLEL) $(ARGS)
 
-## test-learning: the deep learners trained to Gymnasium's reward thresholds in one process
+## test-learning: the deep learners trained to Gymnasium's reward thresholds, in one process
+##                and through the nodes
 test-learning: setup
 	@$(ROS) python -m pytest -m learning $(ARGS)
 

@@ -3,8 +3,9 @@ envs with Box observations: a seeded run is the in-process run of the same seeds
 step (every episode's return, and the learner's whole state when training ends: weights,
 optimiser moments, replay buffer, generator), with one env and with 16, and with Box actions
 on continuous_action; an agent refuses an env whose spaces its learner cannot handle; a
-recorded CartPole run is analysed from its bag. In the learning tier: PPO through the nodes
-solves CartPole-v1 (Gymnasium's threshold) with `make demo DEMO=ppo`'s parameters."""
+recorded CartPole run is analysed from its bag; the demos' parameters files are the study's
+presets. In the learning tier: PPO and DQN through the nodes solve CartPole-v1 (Gymnasium's
+threshold) with `make demo DEMO=ppo` and `DEMO=dqn`'s parameters."""
 import subprocess
 import sys
 
@@ -16,6 +17,7 @@ from rl_agent_node.algorithms import ALGORITHMS
 from rl_bag.launch import Recording
 from rl_bringup.deep_demo import default_params_file
 from rl_env_node.envs.gym_env import GymConfig
+from rl_experiments.deep_rl_study import PRESETS
 from rl_experiments.in_process import run_in_process
 from rl_runtime.launching import node_command, node_parameters
 from rl_runtime.run_launch import AGENT_STATUS, RunDescription, start_run
@@ -131,17 +133,30 @@ def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path)
 CARTPOLE_THRESHOLD = 475.0   # Gymnasium's reward_threshold of CartPole-v1
 
 
-@pytest.mark.learning
-def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
+@pytest.mark.parametrize('algorithm', ['ppo', 'dqn'])
+def test_a_demo_params_file_is_the_study_preset(algorithm):
+    """`make demo DEMO=ALGORITHM`'s parameters are deep_rl_study's CartPole preset, so the
+    learning tests below train what the study measured."""
+    n_envs, _, preset = PRESETS[(algorithm, 'CartPole-v1')]
+    params_file = default_params_file(algorithm)
+    agent = node_parameters(params_file, 'agent_node')
+    assert agent['algorithm'] == algorithm
+    assert {name: agent[name] for name in preset} == preset
+    assert node_parameters(params_file, 'env_node')['num_envs'] == n_envs
+
+
+def solves_cartpole_through_the_nodes(harness, tmp_path, algorithm: str) -> None:
     """The demo's parameters file: the agent trains until the mean return of its last 100
     training episodes is >= 475, then acts greedily; the greedy policy holds the pole too,
     and the recorded bag is analysed."""
-    params_file = default_params_file('ppo')
-    recording = Recording(str(tmp_path), name='ppo', namespace='/ppo', ready_dir=str(tmp_path))
-    monitor = run_harness.monitor('/ppo')
-    env, agent = start_run(run_harness.launch, monitor, RunDescription(
-        '/ppo', params_file=params_file, recording=recording))
-    recorder = next(p for p in run_harness.processes if p.name == 'recorder')
+    params_file = default_params_file(algorithm)
+    namespace = f'/{algorithm}'
+    recording = Recording(str(tmp_path), name=algorithm, namespace=namespace,
+                          ready_dir=str(tmp_path))
+    monitor = harness.monitor(namespace)
+    env, agent = start_run(harness.launch, monitor, RunDescription(
+        namespace, params_file=params_file, recording=recording))
+    recorder = next(p for p in harness.processes if p.name == 'recorder')
     budget = node_parameters(params_file, 'agent_node')['train_episodes']
     assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 16, 3000), \
         agent.log()
@@ -157,6 +172,17 @@ def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
     assert np.mean(greedy) >= CARTPOLE_THRESHOLD, greedy
     for proc in (agent, env, recorder):
         assert proc.stop() == 0, proc.log()
-    summary = analyze(tmp_path / 'ppo', tmp_path / 'analysis')
+    summary = analyze(tmp_path / algorithm, tmp_path / 'analysis')
     assert "Reward threshold:     475 (the env spec's); mean return of the last 100 training " \
         "episodes" in summary and '(reached)' in summary
+
+
+@pytest.mark.learning
+def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
+    solves_cartpole_through_the_nodes(run_harness, tmp_path, 'ppo')
+
+
+@pytest.mark.learning
+def test_dqn_through_the_nodes_solves_cartpole(run_harness, tmp_path):
+    """One env, both seeds 0: the study's seed 0, which solves in one process."""
+    solves_cartpole_through_the_nodes(run_harness, tmp_path, 'dqn')

@@ -1,5 +1,5 @@
-"""``make demo DEMO=ppo``: a deep learner trains a Gymnasium env across node processes, to the
-env's reward threshold, then is evaluated greedily.
+"""``make demo DEMO=ppo`` (or ``DEMO=dqn``): a deep learner trains a Gymnasium env across node
+processes, to the env's reward threshold, then is evaluated greedily.
 
 Records the run to a bag under ``bags/`` (the recorder started first), starts ``env_node``
 (``--num-envs`` envs stepped as one batch) and ``agent_node`` as separate OS processes with
@@ -34,7 +34,7 @@ from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
-AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml'}
+AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml', 'dqn': 'dqn_cartpole.yaml'}
 
 
 def default_params_file(agent: str = 'ppo') -> str:
