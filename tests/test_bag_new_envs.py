@@ -5,6 +5,7 @@ from (exact values on the env's model, from its start distribution) or refused, 
 CartPole run played back byte for byte."""
 from __future__ import annotations
 
+import csv
 import os
 import subprocess
 import sys
@@ -205,6 +206,17 @@ def episode_stats(bag) -> list[dict]:
     return rows
 
 
+def terminated_episodes(bag) -> set[tuple[int, int]]:
+    """(env, episode) of every episode whose final reward row says terminated."""
+    ended = set()
+    for message in Bag(str(bag)).messages():
+        if message.topic.endswith('/reward'):
+            batch = codec.decode_reward(bytes(message.data))
+            ended |= {(int(e), int(k)) for e, k, t in zip(batch.env_index, batch.episode_id,
+                                                          batch.terminated) if t}
+    return ended
+
+
 def figure(summary: str, name: str) -> str:
     return next(line for line in summary.splitlines() if line.startswith(name + ':')) \
         .split(':', 1)[1].strip()
@@ -228,6 +240,19 @@ def test_analyze_counts_what_the_bag_holds(bags, tmp_path, env_id):
     assert mean_return == pytest.approx(np.mean([r['return'] for r in stats]), abs=1e-3)
     csv_rows = (tmp_path / 'a' / 'episodes.csv').read_text().splitlines()
     assert len(csv_rows) - 1 == len(stats)
+    # The goal: CliffWalking's and Taxi's only termination (reaching the goal, a drop-off);
+    # CartPole has none (a termination is a fall).
+    success = [row['success'] for row in csv.DictReader(csv_rows)]
+    if env_id == CARTPOLE:
+        assert set(success) == {''}
+        assert figure(summary, 'Success rate').startswith('n/a: CartPole has no goal')
+    else:
+        ended = terminated_episodes(bag)
+        reached = [int((int(r['env_index']), int(r['episode_id'])) in ended) for r in stats]
+        assert success == [str(r) for r in reached]
+        train = [r for r, e in zip(reached, stats) if not e['evaluation']]
+        assert figure(summary, 'Training success') == \
+            f'{np.mean(train):.3f} over all {len(train)} training episodes'
     assert (tmp_path / 'a' / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
 
 

@@ -11,7 +11,7 @@ from matplotlib import colormaps
 from matplotlib.patches import Patch
 
 from rl_agent_node.bandits.bounds import lai_robbins
-from rl_bag.run_data import BANDIT, FROZEN_LAKE, Run, episode_table
+from rl_bag.run_data import BANDIT, SUCCESS_WINDOW, Run, episode_table
 from rl_bag.summary import (BanditEpisode, optimal_window, rolling_mean, sorted_regret, summary,
                             summary_text)
 from rl_core.files import write_csv
@@ -48,7 +48,8 @@ def save(fig, path: str) -> str:
 
 def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
                           threshold: float | None = None):
-    """Episode returns (and, where the env has a goal, the agent's running success rate;
+    """Episode returns (and, where the env has a goal, the running success rate of
+    :func:`rl_bag.run_data.episode_table`;
     where its spec has one, the reward threshold) above episode lengths, by episode."""
     plt = _pyplot()
     fig, (ax, length_axis) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True,
@@ -81,8 +82,8 @@ def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
     more = ([], [])
     if success:
         rate_axis = ax.twinx()
-        rate_axis.plot(x, [r['success_rate'] for r in rows], color='tab:red', lw=1.5,
-                       label='running success rate (agent)')
+        rate_axis.plot(x, [r['running_success_rate'] for r in rows], color='tab:red', lw=1.5,
+                       label=f'success rate, last {SUCCESS_WINDOW} episodes of the mode')
         rate_axis.set_ylabel('success rate')
         rate_axis.set_ylim(-0.02, 1.02)
         more = rate_axis.get_legend_handles_labels()
@@ -286,7 +287,7 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
     else:
         paths['learning_curve'] = save(
             learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve',
-                                  success=stats['kind_env'] == FROZEN_LAKE,
+                                  success=stats['goal'] is not None,
                                   threshold=stats['reward_threshold']),
             os.path.join(out_dir, 'learning_curve.png'))
         if run.q_table is not None and grid_shape(run.q_table, run.description):

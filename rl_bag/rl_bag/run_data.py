@@ -78,6 +78,9 @@ class EnvSteps:
         self.first_steps = 0             # the steps of the first message, at the span's start
         self.failed, self.first_error = 0, ''
         self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # run id -> by env
+        # (env, episode) -> whether it terminated, of every episode whose final row came (not
+        # terminated: truncated). What tells an env's goal from its step limit.
+        self.ends: dict[tuple[int, int], bool] = {}
 
     def add(self, log_time: int, data: bytes) -> None:
         try:
@@ -95,6 +98,8 @@ class EnvSteps:
                                                & (step > last_step[env]))
         last_episode[env[new]], last_step[env[new]] = episode[new], step[new]
         self._last[batch.run_id] = (last_episode, last_step)
+        for i in np.flatnonzero(new & (batch.terminated | batch.truncated)).tolist():
+            self.ends[(int(env[i]), int(episode[i]))] = bool(batch.terminated[i])
         count = int(np.count_nonzero(new))
         if not self.messages:
             self.first_time, self.first_steps = log_time, count
@@ -281,24 +286,89 @@ def node_with(params: dict[str, dict], namespace: str, key: str,
 SUCCESS_WINDOW = 100
 
 
+@dataclass(frozen=True)
+class Goal:
+    """What reaching an env's goal is, as the env's own definition (the "Episode End" of its
+    Gymnasium documentation) states it."""
+    reached: str                 # in words: '... reached the goal'
+    # True: the episode terminates there and nowhere else (every other end is a truncation), so
+    # a terminated episode reached it, told by the final reward row's ``terminated``. False:
+    # the goal is the only reward above 0 (FrozenLake: a hole terminates too, with reward 0).
+    only_termination: bool
+
+
+# Gymnasium's own ids (name without its version); a ``module:`` id is the user's env: no goal
+# we know.
+GOALS = {
+    'FrozenLake': Goal('reached the goal', False),
+    'FrozenLake8x8': Goal('reached the goal', False),
+    'CliffWalking': Goal('reached the goal', True),
+    'Taxi': Goal('dropped the passenger off', True),
+    'MountainCar': Goal('reached the flag', True),
+    'MountainCarContinuous': Goal('reached the flag', True),
+    'Acrobot': Goal('raised the tip to the target height', True),
+}
+NO_GOAL = {
+    'CartPole': 'CartPole has no goal: its episodes end by failing (the pole falls or the cart '
+                'leaves the track) or at the step limit',
+    'Pendulum': 'Pendulum has no goal: it never terminates, its episodes end at the step limit',
+    'Blackjack': 'Blackjack has no goal: every hand ends by a stick or a bust, won, drawn or '
+                 'lost (its return says which)',
+}
+
+
+def env_name(env_id: str) -> str:
+    """``Taxi-v4`` -> ``Taxi``; '' for a user's env (``module:Name-v0``, ``ns/Name-v0``)."""
+    if ':' in env_id or '/' in env_id:
+        return ''
+    name, _, version = env_id.rpartition('-v')
+    return name if name and version.isdigit() else env_id
+
+
+def goal_of(env_id: str) -> Goal | None:
+    return GOALS.get(env_name(env_id))
+
+
+def no_goal_reason(env_id: str) -> str:
+    """Why a run has no success rate: the env's own definition where we know it."""
+    return NO_GOAL.get(env_name(env_id)) or (
+        f'{env_id or "the env"} is not an env whose goal we know (the returns and lengths say '
+        'how it went)')
+
+
+def reached(goal: Goal | None, episode_return: float, terminated: bool | None) -> int | None:
+    """1 if the episode reached the goal, 0 if not; None where the env has no goal, or the
+    bag lacks the episode's final reward row that would tell."""
+    if goal is None:
+        return None
+    if not goal.only_termination:
+        return int(episode_return > 0.0)
+    return None if terminated is None else int(terminated)
+
+
 def episode_table(run: Run) -> list[dict]:
-    """One row per episode, with our own running success rate beside the agent's."""
+    """One row per episode, with our own running success rate (the env's goal: see
+    :data:`GOALS`) beside the agent's."""
+    goal = goal_of(str(run.description.get('env_id', '') or ''))
+    ends = run.env_steps.ends
     window: dict[bool, deque] = {False: deque(maxlen=SUCCESS_WINDOW),
                                  True: deque(maxlen=SUCCESS_WINDOW)}
     start = min((e['log_time'] for e in run.episodes), default=0)
     rows = []
     for index, e in enumerate(run.episodes):
         evaluation = bool(e.get('evaluation', 0.0))
-        success = float(e.get('return', 0.0)) > 0.0
-        window[evaluation].append(success)
+        env, episode = int(e.get('env_index', 0)), int(e.get('episode_id', index))
+        success = reached(goal, float(e.get('return', 0.0)), ends.get((env, episode)))
+        if success is not None:
+            window[evaluation].append(success)
         rows.append({
-            'index': index, 'env_index': int(e.get('env_index', 0)),
-            'episode_id': int(e.get('episode_id', index)),
+            'index': index, 'env_index': env, 'episode_id': episode,
             'mode': 'eval' if evaluation else 'train',
             'return': float(e.get('return', 0.0)), 'length': int(e.get('length', 0)),
-            'success': int(success),
+            'success': success,
             'success_rate': float(e.get('success_rate', float('nan'))),
-            'running_success_rate': float(np.mean(window[evaluation])),
+            'running_success_rate': float(np.mean(window[evaluation])) if window[evaluation]
+            else float('nan'),
             'epsilon': float(e.get('epsilon', float('nan'))),
             'time_s': round((e['log_time'] - start) / 1e9, 6),
         })
@@ -321,8 +391,10 @@ class SuccessRate:
 
 
 def success_rate(rows: list[dict]) -> SuccessRate | None:
-    """Over every row given (None when there is none)."""
-    return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None
+    """Over every row given (None when there is none, or when a row's outcome is unknown)."""
+    if not rows or any(r['success'] is None for r in rows):
+        return None
+    return SuccessRate(sum(r['success'] for r in rows), len(rows))
 
 
 def per_env(episodes: int, envs: int) -> int:

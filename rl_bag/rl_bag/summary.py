@@ -18,8 +18,8 @@ from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.metadata import RUN_RECORD
 from rl_bag.reader import GAP_FACTOR, GAP_SECONDS
 from rl_bag.run_data import (BANDIT, FROZEN_LAKE, REWARD, Run, SUCCESS_WINDOW, detect,
-                             episode_table, fewest, first_started, parameters, pulls_per_arm,
-                             recorder_parameters, success_rate)
+                             episode_table, fewest, first_started, goal_of, no_goal_reason,
+                             parameters, pulls_per_arm, recorder_parameters, success_rate)
 
 SOLVED_WINDOW = 100   # Gymnasium's "solved": the mean return of the last 100 episodes
 
@@ -241,12 +241,13 @@ def bandit_text(s: dict) -> list[str]:
 # ------------------------------------------------------------------------------------------------
 # The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
 #
-# FrozenLake (and any episodic run): the headline is the success rate over the evaluation
-# episodes with its standard error (a planner acts greedily in every episode, so all of its
+# An env with a goal (FrozenLake, CliffWalking, Taxi, ...: :data:`rl_bag.run_data.GOALS`): the
+# headline is the success rate over the evaluation episodes with its standard error (a planner acts greedily in every episode, so all of its
 # episodes count), over the first K each env started (:func:`rl_bag.run_data.first_started`):
 # K is the launcher's when its recorder kept it (``eval_per_env``, as the demo samples), else
-# the most every env of the run has finished. The agent's own running rate over its last
-# episodes follows as a second line.
+# the most every env of the run has finished. On FrozenLake the agent's own running rate over
+# its last episodes follows as a second line (its rule, return > 0, is FrozenLake's goal).
+# An env without a goal: n/a, and why, from the env's definition.
 # Bandits: see :mod:`rl_bag.summary`. Then what every recording has: throughput (env steps,
 # the rows of the reward messages, per second of stepping), silences, lost messages, git commit,
 # seeds, messages per topic.
@@ -283,6 +284,8 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
     envs = sorted({r['env_index'] for r in rows})
     asked = int(recorder_parameters(run).get('eval_per_env', 0) or 0)
     per_env = min(asked, fewest(greedy, envs)) if asked else fewest(greedy, envs)
+    sample = first_started(greedy, per_env, envs) if per_env else []
+    goal = goal_of(kind.env_id) if kind.env != BANDIT else None
     out = {
         'bag': run.path, 'namespace': run.namespace, 'complete': run.complete,
         'recovery': run.recovery, 'notes': list(run.notes),
@@ -290,9 +293,12 @@ def summary(run: Run, rows: list[dict] | None = None) -> dict:
         'episodes': len(rows), 'train_episodes': len(train), 'eval_episodes': len(evaluation),
         'steps': sum(r['length'] for r in rows),
         # The headline: the first per_env evaluation episodes (any, for a planner) of each env.
-        'success': success_rate(first_started(greedy, per_env, envs) if per_env else []),
+        'goal': goal, 'no_goal': '' if goal else no_goal_reason(kind.env_id),
+        'success': success_rate(sample),
         'sample': {'per_env': per_env, 'envs': len(envs), 'asked': asked,
-                   'greedy': len(greedy)},
+                   'greedy': len(greedy),
+                   # episodes of the sample whose end is not in the bag's reward rows
+                   'unknown': sum(r['success'] is None for r in sample) if goal else 0},
         'train_success': success_rate(train),
         'final_success_rate_train': train[-1]['success_rate'] if train else None,
         'final_success_rate_eval': evaluation[-1]['success_rate'] if evaluation else None,
@@ -341,18 +347,23 @@ def _success_text(s: dict) -> list[str]:
                           else f' (the launcher sampled {sample["asked"]} per env; the bag '
                                'has fewer)')
         head = (f'{success.rate:.3f} ± {success.standard_error:.3f} over {which} '
-                f'({success.successes} reached the goal; ± one standard error)')
+                f'({success.successes} {s["goal"].reached}; ± one standard error)')
+    elif sample['unknown']:
+        head = (f'n/a: the bag has no final reward row of {sample["unknown"]} of the '
+                f'{sample["per_env"] * sample["envs"]} {which} sampled (its "terminated" '
+                'tells reaching the goal from the step limit)')
     elif sample['greedy']:
         head = (f'n/a: an env of the {sample["envs"]} finished none of the {sample["greedy"]} '
                 f'{which} (the sample takes the first ones each env started)')
     else:
         head = 'no evaluation episodes in the bag'
     lines = [f'Run kind:             {s["kind"]}',
-             f'Success rate:         {head}',
-             f'Agent\'s running rate: train {_fmt(s["final_success_rate_train"])}, eval '
-             f'{_fmt(s["final_success_rate_eval"])} (its own figure at its last episode of '
-             f'each mode: the rate over its last {SUCCESS_WINDOW} episodes since it last '
-             'changed mode, of either mode)']
+             f'Success rate:         {head}']
+    if s['kind_env'] == FROZEN_LAKE:    # the agent's rule (return > 0) is FrozenLake's goal
+        lines.append(f'Agent\'s running rate: train {_fmt(s["final_success_rate_train"])}, '
+                     f'eval {_fmt(s["final_success_rate_eval"])} (its own figure at its last '
+                     f'episode of each mode: the rate over its last {SUCCESS_WINDOW} episodes '
+                     'since it last changed mode, of either mode)')
     if train is not None and not s['planner']:
         lines.append(f'Training success:     {train.rate:.3f} over all {train.episodes} '
                      'training episodes')
@@ -397,12 +408,11 @@ def summary_text(s: dict) -> str:
     lines += ['Not decoded:          ' + note for note in s['notes']]
     if s['kind_env'] == BANDIT:
         lines += bandit_text(s)
-    elif s['kind_env'] == FROZEN_LAKE:
+    elif s['goal']:
         lines += _success_text(s)
-    else:   # an env without a goal state: its returns and lengths say how it went
+    else:   # an env without a goal: its returns and lengths say how it went
         lines += [f'Run kind:             {s["kind"]}',
-                  'Success rate:         n/a: the env has no goal state we know (see the '
-                  'returns and lengths)']
+                  f'Success rate:         n/a: {s["no_goal"]}']
     lines += [
         f'Episodes:             {s["episodes"]} ({s["train_episodes"]} train, '
         f'{s["eval_episodes"]} eval)',

@@ -203,3 +203,23 @@ def bandit_run(path, theta=(0.2, 0.5, 0.8), horizon=400, episodes=1, arm_values=
     bag.close()
     return truth if begun else {'pulls': pulls, 'final_regret': finals,
                                 'optimal': np.array(flags), 'theta0': starts}
+
+
+def goal_run(path, env_id, ends, reward_rows=True):
+    """A run of ``env_id`` (env 0) whose episodes end as ``ends`` says, in order: (return,
+    length, terminated, evaluation) each; the final reward row of each episode carries its
+    ``terminated`` (else ``truncated``) flag, and is left out with ``reward_rows=False``."""
+    bag = RunBag(path)
+    bag.parameters('agent_node', {'algorithm': 'q_learning', 'seed': 0})
+    bag.publish('description', codec.encode_description({
+        'env_id': env_id, 'observation_space': {'type': 'Discrete', 'n': 500},
+        'action_space': {'type': 'Discrete', 'n': 6}}))
+    for episode, (episode_return, length, terminated, evaluation) in enumerate(ends):
+        if reward_rows:
+            bag.publish('reward', codec.encode_reward(codec.make_reward_batch(
+                0, episode, length, -1.0, terminated, not terminated)))
+        bag.publish('episode_stats', codec.encode_episode_stats([dict(
+            env_index=0, episode_id=episode, length=length, evaluation=evaluation,
+            epsilon=0.0 if evaluation else 0.5, success_rate=0.0,
+            **{'return': episode_return})]))
+    bag.close()

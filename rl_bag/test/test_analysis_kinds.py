@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from bag_fixtures import RunBag, bandit_run, frozen_lake_run
+from bag_fixtures import RunBag, bandit_run, frozen_lake_run, goal_run
 from stream_fixtures import recorded_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
@@ -227,3 +227,61 @@ def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
     passes.clear()
     assert bag_cli.main(['learn', str(tmp_path / 'lake'), '--out', str(tmp_path / 'q.npz')]) == 0
     assert passes == [str(tmp_path / 'lake')]
+
+
+# (return, length, terminated, evaluation): every return below 0, as CliffWalking's always are
+# and Taxi's are after a long drop-off, so `return > 0` would call every episode a failure.
+GOAL_ENDS = [(-60.0, 60, False, False), (-13.0, 13, True, False), (-60.0, 60, False, True),
+             (-15.0, 36, True, True), (-25.0, 25, True, True), (-200.0, 60, False, True)]
+
+
+@pytest.mark.parametrize('env_id,reached', [('CliffWalking-v1', 'reached the goal'),
+                                            ('Taxi-v4', 'dropped the passenger off')])
+def test_the_success_rate_of_an_env_whose_only_termination_is_its_goal(tmp_path, env_id,
+                                                                       reached):
+    goal_run(tmp_path / 'run', env_id, GOAL_ENDS)
+    run = load_run(str(tmp_path / 'run'))
+    rows = episode_table(run)
+    assert [r['success'] for r in rows] == [int(t) for _, _, t, _ in GOAL_ENDS]
+    text = summary_text(summary(run))
+    p, n = 2 / 4, 4
+    assert (f'Success rate:         {p:.3f} ± {math.sqrt(p * (1 - p) / n):.3f} over all 4 '
+            f'evaluation episodes (2 {reached}; ± one standard error)') in text
+    assert 'Training success:     0.500 over all 2 training episodes' in text
+    assert "Agent's running rate" not in text      # the agent's rule is return > 0
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    curve = learning_curve_figure(rows, 'curve')
+    rate_line, = [line for ax in curve.axes for line in ax.get_lines()
+                  if line.get_label().startswith('success rate')]
+    assert rate_line.get_ydata()[-1] == pytest.approx(2 / 4)
+    assert open(paths['learning_curve'], 'rb').read(8) == PNG
+
+
+def test_without_the_final_reward_rows_the_goal_is_unknown_not_missed(tmp_path):
+    goal_run(tmp_path / 'run', 'Taxi-v4', GOAL_ENDS, reward_rows=False)
+    text = summary_text(summary(load_run(str(tmp_path / 'run'))))
+    assert ('Success rate:         n/a: the bag has no final reward row of 4 of the 4 '
+            'evaluation episodes sampled') in text
+    assert 'Training success' not in text
+
+
+@pytest.mark.parametrize('env_id,why', [
+    ('CartPole-v1', 'CartPole has no goal: its episodes end by failing'),
+    ('Pendulum-v1', 'Pendulum has no goal: it never terminates'),
+    ('Blackjack-v1', 'Blackjack has no goal'),
+    ('corridor_env:Corridor-v0', 'corridor_env:Corridor-v0 is not an env whose goal we know')])
+def test_an_env_without_a_goal_says_so_from_its_definition(tmp_path, env_id, why):
+    goal_run(tmp_path / 'run', env_id, GOAL_ENDS)
+    run = load_run(str(tmp_path / 'run'))
+    assert all(r['success'] is None for r in episode_table(run))
+    stats = summary(run)
+    assert f'Success rate:         n/a: {why}' in summary_text(stats)
+    assert stats['goal'] is None        # and so the learning curve draws no success rate
+
+
+def test_goals_are_gymnasiums_own_ids_only():
+    from rl_bag.run_data import env_name, goal_of
+    assert env_name('Taxi-v4') == 'Taxi' and env_name('MountainCarContinuous-v0') == \
+        'MountainCarContinuous'
+    assert goal_of('FrozenLake8x8-v1').reached == 'reached the goal'
+    assert goal_of('my_module:Taxi-v4') is None and goal_of('ns/Taxi-v4') is None
