@@ -35,7 +35,12 @@ def legend_below(ax, handles=None, labels=None) -> None:
     if handles is None:
         handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(handles, labels, loc='upper center', bbox_to_anchor=(0.5, -0.16),
+        # Just under the lowest of the axes' tick labels and x label, as drawn.
+        fig = ax.figure
+        fig.canvas.draw()
+        bottom = ax.get_tightbbox(fig.canvas.get_renderer(), bbox_extra_artists=[]).y0
+        y = ax.transAxes.inverted().transform((0.0, bottom))[1]
+        ax.legend(handles, labels, loc='upper center', bbox_to_anchor=(0.5, y - 0.02),
                   ncol=min(len(handles), 3), fontsize=8, frameon=False)
 
 

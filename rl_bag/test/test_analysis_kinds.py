@@ -19,13 +19,15 @@ PNG = b'\x89PNG\r\n\x1a\n'
 
 
 def legends_clear_of_axes(fig) -> bool:
-    """No legend of the figure overlaps any of its axes (where the data is)."""
+    """No legend of the figure overlaps any of its axes (where the data is), their tick
+    labels, axis labels or titles."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     legends = [a.get_legend() for a in fig.axes if a.get_legend()] + list(fig.legends)
     assert legends, 'the figure has no legend'
-    return not any(legend.get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
-                   for legend in legends for ax in fig.axes)
+    return not any(legend.get_window_extent(renderer).overlaps(
+        ax.get_tightbbox(renderer, bbox_extra_artists=[])) for legend in legends
+        for ax in fig.axes)
 
 
 @pytest.mark.parametrize('algorithm,label', [('q_learning', 'FrozenLake-v1, Q-learning'),
