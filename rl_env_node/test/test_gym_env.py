@@ -164,6 +164,31 @@ def test_the_description_carries_the_spec_and_both_spaces():
     assert 'max_episode_steps' not in cliff['parameters']   # the spec has no limit
 
 
+MOVES = {'LEFT': (0, -1), 'RIGHT': (0, 1), 'UP': (-1, 0), 'DOWN': (1, 0),
+         'WEST': (0, -1), 'EAST': (0, 1), 'NORTH': (-1, 0), 'SOUTH': (1, 0)}
+
+
+@pytest.mark.parametrize('env_id,kwargs,state', [
+    ('FrozenLake-v1', {'is_slippery': False}, 6), ('CliffWalking-v1', {}, 13),
+    ('Taxi-v4', {}, 20 * 12 + 3)])    # Taxi: cell 12 (row 2, column 2), a state of that cell
+def test_a_named_move_of_a_grid_env_goes_where_its_name_says(env_id, kwargs, state):
+    """On the env's own dynamics (its ``P``), from a cell with four open sides."""
+    env = gym_env.GymRows(env_id, 1, kwargs)
+    d = gym_env.describe(gym_env.GymConfig(), env)
+    width = len(d['map'][0])
+    per_cell = d['observation_space']['n'] // (len(d['map']) * width)
+    row, column = divmod(state // per_cell, width)
+    moved = 0
+    for action, name in enumerate(d['action_names']):
+        if name not in MOVES:
+            continue                # Taxi's PICKUP and DROPOFF
+        [(_, next_state, _, _)] = env.unwrapped.P[state][action]
+        assert divmod(next_state // per_cell, width) == (row + MOVES[name][0],
+                                                         column + MOVES[name][1]), name
+        moved += 1
+    assert moved == 4
+
+
 def test_models_of_toy_text_envs_and_none_elsewhere():
     for env_id, n_s in (('CliffWalking-v1', 48), ('Taxi-v4', 500)):
         model = gym_env.model(gym_env.GymRows(env_id, 1))

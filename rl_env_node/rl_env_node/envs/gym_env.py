@@ -347,7 +347,19 @@ def describe(config: GymConfig, env: GymRows) -> dict:
     if grid and env.observation_json['type'] == 'Discrete' and \
             env.observation_json['n'] % (len(grid) * len(grid[0])) == 0:
         out['map'] = grid   # the live view draws it (a state's cell: the contract's rule)
+    names = ACTION_NAMES.get(type(env.unwrapped).__name__)
+    if names and env.action_json == {'type': 'Discrete', 'n': len(names), 'start': 0}:
+        out['action_names'] = list(names)
     return out
+
+
+# The actions of the toy-text grid envs, in their order, as each env's documentation names
+# them (the Q-table figure draws the moves as arrows).
+ACTION_NAMES = {
+    'FrozenLakeEnv': ('LEFT', 'DOWN', 'RIGHT', 'UP'),
+    'CliffWalkingEnv': ('UP', 'RIGHT', 'DOWN', 'LEFT'),
+    'TaxiEnv': ('SOUTH', 'NORTH', 'EAST', 'WEST', 'PICKUP', 'DROPOFF'),
+}
 
 
 def grid_map(base) -> list[str] | None:
