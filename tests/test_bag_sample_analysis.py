@@ -57,3 +57,16 @@ def test_sample_analysis_writes_every_output_and_matches_the_agent(tmp_path):
     assert f'Steps:                {int(sum(r["length"] for r in agent))} ' in summary
     assert 'Lost messages:        none' in summary and 'File state:           complete' \
         in summary
+
+
+def test_the_docs_show_what_analyze_prints_of_the_sample(tmp_path):
+    """docs/recording.md's `bag analyze bags/sample` excerpt, line for line (the bag is
+    committed, so every figure of it is fixed; only the output directory differs)."""
+    text = (SAMPLE.parents[1] / 'docs' / 'recording.md').read_text(encoding='utf-8')
+    command = '$ scripts/ros2 bag analyze bags/sample\n'
+    shown = text[text.index(command) + len(command):].split('```')[0]
+    result = subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'analyze', 'bags/sample',
+                             '-o', str(tmp_path)], capture_output=True, text=True,
+                            timeout=300, cwd=SAMPLE.parents[1])
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.replace(f'{tmp_path}/', 'results/sample/') == shown
