@@ -119,10 +119,13 @@ def grid_shape(q: np.ndarray, description: dict) -> tuple[int, int] | None:
 TERMINAL_CELLS = ('H', 'G')   # holes and the goal: episodes end there, nothing is learned
 
 
-def q_table_figure(q: np.ndarray, description: dict, title: str):
+def q_table_figure(q: np.ndarray, description: dict, title: str,
+                   counts: np.ndarray | None = None):
     """Heatmap of max_a Q(s, a) laid out on the map, the greedy action drawn as an arrow.
     Terminal cells (holes, the goal) are grey, their letter only: their values are never
-    learned (they keep the initial value), so the colour scale spans the other cells."""
+    learned (they keep the initial value), so the colour scale spans the other cells. So are
+    the cells never learned from, where ``counts`` (the agent's ``action_counts``, the
+    Q-table's shape) says so."""
     plt = _pyplot()
     height, width = grid_shape(q, description)
     rows = list(description.get('map') or [])
@@ -130,19 +133,24 @@ def q_table_figure(q: np.ndarray, description: dict, title: str):
         rows = []
     names = list(description.get('action_names') or [])
     cells = [[rows[r][c] if rows else '' for c in range(width)] for r in range(height)]
-    terminal = np.array([[cell in TERMINAL_CELLS for cell in line] for line in cells],
+    grey = np.array([[cell in TERMINAL_CELLS for cell in line] for line in cells],
                         dtype=bool).reshape(height, width)
-    value = np.ma.masked_array(q.max(axis=1).reshape(height, width), mask=terminal)
+    if counts is not None and np.shape(counts) == q.shape:
+        never = (np.asarray(counts).sum(axis=1) == 0).reshape(height, width)
+        if not (grey | never).all():     # (nothing learned yet: a scale over the raw values)
+            grey |= never
+    value = np.ma.masked_array(q.max(axis=1).reshape(height, width), mask=grey)
     cmap = colormaps['viridis'].with_extremes(bad='lightgrey')
     fig, ax = plt.subplots(figsize=(1.0 * width + 2.5, 1.0 * height + 1.5), dpi=100,
                            layout='constrained')
     image = ax.imshow(value, cmap=cmap)
-    fig.colorbar(image, ax=ax, label='max_a Q(s, a) (learned cells)', shrink=0.9)
+    fig.colorbar(image, ax=ax, label='max_a Q(s, a) (learned cells; grey: never learned)',
+                 shrink=0.9)
     norm = image.norm
     for r in range(height):
         for c in range(width):
             s, cell = r * width + c, cells[r][c]
-            if terminal[r, c]:
+            if grey[r, c]:
                 ax.text(c, r, cell, color='black', fontsize=12, fontweight='bold',
                         ha='center', va='center')
                 continue
@@ -298,7 +306,7 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
         if run.q_table is not None and grid_shape(run.q_table, run.description):
             paths['q_table'] = save(
                 q_table_figure(run.q_table, run.description,
-                               f'{name}: Q-table and greedy policy'),
+                               f'{name}: Q-table and greedy policy', run.action_counts),
                 os.path.join(out_dir, 'q_table.png'))
     paths['summary'] = os.path.join(out_dir, 'summary.txt')
     with open(paths['summary'], 'w', encoding='utf-8') as f:

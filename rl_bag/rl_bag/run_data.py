@@ -29,9 +29,10 @@ EPISODE_STATS = contract.TOPIC_EPISODE_STATS
 Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
 REWARD, ACTION = contract.TOPIC_REWARD, contract.TOPIC_ACTION
 REGRET, ARM_VALUES = contract.TOPIC_REGRET, contract.TOPIC_ARM_VALUES
+ACTION_COUNTS = contract.TOPIC_ACTION_COUNTS
 # Topics whose every message is kept for decoding once the run's namespace is known (the
 # actions for a bandit run's pulls per arm).
-_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION)
+_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION, ACTION_COUNTS)
 _REGRET_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret',
                    'cumulative_regret', 'optimal')
 
@@ -57,6 +58,9 @@ class Run:
     env_steps: EnvSteps = field(default_factory=lambda: EnvSteps())
     # The action messages, as recorded.
     actions: list[Message] = field(default_factory=list)
+    # The last action_counts (how often each Q-table entry was learned from; the agent sends
+    # it with each q_table), None when the bag has none.
+    action_counts: np.ndarray | None = None
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(contract.qualified(self.namespace, leaf))
@@ -185,6 +189,7 @@ def load_run(path: str, namespace: str | None = None) -> Run:
         decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) '
                              f'not decoded ({env_steps.first_error})')
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
+    counts = [c for _, c in decoder.each(ACTION_COUNTS, _codec(codec.decode_action_counts))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
     arm_values = [(m.log_time, theta) for m, theta in
@@ -195,7 +200,7 @@ def load_run(path: str, namespace: str | None = None) -> Run:
                topics=bag.topics, recovery=bag.recovery, complete=bag.complete,
                metadata=bag.metadata, regret=_regret_columns(batches),
                arm_values=arm_values, notes=decoder.notes, env_steps=env_steps,
-               actions=bag.of(ns, ACTION)[2])
+               actions=bag.of(ns, ACTION)[2], action_counts=counts[-1] if counts else None)
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:

@@ -212,6 +212,40 @@ def test_the_q_table_figure_greys_terminal_cells_and_scales_over_learned_values(
     save(fig, str(tmp_path / 'q.png'))
 
 
+def test_the_q_table_figure_greys_the_cells_never_learned_from(tmp_path):
+    """CliffWalking, stopped early: the cells it never reached keep the initial 0, above
+    every learned (negative) value; the agent's action_counts say which, and they are grey
+    and out of the colour scale, as the cliff and the goal are."""
+    rows = ['FFFF', 'FFFF', 'SHHG']
+    q = np.zeros((12, 4))
+    counts = np.zeros((12, 4), dtype=np.int64)
+    learned = [8, 4, 5, 0]
+    q[learned] = -np.arange(1, 17).reshape(4, 4)
+    counts[learned] = 3
+    bag = RunBag(tmp_path / 'cliff')
+    bag.publish('description', codec.encode_description({
+        'env_id': 'CliffWalking-v1', 'map': rows,
+        'action_names': ['UP', 'RIGHT', 'DOWN', 'LEFT']}))
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=0, episode_id=0, length=9, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': -9.0})]))
+    bag.publish('q_table', codec.encode_q_table(q))
+    bag.publish('action_counts', codec.encode_action_counts(counts))
+    bag.close()
+    run = load_run(str(tmp_path / 'cliff'))
+    assert (run.action_counts == counts).all()
+    fig = q_table_figure(run.q_table, run.description, 'cliff: Q-table', run.action_counts)
+    image = fig.axes[0].images[0]
+    grey = image.get_array().mask.ravel()
+    assert np.flatnonzero(~grey).tolist() == sorted(learned)
+    assert image.get_clim() == pytest.approx((-13.0, -1.0))     # max_a over the learned rows
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    assert open(paths['q_table'], 'rb').read(8) == PNG
+    # Without counts (a planner's table, an older bag) only the terminal cells are grey.
+    plain = q_table_figure(q, run.description, 'cliff: Q-table').axes[0].images[0]
+    assert np.flatnonzero(plain.get_array().mask.ravel()).tolist() == [9, 10, 11]
+
+
 def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
     """One pass over the bag per command: the bandit summaries take the pulls per arm from the
     same pass as the analysis, ``learn`` its transitions from its own one pass."""
