@@ -175,6 +175,11 @@ def scan(path: str, keep=(), folds=None) -> BagScan:
 # A silence on a topic is a recording gap when longer than both of these.
 GAP_SECONDS = 1.0
 GAP_FACTOR = 20.0
+# Topics of these types mark events (a lifecycle transition, a parameter change, a log line),
+# not a stream: their silences are no gaps (a node's transitions at start-up and at the stop
+# are the whole run apart).
+EVENT_TYPES = ('lifecycle_msgs/msg/TransitionEvent', 'rcl_interfaces/msg/ParameterEvent',
+               'rcl_interfaces/msg/Log')
 
 
 @dataclass

@@ -16,7 +16,7 @@ import numpy as np
 
 from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.metadata import RUN_RECORD
-from rl_bag.reader import GAP_FACTOR, GAP_SECONDS
+from rl_bag.reader import EVENT_TYPES, GAP_FACTOR, GAP_SECONDS
 from rl_bag.run_data import (BANDIT, FROZEN_LAKE, REWARD, Run, SUCCESS_WINDOW, detect,
                              episode_table, fewest, first_started, goal_of, no_goal_reason,
                              parameters, pulls_per_arm, recorder_parameters, success_rate)
@@ -256,7 +256,8 @@ def _recording(run: Run) -> dict:
     reward = run.topic(REWARD)
     info = next((d for n, d in run.metadata if n == RUN_RECORD), {})
     params = parameters(run)
-    silences = {s.topic: s.silences() for s in run.topics.values()}
+    silences = {s.topic: s.silences() for s in run.topics.values()
+                if s.type not in EVENT_TYPES}
     return {
         'step_messages': run.env_steps.messages,
         'env_steps': run.env_steps.steps,

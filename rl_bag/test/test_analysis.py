@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 from bag_fixtures import RunBag, description, episode_stats, float64_multi_array
+from lifecycle_msgs.msg import TransitionEvent
 from rclpy.serialization import serialize_message
 
 from rl_bag.metadata import TopicInfo
@@ -119,6 +120,31 @@ def test_throughput_is_env_steps_per_second_of_stepping_counted_row_by_row(tmp_p
     assert stats['stream_seconds'] == pytest.approx(span)
     assert stats['throughput_steps_per_s'] == pytest.approx((stepped - envs) / span)
     assert f'{(stepped - envs) / span:.1f} env steps/s over' in summary_text(stats)
+
+
+def test_a_silent_stream_is_a_gap_and_a_nodes_lifecycle_events_are_not(tmp_path):
+    """A managed node's transition events come at start-up and at the stop, the whole run
+    apart; the reward stream's 3 s stall is the one gap."""
+    bag = RunBag(tmp_path / 'gaps')
+    event = 'lifecycle_msgs/msg/TransitionEvent'
+    topic = f'{bag.ns}/env_node/transition_event'
+    bag.writer.add_topic(TopicInfo(topic, event), SOURCE.get(event))
+    for k in range(3):
+        bag.writer.write(topic, serialize_message(TransitionEvent()), T0 + k, T0 + k, k + 1)
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=0, episode_id=0, length=3, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': 0.0})]))
+    for step in range(1, 301):
+        if step == 150:
+            bag.t += 3_000_000_000
+        bag.publish('reward', codec.encode_reward(codec.make_reward_batch(
+            0, 0, step, 0.0, False, False)))
+    for k in range(3):
+        bag.writer.write(topic, serialize_message(TransitionEvent()), bag.t + k, bag.t + k,
+                         k + 4)
+    bag.close()
+    stats = summary(load_run(str(tmp_path / 'gaps')))
+    assert [(t, round(g, 3)) for t, _, g in stats['gaps']] == [('/lab/reward', 3.001)]
 
 
 def run_cli(*args):
