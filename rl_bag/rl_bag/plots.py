@@ -87,8 +87,15 @@ def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
     more = ([], [])
     if success:
         rate_axis = ax.twinx()
-        rate_axis.plot(x, [r['running_success_rate'] for r in rows], color='tab:red', lw=1.5,
-                       label=f'success rate, last {SUCCESS_WINDOW} episodes of the mode')
+        rate = np.array([r['running_success_rate'] for r in rows], dtype=np.float64)
+        for mode, colour in ((~evaluation, 'tab:red'), (evaluation, 'darkgreen')):
+            # Each mode's own rate over its own episodes, once its window is full (or holds
+            # all of them): a rate over its first few episodes is mostly noise.
+            start = min(SUCCESS_WINDOW, int(mode.sum())) - 1
+            if start >= 0:
+                rate_axis.plot(x[mode][start:], rate[mode][start:], color=colour, lw=1.5,
+                               label=f'success rate ({"eval" if mode is evaluation else "train"}'
+                                     f'), last {SUCCESS_WINDOW} of its episodes')
         rate_axis.set_ylabel('success rate')
         rate_axis.set_ylim(-0.02, 1.02)
         more = rate_axis.get_legend_handles_labels()

@@ -287,9 +287,13 @@ def test_the_success_rate_of_an_env_whose_only_termination_is_its_goal(tmp_path,
     assert "Agent's running rate" not in text      # the agent's rule is return > 0
     paths, _ = write_report(run, str(tmp_path / 'out'))
     curve = learning_curve_figure(rows, 'curve')
-    rate_line, = [line for ax in curve.axes for line in ax.get_lines()
-                  if line.get_label().startswith('success rate')]
-    assert rate_line.get_ydata()[-1] == pytest.approx(2 / 4)
+    lines = {line.get_label(): line for ax in curve.axes for line in ax.get_lines()
+             if line.get_label().startswith('success rate')}
+    train, evaluation = (lines[f'success rate ({mode}), last 100 of its episodes']
+                         for mode in ('train', 'eval'))
+    # Each mode over its own episodes only: episodes 0-1 train, 2-5 eval.
+    assert train.get_xdata().tolist() == [1] and train.get_ydata().tolist() == [0.5]
+    assert evaluation.get_xdata().tolist() == [5] and evaluation.get_ydata().tolist() == [0.5]
     assert open(paths['learning_curve'], 'rb').read(8) == PNG
 
 
