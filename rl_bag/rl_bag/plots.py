@@ -82,18 +82,21 @@ def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
     if threshold is not None:
         ax.axhline(threshold, color='tab:orange', ls=':', lw=1.5,
                    label=f'reward threshold {threshold:g} (env spec)')
-        ax.set_ylim(min(ax.get_ylim()[0], threshold * 1.05), max(ax.get_ylim()[1],
-                                                                 threshold * 1.05))
+        low, high = ax.get_ylim()
+        margin = 0.05 * (max(high, threshold) - min(low, threshold))   # off the frame
+        ax.set_ylim(min(low, threshold - margin), max(high, threshold + margin))
     more = ([], [])
     if success:
         rate_axis = ax.twinx()
         rate = np.array([r['running_success_rate'] for r in rows], dtype=np.float64)
         for mode, colour in ((~evaluation, 'tab:red'), (evaluation, 'darkgreen')):
             # Each mode's own rate over its own episodes, once its window is full (or holds
-            # all of them): a rate over its first few episodes is mostly noise.
-            start = min(SUCCESS_WINDOW, int(mode.sum())) - 1
-            if start >= 0:
+            # half of them): a rate over its first few episodes is mostly noise.
+            count = int(mode.sum())
+            start = min(SUCCESS_WINDOW, count // 2 + 1) - 1
+            if count:
                 rate_axis.plot(x[mode][start:], rate[mode][start:], color=colour, lw=1.5,
+                               marker='o' if count - start < 20 else None, markersize=3,
                                label=f'success rate ({"eval" if mode is evaluation else "train"}'
                                      f'), last {SUCCESS_WINDOW} of its episodes')
         rate_axis.set_ylabel('success rate')

@@ -291,9 +291,11 @@ def test_the_success_rate_of_an_env_whose_only_termination_is_its_goal(tmp_path,
              if line.get_label().startswith('success rate')}
     train, evaluation = (lines[f'success rate ({mode}), last 100 of its episodes']
                          for mode in ('train', 'eval'))
-    # Each mode over its own episodes only: episodes 0-1 train, 2-5 eval.
+    # Each mode over its own episodes only (episodes 0-1 train, 2-5 eval), from where its
+    # window holds half of them.
     assert train.get_xdata().tolist() == [1] and train.get_ydata().tolist() == [0.5]
-    assert evaluation.get_xdata().tolist() == [5] and evaluation.get_ydata().tolist() == [0.5]
+    assert evaluation.get_xdata().tolist() == [4, 5]
+    assert evaluation.get_ydata().tolist() == pytest.approx([2 / 3, 1 / 2])
     assert open(paths['learning_curve'], 'rb').read(8) == PNG
 
 
