@@ -51,7 +51,8 @@ class AgentCore:
 
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
                  q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
-                 rule=None, evaluate=None, solved_return: float | None = None):
+                 rule=None, evaluate=None, solved_return: float | None = None,
+                 success_by_termination: bool = False):
         if (rule is None) != (evaluate is None):
             raise ValueError('a stopping rule needs evaluate, and evaluate a rule')
         self.algorithm = algorithm
@@ -62,6 +63,9 @@ class AgentCore:
         self.q_table_every = int(q_table_every)
         self.mode = mode
         self.success_threshold = success_threshold
+        # An env whose only termination is its goal (rl_core.goals: CliffWalking, Taxi, ...):
+        # success is a terminated episode, whatever its return; else return > threshold.
+        self.success_by_termination = success_by_termination
         self.successes = np.zeros(0, dtype=bool)   # the last stats_window outcomes
         self.solved_return = solved_return
         self.train_returns = np.zeros(0)   # the last stats_window training episodes' returns
@@ -111,10 +115,15 @@ class AgentCore:
             self.switched_to_eval = True
 
     def finish(self, rows: np.ndarray, episode_ids: np.ndarray, returns: np.ndarray,
-               lengths: np.ndarray, evaluation: np.ndarray) -> np.ndarray:
-        """Episodes that ended, in order; returns their statistics rows."""
+               lengths: np.ndarray, evaluation: np.ndarray,
+               terminated: np.ndarray | None = None) -> np.ndarray:
+        """Episodes that ended, in order (``terminated``: whether each terminated, else it
+        was truncated); returns their statistics rows."""
         m = rows.shape[0]
-        success = returns > self.success_threshold
+        if self.success_by_termination and terminated is not None:
+            success = np.asarray(terminated, dtype=bool)
+        else:
+            success = returns > self.success_threshold
         history = np.concatenate((self.successes, success))
         cumulative = np.zeros(history.shape[0] + 1, dtype=np.int64)
         np.cumsum(history, out=cumulative[1:])
@@ -345,7 +354,7 @@ class StreamServer:
             if ended.any():
                 re = ia[ended]
                 finished = (re, ea[ended], self.episode_return[re], self.episode_length[re],
-                            self.episode_eval[re])
+                            self.episode_eval[re], terminated[ended])
                 self.episode_id[re] = -1
             go_on = ~done
             if whole:

@@ -151,3 +151,20 @@ def test_solved_switches_to_evaluation_once_the_window_mean_reaches_the_target()
     core.set_mode('train')               # training again is the user's word: no new switch
     end(30.0)
     assert not core.evaluating and core.solved_at == 5
+
+
+def test_where_the_goal_is_the_only_termination_a_terminated_episode_is_a_success():
+    """CliffWalking's and Taxi's returns say nothing of the goal (a drop-off after a long
+    search is below 0); their only termination is the goal, a truncation is the step limit."""
+    def running_rates(**core):
+        s = stream(n=1, **core)
+        s.on_state(state([0], 0, 0, [14]))
+        s.on_reward(reward([0], 0, 1, -5.0, term=True))          # reached, return < 0
+        rates = [st[0, 4] for _, st in s.on_state(state([0, 0], [0, 1], [1, 0], [15, 0]))
+                 if st is not None]
+        s.on_reward(reward([0], 1, 1, 3.0, trunc=True))          # the step limit, return > 0
+        rates += [st[0, 4] for _, st in s.on_state(state([0, 0], [1, 2], [1, 0], [5, 0]))
+                  if st is not None]
+        return rates
+    assert running_rates(success_by_termination=True) == [1.0, 0.5]
+    assert running_rates() == [0.0, 0.5]                         # return > 0 (FrozenLake)

@@ -18,8 +18,9 @@ from rl_agent_node.bandits.bounds import lai_robbins
 from rl_bag.metadata import RUN_RECORD
 from rl_bag.reader import EVENT_TYPES, GAP_FACTOR, GAP_SECONDS
 from rl_bag.run_data import (BANDIT, FROZEN_LAKE, REWARD, Run, SUCCESS_WINDOW, detect,
-                             episode_table, fewest, first_started, goal_of, no_goal_reason,
-                             parameters, pulls_per_arm, recorder_parameters, success_rate)
+                             episode_table, fewest, first_started, parameters, pulls_per_arm,
+                             recorder_parameters, success_rate)
+from rl_core.goals import goal_of, no_goal_reason
 
 SOLVED_WINDOW = 100   # Gymnasium's "solved": the mean return of the last 100 episodes
 
@@ -241,7 +242,7 @@ def bandit_text(s: dict) -> list[str]:
 # ------------------------------------------------------------------------------------------------
 # The numbers that sum a run up, and the text of ``summary.txt``, for every kind of run.
 #
-# An env with a goal (FrozenLake, CliffWalking, Taxi, ...: :data:`rl_bag.run_data.GOALS`): the
+# An env with a goal (FrozenLake, CliffWalking, Taxi, ...: :data:`rl_core.goals.GOALS`): the
 # headline is the success rate over the evaluation episodes with its standard error (a planner acts greedily in every episode, so all of its
 # episodes count), over the first K each env started (:func:`rl_bag.run_data.first_started`):
 # K is the launcher's when its recorder kept it (``eval_per_env``, as the demo samples), else

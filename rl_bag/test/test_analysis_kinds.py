@@ -320,10 +320,3 @@ def test_an_env_without_a_goal_says_so_from_its_definition(tmp_path, env_id, why
     assert f'Success rate:         n/a: {why}' in summary_text(stats)
     assert stats['goal'] is None        # and so the learning curve draws no success rate
 
-
-def test_goals_are_gymnasiums_own_ids_only():
-    from rl_bag.run_data import env_name, goal_of
-    assert env_name('Taxi-v4') == 'Taxi' and env_name('MountainCarContinuous-v0') == \
-        'MountainCarContinuous'
-    assert goal_of('FrozenLake8x8-v1').reached == 'reached the goal'
-    assert goal_of('my_module:Taxi-v4') is None and goal_of('ns/Taxi-v4') is None

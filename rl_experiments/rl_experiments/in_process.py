@@ -17,6 +17,7 @@ from rl_agent_node.algorithms import ALGORITHMS, build_algorithm, env_spec
 from rl_agent_node.convergence import make_rule
 from rl_agent_node.finite_horizon import greedy_value
 from rl_core import rollout
+from rl_core.goals import success_by_termination
 from rl_env_node.env_server import EnvServer, default_lanes
 from rl_env_node.envs.registry import ENVIRONMENTS, entry_for
 
@@ -72,7 +73,8 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
         rule, evaluate = make_rule(stop_config, model, env_config.max_episode_steps,
                                    train_episodes)
     core = AgentCore(algo, stats_window, train_episodes, q_table_every, rule=rule,
-                     evaluate=evaluate, solved_return=solved_return)
+                     evaluate=evaluate, solved_return=solved_return,
+                     success_by_termination=success_by_termination(description))
     spec = env_spec(algorithm, description)
     agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID, spec.n_states,
                          spec.observation_size, spec.action_size)

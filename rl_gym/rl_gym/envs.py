@@ -31,6 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rl_agent_node.agent_server import AgentCore
+from rl_core.goals import success_by_termination
 from rl_gym.lockstep_client import LockstepClient
 from rl_gym.ros_link import EnvNodeRestarted, RosEnvError, RosLink
 from rl_msgs_py import contract
@@ -135,6 +136,7 @@ class _Session:
                           f'make a new env for it')
             return
         self.unfit = None
+        self.core.success_by_termination = success_by_termination(description)
         self.observation_json = description['observation_space']
         self.action_json = description['action_space']
         self.client = LockstepClient(description['run_id'], description['num_envs'],
@@ -195,7 +197,8 @@ class _Session:
         if out.ended.any():
             rows = self.core.finish(np.flatnonzero(out.ended), out.ended_episode,
                                     out.ended_return, out.ended_length,
-                                    np.zeros(out.ended_episode.shape[0], dtype=bool))
+                                    np.zeros(out.ended_episode.shape[0], dtype=bool),
+                                    out.terminated[out.ended])
         self.link.publish_episode_stats(rows)
         return out
 
