@@ -7,7 +7,8 @@ from pathlib import Path
 from rclpy.qos import DurabilityPolicy
 
 from rl_bag.launch import Recording
-from rl_msgs_py import contract
+from rl_bag.reader import Bag
+from rl_msgs_py import codec, contract
 from rl_runtime import run_launch
 
 # Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
@@ -106,3 +107,15 @@ def copy_with_metadata(bag_dir, out_dir, change):
         copy.writer.finish()
     shutil.copy(Path(bag_dir) / 'metadata.yaml', out_dir / 'metadata.yaml')
     return out_dir
+
+
+def terminated_episodes(bag) -> set[tuple[int, int]]:
+    """(env, episode) of every episode whose final reward row in the bag says terminated,
+    read with the contract's codec alone."""
+    ended = set()
+    for message in Bag(str(bag)).messages():
+        if message.topic.endswith('/reward'):
+            batch = codec.decode_reward(bytes(message.data))
+            ended |= {(int(e), int(k)) for e, k, t in zip(batch.env_index, batch.episode_id,
+                                                          batch.terminated) if t}
+    return ended

@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 import rclpy
+from bag_helpers import terminated_episodes
 from ros_harness import DomainLease, keep_on_this_machine
 from std_msgs.msg import Float64MultiArray, Int64MultiArray
 from test_bag_player import Listener
@@ -204,17 +205,6 @@ def episode_stats(bag) -> list[dict]:
         if message.topic.endswith('/episode_stats'):
             rows += codec.decode_episode_stats(bytes(message.data))
     return rows
-
-
-def terminated_episodes(bag) -> set[tuple[int, int]]:
-    """(env, episode) of every episode whose final reward row says terminated."""
-    ended = set()
-    for message in Bag(str(bag)).messages():
-        if message.topic.endswith('/reward'):
-            batch = codec.decode_reward(bytes(message.data))
-            ended |= {(int(e), int(k)) for e, k, t in zip(batch.env_index, batch.episode_id,
-                                                          batch.terminated) if t}
-    return ended
 
 
 def figure(summary: str, name: str) -> str:

@@ -1,6 +1,7 @@
 """Gymnasium envs through the generic path of the env node, with our own agent node: tabular
 Q-learning on CliffWalking and Taxi learns a policy within 1% of the optimum (exact values on
 the env's latched model), and a tabular agent refuses a Box observation naming it."""
+import csv
 import subprocess
 import sys
 from pathlib import Path
@@ -10,7 +11,7 @@ import pytest
 import rclpy
 from std_msgs.msg import Int64MultiArray
 
-from bag_helpers import run_training
+from bag_helpers import run_training, terminated_episodes
 from rl_agent_node.planning import evaluate_policy, greedy, planning_problem
 from rl_env_node.env_node import EnvNode
 from rl_env_node.envs import gym_env
@@ -121,8 +122,9 @@ def test_a_box_action_env_steps_continuous_actions_and_refuses_integer_ones(pend
     node.publish_diagnostics()                             # names the topic to use
 
 
-def test_a_cliff_walking_run_is_recorded_and_analysed_without_a_success_rate(run_harness,
-                                                                             tmp_path):
+def test_a_cliff_walking_run_is_recorded_and_analysed_with_its_goal(run_harness, tmp_path):
+    """CliffWalking's only termination is its goal: the analysis and the agent count the
+    terminated episodes (every return is below 0)."""
     bag = tmp_path / 'cliff'
     recorder, env, agent, monitor = run_training(
         run_harness, bag, episodes=40,
@@ -137,7 +139,18 @@ def test_a_cliff_walking_run_is_recorded_and_analysed_without_a_success_rate(run
                              str(out)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     summary = (out / 'summary.txt').read_text()
-    assert 'CliffWalking-v1' in summary and 'Success rate:         n/a' in summary
+    assert 'Run kind:             CliffWalking-v1' in summary
     assert (out / 'learning_curve.png').read_bytes()[:4] == b'\x89PNG'
-    rows = (out / 'episodes.csv').read_text().splitlines()
-    assert len(rows) - 1 >= 45
+    rows = list(csv.DictReader((out / 'episodes.csv').open()))
+    assert len(rows) >= 45
+    ended = terminated_episodes(bag)
+    reached = [int((int(r['env_index']), int(r['episode_id'])) in ended) for r in rows]
+    assert [int(r['success']) for r in rows] == reached
+    evaluation = [k for k, r in zip(reached, rows) if r['mode'] == 'eval']
+    p = np.mean(evaluation)
+    assert (f'Success rate:         {p:.3f} ± {np.sqrt(p * (1 - p) / len(evaluation)):.3f} '
+            f'over all {len(evaluation)} evaluation episodes ({sum(evaluation)} reached the '
+            'goal') in summary
+    # The agent's own running rate counts the same: its last evaluation row, over the
+    # evaluation episodes so far (fewer than its window of 100).
+    assert float(rows[-1]['success_rate']) == pytest.approx(p)
