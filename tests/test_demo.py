@@ -69,14 +69,26 @@ def readme_excerpt() -> list[str]:
     return [line for line in block.splitlines() if line.strip()]
 
 
+def recording_doc_excerpt() -> list[str]:
+    """The lines of docs/recording.md's `make demo ARGS='--bag demo_doc'` excerpt that any
+    seeded run prints: not those naming its bag, the elided ones, nor the two timed runs (the
+    training steps counted when the first evaluation episode arrives vary with delivery)."""
+    text = open(os.path.join(ROOT, 'docs', 'recording.md'), encoding='utf-8').read()
+    command = "$ make demo ARGS='--bag demo_doc'\n"
+    block = text[text.index(command) + len(command):].split('\n$ ')[0]
+    return [line for line in block.splitlines() if line.strip() and 'demo_doc' not in line
+            and '...' not in line
+            and not line.startswith(('  in one process', '  through the nodes'))]
+
+
 def without_timings(line: str) -> str:
     return re.sub(r'\d+(\.\d+)? (steps/s|s\b)', r'T \2', line)
 
 
 def test_a_seeded_demo_is_the_same_run_every_time_and_the_readme_shows_it(ros_domain, tmp_path):
     """Training stops on episodes, not on time: two runs of `make demo`'s settings stop at the
-    same episode with the same Q-table and evaluate the same episodes, and the README's excerpt
-    is what such a run prints (its timings aside)."""
+    same episode with the same Q-table and evaluate the same episodes, and the excerpts of the
+    README and of docs/recording.md are what such a run prints (its timings aside)."""
     runs, outputs = [], []
     for i, recording in enumerate((['--bag', str(tmp_path / 'bag')], ['--no-record'])):
         proc = demo(ros_domain, '--namespace', f'/demo_same_{os.getpid()}_{i}', *recording,
@@ -89,6 +101,8 @@ def test_a_seeded_demo_is_the_same_run_every_time_and_the_readme_shows_it(ros_do
     printed = {without_timings(line) for line in outputs[0].splitlines()}
     stale = [line for line in readme_excerpt() if without_timings(line) not in printed]
     assert not stale, f'README lines the demo no longer prints: {stale}\n{outputs[0]}'
+    stale = [line for line in recording_doc_excerpt() if without_timings(line) not in printed]
+    assert not stale, f'docs/recording.md lines the demo no longer prints: {stale}'
 
 
 @pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
