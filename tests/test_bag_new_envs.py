@@ -236,6 +236,8 @@ def test_analyze_counts_what_the_bag_holds(bags, tmp_path, env_id):
     if env_id == CARTPOLE:
         assert set(success) == {''}
         assert figure(summary, 'Success rate').startswith('n/a: CartPole has no goal')
+        # The client's own statistics say none either (not return > 0: always true here).
+        assert all(np.isnan(r['success_rate']) for r in stats)
     else:
         ended = terminated_episodes(bag)
         reached = [int((int(r['env_index']), int(r['episode_id'])) in ended) for r in stats]

@@ -31,7 +31,7 @@ from rl_agent_node.run_binding import Follow, Graph, Refusal, RunBinding
 from rl_core.checkpoint import CheckpointError, SaveFailures
 from rl_core.checkpoint_config import CheckpointConfig
 from rl_core.config import ConfigError, param
-from rl_core.goals import success_by_termination
+from rl_core.goals import success_rule
 from rl_msgs_py import codec, contract, model_codec, view_codec
 from rl_runtime import hot_path
 from rl_runtime.hot_path import (create_hot_subscription, graph_participants,
@@ -585,7 +585,7 @@ class AgentNode(ManagedNode):
                          self.config.q_table_every, self.config.mode, rule=rule,
                          evaluate=evaluate, solved_return=self.config.solved_return
                          if self.config.train_until_solved else None,
-                         success_by_termination=success_by_termination(description))
+                         success_rule=success_rule(description))
         if self.start_state is not None:
             path, state, algo_state = self.start_state
             try:

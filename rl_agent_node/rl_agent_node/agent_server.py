@@ -27,6 +27,7 @@ from collections import deque
 import numpy as np
 
 from rl_core.batches import ActionBatch, RewardBatch, StateBatch, Transitions
+from rl_core.goals import SUCCESS_NONE, SUCCESS_RETURN, SUCCESS_TERMINATED
 
 EVALUATION_MODES = ('train', 'eval')
 # States held while their rewards are missing; beyond this the oldest is dropped (counted).
@@ -52,7 +53,7 @@ class AgentCore:
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
                  q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
                  rule=None, evaluate=None, solved_return: float | None = None,
-                 success_by_termination: bool = False):
+                 success_rule: str = SUCCESS_RETURN):
         if (rule is None) != (evaluate is None):
             raise ValueError('a stopping rule needs evaluate, and evaluate a rule')
         self.algorithm = algorithm
@@ -63,9 +64,10 @@ class AgentCore:
         self.q_table_every = int(q_table_every)
         self.mode = mode
         self.success_threshold = success_threshold
-        # An env whose only termination is its goal (rl_core.goals: CliffWalking, Taxi, ...):
-        # success is a terminated episode, whatever its return; else return > threshold.
-        self.success_by_termination = success_by_termination
+        # rl_core.goals.success_rule: an env whose only termination is its goal (CliffWalking,
+        # Taxi, ...): a terminated episode, whatever its return; an env without a goal
+        # (CartPole, ...): no rate (NaN); else return > threshold.
+        self.success_rule = success_rule
         self.successes = np.zeros(0, dtype=bool)   # the last stats_window outcomes
         self.solved_return = solved_return
         self.train_returns = np.zeros(0)   # the last stats_window training episodes' returns
@@ -120,17 +122,20 @@ class AgentCore:
         """Episodes that ended, in order (``terminated``: whether each terminated, else it
         was truncated); returns their statistics rows."""
         m = rows.shape[0]
-        if self.success_by_termination and terminated is not None:
-            success = np.asarray(terminated, dtype=bool)
+        if self.success_rule == SUCCESS_NONE:
+            rate = np.full(m, np.nan)
         else:
-            success = returns > self.success_threshold
-        history = np.concatenate((self.successes, success))
-        cumulative = np.zeros(history.shape[0] + 1, dtype=np.int64)
-        np.cumsum(history, out=cumulative[1:])
-        end = np.arange(self.successes.shape[0] + 1, history.shape[0] + 1)
-        begin = np.maximum(end - self.stats_window, 0)
-        rate = (cumulative.take(end) - cumulative.take(begin)) / (end - begin)
-        self.successes = history[-self.stats_window:]
+            if self.success_rule == SUCCESS_TERMINATED and terminated is not None:
+                success = np.asarray(terminated, dtype=bool)
+            else:
+                success = returns > self.success_threshold
+            history = np.concatenate((self.successes, success))
+            cumulative = np.zeros(history.shape[0] + 1, dtype=np.int64)
+            np.cumsum(history, out=cumulative[1:])
+            end = np.arange(self.successes.shape[0] + 1, history.shape[0] + 1)
+            begin = np.maximum(end - self.stats_window, 0)
+            rate = (cumulative.take(end) - cumulative.take(begin)) / (end - begin)
+            self.successes = history[-self.stats_window:]
         self.episodes_done += m
         n_train = m - int(np.count_nonzero(evaluation))
         before = self.train_episodes_done

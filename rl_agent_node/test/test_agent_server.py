@@ -5,6 +5,7 @@ import numpy as np
 from rl_agent_node.agent_server import AgentCore, StreamServer
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_core.batches import make_reward_batch, make_state_batch
+from rl_core.goals import SUCCESS_NONE, SUCCESS_TERMINATED
 
 RUN = 5
 
@@ -166,5 +167,6 @@ def test_where_the_goal_is_the_only_termination_a_terminated_episode_is_a_succes
         rates += [st[0, 4] for _, st in s.on_state(state([0, 0], [1, 2], [1, 0], [5, 0]))
                   if st is not None]
         return rates
-    assert running_rates(success_by_termination=True) == [1.0, 0.5]
+    assert running_rates(success_rule=SUCCESS_TERMINATED) == [1.0, 0.5]
     assert running_rates() == [0.0, 0.5]                         # return > 0 (FrozenLake)
+    assert np.isnan(running_rates(success_rule=SUCCESS_NONE)).all()   # CartPole: no goal

@@ -66,8 +66,17 @@ def reached(goal: Goal | None, episode_return: float, terminated: bool | None) -
     return None if terminated is None else int(terminated)
 
 
-def success_by_termination(description: dict) -> bool:
-    """Whether the run's env (its description's ``env_id``) reaches its goal exactly when an
-    episode terminates, so that an agent counts a terminated episode as a success."""
-    goal = goal_of(str(description.get('env_id', '') or ''))
-    return goal is not None and goal.only_termination
+
+# How an agent tells a success (rl_agent_node.agent_server.AgentCore):
+SUCCESS_TERMINATED = 'terminated'   # the goal is the env's only termination
+SUCCESS_RETURN = 'return'           # return > 0: FrozenLake's goal, and any env we do not know
+SUCCESS_NONE = 'none'               # the env has no goal: no success rate (NaN)
+
+
+def success_rule(description: dict) -> str:
+    """The agent's success rule for the run's env (its description's ``env_id``)."""
+    env_id = str(description.get('env_id', '') or '')
+    goal = goal_of(env_id)
+    if goal is not None:
+        return SUCCESS_TERMINATED if goal.only_termination else SUCCESS_RETURN
+    return SUCCESS_NONE if env_name(env_id) in NO_GOAL else SUCCESS_RETURN

@@ -1,5 +1,6 @@
 """Which envs have a goal: Gymnasium's own ids, named as their docs name them."""
-from rl_core.goals import env_name, goal_of, no_goal_reason, success_by_termination
+from rl_core.goals import (SUCCESS_NONE, SUCCESS_RETURN, SUCCESS_TERMINATED, env_name, goal_of,
+                           no_goal_reason, success_rule)
 
 
 def test_goals_are_gymnasiums_own_ids_only():
@@ -11,8 +12,9 @@ def test_goals_are_gymnasiums_own_ids_only():
 
 
 def test_an_agent_counts_terminations_only_where_the_goal_is_the_only_one():
-    assert success_by_termination({'env_id': 'Taxi-v4'})
-    assert success_by_termination({'env_id': 'CliffWalking-v1'})
-    assert not success_by_termination({'env_id': 'FrozenLake-v1'})   # holes terminate too
-    assert not success_by_termination({'env_id': 'CartPole-v1'})     # a fall terminates
-    assert not success_by_termination({})
+    rule = success_rule
+    assert rule({'env_id': 'Taxi-v4'}) == rule({'env_id': 'CliffWalking-v1'}) == \
+        SUCCESS_TERMINATED
+    assert rule({'env_id': 'FrozenLake-v1'}) == SUCCESS_RETURN     # holes terminate too
+    assert rule({'env_id': 'corridor_env:Corridor-v0'}) == rule({}) == SUCCESS_RETURN
+    assert rule({'env_id': 'CartPole-v1'}) == SUCCESS_NONE          # a fall terminates

@@ -17,7 +17,7 @@ from rl_agent_node.algorithms import ALGORITHMS, build_algorithm, env_spec
 from rl_agent_node.convergence import make_rule
 from rl_agent_node.finite_horizon import greedy_value
 from rl_core import rollout
-from rl_core.goals import success_by_termination
+from rl_core.goals import success_rule
 from rl_env_node.env_server import EnvServer, default_lanes
 from rl_env_node.envs.registry import ENVIRONMENTS, entry_for
 
@@ -74,7 +74,7 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
                                    train_episodes)
     core = AgentCore(algo, stats_window, train_episodes, q_table_every, rule=rule,
                      evaluate=evaluate, solved_return=solved_return,
-                     success_by_termination=success_by_termination(description))
+                     success_rule=success_rule(description))
     spec = env_spec(algorithm, description)
     agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID, spec.n_states,
                          spec.observation_size, spec.action_size)

@@ -31,7 +31,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rl_agent_node.agent_server import AgentCore
-from rl_core.goals import success_by_termination
+from rl_core.goals import success_rule
 from rl_gym.lockstep_client import LockstepClient
 from rl_gym.ros_link import EnvNodeRestarted, RosEnvError, RosLink
 from rl_msgs_py import contract
@@ -136,7 +136,7 @@ class _Session:
                           f'make a new env for it')
             return
         self.unfit = None
-        self.core.success_by_termination = success_by_termination(description)
+        self.core.success_rule = success_rule(description)
         self.observation_json = description['observation_space']
         self.action_json = description['action_space']
         self.client = LockstepClient(description['run_id'], description['num_envs'],
