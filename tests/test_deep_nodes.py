@@ -122,7 +122,9 @@ def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path)
     for proc in (agent, env, recorder):
         assert proc.stop() == 0, proc.log()
     summary = analyze(tmp_path / 'cartpole', tmp_path / 'analysis')
-    assert 'CartPole-v1' in summary and 'no goal state' in summary
+    assert 'CartPole-v1' in summary
+    assert 'Success rate:         n/a: CartPole has no goal: its episodes end by failing' \
+        in summary
     assert "Reward threshold:     475 (the env spec's); mean return of the last " in summary
     rows = (tmp_path / 'analysis' / 'episodes.csv').read_text().splitlines()
     assert len(rows) - 1 >= 34      # a header, then every episode ended before the stop
