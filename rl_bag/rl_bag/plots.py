@@ -11,7 +11,7 @@ from matplotlib import colormaps
 from matplotlib.patches import Patch
 
 from rl_agent_node.bandits.bounds import lai_robbins
-from rl_bag.run_data import BANDIT, FROZEN_LAKE, Run, episode_table
+from rl_bag.run_data import BANDIT, SUCCESS_WINDOW, Run, episode_table
 from rl_bag.summary import (BanditEpisode, optimal_window, rolling_mean, sorted_regret, summary,
                             summary_text)
 from rl_core.files import write_csv
@@ -35,7 +35,12 @@ def legend_below(ax, handles=None, labels=None) -> None:
     if handles is None:
         handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(handles, labels, loc='upper center', bbox_to_anchor=(0.5, -0.16),
+        # Just under the lowest of the axes' tick labels and x label, as drawn.
+        fig = ax.figure
+        fig.canvas.draw()
+        bottom = ax.get_tightbbox(fig.canvas.get_renderer(), bbox_extra_artists=[]).y0
+        y = ax.transAxes.inverted().transform((0.0, bottom))[1]
+        ax.legend(handles, labels, loc='upper center', bbox_to_anchor=(0.5, y - 0.02),
                   ncol=min(len(handles), 3), fontsize=8, frameon=False)
 
 
@@ -48,7 +53,8 @@ def save(fig, path: str) -> str:
 
 def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
                           threshold: float | None = None):
-    """Episode returns (and, where the env has a goal, the agent's running success rate;
+    """Episode returns (and, where the env has a goal, the running success rate of
+    :func:`rl_bag.run_data.episode_table`;
     where its spec has one, the reward threshold) above episode lengths, by episode."""
     plt = _pyplot()
     fig, (ax, length_axis) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=100, sharex=True,
@@ -76,13 +82,23 @@ def learning_curve_figure(rows: list[dict], title: str, success: bool = True,
     if threshold is not None:
         ax.axhline(threshold, color='tab:orange', ls=':', lw=1.5,
                    label=f'reward threshold {threshold:g} (env spec)')
-        ax.set_ylim(min(ax.get_ylim()[0], threshold * 1.05), max(ax.get_ylim()[1],
-                                                                 threshold * 1.05))
+        low, high = ax.get_ylim()
+        margin = 0.05 * (max(high, threshold) - min(low, threshold))   # off the frame
+        ax.set_ylim(min(low, threshold - margin), max(high, threshold + margin))
     more = ([], [])
     if success:
         rate_axis = ax.twinx()
-        rate_axis.plot(x, [r['success_rate'] for r in rows], color='tab:red', lw=1.5,
-                       label='running success rate (agent)')
+        rate = np.array([r['running_success_rate'] for r in rows], dtype=np.float64)
+        for mode, colour in ((~evaluation, 'tab:red'), (evaluation, 'darkgreen')):
+            # Each mode's own rate over its own episodes, once its window is full (or holds
+            # half of them): a rate over its first few episodes is mostly noise.
+            count = int(mode.sum())
+            start = min(SUCCESS_WINDOW, count // 2 + 1) - 1
+            if count:
+                rate_axis.plot(x[mode][start:], rate[mode][start:], color=colour, lw=1.5,
+                               marker='o' if count - start < 20 else None, markersize=3,
+                               label=f'success rate ({"eval" if mode is evaluation else "train"}'
+                                     f'), last {SUCCESS_WINDOW} of its episodes')
         rate_axis.set_ylabel('success rate')
         rate_axis.set_ylim(-0.02, 1.02)
         more = rate_axis.get_legend_handles_labels()
@@ -113,10 +129,13 @@ def grid_shape(q: np.ndarray, description: dict) -> tuple[int, int] | None:
 TERMINAL_CELLS = ('H', 'G')   # holes and the goal: episodes end there, nothing is learned
 
 
-def q_table_figure(q: np.ndarray, description: dict, title: str):
+def q_table_figure(q: np.ndarray, description: dict, title: str,
+                   counts: np.ndarray | None = None):
     """Heatmap of max_a Q(s, a) laid out on the map, the greedy action drawn as an arrow.
     Terminal cells (holes, the goal) are grey, their letter only: their values are never
-    learned (they keep the initial value), so the colour scale spans the other cells."""
+    learned (they keep the initial value), so the colour scale spans the other cells. So are
+    the cells never learned from, where ``counts`` (the agent's ``action_counts``, the
+    Q-table's shape) says so."""
     plt = _pyplot()
     height, width = grid_shape(q, description)
     rows = list(description.get('map') or [])
@@ -124,19 +143,24 @@ def q_table_figure(q: np.ndarray, description: dict, title: str):
         rows = []
     names = list(description.get('action_names') or [])
     cells = [[rows[r][c] if rows else '' for c in range(width)] for r in range(height)]
-    terminal = np.array([[cell in TERMINAL_CELLS for cell in line] for line in cells],
+    grey = np.array([[cell in TERMINAL_CELLS for cell in line] for line in cells],
                         dtype=bool).reshape(height, width)
-    value = np.ma.masked_array(q.max(axis=1).reshape(height, width), mask=terminal)
+    if counts is not None and np.shape(counts) == q.shape:
+        never = (np.asarray(counts).sum(axis=1) == 0).reshape(height, width)
+        if not (grey | never).all():     # (nothing learned yet: a scale over the raw values)
+            grey |= never
+    value = np.ma.masked_array(q.max(axis=1).reshape(height, width), mask=grey)
     cmap = colormaps['viridis'].with_extremes(bad='lightgrey')
     fig, ax = plt.subplots(figsize=(1.0 * width + 2.5, 1.0 * height + 1.5), dpi=100,
                            layout='constrained')
     image = ax.imshow(value, cmap=cmap)
-    fig.colorbar(image, ax=ax, label='max_a Q(s, a) (learned cells)', shrink=0.9)
+    fig.colorbar(image, ax=ax, label='max_a Q(s, a) (learned cells; grey: never learned)',
+                 shrink=0.9)
     norm = image.norm
     for r in range(height):
         for c in range(width):
             s, cell = r * width + c, cells[r][c]
-            if terminal[r, c]:
+            if grey[r, c]:
                 ax.text(c, r, cell, color='black', fontsize=12, fontweight='bold',
                         ha='center', va='center')
                 continue
@@ -286,13 +310,13 @@ def write_report(run: Run, out_dir: str) -> tuple[dict[str, str], dict]:
     else:
         paths['learning_curve'] = save(
             learning_curve_figure(rows, f'{name}: {stats["kind"]} learning curve',
-                                  success=stats['kind_env'] == FROZEN_LAKE,
+                                  success=stats['goal'] is not None,
                                   threshold=stats['reward_threshold']),
             os.path.join(out_dir, 'learning_curve.png'))
         if run.q_table is not None and grid_shape(run.q_table, run.description):
             paths['q_table'] = save(
                 q_table_figure(run.q_table, run.description,
-                               f'{name}: Q-table and greedy policy'),
+                               f'{name}: Q-table and greedy policy', run.action_counts),
                 os.path.join(out_dir, 'q_table.png'))
     paths['summary'] = os.path.join(out_dir, 'summary.txt')
     with open(paths['summary'], 'w', encoding='utf-8') as f:

@@ -21,6 +21,7 @@ import numpy as np
 
 from rl_bag.metadata import PARAMETERS_RECORD, RUN_RECORD
 from rl_bag.reader import BagError, BagScan, Message, TopicStats, leaf_of, scan
+from rl_core.goals import goal_of, reached
 from rl_msgs_py import codec, contract
 from rl_runtime.serialized import DecodeError, decode, decode_description
 
@@ -29,9 +30,10 @@ EPISODE_STATS = contract.TOPIC_EPISODE_STATS
 Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
 REWARD, ACTION = contract.TOPIC_REWARD, contract.TOPIC_ACTION
 REGRET, ARM_VALUES = contract.TOPIC_REGRET, contract.TOPIC_ARM_VALUES
+ACTION_COUNTS = contract.TOPIC_ACTION_COUNTS
 # Topics whose every message is kept for decoding once the run's namespace is known (the
 # actions for a bandit run's pulls per arm).
-_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION)
+_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION, ACTION_COUNTS)
 _REGRET_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret',
                    'cumulative_regret', 'optimal')
 
@@ -57,6 +59,9 @@ class Run:
     env_steps: EnvSteps = field(default_factory=lambda: EnvSteps())
     # The action messages, as recorded.
     actions: list[Message] = field(default_factory=list)
+    # The last action_counts (how often each Q-table entry was learned from; the agent sends
+    # it with each q_table), None when the bag has none.
+    action_counts: np.ndarray | None = None
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(contract.qualified(self.namespace, leaf))
@@ -78,6 +83,9 @@ class EnvSteps:
         self.first_steps = 0             # the steps of the first message, at the span's start
         self.failed, self.first_error = 0, ''
         self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}   # run id -> by env
+        # (env, episode) -> whether it terminated, of every episode whose final row came (not
+        # terminated: truncated). What tells an env's goal from its step limit.
+        self.ends: dict[tuple[int, int], bool] = {}
 
     def add(self, log_time: int, data: bytes) -> None:
         try:
@@ -95,6 +103,8 @@ class EnvSteps:
                                                & (step > last_step[env]))
         last_episode[env[new]], last_step[env[new]] = episode[new], step[new]
         self._last[batch.run_id] = (last_episode, last_step)
+        for i in np.flatnonzero(new & (batch.terminated | batch.truncated)).tolist():
+            self.ends[(int(env[i]), int(episode[i]))] = bool(batch.terminated[i])
         count = int(np.count_nonzero(new))
         if not self.messages:
             self.first_time, self.first_steps = log_time, count
@@ -180,6 +190,7 @@ def load_run(path: str, namespace: str | None = None) -> Run:
         decoder.notes.append(f'{contract.qualified(ns, REWARD)}: {env_steps.failed} message(s) '
                              f'not decoded ({env_steps.first_error})')
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
+    counts = [c for _, c in decoder.each(ACTION_COUNTS, _codec(codec.decode_action_counts))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
     arm_values = [(m.log_time, theta) for m, theta in
@@ -190,7 +201,7 @@ def load_run(path: str, namespace: str | None = None) -> Run:
                topics=bag.topics, recovery=bag.recovery, complete=bag.complete,
                metadata=bag.metadata, regret=_regret_columns(batches),
                arm_values=arm_values, notes=decoder.notes, env_steps=env_steps,
-               actions=bag.of(ns, ACTION)[2])
+               actions=bag.of(ns, ACTION)[2], action_counts=counts[-1] if counts else None)
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:
@@ -282,23 +293,28 @@ SUCCESS_WINDOW = 100
 
 
 def episode_table(run: Run) -> list[dict]:
-    """One row per episode, with our own running success rate beside the agent's."""
+    """One row per episode, with our own running success rate (the env's goal: see
+    :data:`rl_core.goals.GOALS`) beside the agent's."""
+    goal = goal_of(str(run.description.get('env_id', '') or ''))
+    ends = run.env_steps.ends
     window: dict[bool, deque] = {False: deque(maxlen=SUCCESS_WINDOW),
                                  True: deque(maxlen=SUCCESS_WINDOW)}
     start = min((e['log_time'] for e in run.episodes), default=0)
     rows = []
     for index, e in enumerate(run.episodes):
         evaluation = bool(e.get('evaluation', 0.0))
-        success = float(e.get('return', 0.0)) > 0.0
-        window[evaluation].append(success)
+        env, episode = int(e.get('env_index', 0)), int(e.get('episode_id', index))
+        success = reached(goal, float(e.get('return', 0.0)), ends.get((env, episode)))
+        if success is not None:
+            window[evaluation].append(success)
         rows.append({
-            'index': index, 'env_index': int(e.get('env_index', 0)),
-            'episode_id': int(e.get('episode_id', index)),
+            'index': index, 'env_index': env, 'episode_id': episode,
             'mode': 'eval' if evaluation else 'train',
             'return': float(e.get('return', 0.0)), 'length': int(e.get('length', 0)),
-            'success': int(success),
+            'success': success,
             'success_rate': float(e.get('success_rate', float('nan'))),
-            'running_success_rate': float(np.mean(window[evaluation])),
+            'running_success_rate': float(np.mean(window[evaluation])) if window[evaluation]
+            else float('nan'),
             'epsilon': float(e.get('epsilon', float('nan'))),
             'time_s': round((e['log_time'] - start) / 1e9, 6),
         })
@@ -321,8 +337,10 @@ class SuccessRate:
 
 
 def success_rate(rows: list[dict]) -> SuccessRate | None:
-    """Over every row given (None when there is none)."""
-    return SuccessRate(sum(r['success'] for r in rows), len(rows)) if rows else None
+    """Over every row given (None when there is none, or when a row's outcome is unknown)."""
+    if not rows or any(r['success'] is None for r in rows):
+        return None
+    return SuccessRate(sum(r['success'] for r in rows), len(rows))
 
 
 def per_env(episodes: int, envs: int) -> int:

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from bag_fixtures import RunBag, bandit_run, frozen_lake_run
+from bag_fixtures import RunBag, bandit_run, frozen_lake_run, goal_run
 from stream_fixtures import recorded_run
 
 from rl_agent_node.bandits.bounds import lai_robbins
@@ -19,13 +19,15 @@ PNG = b'\x89PNG\r\n\x1a\n'
 
 
 def legends_clear_of_axes(fig) -> bool:
-    """No legend of the figure overlaps any of its axes (where the data is)."""
+    """No legend of the figure overlaps any of its axes (where the data is), their tick
+    labels, axis labels or titles."""
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     legends = [a.get_legend() for a in fig.axes if a.get_legend()] + list(fig.legends)
     assert legends, 'the figure has no legend'
-    return not any(legend.get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
-                   for legend in legends for ax in fig.axes)
+    return not any(legend.get_window_extent(renderer).overlaps(
+        ax.get_tightbbox(renderer, bbox_extra_artists=[])) for legend in legends
+        for ax in fig.axes)
 
 
 @pytest.mark.parametrize('algorithm,label', [('q_learning', 'FrozenLake-v1, Q-learning'),
@@ -210,6 +212,40 @@ def test_the_q_table_figure_greys_terminal_cells_and_scales_over_learned_values(
     save(fig, str(tmp_path / 'q.png'))
 
 
+def test_the_q_table_figure_greys_the_cells_never_learned_from(tmp_path):
+    """CliffWalking, stopped early: the cells it never reached keep the initial 0, above
+    every learned (negative) value; the agent's action_counts say which, and they are grey
+    and out of the colour scale, as the cliff and the goal are."""
+    rows = ['FFFF', 'FFFF', 'SHHG']
+    q = np.zeros((12, 4))
+    counts = np.zeros((12, 4), dtype=np.int64)
+    learned = [8, 4, 5, 0]
+    q[learned] = -np.arange(1, 17).reshape(4, 4)
+    counts[learned] = 3
+    bag = RunBag(tmp_path / 'cliff')
+    bag.publish('description', codec.encode_description({
+        'env_id': 'CliffWalking-v1', 'map': rows,
+        'action_names': ['UP', 'RIGHT', 'DOWN', 'LEFT']}))
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=0, episode_id=0, length=9, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': -9.0})]))
+    bag.publish('q_table', codec.encode_q_table(q))
+    bag.publish('action_counts', codec.encode_action_counts(counts))
+    bag.close()
+    run = load_run(str(tmp_path / 'cliff'))
+    assert (run.action_counts == counts).all()
+    fig = q_table_figure(run.q_table, run.description, 'cliff: Q-table', run.action_counts)
+    image = fig.axes[0].images[0]
+    grey = image.get_array().mask.ravel()
+    assert np.flatnonzero(~grey).tolist() == sorted(learned)
+    assert image.get_clim() == pytest.approx((-13.0, -1.0))     # max_a over the learned rows
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    assert open(paths['q_table'], 'rb').read(8) == PNG
+    # Without counts (a planner's table, an older bag) only the terminal cells are grey.
+    plain = q_table_figure(q, run.description, 'cliff: Q-table').axes[0].images[0]
+    assert np.flatnonzero(plain.get_array().mask.ravel()).tolist() == [9, 10, 11]
+
+
 def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
     """One pass over the bag per command: the bandit summaries take the pulls per arm from the
     same pass as the analysis, ``learn`` its transitions from its own one pass."""
@@ -227,3 +263,60 @@ def test_analyze_and_learn_read_the_bag_once(tmp_path, monkeypatch):
     passes.clear()
     assert bag_cli.main(['learn', str(tmp_path / 'lake'), '--out', str(tmp_path / 'q.npz')]) == 0
     assert passes == [str(tmp_path / 'lake')]
+
+
+# (return, length, terminated, evaluation): every return below 0, as CliffWalking's always are
+# and Taxi's are after a long drop-off, so `return > 0` would call every episode a failure.
+GOAL_ENDS = [(-60.0, 60, False, False), (-13.0, 13, True, False), (-60.0, 60, False, True),
+             (-15.0, 36, True, True), (-25.0, 25, True, True), (-200.0, 60, False, True)]
+
+
+@pytest.mark.parametrize('env_id,reached', [('CliffWalking-v1', 'reached the goal'),
+                                            ('Taxi-v4', 'dropped the passenger off')])
+def test_the_success_rate_of_an_env_whose_only_termination_is_its_goal(tmp_path, env_id,
+                                                                       reached):
+    goal_run(tmp_path / 'run', env_id, GOAL_ENDS)
+    run = load_run(str(tmp_path / 'run'))
+    rows = episode_table(run)
+    assert [r['success'] for r in rows] == [int(t) for _, _, t, _ in GOAL_ENDS]
+    text = summary_text(summary(run))
+    p, n = 2 / 4, 4
+    assert (f'Success rate:         {p:.3f} ± {math.sqrt(p * (1 - p) / n):.3f} over all 4 '
+            f'evaluation episodes (2 {reached}; ± one standard error)') in text
+    assert 'Training success:     0.500 over all 2 training episodes' in text
+    assert "Agent's running rate" not in text      # the agent's rule is return > 0
+    paths, _ = write_report(run, str(tmp_path / 'out'))
+    curve = learning_curve_figure(rows, 'curve')
+    lines = {line.get_label(): line for ax in curve.axes for line in ax.get_lines()
+             if line.get_label().startswith('success rate')}
+    train, evaluation = (lines[f'success rate ({mode}), last 100 of its episodes']
+                         for mode in ('train', 'eval'))
+    # Each mode over its own episodes only (episodes 0-1 train, 2-5 eval), from where its
+    # window holds half of them.
+    assert train.get_xdata().tolist() == [1] and train.get_ydata().tolist() == [0.5]
+    assert evaluation.get_xdata().tolist() == [4, 5]
+    assert evaluation.get_ydata().tolist() == pytest.approx([2 / 3, 1 / 2])
+    assert open(paths['learning_curve'], 'rb').read(8) == PNG
+
+
+def test_without_the_final_reward_rows_the_goal_is_unknown_not_missed(tmp_path):
+    goal_run(tmp_path / 'run', 'Taxi-v4', GOAL_ENDS, reward_rows=False)
+    text = summary_text(summary(load_run(str(tmp_path / 'run'))))
+    assert ('Success rate:         n/a: the bag has no final reward row of 4 of the 4 '
+            'evaluation episodes sampled') in text
+    assert 'Training success' not in text
+
+
+@pytest.mark.parametrize('env_id,why', [
+    ('CartPole-v1', 'CartPole has no goal: its episodes end by failing'),
+    ('Pendulum-v1', 'Pendulum has no goal: it never terminates'),
+    ('Blackjack-v1', 'Blackjack has no goal'),
+    ('corridor_env:Corridor-v0', 'corridor_env:Corridor-v0 is not an env whose goal we know')])
+def test_an_env_without_a_goal_says_so_from_its_definition(tmp_path, env_id, why):
+    goal_run(tmp_path / 'run', env_id, GOAL_ENDS)
+    run = load_run(str(tmp_path / 'run'))
+    assert all(r['success'] is None for r in episode_table(run))
+    stats = summary(run)
+    assert f'Success rate:         n/a: {why}' in summary_text(stats)
+    assert stats['goal'] is None        # and so the learning curve draws no success rate
+
