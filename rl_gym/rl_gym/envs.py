@@ -83,8 +83,6 @@ class _OutsideLearner:
     (the statistics' epsilon is 0)."""
     epsilon = None
 
-    epsilon = None
-
     def end_episodes(self, rows) -> None:
         pass
 
