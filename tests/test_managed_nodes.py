@@ -2,7 +2,8 @@
 `scripts/ros2 lifecycle`: a seeded run whose env, then agent, is deactivated mid-training and
 activated again learns exactly the Q-table of a run never paused; each transition is published
 on ~/transition_event; cleanup and configure rebuild the env with a parameter that a plain node
-could only take at start; a run's launcher brings both up and down through those services, as
+could only take at start (the agent follows its new run; on another map, once it is rebuilt
+too); a run's launcher brings both up and down through those services, as
 ros2 launch drives a LifecycleNode."""
 from __future__ import annotations
 
@@ -98,29 +99,59 @@ def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     assert ids == list(range(EPISODES))     # every episode kept, none doubled
     assert np.array_equal(monitor.q_table, in_process_q_table(SEED, EPISODES))
 
-    # Cleanup and configure: rebuilt with the 8x8 map, in the same process.
-    for transition in ('deactivate', 'cleanup'):
-        assert tool(env, 'lifecycle', 'set', ENV, transition)[0] == 0
-    assert tool(env, 'lifecycle', 'get', ENV)[1] == 'unconfigured [1]\n'
-    assert tool(env, 'param', 'set', ENV, 'map_name', '8x8')[:2] == (
-        0, 'Set parameter successful\n')
-    assert tool(env, 'lifecycle', 'list', ENV)[1].startswith(
-        '- configure [1]\n\tStart: unconfigured\n\tGoal: configuring\n')
-    assert tool(env, 'lifecycle', 'set', ENV, 'configure')[0] == 0
+    # Cleanup and configure with 2 envs: the agent follows the rebuilt env's new run as it is.
+    rebuild(env, ENV, 'num_envs', '2')
+    assert monitor.spin_until(lambda: monitor.description['num_envs'] == 2, 60)
+    assert tool(env, 'lifecycle', 'set', ENV, 'activate')[0] == 0
+    assert steps_go_on(monitor, env_steps)
+
+    # Then with the 8x8 map: the agent cannot serve it with its 4x4 table until it is rebuilt.
+    rebuild(env, ENV, 'map_name', '8x8')
+    assert '- activate [3]\n\tStart: inactive\n\tGoal: activating\n' in tool(
+        env, 'lifecycle', 'list', ENV)[1]
     assert monitor.spin_until(lambda: len(monitor.description['map']) == 8, 60)
+    assert tool(env, 'lifecycle', 'set', ENV, 'activate')[0] == 0
+    assert steps_while_paused(monitor, env_steps)
+    rebuild(env, AGENT)
+    assert tool(env, 'lifecycle', 'set', AGENT, 'activate')[0] == 0
+    assert steps_go_on(monitor, env_steps)
     assert tool(env, 'lifecycle', 'nodes')[1] == f'{AGENT}\n{ENV}\n'
 
     autostart = [('unconfigured', 'configuring'), ('configuring', 'inactive'),
                  ('inactive', 'activating'), ('activating', 'active')]
-    expected = autostart + [('active', 'deactivating'), ('deactivating', 'inactive'),
-                            ('inactive', 'activating'), ('activating', 'active'),
-                            ('active', 'deactivating'), ('deactivating', 'inactive'),
-                            ('inactive', 'cleaningup'), ('cleaningup', 'unconfigured'),
-                            ('unconfigured', 'configuring'), ('configuring', 'inactive')]
+    cycle = [('active', 'deactivating'), ('deactivating', 'inactive'),
+             ('inactive', 'activating'), ('activating', 'active')]
+    rebuilt = [('active', 'deactivating'), ('deactivating', 'inactive'),
+               ('inactive', 'cleaningup'), ('cleaningup', 'unconfigured'),
+               ('unconfigured', 'configuring'), ('configuring', 'inactive'),
+               ('inactive', 'activating'), ('activating', 'active')]
+    expected = autostart + cycle + rebuilt + rebuilt
     assert monitor.spin_until(lambda: events[-1:] == expected[-1:], 30), events
     # Volatile, as rcl publishes them: the first (autostart's, at the node's start) may go out
     # before the publisher has matched this reader; the later ones, long after, all arrive.
-    assert len(events) >= 6 and events == expected[-len(events):], events
+    assert len(events) >= len(expected) - 4 and events == expected[-len(events):], events
+
+
+def rebuild(env, node, parameter=None, value=None) -> None:
+    """Deactivates and cleans up ``node``, sets ``parameter`` then (one it is built from),
+    and configures it again, all with `scripts/ros2`, as docs/tools.md shows."""
+    for transition in ('deactivate', 'cleanup'):
+        assert tool(env, 'lifecycle', 'set', node, transition)[:2] == (
+            0, 'Transitioning successful\n'), (node, transition)
+    assert tool(env, 'lifecycle', 'get', node)[1] == 'unconfigured [1]\n'
+    if parameter is not None:
+        assert tool(env, 'param', 'set', node, parameter, value)[:2] == (
+            0, 'Set parameter successful\n')
+        assert tool(env, 'lifecycle', 'list', node)[1].startswith(
+            '- configure [1]\n\tStart: unconfigured\n\tGoal: configuring\n')
+    assert tool(env, 'lifecycle', 'set', node, 'configure')[0] == 0, node
+
+
+def steps_go_on(monitor, env_steps) -> bool:
+    """Whether the env's step count grows over its diagnostics after this call."""
+    since = time.time()
+    assert monitor.spin_until(lambda: len({s for t, s in env_steps if t > since}) >= 3, 120)
+    return True
 
 
 def test_a_run_is_brought_up_and_down_through_the_lifecycle_services(run_harness):

@@ -575,7 +575,8 @@ class AgentNode(ManagedNode):
         spaces = (description['observation_space'], description['action_space'])
         if self.core is not None:
             if spaces != self.spaces:
-                raise DescriptionError(f'spaces {spaces}, learned for {self.spaces}')
+                raise DescriptionError(f'spaces {spaces}, learned for {self.spaces} (cleanup '
+                                       f'and configure the agent to learn anew)')
             return
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
                                     self.config.seed, num_rows, model)

@@ -16,6 +16,10 @@ what the graph shows of the description topic's writers (:class:`Graph`). The ru
 * A run followed is left only when its participant has left the graph (or on the user's
   word, :meth:`release`), never after silence: a stalled env or agent is no reason to switch.
   Then the named node's earliest waiting description is followed: a restarted env.
+* A new run announced by the participant followed is the env node rebuilt in its own process
+  (a managed node's cleanup and configure): it is followed at once, as a restarted env's
+  (no other participant can write as that one); a late description of a run it left is
+  refused.
 * Waiting descriptions are kept one per participant (its latest), at most MAX_CANDIDATES; each
   description costs a few dictionary and set look-ups, and once a writer the graph shows as
   another node has been refused, its descriptions are refused unread
@@ -71,6 +75,7 @@ class RunBinding:
     # participant -> its latest description not followed (oldest first)
     candidates: OrderedDict = field(default_factory=OrderedDict)
     unfit: dict = field(default_factory=dict)     # participant -> its run the agent cannot serve
+    left: OrderedDict = field(default_factory=OrderedDict)   # (participant, run) rebuilt away
     warned: set = field(default_factory=set)
 
     @property
@@ -81,12 +86,19 @@ class RunBinding:
                        graph: Graph) -> Refusal | None:
         """Takes a decoded description (``run_id`` and ``node`` checked by the contract)."""
         run_id = description['run_id']
+        rebuilt = False
+        if participant is not None and (participant, run_id) in self.left:
+            return self._refuse(participant, run_id, f'run {run_id} is one its env node left '
+                                                     f'when it was rebuilt')
         if self.bound and participant == self.participant:
             if run_id == self.run_id:
                 return None          # its own again (a new reader gets it anew)
-            if participant is not None:
-                return self._refuse(participant, run_id, f'the participant followed '
-                                                         f'announces another run ({run_id})')
+            if participant is not None:   # the env rebuilt itself (cleanup, configure)
+                self.left[(participant, self.run_id)] = None
+                while len(self.left) > MAX_CANDIDATES:
+                    self.left.popitem(last=False)
+                self.participant = self.run_id = None
+                rebuilt = True
         if participant is None:
             if description.get('node') != self.node:
                 return self._refuse(None, run_id, f'run {run_id} names node '
@@ -100,6 +112,8 @@ class RunBinding:
                                                      f'participant published it first')
         self.candidates.pop(participant, None)
         self.candidates[participant] = description
+        if rebuilt:       # before any other env of that name waiting: it was the one followed
+            self.candidates.move_to_end(participant, last=False)
         while len(self.candidates) > MAX_CANDIDATES:   # the oldest the graph does not name
             self.candidates.pop(next((p for p in self.candidates if p not in graph.named),
                                      next(iter(self.candidates))))

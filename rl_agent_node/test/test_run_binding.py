@@ -182,3 +182,20 @@ def test_without_writer_ids_the_newest_description_naming_the_node_is_followed()
     assert offer(binding, 1, None, graph())[0].run_id == 1
     assert offer(binding, 2, None, graph(), node='/lab/rogue')[0] is None
     assert offer(binding, 3, None, graph())[0].run_id == 3
+
+
+def test_a_rebuilt_env_is_followed_in_its_process_and_its_old_run_is_not_taken_back():
+    """A managed env's cleanup and configure: the participant followed announces a new run.
+    It is followed at once, before a second env node of the same name waiting; a late
+    description of the run it left is refused."""
+    binding = bound_to_env()
+    both = graph([ENV, ENV2])
+    assert offer(binding, 5, ENV2, both) == (None, [])      # waits: ENV is still followed
+    follow, refusals = offer(binding, 2, ENV, both)
+    assert follow.run_id == 2 and follow.participant == ENV and follow.restarted
+    assert not refusals and (binding.participant, binding.run_id) == (ENV, 2)
+    follow, refusals = offer(binding, 1, ENV, both)
+    assert follow is None and 'left when it was rebuilt' in refusals[0].text
+    assert (binding.participant, binding.run_id) == (ENV, 2)
+    follow, _ = offer(binding, 3, ENV, both)                # rebuilt once more
+    assert follow.run_id == 3 and offer(binding, 2, ENV, both)[0] is None
