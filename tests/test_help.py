@@ -56,3 +56,14 @@ def test_help_prints_usage_and_starts_no_ros(package, executable, verb, tmp_path
     assert result.stdout.startswith('usage: '), result.stdout[:200]
     if name in NODES:
         assert f'{name} parameters' in result.stdout
+
+
+def test_help_into_a_reader_that_has_gone_is_no_error():
+    """``agent_node --help | head -3``: the reader closes the pipe before the text is out."""
+    read_end, write_end = os.pipe()
+    process = subprocess.Popen([resolve_executable('rl_agent_node', 'agent_node'), '--help'],
+                               stdout=write_end, stderr=subprocess.PIPE, text=True)
+    os.close(write_end)
+    os.close(read_end)      # long before the interpreter has started and written anything
+    _, stderr = process.communicate(timeout=120)
+    assert (process.returncode, stderr) == (0, '')

@@ -4,6 +4,7 @@ cleanly, on Ctrl-C, SIGTERM or SIGHUP alike."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import sys
 import time
@@ -68,7 +69,9 @@ def run_node(node_factory, program: str, args=None, parameter_configs=None) -> i
     if wants_help(argv):
         try:
             print(describe_configs(program, parameter_configs or (lambda values: []),
-                                   command_line_parameters(argv, program)))
+                                   command_line_parameters(argv, program)), flush=True)
+        except BrokenPipeError:   # its reader has gone (``--help | head``): nothing is wrong
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         except (ConfigError, OSError, yaml.YAMLError) as exc:
             print(f'{program}: {exc}', file=sys.stderr, flush=True)
             return EXIT_BAD_PARAMETER
