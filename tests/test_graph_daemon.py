@@ -3,6 +3,7 @@ param list, and the lifecycle verbs, as the tools do without it, and stops on `d
 (and at the end of every test: tests/ros_harness.DomainLease)."""
 from __future__ import annotations
 
+import os
 import subprocess
 import time
 
@@ -52,6 +53,14 @@ def test_list_verbs_answer_from_the_daemon_as_without_it(run_harness):
         assert from_daemon and from_daemon == ours(tool(env, *verb, '--no-daemon')), verb
     assert '/gd/action [std_msgs/msg/Int64MultiArray]' in tool(env, 'topic', 'list', '-t')
     assert '  mode (type: string)' in tool(env, 'param', 'list', '--param-type')
+    # `param list | head -3`: the reader has gone before the tool writes; no error for that.
+    read_end, write_end = os.pipe()
+    lister = subprocess.Popen([resolve_executable('rl_tools', 'param'), 'list'], env=env,
+                              stdout=write_end, stderr=subprocess.PIPE, text=True)
+    os.close(write_end)
+    os.close(read_end)
+    stderr = lister.communicate(timeout=120)[1]
+    assert (lister.returncode, stderr) == (0, '')
     assert tool(env, 'daemon', 'stop') == 'The daemon has been stopped\n'
     assert daemon.process_gone(running['pid'])
     assert tool(env, 'daemon', 'status') == 'The daemon is not running\n'

@@ -58,10 +58,12 @@ def test_help_prints_usage_and_starts_no_ros(package, executable, verb, tmp_path
         assert f'{name} parameters' in result.stdout
 
 
-def test_help_into_a_reader_that_has_gone_is_no_error():
+@pytest.mark.parametrize('package,executable', [('rl_agent_node', 'agent_node'),
+                                                ('rl_tools', 'topic')])
+def test_help_into_a_reader_that_has_gone_is_no_error(package, executable):
     """``agent_node --help | head -3``: the reader closes the pipe before the text is out."""
     read_end, write_end = os.pipe()
-    process = subprocess.Popen([resolve_executable('rl_agent_node', 'agent_node'), '--help'],
+    process = subprocess.Popen([resolve_executable(package, executable), '--help'],
                                stdout=write_end, stderr=subprocess.PIPE, text=True)
     os.close(write_end)
     os.close(read_end)      # long before the interpreter has started and written anything

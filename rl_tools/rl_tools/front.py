@@ -6,6 +6,7 @@ as ros2cli does)."""
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 from rl_tools import daemon, graph, lifecycle_verbs
@@ -53,10 +54,19 @@ def lifecycle_from_daemon(argv: list[str]) -> int | None:
 
 def run(tool: str) -> int:
     argv = sys.argv[1:]
-    code = answer_from_daemon(tool, argv)
-    if code is not None:
-        return code
-    return importlib.import_module(f'rl_tools.{tool}').main(argv)
+    try:
+        try:
+            code = answer_from_daemon(tool, argv)
+            if code is not None:
+                return code
+            return importlib.import_module(f'rl_tools.{tool}').main(argv)
+        finally:   # here, not at the interpreter's exit, where a failure could not be caught
+            sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader of the output has gone (``topic list | head -3``): nothing is wrong, and
+        # nothing more is to be written (the interpreter's last flush would fail too).
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def topic() -> int:
