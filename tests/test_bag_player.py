@@ -135,16 +135,22 @@ def test_replay_is_byte_identical_in_order_and_never_ahead_of_rate_two(run_harne
 
 
 def test_pause_resume_play_next_and_latched_description_for_a_late_subscriber(
-        run_harness, listener_for):
+        run_harness, listener_for, tmp_path):
     state = f'{NS}/state'
     listener = listener_for({state: Float64MultiArray})
+    # --qos-profile-overrides-path: state, recorded volatile, published transient local.
+    overrides = tmp_path / 'qos.yaml'
+    overrides.write_text(f'{state}:\n  durability: transient_local\n')
     clocks = []      # --clock: the replay's bag time, for nodes and viewers on use_sim_time
     listener.create_subscription(
         Clock, '/clock', lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     player = start_player(run_harness, topics=[state, f'{NS}/description'], linger=60.0,
-                          clock=20.0)
+                          clock=20.0, qos_profile_overrides_path=str(overrides))
     listener.wait_player_matched([state])
+    offered = [i.qos_profile for i in listener.get_publishers_info_by_topic(state)]
+    assert [(q.durability, q.reliability) for q in offered] == [
+        (DurabilityPolicy.TRANSIENT_LOCAL, ReliabilityPolicy.RELIABLE)]
     listener.spin_for(1.0)
     assert listener.got == []                              # started paused
     assert listener.call('play_next').success

@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from rl_bag.reader import Bag, BagError
+from rl_bag.recorder import qos_overrides
 from rl_core.config import ConfigError, ValidatedConfig, param
 from rl_runtime.command_line import Option, parameter_overrides
 from rl_runtime.qos_profiles import adapt_offer_to_recorded_offers, parse_profiles, to_rclpy
@@ -145,6 +146,10 @@ class PlayerConfig(ValidatedConfig):
     linger: float = param(0.0, 'Seconds to stay up after the last message (latched topics '
                                'keep serving late subscribers meanwhile).', low=0.0,
                           high=10.0**6)
+    qos_profile_overrides_path: str = param(
+        '', 'YAML file of QoS profiles by the bag\'s topic names (history, depth, reliability, '
+            'durability, ...) to publish those topics with, in place of the recorded offers, as '
+            'ros2 bag play --qos-profile-overrides-path; empty: none.')
 
     def validate(self) -> None:
         if not self.bag:
@@ -186,6 +191,7 @@ class PlayerNode(Node):
         except BagError as exc:
             raise ConfigError('bag', str(exc)) from None
         remaps = parse_remaps(cfg.remap)
+        overrides = qos_overrides(cfg.qos_profile_overrides_path, cfg.depth)
         wanted = set(cfg.topics) or set(self.channels)
         self.publishers_by_topic = {}
         for topic, channel in sorted(self.channels.items()):
@@ -201,6 +207,7 @@ class PlayerNode(Node):
             qos = adapt_offer_to_recorded_offers(offers, depth=cfg.depth)
             if qos.latched:
                 qos = adapt_offer_to_recorded_offers(offers, depth=1)
+            qos = overrides.get(topic, qos)
             self.publishers_by_topic[topic] = self.create_publisher(
                 msg_type, remaps.get(topic, topic), to_rclpy(qos))
         self.clock = PlaybackClock(cfg.rate)
@@ -372,4 +379,5 @@ OPTIONS = (
     Option('start_paused', ('-p', '--start-paused')),
     Option('delay', ('-d', '--delay')),
     Option('linger', ('--linger',)),
+    Option('qos_profile_overrides_path', ('--qos-profile-overrides-path',), metavar='FILE'),
 )
