@@ -206,6 +206,9 @@ async def control(port: int, bridge, ns: str) -> Watcher:
         await watcher.call_service(reset, 7, serialize_message(Trigger.Request()))
         await watcher.read_until(lambda: 7 in watcher.responses or 7 in watcher.failures,
                                  deadline)
+        await watcher.ws.send(json.dumps({'op': 'subscribeConnectionGraph'}))
+        await watcher.read_until(lambda: f'{ns}/action' in watcher.graph[1]
+                                 and reset in watcher.graph[2], deadline)
     return watcher
 
 
@@ -232,6 +235,13 @@ def test_a_client_switches_mode_and_calls_reset(run_harness):
     response = deserialize_message(watcher.responses[7], Trigger.Response)
     print(f'reset from the client: success {response.success}, {response.message!r}')
     assert response.success, response.message
+    # The connection graph: who publishes, subscribes and serves what (the bridge left out).
+    published, subscribed, provided = watcher.graph
+    env, agent = f'{ns}/env_node', f'{ns}/agent_node'
+    assert published[f'{ns}/state'] == [env] and subscribed[f'{ns}/state'] == [agent]
+    assert published[f'{ns}/action'] == [agent] and subscribed[f'{ns}/action'] == [env]
+    assert provided[f'{ns}/reset'] == [env]
+    assert provided[f'{ns}/agent_node/release_env'] == [agent]
 
 
 async def watch_layout_topics(port: int, bridge, topics: list[str]) -> dict[str, bytes]:

@@ -27,6 +27,9 @@ server, on a loopback port of its own.
   the namespace's nodes (``/demo/agent_node.mode``) and its services (``/demo/reset``), so a
   user switches ``mode`` or calls ``reset`` from Foxglove's Parameters and Service Call panels
   (:mod:`rl_viz.ros_control`).
+* Capability ``connectionGraph``: while a client has subscribed to it, which nodes publish and
+  subscribe each topic of the namespace and which provide each service (Foxglove's Topic Graph
+  panel), looked at with the channels and sent when it changes.
 """
 from __future__ import annotations
 
@@ -37,6 +40,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 import foxglove
+from foxglove.websocket import ConnectionGraph
 from rclpy.node import Node
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -139,6 +143,7 @@ class _Requests:
         self.parameters: ParameterAccess | None = None
         self.on_refused_set = lambda refusals: None
         self.watched: set[str] = set()    # parameter names some client subscribed to
+        self.graph_watched = False         # some client subscribed to the connection graph
 
     def on_subscribe(self, client, channel) -> None:
         self.queue.append(('subscribe', client.id, channel.id))
@@ -163,6 +168,12 @@ class _Requests:
 
     def on_parameters_unsubscribe(self, param_names) -> None:
         self.watched.difference_update(param_names)
+
+    def on_connection_graph_subscribe(self) -> None:   # the first client's
+        self.graph_watched = True
+
+    def on_connection_graph_unsubscribe(self) -> None:  # the last client's
+        self.graph_watched = False
 
 
 class _Forwarded:
@@ -200,6 +211,7 @@ class FoxgloveBridge(Node):
         self.polled = HotGroup()
         self.requests = _Requests()
         self.offered_services: dict[str, AdvertisedService] = {}
+        self.graph_sent = None   # the connection graph last published, while one is watched
         # A context of our own: nothing else in this process logs to the server's clients.
         # This process opens no other sink, which keeps each client's id equal to its sink id
         # (see replay).
@@ -228,7 +240,8 @@ class FoxgloveBridge(Node):
         return foxglove.start_server(
             name=f'rl_ros2 {namespace}', host='127.0.0.1', port=0,
             server_listener=self.requests, context=self.foxglove_context,
-            capabilities=[foxglove.Capability.Parameters, foxglove.Capability.Services],
+            capabilities=[foxglove.Capability.Parameters, foxglove.Capability.Services,
+                          foxglove.Capability.ConnectionGraph],
             supported_encodings=[SERVICE_ENCODING])
 
     def open_front_door(self) -> FrontDoor:
@@ -261,6 +274,44 @@ class FoxgloveBridge(Node):
                 continue
             self.advertise(name, types[0])
         self.discover_services()
+        self.publish_connection_graph(graph)
+
+    def publish_connection_graph(self, graph: dict) -> None:
+        """The namespace's topics with the nodes that publish and subscribe them, and its
+        services with the nodes that provide them (the bridge itself left out), to the clients
+        that watch the graph, when it changed. Nodes are named by their full names, as the
+        ROS ``foxglove_bridge`` names them."""
+        if not self.requests.graph_watched:
+            self.graph_sent = None      # a client subscribing later gets it anew
+            return
+        own = self.get_fully_qualified_name()
+
+        def named(endpoints) -> frozenset:
+            return frozenset(n for n in (contract.qualified(e.node_namespace, e.node_name)
+                                         for e in endpoints) if n != own)
+        topics = [name for name in graph if self.selection.selected(name)]
+        published = {t: named(self.get_publishers_info_by_topic(t)) for t in topics}
+        subscribed = {t: named(self.get_subscriptions_info_by_topic(t)) for t in topics}
+        provided: dict[str, set] = {}
+        for node in self.nodes_of_namespace():
+            namespace, _, name = node.rpartition('/')
+            for service, _ in self.get_service_names_and_types_by_node(name, namespace or '/'):
+                if self.selection.selected(service):
+                    provided.setdefault(service, set()).add(node)
+        now = ({t: n for t, n in published.items() if n},
+               {t: n for t, n in subscribed.items() if n},
+               {s: frozenset(n) for s, n in provided.items()})
+        if now == self.graph_sent:
+            return
+        connections = ConnectionGraph()
+        for topic, nodes in now[0].items():
+            connections.set_published_topic(topic, sorted(nodes))
+        for topic, nodes in now[1].items():
+            connections.set_subscribed_topic(topic, sorted(nodes))
+        for service, nodes in now[2].items():
+            connections.set_advertised_service(service, sorted(nodes))
+        self.server.publish_connection_graph(connections)
+        self.graph_sent = now
 
     def is_gone(self, topic: _Forwarded, graph: dict) -> bool:
         """Its type left the graph, or its last publisher did (the bridge's own subscription

@@ -67,6 +67,9 @@ class Watcher:
         self.payloads: dict[int, list[bytes]] = {}  # subscription id -> payloads
         self.subscriptions: dict[int, str] = {}     # subscription id -> topic
         self.next_subscription = 1
+        # The connection graph as updated so far: topic -> publisher node names, topic ->
+        # subscriber node names, service -> provider node names.
+        self.graph: tuple[dict, dict, dict] = ({}, {}, {})
 
     def on_json(self, body: dict) -> None:
         op = body.get('op')
@@ -87,6 +90,16 @@ class Watcher:
             self.parameters.setdefault(body.get('id') or '', []).extend(body['parameters'])
         elif op == 'serviceCallFailure':
             self.failures[body['callId']] = body['message']
+        elif op == 'connectionGraphUpdate':
+            published, subscribed, provided = self.graph
+            published.update({t['name']: t['publisherIds'] for t in body['publishedTopics']})
+            subscribed.update({t['name']: t['subscriberIds'] for t in body['subscribedTopics']})
+            provided.update({s['name']: s['providerIds'] for s in body['advertisedServices']})
+            for topic in body['removedTopics']:
+                published.pop(topic, None)
+                subscribed.pop(topic, None)
+            for service in body['removedServices']:
+                provided.pop(service, None)
 
     def on_binary(self, data: bytes) -> None:
         if data[0] == MESSAGE_DATA:
