@@ -81,6 +81,8 @@ class _OutsideLearner:
     """The learner is the caller's, outside: nothing to decay, no exploration rate known
     (the statistics' epsilon is 0)."""
 
+    epsilon = None
+
     def end_episodes(self, rows) -> None:
         pass
 
