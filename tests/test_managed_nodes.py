@@ -90,6 +90,8 @@ def test_env_and_agent_paused_and_resumed_are_the_run_never_paused(run_harness):
     assert monitor.spin_until(lambda: len(monitor.episodes) >= resumed + 20, 120)
     change_state(monitor, agent_lifecycle, Transition.TRANSITION_DEACTIVATE)
     assert tool(env, 'lifecycle', 'get', AGENT)[:2] == (0, 'inactive [2]\n')
+    code, _, refused = tool(env, 'param', 'set', AGENT, 'discount', '0.9')
+    assert code == 1 and 'changes only while the node is unconfigured' in refused
     assert steps_while_paused(monitor, env_steps) and len(monitor.episodes) < EPISODES
     assert tool(env, 'lifecycle', 'set', AGENT, 'activate')[0] == 0
 

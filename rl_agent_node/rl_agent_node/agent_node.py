@@ -467,6 +467,10 @@ class AgentNode(ManagedNode):
             self.own_change = False
 
     def apply_parameters(self, parameters) -> SetParametersResult:
+        # One it is built from says when it changes (rclpy asks this callback first).
+        result = self._guard_rebuild_parameters(parameters)
+        if not result.successful:
+            return result
         result, node_cfg = apply_runtime_changes(self.config, parameters)
         if not result.successful:
             return result
