@@ -2,7 +2,7 @@
 (rl_viz.ws_client): channels advertised with their ros2msg schemas, CDR payloads decoded with
 rclpy, both subprotocols served and any other refused with a clear 400, a channel unadvertised
 when its publisher dies under a watching client, a run's parameters and services reached from
-the client, and the bandit demo's view showing its arms."""
+the client and its connection graph read, and the bandit demo's view showing its arms."""
 from __future__ import annotations
 
 import asyncio

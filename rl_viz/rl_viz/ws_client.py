@@ -53,7 +53,7 @@ async def read_until(ws, done, deadline: float, on_json=lambda body: None,
 
 class Watcher:
     """What one connection has seen: channels, services, status lines, parameter values,
-    unadvertised channel ids and message payloads by subscription."""
+    unadvertised channel ids, message payloads by subscription and the connection graph."""
 
     def __init__(self, ws):
         self.ws = ws
