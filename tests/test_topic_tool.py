@@ -76,17 +76,18 @@ def test_info_verbose_and_echo_on_a_running_env(run_harness):
 
     model = topic(env, 'echo', '--once', '/tt/model').splitlines()
     print('\n'.join(model[:5]))
-    # Slippery 4x4 FrozenLake: 148 non-zero transitions after the (n_states, n_actions, start)
-    # header.
-    assert model[:3] == ['transition: 148 rows', 'header: n_states=16 n_actions=4 start=0',
-                         'state  action  next_state  probability  reward  terminal']
+    # Slippery 4x4 FrozenLake: 148 non-zero transitions after the header (run_id, n_states,
+    # n_actions, starts, then the start distribution: state 0 with probability 1).
+    assert model[0] == 'transition: 148 rows'
+    assert re.fullmatch(r'header: run_id=\d+ n_states=16 n_actions=4 starts=1 0:1', model[1])
+    assert model[2] == 'state  action  next_state  probability  reward  terminal'
     assert model[3].split() == ['0', '0', '0', '0.666667', '0', '0']
     assert model[-1] == '---'
-    # As ros2cli prints it: YAML, the array summarised.
+    # As ros2cli prints it: YAML, the array summarised (the header's 6 values, 148 rows of 6).
     yaml_text = topic(env, 'echo', '--once', '--no-arr', '/tt/model')
     assert yaml_text.startswith("layout:\n  dim: '<sequence type: std_msgs/msg/"
-                                "MultiArrayDimension, length: 2>'\n  data_offset: 3\n")
-    assert yaml_text.endswith("data: '<sequence type: double, length: 891>'\n---\n")
+                                "MultiArrayDimension, length: 2>'\n  data_offset: 6\n")
+    assert yaml_text.endswith("data: '<sequence type: double, length: 894>'\n---\n")
     assert topic(env, 'type', '/tt/action') == 'std_msgs/msg/Int64MultiArray\n'
     found = topic(env, 'find', 'std_msgs/msg/String').splitlines()
     assert '/tt/description' in found and '/tt/action' not in found

@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 
 import foxglove
 from foxglove.websocket import ConnectionGraph
-from rclpy.node import Node
+from rclpy.node import Node, NodeNameNonExistentError
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
@@ -295,7 +295,11 @@ class FoxgloveBridge(Node):
         provided: dict[str, set] = {}
         for node in self.nodes_of_namespace():
             namespace, _, name = node.rpartition('/')
-            for service, _ in self.get_service_names_and_types_by_node(name, namespace or '/'):
+            try:
+                services = self.get_service_names_and_types_by_node(name, namespace or '/')
+            except NodeNameNonExistentError:   # it left since the graph was looked at
+                continue
+            for service, _ in services:
                 if self.selection.selected(service):
                     provided.setdefault(service, set()).add(node)
         now = ({t: n for t, n in published.items() if n},
