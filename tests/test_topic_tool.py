@@ -84,7 +84,7 @@ def test_info_verbose_and_echo_on_a_running_env(run_harness):
         'state  action  next_state  probability  reward  terminal']
     assert model[3].split() == ['0', '0', '0', '0.666667', '0', '0']
     assert model[-1] == '---'
-    # As ros2cli prints it: YAML, the array summarised.
+    # As ros2cli prints it: YAML, the array summarised (the header's 6 values, 148 rows of 6).
     yaml_text = topic(env, 'echo', '--once', '--no-arr', '/tt/model')
     assert yaml_text.startswith("layout:\n  dim: '<sequence type: std_msgs/msg/"
                                 "MultiArrayDimension, length: 2>'\n  data_offset: 6\n")

@@ -468,6 +468,10 @@ class AgentNode(ManagedNode):
             self.own_change = False
 
     def apply_parameters(self, parameters) -> SetParametersResult:
+        # One it is built from says when it changes (rclpy asks this callback first).
+        result = self._guard_rebuild_parameters(parameters)
+        if not result.successful:
+            return result
         result, node_cfg = apply_runtime_changes(self.config, parameters)
         if not result.successful:
             return result
@@ -576,7 +580,8 @@ class AgentNode(ManagedNode):
         spaces = (description['observation_space'], description['action_space'])
         if self.core is not None:
             if spaces != self.spaces:
-                raise DescriptionError(f'spaces {spaces}, learned for {self.spaces}')
+                raise DescriptionError(f'spaces {spaces}, learned for {self.spaces} (cleanup '
+                                       f'and configure the agent to learn anew)')
             return
         algorithm = build_algorithm(self.config.algorithm, self.algo_config, description,
                                     self.config.seed, num_rows, model)
