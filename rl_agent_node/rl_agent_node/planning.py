@@ -214,15 +214,6 @@ class PlannedAgent:
     def counts(self):
         return None
 
-    def select_action(self, state: int, explore: bool = True) -> int:
-        return int(self.policy[state])
-
-    def update(self, state, action, reward, next_state, terminated) -> float:
-        return 0.0
-
-    def end_episode(self) -> None:
-        pass
-
     def greedy_policy(self) -> np.ndarray:
         return self.policy.copy()
 

@@ -148,11 +148,25 @@ class QNetwork:
         u = self.rng.random((states.shape[0], 2))
         return epsilon_greedy(self.q, states, self.epsilon if explore else 0.0, u)
 
-    def learn(self, batch: Transitions) -> None:
-        for s, a, r, s2, term in zip(batch.states.tolist(), batch.actions.tolist(),
-                                     batch.rewards.tolist(), batch.next_states.tolist(),
-                                     batch.terminated.tolist()):
-            self.update(s, a, r, s2, term)
+    def learn(self, batch: Transitions) -> np.ndarray:
+        """Learns from each row in turn (directly, or by a replayed minibatch); returns each
+        row's target y, computed just before its step."""
+        targets = np.empty(len(batch))
+        for j, (s, a, r, s2, term) in enumerate(zip(
+                batch.states.tolist(), batch.actions.tolist(), batch.rewards.tolist(),
+                batch.next_states.tolist(), batch.terminated.tolist())):
+            y = self.targets([r], [s2], [term])
+            targets[j] = y[0]
+            if not self.config.replay_capacity:
+                self.sgd_step([s], [a], y)
+                continue
+            self._remember(s, a, r, s2, term)
+            if self.replay_size >= self.config.batch_size:
+                pick = self.rng.integers(self.replay_size, size=self.config.batch_size)
+                m = self.replay
+                self.sgd_step(m['state'][pick], m['action'][pick], self.targets(
+                    m['reward'][pick], m['next_state'][pick], m['terminated'][pick]))
+        return targets
 
     def end_episodes(self, rows) -> None:
         m = int(np.asarray(rows).shape[0])
@@ -165,26 +179,6 @@ class QNetwork:
     def counts(self):
         return None
 
-    def select_action(self, state: int, explore: bool = True) -> int:
-        return int(self.act(np.zeros(1, np.int64), np.array([int(state)]), explore)[0])
-
-    def update(self, state: int, action: int, reward: float, next_state: int,
-               terminated: bool) -> float:
-        """Learns from one transition (directly, or by a replayed minibatch); returns its TD
-        error before the step."""
-        y = self.targets([reward], [next_state], [terminated])
-        td_error = float(y[0] - self.q_values(state)[0, action])
-        if not self.config.replay_capacity:
-            self.sgd_step([state], [action], y)
-            return td_error
-        self._remember(state, action, reward, next_state, terminated)
-        if self.replay_size >= self.config.batch_size:
-            pick = self.rng.integers(self.replay_size, size=self.config.batch_size)
-            r = self.replay
-            self.sgd_step(r['state'][pick], r['action'][pick], self.targets(
-                r['reward'][pick], r['next_state'][pick], r['terminated'][pick]))
-        return td_error
-
     def _remember(self, state, action, reward, next_state, terminated) -> None:
         i = self.replay_next
         for key, value in (('state', state), ('action', action), ('reward', reward),
@@ -192,9 +186,6 @@ class QNetwork:
             self.replay[key][i] = value
         self.replay_next = (i + 1) % self.config.replay_capacity
         self.replay_size = min(self.replay_size + 1, self.config.replay_capacity)
-
-    def end_episode(self) -> None:
-        self.end_episodes(np.zeros(1, np.int64))
 
     def greedy_policy(self) -> np.ndarray:
         return self.q.argmax(axis=1)

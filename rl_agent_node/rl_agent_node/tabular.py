@@ -27,7 +27,6 @@ import numpy as np
 
 from rl_agent_node.algorithm import agent_generator, generator_state, restore_generator
 from rl_agent_node.selection import EpsilonGreedyConfig, epsilon_greedy
-from rl_core.batches import Transitions
 from rl_core.config import param
 
 SCHEDULES = ('constant', 'decay', 'visits')
@@ -270,20 +269,3 @@ class TabularLearner:
         self.episodes = int(state.get('episodes', 0))
         if 'rng' in state:
             restore_generator(self.rng, state['rng'])
-
-    # --- one transition at a time (the textbook surface, for tests and examples) -------------
-
-    def select_action(self, state: int, explore: bool = True) -> int:
-        return int(self.act(np.zeros(1, np.int64), np.array([int(state)]), explore)[0])
-
-    def update(self, state: int, action: int, reward: float, next_state: int,
-               terminated: bool) -> float:
-        """One update; returns the TD error (target - Q before the update)."""
-        before = float(self.q[state, action])
-        target = self.learn(Transitions.of(0, state, action, reward, next_state, terminated))
-        return float(target[0] - before) if target is not None else float('nan')
-
-    def end_episode(self) -> None:
-        self.end_episodes(np.zeros(1, np.int64))
-
-

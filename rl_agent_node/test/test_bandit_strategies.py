@@ -26,13 +26,23 @@ def rng(seed=0):
     return np.random.default_rng(seed)
 
 
+def pull(agent, arm, reward):
+    """One pull of a one-run strategy: ``learn`` on arrays of one entry."""
+    agent.learn(np.array([arm]), np.array([float(reward)]))
+
+
+def choose(agent, explore=True):
+    """The arm a one-run strategy picks."""
+    return int(agent.select(explore)[0])
+
+
 def test_incremental_mean_equals_batch_mean():
     agent = make_strategy('greedy', 3, rng())
     rewards = {0: [], 1: [], 2: []}
     data = np.random.default_rng(1)
     for _ in range(500):
         a, r = int(data.integers(3)), float(data.normal())
-        agent.update(0, a, r, 0, False)
+        pull(agent, a, r)
         rewards[a].append(r)
     for a in range(3):
         assert agent.q[0, a] == pytest.approx(np.mean(rewards[a]), abs=1e-12)
@@ -45,9 +55,9 @@ def test_every_strategy_pulls_every_arm_in_its_first_k_pulls(name):
     agent = make_strategy(name, k, rng(3))
     pulled = []
     for _ in range(k):
-        a = agent.select_action(0, explore=True)
+        a = choose(agent)
         pulled.append(a)
-        agent.update(0, a, 1.0, 0, False)   # a pull that paid: greedy would stick to it
+        pull(agent, a, 1.0)   # a pull that paid: greedy would stick to it
     assert sorted(pulled) == list(range(k))
 
 
@@ -60,9 +70,9 @@ def first_pulls(seed, k=4):
     agent = make_strategy('ucb1', k, rng(seed))
     out = []
     for _ in range(k):
-        a = agent.select_action()
+        a = choose(agent)
         out.append(a)
-        agent.update(0, a, 0.0, 0, False)
+        pull(agent, a, 0.0)
     return out
 
 
@@ -78,24 +88,24 @@ def test_ties_are_broken_uniformly_at_random():
 def pulled_once_each(name, rewards, **params):
     agent = make_strategy(name, len(rewards), rng(), **params)
     for a, r in enumerate(rewards):
-        agent.update(0, a, r, 0, False)
+        pull(agent, a, r)
     return agent
 
 
 def test_ucb1_bonus_by_hand():
     agent = pulled_once_each('ucb1', [1.0, 0.0, 1.0])
-    agent.update(0, 0, 0.0, 0, False)          # arm 0: two pulls, mean 0.5; t = 4
+    pull(agent, 0, 0.0)               # arm 0: two pulls, mean 0.5; t = 4
     expected = [math.sqrt(2 * math.log(4) / 2), math.sqrt(2 * math.log(4)),
                 math.sqrt(2 * math.log(4))]
     assert np.allclose(agent.bonus()[0], expected)
     assert np.allclose(agent.scores()[0], np.array([0.5, 0.0, 1.0]) + expected)
-    assert agent.select_action() == 2          # 1 + 1.665 beats 0.5 + 1.177 and 0 + 1.665
+    assert choose(agent) == 2         # 1 + 1.665 beats 0.5 + 1.177 and 0 + 1.665
 
 
 def test_hoeffding_bonus_by_hand():
     agent = pulled_once_each('ucb_hoeffding', [0.0, 1.0], p=0.05)
     for _ in range(3):
-        agent.update(0, 1, 1.0, 0, False)      # arm 1: 4 pulls
+        pull(agent, 1, 1.0)           # arm 1: 4 pulls
     assert np.allclose(agent.bonus()[0], [math.sqrt(-math.log(0.05) / 2),
                                           math.sqrt(-math.log(0.05) / 8)])
     assert agent.bonus()[0, 0] == pytest.approx(1.2239, abs=1e-4)
@@ -103,13 +113,13 @@ def test_hoeffding_bonus_by_hand():
 
 def test_unpulled_arms_have_an_infinite_bonus():
     agent = make_strategy('ucb1', 3, rng())
-    agent.update(0, 1, 1.0, 0, False)
+    pull(agent, 1, 1.0)
     assert np.isinf(agent.bonus()[0, [0, 2]]).all() and np.isfinite(agent.bonus()[0, 1])
 
 
 def test_epsilon_greedy_explores_at_rate_epsilon():
     agent = pulled_once_each('epsilon_greedy', [0.0, 1.0, 0.0, 0.0], epsilon=0.2)
-    picks = np.array([agent.select_action() for _ in range(20000)])
+    picks = np.array([choose(agent) for _ in range(20000)])
     # Greedy is arm 1; a random pull picks each arm with epsilon / K.
     assert np.mean(picks != 1) == pytest.approx(0.2 * 3 / 4, abs=0.01)
     assert agent.epsilon == 0.2
@@ -123,15 +133,15 @@ def test_decaying_epsilon_follows_its_schedule():
 
 def test_greedy_never_explores_and_eval_is_greedy():
     agent = pulled_once_each('greedy', [0.0, 1.0, 0.0])
-    assert {agent.select_action() for _ in range(200)} == {1}
+    assert {choose(agent) for _ in range(200)} == {1}
     agent = pulled_once_each('epsilon_greedy', [0.0, 1.0, 0.0], epsilon=1.0)
-    assert {agent.select_action(0, explore=False) for _ in range(200)} == {1}
+    assert {choose(agent, explore=False) for _ in range(200)} == {1}
 
 
 def test_optimistic_initial_value_counts_as_prior_pulls():
     agent = make_strategy('optimistic_greedy', 2, rng(), initial_value=1.0, prior_weight=4.0)
     for r in (0.0, 0.0, 1.0):
-        agent.update(0, 0, r, 0, False)
+        pull(agent, 0, r)
     assert agent.q[0, 0] == pytest.approx((4 * 1.0 + 1.0) / 7)
     assert agent.q[0, 1] == 1.0
 
@@ -139,19 +149,19 @@ def test_optimistic_initial_value_counts_as_prior_pulls():
 def test_constant_step_size_weights_recent_rewards_exponentially():
     agent = make_strategy('constant_step', 2, rng(), epsilon=0.0, step_size=0.5)
     for r in (1.0, 0.0, 0.0):
-        agent.update(0, 0, r, 0, False)
+        pull(agent, 0, r)
     assert agent.q[0, 0] == pytest.approx(0.125)
 
 
 def test_thompson_posterior_and_its_exact_beta_sampler():
     agent = make_strategy('thompson', 2, rng(), prior_alpha=1.0, prior_beta=1.0)
     for r in (1.0, 1.0, 0.0, 0.5):
-        agent.update(0, 1, r, 0, False)
+        pull(agent, 1, r)
     posterior = agent.posterior
     assert posterior.successes[0, 1] == 2.5 and posterior.failures[0, 1] == 1.5
     assert agent.q[0, 1] == pytest.approx(3.5 / 6) and agent.q[0, 0] == 0.5
     with pytest.raises(ValueError):
-        agent.update(0, 0, 2.0, 0, False)
+        pull(agent, 0, 2.0)
     assert agent.counts[0, 0] == 0, 'a refused reward leaves the counts alone'
     tape = UniformTape([rng(4)], capacity=1 << 16)
     for a, b in ((1.0, 1.0), (0.4, 3.0), (30.0, 70.0)):
@@ -175,7 +185,7 @@ def gaussian_agent(prior, rewards, **params):
     """Arm 1 learned from ``rewards``, arm 0 untouched."""
     agent = make_strategy('thompson', 2, rng(), reward_range=UNBOUNDED, prior=prior, **params)
     for r in rewards:
-        agent.update(0, 1, float(r), 0, False)
+        pull(agent, 1, float(r))
     return agent
 
 
@@ -238,9 +248,9 @@ def test_a_run_picks_the_same_arms_alone_and_in_a_batch_of_50(name, params):
         a = batch.select()
         batch.learn(a, np.array([reward(t, r, a[r]) for r in range(len(seeds))]))
         for r, agent in alone.items():
-            b = agent.select_action(0, explore=True)
+            b = choose(agent)
             assert b == a[r], (t, r)
-            agent.update(0, b, reward(t, r, b), 0, False)
+            pull(agent, b, reward(t, r, b))
     for r, agent in alone.items():
         assert np.array_equal(batch.q[r], agent.q[0])
         assert np.array_equal(batch.counts[r], agent.counts[0])

@@ -68,7 +68,7 @@ def test_terminated_does_not_bootstrap():
 def test_acts_on_the_sum_and_publishes_the_mean():
     agent = make(epsilon=0.0)
     # A(1) = [1, 3], B(1) = [5, 2]: sum [6, 5] -> action 0 (A alone would say 1)
-    assert agent.select_action(1) == 0
+    assert agent.act(np.zeros(1, np.int64), np.array([1]), explore=False).tolist() == [0]
     assert agent.table()[1].tolist() == [3.0, 2.5]
     assert np.array_equal(agent.greedy_policy(), agent.table().argmax(axis=1))
 

@@ -7,6 +7,8 @@ from rl_agent_node.expected_sarsa import ExpectedSarsa, ExpectedSarsaConfig
 from rl_agent_node.q_learning import QLearning, QLearningConfig
 from rl_core.batches import Transitions
 
+from one_row import end_one_episode, learn_one
+
 
 def make(n_actions=2, **kw):
     kw.setdefault('discount', 0.5)
@@ -17,7 +19,7 @@ def make(n_actions=2, **kw):
 def test_target_averages_over_the_epsilon_greedy_policy():
     agent = make(epsilon=0.5)
     agent.q[1] = [1.0, 3.0]
-    td = agent.update(0, 0, reward=1.0, next_state=1, terminated=False)
+    td = learn_one(agent, 0, 0, 1.0, 1, False)
     # pi(. | 1) = [0.25, 0.75]: expected 0.25 + 2.25 = 2.5; target 1 + 0.5 x 2.5 = 2.25
     assert td == pytest.approx(2.25)
     assert agent.q[0, 0] == pytest.approx(1.125)
@@ -26,7 +28,7 @@ def test_target_averages_over_the_epsilon_greedy_policy():
 def test_tied_maximal_actions_share_the_greedy_share():
     agent = make(n_actions=3, epsilon=0.3)
     agent.q[1] = [3.0, 3.0, 1.0]
-    agent.update(0, 0, 0.0, 1, terminated=False)
+    learn_one(agent, 0, 0, 0.0, 1, False)
     # pi = 0.1 + 0.7 [1/2, 1/2, 0] = [0.45, 0.45, 0.1]: expected 2.7 + 0.1 = 2.8
     assert agent.q[0, 0] == pytest.approx(0.5 * 0.5 * 2.8)
 
@@ -34,10 +36,10 @@ def test_tied_maximal_actions_share_the_greedy_share():
 def test_uses_the_current_epsilon():
     agent = make(epsilon=1.0, epsilon_decay=0.5)
     agent.q[1] = [0.0, 4.0]
-    agent.update(0, 0, 0.0, 1, False)              # epsilon 1: the mean, 2
+    learn_one(agent, 0, 0, 0.0, 1, False)              # epsilon 1: the mean, 2
     assert agent.q[0, 0] == pytest.approx(0.5 * 0.5 * 2.0)
-    agent.end_episode()                            # epsilon 0.5: 0.25 x 0 + 0.75 x 4 = 3
-    agent.update(0, 1, 0.0, 1, False)
+    end_one_episode(agent)  # epsilon 0.5: 0.25 x 0 + 0.75 x 4 = 3
+    learn_one(agent, 0, 1, 0.0, 1, False)
     assert agent.q[0, 1] == pytest.approx(0.5 * 0.5 * 3.0)
 
 
@@ -47,8 +49,8 @@ def test_greedy_policy_gives_q_learnings_target_and_terminated_no_bootstrap():
                                             np.random.default_rng(0))
     for agent in (sarsa, q):
         agent.q[1] = [2.0, 4.0]
-        agent.update(0, 0, 1.0, 1, False)
-        agent.update(2, 1, 1.0, 1, True)
+        learn_one(agent, 0, 0, 1.0, 1, False)
+        learn_one(agent, 2, 1, 1.0, 1, True)
     assert np.array_equal(sarsa.q, q.q)
     assert sarsa.q[2, 1] == 0.5
 

@@ -9,6 +9,7 @@ from rl_agent_node.planning import (PlannedAgent, PolicyIteration, PolicyIterati
                                     ValueIteration, ValueIterationConfig, evaluate_policy,
                                     planning_problem)
 from rl_agent_node.render import render_policy, render_q_table, render_values
+from rl_core.batches import Transitions
 from rl_core.config import ConfigError
 from rl_core.tabular_model import TabularModel
 
@@ -100,8 +101,11 @@ def test_planned_agent_acts_greedily_and_round_trips_its_plan(tmp_path):
     model = random_model(2)
     config = ValueIterationConfig(discount=0.9)
     agent = PlannedAgent(config, ValueIteration(config).plan(model))
-    assert [agent.select_action(s) for s in range(9)] == agent.plan.policy.tolist()
-    assert agent.update(0, 0, 1.0, 1, False) == 0.0 and agent.epsilon is None
+    rows, states = np.zeros(9, np.int64), np.arange(9)
+    assert agent.act(rows, states, explore=True).tolist() == agent.plan.policy.tolist()
+    q = agent.table().copy()
+    agent.learn(Transitions.of(0, 0, 0, 1.0, 1, False))       # a plan learns nothing
+    assert np.array_equal(agent.table(), q) and agent.epsilon is None
     path = str(tmp_path / 'plan.npz')
     checkpoints.save(path, checkpoints.AgentState(agent.name), agent)
     other = PlannedAgent(config, ValueIteration(ValueIterationConfig(discount=0.5)).plan(model))

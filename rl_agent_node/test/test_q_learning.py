@@ -6,6 +6,8 @@ from rl_agent_node.q_learning import QLearning, QLearningConfig, argmax_random_t
 from rl_core import checkpoint
 from rl_core.config import ConfigError
 
+from one_row import act_one, end_one_episode, learn_one
+
 
 def make(seed=0, **kw):
     return QLearning(QLearningConfig(**kw), 3, 2,
@@ -15,22 +17,22 @@ def make(seed=0, **kw):
 def test_update_by_hand_bootstraps_from_next_state():
     agent = make(learning_rate=0.5, discount=0.9, initial_value=0.0)
     agent.q[1] = [2.0, 4.0]
-    td = agent.update(state=0, action=1, reward=1.0, next_state=1, terminated=False)
+    td = learn_one(agent, 0, 1, 1.0, 1, False)
     # target = 1 + 0.9 * max(2, 4) = 4.6; Q = 0.5 * 0 + 0.5 * 4.6
     assert td == pytest.approx(4.6)
     assert agent.q[0, 1] == pytest.approx(2.3)
     # A second update moves halfway again: 2.3 + 0.5 * (4.6 - 2.3)
-    agent.update(0, 1, 1.0, 1, terminated=False)
+    learn_one(agent, 0, 1, 1.0, 1, False)
     assert agent.q[0, 1] == pytest.approx(3.45)
 
 
 def test_terminated_step_does_not_bootstrap_but_truncated_does():
     agent = make(learning_rate=1.0, discount=0.5)
     agent.q[2] = [10.0, 8.0]
-    agent.update(0, 0, reward=1.0, next_state=2, terminated=True)
+    learn_one(agent, 0, 0, 1.0, 2, True)
     assert agent.q[0, 0] == pytest.approx(1.0)
     # Truncation (time limit) is not an end of the MDP: the value of s' still counts.
-    agent.update(1, 0, reward=1.0, next_state=2, terminated=False)
+    learn_one(agent, 1, 0, 1.0, 2, False)
     assert agent.q[1, 0] == pytest.approx(1.0 + 0.5 * 10.0)
 
 
@@ -53,14 +55,14 @@ def test_ties_are_broken_at_random_and_reproducibly():
 def test_epsilon_greedy_explores_at_rate_epsilon_and_decays():
     agent = make(epsilon=0.5, epsilon_decay=0.5, epsilon_min=0.1)
     agent.q[0] = [0.0, 1.0]
-    picks = np.array([agent.select_action(0) for _ in range(4000)])
+    picks = np.array([act_one(agent, 0) for _ in range(4000)])
     # greedy action 1 with prob 1 - eps/2 = 0.75
     assert abs(np.mean(picks == 1) - 0.75) < 0.03
-    assert agent.select_action(0, explore=False) == 1
-    agent.end_episode()
+    assert act_one(agent, 0, explore=False) == 1
+    end_one_episode(agent)
     assert agent.epsilon == pytest.approx(0.25)
     for _ in range(10):
-        agent.end_episode()
+        end_one_episode(agent)
     assert agent.epsilon == pytest.approx(0.1)
 
 
@@ -69,15 +71,15 @@ def test_two_seeded_runs_match():
     for agent in (a, b):
         for t in range(500):
             s = t % 3
-            act = agent.select_action(s)
-            agent.update(s, act, float(act == 1), (s + 1) % 3, terminated=(t % 7 == 0))
+            act = act_one(agent, s)
+            learn_one(agent, s, act, float(act == 1), (s + 1) % 3, t % 7 == 0)
     assert np.array_equal(a.q, b.q)
 
 
 def test_save_and_load_round_trip_without_pickle(tmp_path):
     agent = make(epsilon=0.4)
     agent.q[:] = np.arange(6).reshape(3, 2)
-    agent.end_episode()
+    end_one_episode(agent)
     path = str(tmp_path / 'q.npz')
     checkpoints.save(path, checkpoints.AgentState(agent.kind), agent)
     other = make()

@@ -8,6 +8,8 @@ from rl_agent_node.q_network import QNetwork, QNetworkConfig
 from rl_core import checkpoint
 from rl_core.config import ConfigError
 
+from one_row import end_one_episode, learn_one
+
 
 def numeric_gradient(net, states, actions, targets, name, h=1e-6):
     grad = np.zeros_like(net.params[name])
@@ -49,7 +51,8 @@ def test_the_survey_network_is_a_q_table_with_twice_the_step():
     for _ in range(200):
         s, a, s2 = int(rng.integers(5)), int(rng.integers(2)), int(rng.integers(5))
         r, done = float(rng.normal()), bool(rng.random() < 0.2)
-        assert net.update(s, a, r, s2, done) == pytest.approx(table.update(s, a, r, s2, done))
+        td_table = learn_one(table, s, a, r, s2, done)
+        assert learn_one(net, s, a, r, s2, done) == pytest.approx(td_table)
     assert np.allclose(net.q, table.q)
 
 
@@ -57,11 +60,11 @@ def test_target_network_is_held_until_copied():
     net = QNetwork(QNetworkConfig(target_update_every=3, learning_rate=0.5), 4, 2,
                    np.random.default_rng(0))
     frozen = net.target['w_out'].copy()
-    net.update(0, 1, 1.0, 1, False)
-    net.update(1, 0, 1.0, 2, False)
+    learn_one(net, 0, 1, 1.0, 1, False)
+    learn_one(net, 1, 0, 1.0, 2, False)
     assert np.array_equal(net.target['w_out'], frozen)
     assert not np.array_equal(net.params['w_out'], frozen)
-    net.update(2, 0, 1.0, 3, True)
+    learn_one(net, 2, 0, 1.0, 3, True)
     assert np.array_equal(net.target['w_out'], net.params['w_out'])
 
 
@@ -71,10 +74,10 @@ def test_replay_learns_only_once_a_batch_is_stored_and_samples_with_the_seed():
                        4, 2, np.random.default_rng(seed))
         start = net.params['w_out'].copy()
         for i in range(3):
-            net.update(i, 0, 1.0, i + 1, False)
+            learn_one(net, i, 0, 1.0, i + 1, False)
         assert np.array_equal(net.params['w_out'], start) and net.updates == 0
         for i in range(20):
-            net.update(i % 4, i % 2, float(i % 3 == 0), (i + 1) % 4, i % 5 == 0)
+            learn_one(net, i % 4, i % 2, float(i % 3 == 0), (i + 1) % 4, i % 5 == 0)
         assert net.updates == 20 and net.replay_size == 10
         return net.q
     assert np.array_equal(run(7), run(7))
@@ -85,7 +88,8 @@ def test_one_seed_reproduces_init_and_exploration():
     def run(seed):
         net = QNetwork(QNetworkConfig(hidden_units=4, epsilon=0.5), 6, 4,
                        np.random.default_rng(seed))
-        return net.params['w_hidden'].copy(), [net.select_action(s % 6) for s in range(50)]
+        actions = net.act(np.zeros(50, np.int64), np.arange(50) % 6)
+        return net.params['w_hidden'].copy(), actions.tolist()
     (w1, a1), (w2, a2), (w3, _) = run(3), run(3), run(4)
     assert np.array_equal(w1, w2) and a1 == a2 and not np.array_equal(w1, w3)
 
@@ -94,8 +98,8 @@ def test_save_and_load_without_pickle(tmp_path):
     config = QNetworkConfig(hidden_units=3, use_bias=True, target_update_every=5)
     net = QNetwork(config, 5, 2, np.random.default_rng(0))
     for i in range(12):
-        net.update(i % 5, i % 2, 1.0, (i + 2) % 5, i % 4 == 0)
-    net.end_episode()
+        learn_one(net, i % 5, i % 2, 1.0, (i + 2) % 5, i % 4 == 0)
+    end_one_episode(net)
     path = str(tmp_path / 'net.npz')
     checkpoints.save(path, checkpoints.AgentState(net.kind), net)
     with np.load(path, allow_pickle=False) as data:

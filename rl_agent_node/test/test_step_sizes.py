@@ -9,6 +9,8 @@ from rl_core import checkpoint
 from rl_core.batches import Transitions
 from rl_core.config import ConfigError
 
+from one_row import end_one_episode
+
 
 def make(**kw):
     return QLearning(QLearningConfig(**kw), 3, 2, np.random.default_rng(0))
@@ -16,7 +18,7 @@ def make(**kw):
 
 def terminal_update(agent, reward, state=0, action=0):
     """A terminal step: the target is the reward, so Q follows alpha alone."""
-    agent.update(state, action, reward, next_state=2, terminated=True)
+    agent.learn(Transitions.of(0, state, action, reward, 2, True))
     return float(agent.q[state, action])
 
 
@@ -24,7 +26,7 @@ def test_constant_schedule_by_hand():
     agent = make(learning_rate=0.5)
     # 0 + 0.5 (1 - 0) = 0.5; 0.5 + 0.5 (0 - 0.5) = 0.25; 0.25 + 0.5 (1 - 0.25) = 0.625
     assert [terminal_update(agent, r) for r in (1, 0, 1)] == [0.5, 0.25, 0.625]
-    agent.end_episode()
+    end_one_episode(agent)
     assert agent.learning_rate == 0.5          # episodes do not change a constant alpha
 
 
@@ -32,10 +34,10 @@ def test_decay_schedule_by_hand_decays_per_episode_to_its_floor():
     agent = make(learning_rate=0.5, learning_rate_schedule='decay', learning_rate_decay=0.5,
                  learning_rate_min=0.1)
     assert terminal_update(agent, 1) == 0.5                    # alpha 0.5
-    agent.end_episode()                                        # alpha 0.25
+    end_one_episode(agent)                                        # alpha 0.25
     assert terminal_update(agent, 1) == pytest.approx(0.625)   # 0.5 + 0.25 (1 - 0.5)
-    agent.end_episode()                                        # alpha 0.125
-    agent.end_episode()                                        # 0.0625, floored at 0.1
+    end_one_episode(agent)                                        # alpha 0.125
+    end_one_episode(agent)                                        # 0.0625, floored at 0.1
     assert agent.learning_rate == 0.1
     assert terminal_update(agent, 0) == pytest.approx(0.5625)  # 0.625 - 0.1 x 0.625
 
@@ -147,8 +149,8 @@ def test_batched_updates_equal_row_by_row_updates_with_the_same_targets(schedule
             alpha = (max(c.learning_rate_min, looped.visits[s, a] ** -c.learning_rate_exponent)
                      if c.learning_rate_schedule == 'visits' else looped.learning_rate)
             looped.q[s, a] += alpha * (want[j] - looped.q[s, a])
-        batched.end_episode()
-        looped.end_episode()
+        end_one_episode(batched)
+        end_one_episode(looped)
         assert np.allclose(batched.q, looped.q, rtol=1e-12, atol=1e-12)
         assert np.array_equal(batched.visits, looped.visits)
 
@@ -163,7 +165,7 @@ def test_apply_in_row_order_with_alpha_one_keeps_the_last_target():
 def test_schedule_state_is_in_the_checkpoint(tmp_path):
     agent = make(learning_rate=0.4, learning_rate_schedule='decay', learning_rate_decay=0.5)
     agent.learn(duplicate_batch())
-    agent.end_episode()
+    end_one_episode(agent)
     path = str(tmp_path / 'q.npz')
     checkpoints.save(path, checkpoints.AgentState(agent.kind), agent)
     other = make(learning_rate=0.4, learning_rate_schedule='decay', learning_rate_decay=0.5)

@@ -57,10 +57,9 @@ class BanditStrategy:
     """Base of the strategies. Subclasses define :meth:`scores` (what is maximised when
     exploiting) and may override :meth:`select`.
 
-    The agent node's surface: ``select_action(state, explore)``, ``update(state, action,
-    reward, next_state, terminated)``, ``end_episode()``, ``q``, ``counts``, ``epsilon``,
-    ``save(path)`` / ``load(path)``. The experiments' surface: ``select(explore)`` and
-    ``learn(actions, rewards)`` on arrays of one entry per run.
+    Driven on arrays of one entry per run: ``select(explore)`` and ``learn(actions,
+    rewards)``; ``q``, ``counts`` and ``epsilon`` are what observers read. The agent node
+    drives it through ``rl_agent_node.algorithms.BanditRuns`` (the algorithm interface).
     """
 
     name = 'bandit'
@@ -90,8 +89,6 @@ class BanditStrategy:
         strategy here but Thompson sampling takes any rewards as they are."""
         return config
 
-    # --- the experiments' surface (one entry per run) -----------------------------------------
-
     @property
     def t(self) -> np.ndarray:
         """Pulls learned from so far, per run."""
@@ -116,31 +113,11 @@ class BanditStrategy:
             step = 1.0 / (self.prior_weight + self.counts[rows, actions])
         self.q[rows, actions] += step * (rewards - self.q[rows, actions])
 
-    # --- the agent node's surface (one run) ---------------------------------------------------
-
-    def _single(self) -> None:
-        if self.runs != 1:
-            raise RuntimeError(f'the node surface drives one run, this strategy holds '
-                               f'{self.runs}')
-
-    def select_action(self, state: int = 0, explore: bool = True) -> int:
-        self._single()
-        return int(self.select(explore)[0])
-
-    def update(self, state: int, action: int, reward: float, next_state: int,
-               terminated: bool) -> None:
-        """A bandit has one state: ``state``, ``next_state`` and ``terminated`` carry nothing."""
-        self._single()
-        self.learn(np.array([int(action)]), np.array([float(reward)]))
-
-    def end_episode(self) -> None:
-        """The arms stay the same across episodes, and so does what was learned of them."""
-
     @property
     def epsilon(self):
         return None
 
-    # --- what the agent's checkpoint keeps beside q and counts (BanditAlgorithm.state_dict)
+    # --- what the agent's checkpoint keeps beside q and counts (BanditRuns.state_dict)
 
     def _extra_state(self) -> dict[str, np.ndarray]:
         return {}
