@@ -1,7 +1,9 @@
 """A3C through node processes: a learner and asynchronous workers (env node + agent node
-each) learn slippery FrozenLake 4x4; gradients off the contract are refused and counted; a
-worker killed mid-run leaves the others training, and a late one starts from the current
-parameters; workers on two hosts feed a learner on a third."""
+each) learn slippery FrozenLake 4x4, and CartPole-v1 from its observation vectors; gradients
+off the contract are refused and counted; a worker killed mid-run leaves the others training,
+and a late one starts from the current parameters; workers on two hosts feed a learner on a
+third."""
+import re
 import signal
 import subprocess
 import time
@@ -12,9 +14,13 @@ import rclpy
 from std_msgs.msg import Float64MultiArray
 
 from netns import Hosts, netns_available
+from rl_agent_node.a3c import ActorCriticWorker
+from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_experiments.a3c_nodes import read_learner, start_learner, start_worker
+from rl_experiments.deep_in_process import evaluate
+from rl_experiments.deep_rl_study import PRESETS
 from rl_msgs_py import a3c_codec, contract
 from rl_runtime.launching import Launch, node_command
 
@@ -30,18 +36,40 @@ def learner_parameters(path: str) -> dict:
     return {'save_path': path, 'checkpoint_period': 1.0}
 
 
-def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT):
-    """Polls the learner's checkpoint until its greedy policy is worth TARGET (exactly);
-    returns (learner, value)."""
+# CartPole-v1 from its observation vectors: the study's A3C preset (MLPs of 64 x 2) for the
+# learner and every worker; a greedy policy worth CARTPOLE_TARGET over the evaluation
+# episodes, far above a random policy's return (about 22).
+CARTPOLE_NETWORK = PRESETS[('a3c', 'CartPole-v1')][2]
+CARTPOLE_CONFIG = ActorCriticConfig(**CARTPOLE_NETWORK)
+CARTPOLE_TARGET = 100.0
+CARTPOLE_EVAL_EPISODES = 10
+
+
+def lake_worth(learner) -> float:
+    return SCORE(learner.greedy_policy())
+
+
+def cartpole_worth(learner) -> float:
+    """The mean return of the learner's greedy policy over CARTPOLE_EVAL_EPISODES seeded
+    episodes."""
+    worker = ActorCriticWorker(learner.config, learner.n_states, learner.n_actions, 0)
+    worker.set_parameters(*learner.parameters())
+    return float(np.mean(evaluate(worker, 'CartPole-v1', CARTPOLE_EVAL_EPISODES, seed=1000)))
+
+
+def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT, worth=lake_worth,
+                 target: float = TARGET, **network):
+    """Polls the learner's checkpoint (of ``network``: read_learner's) until its greedy
+    policy is worth ``target`` (exactly); returns (learner, value)."""
     deadline = time.monotonic() + timeout
     learner, value = None, 0.0
     while time.monotonic() < deadline:
         for proc in alive:
             assert proc.poll() is None, proc.log(3000)
-        learner = read_learner(path)
+        learner = read_learner(path, **network)
         if learner is not None:
-            value = SCORE(learner.greedy_policy())
-            if value >= TARGET:
+            value = worth(learner)
+            if value >= target:
                 return learner, value
         time.sleep(0.5)
     pytest.fail(f'not learned within {timeout:.0f} s: version '
@@ -120,6 +148,33 @@ def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_doma
     staleness = final.staleness()
     # Four workers ran asynchronously: gradients computed against older parameters arrived.
     assert staleness['count'] == final.version and staleness['max'] >= 1
+
+
+def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp_path):
+    path = str(tmp_path / 'learner.npz')
+    network = dict(config=CARTPOLE_CONFIG, n_states=4, n_actions=2)
+    with Launch(str(tmp_path), ros_domain) as launch:
+        learner_proc = start_learner(launch, '/a3c', {
+            **learner_parameters(path), **CARTPOLE_NETWORK, 'n_states': 4, 'n_actions': 2})
+        for w in range(2):
+            start_worker(launch, '/a3c', w, seed=30 + w, agent_parameters=CARTPOLE_NETWORK,
+                         env_parameters={'env_id': 'CartPole-v1'})
+        wait_joined(learner_proc, 2, launch.processes)
+        learner, value = wait_learned(path, launch.processes, worth=cartpole_worth,
+                                      target=CARTPOLE_TARGET, **network)
+        for proc in launch.processes:
+            assert proc.poll() is None, proc.log(3000)     # every process up to the end
+        launch.stop_all()
+        assert learner_proc.poll() == 0, learner_proc.log(3000)
+        joined = joined_lines(learner_proc)
+    print(f'2 workers on CartPole-v1: greedy {value:.1f} at version {learner.version}, '
+          f'{learner.transitions} transitions, staleness '
+          f'{ {k: v for k, v in learner.staleness().items() if k != "histogram"} }')
+    assert value >= CARTPOLE_TARGET
+    assert 'observation vectors of 4 reals x 2 actions' in learner_proc.log()
+    # Both workers' gradients were applied (the learner logs a worker at its first applied).
+    assert len({re.search(r'worker (\d+) joined', line)[1] for line in joined}) == 2, joined
+    assert not read_learner(path, **network).rejected
 
 
 def test_a_killed_worker_leaves_the_others_learning_and_a_late_one_joins_current(

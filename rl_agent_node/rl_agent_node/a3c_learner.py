@@ -47,8 +47,10 @@ ACTIVE_WINDOW = 5.0
 @dataclass(frozen=True)
 class A3CLearnerConfig(CheckpointConfig):
     seed: int = param(0, 'Seed of the initial parameters.', low=0, high=2**31 - 1)
-    n_states: int = param(16, 'States of the env the workers serve (the network\'s input '
-                              'width; FrozenLake 4x4: 16).', low=1, high=10**6)
+    n_states: int = param(16, 'The network\'s input width: the states of the env the workers '
+                              'serve (inputs one_hot; FrozenLake 4x4: 16), or the reals of its '
+                              'Box observation (inputs vector; CartPole-v1: 4).',
+                          low=1, high=10**6)
     n_actions: int = param(4, 'Actions of the env the workers serve.', low=1, high=10**4)
     publish_every: int = param(1, 'Applied gradients between two parameters messages.',
                                low=1, high=10**6)
@@ -105,7 +107,7 @@ class A3CLearnerNode(Node):
         self.create_timer(0.2, self.on_housekeeping)
         self.publish_parameters()
         self.get_logger().info(
-            f'A3C learner for {c.n_states} states x {c.n_actions} actions (version '
+            f'A3C learner for {self.learner.network.describe()} (version '
             f'{self.learner.version}, {flatten(self.learner.params).size} parameters); '
             f'gradients on {self.resolve_topic_name(contract.TOPIC_A3C_GRADIENTS)}')
 

@@ -49,9 +49,10 @@ class GradientLink:
         size = parameter_count(algorithm.shapes)
         if self.latest.vector.size != size:
             raise DescriptionError(f'the learner\'s parameters have {self.latest.vector.size} '
-                                   f'values, a network for this env ({algorithm.n_states} '
-                                   f'states x {algorithm.n_actions} actions) has {size}: '
-                                   'hidden_units / use_bias / the env differ')
+                                   f'values, a network for this env '
+                                   f'({algorithm.network.describe()}) has {size}: '
+                                   'inputs / hidden_units / hidden_layers / use_bias / the env '
+                                   'differ')
         self.algorithm = algorithm
         self._take(self.latest)
 

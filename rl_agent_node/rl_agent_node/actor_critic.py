@@ -278,6 +278,9 @@ class OneHotNetwork:
     def init(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         return initial_parameters(self.config, self.n_inputs, self.n_actions, rng)
 
+    def describe(self) -> str:
+        return f'{self.n_inputs} states x {self.n_actions} actions'
+
     def states(self, states) -> np.ndarray:
         return np.atleast_1d(np.asarray(states, dtype=np.int64))
 
@@ -312,6 +315,11 @@ class VectorNetwork:
 
     def init(self, rng: np.random.Generator) -> dict[str, np.ndarray]:
         return {**self.policy.init(rng, 0.01), **self.value.init(rng, 1.0)}
+
+    def describe(self) -> str:
+        hidden = self.policy.sizes[1:-1]
+        return (f'observation vectors of {self.n_inputs} reals x {self.n_actions} actions '
+                f'(MLPs, hidden layers {list(hidden)})')
 
     def states(self, states) -> np.ndarray:
         return np.atleast_2d(np.asarray(states, dtype=np.float64))

@@ -498,7 +498,7 @@ class AgentNode(ManagedNode):
             return   # nothing to act with before the learner's first parameters
         description = follow.description
         try:   # every algorithm's needs, model or not
-            spec = env_spec(self.config.algorithm, description)
+            spec = env_spec(self.config.algorithm, description, self.algo_config)
         except DescriptionError as exc:
             stream.report(stream.binding.cannot_follow(follow, str(exc)))
             return
@@ -809,16 +809,16 @@ def check_configs(config: AgentNodeConfig, stop_config: ConvergenceConfig):
     ``(path, state, algo_state)``, or None to start fresh. Raises :class:`ConfigError`."""
     entry = ALGORITHMS[config.algorithm]
     if stop_config.stop_rule != 'none':
-        if entry.needs_model or entry.per_row or entry.vector_actions is not None:
-            raise ConfigError('stop_rule', f'{config.algorithm} does not train a Q-table on a '
-                                           f'tabular env: it has nothing to stop (a learner '
-                                           f'over observation vectors stops with '
-                                           f'train_until_solved)')
         if entry.sends_gradients:
             raise ConfigError('stop_rule', f'{config.algorithm} acts with the learner\'s '
                                            f'parameters and does not own them: one worker '
                                            f'stopping would stop neither the learner nor the '
                                            f'others')
+        if entry.needs_model or entry.per_row or entry.vector_actions is not None:
+            raise ConfigError('stop_rule', f'{config.algorithm} does not train a Q-table on a '
+                                           f'tabular env: it has nothing to stop (a learner '
+                                           f'over observation vectors stops with '
+                                           f'train_until_solved)')
         if config.train_episodes and config.train_episodes < stop_config.min_train_episodes:
             raise ConfigError('train_episodes', f'{config.train_episodes} is below '
                                                 f'min_train_episodes '

@@ -55,8 +55,8 @@ class EnvSpec:
             raise DescriptionError(
                 f'tabular algorithms need Discrete observation and action spaces (from 0); '
                 f'{description.get("env_id")} has {_space_name(obs)} observations and '
-                f'{_space_name(act)} actions (dqn, ppo, a2c and td3 learn from Box '
-                f'observations)')
+                f'{_space_name(act)} actions (dqn, ppo, a2c, td3 and a3c_worker with inputs: '
+                f'vector learn from Box observations)')
         low, high = description.get('reward_range') or [None, None]
         return cls(str(description.get('env_id', '')), int(obs['n']), int(act['n']),
                    (low, high), tuple(description.get('map') or ()),

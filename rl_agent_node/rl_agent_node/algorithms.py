@@ -43,6 +43,16 @@ class AlgorithmEntry:
     # A learner over observation vectors (a Box observation), acting in these action spaces;
     # None: a state index (a tabular env).
     vector_actions: tuple[str, ...] | None = None
+    # The config's ``inputs`` chooses between the two (A3C's worker): 'vector' reads a Box
+    # observation and acts in vector_actions, 'one_hot' reads a state index.
+    inputs_from_config: bool = False
+
+    def actions_for(self, config) -> tuple[str, ...] | None:
+        """The action spaces it takes over observation vectors with ``config`` (None: it reads
+        a state index)."""
+        if self.inputs_from_config and config.inputs != 'vector':
+            return None
+        return self.vector_actions
 
 
 class BanditRuns:
@@ -150,9 +160,12 @@ def _planner_entry(name: str) -> AlgorithmEntry:
     return AlgorithmEntry(config_cls, build, needs_model=True)
 
 
-def _a3c_worker(config, spec: EnvSpec, seed: int, rows: int, model=None):
+def _a3c_worker(config, spec: EnvSpec | VectorSpec, seed: int, rows: int, model=None):
     # Any row: an agent following several env nodes numbers their rows one after the other.
-    return ActorCriticWorker(config, spec.n_states, spec.n_actions, seed)
+    if spec.observation_size is not None:
+        limit_blas_threads(1)   # its MLPs' small products, as the other vector learners'
+    return ActorCriticWorker(config, spec.observation_size or spec.n_states, spec.n_actions,
+                             seed)
 
 
 def _vector_entry(config_cls, cls, action_types: tuple[str, ...]) -> AlgorithmEntry:
@@ -174,7 +187,8 @@ ALGORITHMS = {
     'q_network': _tabular_entry(QNetworkConfig, QNetwork),
     'value_iteration': _planner_entry('value_iteration'),
     'policy_iteration': _planner_entry('policy_iteration'),
-    'a3c_worker': AlgorithmEntry(A3CWorkerConfig, _a3c_worker, sends_gradients=True),
+    'a3c_worker': AlgorithmEntry(A3CWorkerConfig, _a3c_worker, sends_gradients=True,
+                                 vector_actions=('Discrete',), inputs_from_config=True),
     'dqn': _vector_entry(DQNConfig, DQN, ('Discrete',)),
     'ppo': _vector_entry(PPOConfig, PPO, ('Discrete', 'Box')),
     'a2c': _vector_entry(A2CConfig, A2C, ('Discrete', 'Box')),
@@ -187,10 +201,10 @@ def needs_model(name: str) -> bool:
     return ALGORITHMS[name].needs_model
 
 
-def env_spec(name: str, description: dict) -> EnvSpec | VectorSpec:
-    """What the algorithm ``name`` reads of the env of ``description`` (raises
-    DescriptionError, naming the space, when it cannot serve that env)."""
-    actions = ALGORITHMS[name].vector_actions
+def env_spec(name: str, description: dict, config) -> EnvSpec | VectorSpec:
+    """What the algorithm ``name`` with ``config`` reads of the env of ``description``
+    (raises DescriptionError, naming the space, when it cannot serve that env)."""
+    actions = ALGORITHMS[name].actions_for(config)
     if actions is None:
         return EnvSpec.from_description(description)
     return VectorSpec.from_description(description, name, actions)
@@ -199,4 +213,5 @@ def env_spec(name: str, description: dict) -> EnvSpec | VectorSpec:
 def build_algorithm(name: str, config, description: dict, seed: int, rows: int, model=None):
     """The algorithm ``name`` for the env of ``description`` (raises DescriptionError when it
     cannot serve that env)."""
-    return ALGORITHMS[name].build(config, env_spec(name, description), seed, rows, model)
+    return ALGORITHMS[name].build(config, env_spec(name, description, config), seed, rows,
+                                  model)

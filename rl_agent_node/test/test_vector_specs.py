@@ -21,13 +21,13 @@ FROZEN_LAKE = {'env_id': 'FrozenLake-v1',
 
 
 def test_a_box_observation_and_discrete_actions():
-    spec = env_spec('dqn', CARTPOLE)
+    spec = env_spec('dqn', CARTPOLE, ALGORITHMS['dqn'].config_cls())
     assert (spec.observation_size, spec.n_actions, spec.action_size) == (4, 2, None)
     assert spec.actions == 2 and spec.n_states is None
 
 
 def test_box_actions_with_their_bounds():
-    spec = env_spec('ppo', PENDULUM)
+    spec = env_spec('ppo', PENDULUM, ALGORITHMS['ppo'].config_cls())
     assert (spec.observation_size, spec.action_size) == (3, 1)
     low, high = spec.actions
     assert low.tolist() == [-2.0] and high.tolist() == [2.0]
@@ -57,3 +57,19 @@ def test_td3_refuses_unbounded_actions_naming_the_env():
     with pytest.raises(DescriptionError, match='td3 cannot serve Pendulum-v1: td3 needs '
                                                'finite bounds'):
         build_algorithm('td3', ALGORITHMS['td3'].config_cls(), unbounded, 0, 1)
+
+
+def test_the_a3c_worker_reads_the_space_its_inputs_say():
+    config_cls = ALGORITHMS['a3c_worker'].config_cls
+    vector = config_cls(inputs='vector', hidden_units=8)
+    spec = env_spec('a3c_worker', CARTPOLE, vector)
+    assert (spec.observation_size, spec.n_actions, spec.action_size) == (4, 2, None)
+    worker = build_algorithm('a3c_worker', vector, CARTPOLE, 0, 2)
+    assert worker.n_states == 4 and worker.table().shape == (0, 2)
+    assert env_spec('a3c_worker', FROZEN_LAKE, config_cls()).n_states == 16
+    with pytest.raises(DescriptionError, match=re.escape('a3c_worker with inputs: vector')):
+        env_spec('a3c_worker', CARTPOLE, config_cls())      # one-hot inputs: a state index
+    with pytest.raises(DescriptionError, match='a3c_worker learns from Box observations'):
+        env_spec('a3c_worker', FROZEN_LAKE, vector)
+    with pytest.raises(DescriptionError, match='a3c_worker takes Discrete actions'):
+        env_spec('a3c_worker', PENDULUM, vector)

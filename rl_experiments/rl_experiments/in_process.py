@@ -73,7 +73,7 @@ def make_servers(env_config, env_seed: int, algorithm: str, algo_config, agent_s
                                    train_episodes)
     core = AgentCore(algo, stats_window, train_episodes, q_table_every, rule=rule,
                      evaluate=evaluate, solved_return=solved_return)
-    spec = env_spec(algorithm, description)
+    spec = env_spec(algorithm, description, algo_config)
     agent = StreamServer(core, num_envs, 0, RUN_ID, AGENT_ID, spec.n_states,
                          spec.observation_size, spec.action_size)
     return env, agent
