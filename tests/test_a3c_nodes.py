@@ -14,12 +14,10 @@ import rclpy
 from std_msgs.msg import Float64MultiArray
 
 from netns import Hosts, netns_available
-from rl_agent_node.a3c import ActorCriticWorker
 from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
-from rl_experiments.a3c_nodes import read_learner, start_learner, start_worker
-from rl_experiments.deep_in_process import evaluate
+from rl_experiments.a3c_nodes import greedy_return, read_learner, start_learner, start_worker
 from rl_experiments.deep_rl_study import PRESETS
 from rl_msgs_py import a3c_codec, contract
 from rl_runtime.launching import Launch, node_command
@@ -50,11 +48,8 @@ def lake_worth(learner) -> float:
 
 
 def cartpole_worth(learner) -> float:
-    """The mean return of the learner's greedy policy over CARTPOLE_EVAL_EPISODES seeded
-    episodes."""
-    worker = ActorCriticWorker(learner.config, learner.n_states, learner.n_actions, 0)
-    worker.set_parameters(*learner.parameters())
-    return float(np.mean(evaluate(worker, 'CartPole-v1', CARTPOLE_EVAL_EPISODES, seed=1000)))
+    return greedy_return(learner.config, learner.params, learner.n_states, learner.n_actions,
+                         'CartPole-v1', CARTPOLE_EVAL_EPISODES)
 
 
 def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT, worth=lake_worth,

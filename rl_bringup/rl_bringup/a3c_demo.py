@@ -7,6 +7,11 @@ greedily through its env node (the first --eval-episodes / W episodes, rounded u
 starts: the first to end across workers would favour short episodes), and the demo prints the
 success rate beside the optimum, the policy, V, steps/s, updates/s and the staleness of the
 gradients.
+
+``--env-id CartPole-v1``: the same processes learn CartPole-v1 from its observation vectors
+(``inputs: vector``, the study's A3C preset for the learner and every worker); the greedy
+policy is checked by its mean return over --check-episodes seeded episodes in this process,
+and evaluated through the env nodes by its mean return.
 """
 from __future__ import annotations
 
@@ -23,13 +28,21 @@ from rl_agent_node.render import render_policy, render_values
 from rl_bag.run_data import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
-from rl_experiments.a3c_nodes import (LearnerWatch, read_learner, start_learner, worker_namespace,
-                                      worker_parameters)
+from rl_agent_node.actor_critic import ActorCriticConfig
+from rl_experiments.a3c_nodes import (LearnerWatch, greedy_return, read_learner, start_learner,
+                                      worker_namespace, worker_parameters)
+from rl_experiments.deep_rl_study import PRESETS
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunDescription, RunStartError, start_run
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
+
+
+# Each env's default target, patience and evaluation episodes.
+TARGETS = {'FrozenLake-v1': (0.70, 3, 1000), 'CartPole-v1': (195.0, 2, 20)}
+# CartPole-v1's network and optimizer, for the learner and every worker: the study's preset.
+CARTPOLE_NETWORK = PRESETS[('a3c', 'CartPole-v1')][2]
 
 
 def parse_args(argv):
@@ -38,15 +51,28 @@ def parse_args(argv):
     p.add_argument('--workers', type=int, default=4, help='env + worker pairs (W)')
     p.add_argument('--namespace', default='/a3c', help="the learner's namespace")
     p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--target', type=float, default=0.70,
-                   help='exact greedy value the learner must reach')
-    p.add_argument('--patience', type=int, default=3,
-                   help='checks in a row (every --check-every versions) at the target')
+    p.add_argument('--env-id', default='FrozenLake-v1', choices=tuple(TARGETS),
+                   help='FrozenLake-v1 (4x4 slippery, one-hot inputs) or CartPole-v1 (its '
+                        'observation vectors)')
+    p.add_argument('--target', type=float, default=None,
+                   help='greedy value the learner must reach (FrozenLake: exact, default '
+                        '0.70; CartPole: mean return, default 195)')
+    p.add_argument('--patience', type=int, default=None,
+                   help='checks in a row (every --check-every versions) at the target '
+                        '(default: 3 on FrozenLake, 2 on CartPole)')
+    p.add_argument('--check-episodes', type=int, default=10,
+                   help='CartPole: episodes of each check of the greedy policy')
     p.add_argument('--check-every', type=int, default=200)
     p.add_argument('--max-seconds', type=float, default=900.0)
-    p.add_argument('--eval-episodes', type=int, default=1000)
+    p.add_argument('--eval-episodes', type=int, default=None,
+                   help='greedy episodes through the env nodes (default: 1000 on FrozenLake, '
+                        '20 on CartPole)')
     p.add_argument('--log-dir', default=os.path.join('log', 'a3c_demo'))
     args = p.parse_args(argv)
+    target, patience, eval_episodes = TARGETS[args.env_id]
+    args.eval_episodes = eval_episodes if args.eval_episodes is None else args.eval_episodes
+    args.target = target if args.target is None else args.target
+    args.patience = patience if args.patience is None else args.patience
     if args.workers < 1:
         p.error('--workers must be at least 1')
     return args
@@ -63,10 +89,21 @@ class A3CDemo:
 
     def __init__(self, args):
         self.args = args
-        self.lake = FrozenLakeConfig()
-        self.score = LakeScore(self.lake)
-        self.optimum = optimal_return(self.score.model, self.lake.max_episode_steps)
+        self.cartpole = args.env_id == 'CartPole-v1'
         self.save_path = os.path.join(args.log_dir, 'a3c_learner.npz')
+        if self.cartpole:
+            self.network = CARTPOLE_NETWORK
+            self.shape = {'n_states': 4, 'n_actions': 2}
+            self.config = ActorCriticConfig(**self.network)
+            self.score = lambda watch: greedy_return(
+                self.config, watch.params, 4, 2, args.env_id, args.check_episodes)
+            return
+        self.network, self.shape, self.config = {}, {}, ActorCriticConfig()
+        self.lake = FrozenLakeConfig()
+        lake_score = LakeScore(self.lake)
+        self.score = lambda watch: lake_score(watch.greedy_policy())
+        self.exact_value = lake_score
+        self.optimum = optimal_return(lake_score.model, self.lake.max_episode_steps)
 
     def run(self) -> int:
         args = self.args
@@ -78,10 +115,11 @@ class A3CDemo:
             learner_monitor = RunMonitor(namespace=args.namespace)
             self.monitors = [learner_monitor]
             stack.callback(lambda: [m.destroy_node() for m in self.monitors])
-            self.watch = LearnerWatch(learner_monitor)
+            self.watch = LearnerWatch(learner_monitor, self.config, **self.shape)
             try:
                 start_learner(launch, args.namespace, {'seed': args.seed,
-                                                       'save_path': self.save_path})
+                                                       'save_path': self.save_path,
+                                                       **self.network, **self.shape})
                 self.launches = [launch]
                 # Training starts with the first worker: rates are over all of it.
                 self.started = time.monotonic()
@@ -93,15 +131,17 @@ class A3CDemo:
                     monitor = RunMonitor(namespace=ns)
                     self.monitors.append(monitor)
                     self.launches.append(worker_launch)
+                    env = {'env_id': args.env_id} if self.cartpole else {}
                     start_run(worker_launch, monitor, RunDescription(
-                        ns, {'seed': args.seed + 1000 * w},
-                        worker_parameters(args.namespace, w, args.seed)))
+                        ns, {'seed': args.seed + 1000 * w, **env},
+                        worker_parameters(args.namespace, w, args.seed, self.network)))
                 print(f'started a3c_learner in {args.namespace} and {args.workers} workers '
                       f'(env_node + agent_node) in {worker_namespace(args.namespace, 0)}..'
                       f'w{args.workers - 1} (logs in {args.log_dir}/)', flush=True)
-                # Worker 0's env: its map and where its envs stand.
-                view = grid_view(worker_namespace(args.namespace, 0), self.lake.rows)
-                print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
+                if not self.cartpole:   # worker 0's env: its map and where its envs stand
+                    view = grid_view(worker_namespace(args.namespace, 0), self.lake.rows)
+                    print(how_to_watch(view, write_view_files(view, args.log_dir)),
+                          flush=True)
                 self.train()
                 self.evaluate()
             except (NodeExited, RunStartError) as exc:
@@ -131,9 +171,16 @@ class A3CDemo:
 
     def train(self) -> None:
         args, watch = self.args, self.watch
-        print(f'FrozenLake-v1 4x4 slippery, 100-step limit: optimal success probability '
-              f'{self.optimum:.3f}; training until the greedy policy is worth >= '
-              f'{args.target} (exact) at {args.patience} checks in a row', flush=True)
+        if self.cartpole:
+            self.measure = f'mean of {args.check_episodes}'
+            print(f'CartPole-v1 from its observation vectors: training until the greedy '
+                  f'policy returns >= {args.target} (mean of {args.check_episodes} episodes in '
+                  f'this process) at {args.patience} checks in a row', flush=True)
+        else:
+            self.measure = 'exact'
+            print(f'FrozenLake-v1 4x4 slippery, 100-step limit: optimal success probability '
+                  f'{self.optimum:.3f}; training until the greedy policy is worth >= '
+                  f'{args.target} (exact) at {args.patience} checks in a row', flush=True)
         start = self.started
         checked, good, value = -1, 0, float('nan')
         last_print = start
@@ -142,7 +189,7 @@ class A3CDemo:
             self.check_alive()
             if watch.params is not None and watch.version >= checked + args.check_every:
                 checked = watch.version
-                value = self.score(watch.greedy_policy())
+                value = self.score(watch)
                 good = good + 1 if value >= args.target else 0
             now = time.monotonic()
             if now - last_print >= 2.0:
@@ -151,7 +198,7 @@ class A3CDemo:
                       f'active  {self.env_steps() / (now - start):6.0f} steps/s  '
                       f'{max(watch.version, 0) / (now - start):5.0f} updates/s  staleness p50 '
                       f'{status.get("staleness_p50", 0)} p90 {status.get("staleness_p90", 0)}  '
-                      f'greedy (exact) {value:.3f}', flush=True)
+                      f'greedy ({self.measure}) {value:.3f}', flush=True)
                 last_print = now
             if good >= args.patience:
                 break
@@ -161,7 +208,7 @@ class A3CDemo:
         self.train_seconds = time.monotonic() - start
         self.train_steps = self.env_steps()
         self.train_version = watch.version
-        print(f'converged: version {watch.version}, greedy (exact) {value:.3f}, after '
+        print(f'converged: version {watch.version}, greedy ({self.measure}) {value:.3f}, after '
               f'{self.train_steps} env steps in {self.train_seconds:.1f} s', flush=True)
 
     def evaluate(self) -> None:
@@ -191,10 +238,25 @@ class A3CDemo:
         seconds = time.monotonic() - start
         steps = self.env_steps(evaluation=True) - steps
         episodes = sample()
+        speed = f', {steps / seconds:.0f} steps/s' if steps and seconds > 0 else ''
+        if self.cartpole:
+            returns = [e['return'] for e in episodes]
+            mean = sum(returns) / len(returns)
+            stderr = math.sqrt(sum((r - mean) ** 2 for r in returns)
+                               / max(len(returns) - 1, 1) / len(returns))
+            print(f'\ngreedy mean return  {mean:.1f} ± {stderr:.1f}  ({len(returns)} episodes, '
+                  f'the first {count} each env started{speed}; ± one standard error)')
+        else:
+            self.report_lake(episodes, count, speed)
+        print(f'\ntraining: {self.train_steps} env steps in {self.train_seconds:.1f} s '
+              f'({self.train_steps / self.train_seconds:.0f} steps/s over {args.workers} '
+              f'workers), {self.train_version} updates '
+              f'({self.train_version / self.train_seconds:.0f} updates/s)', flush=True)
+
+    def report_lake(self, episodes, count: int, speed: str) -> None:
         successes = sum(e['return'] > 0 for e in episodes)
         rate = successes / len(episodes)
         stderr = math.sqrt(rate * (1 - rate) / len(episodes))
-        speed = f', {steps / seconds:.0f} steps/s' if steps and seconds > 0 else ''
         policy = self.watch.greedy_policy()
         rows = self.lake.rows
         print('\ngreedy policy (argmax pi):')
@@ -203,15 +265,11 @@ class A3CDemo:
         print(render_values(rows, self.watch.values(), decimals=3))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  ({successes}/{len(episodes)} '
               f'episodes, the first {count} each env started{speed}; ± one standard error)')
-        print(f'exact value of this policy   {self.score(policy):.3f}')
+        print(f'exact value of this policy   {self.exact_value(policy):.3f}')
         print(f'optimum (dynamic programming, 100 steps)  {self.optimum:.3f}')
-        print(f'\ntraining: {self.train_steps} env steps in {self.train_seconds:.1f} s '
-              f'({self.train_steps / self.train_seconds:.0f} steps/s over {args.workers} '
-              f'workers), {self.train_version} updates '
-              f'({self.train_version / self.train_seconds:.0f} updates/s)', flush=True)
 
     def report_staleness(self) -> None:
-        learner = read_learner(self.save_path)
+        learner = read_learner(self.save_path, self.config, **self.shape)
         if learner is None:
             return
         s = learner.staleness()

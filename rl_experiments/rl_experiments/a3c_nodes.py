@@ -14,10 +14,10 @@ import os
 import numpy as np
 from std_msgs.msg import Float64MultiArray
 
-from rl_agent_node.a3c import ActorCriticLearner
-from rl_agent_node.actor_critic import ActorCriticConfig, parameter_shapes, policy_and_values, \
-    unflatten
+from rl_agent_node.a3c import ActorCriticLearner, ActorCriticWorker
+from rl_agent_node.actor_critic import ActorCriticConfig, make_network, unflatten
 from rl_core.checkpoint import CheckpointError
+from rl_experiments.deep_in_process import evaluate
 from rl_msgs_py import a3c_codec, contract
 from rl_runtime.launching import Launch, NodeProcess
 
@@ -69,6 +69,15 @@ def read_learner(path: str, config: ActorCriticConfig = ActorCriticConfig(),
     return learner
 
 
+def greedy_return(config: ActorCriticConfig, params, n_inputs: int, n_actions: int,
+                  env_id: str, episodes: int, seed: int = 1000) -> float:
+    """The mean return of the greedy policy (argmax pi) of the vector-input ``params`` over
+    ``episodes`` episodes of ``env_id`` in one process, seeds ``seed``, ``seed + 1``, ..."""
+    worker = ActorCriticWorker(config, n_inputs, n_actions, 0)
+    worker.set_parameters(params, 0)
+    return float(np.mean(evaluate(worker, env_id, episodes, seed)))
+
+
 class LearnerWatch:
     """Follows the learner's latched parameters (and its diagnostics) through a monitor node
     (``rl_runtime.monitor.RunMonitor`` of the learner's namespace)."""
@@ -76,7 +85,8 @@ class LearnerWatch:
     def __init__(self, monitor, config: ActorCriticConfig = ActorCriticConfig(),
                  n_states: int = 16, n_actions: int = 4):
         self.monitor = monitor
-        self.shapes = parameter_shapes(config, n_states, n_actions)
+        self.network = make_network(config, n_states, n_actions)
+        self.shapes = self.network.shapes
         self.n_states = n_states
         self.params = None
         self.version = -1
@@ -91,10 +101,11 @@ class LearnerWatch:
         self.received += 1
 
     def policy(self) -> np.ndarray:
-        return policy_and_values(self.params, np.arange(self.n_states))[0]
+        """pi of every state (one-hot inputs)."""
+        return self.network.policy_and_values(self.params, np.arange(self.n_states))[0]
 
     def values(self) -> np.ndarray:
-        return policy_and_values(self.params, np.arange(self.n_states))[1]
+        return self.network.policy_and_values(self.params, np.arange(self.n_states))[1]
 
     def greedy_policy(self) -> np.ndarray:
         return self.policy().argmax(axis=1)
