@@ -14,6 +14,7 @@ import rclpy
 from std_msgs.msg import Float64MultiArray
 
 from netns import Hosts, netns_available
+from rl_agent_node.a3c import ActorCriticLearner
 from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
@@ -36,11 +37,13 @@ def learner_parameters(path: str) -> dict:
 
 # CartPole-v1 from its observation vectors: the study's A3C preset (MLPs of 64 x 2) for the
 # learner and every worker; a greedy policy worth CARTPOLE_TARGET over the evaluation
-# episodes, far above a random policy's return (about 22).
+# episodes, far above a random policy's return (about 22). The learner's seed is fixed: some
+# initial networks balance the pole by chance, the one of this seed does not (asserted).
 CARTPOLE_NETWORK = PRESETS[('a3c', 'CartPole-v1')][2]
 CARTPOLE_CONFIG = ActorCriticConfig(**CARTPOLE_NETWORK)
 CARTPOLE_TARGET = 100.0
 CARTPOLE_EVAL_EPISODES = 10
+CARTPOLE_LEARNER_SEED = 0
 
 
 def lake_worth(learner) -> float:
@@ -148,9 +151,12 @@ def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_doma
 def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp_path):
     path = str(tmp_path / 'learner.npz')
     network = dict(config=CARTPOLE_CONFIG, n_states=4, n_actions=2)
+    initial = cartpole_worth(ActorCriticLearner(CARTPOLE_CONFIG, 4, 2, CARTPOLE_LEARNER_SEED))
+    assert initial < CARTPOLE_TARGET / 4    # the greedy policy before any gradient
     with Launch(str(tmp_path), ros_domain) as launch:
         learner_proc = start_learner(launch, '/a3c', {
-            **learner_parameters(path), **CARTPOLE_NETWORK, 'n_states': 4, 'n_actions': 2})
+            **learner_parameters(path), **CARTPOLE_NETWORK, 'n_states': 4, 'n_actions': 2,
+            'seed': CARTPOLE_LEARNER_SEED})
         for w in range(2):
             start_worker(launch, '/a3c', w, seed=30 + w, agent_parameters=CARTPOLE_NETWORK,
                          env_parameters={'env_id': 'CartPole-v1'})
@@ -162,10 +168,11 @@ def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp
         launch.stop_all()
         assert learner_proc.poll() == 0, learner_proc.log(3000)
         joined = joined_lines(learner_proc)
-    print(f'2 workers on CartPole-v1: greedy {value:.1f} at version {learner.version}, '
+    print(f'2 workers on CartPole-v1: greedy {value:.1f} (initial {initial:.1f}) at version '
+          f'{learner.version}, '
           f'{learner.transitions} transitions, staleness '
           f'{ {k: v for k, v in learner.staleness().items() if k != "histogram"} }')
-    assert value >= CARTPOLE_TARGET
+    assert value >= CARTPOLE_TARGET and learner.version > 0
     assert 'observation vectors of 4 reals x 2 actions' in learner_proc.log()
     # Both workers' gradients were applied (the learner logs a worker at its first applied).
     assert len({re.search(r'worker (\d+) joined', line)[1] for line in joined}) == 2, joined
