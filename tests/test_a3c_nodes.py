@@ -18,7 +18,7 @@ from rl_agent_node.a3c import ActorCriticLearner
 from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
-from rl_experiments.a3c_nodes import greedy_return, read_learner, start_learner, start_worker
+from rl_experiments.a3c_nodes import policy_return, read_learner, start_learner, start_worker
 from rl_experiments.deep_rl_study import PRESETS
 from rl_msgs_py import a3c_codec, contract
 from rl_runtime.launching import Launch, node_command
@@ -36,13 +36,17 @@ def learner_parameters(path: str) -> dict:
 
 
 # CartPole-v1 from its observation vectors: the study's A3C preset (MLPs of 64 x 2) for the
-# learner and every worker; a greedy policy worth CARTPOLE_TARGET over the evaluation
-# episodes, far above a random policy's return (about 22). The learner's seed is fixed: some
-# initial networks balance the pole by chance, the one of this seed does not (asserted).
+# learner and every worker. Learned: pi itself (sampled) returns CARTPOLE_SAMPLED_TARGET over
+# the evaluation episodes, about three times a random policy's return (about 22), and its
+# greedy policy CARTPOLE_TARGET. The greedy policy alone proves nothing: the logits start
+# near ties, so a few gradients flip it to another policy, and some balance the pole by
+# chance (so does the initial network of some seeds; of this learner seed, not: asserted).
 CARTPOLE_NETWORK = PRESETS[('a3c', 'CartPole-v1')][2]
 CARTPOLE_CONFIG = ActorCriticConfig(**CARTPOLE_NETWORK)
 CARTPOLE_TARGET = 100.0
+CARTPOLE_SAMPLED_TARGET = 60.0
 CARTPOLE_EVAL_EPISODES = 10
+CARTPOLE_SAMPLED_EPISODES = 20
 CARTPOLE_LEARNER_SEED = 0
 
 
@@ -50,9 +54,17 @@ def lake_worth(learner) -> float:
     return SCORE(learner.greedy_policy())
 
 
-def cartpole_worth(learner) -> float:
-    return greedy_return(learner.config, learner.params, learner.n_states, learner.n_actions,
-                         'CartPole-v1', CARTPOLE_EVAL_EPISODES)
+def cartpole_worth(learner, explore: bool = False) -> float:
+    episodes = CARTPOLE_SAMPLED_EPISODES if explore else CARTPOLE_EVAL_EPISODES
+    return policy_return(learner.config, learner.params, learner.n_states, learner.n_actions,
+                         'CartPole-v1', episodes, explore=explore)
+
+
+def cartpole_learned(learner) -> float:
+    """The greedy return once pi's sampled return reached CARTPOLE_SAMPLED_TARGET, else 0."""
+    if cartpole_worth(learner, explore=True) < CARTPOLE_SAMPLED_TARGET:
+        return 0.0
+    return cartpole_worth(learner)
 
 
 def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT, worth=lake_worth,
@@ -60,13 +72,13 @@ def wait_learned(path: str, alive, timeout: float = LEARN_TIMEOUT, worth=lake_wo
     """Polls the learner's checkpoint (of ``network``: read_learner's) until its greedy
     policy is worth ``target`` (exactly); returns (learner, value)."""
     deadline = time.monotonic() + timeout
-    learner, value = None, 0.0
+    learner, value, scored = None, 0.0, None
     while time.monotonic() < deadline:
         for proc in alive:
             assert proc.poll() is None, proc.log(3000)
         learner = read_learner(path, **network)
-        if learner is not None:
-            value = worth(learner)
+        if learner is not None and learner.version != scored:   # each checkpoint once
+            value, scored = worth(learner), learner.version
             if value >= target:
                 return learner, value
         time.sleep(0.5)
@@ -151,8 +163,10 @@ def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_doma
 def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp_path):
     path = str(tmp_path / 'learner.npz')
     network = dict(config=CARTPOLE_CONFIG, n_states=4, n_actions=2)
-    initial = cartpole_worth(ActorCriticLearner(CARTPOLE_CONFIG, 4, 2, CARTPOLE_LEARNER_SEED))
-    assert initial < CARTPOLE_TARGET / 4    # the greedy policy before any gradient
+    start = ActorCriticLearner(CARTPOLE_CONFIG, 4, 2, CARTPOLE_LEARNER_SEED)
+    initial = cartpole_worth(start), cartpole_worth(start, explore=True)
+    # Before any gradient: neither the greedy policy nor pi is near its target.
+    assert initial[0] < CARTPOLE_TARGET / 4 and initial[1] < CARTPOLE_SAMPLED_TARGET * 2 / 3
     with Launch(str(tmp_path), ros_domain) as launch:
         learner_proc = start_learner(launch, '/a3c', {
             **learner_parameters(path), **CARTPOLE_NETWORK, 'n_states': 4, 'n_actions': 2,
@@ -161,14 +175,15 @@ def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp
             start_worker(launch, '/a3c', w, seed=30 + w, agent_parameters=CARTPOLE_NETWORK,
                          env_parameters={'env_id': 'CartPole-v1'})
         wait_joined(learner_proc, 2, launch.processes)
-        learner, value = wait_learned(path, launch.processes, worth=cartpole_worth,
+        learner, value = wait_learned(path, launch.processes, worth=cartpole_learned,
                                       target=CARTPOLE_TARGET, **network)
         for proc in launch.processes:
             assert proc.poll() is None, proc.log(3000)     # every process up to the end
         launch.stop_all()
         assert learner_proc.poll() == 0, learner_proc.log(3000)
         joined = joined_lines(learner_proc)
-    print(f'2 workers on CartPole-v1: greedy {value:.1f} (initial {initial:.1f}) at version '
+    print(f'2 workers on CartPole-v1: greedy {value:.1f}, sampled '
+          f'{cartpole_worth(learner, explore=True):.1f} (initial {initial}) at version '
           f'{learner.version}, '
           f'{learner.transitions} transitions, staleness '
           f'{ {k: v for k, v in learner.staleness().items() if k != "histogram"} }')

@@ -29,7 +29,7 @@ from rl_bag.run_data import first_started, per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_agent_node.actor_critic import ActorCriticConfig
-from rl_experiments.a3c_nodes import (LearnerWatch, greedy_return, read_learner, start_learner,
+from rl_experiments.a3c_nodes import (LearnerWatch, policy_return, read_learner, start_learner,
                                       worker_namespace, worker_parameters)
 from rl_experiments.deep_rl_study import PRESETS
 from rl_runtime.launching import Launch, NodeExited, launcher_main
@@ -95,7 +95,7 @@ class A3CDemo:
             self.network = CARTPOLE_NETWORK
             self.shape = {'n_states': 4, 'n_actions': 2}
             self.config = ActorCriticConfig(**self.network)
-            self.score = lambda watch: greedy_return(
+            self.score = lambda watch: policy_return(
                 self.config, watch.params, 4, 2, args.env_id, args.check_episodes)
             return
         self.network, self.shape, self.config = {}, {}, ActorCriticConfig()

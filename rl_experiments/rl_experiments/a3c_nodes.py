@@ -69,13 +69,14 @@ def read_learner(path: str, config: ActorCriticConfig = ActorCriticConfig(),
     return learner
 
 
-def greedy_return(config: ActorCriticConfig, params, n_inputs: int, n_actions: int,
-                  env_id: str, episodes: int, seed: int = 1000) -> float:
-    """The mean return of the greedy policy (argmax pi) of the vector-input ``params`` over
-    ``episodes`` episodes of ``env_id`` in one process, seeds ``seed``, ``seed + 1``, ..."""
-    worker = ActorCriticWorker(config, n_inputs, n_actions, 0)
+def policy_return(config: ActorCriticConfig, params, n_inputs: int, n_actions: int,
+                  env_id: str, episodes: int, seed: int = 1000, explore: bool = False) -> float:
+    """The mean return of the greedy policy (argmax pi; ``explore``: pi itself, sampled from
+    a generator of ``seed``) of the vector-input ``params`` over ``episodes`` episodes of
+    ``env_id`` in one process, seeds ``seed``, ``seed + 1``, ..."""
+    worker = ActorCriticWorker(config, n_inputs, n_actions, seed)
     worker.set_parameters(params, 0)
-    return float(np.mean(evaluate(worker, env_id, episodes, seed)))
+    return float(np.mean(evaluate(worker, env_id, episodes, seed, explore)))
 
 
 class LearnerWatch:

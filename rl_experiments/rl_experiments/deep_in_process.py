@@ -164,9 +164,10 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
     return run
 
 
-def evaluate(learner, env_id: str, episodes: int, seed: int) -> list[float]:
-    """Returns of ``episodes`` greedy episodes (mean action, argmax), one env, seeds
-    ``seed``, ``seed + 1``, ..."""
+def evaluate(learner, env_id: str, episodes: int, seed: int,
+             explore: bool = False) -> list[float]:
+    """Returns of ``episodes`` greedy episodes (mean action, argmax; ``explore``: the
+    learner's exploring actions instead), one env, seeds ``seed``, ``seed + 1``, ..."""
     env = gym.make(env_id)
     returns = []
     try:
@@ -174,7 +175,7 @@ def evaluate(learner, env_id: str, episodes: int, seed: int) -> list[float]:
             obs, _ = env.reset(seed=seed + episode)
             total, done = 0.0, False
             while not done:
-                action = learner.act(np.zeros(1, np.int64), obs[None, :], False)[0]
+                action = learner.act(np.zeros(1, np.int64), obs[None, :], explore)[0]
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
                 done = terminated or truncated
