@@ -60,7 +60,9 @@ def test_a_killed_agent_restarted_with_the_same_command_line_resumes(run_harness
     trained_after = len(monitor.training_episodes()) - seen
     assert trained_after <= EPISODES - saved.train_episodes_done + NUM_ENVS - 1 + 5
     final, _ = checkpoints.load(path)
-    assert final.train_episodes_done == EPISODES
+    # Every env's last training episode counts, however many of them the message that
+    # reached the budget ended: at most one more per other env.
+    assert EPISODES <= final.train_episodes_done <= EPISODES + NUM_ENVS - 1
     assert monitor.spin_until(lambda: monitor.q_tables_received >= 1, 30)
     exact = exact_value(np.asarray(monitor.q_table))
     report('checkpoint_resume', killed_after=seen, resumed_from=saved.train_episodes_done,
