@@ -27,11 +27,11 @@ import numpy as np
 from ament_index_python.packages import get_package_share_directory
 
 from rl_agent_node.algorithms import ALGORITHMS
-from rl_bag.launch import Recording, default_bag_name
-from rl_bag.run_data import first_started, per_env
-from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
+from rl_bag.run_data import per_env
+from rl_bringup.demo_run import greedy_sample, run_recorded
+from rl_runtime.launching import Launch, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml', 'dqn': 'dqn_cartpole.yaml'}
@@ -88,39 +88,17 @@ class DeepDemo:
 
     def run(self) -> int:
         args = self.args
-        recording = None if args.no_record else Recording(
-            'bags', name=args.bag or default_bag_name('deep_demo'), namespace=args.namespace,
-            ready_dir=args.log_dir, parameters={'eval_per_env': self.per_env})
-        with Launch(args.log_dir) as launch:
-            monitor = RunMonitor(namespace=args.namespace)
-            try:
-                start_run(launch, monitor, RunDescription(
-                    args.namespace, self.env_overrides, params_file=self.params_file,
-                    recording=recording, on_recorder_end=self.bag_ended))
-                if recording:
-                    print(f'recording to {recording.bag_dir}/', flush=True)
-                print(f'started env_node ({self.env_id} x{self.num_envs}) and agent_node '
-                      f'({self.algorithm}) in {args.namespace} (params {self.params_file}; '
-                      f'logs in {args.log_dir}/)', flush=True)
-                self.train(launch, monitor)
-                self.evaluate(launch, monitor)
-            except (NodeExited, RunStartError) as exc:
-                raise SystemExit(f'deep_demo: {exc}') from None
-            finally:
-                monitor.destroy_node()
-                codes = launch.stop_all()   # the agent, the env, then the recorder
-                launch.report_ended()
-                print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
-                if recording is not None:
-                    print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
-                          f'make analyze BAG={recording.bag_dir})')
+
+        def body(launch: Launch, monitor: RunMonitor) -> None:
+            self.train(launch, monitor)
+            self.evaluate(launch, monitor)
+        run_recorded('deep_demo', args, RunDescription(
+            args.namespace, self.env_overrides, params_file=self.params_file),
+            f'started env_node ({self.env_id} x{self.num_envs}) and agent_node '
+            f'({self.algorithm}) in {args.namespace} (params {self.params_file}; '
+            f'logs in {args.log_dir}/)', self.per_env, body)
         self.report()
         return 0
-
-    @staticmethod
-    def bag_ended(recorder) -> None:
-        print(f'deep_demo: the bag ended early, the run goes on without it: '
-              f'{Recording.why_ended(recorder.log())}', flush=True)
 
     def last_mean(self, episodes: list[dict]) -> float | None:
         if len(episodes) < self.window:
@@ -166,18 +144,7 @@ class DeepDemo:
                if self.solved else ' (the budget, not solved)'), flush=True)
 
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
-        envs = range(self.num_envs)
-        print(f'evaluating the greedy policy: the first {self.per_env} episodes each of the '
-              f'{self.num_envs} envs starts ({self.per_env * self.num_envs}) ...', flush=True)
-        first, started = len(monitor.evaluation_episodes()), time.monotonic()
-        while first_started(monitor.evaluation_episodes(), self.per_env, envs) is None:
-            monitor.spin_until(lambda: bool(launch.failed()), 0.5)
-            launch.check_alive()
-        seconds = time.monotonic() - started
-        evals = monitor.evaluation_episodes()
-        self.eval_rate = sum(e['length'] for e in evals[first:]) / seconds \
-            if seconds > 0 else None
-        self.evals = first_started(evals, self.per_env, envs)
+        self.evals, self.eval_rate = greedy_sample(launch, monitor, self.per_env, self.num_envs)
 
     def report(self) -> None:
         """The results, printed with every process stopped."""

@@ -34,14 +34,14 @@ from rl_agent_node.algorithms import ALGORITHMS, needs_model
 from rl_agent_node.finite_horizon import optimal_return, policy_return
 from rl_agent_node.planning import best_stationary
 from rl_agent_node.render import render_policy, render_q_table, render_values
-from rl_bag.launch import Recording, default_bag_name
-from rl_bag.run_data import first_started, per_env
+from rl_bag.run_data import per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
-from rl_runtime.launching import Launch, NodeExited, launcher_main, node_parameters
+from rl_bringup.demo_run import greedy_sample, run_recorded
+from rl_runtime.launching import Launch, launcher_main, node_parameters
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'frozenlake': 'frozenlake_demo.yaml', 'q_learning': 'frozenlake_demo.yaml',
@@ -139,44 +139,18 @@ class Demo:
             if self.stop_rule != 'none':
                 self.agent_overrides.setdefault('stop_optimum', self.best)
             self.target_value = self.target()
-        recording = None if args.no_record else Recording(
-            'bags', name=args.bag or default_bag_name('demo'), namespace=args.namespace,
-            ready_dir=args.log_dir, parameters={'eval_per_env': self.per_env})
-        with Launch(args.log_dir) as launch:
-            monitor = RunMonitor(namespace=args.namespace)
-            try:
-                start_run(launch, monitor, RunDescription(
-                    args.namespace, self.env_overrides, self.agent_overrides,
-                    params_file=self.params_file, recording=recording,
-                    on_recorder_end=self.bag_ended))
-                if recording:
-                    print(f'recording to {recording.bag_dir}/', flush=True)
-                print(f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
-                      f'(params {self.params_file}; logs in {args.log_dir}/)', flush=True)
-                view = grid_view(args.namespace, self.env_config.rows)
-                print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
-                self.train_and_evaluate(launch, monitor)
-            except (NodeExited, RunStartError) as exc:
-                raise SystemExit(f'demo: {exc}') from None
-            finally:
-                # The agent, the env (first deactivated and shut down through the monitor),
-                # then the recorder: the bag closes with the evaluation.
-                codes = launch.stop_all()
-                monitor.destroy_node()
-                launch.report_ended()   # a bag that could not be closed at the end either
-                print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
-                if recording is not None:
-                    print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
-                          f'make analyze BAG={recording.bag_dir}; '
-                          f'make play BAG={recording.bag_dir})')
+        view = grid_view(args.namespace, self.env_config.rows)
+
+        def body(launch: Launch, monitor: RunMonitor) -> None:
+            print(how_to_watch(view, write_view_files(view, args.log_dir)), flush=True)
+            self.train_and_evaluate(launch, monitor)
+        run_recorded('demo', args, RunDescription(
+            args.namespace, self.env_overrides, self.agent_overrides,
+            params_file=self.params_file),
+            f'started env_node (x{self.num_envs}) and agent_node in {args.namespace} '
+            f'(params {self.params_file}; logs in {args.log_dir}/)', self.per_env, body)
         self.report()
         return 0
-
-    @staticmethod
-    def bag_ended(recorder) -> None:
-        """A recorder whose bag was cut short (a full disk): the run goes on without it."""
-        print(f'demo: the bag ended early, the run goes on without it: '
-              f'{Recording.why_ended(recorder.log())}', flush=True)
 
     def train_and_evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
         cfg = self.env_config
@@ -275,29 +249,10 @@ class Demo:
         return (f'in one process with one env: {seconds:.1f} s ({run.checkpoints[-1][0]} '
                 f'episodes, {run.env_steps / seconds:.0f} steps/s)')
 
-    @staticmethod
-    def wait_for(launch: Launch, monitor: RunMonitor, predicate) -> None:
-        while not monitor.spin_until(lambda: predicate() or bool(launch.failed()), 1.0):
-            launch.report_ended()
-        launch.check_alive()
-
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
-        """Waits for the sample (the first ``per_env`` evaluation episodes each env started:
-        the same ones on every run of the same seeds) and keeps what the report needs. The
-        evaluation's rate: the steps of the evaluation episodes that ended after the first one
-        arrived, over the seconds from its arrival to the sample's completion."""
-        envs = range(self.num_envs)
-        print(f'evaluating the greedy policy: the first {self.per_env} episodes each of the '
-              f'{self.num_envs} envs starts ({self.per_env * self.num_envs}) ...', flush=True)
-        self.wait_for(launch, monitor, lambda: bool(monitor.evaluation_episodes()))
-        first, started = len(monitor.evaluation_episodes()), time.monotonic()
-        self.wait_for(launch, monitor, lambda: first_started(
-            monitor.evaluation_episodes(), self.per_env, envs) is not None)
-        seconds = time.monotonic() - started
-        evals = monitor.evaluation_episodes()
-        self.eval_rate = sum(e['length'] for e in evals[first:]) / seconds \
-            if len(evals) > first and seconds > 0 else None
-        self.evals = first_started(evals, self.per_env, envs)
+        """Waits for the greedy sample (demo_run.greedy_sample) and keeps what the report
+        needs."""
+        self.evals, self.eval_rate = greedy_sample(launch, monitor, self.per_env, self.num_envs)
         self.q = monitor.q_table
         self.train_episodes = len(monitor.training_episodes())
         self.stop_episodes = monitor.status(AGENT_STATUS).get('stop_episodes')

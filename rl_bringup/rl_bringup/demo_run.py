@@ -1,0 +1,77 @@
+"""What the demos of one env node and one agent node share: the recorded run around their own
+steps, and the greedy sample that ends it."""
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Callable
+
+from rl_bag.launch import Recording, default_bag_name
+from rl_bag.run_data import first_started
+from rl_runtime.launching import Launch, NodeExited
+from rl_runtime.monitor import RunMonitor
+from rl_runtime.run_launch import RunDescription, RunStartError, start_run
+
+
+def run_recorded(program: str, args, run: RunDescription, started: str, per_env: int,
+                 body: Callable[[Launch, RunMonitor], None]) -> None:
+    """Records ``run`` to a bag under ``bags/`` (``args.bag``, unless ``args.no_record``),
+    starts it, prints ``started``, then ``body(launch, monitor)``; then stops every process
+    and says how each ended. A bag cut short (a full disk) is said, and the run goes on
+    without it. NodeExited and RunStartError end the program with their sentence."""
+    def bag_ended(recorder) -> None:
+        print(f'{program}: the bag ended early, the run goes on without it: '
+              f'{Recording.why_ended(recorder.log())}', flush=True)
+    recording = None if args.no_record else Recording(
+        'bags', name=args.bag or default_bag_name(program), namespace=args.namespace,
+        ready_dir=args.log_dir, parameters={'eval_per_env': per_env})
+    with Launch(args.log_dir) as launch:
+        monitor = RunMonitor(namespace=args.namespace)
+        try:
+            start_run(launch, monitor, dataclasses.replace(
+                run, recording=recording, on_recorder_end=bag_ended))
+            if recording:
+                print(f'recording to {recording.bag_dir}/', flush=True)
+            print(started, flush=True)
+            body(launch, monitor)
+        except (NodeExited, RunStartError) as exc:
+            raise SystemExit(f'{program}: {exc}') from None
+        finally:
+            # The agent, the env (first deactivated and shut down through the monitor's
+            # lifecycle clients, so before the monitor goes), then the recorder: the bag
+            # closes with the evaluation.
+            codes = launch.stop_all()
+            monitor.destroy_node()
+            launch.report_ended()   # a bag that could not be closed at the end either
+            print('stopped: ' + ', '.join(f'{n} (exit {c})' for n, c in codes.items()))
+            if recording is not None:
+                print(f'bag: {recording.bag_dir}/  (make info BAG={recording.bag_dir}; '
+                      f'make analyze BAG={recording.bag_dir}; '
+                      f'make play BAG={recording.bag_dir})')
+
+
+def wait_for(launch: Launch, monitor: RunMonitor, predicate) -> None:
+    """Spins until ``predicate()``; raises NodeExited if a node of the launch ended."""
+    while not monitor.spin_until(lambda: predicate() or bool(launch.failed()), 1.0):
+        launch.report_ended()
+    launch.check_alive()
+
+
+def greedy_sample(launch: Launch, monitor: RunMonitor, per_env: int,
+                  num_envs: int) -> tuple[list[dict], float | None]:
+    """The first ``per_env`` evaluation episodes each env started (the same ones on every run
+    of the same seeds), and the evaluation's rate: the steps of the evaluation episodes that
+    ended after the first one arrived, over the seconds from its arrival to the sample's
+    completion (None if none did)."""
+    envs = range(num_envs)
+    print(f'evaluating the greedy policy: the first {per_env} episodes each of the '
+          f'{num_envs} envs starts ({per_env * num_envs}) ...', flush=True)
+    wait_for(launch, monitor, lambda: bool(monitor.evaluation_episodes()))
+    first, started = len(monitor.evaluation_episodes()), time.monotonic()
+    wait_for(launch, monitor, lambda: first_started(
+        monitor.evaluation_episodes(), per_env, envs) is not None)
+    seconds = time.monotonic() - started
+    evals = monitor.evaluation_episodes()
+    rate = sum(e['length'] for e in evals[first:]) / seconds \
+        if len(evals) > first and seconds > 0 else None
+    return first_started(evals, per_env, envs), rate
