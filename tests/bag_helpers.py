@@ -1,6 +1,7 @@
 """Helpers for the recording tests: a recorded training run, bags read with third-party readers."""
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -10,6 +11,8 @@ from rl_bag.launch import Recording
 from rl_bag.reader import Bag
 from rl_msgs_py import codec, contract
 from rl_runtime import run_launch
+from rl_runtime.launching import Launch
+from rl_runtime.monitor import RunMonitor
 
 # Dependencies of each recorded type in the order rosbag2 appends them (written out by hand
 # from the .msg files, independently of rl_runtime.msgdefs).
@@ -84,6 +87,29 @@ def run_training(harness, bag, episodes, env_parameters=None, **recorder_params)
         recording=recording))
     recorder = next(p for p in harness.processes if p.name == 'recorder')
     return recorder, env, agent, monitor
+
+
+def record_training(domain: dict, work: Path, run: run_launch.RunDescription,
+                    eval_episodes: int, timeout: float) -> Path:
+    """``run`` recorded into ``work``/run by a launch of its own in ``domain`` (rclpy
+    initialised), until ``eval_episodes`` evaluation episodes have ended; then every process
+    stopped as the launchers stop them (the nodes through their lifecycle, while the monitor
+    is there), each with exit code 0. Returns the bag's folder."""
+    recording = Recording(str(work), name='run', namespace=run.namespace, ready_dir=str(work))
+    with Launch(str(work / 'log'), domain) as launch:
+        monitor = RunMonitor(namespace=run.namespace)
+        try:
+            run_launch.start_run(launch, monitor,
+                                 dataclasses.replace(run, recording=recording))
+            assert monitor.spin_until(
+                lambda: len(monitor.evaluation_episodes()) >= eval_episodes
+                or bool(launch.failed()), timeout), f'{len(monitor.episodes)} episodes'
+            launch.check_alive()
+        finally:
+            codes = launch.stop_all()
+            monitor.destroy_node()
+    assert set(codes.values()) == {0}, codes
+    return work / 'run'
 
 
 def copy_with_metadata(bag_dir, out_dir, change):

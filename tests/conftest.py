@@ -54,6 +54,13 @@ def ros_domain(monkeypatch):
         yield keep_on_this_machine(monkeypatch, domain_id)
 
 
+@pytest.fixture(scope='module')
+def module_domain():
+    """``ros_domain`` for a whole module: its runs, recorded once, and what reads them."""
+    with DomainLease() as domain_id, pytest.MonkeyPatch.context() as patch:
+        yield keep_on_this_machine(patch, domain_id)
+
+
 @pytest.fixture
 def run_harness(ros_domain, tmp_path):
     """Starts nodes as processes (resolved like `ros2 run`) and a monitor node in this

@@ -11,18 +11,14 @@ import sys
 import numpy as np
 import pytest
 import rclpy
-from bag_helpers import copy_with_metadata
-from ros_harness import DomainLease, keep_on_this_machine
+from bag_helpers import copy_with_metadata, record_training
 
 from rl_agent_node import checkpoints
 from rl_agent_node.q_learning import QLearning
-from rl_bag.launch import Recording
 from rl_bag.metadata import PARAMETERS_RECORD, RUN_RECORD
 from rl_bag.offline import METHODS, TRAIN, agent_config, learning_batches, read_stream, replay
 from rl_bag.rerun import compare_streams
-from rl_runtime.launching import Launch
-from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunDescription, start_run
+from rl_runtime.run_launch import RunDescription
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NS = '/learnbag'
@@ -32,37 +28,16 @@ TRAIN_EPISODES, EVAL_EPISODES = 300, 20
 
 
 @pytest.fixture(scope='module')
-def domain():
-    """One leased ROS domain for the module's runs (the recording and the reruns)."""
-    with DomainLease() as domain_id, pytest.MonkeyPatch.context() as patch:
-        yield keep_on_this_machine(patch, domain_id)
-
-
-@pytest.fixture(scope='module')
-def recorded(domain, tmp_path_factory):
+def recorded(module_domain, tmp_path_factory):
     """A short seeded slippery 4x4 training run that ends its training by itself, recorded."""
-    work = tmp_path_factory.mktemp('recorded')
-    recording = Recording(str(work), name='run', namespace=NS, ready_dir=str(work))
     rclpy.init()
     try:
-        with Launch(str(work / 'log'), domain) as launch:
-            monitor = RunMonitor(namespace=NS)
-            try:
-                start_run(launch, monitor, RunDescription(
-                    NS, {'seed': 2}, {'seed': 7, 'train_episodes': TRAIN_EPISODES,
-                                      'epsilon_decay': 0.99, 'q_table_every': 100},
-                    recording=recording))
-                assert monitor.spin_until(
-                    lambda: len(monitor.evaluation_episodes()) >= EVAL_EPISODES
-                    or bool(launch.failed()), 600), f'{len(monitor.episodes)} episodes'
-                launch.check_alive()
-            finally:
-                monitor.destroy_node()
-                codes = launch.stop_all()
+        return record_training(module_domain, tmp_path_factory.mktemp('recorded'), RunDescription(
+            NS, {'seed': 2}, {'seed': 7, 'train_episodes': TRAIN_EPISODES,
+                              'epsilon_decay': 0.99, 'q_table_every': 100}),
+            EVAL_EPISODES, 600)
     finally:
         rclpy.try_shutdown()
-    assert set(codes.values()) == {0}, codes
-    return work / 'run'
 
 
 def learn(bag, out, method):
@@ -128,14 +103,14 @@ def test_an_agent_node_starts_from_the_offline_checkpoint(run_harness, offline):
     assert np.array_equal(monitor.q_tables[0], saved)
 
 
-def rerun(bag, domain, tmp_path, *args):
+def rerun(bag, module_domain, tmp_path, *args):
     return subprocess.run([sys.executable, '-m', 'rl_bag.bag_cli', 'rerun', str(bag), '--output',
                            str(tmp_path / 'rerun'), '--log-dir', str(tmp_path / 'log'), *args],
-                          env=domain, cwd=ROOT, capture_output=True, text=True, timeout=900)
+                          env=module_domain, cwd=ROOT, capture_output=True, text=True, timeout=900)
 
 
-def test_a_rerun_reproduces_the_recorded_stream(recorded, domain, tmp_path):
-    proc = rerun(recorded, domain, tmp_path, '--namespace', '/rerun_same')
+def test_a_rerun_reproduces_the_recorded_stream(recorded, module_domain, tmp_path):
+    proc = rerun(recorded, module_domain, tmp_path, '--namespace', '/rerun_same')
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     assert f'train_episodes {TRAIN_EPISODES}' in out
@@ -149,7 +124,7 @@ def test_a_rerun_reproduces_the_recorded_stream(recorded, domain, tmp_path):
 
 
 def test_a_tampered_bag_is_refused_then_rerun_with_force_shows_the_first_difference(
-        recorded, domain, tmp_path):
+        recorded, module_domain, tmp_path):
     def tamper(name, data):
         if name == RUN_RECORD:
             data['git_commit'] = '1' * 40
@@ -159,12 +134,12 @@ def test_a_tampered_bag_is_refused_then_rerun_with_force_shows_the_first_differe
             data['parameters'] = json.dumps(parameters)
         return data
     bag = copy_with_metadata(recorded, tmp_path / 'tampered', tamper)
-    proc = rerun(bag, domain, tmp_path, '--namespace', '/rerun_refused')
+    proc = rerun(bag, module_domain, tmp_path, '--namespace', '/rerun_refused')
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert 'rerun: refused: the bag was recorded at git commit 111111111111' in proc.stderr
     assert not (tmp_path / 'rerun').exists()
 
-    proc = rerun(bag, domain, tmp_path, '--namespace', '/rerun_forced', '--force')
+    proc = rerun(bag, module_domain, tmp_path, '--namespace', '/rerun_forced', '--force')
     out = proc.stdout + proc.stderr
     assert proc.returncode == 3, out
     assert 'agent seed 8' in out and 'Forced:' in out

@@ -13,8 +13,7 @@ import sys
 import numpy as np
 import pytest
 import rclpy
-from bag_helpers import terminated_episodes
-from ros_harness import DomainLease, keep_on_this_machine
+from bag_helpers import record_training, terminated_episodes
 from std_msgs.msg import Float64MultiArray, Int64MultiArray
 from test_bag_player import Listener
 
@@ -28,7 +27,7 @@ from rl_env_node.envs import gym_env
 from rl_msgs_py import codec
 from rl_runtime.launching import Launch, ros_arguments
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunDescription, start_run
+from rl_runtime.run_launch import RunDescription
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 pytestmark = pytest.mark.xdist_group(__name__)
@@ -43,42 +42,22 @@ EVAL_EPISODES = 4
 CARTPOLE, CARTPOLE_ENVS, CARTPOLE_STEPS = 'CartPole-v1', 2, 120
 
 
-@pytest.fixture(scope='module')
-def domain():
-    with DomainLease() as domain_id, pytest.MonkeyPatch.context() as patch:
-        yield keep_on_this_machine(patch, domain_id)
-
-
 def namespace_of(env_id: str) -> str:
     return '/' + env_id.split('-')[0].lower()
 
 
 @pytest.fixture(scope='module')
-def agent_bags(domain, tmp_path_factory):
+def agent_bags(module_domain, tmp_path_factory):
     """env id -> the bag of a seeded training run of our Q-learning agent on it."""
     bags = {}
     rclpy.init()
     try:
         for env_id, (env_parameters, episodes) in AGENT_RUNS.items():
             work = tmp_path_factory.mktemp(env_id.split('-')[0].lower())
-            ns = namespace_of(env_id)
-            recording = Recording(str(work), name='run', namespace=ns, ready_dir=str(work))
-            with Launch(str(work / 'log'), domain) as launch:
-                monitor = RunMonitor(namespace=ns)
-                try:
-                    start_run(launch, monitor, RunDescription(
-                        ns, env_parameters, {'seed': 7, 'train_episodes': episodes,
-                                             'epsilon_decay': 0.95, 'q_table_every': 10},
-                        recording=recording))
-                    assert monitor.spin_until(
-                        lambda: len(monitor.evaluation_episodes()) >= EVAL_EPISODES
-                        or bool(launch.failed()), 300), f'{len(monitor.episodes)} episodes'
-                    launch.check_alive()
-                finally:
-                    monitor.destroy_node()
-                    codes = launch.stop_all()
-            assert set(codes.values()) == {0}, codes
-            bags[env_id] = work / 'run'
+            bags[env_id] = record_training(module_domain, work, RunDescription(
+                namespace_of(env_id), env_parameters,
+                {'seed': 7, 'train_episodes': episodes, 'epsilon_decay': 0.95,
+                 'q_table_every': 10}), EVAL_EPISODES, 300)
     finally:
         rclpy.try_shutdown()
     return bags
@@ -92,7 +71,7 @@ def bag_verb(*args, env=None, timeout=300):
 
 
 @pytest.fixture(scope='module')
-def cartpole_bag(domain, tmp_path_factory):
+def cartpole_bag(module_domain, tmp_path_factory):
     """A CartPole run driven by random actions through RosVectorEnv, recorded."""
     from rl_gym.envs import RosVectorEnv
     from rl_runtime.run_launch import ENV_NODE
@@ -102,7 +81,7 @@ def cartpole_bag(domain, tmp_path_factory):
     recording = Recording(str(work), name='run', namespace=ns, ready_dir=str(work))
     rclpy.init()
     try:
-        with Launch(str(work / 'log'), domain) as launch:
+        with Launch(str(work / 'log'), module_domain) as launch:
             monitor = RunMonitor(namespace=ns)
             try:
                 launch.start('recorder', recording.command())
@@ -150,10 +129,10 @@ def stream_rows(bag, ns: str) -> dict[str, set]:
 
 
 @pytest.mark.parametrize('env_id', [*AGENT_RUNS, CARTPOLE])
-def test_a_rerun_reproduces_the_recorded_run_row_for_row(bags, domain, tmp_path, env_id):
+def test_a_rerun_reproduces_the_recorded_run_row_for_row(bags, module_domain, tmp_path, env_id):
     bag, ns = bags[env_id], '/rerun_' + env_id.split('-')[0].lower()
     proc = bag_verb('rerun', bag, '--output', tmp_path / 'rerun', '--log-dir', tmp_path / 'log',
-                    '--namespace', ns, env=domain, timeout=600)
+                    '--namespace', ns, env=module_domain, timeout=600)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     assert 'Result:         IDENTICAL' in out
