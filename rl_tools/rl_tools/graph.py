@@ -25,6 +25,17 @@ PARAMETER_TYPE_NAMES = {0: 'not set', 1: 'boolean', 2: 'integer', 3: 'double', 4
                         8: 'double array', 9: 'string array'}
 
 
+def print_names(names, count: bool) -> int:
+    """What a ros2cli list or find verb prints: with ``-c`` the number of names, else one name
+    a line. Returns the exit code (0)."""
+    if count:
+        print(len(names))
+    else:
+        for name in names:
+            print(name)
+    return 0
+
+
 def is_hidden(name: str) -> bool:
     """ROS's rule (rclpy.topic_or_service_is_hidden): a part of the name starts with ``_``."""
     return any(token.startswith('_') for token in name.split('/'))

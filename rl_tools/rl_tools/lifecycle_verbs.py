@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 
 from rl_tools.graph import (GraphSnapshot, StrictParser, absolute, add_discovery_options,
-                            add_no_daemon_option)
+                            add_no_daemon_option, print_names)
 
 NODE_WAIT = 10.0      # seconds a verb waits for its node to appear
 GET_STATE_TYPE = 'lifecycle_msgs/srv/GetState'
@@ -100,12 +100,7 @@ def build_verb_parsers() -> dict[str, StrictParser]:
 
 def list_nodes(access, args) -> int:
     names = lifecycle_node_names(access.graph(args), args.all)
-    if args.count_nodes:
-        print(len(names))
-    else:
-        for name in names:
-            print(name)
-    return 0
+    return print_names(names, args.count_nodes)
 
 
 def found(access, node_name: str, timeout: float) -> str | None:

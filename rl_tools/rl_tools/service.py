@@ -18,7 +18,7 @@ import rclpy
 
 from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
 from rl_tools.graph import (StrictParser, add_discovery_options, add_hidden_option, is_hidden,
-                            positive, print_service_list, service_list_parser)
+                            positive, print_names, print_service_list, service_list_parser)
 from rl_tools.message_values import fill_message, parse_values
 
 
@@ -84,12 +84,7 @@ def find_services(node: GraphTool, args) -> int:
     found = [name for name, types in
              node.snapshot().service_names_and_types(args.include_hidden_services)
              if args.service_type in types]
-    if args.count_services:
-        print(len(found))
-    else:
-        for name in found:
-            print(name)
-    return 0
+    return print_names(found, args.count_services)
 
 
 def call_service(node: GraphTool, args) -> int:

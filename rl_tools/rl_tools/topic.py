@@ -31,7 +31,8 @@ from rl_msgs_py import codec, contract
 from rl_runtime.serialized import import_message_type
 from rl_tools.cli import POLL, TYPE_WAIT, GraphTool, parse_verb, run_tool
 from rl_tools.graph import (StrictParser, add_discovery_options, add_hidden_option, is_hidden,
-                            non_negative, positive, print_topic_list, topic_list_parser)
+                            non_negative, positive, print_names, print_topic_list,
+                            topic_list_parser)
 from rl_tools.echo_format import (DEFAULT_TRUNCATE_LENGTH, EchoStyle, format_endpoint,
                                   format_message, select_field)
 from rl_tools.message_values import fill_message, parse_values
@@ -220,12 +221,7 @@ def find_topics(node: GraphTool, args) -> int:
     found = [name for name, types in node.snapshot().topic_names_and_types(
              args.include_hidden_topics)
              if args.topic_type in types]
-    if args.count_topics:
-        print(len(found))
-    else:
-        for name in found:
-            print(name)
-    return 0
+    return print_names(found, args.count_topics)
 
 
 def subscription_qos(node: GraphTool, topic: str, args) -> QoSProfile:
