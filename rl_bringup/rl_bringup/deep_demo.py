@@ -180,7 +180,9 @@ class DeepDemo:
                              num_envs=self.num_envs, env_id=self.env_id,
                              solved_return=self.target, stats_window=self.window)
         seconds = time.monotonic() - start
-        same = run.returns == [e['return'] for e in self.trained]
+        # The loop in one process stops at the switch to evaluation; through the nodes the
+        # episodes then under way end too, flagged training: compare as far as it went.
+        same = run.returns == [e['return'] for e in self.trained][:len(run.returns)]
         state = 'reached' if run.algo_core.solved_at else 'not reached'
         steps = sum(run.lengths)
         return (f'in one process, {self.num_envs} envs per batch: {state} in {seconds:.1f} s '
