@@ -3,6 +3,7 @@ subscriptions drained as bytes, everything else through the executor), and alway
 cleanly, on Ctrl-C, SIGTERM or SIGHUP alike."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import signal
@@ -39,10 +40,12 @@ def install_stop_signals() -> None:
         signal.signal(sig, _interrupt)
 
 
-def build_deferring_stop(node_factory):
-    """``node_factory()`` with a first stop signal held until it returns: a node interrupted
-    half-built could not be closed (a recorder's bag would lose its summary and
-    metadata.yaml). A second signal interrupts at once. Returns (node, stop_requested)."""
+@contextlib.contextmanager
+def stop_deferred():
+    """A first stop signal within the block is held until it ends, then raised as
+    KeyboardInterrupt (unless the block raised): a node interrupted half-built could not be
+    closed (a recorder's bag would lose its summary and metadata.yaml), so the block builds
+    it and assigns it. A second signal interrupts at once."""
     held = []
 
     def hold(signum, frame):
@@ -52,9 +55,11 @@ def build_deferring_stop(node_factory):
     for sig in STOP_SIGNALS:
         signal.signal(sig, hold)
     try:
-        return node_factory(), bool(held)
+        yield
     finally:
         install_stop_signals()
+    if held:   # (one after the handlers are back interrupts by itself)
+        raise KeyboardInterrupt
 
 
 def run_node(node_factory, program: str, args=None, parameter_configs=None) -> int:
@@ -82,9 +87,8 @@ def run_node(node_factory, program: str, args=None, parameter_configs=None) -> i
     install_stop_signals()
     node = None
     try:
-        node, stop_requested = build_deferring_stop(node_factory)
-        if stop_requested:
-            raise KeyboardInterrupt
+        with stop_deferred():
+            node = node_factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         hot_path.spin(node, executor)
