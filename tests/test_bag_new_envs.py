@@ -22,7 +22,7 @@ from rl_agent_node.finite_horizon import policy_return
 from rl_bag.launch import Recording, bag_command
 from rl_bag.offline import read_stream
 from rl_bag.reader import Bag
-from rl_bag.rerun import compare_streams
+from rl_bag.rerun import compare_streams, step_client
 from rl_env_node.envs import gym_env
 from rl_msgs_py import codec
 from rl_runtime.launching import Launch, ros_arguments
@@ -68,39 +68,22 @@ def bag_verb(*args, env=None, timeout=300):
                           cwd=ROOT, capture_output=True, text=True, timeout=timeout)
 
 
-
-
 @pytest.fixture(scope='module')
 def cartpole_bag(module_domain, tmp_path_factory):
-    """A CartPole run driven by random actions through RosVectorEnv, recorded."""
-    from rl_gym.envs import RosVectorEnv
-    from rl_runtime.run_launch import ENV_NODE
-
+    """A CartPole run driven by random actions through RosVectorEnv, recorded the way
+    `bag rerun` records a client's run (the recorder matched to every writer first)."""
     work = tmp_path_factory.mktemp('cartpole')
     ns = namespace_of(CARTPOLE)
     recording = Recording(str(work), name='run', namespace=ns, ready_dir=str(work))
+    actions = np.random.default_rng(1).integers(2, size=(CARTPOLE_STEPS, CARTPOLE_ENVS))
     rclpy.init()
     try:
         with Launch(str(work / 'log'), module_domain) as launch:
             monitor = RunMonitor(namespace=ns)
             try:
-                launch.start('recorder', recording.command())
-                assert monitor.spin_until(lambda: recording.matched(()), 60)
-                launch.node(*ENV_NODE, namespace=ns, parameters={
-                    'env_id': CARTPOLE, 'num_envs': CARTPOLE_ENVS, 'seed': 3,
-                    'start': 'on_reset'})
-                assert monitor.spin_until(lambda: recording.matched(
-                    ('state', 'reward', 'description'), nodes=('env_node',)), 60)
-                envs = RosVectorEnv(namespace=ns, timeout=30.0)
-                ended = 0
-                try:
-                    envs.reset()
-                    for a in np.random.default_rng(1).integers(
-                            2, size=(CARTPOLE_STEPS, CARTPOLE_ENVS)):
-                        _, _, terminated, truncated, _ = envs.step(a)
-                        ended += int((terminated | truncated).sum())
-                finally:
-                    envs.close()
+                ended = step_client(launch, monitor, {
+                    'env_id': CARTPOLE, 'num_envs': CARTPOLE_ENVS, 'seed': 3}, actions, ns,
+                    recording, str(work / 'log'))
                 launch.check_alive()
             finally:
                 monitor.destroy_node()

@@ -111,7 +111,8 @@ def test_every_stop_signal_stops_every_process(ros_domain, tmp_path, stop):
     """Ctrl-C, and what `timeout`, CI, systemd (SIGTERM) and a closed terminal (SIGHUP) send."""
     ns = f'/demo_{stop.name.lower()}_{os.getpid()}'
     # One env: slow enough to be interrupted while training.
-    proc = demo(ros_domain, '--namespace', ns, '--num-envs', '1', '--log-dir', str(tmp_path))
+    proc = demo(ros_domain, '--namespace', ns, '--num-envs', '1', '--log-dir', str(tmp_path),
+                '--bag', str(tmp_path / 'bag'))
     deadline = time.monotonic() + 120
     lines = []
     while time.monotonic() < deadline:

@@ -287,7 +287,7 @@ def rerun_verb(args) -> int:
         for refusal in plan.refusals:
             say('Forced', refusal)
         name = os.path.basename(os.path.normpath(options.bag)) or 'bag'
-        output = options.output or os.path.join('bags', default_bag_name(f'{name}_rerun'))
+        output = options.output or os.path.join('bags', default_bag_name(f'{name}_rerun', 'bags'))
         reached, how = run_again(plan, options.namespace, output, options.log_dir,
                                  options.timeout)
         say('Rerun', how)

@@ -34,8 +34,15 @@ def bag_command(verb: str) -> list[str]:
     return [os.path.join(get_package_prefix('rl_bag'), 'lib', 'rl_bag', 'bag'), verb]
 
 
-def default_bag_name(prefix: str = 'run') -> str:
-    return time.strftime(f'{prefix}_%Y_%m_%d-%H_%M_%S')
+def default_bag_name(prefix: str = 'run', bags_dir: str = '.') -> str:
+    """``PREFIX_YYYY_MM_DD-HH_MM_SS``, as ``ros2 bag record`` names a bag, with ``_2``,
+    ``_3``... when ``bags_dir`` already holds it (two runs started in one second)."""
+    stamped = time.strftime(f'{prefix}_%Y_%m_%d-%H_%M_%S')
+    name, copy = stamped, 1
+    while os.path.lexists(os.path.join(bags_dir, name)):
+        copy += 1
+        name = f'{stamped}_{copy}'
+    return name
 
 
 class Recording:
@@ -46,7 +53,7 @@ class Recording:
     def __init__(self, bags_dir: str = 'bags', name: str | None = None,
                  namespace: str | None = None, ready_dir: str | None = None,
                  parameters: dict | None = None):
-        self.bag_dir = os.path.join(bags_dir, name or default_bag_name())
+        self.bag_dir = os.path.join(bags_dir, name or default_bag_name('run', bags_dir))
         self.namespace = namespace
         self.ready_file = os.path.join(ready_dir or bags_dir,
                                        f'.{os.path.basename(self.bag_dir)}.ready')

@@ -426,8 +426,8 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
             try:
                 if plan.client_actions is not None:
                     start = time.monotonic()
-                    episodes = step_client(launch, monitor, plan, namespace, recording,
-                                           log_dir)
+                    episodes = step_client(launch, monitor, plan.env_parameters,
+                                           plan.client_actions, namespace, recording, log_dir)
                     reached, seconds = True, time.monotonic() - start
                 else:
                     start_run(launch, monitor, RunDescription(
@@ -453,11 +453,11 @@ def run_again(plan: RerunPlan, namespace: str, output: str, log_dir: str,
     return reached, f'{how}; stopped {stopped}'
 
 
-def step_client(launch, monitor, plan: RerunPlan, namespace: str, recording: Recording,
-                log_dir: str) -> int:
-    """A client-driven run again: the recorder, the env node, then the recorded actions
-    stepped through RosVectorEnv (its first reset starts the episodes, seeded as recorded);
-    returns the episodes that ended."""
+def step_client(launch, monitor, env_parameters: dict, client_actions: np.ndarray,
+                namespace: str, recording: Recording, log_dir: str) -> int:
+    """A recorded client-driven run: the recorder, the env node, then ``client_actions``
+    (one row of actions per step) stepped through RosVectorEnv (its first reset starts the
+    episodes, seeded by ``env_parameters``); returns the episodes that ended."""
     from rl_gym.envs import RosVectorEnv
     from rl_gym.ros_link import RosEnvError
     from rl_runtime.run_launch import ENV_NODE, RunStartError
@@ -467,13 +467,13 @@ def step_client(launch, monitor, plan: RerunPlan, namespace: str, recording: Rec
         raise RunStartError('the recorder did not get ready within 60 s')
     launch.check_alive()
     launch.node(*ENV_NODE, namespace=namespace,
-                parameters={**plan.env_parameters, 'start': 'on_reset'})
+                parameters={**env_parameters, 'start': 'on_reset'})
     if not monitor.spin_until(lambda: recording.matched(
             (STATE, REWARD, contract.TOPIC_DESCRIPTION), nodes=(ENV_NODE[1],))
             or bool(launch.failed()), 60):
         raise RunStartError('the recorder did not match the env node within 60 s')
     launch.check_alive()
-    say('Rerunning', f'in {namespace}: {plan.client_actions.shape[0]} recorded steps through '
+    say('Rerunning', f'in {namespace}: {client_actions.shape[0]} steps through '
                        f'RosVectorEnv (logs in {log_dir}/, recording to {recording.bag_dir}/)')
     ended = 0
     try:
@@ -489,7 +489,7 @@ def step_client(launch, monitor, plan: RerunPlan, namespace: str, recording: Rec
                                     '60 s')
             launch.check_alive()
             integer = np.issubdtype(envs.single_action_space.dtype, np.integer)
-            for actions in plan.client_actions:
+            for actions in client_actions:
                 _, _, terminated, truncated, _ = envs.step(
                     actions.astype(np.int64) if integer else actions)
                 ended += int((terminated | truncated).sum())

@@ -120,7 +120,7 @@ class BanditDemo:
         theta0 = local.theta0[0]
         lr = lai_robbins(theta0, cfg.horizon, cfg.distribution, cfg.reward_std)
         recording = None if args.no_record else Recording(
-            'bags', name=args.bag or default_bag_name('bandit'), namespace=args.namespace,
+            'bags', name=args.bag or default_bag_name('bandit', 'bags'), namespace=args.namespace,
             ready_dir=args.log_dir)
         monitor = bandit_monitor(namespace=args.namespace)
         start = time.monotonic()

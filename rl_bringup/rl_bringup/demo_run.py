@@ -23,7 +23,7 @@ def run_recorded(program: str, args, run: RunDescription, started: str, per_env:
         print(f'{program}: the bag ended early, the run goes on without it: '
               f'{Recording.why_ended(recorder.log())}', flush=True)
     recording = None if args.no_record else Recording(
-        'bags', name=args.bag or default_bag_name(program), namespace=args.namespace,
+        'bags', name=args.bag or default_bag_name(program, 'bags'), namespace=args.namespace,
         ready_dir=args.log_dir, parameters={'eval_per_env': per_env})
     with Launch(args.log_dir) as launch:
         monitor = RunMonitor(namespace=args.namespace)
