@@ -432,7 +432,7 @@ class Rogue:
         rows = np.zeros((1000, len(contract.EPISODE_STATS_FIELDS)))
         rows[:, 1] = np.arange(1000)                  # episode ids
         rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5] = 1.0, 6, 1.0, 1   # won, evaluation
-        statuses = [codec.encode_diagnostics(f'{contract.qualified(ns, node)}: {what}', 'x',
+        statuses = [codec.encode_diagnostics(f'{contract.qualified(ns, node)}: {what}',
                                              {'rejected_foreign': 999, 'train_episodes': 999})
                     for node, what in (('env_node', 'action input'),
                                        ('agent_node', 'env input'))]

@@ -221,7 +221,7 @@ class A3CLearnerNode(Node):
     def publish_diagnostics(self) -> None:
         counters, message = self.diagnostics_values()
         self.diagnostics_pub.publish(codec.encode_diagnostics(
-            f'{self.get_fully_qualified_name()}: gradients', 'a3c_learner', counters,
+            f'{self.get_fully_qualified_name()}: gradients', counters,
             message=message, stamp=self.get_clock().now().to_msg()))
 
     def close(self) -> None:

@@ -800,7 +800,7 @@ class AgentNode(ManagedNode):
         warnings += ['checkpoints cannot be written'] if self.checkpoint_failures.streak else []
         level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
-            f'{self.get_fully_qualified_name()}: env input', self.config.algorithm, counters,
+            f'{self.get_fully_qualified_name()}: env input', counters,
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:

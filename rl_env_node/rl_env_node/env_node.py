@@ -353,7 +353,7 @@ class EnvNode(ManagedNode):
         warnings += [] if self.writers_bound else [writer_ids.UNBOUND]
         level = DiagnosticStatus.WARN if warnings else None
         self.diagnostics_pub.publish(codec.encode_diagnostics(
-            f'{self.get_fully_qualified_name()}: action input', self.config.env_id, counters,
+            f'{self.get_fully_qualified_name()}: action input', counters,
             message='; '.join(warnings), stamp=self.get_clock().now().to_msg(), level=level))
 
     def close(self) -> None:

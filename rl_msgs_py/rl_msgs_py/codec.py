@@ -17,6 +17,8 @@ from __future__ import annotations
 import array
 import json
 import math
+import os
+import socket
 import struct
 from dataclasses import dataclass
 from functools import lru_cache
@@ -601,11 +603,18 @@ def decode_description(msg: String, limits: DescriptionLimits = DEFAULT_LIMITS,
 
 # --- diagnostics ------------------------------------------------------------------------------
 
-def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
-                       message: str = '', stamp=None, level=None) -> DiagnosticArray:
-    """Counters (cumulative since the node started) as one ``DiagnosticStatus``: WARN once
-    anything was rejected or lost (``rejected_*``, ``lost*``), or when ``level`` says so, with
-    ``message`` or a summary."""
+def process_hardware_id() -> str:
+    """``<host>/<pid>``: the process that serves a node, which tells apart two nodes of one
+    name (a node name is not unique in a ROS graph)."""
+    return f'{socket.gethostname()}/{os.getpid()}'
+
+
+def encode_diagnostics(name: str, counters: dict[str, int], message: str = '', stamp=None,
+                       level=None) -> DiagnosticArray:
+    """Counters (cumulative since the node started) as one ``DiagnosticStatus`` of this
+    process (``hardware_id``: ``process_hardware_id()``): WARN once anything was rejected or
+    lost (``rejected_*``, ``lost*``), or when ``level`` says so, with ``message`` or a
+    summary."""
     rejected = sum(v for k, v in counters.items() if k.startswith('rejected_'))
     lost = sum(v for k, v in counters.items() if k.startswith('lost'))
     trouble = ', '.join(part for part in (f'{rejected} messages rejected' if rejected else '',
@@ -613,7 +622,7 @@ def encode_diagnostics(name: str, hardware_id: str, counters: dict[str, int],
     status = DiagnosticStatus(
         level=level if level is not None else (
             DiagnosticStatus.WARN if trouble else DiagnosticStatus.OK),
-        name=name, hardware_id=hardware_id, message=message or trouble or 'ok',
+        name=name, hardware_id=process_hardware_id(), message=message or trouble or 'ok',
         values=[KeyValue(key=k, value=str(v)) for k, v in sorted(counters.items())])
     out = DiagnosticArray(status=[status])
     if stamp is not None:

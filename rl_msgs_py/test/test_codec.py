@@ -68,11 +68,17 @@ def test_description_round_trip_and_version_check():
 
 
 def test_diagnostics_round_trip():
-    msg = codec.encode_diagnostics('env: action input', 'FrozenLake-v1',
-                                   {'accepted': 10, 'rejected_stale': 2})
+    msg = codec.encode_diagnostics('env: action input', {'accepted': 10, 'rejected_stale': 2})
     assert msg.status[0].level == msg.status[0].WARN
     assert codec.decode_diagnostics(msg) == {
         'env: action input': {'accepted': 10, 'rejected_stale': 2}}
+
+
+def test_diagnostics_name_the_process_that_serves_the_node():
+    import os
+    import socket
+    status = codec.encode_diagnostics('env: action input', {}).status[0]
+    assert status.hardware_id == f'{socket.gethostname()}/{os.getpid()}'
 
 
 @pytest.mark.parametrize('counters,level,message', [
@@ -81,7 +87,7 @@ def test_diagnostics_round_trip():
     ({'rejected_stale': 2, 'lost': 1}, b'\x01', '2 messages rejected, 1 lost'),
 ])
 def test_diagnostics_warn_once_anything_was_rejected_or_lost(counters, level, message):
-    status = codec.encode_diagnostics('agent: env input', 'q_learning', counters).status[0]
+    status = codec.encode_diagnostics('agent: env input', counters).status[0]
     assert (status.level, status.message) == (level, message)
 
 
