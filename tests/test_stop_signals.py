@@ -119,6 +119,16 @@ def started_pythons(pids: list[int]) -> int | None:
     return count
 
 
+def signal_state(pid: int) -> str:
+    """The signal masks of /proc/PID/status (what a stop that did not arrive needs)."""
+    try:
+        with open(f'/proc/{pid}/status') as f:
+            return ' '.join(line.replace(':\t', '=') for line in f.read().splitlines()
+                            if line.startswith(('State', 'Sig', 'ShdPnd')))
+    except OSError as exc:
+        return f'gone ({exc.strerror})'
+
+
 def describe(pids: list[int]) -> list[str]:
     out = []
     for pid in pids:
@@ -167,7 +177,8 @@ def test_a_stop_signal_leaves_nothing_running(ros_domain, tmp_path, case):
             left = marked_pids(marker)
         stopped_in = time.monotonic() - started
         assert not left, (f'left running {stopped_in:.1f} s after the signal: '
-                          f'{describe(left)}\nwere running: {running}\n{output.read_text()}')
+                          f'{describe(left)}\nwere running: {running}\n'
+                          f'make: {signal_state(make.pid)}\n{output.read_text()}')
         make.wait(10)
     finally:
         for pid in marked_pids(marker):
