@@ -3,9 +3,11 @@ each) learn slippery FrozenLake 4x4, and CartPole-v1 from its observation vector
 off the contract are refused and counted; a worker killed mid-run leaves the others training,
 and a late one starts from the current parameters; workers on two hosts feed a learner on a
 third."""
+import os
 import re
 import signal
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -23,6 +25,7 @@ from rl_experiments.deep_rl_study import PRESETS
 from rl_msgs_py import a3c_codec, contract
 from rl_runtime.launching import Launch, node_command
 
+ROGUE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'rogue.py')
 SCORE = LakeScore(FrozenLakeConfig())
 TARGET = 0.70
 LEARN_TIMEOUT = 170.0
@@ -158,6 +161,43 @@ def test_four_workers_learn_and_rogue_gradients_are_refused_and_counted(ros_doma
     staleness = final.staleness()
     # Four workers ran asynchronously: gradients computed against older parameters arrived.
     assert staleness['count'] == final.version and staleness['max'] >= 1
+
+
+def test_four_workers_learn_beside_a_poisoner_whose_gradients_are_refused(ros_domain,
+                                                                          tmp_path):
+    """The issue's poisoner (tests/rogue.py poison-gradients: gradients of the current version,
+    norm 462, toward every state's worst action, 200 a second) from before the first
+    gradient on: four workers learn from scratch all the same, every poisoned gradient is
+    refused as above the workers' clip, and no node exits."""
+    path = str(tmp_path / 'learner.npz')
+    with Launch(str(tmp_path), ros_domain) as launch:
+        learner_proc = start_learner(launch, '/a3c', learner_parameters(path))
+        rogue = launch.start('rogue', [sys.executable, ROGUE, '/a3c', 'poison-gradients',
+                                       '--rate', '200'])
+        deadline = time.monotonic() + 120
+        while 'rogue: poisoning' not in rogue.log() and time.monotonic() < deadline:
+            assert rogue.poll() is None and learner_proc.poll() is None, rogue.log(3000)
+            time.sleep(0.2)
+        assert 'rogue: poisoning' in rogue.log(), rogue.log(3000)
+        for w in range(4):
+            start_worker(launch, '/a3c', w, seed=40 + w, env_parameters=WORKER_ENVS)
+        learner, value = wait_learned(path, launch.processes)
+        for proc in launch.processes:
+            assert proc.poll() is None, proc.log(3000)     # every process up to the end
+        rogue.popen.send_signal(signal.SIGTERM)
+        assert rogue.wait(30) == 0, rogue.log(3000)
+        launch.processes.remove(rogue)
+        launch.stop_all()
+        assert learner_proc.poll() == 0, learner_proc.log(3000)
+    final = read_learner(path)
+    sent = int(rogue.log().rsplit('rogue: sent', 1)[1].split()[0])
+    print(f'4 workers beside a poisoner: greedy {value:.3f} at version {learner.version}; '
+          f'poisoner sent {sent}, rejected {dict(final.rejected)}')
+    assert value >= TARGET
+    # The poisoner's gradients reached the learner and none was applied.
+    assert set(final.rejected) == {'clip'} and final.rejected['clip'] >= min(sent // 2, 1000)
+    assert not any('worker 24301 joined' in line for line in joined_lines(learner_proc))
+    assert learner_proc.log().count('refusing its gradients above max_grad_norm') == 1
 
 
 def test_two_workers_learn_cartpole_from_its_observation_vectors(ros_domain, tmp_path):

@@ -11,8 +11,9 @@ wrong shape, non-finite, huge, from a version the learner never had, or (``max_s
 too old is refused and counted by reason on diagnostics, never logged per message. The
 staleness of every applied gradient (learner version minus the gradient's) is counted too.
 Workers come and go: none is waited for. A worker is its writer's participant, and its
-gradients are bounded (``rl_agent_node.gradient_intake``): never above ``max_grad_norm``, the
-workers' own clip, and refused beyond twice a typical worker's rate (``rejected_rate``).
+gradients are bounded (``rl_agent_node.gradient_intake``): one above ``max_grad_norm``, the
+workers' own clip, is refused (``rejected_clip``, logged at WARN once per worker) with
+``refuse_unclipped_gradients`` (the default), else scaled down to it.
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import secrets
 import time
 from dataclasses import dataclass
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
@@ -39,7 +41,7 @@ from rl_runtime.writer_ids import participant
 
 # Every refusal the learner counts (diagnostics rejected_<reason>, all present from the start).
 REJECTION_KINDS = ('malformed', 'shape', 'non_finite', 'norm', 'version', 'stale',
-                   'transitions', 'worker', 'rate', 'drift')
+                   'transitions', 'worker', 'rate', 'drift', 'clip')
 # A worker counts as active while its last gradient is younger than this (seconds).
 ACTIVE_WINDOW = 5.0
 
@@ -61,6 +63,10 @@ class A3CLearnerConfig(CheckpointConfig):
                                       low=0.05, high=3600.0)
     checkpoint_every: int = param(0, 'Applied gradients between checkpoints (0: none).',
                                   low=0, high=10**9)
+    refuse_unclipped_gradients: bool = param(
+        True, 'Refuse a gradient whose global norm is above max_grad_norm (the workers\' '
+              'clip, which every worker applies to what it sends: workers and learner share '
+              'max_grad_norm), counted as rejected_clip; false: scale it down to that norm.')
 
 
 def staleness_percentile(histogram: dict[int, int], fraction: float) -> int:
@@ -82,7 +88,8 @@ class A3CLearnerNode(Node):
         self.config, self.algo_config = declare_configs(self, parameter_configs)
         c = self.config
         self.learner = ActorCriticLearner(self.algo_config, c.n_states, c.n_actions, c.seed)
-        self.intake = GradientIntake(max_norm=self.algo_config.max_grad_norm)
+        self.intake = GradientIntake(max_norm=self.algo_config.max_grad_norm,
+                                     refuse_above_clip=c.refuse_unclipped_gradients)
         self.start_from_checkpoint()
         self.learner_id = secrets.randbits(contract.RUN_ID_BITS)
         self.counters = {'gradients_received': 0, 'gradients_applied': 0,
@@ -159,6 +166,12 @@ class A3CLearnerNode(Node):
                                                vector, time.monotonic())
             if refusal is not None:
                 learner.reject(refusal)
+                if refusal == 'clip' and self.intake.first_refusal:
+                    self.get_logger().warning(
+                        f'worker {message.worker_id}: refusing its gradients above '
+                        f'max_grad_norm {self.algo_config.max_grad_norm:g} (global norm '
+                        f'{float(np.linalg.norm(vector)):.6g}): a worker clips what it '
+                        'sends to max_grad_norm, so this is a foreign or misconfigured one')
                 return
             vector = vector * scale
         try:

@@ -31,6 +31,21 @@ def test_huge_gradients_weigh_what_a_typical_one_does():
     assert alone.admit(A, 1, v(462.0), 0.0) == (None, 1.0 / 462.0)   # never above the clip
 
 
+def test_a_gradient_above_the_workers_clip_is_refused_and_its_worker_named_once():
+    intake = GradientIntake(max_norm=1.0, refuse_above_clip=True)
+    clipped = np.full(80, 1.0) * (1.0 / np.linalg.norm(np.full(80, 1.0)))   # as a worker sends
+    assert intake.admit(A, 1, clipped, 0.0) == (None, 1.0)
+    assert intake.admit(A, 1, v(0.3), 0.1) == (None, 1.0)
+    assert intake.admit(B, 2, v(462.0), 0.2) == ('clip', 0.0) and intake.first_refusal
+    assert intake.admit(B, 2, v(1.01), 0.3) == ('clip', 0.0) and not intake.first_refusal
+    assert intake.admit(B, 2, v(1.0), 0.4) == (None, 1.0)     # at the clip: as a worker's
+    assert intake.admit(C, 3, v(2.0), 0.5)[0] == 'clip' and intake.first_refusal
+    assert intake.counters['rejected_clip'] == 3 and intake.counters['scaled_norm'] == 0
+    scaling = GradientIntake(max_norm=1.0)                    # switched off: scaled instead
+    assert scaling.admit(B, 2, v(462.0), 0.0) == (None, 1.0 / 462.0)
+    assert scaling.counters['rejected_clip'] == 0
+
+
 def test_a_worker_sending_faster_than_a_typical_one_is_refused_beyond_its_share():
     """(bounded once two workers have been active for a whole window)"""
     intake = GradientIntake(window=2.0, rate_factor=1.0, rate_slack=5)
