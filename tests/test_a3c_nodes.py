@@ -1,6 +1,7 @@
 """A3C through node processes: a learner and asynchronous workers (env node + agent node
 each) learn slippery FrozenLake 4x4, and CartPole-v1 from its observation vectors; gradients
-off the contract are refused and counted; a worker killed mid-run leaves the others training,
+off the contract are refused and counted, and so are a poisoner's above the workers' clip while
+four workers learn from scratch beside it; a worker killed mid-run leaves the others training,
 and a late one starts from the current parameters; workers on two hosts feed a learner on a
 third."""
 import os
