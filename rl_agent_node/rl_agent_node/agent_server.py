@@ -22,6 +22,7 @@ same ones, so both run the same calls in the same order.
 """
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import numpy as np
@@ -32,6 +33,28 @@ from rl_core.goals import SUCCESS_NONE, SUCCESS_RETURN, SUCCESS_TERMINATED
 EVALUATION_MODES = ('train', 'eval')
 # States held while their rewards are missing; beyond this the oldest is dropped (counted).
 MAX_HELD = 64
+
+
+class Stepping:
+    """What the agent did in each mode (``'train'``, ``'eval'``), counted as it acts: ``steps``,
+    the action rows it chose (each steps one env once; answers sent again are not counted),
+    and ``seconds``, the seconds it spent stepping: from starting on the first state message
+    it answered in that mode to its latest action in it, summed over the stretches it spent
+    in that mode (a change of mode ends a stretch). So ``steps / seconds`` is the mode's env
+    steps per second of stepping, with every counted step inside the seconds."""
+
+    def __init__(self, clock=time.monotonic):
+        self.clock = clock
+        self.steps = dict.fromkeys(EVALUATION_MODES, 0)
+        self.seconds = dict.fromkeys(EVALUATION_MODES, 0.0)
+        self._mode, self._last = None, 0.0
+
+    def acted(self, mode: str, rows: int, began: float) -> None:
+        """``rows`` actions chosen in ``mode`` for a message taken on at ``began``."""
+        now = self.clock()
+        self.seconds[mode] += now - (self._last if mode == self._mode else began)
+        self.steps[mode] += rows
+        self._mode, self._last = mode, now
 
 
 class AgentCore:
@@ -45,6 +68,7 @@ class AgentCore:
     core switches to evaluation and acts with the best greedy policy the rule saw (``table``
     is then that policy's table) until the mode is set to train again. The decision depends
     only on the episodes, so a run stops at the same episode in one process and across nodes.
+    ``stepping`` (:class:`Stepping`) counts the actions chosen in each mode.
 
     With ``solved_return`` it switches to evaluation as well once the mean return of the last
     ``stats_window`` training episodes is at least that (Gymnasium's "solved") at the end of a
@@ -53,7 +77,7 @@ class AgentCore:
     def __init__(self, algorithm, stats_window: int = 100, train_episodes: int = 0,
                  q_table_every: int = 0, mode: str = 'train', success_threshold: float = 0.0,
                  rule=None, evaluate=None, solved_return: float | None = None,
-                 success_rule: str = SUCCESS_RETURN):
+                 success_rule: str = SUCCESS_RETURN, clock=time.monotonic):
         if (rule is None) != (evaluate is None):
             raise ValueError('a stopping rule needs evaluate, and evaluate a rule')
         self.algorithm = algorithm
@@ -76,6 +100,7 @@ class AgentCore:
         self.episodes_done = 0
         self.snapshot_due = False      # a Q-table snapshot is due (q_table_every, mode change)
         self.switched_to_eval = False  # train_episodes reached in the last finish()
+        self.stepping = Stepping(clock)
 
     @property
     def evaluating(self) -> bool:
@@ -297,6 +322,7 @@ class StreamServer:
 
     def _process(self, batch: StateBatch, later: np.ndarray | None = None):
         core, c = self.core, self.counters
+        began = core.stepping.clock()
         i, e, k = batch.env_index, batch.episode_id, batch.step_id
         s = batch.observation[:, 0].astype(np.int64) if self.observation_size is None \
             else batch.observation
@@ -394,6 +420,7 @@ class StreamServer:
             self.acted_episode[ir], self.acted_step[ir] = er, kr
             self.acted_state[ir], self.acted_action[ir] = sr, chosen
             c['actions'] += n_act
+            core.stepping.acted(core.mode, n_act, began)
             if not n_resend:
                 return ActionBatch(ir, er, kr, chosen, self.run_id, batch.batch,
                                    self.agent_id), stats

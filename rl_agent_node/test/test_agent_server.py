@@ -170,3 +170,40 @@ def test_where_the_goal_is_the_only_termination_a_terminated_episode_is_a_succes
     assert running_rates(success_rule=SUCCESS_TERMINATED) == [1.0, 0.5]
     assert running_rates() == [0.0, 0.5]                         # return > 0 (FrozenLake)
     assert np.isnan(running_rates(success_rule=SUCCESS_NONE)).all()   # CartPole: no goal
+
+
+class Ticks:
+    """A clock that moves one second each time it is read."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        self.now += 1.0
+        return self.now
+
+
+def test_the_steps_of_each_mode_are_the_actions_chosen_in_it_over_its_stretches():
+    s = StreamServer(AgentCore(Recorder(), train_episodes=1, clock=Ticks()), 2, 0, RUN,
+                     n_states=16)
+    stepping = s.core.stepping
+    s.on_state(state([0, 1], 0, 0, [14, 0]))             # read at 1, answered at 2
+    assert (stepping.steps, stepping.seconds) == ({'train': 2, 'eval': 0},
+                                                  {'train': 1.0, 'eval': 0.0})
+    s.on_state(state([0, 1], 0, 0, [14, 0]))             # answered again: not counted
+    s.on_reward(reward([0, 1], 0, 1, [1.0, 0.0], [True, False]))
+    # The episode of env 0 ends: the switch comes first, so all three rows act in eval
+    # (env 1's episode under way too: its steps go by the mode when chosen).
+    s.on_state(state([0, 1, 0], [0, 0, 1], [1, 1, 0], [15, 4, 0]))
+    assert s.core.evaluating
+    assert stepping.steps == {'train': 2, 'eval': 2} and stepping.seconds['eval'] == 1.0
+    s.core.set_mode('train')                             # the user's word: training again
+    s.on_reward(reward([0, 1], [1, 0], [1, 2], 0.0))
+    s.on_state(state([0, 1], [1, 0], [1, 2], [4, 8]))
+    # A new stretch of training: its own seconds, not the time spent evaluating.
+    assert stepping.steps == {'train': 4, 'eval': 2}
+    assert stepping.seconds == {'train': 2.0, 'eval': 1.0}
+    s.on_reward(reward([0, 1], [1, 0], [2, 3], 0.0))
+    s.on_state(state([0, 1], [1, 0], [2, 3], [8, 9]))    # the stretch goes on
+    assert stepping.steps['train'] == 6 and stepping.seconds['train'] == 4.0
+    assert sum(stepping.steps.values()) == s.counters['actions']

@@ -62,6 +62,10 @@ REWARD_FIELDS = HEADER_FIELDS + ('reward', 'terminated', 'truncated')
 ACTION_FIELDS = HEADER_FIELDS + ('action',)
 EPISODE_STATS_FIELDS = (
     'env_index', 'episode_id', 'return', 'length', 'success_rate', 'evaluation', 'epsilon')
+# The agent's diagnostics count the env steps of each mode: `<prefix>_steps` (action rows
+# chosen in that mode) and `<prefix>_step_seconds` (the seconds spent stepping in it), by
+# the agent's mode -> the keys' prefix.
+STEPPING_KEYS = {'train': 'train', 'eval': 'evaluation'}
 # Row k: the expected regret theta* - theta_a of the pull that led to step k, its running sum
 # over the episode, and whether the pulled arm was an optimal one (0 or 1).
 REGRET_FIELDS = HEADER_FIELDS + ('expected_regret', 'cumulative_regret', 'optimal')
