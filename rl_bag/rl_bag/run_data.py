@@ -24,6 +24,7 @@ from rl_bag.reader import BagError, BagScan, Message, TopicStats, leaf_of, scan
 from rl_core.goals import goal_of, reached
 from rl_msgs_py import codec, contract
 from rl_runtime.serialized import DecodeError, decode, decode_description
+from rl_runtime.stepping import Stepping
 
 
 EPISODE_STATS = contract.TOPIC_EPISODE_STATS
@@ -31,9 +32,11 @@ Q_TABLE, DESCRIPTION = contract.TOPIC_Q_TABLE, contract.TOPIC_DESCRIPTION
 REWARD, ACTION = contract.TOPIC_REWARD, contract.TOPIC_ACTION
 REGRET, ARM_VALUES = contract.TOPIC_REGRET, contract.TOPIC_ARM_VALUES
 ACTION_COUNTS = contract.TOPIC_ACTION_COUNTS
+DIAGNOSTICS = contract.TOPIC_DIAGNOSTICS
 # Topics whose every message is kept for decoding once the run's namespace is known (the
 # actions for a bandit run's pulls per arm).
-_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION, ACTION_COUNTS)
+_KEPT = (EPISODE_STATS, Q_TABLE, DESCRIPTION, REGRET, ARM_VALUES, ACTION, ACTION_COUNTS,
+         DIAGNOSTICS)
 _REGRET_COLUMNS = ('env_index', 'episode_id', 'step_id', 'expected_regret',
                    'cumulative_regret', 'optimal')
 
@@ -62,6 +65,17 @@ class Run:
     # The last action_counts (how often each Q-table entry was learned from; the agent sends
     # it with each q_table), None when the bag has none.
     action_counts: np.ndarray | None = None
+    # The last diagnostics values of each agent's status in the bag (by status name): its own
+    # counts, e.g. of the env steps of each mode (rl_runtime.stepping).
+    agent_status: dict[str, dict] = field(default_factory=dict)
+
+    def agent_stepping(self, mode: str) -> Stepping | None:
+        """The agents' own count of their env steps in ``mode`` ('train' or 'eval') at their
+        last diagnostics in the bag (several agents: side by side), None without any (or
+        from agents that did not count them)."""
+        counts = [Stepping.of(v, mode) for v in self.agent_status.values()]
+        counts = [c for c in counts if c is not None]
+        return Stepping.concurrent(counts) if counts else None
 
     def topic(self, leaf: str) -> TopicStats | None:
         return self.topics.get(contract.qualified(self.namespace, leaf))
@@ -192,6 +206,11 @@ def load_run(path: str, namespace: str | None = None) -> Run:
     q_tables = [q for _, q in decoder.each(Q_TABLE, _codec(codec.decode_q_table))]
     counts = [c for _, c in decoder.each(ACTION_COUNTS, _codec(codec.decode_action_counts))]
     descriptions = [d for _, d in decoder.each(DESCRIPTION, decode_description)]
+    from rl_runtime.run_launch import AGENT_STATUS   # (run_launch records bags: not at import)
+    agent_status = {}
+    for _, statuses in decoder.each(DIAGNOSTICS, _codec(codec.decode_diagnostics)):
+        agent_status.update({name: values for name, values in statuses.items()
+                             if name.endswith(AGENT_STATUS)})
     batches = [(m.log_time, b) for m, b in decoder.each(REGRET, _codec(codec.decode_regret))]
     arm_values = [(m.log_time, theta) for m, theta in
                   decoder.each(ARM_VALUES, _codec(codec.decode_arm_values))]
@@ -201,7 +220,8 @@ def load_run(path: str, namespace: str | None = None) -> Run:
                topics=bag.topics, recovery=bag.recovery, complete=bag.complete,
                metadata=bag.metadata, regret=_regret_columns(batches),
                arm_values=arm_values, notes=decoder.notes, env_steps=env_steps,
-               actions=bag.of(ns, ACTION)[2], action_counts=counts[-1] if counts else None)
+               actions=bag.of(ns, ACTION)[2], action_counts=counts[-1] if counts else None,
+               agent_status=agent_status)
 
 
 def _regret_columns(batches) -> dict[str, np.ndarray] | None:

@@ -264,6 +264,8 @@ def _recording(run: Run) -> dict:
         'env_steps': run.env_steps.steps,
         'throughput_steps_per_s': run.env_steps.per_second,
         'stream_seconds': run.env_steps.seconds,
+        # The agent's own counts (its last diagnostics in the bag), None without them.
+        'agent_stepping': {mode: run.agent_stepping(mode) for mode in ('train', 'eval')},
         'gaps': sorted(((topic, t, g) for topic, (_, gaps) in silences.items()
                         for t, g in gaps), key=lambda x: x[1]),
         'largest_silence': max(((largest, topic) for topic, (largest, _) in silences.items()
@@ -372,10 +374,19 @@ def _success_text(s: dict) -> list[str]:
     return lines
 
 
+def _agent_stepping_text(stepping: dict) -> list[str]:
+    if stepping['train'] is None or stepping['eval'] is None:
+        return []
+    return [f'Agent\'s env steps:    training {stepping["train"].text()}; evaluation '
+            f'{stepping["eval"].text()} (its own count of the actions it chose, at its last '
+            'diagnostics in the bag)']
+
+
 def _recording_text(s: dict) -> list[str]:
     lines = [
         f'Throughput:           {_fmt(s["throughput_steps_per_s"], ".1f")} env steps/s over '
         f'{s["stream_seconds"]:.1f} s of stepping (first to last reward message)',
+        *_agent_stepping_text(s['agent_stepping']),
         f'Step stream silence:  longest {s["largest_silence"][0]:.3f} s between two messages '
         f'on {s["largest_silence"][1] or "-"}',
         'Recording gaps:       ' + (

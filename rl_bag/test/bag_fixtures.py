@@ -93,7 +93,8 @@ class RunBag:
     serialised by rclpy, one millisecond apart, with per-topic sequence numbers."""
 
     TYPES = {'Float64MultiArray': 'std_msgs/msg/Float64MultiArray',
-             'Int64MultiArray': 'std_msgs/msg/Int64MultiArray', 'String': 'std_msgs/msg/String'}
+             'Int64MultiArray': 'std_msgs/msg/Int64MultiArray', 'String': 'std_msgs/msg/String',
+             'DiagnosticArray': 'diagnostic_msgs/msg/DiagnosticArray'}
 
     def __init__(self, path, ns='/lab'):
         self.writer = BagWriter(str(path))

@@ -122,6 +122,28 @@ def test_throughput_is_env_steps_per_second_of_stepping_counted_row_by_row(tmp_p
     assert f'{(stepped - envs) / span:.1f} env steps/s over' in summary_text(stats)
 
 
+def test_the_agents_own_count_of_its_steps_is_its_last_diagnostics_in_the_bag(tmp_path):
+    bag = RunBag(tmp_path / 'counted')
+    bag.publish('episode_stats', codec.encode_episode_stats([dict(
+        env_index=0, episode_id=0, length=3, evaluation=False, epsilon=0.5, success_rate=0.0,
+        **{'return': 0.0})]))
+
+    def agent(train, evaluation, seconds):
+        return codec.encode_diagnostics(f'{bag.ns}/agent_node: env input', 'q_learning', {
+            'train_steps': train, 'train_step_seconds': '2.000000',
+            'evaluation_steps': evaluation, 'evaluation_step_seconds': f'{seconds:.6f}'})
+    bag.publish('diagnostics', agent(4000, 0, 0.0))
+    bag.publish('diagnostics', agent(5000, 1200, 0.5))
+    bag.publish('diagnostics', codec.encode_diagnostics(     # the env's: not the agent's
+        f'{bag.ns}/env_node: action input', 'FrozenLake-v1', {'steps': 6200}))
+    bag.close()
+    run = load_run(str(tmp_path / 'counted'))
+    assert (run.agent_stepping('train').steps, run.agent_stepping('eval').steps) == (5000, 1200)
+    assert ("Agent's env steps:    training 5000 env steps in 2.0 s of stepping, 2500 steps/s; "
+            'evaluation 1200 env steps in 0.5 s of stepping, 2400 steps/s') \
+        in summary_text(summary(run))
+
+
 def test_a_silent_stream_is_a_gap_and_a_nodes_lifecycle_events_are_not(tmp_path):
     """A managed node's transition events come at start-up and at the stop, the whole run
     apart; the reward stream's 3 s stall is the one gap."""
