@@ -9,6 +9,10 @@ import time
 
 import pytest
 
+from rl_bag.run_data import ACTION, load_run
+from rl_msgs_py import codec
+from rl_runtime.serialized import decode
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -52,6 +56,47 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
             f'first {per_env} each of 4 envs started (the launcher\'s sample) ({wins} '
             'reached the goal') in analysis.stdout
     assert f' over all {trained} training episodes\n' in analysis.stdout
+    assert_the_printed_steps_are_the_bags(out, analysis.stdout, bag, num_envs=4)
+
+
+def counted_steps(bag) -> tuple[int, int]:
+    """The action rows of the bag (each (env, episode, step) once: an answer sent again is not
+    a step) chosen in training and in evaluation mode: the agent switches within one message,
+    whose answer is the first to hold a row of an evaluation episode (it starts the episode
+    that follows the last one trained)."""
+    run = load_run(str(bag))
+    evaluation = {(int(e['env_index']), int(e['episode_id'])) for e in run.episodes
+                  if e['evaluation']}
+    seen, steps, switched = set(), {False: 0, True: 0}, False
+    for message in run.actions:
+        batch = decode(message.data, run.topic(ACTION).type, codec.decode_action)
+        rows = set(zip(batch.env_index.tolist(), batch.episode_id.tolist(),
+                       batch.step_id.tolist()))
+        switched = switched or any(row[:2] in evaluation for row in rows)
+        steps[switched] += len(rows - seen)
+        seen |= rows
+    return steps[False], steps[True]
+
+
+def assert_the_printed_steps_are_the_bags(out: str, analysis: str, bag, num_envs: int):
+    """The env steps the demo prints are the agent's count of its actions in each mode, and
+    so the bag's: exactly for training (over when the demo prints it); for evaluation, the
+    bag's count goes on to the stop, and its last diagnostics' count is the bag's exactly."""
+    printed = {m.group(1): (int(m.group(3)), m.group(2)) for m in re.finditer(
+        r'^  (training|evaluation) +((\d+) env steps in \S+ s of stepping, \d+ steps/s)',
+        out, re.M)}
+    train, evaluation = counted_steps(bag)
+    assert printed['training'][0] == train, (printed, train, evaluation)
+    assert 0 < printed['evaluation'][0] <= evaluation
+    run = load_run(str(bag))
+    final = {mode: run.agent_stepping(mode) for mode in ('train', 'eval')}
+    assert (final['train'].steps, final['eval'].steps) == (train, evaluation)
+    # The rate printed is those steps over those seconds (training's do not change after it).
+    assert printed['training'][1] == final['train'].text()
+    assert f'training {final["train"].text()}; evaluation {final["eval"].text()}' in analysis
+    # Every env step the bag's rewards carry is one of the agent's actions; each env has at
+    # most one action it had not taken when the nodes stopped.
+    assert train + evaluation - num_envs <= run.env_steps.steps <= train + evaluation
 
 
 def run_of(out: str) -> str:
@@ -62,11 +107,17 @@ def run_of(out: str) -> str:
     return '\n'.join([stop, table, rate])
 
 
+# The evaluation's steps run to a diagnostics message after the sample: their count varies
+# from run to run (training's does not).
+EVALUATION_STEPS = '  evaluation  '
+
+
 def readme_excerpt() -> list[str]:
     """The lines of `make demo`'s output the README shows (after its ``demo excerpt`` mark)."""
     text = open(os.path.join(ROOT, 'README.md'), encoding='utf-8').read()
     block = text[text.index('<!-- demo excerpt -->'):].split('```')[1]
-    return [line for line in block.splitlines() if line.strip()]
+    return [line for line in block.splitlines()
+            if line.strip() and not line.startswith(EVALUATION_STEPS)]
 
 
 def recording_doc_excerpt() -> list[str]:
@@ -77,7 +128,7 @@ def recording_doc_excerpt() -> list[str]:
     command = "$ make demo ARGS='--bag demo_doc'\n"
     block = text[text.index(command) + len(command):].split('\n$ ')[0]
     return [line for line in block.splitlines() if line.strip() and 'demo_doc' not in line
-            and '...' not in line
+            and '...' not in line and not line.startswith(EVALUATION_STEPS)
             and not line.startswith(('  in one process', '  through the nodes'))]
 
 

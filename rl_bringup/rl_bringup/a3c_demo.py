@@ -26,6 +26,7 @@ from rl_agent_node.a3c import staleness_buckets
 from rl_agent_node.finite_horizon import optimal_return
 from rl_agent_node.render import render_policy, render_values
 from rl_bag.run_data import first_started, per_env
+from rl_bringup.demo_run import counted, stepping_lines
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig
 from rl_experiments.a2c_in_process import LakeScore
 from rl_agent_node.actor_critic import ActorCriticConfig
@@ -34,7 +35,8 @@ from rl_experiments.a3c_nodes import (LearnerWatch, policy_return, read_learner,
 from rl_experiments.deep_rl_study import PRESETS
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunDescription, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
+from rl_runtime.stepping import Stepping
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
 
@@ -76,6 +78,11 @@ def parse_args(argv):
     if args.workers < 1:
         p.error('--workers must be at least 1')
     return args
+
+
+def _rate(count: Stepping) -> str:
+    rate = count.per_second
+    return f'{"-" if rate is None else f"{rate:.0f}":>6}'
 
 
 def spin(monitors, seconds: float) -> None:
@@ -164,10 +171,10 @@ class A3CDemo:
     def workers(self):
         return self.monitors[1:]
 
-    def env_steps(self, evaluation: bool = False) -> int:
-        return sum(sum(e['length'] for e in (m.evaluation_episodes() if evaluation
-                                              else m.training_episodes()))
-                   for m in self.workers())
+    def stepping(self, mode: str) -> Stepping:
+        """The workers' own counts of their env steps in ``mode`` (their latest diagnostics),
+        all their steps over the longest one's seconds of stepping."""
+        return Stepping.concurrent(counted(m, mode) for m in self.workers())
 
     def train(self) -> None:
         args, watch = self.args, self.watch
@@ -195,7 +202,7 @@ class A3CDemo:
             if now - last_print >= 2.0:
                 status = watch.status()
                 print(f'  version {watch.version:6d}  {status.get("workers_active", 0)} workers '
-                      f'active  {self.env_steps() / (now - start):6.0f} steps/s  '
+                      f'active  {_rate(self.stepping("train"))} steps/s  '
                       f'{max(watch.version, 0) / (now - start):5.0f} updates/s  staleness p50 '
                       f'{status.get("staleness_p50", 0)} p90 {status.get("staleness_p90", 0)}  '
                       f'greedy ({self.measure}) {value:.3f}', flush=True)
@@ -206,16 +213,15 @@ class A3CDemo:
                 print(f'stopping training after {args.max_seconds:.0f} s (not converged)')
                 break
         self.train_seconds = time.monotonic() - start
-        self.train_steps = self.env_steps()
         self.train_version = watch.version
         print(f'converged: version {watch.version}, greedy ({self.measure}) {value:.3f}, after '
-              f'{self.train_steps} env steps in {self.train_seconds:.1f} s', flush=True)
+              f'{self.train_seconds:.1f} s', flush=True)
 
     def evaluate(self) -> None:
         """The sample: the first evaluation episodes each env starts once its worker is in
-        eval mode (the episodes under way end in training mode). The rate: the steps of the
-        evaluation episodes that ended after the first one arrived, over the seconds from its
-        arrival to the sample's completion."""
+        eval mode (the episodes under way end in training mode). The steps: the workers' own
+        counts, from a diagnostics message of each sent after the sample and counting an
+        evaluation step (training's counts are final then)."""
         args = self.args
         for monitor in self.workers():
             monitor.set_agent_parameters(mode='eval')
@@ -228,32 +234,35 @@ class A3CDemo:
             parts = [first_started(m.evaluation_episodes(), count, e)
                      for m, e in zip(self.workers(), envs)]
             return None if None in parts else [e for part in parts for e in part]
-        while not any(m.evaluation_episodes() for m in self.workers()):
-            spin(self.monitors, 0.05)
-            self.check_alive()
-        steps, start = self.env_steps(evaluation=True), time.monotonic()
         while sample() is None:
             spin(self.monitors, 0.05)
             self.check_alive()
-        seconds = time.monotonic() - start
-        steps = self.env_steps(evaluation=True) - steps
         episodes = sample()
-        speed = f', {steps / seconds:.0f} steps/s' if steps and seconds > 0 else ''
+        earlier = [m.status(AGENT_STATUS) for m in self.workers()]
+
+        def all_counted() -> bool:   # by every worker, since the sample, in eval mode
+            return all(m.status(AGENT_STATUS) is not old and counted(m, 'eval').steps > 0
+                       for m, old in zip(self.workers(), earlier))
+        while not all_counted():
+            spin(self.monitors, 0.05)
+            self.check_alive()
+        train, evaluation = self.stepping('train'), self.stepping('eval')
         if self.cartpole:
             returns = [e['return'] for e in episodes]
             mean = sum(returns) / len(returns)
             stderr = math.sqrt(sum((r - mean) ** 2 for r in returns)
                                / max(len(returns) - 1, 1) / len(returns))
             print(f'\ngreedy mean return  {mean:.1f} ± {stderr:.1f}  ({len(returns)} episodes, '
-                  f'the first {count} each env started{speed}; ± one standard error)')
+                  f'the first {count} each env started; ± one standard error)')
         else:
-            self.report_lake(episodes, count, speed)
-        print(f'\ntraining: {self.train_steps} env steps in {self.train_seconds:.1f} s '
-              f'({self.train_steps / self.train_seconds:.0f} steps/s over {args.workers} '
-              f'workers), {self.train_version} updates '
+            self.report_lake(episodes, count)
+        print('\n' + '\n'.join(stepping_lines(
+            train, evaluation, f'the {args.workers} workers\' counts of the actions they chose: '
+                               'all their steps over the longest one\'s seconds of stepping')))
+        print(f'training: {self.train_version} updates in {self.train_seconds:.1f} s '
               f'({self.train_version / self.train_seconds:.0f} updates/s)', flush=True)
 
-    def report_lake(self, episodes, count: int, speed: str) -> None:
+    def report_lake(self, episodes, count: int) -> None:
         successes = sum(e['return'] > 0 for e in episodes)
         rate = successes / len(episodes)
         stderr = math.sqrt(rate * (1 - rate) / len(episodes))
@@ -264,7 +273,7 @@ class A3CDemo:
         print('\nV(s) (the critic):')
         print(render_values(rows, self.watch.values(), decimals=3))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  ({successes}/{len(episodes)} '
-              f'episodes, the first {count} each env started{speed}; ± one standard error)')
+              f'episodes, the first {count} each env started; ± one standard error)')
         print(f'exact value of this policy   {self.exact_value(policy):.3f}')
         print(f'optimum (dynamic programming, 100 steps)  {self.optimum:.3f}')
 

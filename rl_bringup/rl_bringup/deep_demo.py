@@ -28,10 +28,12 @@ from ament_index_python.packages import get_package_share_directory
 
 from rl_agent_node.algorithms import ALGORITHMS
 from rl_bag.run_data import per_env
-from rl_bringup.demo_run import greedy_sample, run_recorded
+from rl_bringup.demo_run import (agent_stepping, counted, greedy_sample, run_recorded,
+                                 stepping_lines)
 from rl_runtime.launching import Launch, launcher_main, node_parameters
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import AGENT_STATUS, RunDescription
+from rl_runtime.stepping import Stepping
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'ppo': 'ppo_cartpole.yaml', 'dqn': 'dqn_cartpole.yaml'}
@@ -110,7 +112,7 @@ class DeepDemo:
         print(f'{self.env_id}: training until the mean return of the last {self.window} '
               f'training episodes is >= {self.target:g}', flush=True)
         start = last_print = time.monotonic()
-        last_steps = 0
+        last_count = Stepping()
         arrived = []    # (training episodes received, when), every quarter of a second
         while not monitor.evaluation_episodes():
             monitor.spin_until(lambda: bool(monitor.evaluation_episodes())
@@ -121,11 +123,12 @@ class DeepDemo:
             now = time.monotonic()
             arrived.append((len(train), now))
             if now - last_print >= 2.0 and train:
-                steps = sum(e['length'] for e in train)
+                count = counted(monitor, 'train')
+                rate = count.since(last_count).per_second   # between two of its diagnostics
                 print(f'  episode {len(train):6d}  last-{self.window} mean return '
                       f'{"-" if mean is None else f"{mean:7.1f}"}  '
-                      f'{(steps - last_steps) / (now - last_print):7.0f} steps/s', flush=True)
-                last_print, last_steps = now, steps
+                      f'{"-" if rate is None else f"{rate:.0f}":>7} steps/s', flush=True)
+                last_print, last_count = now, count
         self.train_seconds = time.monotonic() - start
         # The training episodes the agent's decision saw (its diagnostics, once a second):
         # those under way at the switch end later, still flagged training.
@@ -144,21 +147,22 @@ class DeepDemo:
                if self.solved else ' (the budget, not solved)'), flush=True)
 
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
-        self.evals, self.eval_rate = greedy_sample(launch, monitor, self.per_env, self.num_envs)
+        self.evals = greedy_sample(launch, monitor, self.per_env, self.num_envs)
+        self.train_stepping, self.eval_stepping = agent_stepping(launch, monitor)
 
     def report(self) -> None:
         """The results, printed with every process stopped."""
         returns = [e['return'] for e in self.evals]
         mean, error = mean_and_error(returns)
-        speed = '' if self.eval_rate is None else f', {self.eval_rate:.0f} steps/s'
         print(f'\ngreedy mean return   {mean:.1f} ± {error:.1f}  (min {min(returns):g}, '
-              f'{len(returns)} episodes, the first {self.per_env} each env started{speed}; '
+              f'{len(returns)} episodes, the first {self.per_env} each env started; '
               f'± one standard error)')
         print(f'training episodes    {len(self.trained)} ({self.train_steps} env steps in them)')
+        print('\n'.join(stepping_lines(self.train_stepping, self.eval_stepping)))
         reached = f'{self.train_seconds:.1f} s' if self.solved else 'not reached'
         print(f'\ntime to a last-{self.window} mean return >= {self.target:g}:')
         print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
-              f'({self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)', flush=True)
+              f'(training: {self.train_stepping.text()})', flush=True)
         if not self.args.no_compare:
             print('  ' + self.compare_in_process(), flush=True)
 

@@ -36,12 +36,14 @@ from rl_agent_node.planning import best_stationary
 from rl_agent_node.render import render_policy, render_q_table, render_values
 from rl_bag.run_data import per_env
 from rl_env_node.envs.frozen_lake import FrozenLakeConfig, make_frozen_lake, tabular_model
-from rl_bringup.demo_run import greedy_sample, run_recorded
+from rl_bringup.demo_run import (agent_stepping, counted, greedy_sample, run_recorded,
+                                 stepping_lines)
 from rl_runtime.launching import Launch, launcher_main, node_parameters
 from rl_viz.view_files import how_to_watch, write_view_files
 from rl_viz.views import grid_view
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import AGENT_STATUS, RunDescription
+from rl_runtime.stepping import Stepping
 
 # --agent NAME (make demo DEMO=NAME) -> its parameters file in rl_bringup/config.
 AGENT_PARAMS = {'frozenlake': 'frozenlake_demo.yaml', 'q_learning': 'frozenlake_demo.yaml',
@@ -192,7 +194,7 @@ class Demo:
         target = self.target_value
         start = time.monotonic()
         seen, value, reached = 0, float('nan'), None
-        last_print, last_steps = start, 0
+        last_print, last_count = start, Stepping()
         while not monitor.evaluation_episodes():
             monitor.spin_until(lambda: len(monitor.q_tables) > seen or bool(launch.failed())
                                or bool(monitor.evaluation_episodes()), 0.5)
@@ -206,15 +208,14 @@ class Demo:
             train = monitor.training_episodes()
             now = time.monotonic()
             if now - last_print >= 2.0 and train:
-                steps = sum(e['length'] for e in train)
+                count = counted(monitor, 'train')
+                rate = count.since(last_count).per_second   # between two of its diagnostics
                 print(f'  episode {len(train):7d}  running success rate '
                       f'{train[-1]["success_rate"]:.2f}  epsilon {train[-1]["epsilon"]:.3f}  '
-                      f'{(steps - last_steps) / (now - last_print):8.0f} steps/s  '
+                      f'{"-" if rate is None else f"{rate:.0f}":>8} steps/s  '
                       f'greedy policy (exact) {value:.3f}', flush=True)
-                last_print, last_steps = now, steps
-        self.train_seconds = time.monotonic() - start
+                last_print, last_count = now, count
         self.nodes_seconds = reached
-        self.train_steps = sum(e['length'] for e in monitor.training_episodes())
         # The reason reaches us with the agent's next diagnostics (once a period).
         monitor.spin_until(lambda: bool(monitor.status(AGENT_STATUS).get('stop_reason'))
                            or self.stop_rule == 'none', 5.0)
@@ -252,7 +253,8 @@ class Demo:
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
         """Waits for the greedy sample (demo_run.greedy_sample) and keeps what the report
         needs."""
-        self.evals, self.eval_rate = greedy_sample(launch, monitor, self.per_env, self.num_envs)
+        self.evals = greedy_sample(launch, monitor, self.per_env, self.num_envs)
+        self.train_stepping, self.eval_stepping = agent_stepping(launch, monitor)
         self.q = monitor.q_table
         self.train_episodes = len(monitor.training_episodes())
         self.stop_episodes = monitor.status(AGENT_STATUS).get('stop_episodes')
@@ -263,30 +265,30 @@ class Demo:
         successes = sum(e['return'] > 0 for e in evals)
         rate = successes / len(evals)
         stderr = math.sqrt(rate * (1 - rate) / len(evals))
-        speed = '' if self.eval_rate is None else f', {self.eval_rate:.0f} steps/s'
         print('\nQ-table (states x actions):')
         print(render_q_table(q, terminal=self.model.terminal))
         print('\ngreedy policy:')
         print(render_policy(self.env_config.rows, q.argmax(axis=1)))
         print(f'\ngreedy success rate  {rate:.3f} ± {stderr:.3f}  '
               f'({successes}/{len(evals)} episodes, the first {self.per_env} each env '
-              f'started{speed}; ± one standard error)')
+              f'started; ± one standard error)')
         print(f'exact value of this policy   '
               f'{policy_return(self.model, q.argmax(axis=1), self.horizon):.3f}')
         print(f'optimum (dynamic programming, {self.horizon} steps)  {self.optimum:.3f}')
         if self.planner:
+            print('\n'.join(stepping_lines(None, self.eval_stepping)))
             return
         print(f'best stationary policy ({self.horizon} steps)  {self.best:.3f}')
         stop = '' if not self.stop_episodes else \
             (f' ({self.stop_episodes} when the rule stopped training; those then under way '
              'ended in training mode)')
         print(f'training episodes    {self.train_episodes}{stop}')
+        print('\n'.join(stepping_lines(self.train_stepping, self.eval_stepping)))
         reached = 'not reached' if self.nodes_seconds is None else \
             f'{self.nodes_seconds:.1f} s'
         print(f'\ntime to a greedy policy worth >= {self.target_value:.3f} (exact):')
         print(f'  through the nodes, {self.num_envs} envs per batch: {reached} '
-              f'(training: {self.train_steps} steps in {self.train_seconds:.1f} s, '
-              f'{self.train_steps / max(self.train_seconds, 1e-9):.0f} steps/s)')
+              f'(training: {self.train_stepping.text()})')
         if not args.no_compare:
             print('  ' + self.compare_in_process(), flush=True)
 

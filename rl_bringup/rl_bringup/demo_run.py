@@ -3,14 +3,14 @@ steps, and the greedy sample that ends it."""
 from __future__ import annotations
 
 import dataclasses
-import time
 from typing import Callable
 
 from rl_bag.launch import Recording, default_bag_name
 from rl_bag.run_data import first_started
 from rl_runtime.launching import Launch, NodeExited
 from rl_runtime.monitor import RunMonitor
-from rl_runtime.run_launch import RunDescription, RunStartError, start_run
+from rl_runtime.run_launch import AGENT_STATUS, RunDescription, RunStartError, start_run
+from rl_runtime.stepping import Stepping
 
 
 def run_recorded(program: str, args, run: RunDescription, started: str, per_env: int,
@@ -58,20 +58,38 @@ def wait_for(launch: Launch, monitor: RunMonitor, predicate) -> None:
 
 
 def greedy_sample(launch: Launch, monitor: RunMonitor, per_env: int,
-                  num_envs: int) -> tuple[list[dict], float | None]:
+                  num_envs: int) -> list[dict]:
     """The first ``per_env`` evaluation episodes each env started (the same ones on every run
-    of the same seeds), and the evaluation's rate: the steps of the evaluation episodes that
-    ended after the first one arrived, over the seconds from its arrival to the sample's
-    completion (None if none did)."""
+    of the same seeds)."""
     envs = range(num_envs)
     print(f'evaluating the greedy policy: the first {per_env} episodes each of the '
           f'{num_envs} envs starts ({per_env * num_envs}) ...', flush=True)
-    wait_for(launch, monitor, lambda: bool(monitor.evaluation_episodes()))
-    first, started = len(monitor.evaluation_episodes()), time.monotonic()
     wait_for(launch, monitor, lambda: first_started(
         monitor.evaluation_episodes(), per_env, envs) is not None)
-    seconds = time.monotonic() - started
-    evals = monitor.evaluation_episodes()
-    rate = sum(e['length'] for e in evals[first:]) / seconds \
-        if len(evals) > first and seconds > 0 else None
-    return first_started(evals, per_env, envs), rate
+    return first_started(monitor.evaluation_episodes(), per_env, envs)
+
+
+def counted(monitor: RunMonitor, mode: str) -> Stepping:
+    """The agent's own count of its env steps in ``mode`` at its latest diagnostics (none
+    before the first)."""
+    return Stepping.of(monitor.status(AGENT_STATUS), mode) or Stepping()
+
+
+def agent_stepping(launch: Launch, monitor: RunMonitor) -> tuple[Stepping, Stepping]:
+    """The agent's counts of its training and its evaluation steps, from its first
+    diagnostics since the sample that counted an evaluation step (training's count is final
+    then)."""
+    before = monitor.status(AGENT_STATUS)
+    wait_for(launch, monitor, lambda: monitor.status(AGENT_STATUS) is not before
+             and counted(monitor, 'eval').steps > 0)
+    return counted(monitor, 'train'), counted(monitor, 'eval')
+
+
+def stepping_lines(train: Stepping | None, evaluation: Stepping,
+                   counted_by: str = 'the agent\'s count of the actions it chose') -> list[str]:
+    """How the demos print the agents' counts (agent_stepping)."""
+    lines = [f'env steps ({counted_by}):']
+    if train is not None:
+        lines.append(f'  training    {train.text()}')
+    return lines + [f'  evaluation  {evaluation.text()} (to the first diagnostics after the '
+                    'sample)']
