@@ -1,5 +1,5 @@
 """What the demos of one env node and one agent node share: the recorded run around their own
-steps, and the greedy sample that ends it."""
+steps, the greedy sample that ends it, and the agent's own count of its env steps."""
 from __future__ import annotations
 
 import dataclasses
