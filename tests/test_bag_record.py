@@ -106,7 +106,8 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
             stamp = diag_times[bytes(raw)]
             msg = reader.deserialize(raw, connection.msgtype)
             for status in msg.status:
-                c = {kv.key: int(kv.value) for kv in status.values}
+                c = {kv.key: int(kv.value) for kv in status.values
+                     if kv.value.isdigit()}   # the counters (not the decimals, the text)
                 if 'steps' in c:      # the env: 1 initial state, one per step, one per reset
                     states = published_before('state', stamp)
                     if c['steps'] == 0 and states == 0:
@@ -119,6 +120,8 @@ def test_a_training_run_is_recorded_completely_and_reads_like_a_rosbag2_bag(run_
                         c['steps'] + c['republished']
                 elif 'actions' in c:  # the agent (once it follows the env's stream)
                     assert published_before('action', stamp) == c['actions']
+                    # (by the mode each was chosen in)
+                    assert c['train_steps'] + c['evaluation_steps'] == c['actions']
                     # Rows go out coalesced, flushed before each diagnostics message; but
                     # the recorder's clock for the two topics is the publisher's source
                     # timestamp, so only "never a row before it was counted" is exact here.
