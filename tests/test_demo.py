@@ -9,9 +9,12 @@ import time
 
 import pytest
 
+from rl_bag.reader import Bag
 from rl_bag.run_data import ACTION, load_run
 from rl_msgs_py import codec
+from rl_runtime.run_launch import AGENT_STATUS
 from rl_runtime.serialized import decode
+from rl_runtime.stepping import Stepping
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -59,15 +62,14 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
     assert_the_printed_steps_are_the_bags(out, analysis.stdout, bag, num_envs=4)
 
 
-def counted_steps(bag) -> tuple[int, int]:
-    """The action rows of the bag (each (env, episode, step) once: an answer sent again is not
-    a step) chosen in training and in evaluation mode: the agent switches within one message,
-    whose answer is the first to hold a row of an evaluation episode (it starts the episode
-    that follows the last one trained)."""
-    run = load_run(str(bag))
+def counted_steps(run) -> list[tuple[int, int, int]]:
+    """(publish time, training steps, evaluation steps) after each action message of the bag:
+    its rows each (env, episode, step) once (an answer sent again is not a step), by the mode
+    they were chosen in. The agent switches within one message, whose answer is the first to
+    hold a row of an evaluation episode (it starts the episode after the last one trained)."""
     evaluation = {(int(e['env_index']), int(e['episode_id'])) for e in run.episodes
                   if e['evaluation']}
-    seen, steps, switched = set(), {False: 0, True: 0}, False
+    seen, steps, switched, counts = set(), {False: 0, True: 0}, False, []
     for message in run.actions:
         batch = decode(message.data, run.topic(ACTION).type, codec.decode_action)
         rows = set(zip(batch.env_index.tolist(), batch.episode_id.tolist(),
@@ -75,28 +77,47 @@ def counted_steps(bag) -> tuple[int, int]:
         switched = switched or any(row[:2] in evaluation for row in rows)
         steps[switched] += len(rows - seen)
         seen |= rows
-    return steps[False], steps[True]
+        counts.append((message.publish_time, steps[False], steps[True]))
+    return counts
+
+
+def agent_diagnostics(bag) -> list[tuple[int, Stepping, Stepping]]:
+    """(publish time, training count, evaluation count) of every agent diagnostics message."""
+    out = []
+    for message in Bag(str(bag)).messages():
+        if message.topic.endswith('/diagnostics'):
+            statuses = decode(message.data, 'diagnostic_msgs/msg/DiagnosticArray',
+                              codec.decode_diagnostics)
+            out += [(message.publish_time, Stepping.of(values, 'train'),
+                     Stepping.of(values, 'eval'))
+                    for name, values in statuses.items() if name.endswith(AGENT_STATUS)]
+    return out
 
 
 def assert_the_printed_steps_are_the_bags(out: str, analysis: str, bag, num_envs: int):
     """The env steps the demo prints are the agent's count of its actions in each mode, and
-    so the bag's: exactly for training (over when the demo prints it); for evaluation, the
-    bag's count goes on to the stop, and its last diagnostics' count is the bag's exactly."""
-    printed = {m.group(1): (int(m.group(3)), m.group(2)) for m in re.finditer(
-        r'^  (training|evaluation) +((\d+) env steps in \S+ s of stepping, \d+ steps/s)',
-        out, re.M)}
-    train, evaluation = counted_steps(bag)
-    assert printed['training'][0] == train, (printed, train, evaluation)
-    assert 0 < printed['evaluation'][0] <= evaluation
+    so the bag's: at every diagnostics message of the agent, its counts are the action rows of
+    each mode it had published by then (the same process stamps both), and the demo printed
+    those of one of them."""
+    printed = dict(re.findall(
+        r'^  (training|evaluation) +(\d+ env steps in \S+ s of stepping, \d+ steps/s)',
+        out, re.M))
     run = load_run(str(bag))
-    final = {mode: run.agent_stepping(mode) for mode in ('train', 'eval')}
-    assert (final['train'].steps, final['eval'].steps) == (train, evaluation)
-    # The rate printed is those steps over those seconds (training's do not change after it).
-    assert printed['training'][1] == final['train'].text()
-    assert f'training {final["train"].text()}; evaluation {final["eval"].text()}' in analysis
+    counts = counted_steps(run)
+    diagnostics = agent_diagnostics(bag)
+    for stamp, train, evaluation in diagnostics:
+        before = [c for c in counts if c[0] < stamp]
+        assert (train.steps, evaluation.steps) == (before[-1][1:] if before else (0, 0))
+    assert any(printed == {'training': train.text(), 'evaluation': evaluation.text()}
+               for _, train, evaluation in diagnostics), (printed, diagnostics[-3:])
+    # Its last one (sent as it stopped) counts every action of the bag; analyze prints it.
+    _, train, evaluation = diagnostics[-1]
+    assert (train.steps, evaluation.steps) == counts[-1][1:]
+    assert f'training {train.text()}; evaluation {evaluation.text()}' in analysis
     # Every env step the bag's rewards carry is one of the agent's actions; each env has at
     # most one action it had not taken when the nodes stopped.
-    assert train + evaluation - num_envs <= run.env_steps.steps <= train + evaluation
+    steps = train.steps + evaluation.steps
+    assert steps - num_envs <= run.env_steps.steps <= steps
 
 
 def run_of(out: str) -> str:
