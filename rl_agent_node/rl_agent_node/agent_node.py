@@ -24,7 +24,7 @@ from visualization_msgs.msg import MarkerArray
 
 from rl_agent_node import checkpoints
 from rl_agent_node.a3c_link import GradientLink
-from rl_agent_node.agent_server import AgentCore, Stepping, StreamServer
+from rl_agent_node.agent_server import AgentCore, StepCounter, StreamServer
 from rl_agent_node.algorithms import ALGORITHMS, DescriptionError, build_algorithm, env_spec
 from rl_agent_node.convergence import ConvergenceConfig, make_rule
 from rl_agent_node.run_binding import Follow, Graph, Refusal, RunBinding
@@ -761,7 +761,7 @@ class AgentNode(ManagedNode):
         counters['following'] = sum(s.server is not None for s in self.streams)
         counters['run_id'] = self.streams[0].binding.run_id or 0   # the first env's run
         counters['train_episodes'] = self.core.train_episodes_done if self.core else 0
-        stepping = self.core.stepping if self.core else Stepping()
+        stepping = self.core.stepping if self.core else StepCounter()
         for mode, key in contract.STEPPING_KEYS.items():   # the counted env steps
             counters[f'{key}_steps'] = stepping.steps[mode]
             counters[f'{key}_step_seconds'] = f'{stepping.seconds[mode]:.6f}'

@@ -35,7 +35,7 @@ EVALUATION_MODES = ('train', 'eval')
 MAX_HELD = 64
 
 
-class Stepping:
+class StepCounter:
     """What the agent did in each mode (``'train'``, ``'eval'``), counted as it acts: ``steps``,
     the action rows it chose (each steps one env once; answers sent again are not counted),
     and ``seconds``, the seconds it spent stepping: from starting on the first state message
@@ -68,7 +68,7 @@ class AgentCore:
     core switches to evaluation and acts with the best greedy policy the rule saw (``table``
     is then that policy's table) until the mode is set to train again. The decision depends
     only on the episodes, so a run stops at the same episode in one process and across nodes.
-    ``stepping`` (:class:`Stepping`) counts the actions chosen in each mode.
+    ``stepping`` (:class:`StepCounter`) counts the actions chosen in each mode.
 
     With ``solved_return`` it switches to evaluation as well once the mean return of the last
     ``stats_window`` training episodes is at least that (Gymnasium's "solved") at the end of a
@@ -100,7 +100,7 @@ class AgentCore:
         self.episodes_done = 0
         self.snapshot_due = False      # a Q-table snapshot is due (q_table_every, mode change)
         self.switched_to_eval = False  # train_episodes reached in the last finish()
-        self.stepping = Stepping(clock)
+        self.stepping = StepCounter(clock)
 
     @property
     def evaluating(self) -> bool:

@@ -188,11 +188,10 @@ class DeepDemo:
         # episodes then under way end too, flagged training: compare as far as it went.
         same = run.returns == [e['return'] for e in self.trained][:len(run.returns)]
         state = 'reached' if run.algo_core.solved_at else 'not reached'
-        steps = sum(run.lengths)
         return (f'in one process, {self.num_envs} envs per batch: {state} in {seconds:.1f} s '
-                f'({len(run.returns)} training episodes, {steps} env steps in them, '
-                f'{steps / max(seconds, 1e-9):.0f} steps/s); the same episodes as through '
-                f'the nodes: {"yes" if same else "NO"}')
+                f'({len(run.returns)} training episodes, {sum(run.lengths)} env steps in them; '
+                f'training: {Stepping.of_counter(run.algo_core.stepping, "train").text()}); '
+                f'the same episodes as through the nodes: {"yes" if same else "NO"}')
 
 
 def main(argv=None) -> int:

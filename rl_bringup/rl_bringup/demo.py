@@ -248,7 +248,8 @@ class Demo:
         if not run.checkpoints or run.checkpoints[-1][1] < self.target_value:
             return f'in one process with one env: not reached within {len(run.returns)} episodes'
         return (f'in one process with one env: {seconds:.1f} s ({run.checkpoints[-1][0]} '
-                f'episodes, {run.env_steps / seconds:.0f} steps/s)')
+                f'episodes; training: '
+                f'{Stepping.of_counter(run.algo_core.stepping, "train").text()})')
 
     def evaluate(self, launch: Launch, monitor: RunMonitor) -> None:
         """Waits for the greedy sample (demo_run.greedy_sample) and keeps what the report

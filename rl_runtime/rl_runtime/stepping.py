@@ -23,6 +23,12 @@ class Stepping:
         return cls(int(values[f'{key}_steps']), float(values[f'{key}_step_seconds']))
 
     @classmethod
+    def of_counter(cls, counter, mode: str) -> Stepping:
+        """What an agent's own counter (rl_agent_node.agent_server.StepCounter: an agent in
+        this process) counted in ``mode``."""
+        return cls(counter.steps[mode], counter.seconds[mode])
+
+    @classmethod
     def concurrent(cls, parts) -> Stepping:
         """Agents stepping side by side (A3C's workers): all their steps, over the longest
         one's seconds, so the rate is at most theirs together."""

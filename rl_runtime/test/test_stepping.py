@@ -1,4 +1,6 @@
 """How the tools read and print an agent's count of its env steps."""
+from types import SimpleNamespace
+
 from rl_runtime.stepping import Stepping
 
 
@@ -21,3 +23,10 @@ def test_agents_stepping_side_by_side_count_all_steps_over_the_longest_seconds()
     both = Stepping.concurrent([Stepping(300, 2.0), Stepping(100, 4.0)])
     assert both == Stepping(400, 4.0) and both.per_second == 100.0
     assert Stepping.concurrent([]) == Stepping()
+
+
+def test_an_agents_own_counter_in_this_process_reads_the_same():
+    counter = SimpleNamespace(steps={'train': 600, 'eval': 0},
+                              seconds={'train': 0.5, 'eval': 0.0})
+    assert Stepping.of_counter(counter, 'train') == Stepping(600, 0.5)
+    assert Stepping.of_counter(counter, 'eval').per_second is None
