@@ -9,6 +9,13 @@ import time
 
 import pytest
 
+from rl_bag.reader import Bag
+from rl_bag.run_data import ACTION, load_run
+from rl_msgs_py import codec
+from rl_runtime.run_launch import AGENT_STATUS
+from rl_runtime.serialized import decode
+from rl_runtime.stepping import Stepping
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -52,6 +59,65 @@ def test_demo_trains_evaluates_and_stops_everything(ros_domain, tmp_path):
             f'first {per_env} each of 4 envs started (the launcher\'s sample) ({wins} '
             'reached the goal') in analysis.stdout
     assert f' over all {trained} training episodes\n' in analysis.stdout
+    assert_the_printed_steps_are_the_bags(out, analysis.stdout, bag, num_envs=4)
+
+
+def counted_steps(run) -> list[tuple[int, int, int]]:
+    """(publish time, training steps, evaluation steps) after each action message of the bag:
+    its rows each (env, episode, step) once (an answer sent again is not a step), by the mode
+    they were chosen in. The agent switches within one message, whose answer is the first to
+    hold a row of an evaluation episode (it starts the episode after the last one trained)."""
+    evaluation = {(int(e['env_index']), int(e['episode_id'])) for e in run.episodes
+                  if e['evaluation']}
+    seen, steps, switched, counts = set(), {False: 0, True: 0}, False, []
+    for message in run.actions:
+        batch = decode(message.data, run.topic(ACTION).type, codec.decode_action)
+        rows = set(zip(batch.env_index.tolist(), batch.episode_id.tolist(),
+                       batch.step_id.tolist()))
+        switched = switched or any(row[:2] in evaluation for row in rows)
+        steps[switched] += len(rows - seen)
+        seen |= rows
+        counts.append((message.publish_time, steps[False], steps[True]))
+    return counts
+
+
+def agent_diagnostics(bag) -> list[tuple[int, Stepping, Stepping]]:
+    """(publish time, training count, evaluation count) of every agent diagnostics message."""
+    out = []
+    for message in Bag(str(bag)).messages():
+        if message.topic.endswith('/diagnostics'):
+            statuses = decode(message.data, 'diagnostic_msgs/msg/DiagnosticArray',
+                              codec.decode_diagnostics)
+            out += [(message.publish_time, Stepping.of(values, 'train'),
+                     Stepping.of(values, 'eval'))
+                    for name, values in statuses.items() if name.endswith(AGENT_STATUS)]
+    return out
+
+
+def assert_the_printed_steps_are_the_bags(out: str, analysis: str, bag, num_envs: int):
+    """The env steps the demo prints are the agent's count of its actions in each mode, and
+    so the bag's: at every diagnostics message of the agent, its counts are the action rows of
+    each mode it had published by then (the same process stamps both), and the demo printed
+    those of one of them."""
+    printed = dict(re.findall(
+        r'^  (training|evaluation) +(\d+ env steps in \S+ s of stepping, \d+ steps/s)',
+        out, re.M))
+    run = load_run(str(bag))
+    counts = counted_steps(run)
+    diagnostics = agent_diagnostics(bag)
+    for stamp, train, evaluation in diagnostics:
+        before = [c for c in counts if c[0] < stamp]
+        assert (train.steps, evaluation.steps) == (before[-1][1:] if before else (0, 0))
+    assert any(printed == {'training': train.text(), 'evaluation': evaluation.text()}
+               for _, train, evaluation in diagnostics), (printed, diagnostics[-3:])
+    # Its last one (sent as it stopped) counts every action of the bag; analyze prints it.
+    _, train, evaluation = diagnostics[-1]
+    assert (train.steps, evaluation.steps) == counts[-1][1:]
+    assert f'training {train.text()}; evaluation {evaluation.text()}' in analysis
+    # Every env step the bag's rewards carry is one of the agent's actions; each env has at
+    # most one action it had not taken when the nodes stopped.
+    steps = train.steps + evaluation.steps
+    assert steps - num_envs <= run.env_steps.steps <= steps
 
 
 def run_of(out: str) -> str:
@@ -62,11 +128,17 @@ def run_of(out: str) -> str:
     return '\n'.join([stop, table, rate])
 
 
+# The evaluation's steps run to a diagnostics message after the sample: their count varies
+# from run to run (training's does not).
+EVALUATION_STEPS = '  evaluation  '
+
+
 def readme_excerpt() -> list[str]:
     """The lines of `make demo`'s output the README shows (after its ``demo excerpt`` mark)."""
     text = open(os.path.join(ROOT, 'README.md'), encoding='utf-8').read()
     block = text[text.index('<!-- demo excerpt -->'):].split('```')[1]
-    return [line for line in block.splitlines() if line.strip()]
+    return [line for line in block.splitlines()
+            if line.strip() and not line.startswith(EVALUATION_STEPS)]
 
 
 def recording_doc_excerpt() -> list[str]:
@@ -77,7 +149,7 @@ def recording_doc_excerpt() -> list[str]:
     command = "$ make demo ARGS='--bag demo_doc'\n"
     block = text[text.index(command) + len(command):].split('\n$ ')[0]
     return [line for line in block.splitlines() if line.strip() and 'demo_doc' not in line
-            and '...' not in line
+            and '...' not in line and not line.startswith(EVALUATION_STEPS)
             and not line.startswith(('  in one process', '  through the nodes'))]
 
 
