@@ -129,13 +129,13 @@ def test_the_agents_own_count_of_its_steps_is_its_last_diagnostics_in_the_bag(tm
         **{'return': 0.0})]))
 
     def agent(train, evaluation, seconds):
-        return codec.encode_diagnostics(f'{bag.ns}/agent_node: env input', 'q_learning', {
+        return codec.encode_diagnostics(f'{bag.ns}/agent_node: env input', {
             'train_steps': train, 'train_step_seconds': '2.000000',
             'evaluation_steps': evaluation, 'evaluation_step_seconds': f'{seconds:.6f}'})
     bag.publish('diagnostics', agent(4000, 0, 0.0))
     bag.publish('diagnostics', agent(5000, 1200, 0.5))
     bag.publish('diagnostics', codec.encode_diagnostics(     # the env's: not the agent's
-        f'{bag.ns}/env_node: action input', 'FrozenLake-v1', {'steps': 6200}))
+        f'{bag.ns}/env_node: action input', {'steps': 6200}))
     bag.close()
     run = load_run(str(tmp_path / 'counted'))
     assert (run.agent_stepping('train').steps, run.agent_stepping('eval').steps) == (5000, 1200)
