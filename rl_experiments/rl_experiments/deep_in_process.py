@@ -129,11 +129,15 @@ def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
     episode_return = np.zeros(n_envs)
     recent = deque(maxlen=window)
     start = time.perf_counter()
+    action_dtype = envs.single_action_space.dtype
     obs, _ = envs.reset(seed=seed)
     try:
         while run.env_steps < max_steps:
             actions = learner.act(rows, obs, True)
-            next_obs, rewards, terminated, truncated, info = envs.step(actions)
+            # In the space's dtype (a Box's float32), as the env node hands them to its env:
+            # the seeded run is then the nodes' run.
+            next_obs, rewards, terminated, truncated, info = envs.step(
+                actions.astype(action_dtype, copy=False))
             done = terminated | truncated
             # An ended row's next_obs is already the next episode's first observation.
             final_obs = next_obs.copy()
