@@ -4,13 +4,17 @@ step (every episode's return, and the learner's whole state when training ends: 
 optimiser moments, replay buffer, generator), with one env and with 16, and with Box actions
 on continuous_action; an agent refuses an env whose spaces its learner cannot handle; a
 recorded CartPole run is analysed from its bag; the demos' parameters files are the study's
-presets. In the learning tier: PPO and DQN through the nodes solve CartPole-v1 (Gymnasium's
-threshold) with `make demo DEMO=ppo` and `DEMO=dqn`'s parameters."""
+presets, and so are the learning tier's. In the learning tier: PPO and DQN through the nodes
+solve CartPole-v1 (Gymnasium's threshold) with `make demo DEMO=ppo` and `DEMO=dqn`'s
+parameters, and PPO solves Acrobot-v1 (-100, the threshold) and Pendulum-v1 (-200)."""
+import os
 import subprocess
 import sys
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from ament_index_python.packages import get_package_share_directory
 
 from rl_agent_node import checkpoints
 from rl_agent_node.algorithms import ALGORITHMS
@@ -133,25 +137,39 @@ def test_a_recorded_cartpole_run_is_analysed_from_its_bag(run_harness, tmp_path)
 
 
 CARTPOLE_THRESHOLD = 475.0   # Gymnasium's reward_threshold of CartPole-v1
+# The learning tier's params files beyond the demos': (learner, env) -> rl_bringup/config file.
+SOLVED_PARAMS = {('ppo', 'Acrobot-v1'): 'ppo_acrobot.yaml',
+                 ('ppo', 'Pendulum-v1'): 'ppo_pendulum.yaml'}
 
 
-@pytest.mark.parametrize('algorithm', ['ppo', 'dqn'])
-def test_a_demo_params_file_is_the_study_preset(algorithm):
-    """`make demo DEMO=ALGORITHM`'s parameters are deep_rl_study's CartPole preset, so the
+def config_file(name: str) -> str:
+    return os.path.join(get_package_share_directory('rl_bringup'), 'config', name)
+
+
+@pytest.mark.parametrize('algorithm, env_id, params_file', [
+    ('ppo', 'CartPole-v1', default_params_file('ppo')),
+    ('dqn', 'CartPole-v1', default_params_file('dqn')),
+    *[(algorithm, env_id, config_file(name))
+      for (algorithm, env_id), name in SOLVED_PARAMS.items()]])
+def test_a_params_file_is_the_study_preset(algorithm, env_id, params_file):
+    """The demos' and the learning tests' parameters files are deep_rl_study's presets, so the
     learning tests below train what the study measured."""
-    n_envs, _, preset = PRESETS[(algorithm, 'CartPole-v1')]
-    params_file = default_params_file(algorithm)
+    n_envs, _, preset = PRESETS[(algorithm, env_id)]
     agent = node_parameters(params_file, 'agent_node')
     assert agent['algorithm'] == algorithm
     assert {name: agent[name] for name in preset} == preset
-    assert node_parameters(params_file, 'env_node')['num_envs'] == n_envs
+    env = node_parameters(params_file, 'env_node')
+    assert env['env_id'] == env_id and env['num_envs'] == n_envs
 
 
-def solves_cartpole_through_the_nodes(harness, tmp_path, algorithm: str) -> None:
-    """The demo's parameters file: the agent trains until the mean return of its last 100
-    training episodes is >= 475, then acts greedily; the greedy policy holds the pole too,
-    and the recorded bag is analysed."""
-    params_file = default_params_file(algorithm)
+def solves_through_the_nodes(harness, tmp_path, params_file: str,
+                             greedy_floor: float | None = None) -> None:
+    """The parameters file's run: the agent trains until the mean return of its last 100
+    training episodes reaches its solved_return, then acts greedily; the greedy policy's
+    mean return over 16 episodes reaches ``greedy_floor`` (default: that target too); the
+    recorded bag is analysed against the env spec's threshold."""
+    agent_parameters = node_parameters(params_file, 'agent_node')
+    algorithm, target = agent_parameters['algorithm'], agent_parameters['solved_return']
     namespace = f'/{algorithm}'
     recording = Recording(str(tmp_path), name=algorithm, namespace=namespace,
                           ready_dir=str(tmp_path))
@@ -159,7 +177,7 @@ def solves_cartpole_through_the_nodes(harness, tmp_path, algorithm: str) -> None
     env, agent = start_run(harness.launch, monitor, RunDescription(
         namespace, params_file=params_file, recording=recording))
     recorder = next(p for p in harness.processes if p.name == 'recorder')
-    budget = node_parameters(params_file, 'agent_node')['train_episodes']
+    budget = agent_parameters['train_episodes']
     assert monitor.spin_until(lambda: len(monitor.evaluation_episodes()) >= 16, 3000), \
         agent.log()
     assert monitor.spin_until(
@@ -169,22 +187,44 @@ def solves_cartpole_through_the_nodes(harness, tmp_path, algorithm: str) -> None
     print(f'solved after {solved} training episodes ({budget} allowed), '
           f'last-100 mean {np.mean(trained[-100:]):.1f}')
     assert 100 <= solved < budget
-    assert np.mean(trained[-100:]) >= CARTPOLE_THRESHOLD
+    assert np.mean(trained[-100:]) >= target
     greedy = [e['return'] for e in monitor.evaluation_episodes()[:16]]
-    assert np.mean(greedy) >= CARTPOLE_THRESHOLD, greedy
+    print(f'greedy mean of {len(greedy)} episodes {np.mean(greedy):.1f}')
+    assert np.mean(greedy) >= (target if greedy_floor is None else greedy_floor), greedy
     for proc in (agent, env, recorder):
         assert proc.stop() == 0, proc.log()
     summary = analyze(tmp_path / algorithm, tmp_path / 'analysis')
-    assert "Reward threshold:     475 (the env spec's); mean return of the last 100 training " \
-        "episodes" in summary and '(reached)' in summary
+    threshold = gym.spec(node_parameters(params_file, 'env_node')['env_id']).reward_threshold
+    if threshold is not None:
+        assert f"Reward threshold:     {threshold:g} (the env spec's); mean return of the " \
+            "last 100 training episodes" in summary and '(reached)' in summary
 
 
 @pytest.mark.learning
 def test_ppo_through_the_nodes_solves_cartpole(run_harness, tmp_path):
-    solves_cartpole_through_the_nodes(run_harness, tmp_path, 'ppo')
+    solves_through_the_nodes(run_harness, tmp_path, default_params_file('ppo'))
 
 
 @pytest.mark.learning
 def test_dqn_through_the_nodes_solves_cartpole(run_harness, tmp_path):
     """One env, both seeds 0: the study's seed 0, which solves in one process."""
-    solves_cartpole_through_the_nodes(run_harness, tmp_path, 'dqn')
+    solves_through_the_nodes(run_harness, tmp_path, default_params_file('dqn'))
+
+
+@pytest.mark.learning
+def test_ppo_through_the_nodes_solves_acrobot(run_harness, tmp_path):
+    """Eight envs, both seeds 0 (-100, Gymnasium's threshold). Gymnasium's criterion is on
+    the training episodes; the argmax of the categorical policy it has then can, from some
+    starts, swing for all 500 steps without reaching the line, so the greedy mean is held
+    only above a random policy's (-500)."""
+    solves_through_the_nodes(run_harness, tmp_path, config_file('ppo_acrobot.yaml'),
+                             greedy_floor=-400.0)
+
+
+@pytest.mark.learning
+def test_ppo_through_the_nodes_solves_pendulum(run_harness, tmp_path):
+    """Four envs, Box actions, both seeds 0: the study's seed 0, step for step (-200;
+    Pendulum-v1's spec has no threshold). Sixteen greedy episodes from random starts vary
+    widely, so their mean is held to -300 (a random policy's is about -1,200)."""
+    solves_through_the_nodes(run_harness, tmp_path, config_file('ppo_pendulum.yaml'),
+                             greedy_floor=-300.0)
