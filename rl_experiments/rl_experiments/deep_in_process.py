@@ -32,41 +32,55 @@ from rl_msgs_py import spaces
 
 
 class A3CTeam:
-    """A3C's learner and one worker per env row (``rl_agent_node.a3c``, the roles the A3C
-    nodes run), behind the learner interface of the loop below.
+    """A3C's learner and its workers (``rl_agent_node.a3c``, the roles the A3C nodes run),
+    behind the learner interface of the loop below.
 
-    Row w is worker w's own env (as each worker node has its own env node); worker w's
-    generator comes from ``seed + w``, the learner's from ``seed``. Each batch step every
-    worker takes the learner's newest parameters before it acts, and after the step the
-    gradients the step completed go to the learner in worker order, so worker w's is w
-    versions stale: W asynchronous workers running at one speed, made deterministic.
+    Worker w serves the ``envs_per_worker`` rows from ``w * envs_per_worker`` on, as a
+    worker node serves the envs of its own env node: it acts for them together and sends one
+    gradient over the segments of its rows that a step completed. Worker w's generator comes
+    from ``seed + w``, the learner's from ``seed``. Each batch step every worker takes the
+    learner's newest parameters before it acts, and after the step the gradients the step
+    completed go to the learner in worker order, so worker w's is w versions stale: W
+    asynchronous workers running at one speed, made deterministic.
     """
 
     def __init__(self, config: ActorCriticConfig, obs_size: int, n_actions: int, seed: int,
-                 workers: int):
+                 n_envs: int, envs_per_worker: int = 1):
         if config.inputs != 'vector':
             raise ValueError('a3c on a Box observation needs inputs=vector')
+        if envs_per_worker < 1 or n_envs % envs_per_worker:
+            raise ValueError(f'envs_per_worker must be a positive divisor of the {n_envs} '
+                             f'envs, got {envs_per_worker}')
+        self.envs_per_worker = envs_per_worker
         self.learner = ActorCriticLearner(config, obs_size, n_actions, seed)
-        self.workers = [ActorCriticWorker(config, obs_size, n_actions, seed + w, rows=(w,))
-                        for w in range(workers)]
+        self.workers = [
+            ActorCriticWorker(config, obs_size, n_actions, seed + w,
+                              rows=tuple(range(w * envs_per_worker, (w + 1) * envs_per_worker)))
+            for w in range(n_envs // envs_per_worker)]
 
     @property
     def params(self) -> dict[str, np.ndarray]:
         return self.learner.params
 
+    def _by_worker(self, rows) -> dict[int, np.ndarray]:
+        """Worker -> the positions in ``rows`` of its rows, in order."""
+        owners = np.asarray(rows, dtype=np.int64) // self.envs_per_worker
+        return {int(w): np.flatnonzero(owners == w) for w in np.unique(owners)}
+
     def act(self, rows, states, explore: bool = True) -> np.ndarray:
+        rows = np.asarray(rows, dtype=np.int64)
         actions = np.empty(len(rows), np.int64)
-        for i, row in enumerate(np.asarray(rows).tolist()):
-            worker = self.workers[row]
+        for w, at in self._by_worker(rows).items():
+            worker = self.workers[w]
             if worker.version < self.learner.version:
                 worker.set_parameters(*self.learner.parameters())
-            actions[i] = worker.act([row], states[i:i + 1], explore)[0]
+            actions[at] = worker.act(rows[at], states[at], explore)
         return actions
 
     def learn(self, batch: Transitions) -> None:
         columns = [np.asarray(getattr(batch, name)) for name in batch.__dataclass_fields__]
-        for i, row in enumerate(batch.rows.tolist()):
-            self.workers[row].learn(Transitions(*(column[i:i + 1] for column in columns)))
+        for w, at in self._by_worker(batch.rows).items():
+            self.workers[w].learn(Transitions(*(column[at] for column in columns)))
         for worker in self.workers:
             for gradient in worker.take_gradients():
                 self.learner.apply(gradient)
@@ -80,19 +94,19 @@ LEARNERS = {'dqn': (DQNConfig, DQN), 'ppo': (PPOConfig, PPO), 'a2c': (A2CConfig,
 
 
 def make_learner(name: str, config, observation_space, action_space, seed: int,
-                 env_id: str = '', n_envs: int = 1):
+                 env_id: str = '', n_envs: int = 1, envs_per_worker: int = 1):
     """The learner ``name`` for these Gymnasium spaces, as the agent node builds it from an
     env's description (a Box observation; a Discrete action for ``dqn`` and ``a3c``, a Box
     one for ``td3``, either for ``ppo`` / ``a2c``; DescriptionError, a ValueError, naming the
     space it cannot handle); ``a3c`` (the A3C nodes' roles) has a worker for each of the
-    ``n_envs`` rows."""
+    ``envs_per_worker`` of the ``n_envs`` rows."""
     if name == 'a3c':
         if not isinstance(observation_space, gym.spaces.Box) \
                 or not isinstance(action_space, gym.spaces.Discrete):
             raise ValueError(f'a3c needs a Box observation and Discrete actions, the env has '
                              f'{observation_space} and {action_space}')
         return A3CTeam(config, int(np.prod(observation_space.shape)), int(action_space.n),
-                       seed, n_envs)
+                       seed, n_envs, envs_per_worker)
     description = {'env_id': env_id, 'observation_space': spaces.to_json(observation_space),
                    'action_space': spaces.to_json(action_space)}
     return build_algorithm(name, config, description, seed, 1)
@@ -117,13 +131,16 @@ class TrainingRun:
 
 def train(env_id: str, algorithm: str, config, seed: int, n_envs: int = 1,
           max_steps: int = 100_000, target: float | None = None, window: int = 100,
-          progress=None, progress_every: int = 10_000) -> TrainingRun:
-    """``progress(run)``, if given, is called every ``progress_every`` transitions."""
+          progress=None, progress_every: int = 10_000,
+          envs_per_worker: int = 1) -> TrainingRun:
+    """``progress(run)``, if given, is called every ``progress_every`` transitions;
+    ``envs_per_worker``: the rows each A3C worker serves (``a3c`` only)."""
     limit_blas_threads(1)
     envs = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode='sync',
                         vector_kwargs={'autoreset_mode': gym.vector.AutoresetMode.SAME_STEP})
     learner = make_learner(algorithm, config, envs.single_observation_space,
-                           envs.single_action_space, seed, env_id, n_envs)
+                           envs.single_action_space, seed, env_id, n_envs,
+                           envs_per_worker)
     run = TrainingRun(env_id, algorithm, seed, n_envs, learner=learner)
     rows = np.arange(n_envs)
     episode_return = np.zeros(n_envs)

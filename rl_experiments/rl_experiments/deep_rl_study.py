@@ -46,10 +46,11 @@ PRESETS = {
         learning_rate=1e-3, anneal_steps=100_000, clip_range=0.2)),
     ('a2c', 'CartPole-v1'): (8, 500_000, dict(n_steps=5, learning_rate=7e-4,
                                               entropy_coef=0.0)),
-    # A3C's roles, one worker per env row (four workers, each with its own env); SB3's A2C
-    # settings for the network and RMSProp (its eps is added outside the square root: 1e-5
-    # there is about 1e-10 inside).
-    ('a3c', 'CartPole-v1'): (4, 500_000, dict(
+    # A3C's roles: four workers of four envs each (ENVS_PER_WORKER), as four worker nodes on
+    # env nodes of four envs; a worker's gradient from one env's segment alone was too noisy
+    # to settle. SB3's A2C settings for the network and RMSProp (its eps is added outside the
+    # square root: 1e-5 there is about 1e-10 inside).
+    ('a3c', 'CartPole-v1'): (16, 500_000, dict(
         inputs='vector', hidden_units=64, hidden_layers=2, activation='tanh', n_steps=5,
         learning_rate=7e-4, rmsprop_eps=1e-10, entropy_coef=0.0, value_coef=0.5,
         max_grad_norm=0.5, discount=0.99)),
@@ -68,6 +69,10 @@ PRESETS = {
         discount=0.98, buffer_size=200_000, learning_starts=10_000, action_noise=0.1,
         learning_rate=1e-3, hidden_units=64)),
 }
+
+# (algorithm, env) -> the env rows each A3C worker serves (default 1), as a worker node serves
+# the envs of its env node: the workers are N / this many.
+ENVS_PER_WORKER = {('a3c', 'CartPole-v1'): 4}
 
 
 def parse_value(text: str):
@@ -90,6 +95,8 @@ def main(argv=None) -> None:
     parser.add_argument('--algorithm', default='ppo', choices=sorted(LEARNERS))
     parser.add_argument('--seeds', type=int, nargs='+', default=[0])
     parser.add_argument('--envs', type=int, help='N envs (default: the preset\'s)')
+    parser.add_argument('--envs-per-worker', type=int,
+                        help='a3c: the env rows each worker serves (default: the preset\'s)')
     parser.add_argument('--max-steps', type=int, help='transitions budget (default: preset)')
     parser.add_argument('--target', type=float, help='default: the env\'s reward threshold')
     parser.add_argument('--progress', action='store_true',
@@ -100,6 +107,11 @@ def main(argv=None) -> None:
     n_envs, max_steps, preset = PRESETS.get((args.algorithm, args.env), (1, 100_000, {}))
     n_envs = args.envs or n_envs
     max_steps = args.max_steps or max_steps
+    envs_per_worker = args.envs_per_worker or ENVS_PER_WORKER.get((args.algorithm, args.env), 1)
+    if envs_per_worker != 1 and args.algorithm != 'a3c':
+        parser.error('--envs-per-worker is for a3c only')
+    if n_envs % envs_per_worker:
+        parser.error(f'--envs-per-worker {envs_per_worker} does not divide the {n_envs} envs')
     changes = dict(preset)
     for item in args.set:
         name, _, value = item.partition('=')
@@ -112,8 +124,10 @@ def main(argv=None) -> None:
     target = args.target
     if target is None:
         target = TARGETS.get(args.env, gym.spec(args.env).reward_threshold)
-    print(f'{args.algorithm} on {args.env}, N = {n_envs}, budget {max_steps:,} transitions, '
-          f'target {target:g} (mean of the last 100 training episodes)')
+    workers = (f' ({n_envs // envs_per_worker} workers of {envs_per_worker} envs)'
+               if args.algorithm == 'a3c' else '')
+    print(f'{args.algorithm} on {args.env}, N = {n_envs}{workers}, budget {max_steps:,} '
+          f'transitions, target {target:g} (mean of the last 100 training episodes)')
     print(f'parameters: {json.dumps(changes, sort_keys=True)}')
     print('| seed | solved | episodes | env steps | wall s | last-100 mean | greedy mean '
           '(100) | load 1-min start/end |')
@@ -122,7 +136,8 @@ def main(argv=None) -> None:
     for seed in args.seeds:
         load_start = os.getloadavg()[0]
         run = train(args.env, args.algorithm, config, seed, n_envs, max_steps, target,
-                    progress=show_progress if args.progress else None)
+                    progress=show_progress if args.progress else None,
+                    envs_per_worker=envs_per_worker)
         load_end = os.getloadavg()[0]
         greedy = evaluate(run.learner, args.env, 100, seed=10_000 + seed)
         mean = run.last_mean()

@@ -1,11 +1,13 @@
-"""The deep learners in one process: PPO and DQN learn CartPole-v1 to Gym's reward threshold
-(the mean return of the last 100 training episodes >= 475) with the study's presets; seeded
-runs repeat exactly."""
+"""The deep learners in one process: PPO, DQN and A3C learn CartPole-v1 to Gym's reward
+threshold (the mean return of the last 100 training episodes >= 475) with the study's presets;
+seeded runs repeat exactly."""
 import numpy as np
 import pytest
 
-from rl_experiments.deep_in_process import LEARNERS, evaluate, train
-from rl_experiments.deep_rl_study import PRESETS
+from rl_agent_node.actor_critic import ActorCriticConfig
+from rl_experiments.deep_in_process import LEARNERS, A3CTeam, evaluate, train
+from rl_experiments.deep_rl_study import ENVS_PER_WORKER, PRESETS
+from rl_core.batches import Transitions
 
 THRESHOLD = 475.0
 
@@ -13,7 +15,8 @@ THRESHOLD = 475.0
 def preset_run(algorithm, env_id, seed, max_steps=None):
     n_envs, budget, changes = PRESETS[(algorithm, env_id)]
     return train(env_id, algorithm, LEARNERS[algorithm][0](**changes), seed, n_envs,
-                 max_steps or budget, THRESHOLD)
+                 max_steps or budget, THRESHOLD,
+                 envs_per_worker=ENVS_PER_WORKER.get((algorithm, env_id), 1))
 
 
 @pytest.mark.learning
@@ -30,6 +33,28 @@ def test_dqn_reaches_the_cartpole_reward_threshold():
     run = preset_run('dqn', 'CartPole-v1', seed=0)
     assert run.solved, f'last-100 mean {run.last_mean()} after {run.env_steps} transitions'
     assert np.mean(evaluate(run.learner, 'CartPole-v1', 10, seed=1000)) >= THRESHOLD
+
+
+@pytest.mark.learning
+def test_a3c_workers_reach_the_cartpole_reward_threshold():
+    run = preset_run('a3c', 'CartPole-v1', seed=0)
+    assert run.solved, f'last-100 mean {run.last_mean()} after {run.env_steps} transitions'
+    assert np.mean(evaluate(run.learner, 'CartPole-v1', 10, seed=1000)) >= THRESHOLD
+
+
+def test_each_a3c_worker_sends_one_gradient_over_its_rows_segments():
+    config = ActorCriticConfig(inputs='vector', hidden_units=8, n_steps=5)
+    team = A3CTeam(config, 4, 2, seed=0, n_envs=4, envs_per_worker=2)
+    assert [w.rows for w in team.workers] == [(0, 1), (2, 3)]
+    rows, states = np.arange(4), np.zeros((4, 4))
+    for _ in range(5):      # no episode ends: every row's segment fills up at step 5
+        actions = team.act(rows, states)
+        team.learn(Transitions(rows, states, actions, np.ones(4), states, np.zeros(4, bool),
+                               np.zeros(4, bool)))
+    # One gradient per worker over both its rows' five-step segments.
+    assert team.learner.version == 2 and team.learner.transitions == 20
+    with pytest.raises(ValueError, match='envs_per_worker'):
+        A3CTeam(config, 4, 2, seed=0, n_envs=4, envs_per_worker=3)
 
 
 @pytest.mark.parametrize('algorithm', ['dqn', 'ppo', 'a3c'])
