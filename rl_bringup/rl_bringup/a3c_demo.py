@@ -49,6 +49,8 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog='a3c_demo', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--workers', type=int, default=4, help='env + worker pairs (W)')
+    p.add_argument('--envs-per-worker', type=int, default=1,
+                   help="envs each worker's env node serves (its num_envs)")
     p.add_argument('--namespace', default='/a3c', help="the learner's namespace")
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--env-id', default='FrozenLake-v1', choices=tuple(TARGETS),
@@ -75,6 +77,8 @@ def parse_args(argv):
     args.patience = patience if args.patience is None else args.patience
     if args.workers < 1:
         p.error('--workers must be at least 1')
+    if args.envs_per_worker < 1:
+        p.error('--envs-per-worker must be at least 1')
     return args
 
 
@@ -132,6 +136,7 @@ class A3CDemo:
                     self.monitors.append(monitor)
                     self.launches.append(worker_launch)
                     env = {'env_id': args.env_id} if self.cartpole else {}
+                    env['num_envs'] = args.envs_per_worker
                     start_run(worker_launch, monitor, RunDescription(
                         ns, {'seed': args.seed + 1000 * w, **env},
                         worker_parameters(args.namespace, w, args.seed, self.network)))
