@@ -31,7 +31,7 @@ from rl_experiments.a2c_in_process import LakeScore
 from rl_agent_node.actor_critic import ActorCriticConfig
 from rl_experiments.a3c_nodes import (LearnerWatch, policy_return, read_learner, start_learner,
                                       worker_namespace, worker_parameters)
-from rl_experiments.deep_rl_study import PRESETS
+from rl_experiments.deep_rl_study import ENVS_PER_WORKER, PRESETS
 from rl_runtime.launching import Launch, NodeExited, launcher_main
 from rl_runtime.monitor import RunMonitor
 from rl_runtime.run_launch import RunDescription, RunStartError, start_run
@@ -49,8 +49,9 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog='a3c_demo', description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--workers', type=int, default=4, help='env + worker pairs (W)')
-    p.add_argument('--envs-per-worker', type=int, default=1,
-                   help="envs each worker's env node serves (its num_envs)")
+    p.add_argument('--envs-per-worker', type=int, default=None,
+                   help="envs each worker's env node serves, its num_envs (default: 1 on "
+                        "FrozenLake, the study's A3C preset's 4 on CartPole)")
     p.add_argument('--namespace', default='/a3c', help="the learner's namespace")
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--env-id', default='FrozenLake-v1', choices=tuple(TARGETS),
@@ -77,6 +78,8 @@ def parse_args(argv):
     args.patience = patience if args.patience is None else args.patience
     if args.workers < 1:
         p.error('--workers must be at least 1')
+    if args.envs_per_worker is None:
+        args.envs_per_worker = ENVS_PER_WORKER.get(('a3c', args.env_id), 1)
     if args.envs_per_worker < 1:
         p.error('--envs-per-worker must be at least 1')
     return args

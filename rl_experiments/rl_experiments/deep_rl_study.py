@@ -48,10 +48,12 @@ PRESETS = {
                                               entropy_coef=0.0)),
     # A3C's roles: four workers of four envs each (ENVS_PER_WORKER), as four worker nodes on
     # env nodes of four envs; a worker's gradient from one env's segment alone was too noisy
-    # to settle. SB3's A2C settings for the network and RMSProp (its eps is added outside the
-    # square root: 1e-5 there is about 1e-10 inside).
+    # to settle. Segments of 20 steps: through the nodes, 5-step ones send more gradients
+    # than the learner applies, and the queued ones grow hundreds of versions stale. SB3's
+    # A2C settings for the network and RMSProp (its eps is added outside the square root:
+    # 1e-5 there is about 1e-10 inside).
     ('a3c', 'CartPole-v1'): (16, 500_000, dict(
-        inputs='vector', hidden_units=64, hidden_layers=2, activation='tanh', n_steps=5,
+        inputs='vector', hidden_units=64, hidden_layers=2, activation='tanh', n_steps=20,
         learning_rate=7e-4, rmsprop_eps=1e-10, entropy_coef=0.0, value_coef=0.5,
         max_grad_norm=0.5, discount=0.99)),
     ('dqn', 'Acrobot-v1'): (1, 150_000, dict(
