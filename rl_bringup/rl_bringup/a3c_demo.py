@@ -66,6 +66,10 @@ def parse_args(argv):
     p.add_argument('--check-episodes', type=int, default=10,
                    help='CartPole: episodes of each check of the greedy policy')
     p.add_argument('--check-every', type=int, default=200)
+    p.add_argument('--training-target', type=float, default=None,
+                   help='CartPole: train until the mean return of the last 100 training '
+                        'episodes (100 / W of each worker) reaches this, instead of the '
+                        'greedy checks (Gym\'s criterion: 475)')
     p.add_argument('--max-seconds', type=float, default=900.0)
     p.add_argument('--eval-episodes', type=int, default=None,
                    help='greedy episodes through the env nodes (default: 1000 on FrozenLake, '
@@ -80,6 +84,8 @@ def parse_args(argv):
         p.error('--workers must be at least 1')
     if args.envs_per_worker is None:
         args.envs_per_worker = ENVS_PER_WORKER.get(('a3c', args.env_id), 1)
+    if args.training_target is not None and args.env_id != 'CartPole-v1':
+        p.error('--training-target is for CartPole-v1')
     if args.envs_per_worker < 1:
         p.error('--envs-per-worker must be at least 1')
     return args
@@ -177,13 +183,29 @@ class A3CDemo:
                                               else m.training_episodes()))
                    for m in self.workers())
 
+    def recent_training_returns(self) -> tuple[int, list[float]]:
+        """Gym's criterion over the workers' latest episodes: the returns of each worker's
+        last 100 / W (rounded up) training episodes, and that count."""
+        each = math.ceil(100 / self.args.workers)
+        return each, [e['return'] for m in self.workers()
+                      for e in m.training_episodes()[-each:]]
+
+    def training_solved(self) -> bool:
+        each, recent = self.recent_training_returns()
+        return len(recent) == each * self.args.workers \
+            and sum(recent) / len(recent) >= self.args.training_target
+
     def train(self) -> None:
         args, watch = self.args, self.watch
         if self.cartpole:
             self.measure = f'mean of {args.check_episodes}'
-            print(f'CartPole-v1 from its observation vectors: training until the greedy '
-                  f'policy returns >= {args.target} (mean of {args.check_episodes} episodes in '
-                  f'this process) at {args.patience} checks in a row', flush=True)
+            if args.training_target is not None:
+                print(f'CartPole-v1 from its observation vectors: training until the last '
+                      f'100 training episodes average >= {args.training_target}', flush=True)
+            else:
+                print(f'CartPole-v1 from its observation vectors: training until the greedy '
+                      f'policy returns >= {args.target} (mean of {args.check_episodes} episodes '
+                      f'in this process) at {args.patience} checks in a row', flush=True)
         else:
             self.measure = 'exact'
             print(f'FrozenLake-v1 4x4 slippery, 100-step limit: optimal success probability '
@@ -208,7 +230,8 @@ class A3CDemo:
                       f'{status.get("staleness_p50", 0)} p90 {status.get("staleness_p90", 0)}  '
                       f'greedy ({self.measure}) {value:.3f}', flush=True)
                 last_print = now
-            if good >= args.patience:
+            if (self.training_solved() if args.training_target is not None
+                    else good >= args.patience):
                 break
             if now - start > args.max_seconds:
                 print(f'stopping training after {args.max_seconds:.0f} s (not converged)')
@@ -218,6 +241,11 @@ class A3CDemo:
         self.train_version = watch.version
         print(f'converged: version {watch.version}, greedy ({self.measure}) {value:.3f}, after '
               f'{self.train_steps} env steps in {self.train_seconds:.1f} s', flush=True)
+        if self.cartpole:
+            each, recent = self.recent_training_returns()
+            if recent:
+                print(f'training episodes: mean return {sum(recent) / len(recent):.1f} over the '
+                      f'last {each} of each worker ({len(recent)} episodes)', flush=True)
 
     def evaluate(self) -> None:
         """The sample: the first evaluation episodes each env starts once its worker is in
