@@ -81,13 +81,15 @@ def test_lifecycle_verbs_answer_from_the_daemon_as_without_it(run_harness):
     every = subprocess.run([resolve_executable('rl_tools', 'lifecycle'), 'get'], env=env,
                            capture_output=True, text=True, timeout=120)
     assert ours(every.stdout) == '/gd/env_node: inactive [2]\n', every.stderr
-    # The nodes that get asked: ours, and any lifecycle node a killed participant of an
-    # earlier test left in the graph (its call fails, said on stderr).
-    asked = len(every.stdout.splitlines()) + every.stderr.count(
-        'Exception while calling service of node')
+    # The nodes that get asked: those that answered (stdout), and any lifecycle node a killed
+    # participant of an earlier test left in the graph: its call fails (said on stderr), in
+    # the daemon (not counted as answered) or in the verb after the daemon's answer.
+    states = len(every.stdout.splitlines())
+    failed = every.stderr.count('Exception while calling service of node')
     answered = daemon.status(domain)['answered']
     # get; set: transitions, change; list; get of every node
-    assert (answered['wait_for_node'], answered['lifecycle']) == (3, 4 + asked), answered
+    assert answered['wait_for_node'] == 3, answered
+    assert 4 + states <= answered['lifecycle'] <= 4 + states + failed, (answered, every.stderr)
     # Without it: the same answers, and the daemon asked nothing more.
     for verb, lines in ((['get', '/gd/env_node'], str), (['list', '/gd/env_node', '-a'], str),
                         (['nodes'], ours)):

@@ -148,7 +148,11 @@ def test_a_stop_signal_leaves_nothing_running(ros_domain, tmp_path, case):
     env = dict(ros_domain, **{MARKER: marker})
     output = tmp_path / 'output.txt'
     with open(output, 'w') as out:
-        make = subprocess.Popen(['make', '--no-print-directory',
+        # make keeps ignoring a signal it was started with ignored (as a shell's background
+        # job is, SIGINT and SIGQUIT), and so would every test runner's child: these cases
+        # are about a make that handles them.
+        make = subprocess.Popen(['env', '--default-signal=INT,QUIT,HUP', 'make',
+                                 '--no-print-directory',
                                  *[a.format(tmp=tmp_path) for a in make_args]],
                                 cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
