@@ -93,11 +93,6 @@ def parse_args(argv):
     return args
 
 
-def _rate(count: Stepping) -> str:
-    rate = count.per_second
-    return f'{"-" if rate is None else f"{rate:.0f}":>6}'
-
-
 def spin(monitors, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
@@ -232,7 +227,7 @@ class A3CDemo:
             if now - last_print >= 2.0:
                 status = watch.status()
                 print(f'  version {watch.version:6d}  {status.get("workers_active", 0)} workers '
-                      f'active  {_rate(self.stepping("train"))} steps/s  '
+                      f'active  {self.stepping("train").rate_text(6)} steps/s  '
                       f'{max(watch.version, 0) / (now - start):5.0f} updates/s  staleness p50 '
                       f'{status.get("staleness_p50", 0)} p90 {status.get("staleness_p90", 0)}  '
                       f'greedy ({self.measure}) {value:.3f}', flush=True)

@@ -124,10 +124,9 @@ class DeepDemo:
             arrived.append((len(train), now))
             if now - last_print >= 2.0 and train:
                 count = counted(monitor, 'train')
-                rate = count.since(last_count).per_second   # between two of its diagnostics
                 print(f'  episode {len(train):6d}  last-{self.window} mean return '
                       f'{"-" if mean is None else f"{mean:7.1f}"}  '
-                      f'{"-" if rate is None else f"{rate:.0f}":>7} steps/s', flush=True)
+                      f'{count.since(last_count).rate_text(7)} steps/s', flush=True)
                 last_print, last_count = now, count
         self.train_seconds = time.monotonic() - start
         # The training episodes the agent's decision saw (its diagnostics, once a second):

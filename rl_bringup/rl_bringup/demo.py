@@ -209,10 +209,9 @@ class Demo:
             now = time.monotonic()
             if now - last_print >= 2.0 and train:
                 count = counted(monitor, 'train')
-                rate = count.since(last_count).per_second   # between two of its diagnostics
                 print(f'  episode {len(train):7d}  running success rate '
                       f'{train[-1]["success_rate"]:.2f}  epsilon {train[-1]["epsilon"]:.3f}  '
-                      f'{"-" if rate is None else f"{rate:.0f}":>8} steps/s  '
+                      f'{count.since(last_count).rate_text(8)} steps/s  '
                       f'greedy policy (exact) {value:.3f}', flush=True)
                 last_print, last_count = now, count
         self.nodes_seconds = reached

@@ -43,6 +43,12 @@ class Stepping:
     def per_second(self) -> float | None:
         return self.steps / self.seconds if self.seconds > 0 else None
 
+    def rate_text(self, width: int = 0) -> str:
+        """The steps per second as a whole number right-aligned in ``width``, '-' without
+        any seconds (a progress line's column)."""
+        rate = self.per_second
+        return f'{"-" if rate is None else f"{rate:.0f}":>{width}}'
+
     def text(self) -> str:
         """'N env steps in S s of stepping, R steps/s'."""
         rate = self.per_second

@@ -30,3 +30,8 @@ def test_an_agents_own_counter_in_this_process_reads_the_same():
                               seconds={'train': 0.5, 'eval': 0.0})
     assert Stepping.of_counter(counter, 'train') == Stepping(600, 0.5)
     assert Stepping.of_counter(counter, 'eval').per_second is None
+
+
+def test_a_progress_column_is_the_rounded_rate_or_a_dash():
+    assert Stepping(1000, 0.4).rate_text(6) == '  2500'
+    assert Stepping(5, 0.0).rate_text(3) == '  -'
